@@ -1,0 +1,1 @@
+"""shimmy_fmu.harness."""
