@@ -21,6 +21,10 @@ Elements a later consumer needs and that the declaration carries:
   zero of a switching function; their meaning is documented by the model);
 * **aliases**: dimensionless or alternative parameters (``L = l/a``) that determine one
   physical parameter each; giving an alias and the parameter it determines is an error;
+* **functionals**: named scalar terms of the equations whose value is not an expression of
+  the current state but is supplied by a model-specific representation, e.g. the torque of the
+  tyre's contact-line memory.  They enter every derived function after the inputs (``u`` is
+  inputs followed by functionals); :attr:`Model.inputs` lists only the true inputs;
 * **extras**: model-specific representations that are not ODEs (the distributed-delay form of
   the delay tyre), documented by the model that sets them.
 
@@ -170,6 +174,7 @@ class ModelBuilder:
         self._states: dict[str, Variable] = {}
         self._inputs: dict[str, Variable] = {}
         self._outputs: dict[str, Variable] = {}
+        self._functionals: dict[str, Variable] = {}
         self._aliases: dict[str, Alias] = {}
         self._modes: dict[str, dict] = {}
         self._default_mode: str | None = None
@@ -225,6 +230,15 @@ class ModelBuilder:
         self._inputs[name] = Variable(name, unit, description, float(start), sym)
         return sym
 
+    def functional(self, name: str, *, unit: str, description: str) -> ca.SX:
+        """Declare a functional term (value supplied by a model-specific representation, such as a
+        memory); it is passed to derived functions after the inputs."""
+        self._claim(name, "functional")
+        self._check_text(name, "functional", unit, description)
+        sym = ca.SX.sym(name)
+        self._functionals[name] = Variable(name, unit, description, 0.0, sym)
+        return sym
+
     def output(self, name: str, expr: Any, *, unit: str, description: str) -> None:
         """Declare an output: an expression of states, inputs and parameters (default mode)."""
         self._claim(name, "output")
@@ -268,7 +282,7 @@ class ModelBuilder:
             problems.append("no state declared (use ModelBuilder.state)")
         if not self._modes:
             problems.append("no equations declared (use ModelBuilder.mode with an rhs for every state)")
-        known = {s.name for s in self._params.values()} | set(self._states) | set(self._inputs)
+        known = set(self._params) | set(self._states) | set(self._inputs) | set(self._functionals)
         modes: dict[str, Mode] = {}
         for mname, spec in self._modes.items():
             names, exprs = [], []
@@ -311,7 +325,7 @@ class ModelBuilder:
             raise DeclarationError(self.name, problems)
         return Model(self.name, self.description, self.doc, self.kind, dict(self._params), dict(self._states),
                      dict(self._inputs), dict(self._outputs), dict(self._aliases), modes,
-                     self._default_mode, dict(self.extras))
+                     self._default_mode, dict(self.extras), dict(self._functionals))
 
 
 class Model:
@@ -319,13 +333,13 @@ class Model:
 
     Attributes:
         name, description, doc, kind: identity; ``doc`` is the model module's docstring.
-        parameters, states, inputs, outputs, aliases: ordered name -> declaration maps.
+        parameters, states, inputs, outputs, aliases, functionals: ordered name -> declaration maps.
         modes: name -> :class:`Mode`; ``default_mode`` is the one analyses use by default.
         extras: model-specific non-ODE representations (documented by the model).
     """
 
     def __init__(self, name, description, doc, kind, parameters, states, inputs, outputs, aliases, modes,
-                 default_mode, extras):
+                 default_mode, extras, functionals=None):
         self.name = name
         self.description = description
         self.doc = doc
@@ -338,6 +352,7 @@ class Model:
         self.modes: dict[str, Mode] = modes
         self.default_mode: str = default_mode
         self.extras: dict[str, Any] = extras
+        self.functionals: dict[str, Variable] = dict(functionals or {})
         self._cache: dict = {}
 
     def __repr__(self) -> str:
@@ -350,7 +365,9 @@ class Model:
 
     @cached_property
     def u_sym(self) -> ca.SX:
-        return ca.vertcat(*[u.symbol for u in self.inputs.values()]) if self.inputs else ca.SX(0, 1)
+        """Inputs followed by functionals."""
+        syms = [u.symbol for u in self.inputs.values()] + [w.symbol for w in self.functionals.values()]
+        return ca.vertcat(*syms) if syms else ca.SX(0, 1)
 
     def x_sym(self, mode: str | None = None) -> ca.SX:
         m = self.mode(mode)
@@ -515,13 +532,22 @@ class Model:
     def p_vector(self, values: Mapping[str, float]) -> np.ndarray:
         return np.array([float(values[n]) for n in self.parameters], dtype=float)
 
-    def u_vector(self, inputs: Mapping[str, float] | None = None) -> np.ndarray:
-        inputs = dict(inputs or {})
+    def u_vector(self, inputs: Mapping[str, float] | None = None,
+                 functionals: Mapping[str, float] | None = None) -> np.ndarray:
+        """The ``u`` argument of derived functions: inputs (start values unless given) followed by
+        functionals (0 unless given)."""
+        inputs, functionals = dict(inputs or {}), dict(functionals or {})
         bad = [k for k in inputs if k not in self.inputs]
         if bad:
             raise ParameterError(f"'{bad[0]}' is not an input of model {self.name} "
                                  f"(inputs: {', '.join(self.inputs) or 'none'})")
-        return np.array([float(inputs.get(n, u.start)) for n, u in self.inputs.items()], dtype=float)
+        bad = [k for k in functionals if k not in self.functionals]
+        if bad:
+            raise ParameterError(f"'{bad[0]}' is not a functional of model {self.name} "
+                                 f"(functionals: {', '.join(self.functionals) or 'none'})")
+        vals = [float(inputs.get(n, u.start)) for n, u in self.inputs.items()]
+        vals += [float(functionals.get(n, 0.0)) for n in self.functionals]
+        return np.array(vals, dtype=float)
 
     def x_vector(self, init: Mapping[str, float] | None = None, mode: str | None = None) -> np.ndarray:
         """State vector of a mode from start values and ``init`` overrides (by name)."""
@@ -564,6 +590,7 @@ class Model:
             "states": [s.as_dict() for s in self.states.values()],
             "inputs": [u.as_dict() for u in self.inputs.values()],
             "outputs": [{k: v for k, v in o.as_dict().items() if k != "start"} for o in self.outputs.values()],
+            "functionals": [{k: v for k, v in w.as_dict().items() if k != "start"} for w in self.functionals.values()],
             "modes": [{"name": m.name, "states": list(m.states), "description": m.description,
                        "aux": list(m.aux), "switching": list(m.switching)} for m in self.modes.values()],
             "default_mode": self.default_mode,

@@ -188,3 +188,48 @@ class Codim2Point:
         d.update({"omega1": self.omega1, "omega2": self.omega2, "kind": self.kind})
         d.update(self.extra)
         return jsonable(d)
+
+
+@dataclass
+class SimulationResult:
+    """A simulated trajectory.
+
+    ``t`` (n,), ``states``/``outputs``: name -> array (n,) (a state not active in a mode is NaN
+    there), ``mode``: list of mode names (n,), ``events``: list of dicts
+    ``{"t", "name", "from", "to"}`` in time order."""
+
+    model: str
+    parameters: dict[str, float]
+    t: np.ndarray
+    states: dict[str, np.ndarray]
+    outputs: dict[str, np.ndarray] = field(default_factory=dict)
+    mode: list[str] = field(default_factory=list)
+    events: list[dict] = field(default_factory=list)
+    status: str = "ok"
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def columns(self) -> dict[str, np.ndarray]:
+        cols = {"t": np.asarray(self.t)}
+        cols.update({k: np.asarray(v) for k, v in self.states.items()})
+        cols.update({k: np.asarray(v) for k, v in self.outputs.items()})
+        return cols
+
+    def to_csv(self, path) -> None:
+        """Write t, states, outputs (and ``mode`` if any) as CSV with a header row."""
+        import csv
+        cols = self.columns()
+        names = list(cols)
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(names + (["mode"] if self.mode else []))
+            for i in range(len(self.t)):
+                row = [repr(float(cols[n][i])) for n in names]
+                if self.mode:
+                    row.append(self.mode[i])
+                w.writerow(row)
+
+    def to_dict(self) -> dict:
+        d = {"model": self.model, "parameters": self.parameters, "events": self.events, "status": self.status,
+             "n_samples": len(self.t), "t_end": float(self.t[-1]) if len(self.t) else None}
+        d.update(self.extra)
+        return jsonable(d)
