@@ -18,6 +18,7 @@ from .core import Alias, Mode, Model, ModelBuilder, Parameter, Variable
 # name -> module that defines ``build() -> Model``.  Later models add one line here.
 _REGISTRY: dict[str, str] = {
     "rigid-wheel": "shimmy_fmu.equations.rigid_wheel",
+    "delay-tyre": "shimmy_fmu.equations.delay_tyre",
 }
 
 

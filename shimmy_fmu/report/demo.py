@@ -1,0 +1,85 @@
+"""``shimmy-fmu demo``: the main job with defaults.
+
+Writes into the output folder, each file as soon as it is computed:
+
+* ``rigid_wheel_chart.png`` / ``.json``: Figure 2's stability chart (caster length l against
+  towing speed v) of the rigid wheel with torsional damping at the king pin;
+* ``rigid_wheel_hopf.json``: the Hopf point at the critical caster length (Eq. 3) without damping,
+  with its first Lyapunov coefficient (subcritical, as the paper says);
+* further sections for every other model that is installed (see :data:`SECTIONS`);
+* ``summary.txt``: a short text summary of everything above.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Callable
+
+from shimmy_fmu.analysis import hopf_normal_form, stability_boundaries, stability_chart
+from shimmy_fmu.analysis.results import jsonable
+from shimmy_fmu.equations import get_model
+
+from .plots import plot_chart
+
+
+def _units(model) -> dict[str, str]:
+    u = {n: p.unit for n, p in model.parameters.items()}
+    u.update({n: a.unit for n, a in model.aliases.items()})
+    return u
+
+
+def _write_json(path: Path, data) -> Path:
+    path.write_text(json.dumps(jsonable(data), indent=2))
+    return path
+
+
+def rigid_wheel_section(out: Path, say: Callable[[str], None]) -> list[Path]:
+    """Figure 2 (rigid wheel): chart over (v, l) with damping, and the undamped Hopf point."""
+    model = get_model("rigid-wheel")
+    files = []
+    damped = {"d_psi": 0.1}
+    chart = stability_chart(model, ("v", 0.1, 10.0, 120), ("l", 0.01, 0.3, 120), damped)
+    files.append(_write_json(out / "rigid_wheel_chart.json", chart.to_dict()))
+    plot_chart(chart, out / "rigid_wheel_chart.png", units=_units(model),
+               title="rigid-wheel: straight rolling, torsional damping d_psi = 0.1 N m s/rad (Fig. 2)")
+    files.append(out / "rigid_wheel_chart.png")
+    vals = model.resolve({})
+    l_cr = vals["R"] * math.sqrt(1.5 * vals["m_w"] / vals["m_c"])
+    bnd = stability_boundaries(model, "l", 0.2 * l_cr, 3 * l_cr)
+    hopf = hopf_normal_form(model, "l", l_cr)
+    files.append(_write_json(out / "rigid_wheel_hopf.json", {"boundary": bnd.to_dict(), "hopf": hopf.to_dict()}))
+    say(f"rigid-wheel (Sec. 3): critical caster length l_cr = {hopf.value:.10g} m "
+        f"(Eq. 3, R*sqrt(3 m_w/(2 m_c)) = {l_cr:.10g} m), shimmy frequency {hopf.omega:.6g} rad/s; "
+        f"l1 = {hopf.l1:.4g} -> {hopf.criticality}; unstable cycle for l {hopf.cycle_side} l_cr with "
+        f"psi amplitude ~ {hopf.amplitude_coefficient:.4g} sqrt(|l - l_cr|)")
+    stable = int((chart.unstable_count == 0).sum())
+    say(f"  chart over v in [0.1, 10] m/s, l in [0.01, 0.3] m with d_psi = 0.1: {stable} of "
+        f"{chart.unstable_count.size} grid points stable")
+    return files
+
+
+#: (model name, section function); a section runs only if its model is registered
+SECTIONS: list[tuple[str, Callable[[Path, Callable[[str], None]], list[Path]]]] = [
+    ("rigid-wheel", rigid_wheel_section),
+]
+
+
+def run_demo(out: Path) -> list[Path]:
+    """Run every section into ``out`` and write ``summary.txt``; return the files written."""
+    from shimmy_fmu.equations import model_names
+    out.mkdir(parents=True, exist_ok=True)
+    lines: list[str] = ["shimmy-fmu demo (Stépán 1998, Delay, nonlinear oscillations and shimmying wheels)", ""]
+    summary = out / "summary.txt"
+
+    def say(text: str) -> None:
+        lines.append(text)
+        summary.write_text("\n".join(lines) + "\n")  # written as we go
+
+    files: list[Path] = []
+    for name, section in SECTIONS:
+        if name in model_names():
+            files += section(out, say)
+    say("")
+    return files + [summary]
