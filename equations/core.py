@@ -398,8 +398,8 @@ class Model:
         """``f(x, u, p) -> xdot`` of a mode."""
         m = self.mode(mode)
         return self._fn(("rhs", m.name), lambda: ca.Function(
-            self._ident(m.name, "rhs"), [self.x_sym(m.name), self.u_sym, self.p_sym], [self.rhs_expr(m.name)],
-            ["x", "u", "p"], ["xdot"]))
+            self._ident(m.name, "rhs"), [self.x_sym(m.name), self.u_sym, self.p_sym],
+            [ca.cse(self.rhs_expr(m.name))], ["x", "u", "p"], ["xdot"]))
 
     def jacobian_function(self, mode: str | None = None) -> ca.Function:
         """``J(x, u, p) -> df/dx`` (exact, by CasADi AD)."""
@@ -408,7 +408,7 @@ class Model:
         def build():
             x = self.x_sym(m.name)
             return ca.Function(self._ident(m.name, "jac"), [x, self.u_sym, self.p_sym],
-                               [ca.jacobian(self.rhs_expr(m.name), x)], ["x", "u", "p"], ["J"])
+                               [ca.cse(ca.jacobian(self.rhs_expr(m.name), x))], ["x", "u", "p"], ["J"])
         return self._fn(("jac", m.name), build)
 
     def parameter_jacobian_function(self, name: str, mode: str | None = None) -> ca.Function:

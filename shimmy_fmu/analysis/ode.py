@@ -242,13 +242,26 @@ def stability_boundaries(model: Model, vary: str, lo: float, hi: float, params=N
 
 
 def _grid_values(model: Model, params, x, y):
+    """Parameter vectors of every grid point (columns, y-major).  Physical axes are filled in
+    vectorised form after checking their bounds; alias axes are resolved point by point."""
     xs = np.linspace(float(x[1]), float(x[2]), int(x[3]))
     ys = np.linspace(float(y[1]), float(y[2]), int(y[3]))
+    params = dict(params or {})
+    if x[0] in model.parameters and y[0] in model.parameters:
+        for name, vals in ((x[0], xs), (y[0], ys)):
+            for v in (vals[0], vals[-1]):       # bounds are intervals: the ends decide
+                model.resolve({**params, name: v})
+        base = model.p_vector(model.resolve({k: v for k, v in params.items() if k not in (x[0], y[0])}))
+        P = np.tile(base[:, None], (1, len(ys) * len(xs)))
+        names = list(model.parameters)
+        P[names.index(x[0])] = np.tile(xs, len(ys))
+        P[names.index(y[0])] = np.repeat(ys, len(xs))
+        return xs, ys, P
     P = np.empty((len(model.parameters), len(ys) * len(xs)))
     k = 0
     for yv in ys:
         for xv in xs:
-            P[:, k] = model.p_vector(model.resolve({**dict(params or {}), x[0]: xv, y[0]: yv}))
+            P[:, k] = model.p_vector(model.resolve({**params, x[0]: xv, y[0]: yv}))
             k += 1
     return xs, ys, P
 

@@ -1,0 +1,512 @@
+r"""Linear scalar retarded DDEs with a polynomial distributed kernel: characteristic function,
+pseudospectral spectrum, Newton polish and Stépán's root counting.
+
+The equation (dimensionless time, ``′ = d/dt``)::
+
+    m2 ψ″(t) + m1 ψ′(t) + m0 ψ(t) = ∫_{−τ}^{0} g(θ) ψ(t+θ) dθ + Σ_i b_i ψ(t − τ_i),
+    g(θ) = Σ_j kernel[j] θ^j,
+
+is retarded when m2 > 0 (second order) or m2 = 0, m1 > 0 (first order).  The discrete delay terms
+(b_i, τ_i) are the hook for models with point delays (e.g. x′ = −x(t − τ): m2 = 0, m1 = 1, m0 = 0,
+b = −1).
+
+Characteristic function
+-----------------------
+With ψ = e^{λt}::
+
+    D(λ) = m2 λ² + m1 λ + m0 − Σ_j kernel[j] M_j(λ) − Σ_i b_i e^{−λτ_i},
+    M_j(λ) = ∫_{−τ}^{0} θ^j e^{λθ} dθ.
+
+Integrating by parts, M_0 = (1 − e^{−λτ})/λ and M_j = −(−τ)^j e^{−λτ}/λ − (j/λ) M_{j−1} (j ≥ 1);
+for |λτ| < 2 the series M_j = Σ_n λ^n/n! · (−1)^{j+n} τ^{j+n+1}/(j+n+1) avoids the cancellation.
+D′(λ) = 2 m2 λ + m1 − Σ_j kernel[j] M_{j+1}(λ) + Σ_i b_i τ_i e^{−λτ_i}.
+
+Pseudospectral spectrum (Breda, Maset, Vermiglio)
+-------------------------------------------------
+The first-order form y = (ψ, ψ′) has the infinitesimal generator 𝒜u = u′ on C([−τ_max, 0], R²)
+with the domain condition u′(0) = A0 u(0) + ∫ K(θ) u(θ) dθ + Σ B_i u(−τ_i).  Collocating u on the
+Chebyshev extremal nodes θ_k = (τ_max/2)(cos(kπ/N) − 1), k = 0..N, gives a 2(N+1) matrix: rows
+k ≥ 1 are the Chebyshev differentiation matrix, row 0 the domain condition, with the kernel
+integral by Clenshaw–Curtis weights on the same nodes (exact for the interpolant) and point
+delays by barycentric interpolation.  Its eigenvalues converge spectrally to the rightmost
+characteristic roots; each is then Newton-polished on the closed-form D and reported with its
+residual |D(λ)|.  N starts at ≈ ω_max τ/2 + 10 (ω_max the natural-frequency bound below) and is
+doubled until the requested rightmost roots are all *resolved* (the collocation eigenvalue lies
+within 1e-7 (1 + |λ|) of its polished root, and no unresolved eigenvalue lies to their right).
+
+Root counting (Stépán, Retarded Dynamical Systems, 1989, Thm 2.19)
+-------------------------------------------------------------------
+For m2 > 0 let R(ω) = Re D(iω), S(ω) = Im D(iω).  By the argument principle on the right half
+plane, Δ_{ω∈[0,∞)} arg D(iω) = π (n/2 − N_u) with n = 2 (the exponential terms are dominated by
+m2 λ² there).  Following the curve D(iω) from ω = 0 (on the real axis, sign R(0)) to ω → ∞
+(argument → π) through its crossings of the imaginary axis (the positive zeros ρ of R) gives, in
+the form we use and verified against the spectrum on grids,
+
+    N_u = [R(0) < 0] + 2 Σ_{ρ: S(ρ) < 0} ε(ρ),   ε = +1 where R decreases through ρ, −1 where it increases.
+
+For R(0) > 0 the zeros alternate decreasing/increasing from the smallest one, and this is exactly
+Stépán's n/2 − Σ_k (−1)^{k−1} sgn S(ρ_k) with ρ1 ≥ ρ2 ≥ … (n = 2).  The form above is robust:
+two zeros of R missed inside one sampling interval cancel unless S changes sign between them,
+which only happens next to a boundary (D(iω) ≈ 0).
+
+Zeros of R are confined to a window: |m0 − m2 ω²| = |Re K(iω)| ≤ B(ω) with
+B(ω) = min(B0, B1/ω) + Σ|b_i|, B0 = ∫|g| ≤ Σ|kernel_j| τ^{j+1}/(j+1) and, integrating by parts,
+B1 = |g(0)| + |g(−τ)| + ∫|g′|.  The window is O(1/τ) wide even when 1/√m2 is large, so a few
+dozen samples per point suffice; all points of a chart are processed as arrays.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from shimmy_fmu.errors import AnalysisError, ParameterError
+
+
+@dataclass
+class LinearDDE:
+    """Coefficients of ``m2 ψ″ + m1 ψ′ + m0 ψ = ∫_{−tau}^0 Σ_j kernel[j] θ^j ψ(t+θ) dθ + Σ b ψ(t−τ_b)``.
+
+    ``delays`` is a tuple of ``(b, tau_b)`` pairs (discrete delay terms on the right-hand side).
+    """
+
+    m2: float
+    m1: float
+    m0: float
+    tau: float
+    kernel: np.ndarray
+    delays: tuple = field(default_factory=tuple)
+
+    def __post_init__(self):
+        self.kernel = np.atleast_1d(np.asarray(self.kernel, dtype=float))
+        self.delays = tuple((float(b), float(t)) for b, t in self.delays)
+        bad = []
+        if not all(math.isfinite(x) for x in (self.m2, self.m1, self.m0, self.tau)) or not np.all(
+                np.isfinite(self.kernel)):
+            bad.append(f"coefficients must be finite (m2={self.m2}, m1={self.m1}, m0={self.m0}, tau={self.tau}, "
+                       f"kernel={list(self.kernel)})")
+        if self.m2 < 0 or (self.m2 == 0 and self.m1 <= 0):
+            bad.append(f"the DDE must be retarded: m2 > 0, or m2 = 0 and m1 > 0 (got m2={self.m2}, m1={self.m1})")
+        if self.tau < 0 or any(t < 0 for _, t in self.delays):
+            bad.append(f"delays must be >= 0 (tau={self.tau}, discrete {list(self.delays)})")
+        if bad:
+            raise ParameterError("linear DDE: " + "; ".join(bad))
+
+    @property
+    def order(self) -> int:
+        return 2 if self.m2 > 0 else 1
+
+    @property
+    def tau_max(self) -> float:
+        return max([self.tau] + [t for _, t in self.delays])
+
+    # -- characteristic function --------------------------------------------------------
+    def D(self, lam):
+        """D(λ) (vectorised over λ)."""
+        lam = np.asarray(lam, dtype=complex)
+        M = moments(lam, self.tau, len(self.kernel) - 1)
+        out = self.m2 * lam * lam + self.m1 * lam + self.m0 - np.tensordot(self.kernel, M, axes=(0, 0))
+        for b, t in self.delays:
+            out = out - b * np.exp(-lam * t)
+        return out
+
+    def dD(self, lam):
+        """D′(λ) (vectorised over λ)."""
+        lam = np.asarray(lam, dtype=complex)
+        M = moments(lam, self.tau, len(self.kernel))
+        out = 2 * self.m2 * lam + self.m1 - np.tensordot(self.kernel, M[1:], axes=(0, 0))
+        for b, t in self.delays:
+            out = out + b * t * np.exp(-lam * t)
+        return out
+
+    def freq_bound(self) -> float:
+        """An upper bound of the frequencies where Re D(iω) can vanish (m2 > 0), else of |λ| scale."""
+        B0, B1, Bd = (float(np.ravel(x)[0]) for x in self.kernel_bounds())
+        if self.m2 > 0:
+            return math.sqrt((abs(self.m0) + B0 + Bd) / self.m2)
+        return (abs(self.m0) + B0 + Bd) / self.m1
+
+    def kernel_bounds(self) -> tuple[float, float, float]:
+        """(B0, B1, Bd): |K(iω)| <= min(B0, B1/ω) for the kernel term, Bd = Σ|b_i|."""
+        return _kernel_bounds(self.kernel[None, :], np.array([self.tau]), np.array([sum(abs(b) for b, _ in self.delays)]))
+
+
+def moments(lam, tau: float, jmax: int) -> np.ndarray:
+    """M_j(λ) = ∫_{−τ}^0 θ^j e^{λθ} dθ for j = 0..jmax, shape (jmax+1,) + λ.shape."""
+    lam = np.asarray(lam, dtype=complex)
+    out = np.empty((jmax + 1,) + lam.shape, dtype=complex)
+    z = lam * tau
+    small = np.abs(z) < 2.0
+    big = ~small
+    if np.any(big):
+        lb = lam[big]
+        e = np.exp(-lb * tau)
+        m = (1 - e) / lb
+        out[0][big] = m
+        for j in range(1, jmax + 1):
+            m = -((-tau) ** j) * e / lb - (j / lb) * m
+            out[j][big] = m
+    if np.any(small):
+        ls = lam[small]
+        for j in range(jmax + 1):
+            # sum_n lam^n/n! (-1)^(j+n) tau^(j+n+1)/(j+n+1); |lam tau| < 2 -> 40 terms reach 1e-17
+            acc = np.zeros(ls.shape, dtype=complex)
+            term = np.ones(ls.shape, dtype=complex)  # lam^n / n! * (-tau)^n
+            for n in range(40):
+                acc = acc + term * ((-1) ** j) * tau ** (j + 1) / (j + n + 1)
+                term = term * (-ls * tau) / (n + 1)
+            out[j][small] = acc
+    return out
+
+
+def _kernel_bounds(kernel: np.ndarray, tau: np.ndarray, bd: np.ndarray):
+    """Vectorised (B0, B1, Bd) for kernels of shape (P, J)."""
+    J = kernel.shape[1]
+    j = np.arange(J)
+    tj = tau[:, None] ** j[None, :]
+    B0 = np.sum(np.abs(kernel) * tj * tau[:, None] / (j + 1), axis=1)
+    g0 = np.abs(kernel[:, 0]) if J else np.zeros(len(tau))
+    gt = np.abs(np.sum(kernel * ((-1.0) ** j) * tj, axis=1))
+    dg = np.sum(np.abs(kernel[:, 1:]) * tj[:, 1:], axis=1) if J > 1 else np.zeros(len(tau))
+    return B0, g0 + gt + dg, bd
+
+
+# -- pseudospectral discretisation -----------------------------------------------------------
+
+def _cheb(N: int):
+    """Chebyshev extremal nodes x_k = cos(kπ/N) and the differentiation matrix (Trefethen)."""
+    x = np.cos(np.pi * np.arange(N + 1) / N)
+    c = np.ones(N + 1)
+    c[0] = c[-1] = 2.0
+    c *= (-1.0) ** np.arange(N + 1)
+    X = x[:, None] - x[None, :]
+    Dm = np.outer(c, 1.0 / c) / (X + np.eye(N + 1))
+    Dm -= np.diag(Dm.sum(axis=1))
+    return x, Dm
+
+
+def _clencurt(N: int) -> np.ndarray:
+    """Clenshaw–Curtis weights for the nodes cos(kπ/N) on [−1, 1] (Trefethen, Spectral Methods)."""
+    theta = np.pi * np.arange(N + 1) / N
+    w = np.zeros(N + 1)
+    v = np.ones(N - 1)
+    ii = np.arange(1, N)
+    if N % 2 == 0:
+        w[0] = w[N] = 1.0 / (N * N - 1)
+        for k in range(1, N // 2):
+            v -= 2 * np.cos(2 * k * theta[ii]) / (4 * k * k - 1)
+        v -= np.cos(N * theta[ii]) / (N * N - 1)
+    else:
+        w[0] = w[N] = 1.0 / (N * N)
+        for k in range(1, (N - 1) // 2 + 1):
+            v -= 2 * np.cos(2 * k * theta[ii]) / (4 * k * k - 1)
+    w[ii] = 2 * v / N
+    return w
+
+
+def _bary_row(x: np.ndarray, xi: float) -> np.ndarray:
+    """Row of barycentric interpolation weights at xi for Chebyshev extremal nodes x."""
+    N = len(x) - 1
+    wb = (-1.0) ** np.arange(N + 1)
+    wb[0] *= 0.5
+    wb[-1] *= 0.5
+    d = xi - x
+    hit = np.where(np.abs(d) < 1e-15)[0]
+    row = np.zeros(N + 1)
+    if len(hit):
+        row[hit[0]] = 1.0
+        return row
+    t = wb / d
+    return t / t.sum()
+
+
+def ps_matrix(dde: LinearDDE, N: int) -> np.ndarray:
+    """The pseudospectral approximation of the infinitesimal generator, size order·(N+1)."""
+    tm = dde.tau_max
+    if tm <= 0:
+        raise ParameterError("linear DDE: no delay (tau = 0 and no discrete delays); use an ODE eigenvalue solver")
+    x, Dx = _cheb(N)
+    theta = tm * (x - 1) / 2
+    Dth = (2 / tm) * Dx
+    # kernel on [-tau, 0] only: Clenshaw–Curtis on the sub-interval needs the interpolant there;
+    # with tau == tau_max (the usual case) the nodes coincide
+    if dde.tau > 0 and abs(dde.tau - tm) > 1e-14 * tm:
+        # interpolate the collocation polynomial to CC nodes of [-tau, 0]
+        xs, _ = _cheb(N)
+        ths = dde.tau * (xs - 1) / 2
+        ws = _clencurt(N) * dde.tau / 2
+        P = np.array([_bary_row(x, 2 * t / tm + 1) for t in ths])
+        gk = np.polyval(dde.kernel[::-1], ths)
+        kw = (ws * gk) @ P
+    elif dde.tau > 0:
+        w = _clencurt(N) * tm / 2
+        kw = w * np.polyval(dde.kernel[::-1], theta)
+    else:
+        kw = np.zeros(N + 1)
+    dw = np.zeros(N + 1)
+    for b, t in dde.delays:
+        dw += b * _bary_row(x, 1 - 2 * t / tm)
+    n1 = N + 1
+    if dde.order == 2:
+        A = np.zeros((2 * n1, 2 * n1))
+        A[1:n1, 0:n1] = Dth[1:, :]
+        A[n1 + 1:, n1:] = Dth[1:, :]
+        A[0, n1] = 1.0                                   # psi(0)' = psi'(0)
+        A[n1, 0] = -dde.m0 / dde.m2
+        A[n1, n1] = -dde.m1 / dde.m2
+        A[n1, 0:n1] += (kw + dw) / dde.m2
+        return A
+    A = np.zeros((n1, n1))
+    A[1:, :] = Dth[1:, :]
+    A[0, 0] = -dde.m0 / dde.m1
+    A[0, :] += (kw + dw) / dde.m1
+    return A
+
+
+def newton_polish(dde: LinearDDE, lam0, maxit: int = 40):
+    """Newton on D from each λ0; returns (λ, |D(λ)|, converged) arrays."""
+    lam = np.array(lam0, dtype=complex, ndmin=1)
+    conv = np.zeros(lam.shape, dtype=bool)
+    for _ in range(maxit):
+        d = dde.D(lam)
+        dd = dde.dD(lam)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = np.where(conv, 0, d / dd)
+        step = np.where(np.isfinite(step), step, 0)
+        lam = lam - step
+        conv |= np.abs(step) <= 4e-16 * (1 + np.abs(lam))
+        if np.all(conv):
+            break
+    res = np.abs(dde.D(lam))
+    return lam, res, conv
+
+
+@dataclass
+class Spectrum:
+    """Rightmost characteristic roots (polished), their residuals |D|, and the discretisation size."""
+
+    roots: np.ndarray
+    residuals: np.ndarray
+    N: int
+    raw: np.ndarray
+    converged: bool
+    history: list
+
+
+def spectrum(dde: LinearDDE, n_roots: int = 10, N: int | None = None, N_max: int = 640,
+             resolve_tol: float = 1e-7) -> Spectrum:
+    """The ``n_roots`` rightmost characteristic roots of ``dde``.
+
+    Args:
+        dde: the linear DDE.
+        n_roots: how many rightmost roots (conjugates counted separately) must be resolved.
+        N: fixed collocation degree (no adaptation) if given.
+        N_max: largest degree tried by the doubling.
+        resolve_tol: a collocation eigenvalue is resolved when it lies within
+            ``resolve_tol·(1+|λ|)`` of its Newton-polished root.
+
+    Returns:
+        :class:`Spectrum` (roots sorted rightmost first, each conjugate pair as two entries).
+    """
+    if N is None:
+        N = int(math.ceil(dde.freq_bound() * dde.tau_max / 2)) + 16
+        N = max(N, 16)
+        adapt = True
+    else:
+        adapt = False
+    history = []
+    while True:
+        ev = np.linalg.eigvals(ps_matrix(dde, N))
+        ev = ev[np.isfinite(ev)]
+        order = np.argsort(-ev.real)
+        ev = ev[order]
+        # polish a generous candidate set: the rightmost 3*n_roots + 8
+        cand = ev[: 3 * n_roots + 8]
+        pol, res, conv = newton_polish(dde, cand)
+        ok = conv & (np.abs(pol - cand) <= resolve_tol * (1 + np.abs(cand)))
+        # resolved roots, deduplicated; the rightmost n_roots of them must not have an unresolved
+        # collocation eigenvalue to their right
+        roots, resid = _dedup(pol[ok], res[ok])
+        if len(roots):
+            srt = np.lexsort((-roots.imag, -roots.real))
+            roots, resid = roots[srt], resid[srt]
+        k = min(n_roots, len(roots))
+        thresh = roots[k - 1].real if k else np.inf
+        unresolved_right = np.any(~ok & (cand.real > thresh + 1e-9 * (1 + abs(thresh))))
+        good = k >= min(n_roots, len(ev)) and not unresolved_right
+        history.append({"N": N, "resolved": int(ok.sum()), "rightmost": complex(roots[0]) if len(roots) else None})
+        if good or not adapt or 2 * N > N_max:
+            return Spectrum(roots[:max(k, n_roots)], resid[:max(k, n_roots)], N, ev, bool(good), history)
+        N *= 2
+
+
+def _dedup(lam: np.ndarray, res: np.ndarray, tol: float = 1e-9):
+    keep_l, keep_r = [], []
+    for z, r in zip(lam, res):
+        if all(abs(z - w) > tol * (1 + abs(z)) for w in keep_l):
+            keep_l.append(z)
+            keep_r.append(r)
+    return np.array(keep_l, dtype=complex), np.array(keep_r, dtype=float)
+
+
+# -- vectorised root counting ------------------------------------------------------------------
+
+def _Dvec(omega: np.ndarray, m2, m1, m0, tau, kernel, delays_b, delays_t):
+    """D(iω) for arrays: omega (P, M); coefficients (P,) / kernel (P, J); delays (P, nd)."""
+    lam = 1j * omega
+    J = kernel.shape[1]
+    t = tau[:, None]
+    e = np.exp(-lam * t)
+    # moments by recursion (ω >= some floor away from 0 is guaranteed by the caller for the
+    # recursion branch; small |ωτ| uses the series)
+    z = omega * t
+    out = m0[:, None] - m2[:, None] * omega ** 2 + 1j * m1[:, None] * omega
+    small = np.abs(z) < 2.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        Mj = (1 - e) / lam
+        acc = kernel[:, 0:1] * Mj
+        for j in range(1, J):
+            Mj = -((-t) ** j) * e / lam - (j / lam) * Mj
+            acc = acc + kernel[:, j:j + 1] * Mj
+    if np.any(small):
+        idx = np.nonzero(small)
+        ls = lam[idx]
+        ts = np.broadcast_to(t, lam.shape)[idx]
+        ks = kernel[idx[0]]
+        sacc = np.zeros(ls.shape, dtype=complex)
+        for j in range(J):
+            mj = np.zeros(ls.shape, dtype=complex)
+            term = np.ones(ls.shape, dtype=complex)
+            for n in range(40):
+                mj = mj + term * ((-1) ** j) * ts ** (j + 1) / (j + n + 1)
+                term = term * (-ls * ts) / (n + 1)
+            sacc = sacc + ks[:, j] * mj
+        acc[idx] = sacc
+    out = out - acc
+    for i in range(delays_b.shape[1]):
+        out = out - delays_b[:, i:i + 1] * np.exp(-lam * delays_t[:, i:i + 1])
+    return out
+
+
+def count_unstable(m2, m1, m0, tau, kernel, delays_b=None, delays_t=None, *, samples_per_unit: float = 6.0,
+                   min_samples: int = 24, chunk: int = 20000):
+    """Number of characteristic roots with Re λ > 0 by Stépán's formula (module docstring), vectorised.
+
+    Args:
+        m2, m1, m0, tau: arrays (P,) (m2 > 0 required).
+        kernel: array (P, J) of kernel polynomial coefficients.
+        delays_b, delays_t: arrays (P, nd) of discrete delay coefficients and delays (optional).
+        samples_per_unit: samples of ω per unit of ω·τ inside each point's window.
+        min_samples: fewest samples per point.
+        chunk: points processed at once (memory).
+
+    Returns:
+        (counts (P,) int, margin (P,) float): margin is min |S(ρ)| / scale over the zeros ρ, small
+        near a boundary (the count there is the limit from one side).
+
+    Raises:
+        AnalysisError: if some m2 <= 0 (the formula here is for second-order equations).
+    """
+    m2, m1, m0, tau = (np.atleast_1d(np.asarray(a, dtype=float)) for a in (m2, m1, m0, tau))
+    P = len(m2)
+    kernel = np.asarray(kernel, dtype=float).reshape(P, -1)
+    if delays_b is None:
+        delays_b = np.zeros((P, 0))
+        delays_t = np.zeros((P, 0))
+    delays_b = np.asarray(delays_b, dtype=float).reshape(P, -1)
+    delays_t = np.asarray(delays_t, dtype=float).reshape(P, -1)
+    if np.any(m2 <= 0):
+        raise AnalysisError("root counting by Stépán's formula is implemented for second-order DDEs (m2 > 0); "
+                            "use method='spectrum'")
+    counts = np.empty(P, dtype=int)
+    margin = np.empty(P)
+    for s in range(0, P, chunk):
+        sl = slice(s, min(P, s + chunk))
+        counts[sl], margin[sl] = _count_chunk(m2[sl], m1[sl], m0[sl], tau[sl], kernel[sl], delays_b[sl],
+                                              delays_t[sl], samples_per_unit, min_samples)
+    return counts, margin
+
+
+def _window(m2, m0, B0, B1, Bd):
+    """[lo, hi] containing every positive zero of R (module docstring)."""
+    P = len(m2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ws = np.where(B0 > 0, B1 / np.where(B0 > 0, B0, 1), 0.0)
+
+    def Bt(w):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.minimum(B0, np.where(w > 0, B1 / w, np.inf)) + Bd
+
+    # hi: unique root of m2 w^2 - m0 - Bt(w) (increasing)
+    hi = np.sqrt(np.maximum(m0 + B0 + Bd, 0) / m2) + 1e-12
+    lo_b = np.zeros(P)
+    for _ in range(60):
+        mid = 0.5 * (lo_b + hi)
+        f = m2 * mid ** 2 - m0 - Bt(mid)
+        hi = np.where(f > 0, mid, hi)
+        lo_b = np.where(f > 0, lo_b, mid)
+    hi = hi * (1 + 1e-9) + 1e-12
+    # lo: first zero of g(w) = m0 - m2 w^2 - Bt(w): decreasing on [0, ws], concave after
+    gws = m0 - m2 * ws ** 2 - B0 - Bd
+    lo_a = np.sqrt(np.maximum(m0 - B0 - Bd, 0) / m2)
+    a = ws.copy()
+    b = hi.copy()
+    for _ in range(60):
+        mid = 0.5 * (a + b)
+        g = m0 - m2 * mid ** 2 - Bt(mid)
+        a = np.where(g > 0, mid, a)
+        b = np.where(g > 0, b, mid)
+    lo = np.where(gws > 0, a, np.minimum(lo_a, ws))
+    return np.maximum(lo * (1 - 1e-9), 0.0), hi
+
+
+def _count_chunk(m2, m1, m0, tau, kernel, db, dt, spu, min_samples):
+    P = len(m2)
+    B0, B1, _ = _kernel_bounds(kernel, tau, np.zeros(P))
+    Bd = np.sum(np.abs(db), axis=1)
+    lo, hi = _window(m2, m0, B0, B1, Bd)
+    R0 = m0 - np.sum(kernel * ((-1.0) ** np.arange(kernel.shape[1])) * tau[:, None] ** (
+        np.arange(kernel.shape[1]) + 1) / (np.arange(kernel.shape[1]) + 1), axis=1) - np.sum(db, axis=1)
+    tmax = np.maximum(tau, np.max(dt, axis=1) if dt.shape[1] else 0)
+    width = (hi - lo) * np.maximum(tmax, 1e-300)
+    M = int(max(min_samples, math.ceil(float(np.max(width)) * spu) + 2))
+    u = np.linspace(0.0, 1.0, M)
+    om = lo[:, None] + (hi - lo)[:, None] * u[None, :]
+    om[:, 0] = np.maximum(om[:, 0], 1e-300)
+    Dv = _Dvec(om, m2, m1, m0, tau, kernel, db, dt)
+    R = Dv.real
+    sg = np.sign(R)
+    ch = sg[:, :-1] * sg[:, 1:] < 0
+    zero_hit = sg[:, 1:-1] == 0  # exact zeros at samples: treat via neighbours
+    counts = (R0 < 0).astype(int)
+    margin = np.full(P, np.inf)
+    pi, ki = np.nonzero(ch)
+    if len(pi):
+        # refine each bracket by a few regula falsi (Illinois) steps on the exact R
+        a = om[pi, ki].copy()
+        b = om[pi, ki + 1].copy()
+        fa = R[pi, ki].copy()
+        fb = R[pi, ki + 1].copy()
+        sub = (m2[pi], m1[pi], m0[pi], tau[pi], kernel[pi], db[pi], dt[pi])
+        for _ in range(6):
+            c = b - fb * (b - a) / (fb - fa)
+            fc = _Dvec(c[:, None], *sub)[:, 0].real
+            left = np.sign(fc) == np.sign(fa)
+            a = np.where(left, c, a)
+            fa = np.where(left, fc, fa)
+            b = np.where(left, b, c)
+            fb = np.where(left, fb, fc)
+        rho = b - fb * (b - a) / (fb - fa)
+        rho = np.where(np.isfinite(rho), rho, 0.5 * (a + b))
+        Sr = _Dvec(rho[:, None], *sub)[:, 0].imag
+        decreasing = R[pi, ki] > 0
+        eps = np.where(decreasing, 1, -1)
+        contrib = np.where(Sr < 0, 2 * eps, 0)
+        np.add.at(counts, pi, contrib)
+        scale = np.abs(m0[pi]) + B0[pi] + Bd[pi] + np.abs(m1[pi]) * rho
+        np.minimum.at(margin, pi, np.abs(Sr) / np.maximum(scale, 1e-300))
+    if np.any(zero_hit):
+        margin[np.any(zero_hit, axis=1)] = 0.0
+    return counts, margin

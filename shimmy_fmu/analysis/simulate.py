@@ -1,0 +1,647 @@
+r"""Time simulation of a declared model: generic ODEs and the rolling/sliding hybrid wheel.
+
+:func:`simulate` integrates a model with the numpy-only Dormand–Prince 5(4) integrator of
+:mod:`shimmy_fmu.runtime.integrator` (the same code the FMUs run), sampling the dense output on a
+grid.  Models of kind ``"dde"`` are delegated to :func:`shimmy_fmu.analysis.dde_simulate.simulate`.
+
+**Generic ODE.**  One mode (the default or ``options["mode"]``) is integrated.  If that mode has
+switching functions and no transition rule is known for the model, the run stops at the first
+zero of one of them and says so in ``status``.
+
+**Rolling/sliding hybrid** (models with a ``rolling`` mode whose switching functions are
+``stick_margin`` and ``cos_psi`` and a ``sliding`` mode with ``slip_speed`` and aux ``v_Px``,
+``v_Py``, e.g. ``rigid-wheel``; Stépán 1998, Sec. 3):
+
+* *rolling* (Eq. 2) while ``stick_margin`` = μ_s N − |F| >= 0 (condition 4).  At its zero (located
+  as a root, bracket < ``event_tol`` = 1e-12 s) the wheel starts *sliding*; the sliding state is the
+  rolling state plus the rolling aux ``p_dot``, ``phi_dot`` (velocities are continuous; v_P = 0).
+* *the start of sliding from v_P = 0.*  The sliding equations (Eq. 5) contain v_P/|v_P|, undefined at
+  v_P = 0.  Friction enters them linearly, so the contact-point acceleration is affine in the
+  friction direction e: a_P(e) = a_0 + B e with B = −μ_d N J_P M⁻¹ J_Pᵀ (negative definite).  The
+  physical direction is the one consistent with the slip it produces, a_P ∥ e, |a_P| = s > 0:
+  a = (I − B/s)⁻¹ a_0 with |a| = s, a scalar equation with a unique root (a_P is the minimiser of
+  the strictly convex ½ aᵀW⁻¹a + μ_d N |a| − aᵀW⁻¹a_0, W = −B/(μ_d N)), which exists iff the force
+  needed to stay stuck exceeds μ_d N.  a_0 and B are measured from the model's own sliding
+  right-hand side at states with v_P = ε e (ε = 1e-9 m/s, three directions).  The integration then
+  starts after one Euler step of length τ = min(4·slip_tol/s, 1e-6 s) with that friction direction
+  (local error O(τ²)|ẍ| ≲ 1e-14 for the wheel), where |v_P| ≈ 4·slip_tol is well defined.
+* *back to rolling.*  In sliding the event is |v_P| = ``slip_tol`` (default 1e-8 m/s) falling; from
+  there v_P is extrapolated linearly to its minimum (t* = t_A − v_P·a_P/|a_P|², one Euler step of
+  length ≈ slip_tol/|a_P| ≈ 1e-9 s, so t* is the zero of the slip to ~1e-12 s).  At t* the rolling
+  state (ψ, Ω, p) is formed and the force needed for rolling is evaluated: if ``stick_margin`` >= 0
+  (|F| <= μ_s N) the wheel rolls on; otherwise the slip merely reverses (reported as event
+  ``slip_reversal``, sliding → sliding) and sliding restarts from v_P = 0 as above.
+* *chattering guard (documented rule).*  If ``chatter_count`` (default 20) consecutive switches each
+  follow the previous one within ``chatter_dt`` (default 1e-6 s), the run stops with a status
+  naming the time: the trajectory grazes the stick/slip boundary (a Zeno accumulation) and the
+  hybrid model cannot continue meaningfully there.
+* *the singular surface* cos ψ = 0 of the rolling equations is an event (|cos ψ| falls to
+  ``singular_tol``, default 1e-6); the run stops there and the status says so (the real wheel does
+  not roll there; it slides first if μ_s is finite and switching is on).
+
+Samples: on the grid ``dt_out``; at each event the state is sampled twice (old and new mode,
+same time), as in Modelica result files.  A state not active in the current mode is taken from
+the mode's aux expression of the same name if there is one (rolling: ``p_dot``, ``phi_dot``),
+NaN otherwise.  Outputs: every aux and switching expression of the modes (NaN where a mode lacks
+it) and the declared outputs (default mode only, NaN elsewhere).
+
+**Energy balance** used by the tests (derived here, not in the model): with T, U the kinetic and
+potential energies, the work–energy theorem for the wheel + caster reads
+d(T+U)/dt = P_tow − d_psi Ω² − d_p ṗ (ṗ − ẏ_v) − s (p − y_v) ẏ_v + F·v_P, where F·v_P is the aux
+``friction_power`` in sliding (0 in rolling: v_P = 0).  P_tow is the power of the force the vehicle
+exerts on the king pin along ξ (it keeps ξ_A = v t).  The ξ-momentum balance of the two bodies,
+with ξ_G = v t − (l/2) cos ψ and ξ_C = v t − l cos ψ, gives
+
+    F_tow,ξ + F_ξ = m_c ξ̈_G + m_w ξ̈_C = (m_c/2 + m_w) l (Ω² cos ψ + Ω̇ sin ψ),
+    F_ξ = F_x cos ψ − F_y sin ψ  (the ground force at P in ground axes),
+
+so P_tow = v [(m_c/2 + m_w) l (Ω² cos ψ + Ω̇ sin ψ) − F_x cos ψ + F_y sin ψ].
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import Any, Callable, Mapping
+
+import casadi as ca
+import numpy as np
+
+from shimmy_fmu.equations import Model, get_model
+from shimmy_fmu.errors import AnalysisError, ParameterError
+from shimmy_fmu.runtime.integrator import DormandPrince, Event, IntegrationError, locate_root
+
+from .results import SimulationResult
+
+# ------------------------------------------------------------------------------------------------
+# Fast evaluation of CasADi SX functions (a casadi call from Python costs ~100 µs; this ~5 µs)
+# ------------------------------------------------------------------------------------------------
+_UNARY = {
+    "OP_SIN": "_m.sin({0})", "OP_COS": "_m.cos({0})", "OP_TAN": "_m.tan({0})", "OP_EXP": "_m.exp({0})",
+    "OP_LOG": "_m.log({0})", "OP_SQRT": "_m.sqrt({0})", "OP_SQ": "({0}*{0})", "OP_TWICE": "(2.0*{0})",
+    "OP_NEG": "(-{0})", "OP_INV": "(1.0/{0})", "OP_FABS": "abs({0})", "OP_ASIN": "_m.asin({0})",
+    "OP_ACOS": "_m.acos({0})", "OP_ATAN": "_m.atan({0})", "OP_SINH": "_m.sinh({0})", "OP_COSH": "_m.cosh({0})",
+    "OP_TANH": "_m.tanh({0})", "OP_FLOOR": "float(_m.floor({0}))", "OP_CEIL": "float(_m.ceil({0}))",
+    "OP_SIGN": "(({0} > 0) - ({0} < 0) + 0.0)", "OP_NOT": "float(not {0})", "OP_ASSIGN": "{0}",
+    "OP_LOG1P": "_m.log1p({0})", "OP_EXPM1": "_m.expm1({0})", "OP_ERF": "_m.erf({0})",
+}
+_BINARY = {
+    "OP_ADD": "({0}+{1})", "OP_SUB": "({0}-{1})", "OP_MUL": "({0}*{1})", "OP_DIV": "({0}/{1})",
+    "OP_POW": "_m.pow({0},{1})", "OP_CONSTPOW": "_m.pow({0},{1})", "OP_ATAN2": "_m.atan2({0},{1})",
+    "OP_FMIN": "min({0},{1})", "OP_FMAX": "max({0},{1})", "OP_LT": "float({0}<{1})", "OP_LE": "float({0}<={1})",
+    "OP_EQ": "float({0}=={1})", "OP_NE": "float({0}!={1})", "OP_AND": "float(bool({0}) and bool({1}))",
+    "OP_OR": "float(bool({0}) or bool({1}))", "OP_IF_ELSE_ZERO": "({1} if {0} else 0.0)",
+    "OP_COPYSIGN": "_m.copysign({0},{1})", "OP_HYPOT": "_m.hypot({0},{1})", "OP_FMOD": "_m.fmod({0},{1})",
+}
+_OPS = {getattr(ca, k): k for k in dir(ca) if k.startswith("OP_")}
+
+
+def _python_source(fun: ca.Function) -> str | None:
+    lines = [f"def _f({', '.join(f'a{i}' for i in range(fun.n_in()))}):"]
+    outs = []
+    for j in range(fun.n_out()):
+        sp = fun.sparsity_out(j)
+        outs.append(None if sp.is_dense() else sp.find())
+        lines.append(f"    o{j} = [0.0]*{sp.numel()}")
+    for k in range(fun.n_instructions()):
+        op = _OPS.get(fun.instruction_id(k), "?")
+        o, i = fun.instruction_output(k), fun.instruction_input(k)
+        if op == "OP_INPUT":
+            lines.append(f"    w{o[0]} = a{i[0]}[{i[1]}]")
+        elif op == "OP_OUTPUT":
+            idx = o[1] if outs[o[0]] is None else outs[o[0]][o[1]]
+            lines.append(f"    o{o[0]}[{idx}] = w{i[0]}")
+        elif op == "OP_CONST":
+            c = float(fun.instruction_constant(k))
+            lines.append(f"    w{o[0]} = {c!r}" if math.isfinite(c) else f"    w{o[0]} = float('{c}')")
+        elif op in _UNARY:
+            lines.append(f"    w{o[0]} = " + _UNARY[op].format(f"w{i[0]}"))
+        elif op in _BINARY:
+            lines.append(f"    w{o[0]} = " + _BINARY[op].format(f"w{i[0]}", f"w{i[1]}"))
+        else:
+            return None
+    lines.append("    return [" + ", ".join(f"o{j}" for j in range(fun.n_out())) + "]")
+    return "\n".join(lines)
+
+
+def fast_function(fun: ca.Function) -> Callable[..., list]:
+    """A fast Python equivalent of the SX function ``fun`` (dense vector inputs).
+
+    The SX algorithm is translated once into straight-line Python on floats.  Arithmetic exceptions
+    (division by zero, sqrt of a negative number) fall back to CasADi, so inf/NaN results match it.
+
+    Args:
+        fun: a CasADi SX function.
+
+    Returns:
+        ``call(*args) -> list`` of flat lists, one per output (column-major); arguments are sequences
+        of floats.
+    """
+    def via_casadi(*args):
+        res = fun.call([ca.DM(list(a)) if len(a) else ca.DM(0, 1) for a in args])
+        return [np.asarray(r.full(), dtype=float).ravel(order="F").tolist() for r in res]
+
+    src = _python_source(fun) if fun.is_a("SXFunction") else None
+    if src is None:
+        return via_casadi
+    ns: dict = {"_m": math}
+    exec(compile(src, f"<fast {fun.name()}>", "exec"), ns)
+    fast = ns["_f"]
+
+    def call(*args):
+        try:
+            return fast(*args)
+        except (ZeroDivisionError, ValueError, OverflowError):
+            return via_casadi(*args)
+
+    return call
+
+
+# ------------------------------------------------------------------------------------------------
+# numeric functions of one mode
+# ------------------------------------------------------------------------------------------------
+class _ModeFns:
+    """Numeric right-hand side, aux and switching functions of one mode at fixed parameters."""
+
+    def __init__(self, model: Model, mode: str, p: np.ndarray, u_of_t: Callable[[float], list]):
+        self.name = mode
+        self.states = model.state_names(mode)
+        self.aux_names = model.aux_names(mode)
+        self.switch_names = list(model.mode(mode).switching)
+        self._p = p.tolist()
+        self._u = u_of_t
+        self._rhs = fast_function(model.rhs_function(mode))
+        self._aux = fast_function(model.aux_function(mode))
+        x, m = model.x_sym(mode), model.mode(mode)
+        self._sw = {k: fast_function(ca.Function(f"sw_{mode}_{k}", [x, model.u_sym, model.p_sym], [e]))
+                    for k, e in m.switching.items()}
+        self._extra: dict[str, Callable] = {}
+        if "v_Px" in m.aux and "v_Py" in m.aux:
+            vp = ca.vertcat(m.aux["v_Px"], m.aux["v_Py"])
+            self._extra["vP"] = fast_function(ca.Function(f"vP_{mode}", [x, model.u_sym, model.p_sym], [vp]))
+            self._extra["JvP"] = fast_function(ca.Function(f"JvP_{mode}", [x, model.u_sym, model.p_sym],
+                                                           [ca.densify(ca.jacobian(vp, x))]))
+
+    def rhs(self, t: float, x: np.ndarray) -> np.ndarray:
+        return np.array(self._rhs(x.tolist(), self._u(t), self._p)[0])
+
+    def aux(self, t: float, x: np.ndarray) -> np.ndarray:
+        return np.array(self._aux(x.tolist(), self._u(t), self._p)[0])
+
+    def switching(self, name: str, t: float, x: np.ndarray) -> float:
+        return self._sw[name](x.tolist(), self._u(t), self._p)[0][0]
+
+    def vP(self, t: float, x: np.ndarray) -> np.ndarray:
+        return np.array(self._extra["vP"](x.tolist(), self._u(t), self._p)[0])
+
+    def JvP(self, t: float, x: np.ndarray) -> np.ndarray:
+        return np.array(self._extra["JvP"](x.tolist(), self._u(t), self._p)[0]).reshape(len(self.states), 2).T
+
+
+def is_rolling_sliding(model: Model) -> bool:
+    """True if the model has the rolling/sliding contact structure of ``rigid-wheel`` (see module doc)."""
+    m = model.modes
+    if "rolling" not in m or "sliding" not in m:
+        return False
+    r, s = m["rolling"], m["sliding"]
+    return ({"stick_margin", "cos_psi"} <= set(r.switching) and "slip_speed" in s.switching
+            and {"v_Px", "v_Py"} <= set(s.aux) and {"p_dot", "phi_dot"} <= set(r.aux)
+            and set(r.states) <= set(s.states) and {"p_dot", "phi_dot"} <= set(s.states))
+
+
+_OPTION_DEFAULTS: dict[str, Any] = {
+    "dt_out": None, "rtol": 1e-8, "atol": 1e-10, "mode": None, "switching": True, "max_steps": 2_000_000,
+    "slip_tol": 1e-8, "singular_tol": 1e-6, "chatter_count": 20, "chatter_dt": 1e-6, "max_events": 100_000,
+    "event_tol": 1e-12, "event_samples": True, "h_max": math.inf, "t0": 0.0,
+}
+
+
+def _options(options: Mapping[str, Any] | None) -> dict:
+    opts = dict(_OPTION_DEFAULTS)
+    bad = [k for k in (options or {}) if k not in _OPTION_DEFAULTS]
+    if bad:
+        raise ParameterError(f"unknown simulate option '{bad[0]}'; options: {', '.join(_OPTION_DEFAULTS)}")
+    opts.update(options or {})
+    for k in ("rtol", "atol", "slip_tol", "singular_tol", "chatter_dt", "event_tol", "h_max"):
+        v = opts[k]
+        if not (isinstance(v, (int, float)) and v > 0):
+            raise ParameterError(f"simulate option '{k}' = {v!r} must be a number > 0")
+    if opts["dt_out"] is not None and not (isinstance(opts["dt_out"], (int, float)) and opts["dt_out"] > 0):
+        raise ParameterError(f"simulate option 'dt_out' = {opts['dt_out']!r} must be a number > 0")
+    return opts
+
+
+class HybridSimulator:
+    """Integrates a model's modes with mode switching (the engine behind :func:`simulate`).
+
+    Also used directly by :mod:`shimmy_fmu.analysis.chaos` for many short runs without sampling.
+
+    Args:
+        model: the declaration.
+        values: resolved physical parameter values (``model.resolve(...)``).
+        inputs: input values (float) or functions of time, by name.
+        options: as for :func:`simulate` (already validated by ``_options``).
+    """
+
+    def __init__(self, model: Model, values: Mapping[str, float], inputs: Mapping[str, Any] | None,
+                 options: Mapping[str, Any]):
+        self.model = model
+        self.values = dict(values)
+        self.opts = dict(options)
+        inputs = dict(inputs or {})
+        bad = [k for k in inputs if k not in model.inputs]
+        if bad:
+            raise ParameterError(f"'{bad[0]}' is not an input of model {model.name} "
+                                 f"(inputs: {', '.join(model.inputs) or 'none'})")
+        consts = {k: v for k, v in inputs.items() if not callable(v)}
+        funcs = {k: v for k, v in inputs.items() if callable(v)}
+        u0 = model.u_vector(consts).tolist()
+        if funcs:
+            names = list(model.inputs)
+
+            def u_of_t(t, u0=u0, funcs=funcs, names=names):
+                u = list(u0)
+                for k, fn in funcs.items():
+                    u[names.index(k)] = float(fn(t))
+                return u
+        else:
+            def u_of_t(t, u0=u0):
+                return u0
+        self.u_of_t = u_of_t
+        p = model.p_vector(self.values)
+        self.hybrid = bool(self.opts["switching"]) and is_rolling_sliding(model)
+        wanted = list(model.modes) if self.hybrid else [self.opts["mode"] or model.default_mode]
+        self.fns = {m: _ModeFns(model, m, p, u_of_t) for m in wanted}
+        if self.hybrid and self.values.get("mu_d", 0.0) > self.values.get("mu_s", math.inf):
+            raise ParameterError(f"mu_d = {self.values['mu_d']:g} > mu_s = {self.values['mu_s']:g} (model "
+                                 f"{model.name}): dynamic friction above static friction makes the "
+                                 f"stick/slip switching ill-posed; give mu_d <= mu_s")
+
+    # -- events per mode ---------------------------------------------------------------------------
+    def mode_events(self, mode: str, extra: tuple[Event, ...] = ()) -> tuple[Event, ...]:
+        """Terminal switching events of ``mode`` followed by ``extra`` events."""
+        fn = self.fns[mode]
+        evs: list[Event] = []
+        if self.hybrid and mode == "rolling":
+            evs.append(Event("stick_margin", lambda t, x: fn.switching("stick_margin", t, x), -1, True))
+        if self.hybrid or (is_rolling_sliding(self.model) and mode == "rolling"):
+            if mode == "rolling":
+                tol = self.opts["singular_tol"]
+                evs.append(Event("cos_psi", lambda t, x: abs(fn.switching("cos_psi", t, x)) - tol, -1, True))
+        if self.hybrid and mode == "sliding":
+            tol = self.opts["slip_tol"]
+            evs.append(Event("slip_speed", lambda t, x: fn.switching("slip_speed", t, x) - tol, -1, True))
+        if not self.hybrid and not is_rolling_sliding(self.model):
+            for k in fn.switch_names:
+                evs.append(Event(k, lambda t, x, k=k: fn.switching(k, t, x), 0, True))
+        return tuple(evs) + tuple(extra)
+
+    # -- the contact transitions -------------------------------------------------------------------
+    def _velocity_slots(self) -> tuple[int, int]:
+        s = self.fns["sliding"].states
+        return s.index("p_dot"), s.index("phi_dot")
+
+    def rolling_to_sliding_state(self, t: float, xr: np.ndarray) -> np.ndarray:
+        """Sliding state continuous with the rolling state ``xr`` (velocities from the rolling aux)."""
+        fr, fs = self.fns["rolling"], self.fns["sliding"]
+        aux = dict(zip(fr.aux_names, fr.aux(t, xr)))
+        byname = dict(zip(fr.states, xr))
+        return np.array([byname[n] if n in byname else aux[n] for n in fs.states], dtype=float)
+
+    def sliding_to_rolling_state(self, xs: np.ndarray) -> np.ndarray:
+        fr, fs = self.fns["rolling"], self.fns["sliding"]
+        byname = dict(zip(fs.states, xs))
+        return np.array([byname[n] for n in fr.states], dtype=float)
+
+    def project_no_slip(self, t: float, xs: np.ndarray) -> np.ndarray:
+        """Correct ṗ, φ̇ of a sliding state so that v_P = 0 (v_P is affine in them)."""
+        fs = self.fns["sliding"]
+        i, j = self._velocity_slots()
+        J = fs.JvP(t, xs)[:, [i, j]]
+        x = xs.copy()
+        x[[i, j]] -= np.linalg.solve(J, fs.vP(t, xs))
+        return x
+
+    def slip_start(self, t: float, xs: np.ndarray) -> tuple[float, np.ndarray, dict] | None:
+        """Start sliding from a state with v_P = 0: the consistent friction direction and a tiny Euler step.
+
+        Returns:
+            ``(t_start, x_start, info)`` or None if the friction μ_d N can hold the contact (no slip
+            develops).  ``info`` has the slip direction ``e`` and the slip acceleration ``s``.
+        """
+        fs = self.fns["sliding"]
+        i, j = self._velocity_slots()
+        xs = self.project_no_slip(t, xs)
+        J = fs.JvP(t, xs)
+        J2 = J[:, [i, j]]
+        eps = 1e-9
+
+        def f_dir(e):
+            xe = xs.copy()
+            xe[[i, j]] += np.linalg.solve(J2, eps * np.asarray(e, dtype=float))
+            return fs.rhs(t, xe)
+
+        def acc(e):
+            return J @ f_dir(e)
+
+        ap, am, a2 = acc((1.0, 0.0)), acc((-1.0, 0.0)), acc((0.0, 1.0))
+        a0 = 0.5 * (ap + am)
+        B = np.column_stack([0.5 * (ap - am), a2 - a0])
+        I2 = np.eye(2)
+
+        def g(s):
+            return float(np.linalg.norm(np.linalg.solve(I2 - B / s, a0)) - s)
+
+        s_hi = float(np.linalg.norm(a0) + np.linalg.norm(B, 2)) * 1.01 + 1e-300
+        s_lo = s_hi * 1e-12
+        g_lo, g_hi = g(s_lo), g(s_hi)
+        if not (g_lo > 0 > g_hi):
+            return None
+        s, _, _ = locate_root(g, s_hi, s_lo, g_hi, g_lo, tol=1e-13 * s_hi)
+        a = np.linalg.solve(I2 - B / s, a0)
+        e = a / np.linalg.norm(a)
+        fe = f_dir(e)
+        tau = min(4 * self.opts["slip_tol"] / s, 1e-6)
+        return t + tau, xs + tau * fe, {"e": e.tolist(), "s": s, "tau": tau}
+
+    def slip_zero(self, tA: float, xA: np.ndarray) -> tuple[float, np.ndarray]:
+        """From the slip-threshold event, extrapolate linearly to the minimum of |v_P| (≈ its zero)."""
+        fs = self.fns["sliding"]
+        f = fs.rhs(tA, xA)
+        v = fs.vP(tA, xA)
+        a = fs.JvP(tA, xA) @ f
+        aa = float(a @ a)
+        dt = 0.0 if aa == 0.0 else -float(v @ a) / aa
+        dt = min(max(dt, 0.0), 4 * self.opts["slip_tol"] / math.sqrt(aa) if aa > 0 else 0.0)
+        return tA + dt, xA + dt * f
+
+    # -- the run -----------------------------------------------------------------------------------
+    def run(self, t0: float, x0: np.ndarray, mode: str, t_end: float, *, t_samples: np.ndarray | None = None,
+            extra_events: Mapping[str, tuple[Event, ...]] | None = None,
+            on_event: Callable[[str, Any], bool] | None = None) -> dict:
+        """Integrate from ``(t0, x0)`` in ``mode`` to ``t_end``.
+
+        Args:
+            t_samples: increasing sample times (dense output); None for none.
+            extra_events: mode -> non-terminal events to record (e.g. Poincaré sections).
+            on_event: called as ``on_event(mode, hit)`` for every extra event hit; return True to stop.
+
+        Returns:
+            dict with ``samples`` (list of (t, mode, x)), ``events`` ([{t, name, from, to}]),
+            ``hits`` (extra event hits as (mode, EventHit)), ``status``, ``t``, ``x``, ``mode``,
+            ``n_steps``, ``n_fevals``, ``time_in`` (mode -> time spent).
+        """
+        o = self.opts
+        extra_events = dict(extra_events or {})
+        ts = np.asarray(t_samples if t_samples is not None else [], dtype=float)
+        samples: list = []
+        events: list[dict] = []
+        hits_out: list = []
+        switch_times: list[float] = []
+        time_in = {m: 0.0 for m in self.fns}
+        status = "ok"
+        j = 0
+        fn = self.fns[mode]
+        x = np.array(x0, dtype=float)
+        t = float(t0)
+
+        def sample_upto(t_hi, solver, mode_name, inclusive=True):
+            nonlocal j
+            while j < ts.size and (ts[j] <= t_hi if inclusive else ts[j] < t_hi):
+                tj = ts[j]
+                xj = solver.x.copy() if tj >= solver.t else (solver.dense(tj) if tj >= solver.t_old else solver.x)
+                samples.append((tj, mode_name, xj))
+                j += 1
+
+        # start-up decisions (the initial state may not be admissible for the requested mode)
+        pending = self._initial_transition(t, x, mode) if self.hybrid else None
+        if pending is not None:
+            mode, t, x, evlist = pending
+            events.extend(evlist)
+            fn = self.fns[mode]
+        solver = DormandPrince(fn.rhs, t, x, rtol=o["rtol"], atol=o["atol"], h_max=o["h_max"],
+                               events=self.mode_events(mode, extra_events.get(mode, ())),
+                               event_tol=o["event_tol"], max_steps=o["max_steps"])
+        n_steps_total = 0
+        while solver.t < t_end:
+            if solver.n_steps >= o["max_steps"]:
+                status = (f"stopped at t={solver.t:.10g}: more than max_steps={o['max_steps']} steps; raise the "
+                          f"option max_steps or shorten t_end")
+                break
+            t_before = solver.t
+            try:
+                hits = solver.step(t_end)
+            except IntegrationError as exc:
+                status = f"stopped at t={solver.t:.10g} in mode {mode}: {exc}"
+                break
+            time_in[mode] += solver.t - t_before
+            sample_upto(solver.t, solver, mode)
+            stop = False
+            for hit in hits:
+                if not hit.terminal:
+                    hits_out.append((mode, hit))
+                    if on_event is not None and on_event(mode, hit):
+                        stop = True
+            if stop:
+                status = "stopped by the caller's event handler"
+                break
+            if not (hits and hits[-1].terminal):
+                continue
+            hit = hits[-1]
+            res = self._transition(mode, hit)
+            if res[0] is None:  # stop (singular surface, unknown rule)
+                events.append({"t": hit.t, "name": hit.name, "from": mode, "to": None})
+                status = res[1]
+                break
+            new_mode, t_new, x_new, evlist, x_at_event = res
+            events.extend(evlist)
+            for ev in evlist:
+                switch_times.append(ev["t"])
+            if o["event_samples"]:
+                samples.append((hit.t, mode, hit.x.copy()))
+                samples.append((evlist[0]["t"] if evlist else hit.t, new_mode, x_at_event))
+            if len(events) > o["max_events"]:
+                status = (f"stopped at t={hit.t:.10g}: more than max_events={o['max_events']} mode switches; "
+                          f"raise the option max_events")
+                break
+            n = o["chatter_count"]
+            if len(switch_times) >= n and switch_times[-1] - switch_times[-n] < (n - 1) * o["chatter_dt"] and all(
+                    b - a < o["chatter_dt"] for a, b in zip(switch_times[-n:-1], switch_times[-n + 1:])):
+                status = (f"stopped at t={switch_times[-1]:.10g}: stick-slip chattering, {n} consecutive switches "
+                          f"each within chatter_dt={o['chatter_dt']:g} s (the trajectory grazes the boundary of "
+                          f"condition (4)); change mu_s/mu_d or the initial state, or raise chatter_count")
+                break
+            time_in[new_mode] += 0.0
+            n_steps_total += solver.n_steps
+            mode = new_mode
+            fn = self.fns[mode]
+            # samples in the (tiny) gap between the event and the restart of the integration
+            while j < ts.size and ts[j] < t_new:
+                samples.append((ts[j], mode, x_new.copy()))
+                j += 1
+            try:
+                solver = DormandPrince(fn.rhs, t_new, x_new, rtol=o["rtol"], atol=o["atol"], h_max=o["h_max"],
+                                       h0=solver.h, events=self.mode_events(mode, extra_events.get(mode, ())),
+                                       event_tol=o["event_tol"], max_steps=o["max_steps"])
+            except ValueError as exc:
+                status = f"stopped at t={t_new:.10g} entering mode {mode}: {exc}"
+                break
+        n_steps_total += solver.n_steps
+        samples.sort(key=lambda s: s[0])  # stable: event pairs keep their order
+        return {"samples": samples, "events": events, "hits": hits_out, "status": status, "t": solver.t,
+                "x": solver.x.copy(), "mode": mode, "n_steps": n_steps_total, "time_in": time_in}
+
+    def _initial_transition(self, t: float, x: np.ndarray, mode: str):
+        """Apply the contact rules to an initial state that is not admissible for ``mode``."""
+        if mode == "rolling":
+            if abs(self.fns["rolling"].switching("cos_psi", t, x)) <= self.opts["singular_tol"]:
+                raise ParameterError(f"initial psi = {x[0]:g} lies on the singular surface cos(psi) = 0 of the "
+                                     f"rolling equations; start with |psi| < pi/2")
+            if self.fns["rolling"].switching("stick_margin", t, x) < 0:
+                xs = self.rolling_to_sliding_state(t, x)
+                st = self.slip_start(t, xs)
+                if st is not None:
+                    return "sliding", st[0], st[1], [{"t": t, "name": "stick_margin", "from": "rolling",
+                                                      "to": "sliding"}]
+            return None
+        if mode == "sliding" and self.fns["sliding"].switching("slip_speed", t, x) <= self.opts["slip_tol"]:
+            xr = self.sliding_to_rolling_state(x)
+            if (abs(self.fns["rolling"].switching("cos_psi", t, xr)) > self.opts["singular_tol"]
+                    and self.fns["rolling"].switching("stick_margin", t, xr) >= 0):
+                return "rolling", t, xr, [{"t": t, "name": "slip_speed", "from": "sliding", "to": "rolling"}]
+            st = self.slip_start(t, x)
+            if st is None:
+                raise AnalysisError(f"initial sliding state at t={t:g} has no slip and cannot start slipping; "
+                                    f"start in mode rolling")
+            return "sliding", st[0], st[1], []
+        return None
+
+    def _transition(self, mode: str, hit):
+        """The mode after a terminal event: (new_mode, t_start, x_start, events, x_at_event) or (None, status)."""
+        t, x = hit.t, hit.x
+        if not self.hybrid or hit.name not in ("stick_margin", "slip_speed"):
+            if hit.name == "cos_psi":
+                return (None, f"stopped at t={t:.10g}: the trajectory reached the singular surface cos(psi) = 0 "
+                              f"(psi = {x[0]:+.6f} rad, |cos psi| <= {self.opts['singular_tol']:g}) of the rolling "
+                              f"equations (Eq. 2); the real wheel would not roll there: it slides first when "
+                              f"mu_s is finite and switching is on")
+            return (None, f"stopped at t={t:.10g}: switching function '{hit.name}' of mode {mode} reached zero "
+                          f"and no transition rule is known for model {self.model.name}")
+        if hit.name == "stick_margin":
+            xs = self.rolling_to_sliding_state(t, x)
+            st = self.slip_start(t, xs)
+            if st is None:  # only possible if mu_d N can hold what mu_s N cannot: excluded above
+                return (None, f"stopped at t={t:.10g}: rolling is no longer admissible but no slip develops "
+                              f"(mu_d >= mu_s?)")
+            t1, x1, info = st
+            return "sliding", t1, x1, [{"t": t, "name": "stick_margin", "from": "rolling", "to": "sliding"}], xs
+        # slip speed fell to slip_tol
+        tz, xz = self.slip_zero(t, x)
+        xr = self.sliding_to_rolling_state(xz)
+        fr = self.fns["rolling"]
+        if (abs(fr.switching("cos_psi", tz, xr)) > self.opts["singular_tol"]
+                and fr.switching("stick_margin", tz, xr) >= 0):
+            return "rolling", tz, xr, [{"t": tz, "name": "slip_speed", "from": "sliding", "to": "rolling"}], xr
+        st = self.slip_start(tz, xz)
+        if st is None:
+            return (None, f"stopped at t={tz:.10g}: the slip vanished, rolling needs more than mu_s N, yet no "
+                          f"slip develops (inconsistent friction data)")
+        t1, x1, info = st
+        return "sliding", t1, x1, [{"t": tz, "name": "slip_reversal", "from": "sliding", "to": "sliding"}], \
+            self.project_no_slip(tz, xz)
+
+
+def _resolve_model(model: Model | str) -> Model:
+    return get_model(model) if isinstance(model, str) else model
+
+
+def simulate(model: Model | str, params: Mapping[str, float] | None = None, *, init: Mapping[str, float] | None = None,
+             t_end: float, inputs: Mapping[str, Any] | None = None,
+             options: Mapping[str, Any] | None = None) -> SimulationResult:
+    """Simulate a model from t0 (default 0) to ``t_end``.
+
+    Args:
+        model: a :class:`Model` or a registered model name.
+        params: parameter overrides by name (physical parameters or aliases).
+        init: initial states by name (of the start mode); others take their declared start values.
+        t_end: final time (s), > t0.
+        inputs: input values by name: numbers, or functions of time ``u(t)``.
+        options: ``dt_out`` (sample interval, default (t_end − t0)/1000), ``rtol`` (1e-8), ``atol``
+            (1e-10), ``mode`` (start mode; default the model's default mode), ``switching`` (True: use
+            the rolling/sliding rules if the model has them; False: stay in the start mode),
+            ``slip_tol`` (1e-8 m/s), ``singular_tol`` (1e-6), ``chatter_count`` (20), ``chatter_dt``
+            (1e-6 s), ``max_events`` (100000), ``max_steps`` (2e6), ``event_tol`` (1e-12 s),
+            ``event_samples`` (True: sample both sides of each event), ``h_max``, ``t0`` (0).
+
+    Returns:
+        :class:`SimulationResult` with ``mode`` per sample and ``events`` [{t, name, from, to}];
+        ``extra`` holds ``n_steps``, ``time_in_mode`` and the final state.
+
+    Raises:
+        ParameterError: for unknown parameters, states, inputs, options or bad values (the message
+            names the allowed ones).
+    """
+    m = _resolve_model(model)
+    if m.kind == "dde":
+        from shimmy_fmu.analysis.dde_simulate import simulate as dde_simulate  # lazy: optional backend
+        return dde_simulate(m, params, init=init, t_end=t_end, inputs=inputs, options=options)
+    opts = _options(options)
+    values = m.resolve(params)
+    t0 = float(opts["t0"])
+    try:
+        t_end = float(t_end)
+    except (TypeError, ValueError):
+        raise ParameterError(f"t_end = {t_end!r} is not a number; give the final time in s") from None
+    if not (math.isfinite(t_end) and t_end > t0):
+        raise ParameterError(f"t_end = {t_end!r} must be finite and > t0 = {t0:g}")
+    start_mode = m.mode(opts["mode"]).name
+    opts["mode"] = start_mode
+    x0 = m.x_vector(init, mode=start_mode)
+    sim = HybridSimulator(m, values, inputs, opts)
+    dt = opts["dt_out"] or (t_end - t0) / 1000.0
+    n = int(math.floor((t_end - t0) / dt + 1e-9))
+    grid = t0 + dt * np.arange(n + 1)
+    if grid[-1] < t_end - 1e-12 * max(1.0, abs(t_end)):
+        grid = np.append(grid, t_end)
+    run = sim.run(t0, x0, start_mode, t_end, t_samples=grid)
+    return _to_result(m, values, sim, run)
+
+
+def _to_result(m: Model, values: dict, sim: HybridSimulator, run: dict) -> SimulationResult:
+    samples = run["samples"]
+    nS = len(samples)
+    t = np.array([s[0] for s in samples], dtype=float)
+    modes = [s[1] for s in samples]
+    states = {k: np.full(nS, np.nan) for k in m.states}
+    out_names: list[str] = []
+    for fn in sim.fns.values():
+        for k in fn.aux_names:
+            if k not in m.states and k not in out_names:
+                out_names.append(k)
+    decl = [k for k in m.outputs if k not in out_names and k not in m.states]
+    outputs = {k: np.full(nS, np.nan) for k in out_names + decl}
+    yfun = fast_function(m.output_function()) if decl else None
+    p = m.p_vector(values).tolist()
+    for i, (ti, mode, x) in enumerate(samples):
+        fn = sim.fns[mode]
+        for k, v in zip(fn.states, x):
+            states[k][i] = v
+        aux = fn.aux(ti, x)
+        for k, v in zip(fn.aux_names, aux):
+            if k in m.states:
+                if np.isnan(states[k][i]):
+                    states[k][i] = v
+            else:
+                outputs[k][i] = v
+        if yfun is not None and mode == m.default_mode:
+            y = yfun(list(x), sim.u_of_t(ti), p)[0]
+            for k, v in zip(m.outputs, y):
+                if k in outputs:
+                    outputs[k][i] = v
+    extra = {"n_steps": run["n_steps"], "time_in_mode": run["time_in"], "final_mode": run["mode"],
+             "final_time": run["t"], "final_state": dict(zip(sim.fns[run["mode"]].states, run["x"].tolist())),
+             "hybrid": sim.hybrid}
+    return SimulationResult(m.name, values, t, states, outputs, modes, run["events"], run["status"], extra)
+
+
+__all__ = ["simulate", "HybridSimulator", "fast_function", "is_rolling_sliding"]

@@ -1,0 +1,416 @@
+"""The pythonfmu slave behind every shimmy-fmu FMU (numpy only; bundled under a unique name).
+
+The slave script that :func:`shimmy_fmu.fmu_build.build_fmu` writes into an FMU is a few lines:
+a class ``class <Name>(Fmi2Slave):`` (pythonfmu's loader finds the class by that exact pattern)
+whose methods are the functions of this module.  Everything the FMU is — its variables, value
+references, units, bounds, descriptions, start values, model structure — comes from
+``spec.json`` next to this module, written at build time from the model declaration.
+
+What this module adds to a plain pythonfmu slave (see ``/work/shared/notes/fmi.md``):
+
+* :func:`slave_to_xml` writes the complete modelDescription: UnitDefinitions, a unit and bounds
+  on every Real, descriptions and start values, DefaultExperiment, LogCategories, Outputs with
+  honest ``dependencies`` and complete InitialUnknowns;
+* all hidden state (engine: integrator, mode, time, inputs; memory where there is one) is
+  saved and restored by :func:`slave_get_fmu_state` / :func:`slave_set_fmu_state`, copying on
+  both sides; serialisation pickles it (numpy arrays);
+* every exception is caught and logged with its traceback.  pythonfmu 0.7.0 turns an exception
+  raised out of a callback into ``fmi2Fatal`` and cannot return ``fmi2Error``: so bad parameters
+  at ``fmi2ExitInitializationMode`` give a logged error naming parameter, value and bounds and the
+  call fails (status fatal — the instance must be freed), while a step that cannot be taken
+  (NaN/inf input, singular surface, ...) is refused with ``fmi2Discard`` after logging the reason,
+  with the FMU state left at the start of the step, so the master can correct and retry.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import pickle
+import traceback
+from xml.etree.ElementTree import Element, SubElement
+
+import numpy as np
+from pythonfmu.enums import Fmi2Status
+from pythonfmu.fmi2slave import Fmi2Slave
+
+from . import cfunctions
+from .fmu_engine import EngineError, OdeEngine, check_parameter
+
+_HERE = os.path.dirname(os.path.abspath(__file__))
+_SPEC: dict | None = None
+_FUNCS: dict | None = None
+
+LOG_CATEGORIES = {
+    "logStatusWarning": "Log messages with fmi2Warning status.",
+    "logStatusDiscard": "Log messages with fmi2Discard status.",
+    "logStatusError": "Log messages with fmi2Error status (bad parameters, bad inputs, failed steps, tracebacks).",
+    "logStatusFatal": "Log messages with fmi2Fatal status.",
+    "logEvents": "Mode switches (rolling/sliding, adhesion/saturation) with their times.",
+    "logAll": "Log all messages.",
+}
+
+
+def spec() -> dict:
+    """The build-time specification of this FMU (read once per process)."""
+    global _SPEC
+    if _SPEC is None:
+        with open(os.path.join(_HERE, "spec.json"), encoding="utf-8") as fh:
+            _SPEC = json.load(fh)
+    return _SPEC
+
+
+def functions() -> dict:
+    """The compiled (or, in the no-compiler fallback, deserialised) functions, loaded once per process."""
+    global _FUNCS
+    if _FUNCS is None:
+        sp = spec()
+        funcs = {}
+        if sp.get("library"):
+            lib = cfunctions.load_library(os.path.join(_HERE, sp["library"]))
+            for name, f in sp["functions"].items():
+                funcs[name] = cfunctions.CFunction(lib, f["symbol"], f["in"], f["out"])
+        else:
+            with open(os.path.join(_HERE, "functions.json"), encoding="utf-8") as fh:
+                ser = json.load(fh)
+            for name, f in sp["functions"].items():
+                funcs[name] = cfunctions.SerializedFunction(ser[name], f["out"])
+        _FUNCS = funcs
+    return _FUNCS
+
+
+def make_engine(sp: dict, funcs: dict):
+    """The engine for this FMU's kind (ODE models; the delay tyre adds its memory)."""
+    if sp["engine"] == "ode":
+        return OdeEngine(sp, funcs)
+    if sp["engine"] in ("delay-towed", "delay-tyre"):
+        from .fmu_delay import DelayEngine  # bundled only with delay-tyre FMUs
+        return DelayEngine(sp, funcs)
+    raise EngineError(f"unknown engine '{sp['engine']}' in spec.json")
+
+
+# ---------------------------------------------------------------------------------------------
+# slave methods (assigned in the generated script's class body)
+# ---------------------------------------------------------------------------------------------
+def slave_init(self, **kwargs) -> None:
+    """Cheap and free of side effects (pythonfmu instantiates the class at build time too)."""
+    Fmi2Slave.__init__(self, **kwargs)
+    sp = spec()
+    self.modelName = sp["model_identifier"]
+    self.description = sp["description"]
+    self.author = "shimmy-fmu"
+    self.version = sp.get("version", "")
+    self.log_categories = dict(LOG_CATEGORIES)
+    self._vars = sp["variables"]
+    self._val = [v.get("start") for v in self._vars]
+    self._by_role: dict = {}
+    for v in self._vars:
+        self._by_role.setdefault(v["role"], []).append(v)
+    self._t0, self._t_stop, self._tol = 0.0, None, None
+    self._engine = None
+    self._initialized = False
+    self._out_dirty = True
+    self._ports_vr = [v["vr"] for v in self._by_role.get("output", [])]
+
+
+def slave_setup_experiment(self, start_time, stop_time=None, tolerance=None) -> None:
+    self._t0 = float(start_time or 0.0)
+    self._t_stop = None if stop_time is None else float(stop_time)
+    self._tol = tolerance
+
+
+def slave_enter_initialization_mode(self) -> None:
+    pass
+
+
+def _log(self, msg: str, status=Fmi2Status.error, category: str = "logStatusError") -> None:
+    try:
+        self.log(msg, status, category)
+    except Exception:  # logging must never be the reason an FMU fails
+        pass
+
+
+def _inputs_from_values(self):
+    """(u vector, {parameter: value}) from the current input values; and the first non-finite input."""
+    sp = spec()
+    u = np.array(sp["u_default"], dtype=float)
+    p_in = {}
+    bad = None
+    for v in self._by_role.get("input", []):
+        val = float(self._val[v["vr"]])
+        if not math.isfinite(val) and bad is None:
+            bad = (v["name"], val)
+        kind, where = v["target"]
+        if kind == "u":
+            u[int(where)] = val
+        elif kind == "p":
+            p_in[where] = val
+    return u, p_in, bad
+
+
+def slave_exit_initialization_mode(self) -> None:
+    sp = spec()
+    try:
+        problems = []
+        params, init = {}, {}
+        for v in self._vars:
+            if v["causality"] != "parameter":
+                continue
+            val = float(self._val[v["vr"]])
+            msg = check_parameter(v["name"], val, v.get("check_min", -math.inf), v.get("check_max", math.inf),
+                                  v.get("min_inclusive", True), v.get("max_inclusive", True))
+            if msg:
+                problems.append(msg + f" (model {sp['model']}): set a value inside the bounds")
+            if v["role"] == "param":
+                params[v["name"]] = val
+            elif v["role"] == "init":
+                init[v["state"]] = val
+        u, p_in, bad = _inputs_from_values(self)
+        if bad is not None:
+            problems.append(f"input '{bad[0]}' = {bad[1]!r} is not finite; inputs must be finite numbers")
+        for k, val in p_in.items():
+            lim = sp["input_limits"].get(k)
+            if lim:
+                msg = check_parameter(k, val, lim[0], lim[1], lim[2], lim[3])
+                if msg:
+                    problems.append(msg.replace("parameter", "input", 1))
+        if problems:
+            for m in problems:
+                _log(self, m)
+            raise ValueError(f"{sp['model_identifier']}: invalid start values: " + "; ".join(problems))
+        rtol = params.pop("rtol", None)
+        atol = params.pop("atol", None)
+        if rtol is None:
+            rtol = float(self._tol) if self._tol else sp["rtol"]
+        eng = make_engine(sp, functions())
+        eng.configure(params, init, u, p_in, self._t0, self._t_stop, rtol, atol if atol is not None else sp["atol"])
+        self._engine = eng
+        self._initialized = True
+        self._out_dirty = True
+    except Exception as exc:
+        _log(self, f"fmi2ExitInitializationMode failed: {exc}\n{traceback.format_exc()}")
+        raise
+
+
+def slave_do_step(self, current_time: float, step_size: float) -> bool:
+    eng = self._engine
+    if eng is None:
+        _log(self, "fmi2DoStep called before a successful fmi2ExitInitializationMode")
+        return False
+    saved = None
+    try:
+        if not (math.isfinite(step_size) and step_size > 0):
+            _log(self, f"fmi2DoStep: communication step size {step_size!r} must be a finite number > 0")
+            return False
+        if abs(current_time - eng.t) > 1e-12 * max(1.0, abs(eng.t)):
+            _log(self, f"fmi2DoStep at t={current_time!r}, but the FMU is at t={eng.t!r}; restore the FMU state "
+                       f"of that time first (fmi2SetFMUstate)")
+            return False
+        u, p_in, bad = _inputs_from_values(self)
+        if bad is not None:
+            _log(self, f"fmi2DoStep at t={current_time:g}: input '{bad[0]}' = {bad[1]!r} is not finite; the step "
+                       f"is refused and the FMU stays at t={eng.t:g} (set finite inputs and step again)")
+            return False
+        lims = spec()["input_limits"]
+        for k, val in p_in.items():
+            lim = lims.get(k)
+            if lim:
+                msg = check_parameter(k, val, lim[0], lim[1], lim[2], lim[3])
+                if msg:
+                    _log(self, f"fmi2DoStep at t={current_time:g}: " + msg.replace("parameter", "input", 1)
+                         + "; the step is refused")
+                    return False
+        saved = eng.get_state()
+        n_ev = eng.n_events
+        eng.set_inputs(u, p_in)
+        eng.advance(current_time + step_size)
+        if eng.n_events != n_ev:
+            for (te, name, a, b) in eng.event_log[-min(eng.n_events - n_ev, len(eng.event_log)):]:
+                _log(self, f"t={te:.12g}: event '{name}': mode {a} -> {b}", Fmi2Status.ok, "logEvents")
+        self._out_dirty = True
+        return True
+    except Exception as exc:
+        _log(self, f"fmi2DoStep from t={current_time!r} with h={step_size!r} failed: {exc}\n"
+                   f"{traceback.format_exc()}The FMU stays at t={current_time!r}.")
+        if saved is not None:
+            try:
+                eng.set_state(saved)
+            except Exception:
+                _log(self, f"restoring the state after the failed step failed:\n{traceback.format_exc()}")
+        return False
+
+
+def slave_terminate(self) -> None:
+    pass
+
+
+def _refresh_outputs(self) -> None:
+    if not self._out_dirty or self._engine is None:
+        return
+    u, p_in, bad = _inputs_from_values(self)
+    if bad is None:
+        vals = self._engine.outputs(u, p_in)
+        for vr, val in zip(self._ports_vr, vals):
+            self._val[vr] = float(val)
+    for v in self._by_role.get("mode_code", []):
+        self._val[v["vr"]] = int(spec()["mode_codes"][self._engine.mode])
+    for v in self._by_role.get("mode_flag", []):
+        self._val[v["vr"]] = self._engine.mode in v["modes"]
+    self._out_dirty = False
+
+
+def _get(self, vrs, conv):
+    try:
+        _refresh_outputs(self)
+    except Exception:
+        _log(self, f"computing outputs failed:\n{traceback.format_exc()}")
+        return [conv(math.nan) if conv is float else conv(0) for _ in vrs]
+    return [conv(self._val[vr]) for vr in vrs]
+
+
+def slave_get_real(self, vrs):
+    return _get(self, vrs, float)
+
+
+def slave_get_integer(self, vrs):
+    return _get(self, vrs, int)
+
+
+def slave_get_boolean(self, vrs):
+    return _get(self, vrs, bool)
+
+
+def _set(self, vrs, values, conv):
+    for vr, val in zip(vrs, values):
+        v = self._vars[vr]
+        if v["causality"] == "parameter" and self._initialized:
+            _log(self, f"parameter '{v['name']}' cannot be changed after initialisation (variability fixed); "
+                       f"the value {val!r} is ignored", Fmi2Status.warning, "logStatusWarning")
+            continue
+        if v["causality"] not in ("parameter", "input"):
+            _log(self, f"variable '{v['name']}' (causality {v['causality']}) cannot be set; ignored",
+                 Fmi2Status.warning, "logStatusWarning")
+            continue
+        self._val[vr] = conv(val)
+        self._out_dirty = True
+
+
+def slave_set_real(self, vrs, values):
+    _set(self, vrs, values, float)
+
+
+def slave_set_integer(self, vrs, values):
+    _set(self, vrs, values, int)
+
+
+def slave_set_boolean(self, vrs, values):
+    _set(self, vrs, values, bool)
+
+
+def slave_get_fmu_state(self):
+    return {"values": list(self._val), "initialized": self._initialized,
+            "engine": None if self._engine is None else self._engine.get_state(),
+            "t0": self._t0, "t_stop": self._t_stop, "tol": self._tol}
+
+
+def slave_set_fmu_state(self, state) -> None:
+    try:
+        self._val = list(state["values"])
+        self._t0, self._t_stop, self._tol = state["t0"], state["t_stop"], state["tol"]
+        if state["engine"] is None:
+            self._engine = None
+        else:
+            if self._engine is None:
+                self._engine = make_engine(spec(), functions())
+            self._engine.set_state(state["engine"])
+        self._initialized = bool(state["initialized"])
+        self._out_dirty = True
+    except Exception:
+        _log(self, f"fmi2SetFMUstate failed:\n{traceback.format_exc()}")
+        raise
+
+
+def state_to_bytes(state) -> bytes:
+    return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def state_from_bytes(data: bytes):
+    return pickle.loads(data)
+
+
+# ---------------------------------------------------------------------------------------------
+# modelDescription.xml
+# ---------------------------------------------------------------------------------------------
+def _num(x: float) -> str:
+    return repr(float(x))
+
+
+def slave_to_xml(self, model_options=None) -> Element:
+    """The complete modelDescription (the builder calls this at build time)."""
+    import datetime
+
+    sp = spec()
+    model_options = dict(model_options or {})
+    root = Element("fmiModelDescription", {
+        "fmiVersion": "2.0", "modelName": sp["model_identifier"], "guid": "{" + sp["guid"] + "}",
+        "description": sp["description"], "author": "shimmy-fmu", "version": sp.get("version", ""),
+        "generationTool": sp["generation_tool"],
+        "generationDateAndTime": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "variableNamingConvention": "structured", "numberOfEventIndicators": "0"})
+    opts = {"modelIdentifier": sp["model_identifier"], "needsExecutionTool": "true",
+            "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
+            "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "true",
+            "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true"}
+    SubElement(root, "CoSimulation", opts)
+    units = SubElement(root, "UnitDefinitions")
+    for u in sp["units"]:
+        ue = SubElement(units, "Unit", {"name": u["name"]})
+        if u.get("base"):
+            SubElement(ue, "BaseUnit", {k: str(v) for k, v in u["base"].items()})
+    cats = SubElement(root, "LogCategories")
+    for name, desc in LOG_CATEGORIES.items():
+        SubElement(cats, "Category", {"name": name, "description": desc})
+    de = sp["default_experiment"]
+    SubElement(root, "DefaultExperiment", {k: _num(v) for k, v in de.items()})
+    mv = SubElement(root, "ModelVariables")
+    for v in sp["variables"]:
+        attrs = {"name": v["name"], "valueReference": str(v["vr"]), "description": v["description"],
+                 "causality": v["causality"], "variability": v["variability"]}
+        if v.get("initial"):
+            attrs["initial"] = v["initial"]
+        sv = SubElement(mv, "ScalarVariable", attrs)
+        t = {}
+        if v["type"] == "Real":
+            t["unit"] = v["unit"]
+            if v.get("min") is not None:
+                t["min"] = _num(v["min"])
+            if v.get("max") is not None:
+                t["max"] = _num(v["max"])
+            if v.get("nominal") is not None:
+                t["nominal"] = _num(v["nominal"])
+            if v.get("start") is not None:
+                t["start"] = _num(v["start"])
+        elif v["type"] == "Integer":
+            if v.get("min") is not None:
+                t["min"] = str(int(v["min"]))
+            if v.get("max") is not None:
+                t["max"] = str(int(v["max"]))
+            if v.get("start") is not None:
+                t["start"] = str(int(v["start"]))
+        elif v["type"] == "Boolean":
+            if v.get("start") is not None:
+                t["start"] = "true" if v["start"] else "false"
+        SubElement(sv, v["type"], t)
+    ms = SubElement(root, "ModelStructure")
+    outs = [v for v in sp["variables"] if v["causality"] == "output"]
+    index = {v["name"]: v["vr"] + 1 for v in sp["variables"]}
+    if outs:
+        oe = SubElement(ms, "Outputs")
+        for v in outs:
+            deps = " ".join(str(index[d]) for d in v.get("dependencies", []))
+            SubElement(oe, "Unknown", {"index": str(v["vr"] + 1), "dependencies": deps})
+        ie = SubElement(ms, "InitialUnknowns")
+        for v in outs:  # every output is initial="calculated": it depends on the parameters and inputs
+            SubElement(ie, "Unknown", {"index": str(v["vr"] + 1)})
+    return root

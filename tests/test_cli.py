@@ -1,0 +1,124 @@
+"""The command line: JSON contracts of the verbs, and bad input -> one line on stderr, exit 2.
+
+Expected numbers come from the closed form of Eq. (3) (l_cr = R sqrt(3 m_w/(2 m_c)) = 0.15 m for
+the defaults m_c = 2, m_w = 3, R = 0.1) and from the paper's claim of a subcritical Hopf."""
+
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+
+from shimmy_fmu.cli import main
+
+L_CR = 0.1 * math.sqrt(1.5 * 3 / 2)
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_models_json(capsys):
+    code, out, _ = run(capsys, "models", "--json")
+    assert code == 0
+    data = json.loads(out)
+    rw = next(d for d in data if d["name"] == "rigid-wheel")
+    assert {"name", "description", "parameters", "states", "inputs", "outputs"} <= set(rw)
+    p = next(p for p in rw["parameters"] if p["name"] == "l")
+    assert {"name", "unit", "default", "min", "max", "description"} <= set(p) and p["unit"] == "m"
+
+
+def test_models_text(capsys):
+    code, out, _ = run(capsys, "models")
+    assert code == 0 and "rigid-wheel" in out and "parameter l" in out
+
+
+def test_stability_json(capsys):
+    code, out, _ = run(capsys, "stability", "rigid-wheel", "-p", "l=0.1", "--json")
+    d = json.loads(out)
+    assert code == 0 and d["model"] == "rigid-wheel" and d["parameters"]["l"] == 0.1
+    assert d["stable"] is False and d["unstable_count"] == 2
+    re = [z[0] for z in d["eigenvalues"]]
+    assert re == sorted(re, reverse=True)
+
+
+def test_boundary_json(capsys):
+    code, out, _ = run(capsys, "boundary", "rigid-wheel", "--vary", "l", "--range", "0.05:0.5", "--json")
+    d = json.loads(out)
+    assert code == 0 and len(d["crossings"]) == 1
+    c = d["crossings"][0]
+    assert c["value"] == pytest.approx(L_CR, rel=1e-10)
+    assert c["kind"] == "hopf" and c["direction"] == "stabilizing" and c["omega"] > 0
+
+
+def test_hopf_json(capsys):
+    code, out, _ = run(capsys, "hopf", "rigid-wheel", "--vary", "l", "--near", "0.16", "--json")
+    d = json.loads(out)
+    assert code == 0
+    assert d["value"] == pytest.approx(L_CR, rel=1e-10)
+    assert d["criticality"] == "subcritical" and d["l1"] > 0 and d["cycle_side"] == "above"
+    assert d["amplitude_coefficient"] > 0 and "normalisation" in d
+
+
+def test_chart_png_and_json(capsys, tmp_path):
+    png, js = tmp_path / "c.png", tmp_path / "c.json"
+    assert run(capsys, "chart", "rigid-wheel", "--x", "v=0.1:5:12", "--y", "l=0.05:0.3:10", "-p", "d_psi=0.1",
+               "--out", str(png))[0] == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert run(capsys, "chart", "rigid-wheel", "--x", "v=0.1:5:12", "--y", "l=0.05:0.3:10", "--out", str(js))[0] == 0
+    d = json.loads(js.read_text())
+    assert len(d["x"]["values"]) == 12 and len(d["unstable_count"]) == 10
+    # undamped: unstable exactly below l_cr (Eq. 3), whatever v
+    for i, l in enumerate(d["y"]["values"]):
+        assert all((n == 2) == (l < L_CR) for n in d["unstable_count"][i])
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["stability", "no-such-model"], "unknown model 'no-such-model'"),
+    (["stability", "rigid-wheel", "-p", "zzz=1"], "'zzz' is not a parameter of model rigid-wheel"),
+    (["stability", "rigid-wheel", "-p", "l=-1"], "parameter 'l' = -1 is outside (0, inf)"),
+    (["stability", "rigid-wheel", "-p", "l"], "parameter 'l' is not NAME=VALUE"),
+    (["stability", "rigid-wheel", "-p", "l=abc"], "is not a number"),
+    (["boundary", "rigid-wheel", "--vary", "l", "--range", "0.5"], "--range '0.5' is not LO:HI"),
+    (["boundary", "rigid-wheel", "--vary", "l", "--range", "0.5:0.1"], "need LO < HI"),
+    (["boundary", "rigid-wheel", "--vary", "nope", "--range", "0.1:0.5"], "'nope' is not a parameter"),
+    (["hopf", "rigid-wheel", "--vary", "l", "--near", "0.5"], "no Hopf point of 'l'"),
+    (["chart", "rigid-wheel", "--x", "v=0:1", "--y", "l=0.1:0.2:3", "--out", "x.png"], "is not NAME=LO:HI:N"),
+    (["chart", "rigid-wheel", "--x", "v=0.1:1:3", "--y", "l=0.1:0.2:3", "--out", "x.txt"], "must end in .png or .json"),
+])
+def test_bad_input_one_line_exit_2(capsys, argv, needle):
+    code, _, err = run(capsys, *argv)
+    assert code == 2
+    assert needle in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_usage_error_one_line_exit_2(capsys):
+    """argparse's own errors (missing argument) are also one line with exit status 2."""
+    with pytest.raises(SystemExit) as exc:
+        main(["stability"])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2
+    assert "the following arguments are required: model" in err and len(err.strip().splitlines()) == 1
+
+
+def test_console_script_exit_status():
+    """The installed entry point exits 2 with one stderr line and no traceback on bad input."""
+    r = subprocess.run([sys.executable, "-m", "shimmy_fmu.cli", "stability", "rigid-wheel", "-p", "v=-3"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2
+    assert r.stderr.strip().startswith("shimmy-fmu: error: parameter 'v' = -3 is outside (0, inf)")
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_demo_writes_outputs(capsys, tmp_path):
+    code, out, _ = run(capsys, "demo", "--out", str(tmp_path))
+    assert code == 0
+    for name in ("rigid_wheel_chart.png", "rigid_wheel_chart.json", "rigid_wheel_hopf.json", "summary.txt"):
+        assert (tmp_path / name).exists(), name
+    hopf = json.loads((tmp_path / "rigid_wheel_hopf.json").read_text())["hopf"]
+    assert hopf["value"] == pytest.approx(L_CR, rel=1e-10) and hopf["criticality"] == "subcritical"
+    assert "subcritical" in (tmp_path / "summary.txt").read_text()

@@ -1,0 +1,35 @@
+"""Every example runs with quick=True (examples are functions main(quick=False))."""
+
+import importlib.util
+import math
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def load(name):
+    spec = importlib.util.spec_from_file_location(f"example_{name}", EXAMPLES / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_declare_model_example():
+    """Brusselator with A = 1: Hopf at B = 2 and l1 = −1/2 (known answer, methods.md)."""
+    r = load("declare_model").main(quick=True)
+    assert r["crossings"] == pytest.approx([2.0], rel=1e-10)
+    assert r["l1"] == pytest.approx(-0.5, rel=1e-9)
+
+
+def test_rigid_wheel_hopf_example():
+    """l_cr of Eq. (3) (0.15 m for the defaults) and shooting amplitude within 1 % of the normal form."""
+    r = load("rigid_wheel_hopf").main(quick=True)
+    assert r["l_cr"] == pytest.approx(0.1 * math.sqrt(2.25), rel=1e-10)
+    assert r["amplitude"] == pytest.approx(r["predicted"], rel=0.01)
+
+
+def test_stability_chart_example(tmp_path):
+    r = load("stability_chart").main(quick=True, out=tmp_path)
+    assert Path(r["png"]).exists() and 0 < r["stable_fraction"] < 1
