@@ -272,6 +272,17 @@ def cmd_build(args) -> int:
     return 0
 
 
+def cmd_report(args) -> int:
+    from shimmy_fmu.analysis.symbolic import symbolic_stability_report
+    model = _model(args.model)
+    r = symbolic_stability_report(model, _assignments(args.p, "parameter"), solve_for=args.solve)
+    if args.out:
+        out = _out_path(args.out, (".txt", ".md", ".json"))
+        out.write_text(json.dumps(r.to_dict(), indent=2) if out.suffix == ".json" else r.to_text() + "\n")
+    _emit(args, r.to_dict(), r.to_text())
+    return 0
+
+
 def cmd_demo(args) -> int:
     from shimmy_fmu.report.demo import run_demo
     files = run_demo(Path(args.out))
@@ -357,6 +368,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--kind", default="towed-wheel", choices=["towed-wheel", "tyre"])
     p.add_argument("--out", required=True, metavar="DIR")
     p.set_defaults(func=cmd_build)
+
+    p = sub.add_parser("report", help="symbolic stability report: closed-form Jacobian, characteristic "
+                                      "polynomial, Routh-Hurwitz conditions (ODE models)")
+    common(p)
+    p.add_argument("--solve", metavar="NAME", default=None, help="solve the stability boundary for NAME")
+    p.add_argument("--out", metavar="FILE.txt|FILE.md|FILE.json", default=None)
+    p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("demo", help="the main job: charts, Hopf results and a summary into --out")
     p.add_argument("--out", default="out", metavar="DIR")

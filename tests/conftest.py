@@ -1,5 +1,14 @@
-"""Shared test set-up: headless matplotlib; small test models built with the declaration API."""
+"""Shared test set-up.
+
+* Tests run against the *installed* package: ``python -m pytest`` puts the repository root on
+  sys.path, where ``shimmy_fmu/`` lacks the ``equations`` and ``fmu_build`` sub-packages (they are
+  mapped in by setuptools ``package-dir``), so the root is taken off the path here.
+* Headless matplotlib.
+"""
 
 import os
+import sys
 
+_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _ROOT]
 os.environ.setdefault("MPLBACKEND", "Agg")

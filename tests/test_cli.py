@@ -105,10 +105,11 @@ def test_usage_error_one_line_exit_2(capsys):
     assert "the following arguments are required: model" in err and len(err.strip().splitlines()) == 1
 
 
-def test_console_script_exit_status():
-    """The installed entry point exits 2 with one stderr line and no traceback on bad input."""
+def test_console_script_exit_status(tmp_path):
+    """The installed entry point exits 2 with one stderr line and no traceback on bad input
+    (run from an empty folder so the installed package is the one imported)."""
     r = subprocess.run([sys.executable, "-m", "shimmy_fmu.cli", "stability", "rigid-wheel", "-p", "v=-3"],
-                       capture_output=True, text=True)
+                       capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 2
     assert r.stderr.strip().startswith("shimmy-fmu: error: parameter 'v' = -3 is outside (0, inf)")
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1

@@ -1,0 +1,47 @@
+"""The symbolic stability report derives Eq. (3) from the declaration in closed form.
+
+Expected formulas are the hand derivations in the rigid-wheel docstring (Routh–Hurwitz on
+J λ³ + c2 λ² + (s l² + d_p l v) λ + s l v): l_cr = R sqrt(3 m_w/(2 m_c)) without damping, and with
+torsional damping only, m_c l² v/6 + d_psi l − m_w R² v/4 = 0.  Comparison is exact (SymPy
+simplification of the difference to 0), not numerical."""
+
+import json
+
+import sympy as sp
+
+from shimmy_fmu.analysis.symbolic import symbolic_stability_report
+from shimmy_fmu.cli import main
+from shimmy_fmu.equations import get_model
+
+R, m_w, m_c, v, s, l, d_psi = sp.symbols("R m_w m_c v s l d_psi", positive=True)
+
+
+def test_undamped_l_cr_closed_form_free_of_v_and_s():
+    r = symbolic_stability_report(get_model("rigid-wheel"), {"d_p": 0, "d_psi": 0}, solve_for="l")
+    assert len(r.boundary) == 1
+    b = r.boundary[0]
+    assert sp.simplify(b - R * sp.sqrt(sp.Rational(3, 2) * m_w / m_c)) == 0
+    assert {str(x) for x in b.free_symbols} == {"R", "m_w", "m_c"}      # neither v nor s (Eq. 3)
+
+
+def test_damped_boundary_closed_form():
+    r = symbolic_stability_report(get_model("rigid-wheel"), {"d_p": 0}, solve_for="l")
+    assert len(r.boundary) == 1
+    b = r.boundary[0]
+    assert sp.simplify(m_c * b**2 * v / 6 + d_psi * b - m_w * R**2 * v / 4) == 0
+
+
+def test_characteristic_polynomial_matches_hand_derivation():
+    """a_2 = c2/J, a_1 = s l²/J, a_0 = s l v/J with J = m_c l²/3 + m_w R²/4, c2 = m_c l v/2 (no damping)."""
+    r = symbolic_stability_report(get_model("rigid-wheel"), {"d_p": 0, "d_psi": 0})
+    J = m_c * l**2 / 3 + m_w * R**2 / 4
+    expected = [1, m_c * l * v / 2 / J, s * l**2 / J, s * l * v / J]
+    assert all(sp.simplify(a - e) == 0 for a, e in zip(r.charpoly, expected))
+
+
+def test_report_cli(capsys, tmp_path):
+    assert main(["report", "rigid-wheel", "-p", "d_p=0", "-p", "d_psi=0", "--solve", "l", "--json",
+                 "--out", str(tmp_path / "r.md")]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["boundary"] and "m_w" in d["boundary"][0]
+    assert "Routh-Hurwitz" in (tmp_path / "r.md").read_text()
