@@ -60,6 +60,20 @@ def test_brusselator(A):
     assert h.criticality == "supercritical"
 
 
+@pytest.mark.parametrize("A", [0.5, 2.0])
+def test_hopf_point_on_the_scan_grid(A):
+    """Regression: with near = 1 + A² exactly, the Hopf point is a node of the scan grid (Re λ at
+    rounding level there); the located value must still be B = 1 + A² (to 1e-12), not a neighbour."""
+    h = hopf_normal_form(brusselator(A), "B", 1 + A**2)
+    assert h.value == pytest.approx(1 + A**2, rel=1e-12)
+
+
+def test_near_zero():
+    """A Hopf point at mu = 0 is found from near = 0 (search window not relative to |near| there)."""
+    h = hopf_normal_form(cartesian_normal_form(-0.7, 0.3, 2.0), "mu", 0.0, options={"amplitude_of": "x"})
+    assert h.value == pytest.approx(0.0, abs=1e-12) and h.l1 == pytest.approx(-0.7, rel=1e-10)
+
+
 def test_rigid_wheel_hopf_is_subcritical():
     """Paper, Sec. 3: at l_cr = R sqrt(3 m_w/(2 m_c)) (Eq. 3) the Hopf bifurcation is subcritical:
     l1 > 0, and the unstable cycle surrounds the stable straight rolling, i.e. exists for l > l_cr."""

@@ -162,41 +162,43 @@ def linear_stability(model: Model, params=None, *, inputs=None, options=None) ->
 
 
 def _refine_crossing(pr: _Problem, lo: float, hi: float, lam_lo: complex, tol_mu: float = 1e-13):
-    """Safeguarded Newton on Re lambda(mu) = 0 inside [lo, hi], tracking the eigenvalue from lo."""
+    """Newton on Re lambda(mu) = 0 for the eigenvalue tracked from ``lam_lo`` at ``lo``, started at
+    the secant point of [lo, hi] and safeguarded by bisection while the ends have opposite signs.
+    The result is accepted only if |Re lambda| is at rounding level."""
     def at(mu, guess):
         vals, p, x0, A = pr.point(mu)
         lam, q, w = _eig_lr(A, guess)
-        return lam, q, w, x0, p, A
-
-    f_lo = lam_lo.real
-    lam_prev = lam_lo
-    # start at the secant point between the two ends
-    lam_hi = at(hi, lam_lo)[0]
-    a, b, fa, fb = lo, hi, f_lo, lam_hi.real
-    mu = a - fa * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
-    lam_prev = lam_lo + (lam_hi - lam_lo) * (mu - a) / (b - a)
-    for _ in range(60):
-        lam, q, w, x0, p, A = at(mu, lam_prev)
         if lam.imag < 0:
             lam, q, w = np.conj(lam), np.conj(q), np.conj(w)
+        return lam, q, w, x0, p, A
+
+    lam_hi = at(hi, lam_lo)[0]
+    a, b, fa, fb = lo, hi, lam_lo.real, lam_hi.real
+    bracket = fa * fb < 0
+    mu = a - fa * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
+    mu = min(max(mu, a), b)
+    lam_prev = lam_lo + (lam_hi - lam_lo) * (mu - a) / (b - a)
+    width = hi - lo
+    for _ in range(60):
+        lam, q, w, x0, p, A = at(mu, lam_prev)
         fm = lam.real
-        if np.sign(fm) == np.sign(fa):
-            a, fa = mu, fm
-        else:
-            b, fb = mu, fm
+        if bracket:
+            if np.sign(fm) == np.sign(fa):
+                a, fa = mu, fm
+            else:
+                b, fb = mu, fm
         d = pr.dlambda(mu, x0, p, A, lam, q, w)
-        step = -fm / d.real if d.real != 0 else math.inf
-        new = mu + step
-        if not (min(a, b) < new < max(a, b)):
+        new = mu - fm / d.real if d.real != 0 else math.nan
+        if bracket and not (a <= new <= b):
             new = 0.5 * (a + b)
+        elif not bracket and not (lo - width <= new <= hi + width):
+            break
         lam_prev = lam
         if abs(new - mu) <= tol_mu * max(1.0, abs(mu)):
-            mu = new
-            lam, q, w, x0, p, A = at(mu, lam_prev)
-            if lam.imag < 0:
-                lam, q, w = np.conj(lam), np.conj(q), np.conj(w)
-            d = pr.dlambda(mu, x0, p, A, lam, q, w)
-            return mu, lam, d, (q, w, x0, p, A)
+            lam, q, w, x0, p, A = at(new, lam_prev)
+            if abs(lam.real) > 1e-9 * max(1.0, abs(lam)):
+                break
+            return new, lam, pr.dlambda(new, x0, p, A, lam, q, w), (q, w, x0, p, A)
         mu = new
     raise AnalysisError(f"Newton on Re lambda({pr.vary}) = 0 did not converge in [{lo:g}, {hi:g}]; "
                         f"try a finer grid (options n_grid)")
@@ -221,11 +223,12 @@ def stability_boundaries(model: Model, vary: str, lo: float, hi: float, params=N
         # the eigenvalue that changes side: the one at grid[i] whose continuation (nearest at
         # grid[i+1]) has a real part of the other sign; among candidates take the one nearest 0
         cand = []
+        t0, t1 = _tol(ev0, options), _tol(ev1, options)
         for lam in ev0:
             if lam.imag < -1e-12:
                 continue
             nxt = ev1[np.argmin(np.abs(ev1 - lam))]
-            if np.sign(lam.real) != np.sign(nxt.real):
+            if (lam.real > t0) != (nxt.real > t1):   # changes side, in the sense of the unstable count
                 cand.append(lam)
         if not cand:
             cand = [min((z for z in ev0 if z.imag >= -1e-12), key=lambda z: abs(z.real))]
@@ -319,7 +322,8 @@ def stability_chart(model: Model, x, y, params=None, *, method=None, options=Non
 def hopf_normal_form(model: Model, vary: str, near: float, params=None, *, options=None) -> HopfResult:
     options = dict(options or {})
     pr = _Problem(model, params, vary, options.get("inputs"), options)
-    width = float(options.get("search_width", 0.25)) * max(abs(near), 1e-12)
+    sw = float(options.get("search_width", 0.25))
+    width = sw * abs(near) if near != 0 else sw
     lo, hi = near - width, near + width
     lo_allowed = _lower_bound(model, vary)
     lo = max(lo, lo_allowed)
