@@ -233,7 +233,10 @@ def cmd_orbits(args) -> int:
     model = _model(args.model)
     start = _number(args.start, "--from")
     stop = _number(args.stop, "--to") if args.stop is not None else None
-    br = continue_orbits(model, args.vary, start, stop, _assignments(args.p, "parameter"))
+    opts: dict[str, Any] = {}
+    if "friction_use" in model.mode().aux:  # mark where rolling needs more than static friction (cond. 4)
+        opts["aux_limits"] = {"friction_use": 1.0}
+    br = continue_orbits(model, args.vary, start, stop, _assignments(args.p, "parameter"), options=opts)
     if out.suffix.lower() == ".json":
         out.write_text(json.dumps(jsonable(br.to_dict()), indent=2))
     else:
