@@ -18,7 +18,9 @@ from .core import Alias, Mode, Model, ModelBuilder, Parameter, Variable
 # name -> module that defines ``build() -> Model``.  Later models add one line here.
 _REGISTRY: dict[str, str] = {
     "rigid-wheel": "shimmy_fmu.equations.rigid_wheel",
+    "creep-tyre": "shimmy_fmu.equations.creep_tyre",
     "delay-tyre": "shimmy_fmu.equations.delay_tyre",
+    "delay-tyre-mol": "shimmy_fmu.equations.delay_tyre_mol",
 }
 
 

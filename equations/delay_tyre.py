@@ -53,7 +53,8 @@ L = l/a, T = 2a/v, α² = 2ac(l² + a²/3)/I_A (natural angular frequency at v =
 κ = d α / c; time t/T, θ = −τ/T ∈ [−1, 0], ′ = d/d(t/T).  Dividing (11) by I_A α² gives
 
     V² ψ″ + κ V ψ′ + κ V (2L/(L² + 1/3)) sin ψ + ψ
-        = k(L) ∫_{−1}^{0} (L − 1 − 2θ) ψ(t+θ) dθ − (1/(L² + 1/3)) ∫_{−1}^{0} (L − 1 − 2θ) Q₃(θ) dθ + O(ψ⁵),
+        = k(L) ∫_{−1}^{0} (L − 1 − 2θ) ψ(t+θ) dθ
+          − (1/(L² + 1/3)) ∫_{−1}^{0} (L − 1 − 2θ) Q₃(θ) dθ + O(ψ⁵),
     k(L) = (L − 1)/(L² + 1/3).                                                           (17)
 
 *Linear part.*  Linearising (14)–(15): τ = (a − x)/v, q = (l − x) ψ(t) − (l − a) ψ(t − (a−x)/v).
@@ -68,7 +69,8 @@ Expanding (14) with cos ≈ 1 − (·)²/2 gives s = s₀ + δ, δ = s₀ψ²/2 
 In (15), ψ(t − s/v) = u₀ − ψ̇(t − s₀/v) δ/v + O(ψ⁵), so sin(ψ − ψ(t − s/v)) = w − w³/6 +
 ψ̇(t − s₀/v) δ/v + O(ψ⁵) and
 
-    q = (l − x)ψ − (l − a)u₀ + s₀ψ³/3 + (l − a)(w²ψ/2 − w³/6) + (l − a)(ψ̇(t − s₀/v)/v)(s₀ψ²/2 + (l − a)w²/2).
+    q = (l − x)ψ − (l − a)u₀ + s₀ψ³/3 + (l − a)(w²ψ/2 − w³/6)
+        + (l − a)(ψ̇(t − s₀/v)/v)(s₀ψ²/2 + (l − a)w²/2).
 
 In the dimensionless variables (s₀ = −2aθ, ψ̇/v = ψ′/(2a)) the cubic part of q is a·Q₃ with
 

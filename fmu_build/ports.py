@@ -46,7 +46,11 @@ import casadi as ca
 from shimmy_fmu.equations import Model
 from shimmy_fmu.errors import ParameterError
 
-KINDS = ("towed-wheel", "tyre")
+KINDS = ("towed-wheel", "tyre", "generic")
+
+# contact-rule tolerances: the defaults of shimmy_fmu.analysis.simulate (fmu_build does not import
+# the analysis layer; tests/test_fmu_build.py checks that the two agree)
+CONTACT_DEFAULTS = {"slip_tol": None, "singular_tol": 1e-2, "chatter_count": 20, "chatter_dt": 1e-6}
 
 
 @dataclass
@@ -56,6 +60,8 @@ class PortOutput:
     description: str
     min: float | None = None
     max: float | None = None
+    type: str = "Real"   # "Boolean": true where the port expression is > 0.5
+    depends: list | None = None   # inputs it depends on, for outputs the runtime computes (memory)
 
 
 @dataclass
@@ -84,7 +90,6 @@ class PortDefinition:
     modes: dict[str, dict]                    # mode -> {"ports": SX, "dv": SX | None}
     events: dict[str, list[dict]]             # mode -> event rules (see OdeEngine)
     mode_codes: dict[str, int]
-    mode_flags: list[dict] = field(default_factory=list)   # Boolean outputs true in given modes
     speed_parameter: str | None = None
     init_states: list[str] = field(default_factory=list)
     documentation: str = ""
@@ -102,6 +107,8 @@ def port_definition(model: Model, kind: str) -> PortDefinition:
     if kind not in KINDS:
         raise ParameterError(f"FMU kind '{kind}' is not known; kinds: {', '.join(KINDS)}")
     fn = _ADAPTERS.get((model.name, kind))
+    if fn is None and kind == "generic":
+        return _generic(model)
     if fn is None:
         have = sorted(k for (m, k) in _ADAPTERS if m == model.name)
         raise ParameterError(f"model {model.name} has no FMU of kind '{kind}'"
@@ -134,11 +141,11 @@ def _rigid_wheel_towed(model: Model) -> PortDefinition:
     # rolling: outputs from the declared auxiliary expressions
     pd_r = roll.aux["p_dot"]
     F_r = S["s"] * (p - S["y_v"]) + S["d_p"] * (pd_r - S["y_v_dot"])
-    ports_r = ca.vertcat(F_r, S["d_psi"] * Omega, psi, Omega, p, pd_r, roll.aux["friction_use"], 0)
+    ports_r = ca.vertcat(F_r, S["d_psi"] * Omega, psi, Omega, p, pd_r, roll.aux["friction_use"], 0, 0)
     # sliding
     pd_s = S["p_dot"]
     F_s = S["s"] * (p - S["y_v"]) + S["d_p"] * (pd_s - S["y_v_dot"])
-    ports_s = ca.vertcat(F_s, S["d_psi"] * Omega, psi, Omega, p, pd_s, mu_d / mu_s, slide.switching["slip_speed"])
+    ports_s = ca.vertcat(F_s, S["d_psi"] * Omega, psi, Omega, p, pd_s, mu_d / mu_s, slide.switching["slip_speed"], 1)
 
     # towing-speed jumps (module docstring): rolling keeps G^T pi, sliding keeps pi
     phi = ca.SX.sym("phi")
@@ -173,6 +180,7 @@ def _rigid_wheel_towed(model: Model) -> PortDefinition:
         PortOutput("friction_use", "1", "contact force over mu_s N (rolling needs <= 1, condition 4; "
                    "mu_d/mu_s while sliding)", min=0.0),
         PortOutput("slip_speed", "m/s", "speed of the contact point over the ground (0 while rolling)", min=0.0),
+        PortOutput("sliding", "1", "true while the wheel slides", type="Boolean"),
     ]
     inputs = [
         PortInput("v", "m/s", "towing speed of the vehicle (king pin forward speed)",
@@ -180,29 +188,28 @@ def _rigid_wheel_towed(model: Model) -> PortDefinition:
         PortInput("y_v", "m", model.inputs["y_v"].description, model.inputs["y_v"].start, ("u", 0)),
         PortInput("y_v_dot", "m/s", model.inputs["y_v_dot"].description, model.inputs["y_v_dot"].start, ("u", 1)),
     ]
-    events = {
-        "rolling": [
-            {"name": "stick_margin", "direction": -1, "action": "switch", "target": "sliding"},
-            {"name": "cos_psi", "direction": 0, "action": "error",
-             "message": "the caster reached the singular surface cos(psi) = 0 (psi = +-pi/2, Sec. 3), where the "
-                        "rolling equations are singular; the FMU cannot continue"},
-        ],
-        "sliding": [
-            {"name": "slip_speed", "direction": -1, "action": "switch", "target": "rolling",
-             "guard": {"mode_event": "stick_margin", "min": 0.0, "else": "sliding"}},
-        ],
+    # the contact rules are those of the in-process hybrid simulation (runtime/fmu_contact.py);
+    # they need the slip velocity and its Jacobian in sliding
+    xs = model.x_sym("sliding")
+    vp = ca.vertcat(slide.aux["v_Px"], slide.aux["v_Py"])
+    contact_fns = {
+        "sliding_vP": ca.Function("contact_vP", [xs, model.u_sym, model.p_sym], [ca.densify(vp)]),
+        "sliding_JvP": ca.Function("contact_JvP", [xs, model.u_sym, model.p_sym],
+                                   [ca.densify(ca.jacobian(vp, xs))]),
     }
+    contact = dict(CONTACT_DEFAULTS)
+    events: dict = {}
     doc = ("towed-wheel FMU of rigid-wheel: caster on an elastic king pin, rigid wheel rolling without slip "
            "or sliding with Coulomb friction (Stepan 1998, Sec. 3).")
     return PortDefinition(
-        kind="towed-wheel", description=doc, engine="ode", inputs=inputs, outputs=outputs,
+        kind="towed-wheel", description=doc, engine="rolling-sliding", inputs=inputs, outputs=outputs,
         parameters=[n for n in model.parameters if n != "v"],
         modes={"rolling": {"ports": ports_r, "dv": dv_r}, "sliding": {"ports": ports_s, "dv": dv_s}},
         events=events, mode_codes={"rolling": 0, "sliding": 1},
-        mode_flags=[{"name": "sliding", "modes": ["sliding"], "description": "true while the wheel slides"}],
         speed_parameter="v", init_states=["psi", "Omega", "p"],
         documentation=_RIGID_DOC,
-        default_experiment={"startTime": 0.0, "stopTime": 10.0, "stepSize": 1e-3, "tolerance": 1e-9})
+        default_experiment={"startTime": 0.0, "stopTime": 10.0, "stepSize": 1e-3, "tolerance": 1e-9},
+        extra={"functions": contact_fns, "contact": contact})
 
 
 _RIGID_DOC = """\
@@ -226,8 +233,270 @@ Outputs:
 
 
 # ---------------------------------------------------------------------------------------------
+# creep-tyre
+# ---------------------------------------------------------------------------------------------
+def _creep_towed(model: Model) -> PortDefinition:
+    S = _sym(model)
+    cr = model.modes["creep"]
+    psi, Omega, q0 = S["psi"], S["Omega"], S["q0"]
+    F_tot = cr.aux["F_y"] + cr.aux["F_d"]
+    sliding = ca.if_else(ca.fabs(q0) >= cr.aux["q0_sl"], 1, 0)
+    ports = ca.vertcat(F_tot * ca.cos(psi), 0, psi, Omega, q0, cr.aux["friction_use"], cr.aux["slide_length"],
+                       cr.aux["M_kingpin"], sliding)
+    outputs = [
+        PortOutput("F_y", "N", "lateral force of the wheel assembly on the vehicle at the king pin, vehicle axes "
+                   "(+y left): the tyre's ground force (creep + contact damping) transmitted by the caster, whose "
+                   "translational inertia the declaration does not carry"),
+        PortOutput("M_z", "N.m", "yaw moment on the vehicle (+z up): 0, the king pin is a free pivot"),
+        PortOutput("psi", "rad", "caster angle"),
+        PortOutput("psi_dot", "rad/s", "caster angular velocity"),
+        PortOutput("q0", "m", "lateral deformation of the tyre's leading edge"),
+        PortOutput("friction_use", "1", "|F_y| / (mu_d N): 1 in full sliding", min=0.0),
+        PortOutput("slide_length", "m", "length of the sliding zone at the rear of the contact (2a: full sliding)",
+                   min=0.0),
+        PortOutput("M_kingpin", "N.m", "moment of the ground forces about the king pin (Eq. 8)"),
+        PortOutput("sliding", "1", "true in full sliding (|q0| >= q0_sl)", type="Boolean"),
+    ]
+    inputs = [PortInput("v", "m/s", "towing speed of the vehicle (king pin forward speed)",
+                        model.parameters["v"].default, ("p", "v"), min=0.0, min_inclusive=False)]
+    return PortDefinition(
+        kind="towed-wheel", description="towed-wheel FMU of creep-tyre: caster on a rigid king pin, elastic tyre "
+        "with the stationary creep force (Stepan 1998, Sec. 4)", engine="ode", inputs=inputs, outputs=outputs,
+        parameters=[n for n in model.parameters if n != "v"], modes={"creep": {"ports": ports, "dv": None}},
+        events={}, mode_codes={"creep": 0}, speed_parameter="v", init_states=["psi", "Omega", "q0"],
+        documentation=_CREEP_TOWED_DOC,
+        default_experiment={"startTime": 0.0, "stopTime": 2.0, "stepSize": 1e-3, "tolerance": 1e-9})
+
+
+_CREEP_TOWED_DOC = """\
+Model: creep-tyre (Stepan 1998, Sec. 4, Eqs. 6-10): rigid king pin towed at speed v, caster of
+length l and yaw inertia I_A, stretched-string tyre with leading-edge deformation q0 and the
+stationary creep force/aligning moment with partial and full sliding.
+
+Input: v [m/s] (> 0), held constant over each communication step.  The declaration carries no
+king-pin lateral motion and no caster mass, so (i) the vehicle-side lateral motion of the king
+pin is not an input of this FMU (the king pin is rigid, s -> infinity, as in the paper), and
+(ii) a change of v enters through the tyre kinematics only (the v-dot inertial term of the caster
+would need its static moment, which the model does not declare).
+Outputs: F_y on the vehicle (vehicle axes), M_z = 0 (pivot), psi, psi_dot, q0, friction_use,
+slide_length, M_kingpin, sliding (full sliding).
+"""
+
+
+def _creep_tyre(model: Model) -> PortDefinition:
+    """The planar tyre force element, derived from the towed declaration by substitution.
+
+    In the towed model the wheel centre C moves with the king pin: its velocity in the wheel frame
+    is (v cos ψ, −v sin ψ − l ψ̇), and the declaration's equations depend on the motion only through
+    these two components and ψ̇.  For any planar wheel-carrier motion with wheel-frame velocity
+    (V_x, V_y) of C and yaw rate r, the substitution l -> 0, v -> |V|, ψ -> atan2(−V_y, V_x),
+    Ω -> r reproduces exactly those components (v cos ψ = V_x, −v sin ψ − l Ω = V_y), so the
+    declaration's q̇0, F_y, F_d, M_z, M_d evaluated there are the tyre's.  No division by the
+    speed occurs (v cos ψ and v sin ψ are V_x and −V_y), so standstill is regular.
+    """
+    S = _sym(model)
+    cr = model.modes["creep"]
+    names = ["vx", "y", "vy", "yaw", "yaw_rate"]
+    u = ca.vertcat(*[ca.SX.sym(n) for n in names])
+    vx, y, vy, yaw, r = (u[i] for i in range(5))
+    # wheel-frame velocity of the wheel centre (ground-frame velocity rotated by -yaw)
+    Vx = ca.cos(yaw) * vx + ca.sin(yaw) * vy
+    Vy = -ca.sin(yaw) * vx + ca.cos(yaw) * vy
+    speed = ca.sqrt(Vx * Vx + Vy * Vy)
+    q0 = S["q0"]
+    subs_from = ca.vertcat(S["l"], S["v"], S["psi"], S["Omega"])
+    subs_to = ca.vertcat(0, speed, ca.atan2(-Vy, Vx), r)
+
+    def sub(e):
+        return ca.substitute(ca.SX(e), subs_from, subs_to)
+
+    q0_dot = sub(cr.rhs[cr.states.index("q0")])
+    F = sub(cr.aux["F_y"] + cr.aux["F_d"])
+    Mz = -sub(cr.aux["M_z"] + cr.aux["M_d"])       # about +z (ISO) acting on the wheel
+    slip = ca.atan2(Vy, ca.fmax(ca.fabs(Vx), 1e-12))
+    sliding = ca.if_else(ca.fabs(q0) >= sub(cr.aux["q0_sl"]), 1, 0)
+    ports = ca.vertcat(F, Mz, q0, sub(cr.aux["friction_use"]), sub(cr.aux["slide_length"]), slip, sliding)
+    outputs = [
+        PortOutput("Fy", "N", "lateral force of the ground on the wheel at the wheel centre, wheel axes (ISO: "
+                   "y left), creep force plus contact damping"),
+        PortOutput("Mz", "N.m", "aligning moment of the ground on the wheel about the vertical axis through the "
+                   "wheel centre (ISO: +z up, counter-clockwise positive)"),
+        PortOutput("q0", "m", "lateral deformation of the tyre's leading edge"),
+        PortOutput("friction_use", "1", "|creep force| / (mu_d N): 1 in full sliding", min=0.0),
+        PortOutput("slide_length", "m", "length of the sliding zone at the rear of the contact (2a: full sliding)",
+                   min=0.0),
+        PortOutput("slip_angle", "rad", "kinematic slip angle atan(V_y/|V_x|) of the wheel centre (diagnostic)"),
+        PortOutput("sliding", "1", "true in full sliding", type="Boolean"),
+    ]
+    inputs = [
+        PortInput("vx", "m/s", "forward velocity of the wheel centre, ground axes (ISO x forward)", 0.0, ("u", 0)),
+        PortInput("y", "m", "lateral position of the wheel centre, ground axes (ISO y left)", 0.0, ("u", 1)),
+        PortInput("vy", "m/s", "lateral velocity of the wheel centre, ground axes", 0.0, ("u", 2)),
+        PortInput("yaw", "rad", "yaw angle of the wheel plane (heading, ISO z up)", 0.0, ("u", 3)),
+        PortInput("yaw_rate", "rad/s", "yaw rate of the wheel plane", 0.0, ("u", 4)),
+    ]
+    x = ca.vertcat(q0)
+    return PortDefinition(
+        kind="tyre", description="tyre FMU of creep-tyre: planar stretched-string tyre with the stationary creep "
+        "force and aligning moment (Stepan 1998, Sec. 4); wheel-carrier kinematics in, force and moment out",
+        engine="ode", inputs=inputs, outputs=outputs,
+        parameters=["a", "sigma", "c", "N", "mu_d", "kappa"],
+        modes={"creep": {"ports": ports, "dv": None, "x": x, "states": ["q0"], "rhs": q0_dot}},
+        events={}, mode_codes={"creep": 0}, speed_parameter=None, init_states=["q0"],
+        documentation=_TYRE_DOC.format(model="creep-tyre", extra=_CREEP_TYRE_EXTRA),
+        default_experiment={"startTime": 0.0, "stopTime": 2.0, "stepSize": 1e-3, "tolerance": 1e-9},
+        extra={"u_sym": u, "u_names": names, "u_default": [0.0] * 5})
+
+
+_TYRE_DOC = """\
+Tyre FMU of {model}: a planar force element for vehicle models that own their caster/steering.
+Conventions: SI units; ground axes ISO (x forward, y left, z up); wheel axes rotated by the yaw
+angle.  Inputs (held constant over each communication step; give consistent positions and rates):
+  vx, vy    [m/s]    velocity of the wheel centre in ground axes
+  y         [m]      lateral position of the wheel centre in ground axes
+  yaw       [rad]    heading of the wheel plane; yaw_rate [rad/s] its rate
+Outputs (acting on the wheel, at the wheel centre, wheel axes):
+  Fy [N] lateral force, Mz [N.m] aligning moment about +z; diagnostics.
+{extra}"""
+
+_CREEP_TYRE_EXTRA = """\
+The tyre state is the leading-edge deformation q0 (Eq. 9 for a general planar motion, obtained
+from the declaration by substitution: see fmu_build/ports.py).  Safe at standstill: no division
+by the speed; with vx = vy = 0 the deformation is frozen.  The position y does not enter (the
+stretched-string tyre has no memory of the path beyond q0): Fy and Mz do not depend on it.
+"""
+
+
+# ---------------------------------------------------------------------------------------------
+# delay-tyre (exact contact-line memory in the runtime)
+# ---------------------------------------------------------------------------------------------
+def _memory_default_n() -> int:
+    from shimmy_fmu.runtime.contact_memory import DEFAULT_N
+    return int(DEFAULT_N)
+
+
+def _delay_towed(model: Model) -> PortDefinition:
+    n_def = _memory_default_n()
+    outputs = [
+        PortOutput("F_y", "N", "lateral force of the wheel assembly on the vehicle at the king pin, vehicle axes "
+                   "(+y left): the tread-spring force c*int(q dx) transmitted by the caster (tread damping and the "
+                   "caster's translational inertia are not included)", depends=[]),
+        PortOutput("M_z", "N.m", "yaw moment on the vehicle (+z up): 0, the king pin is a free pivot", depends=[]),
+        PortOutput("psi", "rad", "caster angle", depends=[]),
+        PortOutput("psi_dot", "rad/s", "caster angular velocity", depends=[]),
+        PortOutput("M_contact", "N.m", "contact torque about the king pin, Eq. (11), from the exact memory",
+                   depends=[]),
+        PortOutput("F_tyre", "N", "lateral tread force on the wheel, wheel axes (c times the integral of q)",
+                   depends=[]),
+        PortOutput("q_trailing", "m", "lateral deformation at the trailing edge (the leading edge has q = 0, "
+                   "sigma = 0)", depends=[]),
+    ]
+    inputs = [
+        PortInput("v", "m/s", "towing speed of the vehicle (king pin forward speed)",
+                  model.parameters["v"].default, ("p", "v"), min=0.0, min_inclusive=False),
+        PortInput("y_A_dot", "m/s", "lateral velocity of the king pin (vehicle side), ground axes: moves the "
+                  "contact line kinematically (the declaration has no caster mass, so no inertial coupling)",
+                  0.0, ("u", 0)),
+    ]
+    return PortDefinition(
+        kind="towed-wheel", description="towed-wheel FMU of delay-tyre: caster on a rigid king pin, tyre with the "
+        "exact contact-line memory (Stepan 1998, Sec. 5)", engine="delay-towed", inputs=inputs, outputs=outputs,
+        parameters=[n for n in model.parameters if n != "v"], modes={m: {"ports": None} for m in model.modes},
+        events={}, mode_codes={model.default_mode: 0}, speed_parameter="v", init_states=["psi", "Omega"],
+        documentation=_DELAY_TOWED_DOC.format(n=n_def),
+        default_experiment={"startTime": 0.0, "stopTime": 2.0, "stepSize": 1e-3},
+        extra={"solver": "rk4", "spec": {"n_default": n_def},
+               "parameters": [
+                   {"name": "n_points", "type": "Integer", "description": "contact-line memory resolution: points "
+                    "per contact length 2a", "start": n_def, "min": 4},
+                   {"name": "dt_max", "unit": "s", "description": "largest internal RK4 sub-step; 0: the in-process "
+                    "simulation's rule min(2a/v, 2 pi/alpha)/400", "start": 0.0, "min": 0.0}]})
+
+
+_DELAY_TOWED_DOC = """\
+Model: delay-tyre (Stepan 1998, Sec. 5): rigid carcass (sigma = 0), the whole contact line sticks
+to the ground; the deformed contact line is the leading edge's past path, held in the FMU by the
+exact contact-line memory (resolution n_points, default {n}; bounded ring buffer; exact for any
+speed history, standstill included).  Caster equation from the declaration's generated C,
+classical RK4 with sub-steps of at most dt_max (the in-process simulation's method and step rule).
+History before t = 0: towed straight at the constant angle psi_0.
+Inputs: v [m/s] (> 0) and y_A_dot [m/s] (lateral king-pin velocity), constant over each step.
+"""
+
+
+def _delay_tyre(model: Model) -> PortDefinition:
+    n_def = _memory_default_n()
+    outputs = [
+        PortOutput("Fy", "N", "lateral force of the tread on the wheel at the wheel centre, wheel axes (ISO y left)",
+                   depends=["y", "yaw"]),
+        PortOutput("Mz", "N.m", "aligning moment of the tread on the wheel about the vertical axis through the wheel "
+                   "centre (ISO +z up)", depends=["y", "yaw"]),
+        PortOutput("q_trailing", "m", "lateral deformation at the trailing edge", depends=["y", "yaw"]),
+    ]
+    inputs = [
+        PortInput("vx", "m/s", "forward velocity of the wheel centre, ground axes (ISO x forward)", 0.0, ("u", 0)),
+        PortInput("y", "m", "lateral position of the wheel centre, ground axes (ISO y left)", 0.0, ("u", 1)),
+        PortInput("vy", "m/s", "lateral velocity of the wheel centre, ground axes", 0.0, ("u", 2)),
+        PortInput("yaw", "rad", "yaw angle of the wheel plane (heading, ISO z up)", 0.0, ("u", 3)),
+        PortInput("yaw_rate", "rad/s", "yaw rate of the wheel plane", 0.0, ("u", 4)),
+    ]
+    names = ["vx", "y", "vy", "yaw", "yaw_rate"]
+    return PortDefinition(
+        kind="tyre", description="tyre FMU of delay-tyre: planar tyre with the exact contact-line memory (Stepan "
+        "1998, Sec. 5); wheel-carrier kinematics in, force and aligning moment out", engine="delay-tyre",
+        inputs=inputs, outputs=outputs, parameters=["a", "c"], modes={m: {"ports": None} for m in model.modes},
+        events={}, mode_codes={model.default_mode: 0}, speed_parameter=None, init_states=[],
+        documentation=_TYRE_DOC.format(model="delay-tyre", extra=_DELAY_TYRE_EXTRA.format(n=n_def)),
+        default_experiment={"startTime": 0.0, "stopTime": 2.0, "stepSize": 1e-3},
+        extra={"solver": "none", "spec": {"n_default": n_def}, "u_sym": ca.vertcat(*[ca.SX.sym(n) for n in names]),
+               "u_names": names, "u_default": [0.0] * 5,
+               "parameters": [{"name": "n_points", "type": "Integer", "description": "contact-line memory resolution: "
+                               "points per contact length 2a", "start": n_def, "min": 4}]})
+
+
+_DELAY_TYRE_EXTRA = """\
+The tread tips stick where the leading edge laid them; the FMU holds them (exact contact-line
+memory, n_points = {n} per contact length by default, bounded memory).  Over a communication step
+the pose moves with the given velocities and the memory is committed at sub-steps rolling at
+most one point spacing; a pose given at the next step that differs from the extrapolation is
+followed (the tips are sheared accordingly).  Fy and Mz depend directly on the current y and yaw
+(the tips near the leading edge follow the rim).  History at start: rolled straight along its
+heading (undeformed).  The tread damping d of the declaration is not part of this kind.
+The forward position is integrated from vx inside the FMU (x itself is not an input).
+"""
+
+
+# ---------------------------------------------------------------------------------------------
+# generic: any single-mode ODE declaration (inputs in; states and declared outputs out)
+# ---------------------------------------------------------------------------------------------
+def _generic(model: Model) -> PortDefinition:
+    """Ports of a single-mode ODE model: its inputs in, its states and declared outputs out (used for
+    small auxiliary FMUs such as the harness's caster vehicle)."""
+    if model.kind != "ode" or len(model.modes) != 1 or model.functionals:
+        raise ParameterError(f"model {model.name}: kind 'generic' needs a single-mode ODE declaration without "
+                             f"functionals (has kind {model.kind}, modes {list(model.modes)}); use its own kind")
+    k = model.default_mode
+    mode = model.modes[k]
+    S = _sym(model)
+    states = list(mode.states)
+    ports = ca.vertcat(*[S[n] for n in states], *[o.expr for o in model.outputs.values()])
+    outputs = [PortOutput(n, model.states[n].unit, model.states[n].description) for n in states]
+    outputs += [PortOutput(o.name, o.unit, o.description) for o in model.outputs.values()]
+    inputs = [PortInput(n, u.unit, u.description, u.start, ("u", i)) for i, (n, u) in enumerate(model.inputs.items())]
+    return PortDefinition(
+        kind="generic", description=model.description, engine="ode", inputs=inputs, outputs=outputs,
+        parameters=list(model.parameters), modes={k: {"ports": ports, "dv": None}}, events={}, mode_codes={k: 0},
+        speed_parameter=None, init_states=states, documentation=f"Generic FMU of model {model.name}.",
+        default_experiment={"startTime": 0.0, "stopTime": 1.0, "stepSize": 1e-3, "tolerance": 1e-9})
+
+
+# ---------------------------------------------------------------------------------------------
 _ADAPTERS = {
     ("rigid-wheel", "towed-wheel"): _rigid_wheel_towed,
+    ("creep-tyre", "towed-wheel"): _creep_towed,
+    ("creep-tyre", "tyre"): _creep_tyre,
+    ("delay-tyre", "towed-wheel"): _delay_towed,
+    ("delay-tyre", "tyre"): _delay_tyre,
 }
 
 

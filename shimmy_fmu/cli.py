@@ -161,7 +161,7 @@ def cmd_hopf(args) -> int:
             f"d lambda/d {r.parameter} = {r.dlambda.real:.6g} {r.dlambda.imag:+.6g}i\n"
             f"  cycle exists {r.cycle_side} {r.parameter} = {r.value:.6g}; amplitude of {r.amplitude_of} ~ "
             f"{r.amplitude_coefficient:.6g} * sqrt(|{r.parameter} - {r.value:.6g}|)\n"
-            f"  normalisation: {r.normalisation}")
+            f"  normalisation: {r.normalisation}" + ("" if r.status == "ok" else f"\n  {r.status}"))
     _emit(args, r.to_dict(), text)
     return 0
 

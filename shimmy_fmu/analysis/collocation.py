@@ -17,9 +17,12 @@ Gauss collocation of degree m has error O(h^m) inside intervals and O(h^{2m}) at
 (superconvergence), so with m = 4 and N = 40 the period and the Floquet multipliers of smooth
 orbits are accurate to ~1e-10 relative.
 
-The residual and its exact sparse Jacobian are built once per (model, mode, mesh, degree) as one
-CasADi function (the right-hand side is mapped over all collocation points), so a Newton step is
-one function call and one sparse LU factorisation.
+The model's exact CasADi right-hand side and Jacobian are mapped over all Gauss points (one
+vectorised call each, built once per (model, mode, mesh)); the sparse collocation Jacobian
+(Dᵀ ⊗ I) − T diag(J(x_g)) (Lᵀ ⊗ I) is assembled from them with precomputed Kronecker factors, so a
+Newton step costs two function calls and one sparse LU factorisation.  (Differentiating the whole
+residual as one CasADi MX graph was ~100x slower to evaluate, and expanding it to SX took ~17 s to
+build for the towed wheel.)
 
 The **monodromy matrix** comes from the same Jacobian: the collocation rows, linearised at the
 orbit with T fixed, are the collocation discretisation of the variational equation
@@ -29,9 +32,10 @@ Y' = T J(x(τ)) Y; splitting their columns into the first node δx(0) (A₀) and
 
 from __future__ import annotations
 
+import math
 import weakref
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Mapping
 
 import casadi as ca
 import numpy as np
@@ -98,9 +102,9 @@ class Mesh:
 class Collocation:
     """The collocation residual R(X, T; p) of one model mode on one mesh, with exact Jacobians.
 
-    ``residual(W, P, U, r, dP)`` returns (R, dR/dW sparse, dR/dP · dP) where W = (vec X, T),
-    ``X`` is n × (N m + 1) (column k = node k), ``r`` the phase weights (n × (N m + 1)), so that
-    the phase condition reads Σ r ∘ X = 0.
+    ``residual(W, P, U, r, dparam)`` returns (R, dR/dW sparse, dR/dμ) where W = (vec X, T),
+    ``X`` is n × (N m + 1) (column k = node k, vec X node by node), ``r`` the phase weights
+    (n × (N m + 1)), so that the phase condition reads Σ r ∘ X = 0.
     """
 
     def __init__(self, model, mode: str | None, mesh: Mesh):
@@ -123,6 +127,11 @@ class Collocation:
             Lbig[j * m:j * m + m + 1, j * m:(j + 1) * m] = Lg
             Dbig[j * m:j * m + m + 1, j * m:(j + 1) * m] = Dg / h[j]
         self.Lbig, self.Dbig = Lbig, Dbig
+        # sparse transposes for X @ L products: dense BLAS on these thin products is slow under
+        # thread contention on a shared machine, and the matrices are block-sparse anyway
+        self._LT = sp.csr_matrix(Lbig.T)
+        self._DT = sp.csr_matrix(Dbig.T)
+        self._L = sp.csr_matrix(Lbig)
         self.qweights = (h[:, None] * self.gauss_w[None, :]).ravel()   # quadrature weights of the Gauss points
         # dense evaluation matrix for amplitudes and plots: 8 points per interval plus the end
         sd = np.linspace(0.0, 1.0, 9)[:-1]
@@ -132,42 +141,82 @@ class Collocation:
             Edense[j * m:j * m + m + 1, j * len(sd):(j + 1) * len(sd)] = Ld
         Edense[-1, -1] = 1.0
         self.Edense = Edense
+        self._ET = sp.csr_matrix(Edense.T)
         self.tau_dense = np.append((mesh.tau[:-1, None] + h[:, None] * sd[None, :]).ravel(), 1.0)
-        self._fun = self._build()
+        self._build()
 
-    def _build(self) -> ca.Function:
-        model, n, nn = self.model, self.n, self.n_nodes
-        ng = self.mesh.N * self.mesh.m
-        npar, nu = model.p_sym.numel(), model.u_sym.numel()
-        f = model.rhs_function(self.mode)
-        W = ca.MX.sym("W", n * nn + 1)
-        P = ca.MX.sym("P", npar)
-        U = ca.MX.sym("U", nu)
-        r = ca.MX.sym("r", n, nn)
-        dP = ca.MX.sym("dP", npar)
-        X = ca.reshape(W[:n * nn], n, nn)
-        T = W[n * nn]
-        Xg = ca.mtimes(X, ca.DM(sp.csc_matrix(self.Lbig)))
-        Xd = ca.mtimes(X, ca.DM(sp.csc_matrix(self.Dbig)))
-        Fg = f.map(ng, "serial")(Xg, U, P)
-        R = ca.vertcat(ca.vec(Xd - T * Fg), X[:, nn - 1] - X[:, 0], ca.sum1(ca.sum2(r * X)))
-        return ca.Function("collocation", [W, P, U, r, dP], [R, ca.jacobian(R, W), ca.jtimes(R, P, dP)],
-                           ["W", "P", "U", "r", "dP"], ["R", "J", "Rp"])
+    def _build(self):
+        """Mapped right-hand side and Jacobian over all Gauss points, and the constant sparse
+        pieces of the collocation Jacobian."""
+        n, ng = self.n, self.mesh.N * self.mesh.m
+        self._ng = ng
+        self._fJ: dict[str | None, ca.Function] = {}
+        I = sp.identity(n, format="csr")
+        self._KL = sp.kron(sp.csr_matrix(self.Lbig.T), I, format="csr")   # vec X -> vec X(Gauss points)
+        self._KD = sp.kron(sp.csr_matrix(self.Dbig.T), I, format="csr")   # vec X -> vec X'(Gauss points)
+        nn = self.n_nodes
+        per = sp.lil_matrix((n, n * nn))
+        per[:, :n] = -sp.identity(n)
+        per[:, n * (nn - 1):] = sp.identity(n)
+        self._per = per.tocsr()
+        return None
 
-    def residual(self, W, P, U, r, dP):
-        """(R, J as scipy csc, dR/dP · dP) at the given arguments."""
-        R, J, Rp = self._fun(W, P, U, r, dP)
-        return np.array(R).ravel(), J.sparse().tocsc(), np.array(Rp).ravel()
+    def _fJ_map(self, name: str | None) -> ca.Function:
+        """(f, ∂f/∂x[, ∂f/∂name]) mapped over the Gauss points, as one CasADi SX function so that
+        the common subexpressions of the three are evaluated once (the declaration's exact
+        expressions; equivalent to rhs_function, jacobian_function and the last output of
+        parameter_jacobian_function, at about half their combined cost)."""
+        if name not in self._fJ:
+            m = self.model
+            x, f = m.x_sym(self.mode), m.rhs_expr(self.mode)
+            outs = [f, ca.jacobian(f, x)]
+            if name is not None:
+                outs.append(ca.jacobian(f, m.parameters[name].symbol))
+            single = ca.Function("fJ", [x, m.u_sym, m.p_sym], outs)
+            self._fJ[name] = single.map(self._ng, "serial")
+        return self._fJ[name]
+
+    def residual(self, W, P, U, r, dparam: Mapping[str, float] | None = None):
+        """(R, dR/dW as scipy csc, dR/dμ) at W = (vec X, T).
+
+        ``dparam`` maps physical parameter names to dp/dμ (the varied parameter's chain rule);
+        dR/dμ is zero without it.  The Jacobian is exact: dR/dX = (Dᵀ ⊗ I) − T diag(J(x_g)) (Lᵀ ⊗ I)
+        on the collocation rows, with the CasADi Jacobian J of the model at every Gauss point."""
+        n, nn, ng = self.n, self.n_nodes, self._ng
+        W = np.asarray(W, float)
+        X = W[:n * nn].reshape(nn, n).T
+        T = float(W[n * nn])
+        Xg = (self._LT @ X.T).T
+        dparam = {k: d for k, d in (dparam or {}).items() if d != 0}
+        if len(dparam) > 1:
+            raise ValueError("collocation residual: at most one parameter derivative at a time")
+        name = next(iter(dparam), None)
+        out = self._fJ_map(name)(Xg, U, P)
+        F = np.array(out[0])
+        Jg = np.array(out[1]).reshape(n, ng, n).transpose(1, 0, 2)  # J_g[i, j]
+        C = (self._DT @ X.T).T - T * F
+        R = np.concatenate([C.T.ravel(), X[:, -1] - X[:, 0], [float(np.sum(r * X))]])
+        BD = sp.bsr_matrix((Jg, np.arange(ng), np.arange(ng + 1)), shape=(n * ng, n * ng)).tocsr()
+        dC = self._KD - T * (BD @ self._KL)
+        top = sp.hstack([dC, sp.csr_matrix(-F.T.reshape(-1, 1))])
+        per = sp.hstack([self._per, sp.csr_matrix((n, 1))])
+        ph = sp.csr_matrix(np.append(np.asarray(r).T.ravel(), 0.0)[None, :])
+        J = sp.vstack([top, per, ph], format="csc")
+        Rp = np.zeros(len(R))
+        if name is not None:
+            Fp = np.array(out[2]).reshape(n, ng)
+            Rp[:n * ng] = -T * dparam[name] * Fp.T.ravel()
+        return R, J, Rp
 
     # -- helpers on node values ----------------------------------------------------------
     def phase_weights(self, Xref: np.ndarray) -> np.ndarray:
         """r such that Σ r ∘ X = ∫ x(τ)·x̂'(τ) dτ by Gauss quadrature (x̂ = Xref, n × n_nodes)."""
-        G = (Xref @ self.Dbig) * self.qweights[None, :]
-        return G @ self.Lbig.T
+        G = (self._DT @ np.asarray(Xref).T).T * self.qweights[None, :]
+        return (self._L @ G.T).T
 
     def dense(self, X: np.ndarray) -> np.ndarray:
         """The orbit on a dense grid (``tau_dense``), n × len(tau_dense)."""
-        return X @ self.Edense
+        return (self._ET @ np.asarray(X).T).T
 
     def monodromy(self, J: sp.csc_matrix) -> np.ndarray:
         """Monodromy matrix from the collocation Jacobian (see the module docstring)."""
@@ -178,6 +227,45 @@ class Collocation:
         A1 = A[:, n:]
         Z = spla.splu(A1.tocsc()).solve(-A0)
         return Z[-n:, :]
+
+    def evaluate(self, X: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """The piecewise polynomial with node values X (n × n_nodes) at scaled times ``tau`` in [0, 1]."""
+        tau = np.clip(np.asarray(tau, float), 0.0, 1.0)
+        m = self.mesh.m
+        j = np.clip(np.searchsorted(self.mesh.tau, tau, side="right") - 1, 0, self.mesh.N - 1)
+        h = np.diff(self.mesh.tau)
+        s = (tau - self.mesh.tau[j]) / h[j]
+        L, _ = _lagrange(np.arange(m + 1) / m, s)          # (m+1) × len(tau)
+        idx = j[None, :] * m + np.arange(m + 1)[:, None]   # node index of each basis function
+        return np.einsum("kt,nkt->nt", L, np.asarray(X)[:, idx])
+
+    def adapted_mesh(self, X: np.ndarray) -> Mesh:
+        """A mesh of the same size that equidistributes the collocation error estimate of X.
+
+        As in AUTO-07p (after de Boor): the m-th derivative of the degree-m polynomial is constant
+        on each interval; its jumps between neighbouring intervals estimate the (m+1)-th
+        derivative d_j, and the error of interval j scales as h_j^{m+1} |d_j|, so the new mesh
+        equidistributes ∫ |d|^{1/(m+1)} dτ.  States are scaled by their range over the orbit; a
+        floor of 5 % of the largest density keeps every region resolved."""
+        m, N = self.mesh.m, self.mesh.N
+        h = np.diff(self.mesh.tau)
+        s = np.arange(m + 1) / m
+        lead = np.array([math.factorial(m) / np.prod([s[k] - s[q] for q in range(m + 1) if q != k])
+                         for k in range(m + 1)])
+        X = np.asarray(X)
+        scale = np.maximum(np.ptp(X, axis=1), 1e-12 * (1 + np.max(np.abs(X))))
+        idx = np.arange(N)[:, None] * m + np.arange(m + 1)[None, :]
+        c = np.einsum("k,njk->nj", lead, X[:, idx]) / h[None, :] ** m / scale[:, None]   # n × N
+        jump = (np.roll(c, -1, axis=1) - c) / (0.5 * (h + np.roll(h, -1)))[None, :]       # between j, j+1
+        d = 0.5 * (np.linalg.norm(jump, axis=0) + np.linalg.norm(np.roll(jump, 1, axis=1), axis=0))
+        rho = d ** (1.0 / (m + 1))
+        if not np.all(np.isfinite(rho)) or np.max(rho) <= 0:
+            return self.mesh
+        rho = np.maximum(rho, 0.05 * np.max(rho))
+        cum = np.concatenate([[0.0], np.cumsum(rho * h)])
+        new = np.interp(np.linspace(0.0, cum[-1], N + 1), cum, self.mesh.tau)
+        new[0], new[-1] = 0.0, 1.0
+        return Mesh(new, m)
 
     def interpolate(self, t: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Node values n × n_nodes from samples x (n × len(t)) of one period, t scaled to [0, 1]."""

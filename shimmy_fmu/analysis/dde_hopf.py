@@ -39,8 +39,12 @@ The delay tyre
 or alias) by Newton on the exact characteristic function D(iω) = 0 (closed-form kernel
 integrals), then applies the formula above to the model's ``extras["nonlinear_dde"]`` (DDE (17)
 to third order) in dimensionless time and converts to the model's time (seconds):
-c1_phys = c1/T, ω_phys = ω/T, l1 unchanged.  :func:`criticality_along` evaluates criticality at
-a list of boundary points (to draw sub/supercritical along every lobe).
+c1_phys = c1/T, ω_phys = ω/T, l1 unchanged.  dλ/dμ = −∂_μD/∂_λD with ∂_λD exact and ∂_μD by
+4-point central differences (it enters only the amplitude law, not l1).  On the border L = 1
+(l = a) the memory torque vanishes and the tyre is a conservative oscillator: l1 = 0 there and
+the criticality is reported as "degenerate".  :func:`hopf_along` / :func:`criticality_along`
+evaluate the normal form / criticality at a list of boundary points (to draw sub/supercritical
+along every lobe); :func:`locate_hopf` is the Hopf-point Newton on its own.
 """
 
 from __future__ import annotations
@@ -501,9 +505,11 @@ def hopf_along(model, points: Sequence[Mapping[str, float]], params: Mapping[str
 
     Each point is a dict of parameter values on (or near) a Hopf boundary, e.g.
     ``{"V": 0.1, "L": 3.2, "omega": 30.1}``; an ``omega`` [rad/s] or ``omega_over_alpha`` entry is
-    used as the frequency guess (recommended: it selects the lobe).  The point is refined along the
-    one of its parameters in which D(iω) is best conditioned (the largest |det ∂(Re D, Im D)/∂(μ, ω)|
-    scaled by |μ|), so nearly vertical and nearly horizontal boundary pieces both work.
+    used as the frequency guess (recommended: it selects the lobe).  With a guess, the point is
+    refined along the one of its parameters in which D(iω) is best conditioned (the largest
+    |det ∂(Re D, Im D)/∂(μ, ω)| scaled by |μ|), so nearly vertical and nearly horizontal boundary
+    pieces both work; without one, along its first parameter.  The refined point must lie within
+    ``options["search_width"]`` (default 0.1) · |μ| of the given one.
 
     Args:
         model: ``delay-tyre`` (or any model with ``linear_dde``/``nonlinear_dde`` extras).
@@ -526,24 +532,20 @@ def hopf_along(model, points: Sequence[Mapping[str, float]], params: Mapping[str
         guess = pt.get("omega")
         if guess is None and pt.get("omega_over_alpha") is not None:
             guess = float(pt["omega_over_alpha"]) * alpha
-        best = None
-        for k in keys:
-            rest = {kk: vv for kk, vv in base.items() if kk != k}
-            line = _TyreLine(model, k, rest)
-            w = guess if guess is not None else None
-            if w is None:
-                best_k = (k, rest)
-                break
-            _, dr = line.D(1j * w, base[k])
-            rm = line.dD_dmu(1j * w, base[k])
-            det = abs((rm * np.conj(1j * dr)).imag) * max(abs(base[k]), 1e-12)
-            if best is None or det > best[0]:
-                best = (det, k, rest)
-        if best is not None:
-            best_k = best[1:]
-        k, rest = best_k
-        res = hopf_normal_form(model, k, base[k], rest,
-                               options={**dict(options or {}), **({"omega_guess": guess} if guess else {})})
+        vary, best = keys[0], -1.0
+        if guess is not None:
+            for k in keys:
+                line = _TyreLine(model, k, {kk: vv for kk, vv in base.items() if kk != k})
+                _, dr = line.D(1j * guess, base[k])
+                rm = line.dD_dmu(1j * guess, base[k])
+                det = abs((np.conj(rm) * 1j * dr).imag) * max(abs(base[k]), 1e-12)
+                if det > best:
+                    vary, best = k, det
+        opts = {"search_width": 0.1, **dict(options or {})}
+        if guess is not None:
+            opts["omega_guess"] = guess
+        res = hopf_normal_form(model, vary, base[vary], {kk: vv for kk, vv in base.items() if kk != vary},
+                               options=opts)
         out.append(res)
     return out
 

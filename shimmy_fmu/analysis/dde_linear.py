@@ -18,7 +18,7 @@ With ψ = e^{λt}::
     M_j(λ) = ∫_{−τ}^{0} θ^j e^{λθ} dθ.
 
 Integrating by parts, M_0 = (1 − e^{−λτ})/λ and M_j = −(−τ)^j e^{−λτ}/λ − (j/λ) M_{j−1} (j ≥ 1);
-for |λτ| < 2 the series M_j = Σ_n λ^n/n! · (−1)^{j+n} τ^{j+n+1}/(j+n+1) avoids the cancellation.
+for |λτ| < 1 the series M_j = Σ_n λ^n/n! · (−1)^{j+n} τ^{j+n+1}/(j+n+1) avoids the cancellation.
 D′(λ) = 2 m2 λ + m1 − Σ_j kernel[j] M_{j+1}(λ) + Σ_i b_i τ_i e^{−λτ_i}.
 
 Pseudospectral spectrum (Breda, Maset, Vermiglio)
@@ -122,11 +122,13 @@ class LinearDDE:
         return out
 
     def freq_bound(self) -> float:
-        """An upper bound of the frequencies where Re D(iω) can vanish (m2 > 0), else of |λ| scale."""
+        """ρ with |λ| <= ρ for every root with Re λ >= 0 (there |e^{λθ}| <= 1, so
+        |m2 λ² + m1 λ + m0| <= B0 + Σ|b_i|); for m2 > 0 it also bounds the zeros of Re D(iω)."""
         B0, B1, Bd = (float(np.ravel(x)[0]) for x in self.kernel_bounds())
+        C = abs(self.m0) + B0 + Bd
         if self.m2 > 0:
-            return math.sqrt((abs(self.m0) + B0 + Bd) / self.m2)
-        return (abs(self.m0) + B0 + Bd) / self.m1
+            return (abs(self.m1) + math.sqrt(self.m1 ** 2 + 4 * self.m2 * C)) / (2 * self.m2)
+        return C / self.m1
 
     def kernel_bounds(self) -> tuple[float, float, float]:
         """(B0, B1, Bd): |K(iω)| <= min(B0, B1/ω) for the kernel term, Bd = Σ|b_i|."""
@@ -136,9 +138,11 @@ class LinearDDE:
 def moments(lam, tau: float, jmax: int) -> np.ndarray:
     """M_j(λ) = ∫_{−τ}^0 θ^j e^{λθ} dθ for j = 0..jmax, shape (jmax+1,) + λ.shape."""
     lam = np.asarray(lam, dtype=complex)
+    shape = lam.shape
+    lam = lam.reshape(-1)
     out = np.empty((jmax + 1,) + lam.shape, dtype=complex)
     z = lam * tau
-    small = np.abs(z) < 2.0
+    small = np.abs(z) < 1.0
     big = ~small
     if np.any(big):
         lb = lam[big]
@@ -151,14 +155,14 @@ def moments(lam, tau: float, jmax: int) -> np.ndarray:
     if np.any(small):
         ls = lam[small]
         for j in range(jmax + 1):
-            # sum_n lam^n/n! (-1)^(j+n) tau^(j+n+1)/(j+n+1); |lam tau| < 2 -> 40 terms reach 1e-17
+            # sum_n lam^n/n! (-1)^(j+n) tau^(j+n+1)/(j+n+1); |lam tau| < 1 -> 22 terms reach 1e-21
             acc = np.zeros(ls.shape, dtype=complex)
             term = np.ones(ls.shape, dtype=complex)  # lam^n / n! * (-tau)^n
-            for n in range(40):
+            for n in range(22):
                 acc = acc + term * ((-1) ** j) * tau ** (j + 1) / (j + n + 1)
                 term = term * (-ls * tau) / (n + 1)
             out[j][small] = acc
-    return out
+    return out.reshape((jmax + 1,) + shape)
 
 
 def _kernel_bounds(kernel: np.ndarray, tau: np.ndarray, bd: np.ndarray):
@@ -295,7 +299,7 @@ class Spectrum:
     history: list
 
 
-def spectrum(dde: LinearDDE, n_roots: int = 10, N: int | None = None, N_max: int = 640,
+def spectrum(dde: LinearDDE, n_roots: int = 10, N: int | None = None, N_max: int = 400,
              resolve_tol: float = 1e-7) -> Spectrum:
     """The ``n_roots`` rightmost characteristic roots of ``dde``.
 
@@ -311,34 +315,33 @@ def spectrum(dde: LinearDDE, n_roots: int = 10, N: int | None = None, N_max: int
         :class:`Spectrum` (roots sorted rightmost first, each conjugate pair as two entries).
     """
     if N is None:
-        N = int(math.ceil(dde.freq_bound() * dde.tau_max / 2)) + 16
-        N = max(N, 16)
+        N = max(16, int(math.ceil((1.2 * dde.freq_bound() * dde.tau_max + 8) / 1.4)))
         adapt = True
     else:
         adapt = False
     history = []
+    tm = dde.tau_max
     while True:
         ev = np.linalg.eigvals(ps_matrix(dde, N))
         ev = ev[np.isfinite(ev)]
-        order = np.argsort(-ev.real)
-        ev = ev[order]
-        # polish a generous candidate set: the rightmost 3*n_roots + 8
+        # collocation of degree N resolves |λ| τ up to about 2(N − 10); the discretisation
+        # artefacts sit near |λ| τ ≈ 1.8 N, so only the disc |λ| τ <= 1.4 N − 8 is trusted
+        ev = ev[np.abs(ev) * tm <= 1.4 * N - 8]
+        ev = ev[np.argsort(-ev.real)]
         cand = ev[: 3 * n_roots + 8]
         pol, res, conv = newton_polish(dde, cand)
         ok = conv & (np.abs(pol - cand) <= resolve_tol * (1 + np.abs(cand)))
-        # resolved roots, deduplicated; the rightmost n_roots of them must not have an unresolved
-        # collocation eigenvalue to their right
         roots, resid = _dedup(pol[ok], res[ok])
         if len(roots):
             srt = np.lexsort((-roots.imag, -roots.real))
             roots, resid = roots[srt], resid[srt]
         k = min(n_roots, len(roots))
-        thresh = roots[k - 1].real if k else np.inf
-        unresolved_right = np.any(~ok & (cand.real > thresh + 1e-9 * (1 + abs(thresh))))
+        thresh = roots[k - 1].real if k else -np.inf
+        unresolved_right = bool(np.any(~ok & (cand.real > thresh + 1e-9 * (1 + abs(thresh)))))
         good = k >= min(n_roots, len(ev)) and not unresolved_right
         history.append({"N": N, "resolved": int(ok.sum()), "rightmost": complex(roots[0]) if len(roots) else None})
         if good or not adapt or 2 * N > N_max:
-            return Spectrum(roots[:max(k, n_roots)], resid[:max(k, n_roots)], N, ev, bool(good), history)
+            return Spectrum(roots[:n_roots], resid[:n_roots], N, ev, bool(good), history)
         N *= 2
 
 
@@ -354,44 +357,43 @@ def _dedup(lam: np.ndarray, res: np.ndarray, tol: float = 1e-9):
 # -- vectorised root counting ------------------------------------------------------------------
 
 def _Dvec(omega: np.ndarray, m2, m1, m0, tau, kernel, delays_b, delays_t):
-    """D(iω) for arrays: omega (P, M); coefficients (P,) / kernel (P, J); delays (P, nd)."""
-    lam = 1j * omega
+    """D(iω) for arrays: omega (P, M) real > 0; coefficients (P,) / kernel (P, J); delays (P, nd)."""
     J = kernel.shape[1]
     t = tau[:, None]
-    e = np.exp(-lam * t)
-    # moments by recursion (ω >= some floor away from 0 is guaranteed by the caller for the
-    # recursion branch; small |ωτ| uses the series)
     z = omega * t
-    out = m0[:, None] - m2[:, None] * omega ** 2 + 1j * m1[:, None] * omega
-    small = np.abs(z) < 2.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        Mj = (1 - e) / lam
-        acc = kernel[:, 0:1] * Mj
-        for j in range(1, J):
-            Mj = -((-t) ** j) * e / lam - (j / lam) * Mj
-            acc = acc + kernel[:, j:j + 1] * Mj
+    e = np.cos(z) - 1j * np.sin(z)
+    inv = -1j / omega                      # 1/(iω)
+    out = m0[:, None] - m2[:, None] * omega ** 2 + 1j * (m1[:, None] * omega)
+    Mj = (1 - e) * inv
+    acc = kernel[:, 0:1] * Mj
+    for j in range(1, J):
+        Mj = (-((-t) ** j) * e - j * Mj) * inv
+        acc += kernel[:, j:j + 1] * Mj
+    small = z < 1.0
     if np.any(small):
+        # the recursion cancels for |ωτ| < 1: use the series there
         idx = np.nonzero(small)
-        ls = lam[idx]
-        ts = np.broadcast_to(t, lam.shape)[idx]
+        ls = 1j * omega[idx]
+        ts = np.broadcast_to(t, omega.shape)[idx]
         ks = kernel[idx[0]]
         sacc = np.zeros(ls.shape, dtype=complex)
         for j in range(J):
             mj = np.zeros(ls.shape, dtype=complex)
             term = np.ones(ls.shape, dtype=complex)
-            for n in range(40):
+            for n in range(22):
                 mj = mj + term * ((-1) ** j) * ts ** (j + 1) / (j + n + 1)
                 term = term * (-ls * ts) / (n + 1)
             sacc = sacc + ks[:, j] * mj
         acc[idx] = sacc
-    out = out - acc
+    out -= acc
     for i in range(delays_b.shape[1]):
-        out = out - delays_b[:, i:i + 1] * np.exp(-lam * delays_t[:, i:i + 1])
+        zt = omega * delays_t[:, i:i + 1]
+        out -= delays_b[:, i:i + 1] * (np.cos(zt) - 1j * np.sin(zt))
     return out
 
 
-def count_unstable(m2, m1, m0, tau, kernel, delays_b=None, delays_t=None, *, samples_per_unit: float = 6.0,
-                   min_samples: int = 24, chunk: int = 20000):
+def count_unstable(m2, m1, m0, tau, kernel, delays_b=None, delays_t=None, *, samples_per_unit: float = 4.0,
+                   min_samples: int = 16, chunk: int = 20000):
     """Number of characteristic roots with Re λ > 0 by Stépán's formula (module docstring), vectorised.
 
     Args:
@@ -422,10 +424,22 @@ def count_unstable(m2, m1, m0, tau, kernel, delays_b=None, delays_t=None, *, sam
                             "use method='spectrum'")
     counts = np.empty(P, dtype=int)
     margin = np.empty(P)
-    for s in range(0, P, chunk):
-        sl = slice(s, min(P, s + chunk))
-        counts[sl], margin[sl] = _count_chunk(m2[sl], m1[sl], m0[sl], tau[sl], kernel[sl], delays_b[sl],
-                                              delays_t[sl], samples_per_unit, min_samples)
+    # the sample count a point needs depends on its window width: process points in buckets of
+    # similar need so that a few wide windows (strong kernels) do not slow down all the others
+    B0, B1, _ = _kernel_bounds(kernel, tau, np.zeros(P))
+    Bd = np.sum(np.abs(delays_b), axis=1)
+    lo, hi = _window(m2, m0, B0, B1, Bd)
+    tmax = np.maximum(tau, np.max(delays_t, axis=1) if delays_t.shape[1] else 0)
+    need = np.maximum(min_samples, np.ceil((hi - lo) * tmax * samples_per_unit) + 2)
+    level = np.ceil(np.log2(need / min_samples)).astype(int)
+    for lev in np.unique(level):
+        idx = np.nonzero(level == lev)[0]
+        M = int(min_samples * 2 ** lev)
+        step = max(1, int(chunk * 32 // M))
+        for s0 in range(0, len(idx), step):
+            sl = idx[s0:s0 + step]
+            counts[sl], margin[sl] = _count_chunk(m2[sl], m1[sl], m0[sl], tau[sl], kernel[sl], delays_b[sl],
+                                                  delays_t[sl], lo[sl], hi[sl], B0[sl], Bd[sl], M)
     return counts, margin
 
 
@@ -442,7 +456,7 @@ def _window(m2, m0, B0, B1, Bd):
     # hi: unique root of m2 w^2 - m0 - Bt(w) (increasing)
     hi = np.sqrt(np.maximum(m0 + B0 + Bd, 0) / m2) + 1e-12
     lo_b = np.zeros(P)
-    for _ in range(60):
+    for _ in range(45):
         mid = 0.5 * (lo_b + hi)
         f = m2 * mid ** 2 - m0 - Bt(mid)
         hi = np.where(f > 0, mid, hi)
@@ -453,7 +467,7 @@ def _window(m2, m0, B0, B1, Bd):
     lo_a = np.sqrt(np.maximum(m0 - B0 - Bd, 0) / m2)
     a = ws.copy()
     b = hi.copy()
-    for _ in range(60):
+    for _ in range(45):
         mid = 0.5 * (a + b)
         g = m0 - m2 * mid ** 2 - Bt(mid)
         a = np.where(g > 0, mid, a)
@@ -462,16 +476,11 @@ def _window(m2, m0, B0, B1, Bd):
     return np.maximum(lo * (1 - 1e-9), 0.0), hi
 
 
-def _count_chunk(m2, m1, m0, tau, kernel, db, dt, spu, min_samples):
+def _count_chunk(m2, m1, m0, tau, kernel, db, dt, lo, hi, B0, Bd, M):
     P = len(m2)
-    B0, B1, _ = _kernel_bounds(kernel, tau, np.zeros(P))
-    Bd = np.sum(np.abs(db), axis=1)
-    lo, hi = _window(m2, m0, B0, B1, Bd)
-    R0 = m0 - np.sum(kernel * ((-1.0) ** np.arange(kernel.shape[1])) * tau[:, None] ** (
-        np.arange(kernel.shape[1]) + 1) / (np.arange(kernel.shape[1]) + 1), axis=1) - np.sum(db, axis=1)
-    tmax = np.maximum(tau, np.max(dt, axis=1) if dt.shape[1] else 0)
-    width = (hi - lo) * np.maximum(tmax, 1e-300)
-    M = int(max(min_samples, math.ceil(float(np.max(width)) * spu) + 2))
+    J = kernel.shape[1]
+    jj = np.arange(J)
+    R0 = m0 - np.sum(kernel * ((-1.0) ** jj) * tau[:, None] ** (jj + 1) / (jj + 1), axis=1) - np.sum(db, axis=1)
     u = np.linspace(0.0, 1.0, M)
     om = lo[:, None] + (hi - lo)[:, None] * u[None, :]
     om[:, 0] = np.maximum(om[:, 0], 1e-300)

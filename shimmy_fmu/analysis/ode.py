@@ -25,6 +25,9 @@ Everything is computed from the declaration with exact CasADi derivatives:
   the bifurcating cycle is x ≈ x₀ + 2 Re(z q), and the normal form z' = λ(μ) z + c1 z|z|² gives
   |z|² = −Re λ'(μ_c) (μ − μ_c) / Re c1, so the amplitude of state ``psi`` is
   2 |q_psi| √(|Re λ' / Re c1|) · √|μ − μ_c|.  l1 > 0: subcritical (unstable cycle on the stable side).
+  A model whose right-hand side is not C³ at the equilibrium says so with
+  ``extras["hopf_caveat"](values) -> str | None``; the message becomes the result's ``status``
+  ("warning: ...") because l1 then does not decide the criticality alone.
 """
 
 from __future__ import annotations
@@ -354,9 +357,12 @@ def hopf_normal_form(model: Model, vary: str, near: float, params=None, *, optio
         raise ParameterError(f"amplitude_of '{amp_of}' is not a state of model {model.name} ({', '.join(names)})")
     ratio = -d.real / c1.real if c1.real != 0 else math.inf
     coeff = 2 * abs(q[names.index(amp_of)]) * math.sqrt(abs(ratio))
+    caveat = model.extras.get("hopf_caveat")
+    caveat = caveat(vals) if caveat else None
     return HopfResult(model.name, vary, mu, omega, complex(c1), l1,
                       "subcritical" if l1 > 0 else "supercritical", d, coeff, "above" if ratio > 0 else "below",
                       _report_values(model, vals), NORMALISATION_ODE, amp_of,
+                      status=f"warning: {caveat}" if caveat else "ok",
                       extra={"q": q, "p": pvec, "equilibrium": dict(zip(names, map(float, x0))),
                              "states": list(names)})
 

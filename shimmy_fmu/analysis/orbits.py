@@ -2,9 +2,10 @@ r"""Periodic orbits of ODE models: collocation, pseudo-arclength continuation, F
 
 Generic for every ODE model declared with :mod:`shimmy_fmu.equations.core` (one mode at a time,
 the default mode unless ``options["mode"]``).  The discretisation is orthogonal collocation at
-Gauss–Legendre points on a fixed mesh with an integral phase condition
-(:mod:`shimmy_fmu.analysis.collocation`); residual and sparse Jacobian are exact CasADi
-derivatives built once per (model, mesh).
+Gauss–Legendre points with an integral phase condition (:mod:`shimmy_fmu.analysis.collocation`);
+residual and sparse Jacobian come from the model's exact CasADi right-hand side and Jacobian.
+The mesh (``intervals`` × ``degree``) is moved every ``adapt`` orbits to equidistribute the
+collocation error estimate (AUTO-07p's strategy), keeping its size.
 
 **Continuation** (Keller's pseudo-arclength, as in AUTO-07p): the unknowns y = (X, T, μ) (node
 values, period, parameter) satisfy the n (N m + 1) + 1 collocation, periodicity and phase
@@ -12,7 +13,7 @@ equations G(y) = 0 plus ⟨y − y_k, t_k⟩ = Δs, where t_k is the unit tangen
 G'(y_k), oriented along the previous one) and ⟨·,·⟩ the inner product that weights the node values
 by 1/(N m + 1) (an approximation of ∫|x|² dτ), the period and the parameter by 1.  The step
 Δs adapts to the Newton iteration count; a step is rejected when Newton fails or the tangent turns
-by more than ``max_turn`` (so that the branch is not switched).  The phase reference of each step
+by more than ``max_turn_deg`` (so that the branch is not switched).  The phase reference of each step
 is the previous orbit.
 
 **Start**: from the Hopf point of ``vary`` nearest ``start`` (:func:`shimmy_fmu.analysis.ode.
@@ -27,9 +28,16 @@ corrected by Newton at μ = ``start``.
 The multiplier nearest 1 is the trivial one; the orbit is stable when all others lie inside the
 unit circle.
 
+The error of the monodromy matrix shows in |trivial multiplier − 1|, recorded per orbit
+(``extra["trivial_multiplier_error"]``); the continuation stops when it exceeds
+``max_trivial_error``.
+
 **Bifurcations along the branch**: a *fold of cycles* is a sign change of the μ component of the
 tangent; a *period doubling* a sign change of det(M + I) (a real multiplier crossing −1).  Each is
-located by the Illinois variant of regula falsi on the arclength of the step that crosses it.
+located by the Illinois variant of regula falsi on the arclength of the step that crosses it; so
+are the points where the orbit maximum of an auxiliary expression reaches a limit
+(``aux_limits``, e.g. the friction needed for rolling reaching μ_s N).  Neimark–Sacker
+bifurcations (a complex pair crossing the unit circle) are not detected.
 """
 
 from __future__ import annotations
@@ -51,8 +59,9 @@ from .results import jsonable
 _DEFAULTS = {
     "intervals": 40, "degree": 4, "tol": 1e-10, "max_newton": 12, "ds": 0.01, "ds_min": 1e-7,
     "ds_max": 1.0, "max_points": 200, "max_turn_deg": 30.0, "amplitude_center": 0.0,
-    "max_amplitude": math.inf, "max_period": math.inf, "start": "normal_form", "start_step": None,
-    "aux": (), "aux_limits": None, "stop_at_aux_limit": False, "weight_T": 1.0, "weight_mu": 1.0,
+    "max_amplitude": math.inf, "max_period": math.inf, "max_trivial_error": 1e-2, "start": "normal_form",
+    "start_step": None,
+    "adapt": 3, "aux": (), "aux_limits": None, "stop_at_aux_limit": False, "weight_T": 1.0, "weight_mu": 1.0,
 }
 
 
@@ -121,7 +130,8 @@ class OrbitBranch:
         orbits: the :class:`PeriodicOrbit` s in continuation order; ``values`` their parameter values.
         folds, period_doublings: located bifurcations, dicts {"value", "amplitude", "period", ...}.
         hopf: the Hopf point the branch started from (dict), if any.
-        aux_limits: for each limit in ``options["aux_limits"]``, where the orbit maximum first reaches it.
+        aux_limits: for each limit in ``options["aux_limits"]``, where the orbit maximum first reaches it
+            ({"aux", "limit", "reached", "value", "amplitude", "period", "located"}).
         status: "ok: ..." or why the continuation ended and what to change.
     """
 
@@ -215,17 +225,14 @@ class _Problem:
             over[self.vary] = mu
         return self.model.resolve(over)
 
-    def dP(self, mu: float) -> np.ndarray:
-        """d(parameter vector)/dμ: a unit vector, or through the alias map by central differences."""
-        d = np.zeros(len(self.model.parameters))
+    def dP(self, mu: float) -> dict[str, float]:
+        """{physical parameter: d/dμ}: 1, or through the alias map by central differences."""
         if self.vary is None:
-            return d
+            return {}
         if self.vary in self.model.aliases:
             h = 1e-6 * max(1.0, abs(mu))
-            d[self.pidx] = (self.values(mu + h)[self.phys] - self.values(mu - h)[self.phys]) / (2 * h)
-        else:
-            d[self.pidx] = 1.0
-        return d
+            return {self.phys: (self.values(mu + h)[self.phys] - self.values(mu - h)[self.phys]) / (2 * h)}
+        return {self.phys: 1.0}
 
     def eval(self, y: np.ndarray, r: np.ndarray):
         """(G, dG/d(X,T), dG/dμ) at y = (vec X, T, μ)."""
@@ -258,9 +265,10 @@ class _Problem:
             if self._converged(dz, y[:-1], R):
                 R, J, Rp = self.eval(y, r)
                 return y, J, Rp, it
-        raise AnalysisError(f"collocation Newton did not converge for model {self.model.name} at "
-                            f"{self.vary}={y[-1]:g}; give a guess closer to the orbit, or more mesh "
-                            f"intervals (options['intervals'])")
+        where = f"{self.vary}={y[-1]:g}" if self.vary is not None else "the given parameters"
+        raise AnalysisError(f"collocation Newton did not converge for model {self.model.name} at {where} "
+                            f"(mesh of {self.coll.mesh.N} intervals); give a guess closer to the orbit, or more "
+                            f"mesh intervals (options['intervals'])")
 
     def corrector(self, y_pred: np.ndarray, t: np.ndarray, r: np.ndarray):
         """Newton on the pseudo-arclength system; returns (y, J, Rp, iterations) or None."""
@@ -310,7 +318,7 @@ class _Problem:
         X = self.X(y)
         T = float(y[-2])
         M = self.coll.monodromy(J)
-        mult = np.linalg.eigvals(M)
+        mult = np.linalg.eigvals(M).astype(complex)
         order = np.argsort(-np.abs(mult))
         mult = mult[order]
         k1 = int(np.argmin(np.abs(mult - 1)))
@@ -331,20 +339,46 @@ class _Problem:
                             {nm: X[i].copy() for i, nm in enumerate(self.names)}, mult, stable, amp, self.amp_of,
                             aux_max, aux_min, _coll=self.coll)
         orb.extra["det_M_plus_I"] = float(np.real(np.prod(mult + 1.0)))
+        # |trivial multiplier - 1| measures the discretisation error of the monodromy matrix
+        orb.extra["trivial_multiplier_error"] = float(abs(mult[k1] - 1.0))
         return orb
+
+    def remesh(self, y: np.ndarray, t: np.ndarray | None = None):
+        """Move the mesh to equidistribute the error estimate of the orbit y (same number of
+        intervals); returns y (and t) interpolated onto the new nodes."""
+        old = self.coll
+        mesh = old.adapted_mesh(self.X(y))
+        if np.max(np.abs(mesh.tau - old.mesh.tau)) < 1e-3 / old.mesh.N:
+            return (y, t) if t is not None else y
+        self.coll = Collocation(self.model, self.mode, mesh)
+        nodes = mesh.nodes()
+        y2 = self.pack(old.evaluate(self.X(y), nodes), y[-2], y[-1])
+        if t is None:
+            return y2
+        t2 = self.pack(old.evaluate(self.X(t), nodes), t[-2], t[-1])
+        t2 /= math.sqrt(self.w @ (t2 * t2))
+        return y2, t2
 
     def pack(self, X: np.ndarray, T: float, mu: float) -> np.ndarray:
         return np.concatenate([X.T.ravel(), [T, mu]])
 
 
+_EXTRA_OPTIONS = ("mode", "inputs", "amplitude_of", "initial_orbit", "period")
+
+
 def _options(options: Mapping[str, Any] | None) -> dict:
     opts = dict(_DEFAULTS)
-    unknown = [k for k in (options or {}) if k not in _DEFAULTS and k not in ("mode", "inputs", "amplitude_of",
-                                                                              "initial_orbit", "period")]
+    unknown = [k for k in (options or {}) if k not in _DEFAULTS and k not in _EXTRA_OPTIONS]
     if unknown:
         raise ParameterError(f"unknown orbit option '{unknown[0]}'; options: "
-                             f"{', '.join(sorted(list(_DEFAULTS) + ['mode', 'inputs', 'amplitude_of', 'initial_orbit', 'period']))}")
+                             f"{', '.join(sorted(list(_DEFAULTS) + list(_EXTRA_OPTIONS)))}")
     opts.update(options or {})
+    limits = opts.get("aux_limits") or {}
+    if not isinstance(limits, Mapping):
+        raise ParameterError(f"option aux_limits must map aux names to limits, e.g. {{'friction_use': 1.0}}; "
+                             f"got {limits!r}")
+    # a limited aux must be recorded
+    opts["aux"] = list(opts.get("aux") or ()) + [k for k in limits if k not in (opts.get("aux") or ())]
     return opts
 
 
@@ -426,7 +460,8 @@ def periodic_orbit(model: Model | str, params: Mapping[str, float] | None, guess
         guess: a time series covering at least one period: a SimulationResult, a PeriodicOrbit, or
             a dict {"t": times, "states": {name: samples}} or {"t", "x": n × len(t)}.  The last full
             period is cut out (``options["period"]`` fixes its length).
-        options: ``intervals`` (40), ``degree`` (4), ``tol`` (1e-10), ``max_newton``, ``mode``,
+        options: ``intervals`` (40), ``degree`` (4), ``adapt`` (3; > 0: two mesh adaptations after
+            the first convergence; 0: uniform mesh), ``tol`` (1e-10), ``max_newton``, ``mode``,
             ``inputs``, ``amplitude_of`` ("psi" or the first state), ``amplitude_center`` (0),
             ``aux`` (names of auxiliary expressions whose extremes are recorded), ``period``.
 
@@ -446,6 +481,10 @@ def periodic_orbit(model: Model | str, params: Mapping[str, float] | None, guess
     y = pr.pack(X, T, math.nan)
     r = pr.coll.phase_weights(X)
     y, J, _, it = pr.newton_fixed(y, r)
+    for _ in range(2 if int(opts["adapt"]) > 0 else 0):
+        y = pr.remesh(y)
+        y, J, _, it2 = pr.newton_fixed(y, pr.coll.phase_weights(pr.X(y)))
+        it += it2
     orb = pr.orbit(y, J)
     orb.extra["newton_iterations"] = it
     return orb
@@ -464,7 +503,13 @@ def _locate_hopf(pr: _Problem, start: float, opts) -> tuple[float, float, np.nda
         ev, V = np.linalg.eig(A)
         return x, ev, V
 
-    x, ev, _ = spectrum(start, x)
+    try:
+        x, ev, _ = spectrum(start, x)
+    except ParameterError:
+        raise
+    except AnalysisError as exc:
+        raise AnalysisError(f"no equilibrium of model {m.name} at {pr.vary}={start:g} to start a branch from "
+                            f"({exc}); give 'start' near a Hopf point or an initial orbit") from exc
     cand = [e for e in ev if e.imag > 1e-12 * max(1.0, abs(e))]
     if not cand:
         raise AnalysisError(f"no complex eigenvalue of the equilibrium of model {m.name} at {pr.vary}={start:g}: "
@@ -486,7 +531,12 @@ def _locate_hopf(pr: _Problem, start: float, opts) -> tuple[float, float, np.nda
         mu2 = mu1 - l1.real * (mu1 - mu0) / (l1.real - l0.real)
         mu0, l0 = mu1, l1
         mu1 = mu2
-        l1, x, q = re_lam(mu1, x, l0)
+        try:
+            l1, x, q = re_lam(mu1, x, l0)
+        except (ParameterError, AnalysisError) as exc:
+            raise AnalysisError(f"no Hopf point of '{pr.vary}' found near {start:g} for model {m.name}: the "
+                                f"secant search left the admissible range or lost the equilibrium at "
+                                f"{mu1:g} ({exc}); give 'start' closer to a Hopf point") from exc
     if abs(l1.real) > 1e-8 * max(1.0, abs(l1)):
         raise AnalysisError(f"no Hopf point of '{pr.vary}' found near {start:g} for model {m.name} (Re lambda = "
                             f"{l1.real:.3g} at {mu1:g}); give 'start' closer to a Hopf point")
@@ -561,15 +611,19 @@ def continue_orbits(model: Model | str, vary: str, start: float, stop: float | N
             ``options["initial_orbit"]`` (a time series, see :func:`periodic_orbit`), at this value.
         stop: the continuation ends when ``vary`` passes this value (optional).
         params: the other parameters by name (defaults otherwise).
-        options: mesh ``intervals`` (40) and ``degree`` (4); ``tol`` (1e-10); step control ``ds``
-            (0.01), ``ds_min`` (1e-7), ``ds_max`` (1.0), ``max_turn_deg`` (30); limits
-            ``max_points`` (200), ``max_amplitude``, ``max_period``; ``start`` ("normal_form" or
-            "tangent") and ``start_step`` (|μ₁ − μ_c| of the first orbit, default 1e-3 |μ_c|);
-            ``amplitude_of`` ("psi" or the first state), ``amplitude_center`` (0); ``aux`` (names of
-            auxiliary expressions whose extremes over each orbit are recorded), ``aux_limits``
-            ({name: limit}: report where the orbit maximum first reaches the limit),
-            ``stop_at_aux_limit``; ``weight_T``, ``weight_mu`` (arclength weights); ``mode``,
-            ``inputs``.
+        options: mesh: ``intervals`` (40), ``degree`` (4), ``adapt`` (3: move the mesh to
+            equidistribute the error estimate after every 3rd orbit; 0: fixed uniform mesh);
+            Newton: ``tol`` (1e-10), ``max_newton`` (12); steps: ``ds`` (0.01), ``ds_min`` (1e-7),
+            ``ds_max`` (1.0), ``max_turn_deg`` (30), ``weight_T``, ``weight_mu`` (arclength weights
+            of the period and the parameter, 1); limits: ``max_points`` (200), ``max_amplitude``,
+            ``max_period``, ``max_trivial_error`` (1e-2: stop when |trivial multiplier − 1|
+            exceeds it, i.e. the mesh no longer resolves the orbit); start: ``start``
+            ("normal_form" or "tangent"), ``start_step`` (|μ₁ − μ_c| of the first orbit, default
+            1e-3 |μ_c|), ``initial_orbit``, ``period``; output: ``amplitude_of`` ("psi" or the
+            first state), ``amplitude_center`` (0), ``aux`` (names of auxiliary expressions whose
+            extremes over each orbit are recorded), ``aux_limits`` ({name: limit}: locate where
+            the orbit maximum first reaches the limit; the name is recorded too),
+            ``stop_at_aux_limit`` (False); model: ``mode``, ``inputs``.
 
     Returns:
         The :class:`OrbitBranch` (``status`` says why it ended).
@@ -605,6 +659,7 @@ def continue_orbits(model: Model | str, vary: str, start: float, stop: float | N
     values: list[float] = []
     folds: list[dict] = []
     pds: list[dict] = []
+    aux_hits: dict[str, dict] = {}
     if first_converged:
         orbits.append(pr.orbit(y, J))
         values.append(float(y[-1]))
@@ -637,9 +692,16 @@ def continue_orbits(model: Model | str, vary: str, start: float, stop: float | N
         if orbits and orb.extra["det_M_plus_I"] * orbits[-1].extra["det_M_plus_I"] < 0:
             pds.append(_locate(pr, y, t_dir, r, ds, "period_doubling", orbits[-1].extra["det_M_plus_I"],
                                orb.extra["det_M_plus_I"]))
+        for name, lim in (opts["aux_limits"] or {}).items():
+            if orbits and orbits[-1].aux_max[name] < float(lim) <= orb.aux_max[name]:
+                aux_hits.setdefault(name, _locate(pr, y, t_dir, r, ds, (name, float(lim)),
+                                                  orbits[-1].aux_max[name] - float(lim),
+                                                  orb.aux_max[name] - float(lim)))
         y, t_dir = y_new, t_new
         orbits.append(orb)
         values.append(float(y[-1]))
+        if int(opts["adapt"]) > 0 and len(orbits) % int(opts["adapt"]) == 0:
+            y, t_dir = pr.remesh(y, t_dir)
         if its <= 3:
             ds = min(1.5 * ds, ds_max)
         elif its >= 7:
@@ -647,6 +709,12 @@ def continue_orbits(model: Model | str, vary: str, start: float, stop: float | N
         mu = float(y[-1])
         if direction is not None and (mu - float(stop)) * direction > 0:
             status = f"ok: {vary} passed stop={float(stop):g}"
+            break
+        if orb.extra["trivial_multiplier_error"] > float(opts["max_trivial_error"]):
+            status = (f"stopped at {vary}={mu:.6g}: the trivial Floquet multiplier is off 1 by "
+                      f"{orb.extra['trivial_multiplier_error']:.2g} > max_trivial_error="
+                      f"{float(opts['max_trivial_error']):g}, the mesh no longer resolves the orbit; use more mesh "
+                      f"intervals (options['intervals'])")
             break
         if orb.amplitude >= float(opts["max_amplitude"]):
             status = f"ok: amplitude of {pr.amp_of} reached max_amplitude={float(opts['max_amplitude']):g}"
@@ -663,14 +731,25 @@ def continue_orbits(model: Model | str, vary: str, start: float, stop: float | N
         status = (f"stopped after max_points={max_points} orbits at {vary}={y[-1]:.6g}; increase "
                   f"options['max_points'] or ds_max to go further")
     branch = OrbitBranch(m.name, vary, fixed, orbits, values, folds, pds, hopf, status=status)
-    branch.aux_limits = _aux_crossings(branch, opts.get("aux_limits"))
+    branch.aux_limits = _aux_crossings(branch, opts.get("aux_limits"), aux_hits)
     branch.extra["mesh"] = {"intervals": pr.coll.mesh.N, "degree": pr.coll.mesh.m}
+    err = max((o.extra["trivial_multiplier_error"] for o in orbits), default=0.0)
+    branch.extra["max_trivial_multiplier_error"] = err
+    if err > 1e-4:
+        branch.status += (f" (warning: the trivial Floquet multiplier is off 1 by {err:.2g}: multipliers near 1 are "
+                          f"unreliable; use more mesh intervals, options['intervals'])")
     return branch
 
 
-def _aux_crossings(branch: OrbitBranch, limits: Mapping[str, float] | None) -> list[dict]:
+def _aux_crossings(branch: OrbitBranch, limits: Mapping[str, float] | None, located: Mapping[str, dict]
+                   ) -> list[dict]:
+    """Where the orbit maximum of each limited aux first reaches its limit: the located crossing
+    (regula falsi inside the step) or, failing that, linear interpolation between orbits."""
     out = []
     for name, lim in (limits or {}).items():
+        if name in located and located[name].get("located"):
+            out.append(located[name])
+            continue
         vals = [o.aux_max.get(name) for o in branch.orbits]
         if any(v is None for v in vals):
             raise ParameterError(f"aux_limits names '{name}', which is not recorded; add it to options['aux']")
@@ -705,7 +784,9 @@ def _locate(pr: _Problem, y0: np.ndarray, t0: np.ndarray, r: np.ndarray, ds: flo
         yy, J, Rp, _ = res
         if kind == "fold":
             return float(pr.tangent(J, Rp, t0)[-1]), yy, J
-        return pr.orbit(yy, J).extra["det_M_plus_I"], yy, J
+        if kind == "period_doubling":
+            return pr.orbit(yy, J).extra["det_M_plus_I"], yy, J
+        return pr.orbit(yy, J).aux_max[kind[0]] - kind[1], yy, J
 
     a, ga, b, gb = 0.0, float(g0), float(ds), float(g1)
     y_best = J_best = None
@@ -727,8 +808,16 @@ def _locate(pr: _Problem, y0: np.ndarray, t0: np.ndarray, r: np.ndarray, ds: flo
         if kind == "fold" and abs(gc) < 1e-9:
             located = True
             break
+        if isinstance(kind, tuple) and abs(gc) < 1e-9 * max(1.0, abs(kind[1])):
+            located = True
+            break
+    label = kind if isinstance(kind, str) else "aux_limit"
     if y_best is None:
-        return {"value": float(y0[-1]), "kind": kind, "located": False}
+        return {"value": float(y0[-1]), "kind": label, "located": False}
     orb = pr.orbit(y_best, J_best)
-    return {"value": float(y_best[-1]), "kind": kind, "located": located, "amplitude": orb.amplitude,
-            "period": orb.period, "multipliers": list(orb.multipliers)}
+    out = {"value": float(y_best[-1]), "kind": label, "located": located, "amplitude": orb.amplitude,
+           "period": orb.period, "multipliers": list(orb.multipliers)}
+    if isinstance(kind, tuple):
+        out = {"aux": kind[0], "limit": kind[1], "reached": True, **out}
+        out.pop("multipliers")
+    return out

@@ -23,20 +23,27 @@ zero of one of them and says so in ``status``.
   the strictly convex ½ aᵀW⁻¹a + μ_d N |a| − aᵀW⁻¹a_0, W = −B/(μ_d N)), which exists iff the force
   needed to stay stuck exceeds μ_d N.  a_0 and B are measured from the model's own sliding
   right-hand side at states with v_P = ε e (ε = 1e-9 m/s, three directions).  The integration then
-  starts after one Euler step of length τ = min(4·slip_tol/s, 1e-6 s) with that friction direction
-  (local error O(τ²)|ẍ| ≲ 1e-14 for the wheel), where |v_P| ≈ 4·slip_tol is well defined.
-* *back to rolling.*  In sliding the event is |v_P| = ``slip_tol`` (default 1e-8 m/s) falling; from
-  there v_P is extrapolated linearly to its minimum (t* = t_A − v_P·a_P/|a_P|², one Euler step of
-  length ≈ slip_tol/|a_P| ≈ 1e-9 s, so t* is the zero of the slip to ~1e-12 s).  At t* the rolling
+  starts after one Heun step of length τ = min(4·slip_tol/s, 1e-4 s) with that friction direction
+  (local error O(τ³)), where |v_P| ≈ 4·slip_tol and the direction are well defined.
+* *back to rolling.*  In sliding the event is |v_P| = ``slip_tol`` falling (default
+  min(1e3·rtol, 1e-4)·v, i.e. 1e-5 m/s at rtol = 1e-8: the loose-tolerance integration of the
+  discontinuous friction law chatters in a band of a few rtol·|velocity| around v_P = 0 and never
+  reaches a smaller threshold; a larger threshold than 1e-4·v takes near misses of v_P = 0 for
+  sticks.  Use rtol <= 1e-7 for the hybrid model: at rtol = 1e-6 sticks may be missed or found
+  late).  From there a tight sub-integration (rtol 1e-12) follows the slip down to
+  slip_tol/1000, and two Newton steps on v_P·a_P = 0 (Heun steps with the friction direction held)
+  give the zero t* of the slip.  If the predicted minimum of |v_P| is above slip_tol/10, the slip
+  only passes by zero (v_P turns around the origin): no event, sliding goes on.  At t* the rolling
   state (ψ, Ω, p) is formed and the force needed for rolling is evaluated: if ``stick_margin`` >= 0
-  (|F| <= μ_s N) the wheel rolls on; otherwise the slip merely reverses (reported as event
-  ``slip_reversal``, sliding → sliding) and sliding restarts from v_P = 0 as above.
+  (|F| <= μ_s N) the wheel rolls on; otherwise the slip reverses (event ``slip_reversal``,
+  sliding → sliding) and sliding restarts from v_P = 0 as above.
 * *chattering guard (documented rule).*  If ``chatter_count`` (default 20) consecutive switches each
   follow the previous one within ``chatter_dt`` (default 1e-6 s), the run stops with a status
   naming the time: the trajectory grazes the stick/slip boundary (a Zeno accumulation) and the
   hybrid model cannot continue meaningfully there.
 * *the singular surface* cos ψ = 0 of the rolling equations is an event (|cos ψ| falls to
-  ``singular_tol``, default 1e-6); the run stops there and the status says so (the real wheel does
+  ``singular_tol``, default 1e-2, i.e. |ψ| > 89.4°: the trajectories approach the surface only
+  asymptotically, swinging ever closer to ±π/2); the run stops there and the status says so (the real wheel does
   not roll there; it slides first if μ_s is finite and switching is on).
 
 Samples: on the grid ``dt_out``; at each event the state is sampled twice (old and new mode,
@@ -211,7 +218,7 @@ def is_rolling_sliding(model: Model) -> bool:
 
 _OPTION_DEFAULTS: dict[str, Any] = {
     "dt_out": None, "rtol": 1e-8, "atol": 1e-10, "mode": None, "switching": True, "max_steps": 2_000_000,
-    "slip_tol": 1e-8, "singular_tol": 1e-6, "chatter_count": 20, "chatter_dt": 1e-6, "max_events": 100_000,
+    "slip_tol": None, "singular_tol": 1e-2, "chatter_count": 20, "chatter_dt": 1e-6, "max_events": 100_000,
     "event_tol": 1e-12, "event_samples": True, "h_max": math.inf, "t0": 0.0,
 }
 
@@ -222,7 +229,7 @@ def _options(options: Mapping[str, Any] | None) -> dict:
     if bad:
         raise ParameterError(f"unknown simulate option '{bad[0]}'; options: {', '.join(_OPTION_DEFAULTS)}")
     opts.update(options or {})
-    for k in ("rtol", "atol", "slip_tol", "singular_tol", "chatter_dt", "event_tol", "h_max"):
+    for k in ("rtol", "atol", "singular_tol", "chatter_dt", "event_tol", "h_max"):
         v = opts[k]
         if not (isinstance(v, (int, float)) and v > 0):
             raise ParameterError(f"simulate option '{k}' = {v!r} must be a number > 0")
@@ -270,6 +277,12 @@ class HybridSimulator:
         self.u_of_t = u_of_t
         p = model.p_vector(self.values)
         self.hybrid = bool(self.opts["switching"]) and is_rolling_sliding(model)
+        if self.opts.get("slip_tol") is None:
+            # the loose integration chatters in a band ~ a few rtol·|v_P scale| around v_P = 0
+            # capped at 1e-4·v: a larger threshold takes near misses of v_P = 0 for sticks
+            self.opts["slip_tol"] = min(1e3 * self.opts["rtol"], 1e-4) * max(float(self.values.get("v", 1.0)), 1e-3)
+        elif not (isinstance(self.opts["slip_tol"], (int, float)) and self.opts["slip_tol"] > 0):
+            raise ParameterError(f"simulate option 'slip_tol' = {self.opts['slip_tol']!r} must be a number > 0")
         wanted = list(model.modes) if self.hybrid else [self.opts["mode"] or model.default_mode]
         self.fns = {m: _ModeFns(model, m, p, u_of_t) for m in wanted}
         if self.hybrid and self.values.get("mu_d", 0.0) > self.values.get("mu_s", math.inf):
@@ -322,27 +335,32 @@ class HybridSimulator:
         x[[i, j]] -= np.linalg.solve(J, fs.vP(t, xs))
         return x
 
-    def slip_start(self, t: float, xs: np.ndarray) -> tuple[float, np.ndarray, dict] | None:
-        """Start sliding from a state with v_P = 0: the consistent friction direction and a tiny Euler step.
+    def rhs_with_slip_direction(self, t: float, x: np.ndarray, e) -> np.ndarray:
+        """Sliding right-hand side at ``x`` with the friction direction forced to −e.
 
-        Returns:
-            ``(t_start, x_start, info)`` or None if the friction μ_d N can hold the contact (no slip
-            develops).  ``info`` has the slip direction ``e`` and the slip acceleration ``s``.
+        ṗ, φ̇ are shifted so that v_P = ε e (ε = 1e-9 m/s; v_P is affine in them), which only changes
+        the direction of v_P/|v_P| if v_P(x) ≈ 0.
         """
         fs = self.fns["sliding"]
         i, j = self._velocity_slots()
+        J2 = fs.JvP(t, x)[:, [i, j]]
+        xe = x.copy()
+        xe[[i, j]] += np.linalg.solve(J2, 1e-9 * np.asarray(e, dtype=float) - fs.vP(t, x))
+        return fs.rhs(t, xe)
+
+    def slip_start(self, t: float, xs: np.ndarray) -> tuple[float, np.ndarray, dict] | None:
+        """Start sliding from a state with v_P = 0: the consistent friction direction and one Heun step.
+
+        Returns:
+            ``(t_start, x_start, info)`` or None if the friction μ_d N can hold the contact (no slip
+            develops).  ``info`` has the slip direction ``e``, the slip acceleration ``s`` and the step ``tau``.
+        """
+        fs = self.fns["sliding"]
         xs = self.project_no_slip(t, xs)
         J = fs.JvP(t, xs)
-        J2 = J[:, [i, j]]
-        eps = 1e-9
-
-        def f_dir(e):
-            xe = xs.copy()
-            xe[[i, j]] += np.linalg.solve(J2, eps * np.asarray(e, dtype=float))
-            return fs.rhs(t, xe)
 
         def acc(e):
-            return J @ f_dir(e)
+            return J @ self.rhs_with_slip_direction(t, xs, e)
 
         ap, am, a2 = acc((1.0, 0.0)), acc((-1.0, 0.0)), acc((0.0, 1.0))
         a0 = 0.5 * (ap + am)
@@ -360,20 +378,60 @@ class HybridSimulator:
         s, _, _ = locate_root(g, s_hi, s_lo, g_hi, g_lo, tol=1e-13 * s_hi)
         a = np.linalg.solve(I2 - B / s, a0)
         e = a / np.linalg.norm(a)
-        fe = f_dir(e)
-        tau = min(4 * self.opts["slip_tol"] / s, 1e-6)
-        return t + tau, xs + tau * fe, {"e": e.tolist(), "s": s, "tau": tau}
+        fe = self.rhs_with_slip_direction(t, xs, e)
+        tau = min(4 * self.opts["slip_tol"] / s, 1e-4)
+        x1 = xs + tau * fe
+        f1 = fs.rhs(t + tau, x1)  # slip ≈ s·tau > 0 here: the friction direction is defined
+        return t + tau, xs + 0.5 * tau * (fe + f1), {"e": e.tolist(), "s": s, "tau": tau}
+
+    def _refine_slip(self, tA: float, xA: np.ndarray) -> tuple[float, np.ndarray]:
+        """Follow the slip from ``slip_tol`` down to ``slip_tol``/1000 at tight tolerances (rtol 1e-12).
+
+        The loose-tolerance integration cannot approach v_P = 0 closer than a chattering band of a few
+        ``rtol·|velocity|`` (the friction direction flips within accepted steps); over the last
+        ~slip_tol/|a_P| seconds a tight sub-integration can.  Falls back to ``(tA, xA)`` if it fails.
+        """
+        fs = self.fns["sliding"]
+        lim = 1e-3 * self.opts["slip_tol"]
+        a = fs.JvP(tA, xA) @ fs.rhs(tA, xA)
+        horizon = 20 * self.opts["slip_tol"] / max(float(np.linalg.norm(a)), 1e-300)
+        try:
+            sub = DormandPrince(fs.rhs, tA, xA, rtol=1e-12, atol=1e-14, max_steps=5000,
+                                events=[Event("slip", lambda t, x: fs.switching("slip_speed", t, x) - lim, -1)])
+            hits = sub.advance_to(tA + horizon, max_steps=5000)
+        except IntegrationError:
+            return tA, xA
+        if hits and hits[-1].terminal:
+            return hits[-1].t, hits[-1].x
+        return tA, xA
 
     def slip_zero(self, tA: float, xA: np.ndarray) -> tuple[float, np.ndarray]:
-        """From the slip-threshold event, extrapolate linearly to the minimum of |v_P| (≈ its zero)."""
+        """From the slip-threshold event, extrapolate to the zero (minimum) of |v_P|.
+
+        Two Newton corrections of t on v_P·a_P = 0, each followed by a Heun step whose friction
+        direction is held at its value at the event (it does not turn before the zero).
+        """
         fs = self.fns["sliding"]
-        f = fs.rhs(tA, xA)
+        tA, xA = self._refine_slip(tA, xA)
         v = fs.vP(tA, xA)
-        a = fs.JvP(tA, xA) @ f
-        aa = float(a @ a)
-        dt = 0.0 if aa == 0.0 else -float(v @ a) / aa
-        dt = min(max(dt, 0.0), 4 * self.opts["slip_tol"] / math.sqrt(aa) if aa > 0 else 0.0)
-        return tA + dt, xA + dt * f
+        e = v / max(float(np.linalg.norm(v)), 1e-300)
+        fA = fs.rhs(tA, xA)
+        t, x, f = tA, xA, fA
+        for _ in range(2):
+            v = fs.vP(t, x)
+            a = fs.JvP(t, x) @ f
+            aa = float(a @ a)
+            if aa == 0.0:
+                break
+            dt = -float(v @ a) / aa
+            dt = max(-abs(t - tA), min(dt, 8 * self.opts["slip_tol"] / math.sqrt(aa)))
+            t_new = t + dt
+            xp = x + dt * f
+            fp = self.rhs_with_slip_direction(t_new, xp, e)
+            x = x + 0.5 * dt * (f + fp)
+            t = t_new
+            f = self.rhs_with_slip_direction(t, x, e)
+        return t, x
 
     # -- the run -----------------------------------------------------------------------------------
     def run(self, t0: float, x0: np.ndarray, mode: str, t_end: float, *, t_samples: np.ndarray | None = None,
@@ -450,16 +508,18 @@ class HybridSimulator:
             hit = hits[-1]
             res = self._transition(mode, hit)
             if res[0] is None:  # stop (singular surface, unknown rule)
-                events.append({"t": hit.t, "name": hit.name, "from": mode, "to": None})
+                events.append({"t": float(hit.t), "name": hit.name, "from": mode, "to": None})
                 status = res[1]
                 break
-            new_mode, t_new, x_new, evlist, x_at_event = res
+            new_mode, t_new, x_new, evlist, x_at_event, x_before = res
+            for ev in evlist:
+                ev["t"] = float(ev["t"])
             events.extend(evlist)
             for ev in evlist:
                 switch_times.append(ev["t"])
-            if o["event_samples"]:
-                samples.append((hit.t, mode, hit.x.copy()))
-                samples.append((evlist[0]["t"] if evlist else hit.t, new_mode, x_at_event))
+            if o["event_samples"] and evlist:
+                samples.append((evlist[0]["t"], mode, x_before))
+                samples.append((evlist[0]["t"], new_mode, x_at_event))
             if len(events) > o["max_events"]:
                 status = (f"stopped at t={hit.t:.10g}: more than max_events={o['max_events']} mode switches; "
                           f"raise the option max_events")
@@ -471,7 +531,6 @@ class HybridSimulator:
                           f"each within chatter_dt={o['chatter_dt']:g} s (the trajectory grazes the boundary of "
                           f"condition (4)); change mu_s/mu_d or the initial state, or raise chatter_count")
                 break
-            time_in[new_mode] += 0.0
             n_steps_total += solver.n_steps
             mode = new_mode
             fn = self.fns[mode]
@@ -517,7 +576,8 @@ class HybridSimulator:
         return None
 
     def _transition(self, mode: str, hit):
-        """The mode after a terminal event: (new_mode, t_start, x_start, events, x_at_event) or (None, status)."""
+        """The mode after a terminal event, as ``(new_mode, t_start, x_start, events, x_new_at_event,
+        x_old_at_event)``, or ``(None, status)`` to stop."""
         t, x = hit.t, hit.x
         if not self.hybrid or hit.name not in ("stick_margin", "slip_speed"):
             if hit.name == "cos_psi":
@@ -534,21 +594,23 @@ class HybridSimulator:
                 return (None, f"stopped at t={t:.10g}: rolling is no longer admissible but no slip develops "
                               f"(mu_d >= mu_s?)")
             t1, x1, info = st
-            return "sliding", t1, x1, [{"t": t, "name": "stick_margin", "from": "rolling", "to": "sliding"}], xs
-        # slip speed fell to slip_tol
+            return "sliding", t1, x1, [{"t": t, "name": "stick_margin", "from": "rolling", "to": "sliding"}], xs, x
+        # slip speed fell to slip_tol: a true zero of v_P, or a near miss (v_P passes by the origin)?
         tz, xz = self.slip_zero(t, x)
+        if float(np.linalg.norm(self.fns["sliding"].vP(tz, xz))) > 0.1 * self.opts["slip_tol"]:
+            return "sliding", t, x, [], x, x
         xr = self.sliding_to_rolling_state(xz)
         fr = self.fns["rolling"]
         if (abs(fr.switching("cos_psi", tz, xr)) > self.opts["singular_tol"]
                 and fr.switching("stick_margin", tz, xr) >= 0):
-            return "rolling", tz, xr, [{"t": tz, "name": "slip_speed", "from": "sliding", "to": "rolling"}], xr
+            return "rolling", tz, xr, [{"t": tz, "name": "slip_speed", "from": "sliding", "to": "rolling"}], xr, xz
         st = self.slip_start(tz, xz)
         if st is None:
             return (None, f"stopped at t={tz:.10g}: the slip vanished, rolling needs more than mu_s N, yet no "
                           f"slip develops (inconsistent friction data)")
         t1, x1, info = st
         return "sliding", t1, x1, [{"t": tz, "name": "slip_reversal", "from": "sliding", "to": "sliding"}], \
-            self.project_no_slip(tz, xz)
+            self.project_no_slip(tz, xz), xz
 
 
 def _resolve_model(model: Model | str) -> Model:
@@ -569,7 +631,7 @@ def simulate(model: Model | str, params: Mapping[str, float] | None = None, *, i
         options: ``dt_out`` (sample interval, default (t_end − t0)/1000), ``rtol`` (1e-8), ``atol``
             (1e-10), ``mode`` (start mode; default the model's default mode), ``switching`` (True: use
             the rolling/sliding rules if the model has them; False: stay in the start mode),
-            ``slip_tol`` (1e-8 m/s), ``singular_tol`` (1e-6), ``chatter_count`` (20), ``chatter_dt``
+            ``slip_tol`` (m/s, default min(1e3·rtol, 1e-4)·v), ``singular_tol`` (1e-2), ``chatter_count`` (20), ``chatter_dt``
             (1e-6 s), ``max_events`` (100000), ``max_steps`` (2e6), ``event_tol`` (1e-12 s),
             ``event_samples`` (True: sample both sides of each event), ``h_max``, ``t0`` (0).
 

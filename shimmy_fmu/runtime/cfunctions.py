@@ -16,7 +16,7 @@ Both classes take and return numpy arrays and have the same call signature ``f(*
 from __future__ import annotations
 
 import ctypes
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -63,6 +63,23 @@ class CFunction:
         self._w = np.zeros(n_w)
         self._iw_p = self._iw.ctypes.data
         self._w_p = self._w.ctypes.data
+
+    def bind(self, *fixed) -> "Callable[[np.ndarray], np.ndarray]":
+        """A callable ``g(x) -> out`` with every input after the first fixed to ``fixed`` (copied now):
+        what an integrator calls, without re-copying the inputs and parameters at every evaluation.
+        The buffers are those of this object: calling it (or binding again) with other inputs
+        changes what ``g`` sees, so every FMU instance has its own :class:`CFunction` objects."""
+        fn, arg, res, iw, w = self._fn, self._arg, self._res, self._iw_p, self._w_p
+        for buf, a in zip(self.inputs[1:], fixed):
+            buf[: len(a)] = a
+        xbuf, out, n, name = self.inputs[0], self.out, self.out_size, self.name
+
+        def g(x):
+            xbuf[: len(x)] = x
+            if fn(arg, res, iw, w, 0) != 0:
+                raise FloatingPointError(f"compiled function '{name}' reported an evaluation error")
+            return out[:n].copy()
+        return g
 
     def __call__(self, *args) -> np.ndarray:
         """Evaluate at the given inputs (array-likes of the declared sizes); returns a new array."""

@@ -28,9 +28,15 @@ Representation
   speed of the wheel centre along its heading); lateral motion of the leading edge lays no tread
   (it only shears the tip last laid).  So the path is sampled by *rolled distance*: a point is
   committed every Δs = 2a/N of ∫ u dt, placed on the chord of the last accepted step (the rolled
-  distance is measured along the mid-step heading).  Standing still (u = 0) lays nothing, turning
-  on the spot shears the stuck tips exactly, and starting again continues the path: the memory is
-  exact for any speed history including standstill.  Between committed points the path is
+  distance is measured along the mid-step heading).  Standing still (u = 0) lays nothing and
+  turning on the spot only moves the wheel over the stuck tips; when rolling stops and when it
+  resumes, the leading edge's position is committed as a point (it is a tip laid exactly there),
+  so the path of the turn itself is never mistaken for laid tread and starting again continues
+  from where the leading edge is: no division by v anywhere, exact for any speed history
+  including standstill.  (Turning on the spot with l ≠ a pushes the newest tips slightly ahead of
+  the leading edge, by (l − a)(1 − cos Δψ); they are then out of contact: the contact line is
+  clipped at x = a as well.  Where old and new tread meet after such a turn the paper's model
+  itself is ambiguous over that width.)  Between committed points the path is
   represented by its chord (piecewise-linear q), and the *live segment* joins the newest committed
   point to the current leading edge (a, 0), so the torque depends continuously on the current pose.
 * **Quadrature.**  F_y and M_z are line integrals over this polyline, clipped at the trailing edge
@@ -43,17 +49,24 @@ Representation
   with the pose.  Folds of the path in x (possible only when turning on the spot) are integrated
   as signed line integrals.
 * **Bounded memory.**  Points are kept in fixed arrays of ``capacity`` entries (default 4N + 64);
-  at each commit the points more than two behind the trailing edge are dropped, and when the
+  at each commit the points more than four behind the trailing edge are dropped, and when the
   arrays are full the live window is moved to their start, the local origin is moved to the
   newest point and the prefix sums are recomputed (amortised O(1); it also keeps the moments'
   magnitudes bounded, so long runs lose no precision).  Memory use is constant for arbitrarily
   long runs.
-* **Default resolution** ``DEFAULT_N`` = 128 points over the contact length (Δs = 2a/128).  At
-  V ≥ 0.1 the shimmy wave has ≳ 80 points per wavelength (torque error ~5e-4 relative); at
-  V = 0.02 about 16 (~1 %).  The cost of an evaluation does not depend on N, only the memory
-  (≈ 14·(4N + 64) floats).
+* **Default resolution** ``DEFAULT_N`` = 128 points over the contact length (Δs = 2a/128).  The
+  chord error is about (2π/p)²/12 relative for p points per deformation wavelength: a shimmy at
+  ω ≈ α has ωT ≈ 1/V rad over the contact length, so p ≈ 2πN·V, i.e. p ≈ 80 at V = 0.1
+  (error ~5e-4 of the oscillating part) and p ≈ 16 at V = 0.02 (~1 %); measured against the
+  exact geometry for 0.8 waves per contact length: 2.6e-5 at N = 128 (tests).  The cost of an
+  evaluation does not depend on N, only the memory (14·(4N + 64) doubles: 64.5 kB at N = 128),
+  so raise N freely for slow towing.
 * **Not modelled:** backward rolling (u < 0).  The rolled-distance counter then decreases and no
   point is committed, but committed points are never taken back, so a reversal is not exact.
+  Turning on the spot brings ground behind the trailing edge into the contact line (by
+  (l + a)(1 − cos Δψ)); the memory keeps four points (4Δs) behind the trailing edge for this, so
+  turns up to Δψ ≈ (8Δs/(l + a))^½ (0.18 rad at the defaults) are exact; beyond that, the tips
+  that had already left the contact line are missing and that sliver is left out.
 
 State for rollback: :meth:`ContactMemory.get_state` returns an independent copy of everything
 that determines the future, :meth:`ContactMemory.set_state` copies it in again; restoring and
@@ -63,6 +76,7 @@ re-stepping reproduces results bit for bit.
 from __future__ import annotations
 
 import math
+from array import array
 from typing import Callable
 
 import numpy as np
@@ -75,10 +89,10 @@ except ImportError:  # pragma: no cover - only in stripped-down FMU resources
 
 DEFAULT_N = 128
 _NMOM = 12  # D_x, D_y, S_00, S_01, S_10, S_11, T_00x, T_00y, T_01x, T_01y, T_11x, T_11y
-_ZERO = (0.0,) * _NMOM
+_BEHIND = 4  # points kept behind the trailing edge (turning on the spot moves the far tips outwards)
 
 
-class MemoryError_(_AnalysisBase):
+class ContactMemoryError(_AnalysisBase):
     """The contact memory cannot represent the requested motion (capacity exceeded)."""
 
 
@@ -99,21 +113,11 @@ def _seg_moments(x0, y0, x1, y1):
     """
     dx, dy = x1 - x0, y1 - y0
     mx, my = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
-    g00 = (x0 * x0 + x1 * x1) / 3 + x0 * x1 / 3
+    g00 = (x0 * x0 + x1 * x1 + x0 * x1) / 3
     g01 = (x0 * y0 + x1 * y1) / 3 + (x0 * y1 + x1 * y0) / 6
-    g11 = (y0 * y0 + y1 * y1) / 3 + y0 * y1 / 3
+    g11 = (y0 * y0 + y1 * y1 + y0 * y1) / 3
     return np.stack([dx, dy, mx * dx, mx * dy, my * dx, my * dy,
                      g00 * dx, g00 * dy, g01 * dx, g01 * dy, g11 * dx, g11 * dy], axis=-1)
-
-
-def _seg_moments_scalar(x0, y0, x1, y1):
-    dx, dy = x1 - x0, y1 - y0
-    mx, my = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
-    g00 = (x0 * x0 + x1 * x1) / 3 + x0 * x1 / 3
-    g01 = (x0 * y0 + x1 * y1) / 3 + (x0 * y1 + x1 * y0) / 6
-    g11 = (y0 * y0 + y1 * y1) / 3 + y0 * y1 / 3
-    return (dx, dy, mx * dx, mx * dy, my * dx, my * dy,
-            g00 * dx, g00 * dy, g01 * dx, g01 * dy, g11 * dx, g11 * dy)
 
 
 def _segment_integrals(x0, q0, x1, q1):
@@ -154,10 +158,15 @@ class ContactMemory:
             raise _ParameterBase(f"contact memory: capacity = {capacity!r} is not an integer >= 2n + 16 = "
                                  f"{2 * self.n + 16}; omit it for the default 4n + 64")
         self.capacity = int(cap)
-        # plain lists: element access in the per-evaluation code is much cheaper than on arrays
-        self._px = [0.0] * self.capacity
-        self._py = [0.0] * self.capacity
-        self._cum = [_ZERO] * self.capacity
+        # fixed C-double buffers (constant memory); element access yields plain floats, which is
+        # much cheaper in the per-evaluation code than numpy scalars.  numpy views for bulk work.
+        K = self.capacity
+        self._px = array("d", bytes(8 * K))
+        self._py = array("d", bytes(8 * K))
+        self._cum = array("d", bytes(8 * K * _NMOM))
+        self._vx = np.asarray(memoryview(self._px))
+        self._vy = np.asarray(memoryview(self._py))
+        self._vcum = np.asarray(memoryview(self._cum)).reshape(K, _NMOM)
         self._o = 0          # index of the oldest kept point
         self._h = 0          # one past the newest committed point
         self._ox = 0.0       # local origin (ground coordinates)
@@ -167,8 +176,9 @@ class ContactMemory:
         self._ly = 0.0
         self._lpsi = 0.0     # heading at the last commit
         self._standing = False  # the last commit rolled no distance
-        self._cache_key = (-1, -1)
+        self._cache_key = -1
         self._cache = None
+        self._khint = 0
         self.reset_straight(0.0, 0.0, 0.0)
 
     # -- initial history -------------------------------------------------------------------
@@ -203,10 +213,13 @@ class ContactMemory:
         m = self.n + 4
         step = self.ds / cb
         cbeta, sbeta = math.cos(beta), math.sin(beta)
-        K = self.capacity
-        self._px = [-(m - i) * step * cbeta for i in range(m + 1)] + [0.0] * (K - m - 1)
-        self._py = [-(m - i) * step * sbeta for i in range(m + 1)] + [0.0] * (K - m - 1)
+        j = np.arange(m, -1, -1, dtype=float) * step
+        self._vx[:] = 0.0
+        self._vy[:] = 0.0
+        self._vx[: m + 1] = -j * cbeta
+        self._vy[: m + 1] = -j * sbeta
         self._o, self._h = 0, m + 1
+        self._khint = 0
         self._lx, self._ly, self._lpsi = 0.0, 0.0, float(psi)
         self._s_live = 0.0
         self._standing = False
@@ -215,13 +228,11 @@ class ContactMemory:
 
     def _recompute_cum(self) -> None:
         o, h = self._o, self._h
-        self._cum[o] = _ZERO
+        self._vcum[o] = 0.0
         if h - o >= 2:
-            x = np.array(self._px[o:h])
-            y = np.array(self._py[o:h])
-            cum = np.cumsum(_seg_moments(x[:-1], y[:-1], x[1:], y[1:]), axis=0)
-            self._cum[o + 1:h] = [tuple(r) for r in cum.tolist()]
-        self._cache_key = (-1, -1)
+            x, y = self._vx[o:h], self._vy[o:h]
+            np.cumsum(_seg_moments(x[:-1], y[:-1], x[1:], y[1:]), axis=0, out=self._vcum[o + 1:h])
+        self._cache_key = -1
 
     # -- evaluation ------------------------------------------------------------------------
     def integrals(self, X: float, Y: float, psi: float) -> tuple[float, float]:
@@ -238,18 +249,66 @@ class ContactMemory:
         return self._integrals(X - self._ox, Y - self._oy, math.cos(psi), math.sin(psi))
 
     def _integrals(self, cx: float, cy: float, c: float, s: float) -> tuple[float, float]:
+        # Fast path for the usual configuration (trailing crossing on a committed segment, newest
+        # point inside the contact line), everything inlined: this runs 4 times per RK4 step.
+        a = self.a
+        px, py = self._px, self._py
+        nl = self._h - 1
+        k = self._khint
+        if k < self._o or k >= nl:
+            return self._integrals_general(cx, cy, c, s)
+        dxk, dyk = px[k] - cx, py[k] - cy
+        xk = dxk * c + dyk * s
+        if xk > -a:
+            return self._integrals_general(cx, cy, c, s)
+        dx1, dy1 = px[k + 1] - cx, py[k + 1] - cy
+        xk1 = dx1 * c + dy1 * s
+        while xk1 <= -a and k + 1 < nl:
+            k += 1
+            dxk, dyk, xk = dx1, dy1, xk1
+            dx1, dy1 = px[k + 1] - cx, py[k + 1] - cy
+            xk1 = dx1 * c + dy1 * s
+        self._khint = k
+        dxn, dyn = px[nl] - cx, py[nl] - cy
+        xn = dxn * c + dyn * s
+        if xn <= -a or xn > a or xk1 <= -a:
+            return self._integrals_general(cx, cy, c, s)
+        qn = dyn * c - dxn * s
+        qk = dyk * c - dxk * s
+        qk1 = dy1 * c - dx1 * s
+        q0 = qk + (-a - xk) / (xk1 - xk) * (qk1 - qk)
+        d, dq = xk1 + a, qk1 - q0            # trailing piece (−a, q0) → (x_{k+1}, q_{k+1})
+        F = d * (q0 + qk1) * 0.5
+        M = d * (-a * q0 + 0.5 * (d * q0 - a * dq) + d * dq / 3.0)
+        d = a - xn                           # live segment (x_n, q_n) → (a, 0)
+        F += d * qn * 0.5
+        M += d * (xn * qn + 0.5 * (d * qn - xn * qn) - d * qn / 3.0)
+        if k + 1 < nl:
+            key = (k + 1) * 1048576 + nl
+            if key != self._cache_key:
+                cum, i1, i0 = self._cum, nl * _NMOM, (k + 1) * _NMOM
+                self._cache = [u - w for u, w in zip(cum[i1:i1 + _NMOM], cum[i0:i0 + _NMOM])]
+                self._cache_key = key
+            (Dx, Dy, S00, S01, S10, S11, T00x, T00y, T01x, T01y, T11x, T11y) = self._cache
+            Cx = cx * c + cy * s
+            Cy = cy * c - cx * s
+            Dex = Dx * c + Dy * s
+            Sx0, Sx1 = S00 * c + S01 * s, S10 * c + S11 * s
+            eySex = c * Sx1 - s * Sx0
+            exSex = c * Sx0 + s * Sx1
+            Texy = c * s * ((T11x - T00x) * c + (T11y - T00y) * s) + (c * c - s * s) * (T01x * c + T01y * s)
+            F += eySex - Cy * Dex
+            M += Texy - Cx * eySex - Cy * exSex + Cx * Cy * Dex
+        return F, M
+
+    def _integrals_general(self, cx: float, cy: float, c: float, s: float) -> tuple[float, float]:
         a = self.a
         px, py = self._px, self._py
         o, h = self._o, self._h
         nl = h - 1                      # newest committed point
-        # trailing crossing: first k with x_k <= -a < x_{k+1} (usually k = o or o + 1)
-        k = o
+        k = self._trailing_index(cx, cy, c, s)
         xk = (px[k] - cx) * c + (py[k] - cy) * s
         xk1 = (px[k + 1] - cx) * c + (py[k + 1] - cy) * s
-        while xk1 <= -a and k + 1 < nl:
-            k += 1
-            xk = xk1
-            xk1 = (px[k + 1] - cx) * c + (py[k + 1] - cy) * s
         xn = (px[nl] - cx) * c + (py[nl] - cy) * s
         qn = -(px[nl] - cx) * s + (py[nl] - cy) * c
         if xn <= -a:
@@ -284,9 +343,10 @@ class ContactMemory:
                 F2, M2 = _segment_integrals(xj, qj, a, qj + f * (qj1 - qj))
         F, M = F1 + F2, M1 + M2
         if k + 1 < end:
-            key = (k + 1, end)
+            key = (k + 1) * 1048576 + end
             if key != self._cache_key:
-                self._cache = [u - w for u, w in zip(self._cum[end], self._cum[k + 1])]
+                cum, i1, i0 = self._cum, end * _NMOM, (k + 1) * _NMOM
+                self._cache = [u - w for u, w in zip(cum[i1:i1 + _NMOM], cum[i0:i0 + _NMOM])]
                 self._cache_key = key
             (Dx, Dy, S00, S01, S10, S11, T00x, T00y, T01x, T01y, T11x, T11y) = self._cache
             ex0, ex1, ey0, ey1 = c, s, -s, c
@@ -334,21 +394,73 @@ class ContactMemory:
         c, s = math.cos(psi), math.sin(psi)
         cx, cy = X - self._ox, Y - self._oy
         o, h = self._o, self._h
-        dxp, dyp = np.array(self._px[o:h]) - cx, np.array(self._py[o:h]) - cy
+        dxp, dyp = self._vx[o:h] - cx, self._vy[o:h] - cy
         xs = np.append(dxp * c + dyp * s, self.a)
         qs = np.append(-dxp * s + dyp * c, 0.0)
         return np.interp(np.asarray(x, dtype=float), xs, qs)
 
     def trailing_deflection(self, X: float, Y: float, psi: float) -> float:
-        """q(−a) [m], the deformation at the trailing edge (interpolated)."""
-        return float(self.profile(X, Y, psi, -self.a))
+        """q(−a) [m], the deformation at the trailing edge (interpolated on the contact polyline; O(1))."""
+        c, s = math.cos(psi), math.sin(psi)
+        cx, cy = X - self._ox, Y - self._oy
+        px, py, a = self._px, self._py, self.a
+        nl = self._h - 1
+        k = self._trailing_index(cx, cy, c, s)
+        xk = (px[k] - cx) * c + (py[k] - cy) * s
+        qk = -(px[k] - cx) * s + (py[k] - cy) * c
+        if k + 1 > nl:
+            xk1, qk1 = a, 0.0
+        else:
+            xk1 = (px[k + 1] - cx) * c + (py[k + 1] - cy) * s
+            qk1 = -(px[k + 1] - cx) * s + (py[k + 1] - cy) * c
+        if xk1 <= -a and k + 1 == nl:     # only the live segment is in contact
+            xk, qk, xk1, qk1 = xk1, qk1, a, 0.0
+        if xk1 == xk:
+            return qk1
+        f = (-a - xk) / (xk1 - xk)
+        return qk + f * (qk1 - qk)
+
+    def leading_deflection(self, X: float, Y: float, psi: float) -> float:
+        """q(a) [m] at the leading edge: 0 (σ = 0), except after turning on the spot, when the
+        stuck tips there are sheared (the contact line is then clipped at x = a)."""
+        c, s = math.cos(psi), math.sin(psi)
+        cx, cy = X - self._ox, Y - self._oy
+        px, py, a = self._px, self._py, self.a
+        j = self._h - 1
+        xj = (px[j] - cx) * c + (py[j] - cy) * s
+        if xj <= a:
+            return 0.0
+        while j > self._o:
+            xi = (px[j - 1] - cx) * c + (py[j - 1] - cy) * s
+            if xi <= a:
+                qi = -(px[j - 1] - cx) * s + (py[j - 1] - cy) * c
+                qj = -(px[j] - cx) * s + (py[j] - cy) * c
+                return qi + (a - xi) / (xj - xi) * (qj - qi)
+            j, xj = j - 1, xi
+        return 0.0
+
+    def _trailing_index(self, cx: float, cy: float, c: float, s: float) -> int:
+        """k with x_k <= -a < x_{k+1} (k + 1 <= newest), searched from the last one found."""
+        px, py, a = self._px, self._py, self.a
+        o, nl = self._o, self._h - 1
+        k = min(max(self._khint, o), nl - 1)
+        xk = (px[k] - cx) * c + (py[k] - cy) * s
+        while xk > -a and k > o:
+            k -= 1
+            xk = (px[k] - cx) * c + (py[k] - cy) * s
+        xk1 = (px[k + 1] - cx) * c + (py[k + 1] - cy) * s
+        while xk1 <= -a and k + 1 < nl:
+            k += 1
+            xk1 = (px[k + 1] - cx) * c + (py[k + 1] - cy) * s
+        self._khint = k
+        return k
 
     # -- commit ----------------------------------------------------------------------------
     def commit(self, X: float, Y: float, psi: float) -> int:
         """Accept a pose: lay the points the leading edge has rolled over since the last commit.
 
         The rolled distance is (L_new − L_old)·e_x(ψ_mid) with ψ_mid the mid heading; a point is
-        committed at every multiple of Δs, on the chord L_old → L_new.  Then points more than two
+        committed at every multiple of Δs, on the chord L_old → L_new.  Then points more than four
         behind the trailing edge are dropped.
 
         Args:
@@ -378,7 +490,8 @@ class ContactMemory:
             # exactly there (at a stop: the last tread laid; at a restart: the first tread laid
             # again).  Commit it, so that the turn on the spot in between shears the stuck tips
             # instead of being mistaken for laid tread.
-            if (self._lx - self._px[self._h - 1]) ** 2 + (self._ly - self._py[self._h - 1]) ** 2 > (1e-9 * self.a) ** 2:
+            gap2 = (self._lx - self._px[self._h - 1]) ** 2 + (self._ly - self._py[self._h - 1]) ** 2
+            if gap2 > (1e-9 * self.a) ** 2:
                 if self._h + 1 > self.capacity - 1:
                     self._compact()
                     cx, cy = X - self._ox, Y - self._oy
@@ -400,7 +513,7 @@ class ContactMemory:
                 cx, cy = X - self._ox, Y - self._oy
                 Lx, Ly = cx + self.a * c, cy + self.a * s
             if self._h + (m - first + 1) > self.capacity:
-                raise MemoryError_(f"contact memory: {m - first + 1} new points do not fit into capacity "
+                raise ContactMemoryError(f"contact memory: {m - first + 1} new points do not fit into capacity "
                                    f"{self.capacity} (window {self._h - self._o}); give a larger capacity")
             s0, lx, ly = self._s_live, self._lx, self._ly
             for j in range(first, m + 1):
@@ -411,23 +524,44 @@ class ContactMemory:
         self._s_live = s1
         self._lx, self._ly, self._lpsi = Lx, Ly, float(psi)
         self._drop_behind(cx, cy, c, s)
-        if self._h >= self.capacity - 1:
+        # re-base when the arrays are full, or when the contact line is far from the local origin
+        # (after a very long step), so that the moments never grow large and lose digits
+        if self._h >= self.capacity - 1 or abs(Lx) + abs(Ly) > 16.0 * self.a:
             self._compact()
         return added
 
-    def _append(self, x: float, y: float) -> None:
+    def _append(self, x1: float, y1: float) -> None:
         h = self._h
-        px, py = self._px, self._py
-        seg = _seg_moments_scalar(px[h - 1], py[h - 1], x, y)
-        px[h] = x
-        py[h] = y
-        self._cum[h] = tuple([u + w for u, w in zip(self._cum[h - 1], seg)])
+        px, py, cum = self._px, self._py, self._cum
+        x0, y0 = px[h - 1], py[h - 1]
+        px[h] = x1
+        py[h] = y1
+        # prefix sums: row h = row h-1 + the moments of segment (h-1, h) (see _seg_moments)
+        dx, dy = x1 - x0, y1 - y0
+        mx, my = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+        g00 = (x0 * x0 + x1 * x1 + x0 * x1) / 3
+        g01 = (x0 * y0 + x1 * y1) / 3 + (x0 * y1 + x1 * y0) / 6
+        g11 = (y0 * y0 + y1 * y1 + y0 * y1) / 3
+        i = h * _NMOM
+        j = i - _NMOM
+        cum[i] = cum[j] + dx
+        cum[i + 1] = cum[j + 1] + dy
+        cum[i + 2] = cum[j + 2] + mx * dx
+        cum[i + 3] = cum[j + 3] + mx * dy
+        cum[i + 4] = cum[j + 4] + my * dx
+        cum[i + 5] = cum[j + 5] + my * dy
+        cum[i + 6] = cum[j + 6] + g00 * dx
+        cum[i + 7] = cum[j + 7] + g00 * dy
+        cum[i + 8] = cum[j + 8] + g01 * dx
+        cum[i + 9] = cum[j + 9] + g01 * dy
+        cum[i + 10] = cum[j + 10] + g11 * dx
+        cum[i + 11] = cum[j + 11] + g11 * dy
         self._h = h + 1
 
     def _drop_behind(self, cx: float, cy: float, c: float, s: float) -> None:
         px, py, a = self._px, self._py, self.a
         o, h = self._o, self._h
-        while h - o > 3 and (px[o + 2] - cx) * c + (py[o + 2] - cy) * s <= -a:
+        while h - o > _BEHIND + 1 and (px[o + _BEHIND] - cx) * c + (py[o + _BEHIND] - cy) * s <= -a:
             o += 1
         self._o = o
 
@@ -435,15 +569,17 @@ class ContactMemory:
         o, h = self._o, self._h
         w = h - o
         nx, ny = self._px[h - 1], self._py[h - 1]
-        K = self.capacity
-        self._px = [u - nx for u in self._px[o:h]] + [0.0] * (K - w)
-        self._py = [u - ny for u in self._py[o:h]] + [0.0] * (K - w)
-        self._cum = [_ZERO] * K
+        self._vx[:w] = self._vx[o:h] - nx
+        self._vy[:w] = self._vy[o:h] - ny
+        self._vx[w:] = 0.0
+        self._vy[w:] = 0.0
+        self._vcum[:] = 0.0
         self._ox += nx
         self._oy += ny
         self._lx -= nx
         self._ly -= ny
         self._o, self._h = 0, w
+        self._khint = max(self._khint - o, 0)
         self._recompute_cum()
 
     # -- introspection and state -------------------------------------------------------------
@@ -455,20 +591,19 @@ class ContactMemory:
     def points(self) -> np.ndarray:
         """Ground coordinates of the kept committed points, oldest first, shape (n_points, 2)."""
         o, h = self._o, self._h
-        return np.column_stack([np.array(self._px[o:h]) + self._ox, np.array(self._py[o:h]) + self._oy])
+        return np.column_stack([self._vx[o:h] + self._ox, self._vy[o:h] + self._oy])
 
     def nbytes(self) -> int:
-        """Bytes held by the point and moment storage: fixed-length lists of ``capacity`` entries
-        (list slots plus float and tuple objects), constant for the life of the memory."""
-        K = self.capacity
-        return int(2 * K * (8 + 24) + K * (8 + 56 + 8 * _NMOM + 24 * _NMOM))
+        """Bytes held by the point and moment buffers (constant for the life of the memory)."""
+        return int(self._vx.nbytes + self._vy.nbytes + self._vcum.nbytes)
 
     def get_state(self) -> dict:
         """An independent copy of everything that determines the future (for FMU rollback)."""
         o, h = self._o, self._h
-        return {"o": o, "h": h, "px": self._px[o:h], "py": self._py[o:h],
-                "cum": self._cum[o:h], "origin": (self._ox, self._oy), "s_live": self._s_live,
-                "standing": self._standing, "lead": (self._lx, self._ly, self._lpsi), "a": self.a, "n": self.n, "capacity": self.capacity}
+        return {"o": o, "h": h, "px": self._vx[o:h].copy(), "py": self._vy[o:h].copy(),
+                "cum": self._vcum[o:h].copy(), "origin": (self._ox, self._oy), "s_live": self._s_live,
+                "standing": self._standing, "khint": self._khint, "lead": (self._lx, self._ly, self._lpsi),
+                "a": self.a, "n": self.n, "capacity": self.capacity}
 
     def set_state(self, state: dict) -> None:
         """Restore a state from :meth:`get_state` (copied in; the argument stays unchanged).
@@ -481,16 +616,35 @@ class ContactMemory:
                                  f"{(state['a'], state['n'], state['capacity'])} cannot be restored into "
                                  f"{(self.a, self.n, self.capacity)}")
         o, h = int(state["o"]), int(state["h"])
-        K = self.capacity
-        self._px = [0.0] * o + [float(u) for u in state["px"]] + [0.0] * (K - h)
-        self._py = [0.0] * o + [float(u) for u in state["py"]] + [0.0] * (K - h)
-        self._cum = [_ZERO] * o + [tuple(r) for r in state["cum"]] + [_ZERO] * (K - h)
+        self._vx[:] = 0.0
+        self._vy[:] = 0.0
+        self._vcum[:] = 0.0
+        self._vx[o:h] = state["px"]
+        self._vy[o:h] = state["py"]
+        self._vcum[o:h] = state["cum"]
         self._o, self._h = o, h
         self._ox, self._oy = state["origin"]
         self._s_live = float(state["s_live"])
         self._standing = bool(state["standing"])
+        self._khint = int(state["khint"])
         self._lx, self._ly, self._lpsi = state["lead"]
-        self._cache_key = (-1, -1)
+        self._cache_key = -1
+
+
+def default_step(a: float, l: float, c: float, I_A: float, v: float) -> float:
+    """The default time step [s] of :class:`TowedCaster` runs: min(T, 2π/α)/100 with T = 2a/v and
+    α² = 2ac(l² + a²/3)/I_A, i.e. 100 steps per delay and per natural period (RK4 phase error
+    ~1e-9 per period; the chord of one step is then about one memory spacing at N = 100).
+    The in-process simulation and the FMUs both use it, so that they take the same steps.
+
+    Raises:
+        ParameterError: for non-positive a, c, I_A, v or negative l.
+    """
+    a, c, I_A, v = (_check_positive(k, x) for k, x in (("a", a), ("c", c), ("I_A", I_A), ("v", v)))
+    if not (math.isfinite(l) and l >= 0):
+        raise _ParameterBase(f"contact memory: 'l' = {l!r} is outside [0, inf); give a non-negative length")
+    alpha = math.sqrt(2 * a * c * (l * l + a * a / 3) / I_A)
+    return min(2 * a / v, 2 * math.pi / alpha) / 100
 
 
 def wheel_centre(xi_A: float, eta_A: float, psi: float, l: float) -> tuple[float, float]:
@@ -532,6 +686,9 @@ class TowedCaster:
         if not (math.isfinite(self.l) and self.l >= 0):
             raise _ParameterBase(f"towed caster: 'l' = {l!r} is outside [0, inf); give a non-negative length")
         self.c = _check_positive("c", c)
+        if not callable(omega_dot):
+            raise _ParameterBase(f"towed caster: omega_dot = {omega_dot!r} is not callable; give "
+                                 f"f(psi, Omega, M_contact, v) -> dOmega/dt")
         if history not in ("constant", "undeformed"):
             raise _ParameterBase(f"towed caster: history = {history!r} is not one of 'constant', 'undeformed'")
         self.omega_dot = omega_dot
@@ -556,24 +713,39 @@ class TowedCaster:
         v1 = v0 if v1 is None else v1
         vm = 0.5 * (v0 + v1)
         psi, Om, xi, eta = self.y
-        f, T = self.omega_dot, self.torque
+        f = self.omega_dot
+        mem = self.memory
+        ev = mem._integrals
+        l, c = self.l, self.c
+        ox, oy = mem._ox, mem._oy   # the origin moves only at commits
+        cos, sin = math.cos, math.sin
         h2 = 0.5 * dt
-        k1p, k1o = Om, f(psi, Om, T(psi, xi, eta), v0)
+        # stage 1 (t)
+        cp, sp = cos(psi), sin(psi)
+        F, M = ev(xi - l * cp - ox, eta - l * sp - oy, cp, sp)
+        k1p, k1o = Om, f(psi, Om, c * (M - l * F), v0)
+        # stage 2 (t + dt/2)
         p2, o2, x2, e2 = psi + h2 * k1p, Om + h2 * k1o, xi + h2 * v0, eta + h2 * w
-        k2p, k2o = o2, f(p2, o2, T(p2, x2, e2), vm)
-        x3 = xi + h2 * vm
-        p3, o3 = psi + h2 * k2p, Om + h2 * k2o
-        k3p, k3o = o3, f(p3, o3, T(p3, x3, e2), vm)
-        p4, o4 = psi + dt * k3p, Om + dt * k3o
-        x4 = xi + dt * (v0 + 4 * vm + v1) / 6.0   # exact for v linear in t
-        e4 = eta + dt * w
-        k4o = f(p4, o4, T(p4, xi + dt * vm, e4), v1)
+        cp, sp = cos(p2), sin(p2)
+        F, M = ev(x2 - l * cp - ox, e2 - l * sp - oy, cp, sp)
+        k2p, k2o = o2, f(p2, o2, c * (M - l * F), vm)
+        # stage 3 (t + dt/2)
+        p3, o3, x3 = psi + h2 * k2p, Om + h2 * k2o, xi + h2 * vm
+        cp, sp = cos(p3), sin(p3)
+        F, M = ev(x3 - l * cp - ox, e2 - l * sp - oy, cp, sp)
+        k3p, k3o = o3, f(p3, o3, c * (M - l * F), vm)
+        # stage 4 (t + dt)
+        p4, o4, x4s, e4 = psi + dt * k3p, Om + dt * k3o, xi + dt * vm, eta + dt * w
+        cp, sp = cos(p4), sin(p4)
+        F, M = ev(x4s - l * cp - ox, e4 - l * sp - oy, cp, sp)
+        k4o = f(p4, o4, c * (M - l * F), v1)
         psi_n = psi + dt / 6.0 * (k1p + 2 * k2p + 2 * k3p + o4)
         Om_n = Om + dt / 6.0 * (k1o + 2 * k2o + 2 * k3o + k4o)
-        self.y = [psi_n, Om_n, x4, e4]
+        xi_n = xi + dt * (v0 + 4 * vm + v1) / 6.0   # exact for v linear in t
+        self.y = [psi_n, Om_n, xi_n, e4]
         self.t += dt
-        X, Y = wheel_centre(x4, e4, psi_n, self.l)
-        self.memory.commit(X, Y, psi_n)
+        X, Y = wheel_centre(xi_n, e4, psi_n, l)
+        mem.commit(X, Y, psi_n)
 
     def get_state(self) -> dict:
         """Independent copy of the complete state (time, ψ, Ω, king pin, memory)."""

@@ -116,7 +116,11 @@ class OdeEngine:
         self._start()
 
     def _rhs(self):
-        fn, u, p = self.funcs[self.modes[self.mode]["rhs"]], self.u.copy(), self.p.copy()
+        fn = self.funcs[self.modes[self.mode]["rhs"]]
+        if hasattr(fn, "bind"):
+            g = fn.bind(self.u, self.p)
+            return lambda t, x: g(x)
+        u, p = self.u.copy(), self.p.copy()
         return lambda t, x: fn(x, u, p)
 
     def _events(self):
@@ -129,12 +133,12 @@ class OdeEngine:
                 evs.append(Event(e["name"], (lambda t, x, i=i: float(cache(t, x)[i])), int(e["direction"]), True))
         return evs
 
-    def _start(self) -> None:
+    def _start(self, h0: float | None = None) -> None:
         f = self._rhs()
         if not np.all(np.isfinite(f(self.t, self.x))):
             raise EngineError(f"non-finite derivative at t={self.t:g} in mode '{self.mode}' "
                               f"(state {self.x.tolist()}); check parameters and initial state")
-        self.integ = DormandPrince(f, self.t, self.x, rtol=self.rtol, atol=self.atol, events=self._events())
+        self.integ = DormandPrince(f, self.t, self.x, rtol=self.rtol, atol=self.atol, h0=h0, events=self._events())
         self.pending = None
 
     # -- inputs ----------------------------------------------------------------------------------
@@ -160,13 +164,16 @@ class OdeEngine:
         for k, v in p_inputs.items():
             self.p[self.p_names.index(k)] = float(v)
         self.x = x
-        self._start()
+        # restart where the inputs changed, with the step size the error control had reached
+        self._start(h0=self.integ.h if self.integ is not None else None)
 
     # -- stepping ----------------------------------------------------------------------------------
     def state_at(self, t: float) -> np.ndarray:
         """The state at ``t`` (between the integrator's last two points)."""
         integ = self.integ
-        if t == integ.t:
+        if t == integ.t or (t < integ.t and integ.t_old == integ.t):
+            # at the end point, or in the gap between an event and the restart after it (the
+            # restart state holds there, as in the in-process simulation's samples)
             return integ.x.copy()
         if not (integ.t_old <= t <= integ.t):
             raise EngineError(f"internal: state requested at t={t!r} outside the last step "
@@ -196,7 +203,7 @@ class OdeEngine:
                 self.pending = hits[-1]
         self.t = t_end
         self.x = self.state_at(t_end)
-        if not np.all(np.isfinite(self.x)):
+        if not np.isfinite(self.x).all():
             raise EngineError(f"non-finite state {self.x.tolist()} at t={t_end:g} in mode '{self.mode}'")
 
     def _switch(self, hit) -> None:
@@ -243,9 +250,21 @@ class OdeEngine:
         return np.array(out, dtype=float)
 
     # -- outputs -----------------------------------------------------------------------------------
-    def ports(self) -> np.ndarray:
-        """The Real port outputs at the current time and inputs."""
-        return self.funcs[self.modes[self.mode]["ports"]](self.x, self.u, self.p)
+    def outputs(self, u: np.ndarray, p_inputs: dict) -> np.ndarray:
+        """The Real port outputs at the current time for the inputs ``u``/``p_inputs`` now set (direct
+        feedthrough: a new towing speed already shows its velocity jump)."""
+        p = self.p.copy()
+        dv = 0.0
+        for k, v in p_inputs.items():
+            j = self.p_names.index(k)
+            if k == self.spec.get("speed_parameter"):
+                dv = float(v) - p[j]
+            p[j] = float(v)
+        x = self.x
+        jump = self.modes[self.mode].get("dv")
+        if dv != 0.0 and jump:
+            x = x + self.funcs[jump](x, self.u, self.p) * dv
+        return self.funcs[self.modes[self.mode]["ports"]](x, np.asarray(u, dtype=float), p)
 
     # -- state ------------------------------------------------------------------------------------
     def get_state(self) -> dict[str, Any]:

@@ -14,12 +14,15 @@ What this module adds to a plain pythonfmu slave (see ``/work/shared/notes/fmi.m
 * all hidden state (engine: integrator, mode, time, inputs; memory where there is one) is
   saved and restored by :func:`slave_get_fmu_state` / :func:`slave_set_fmu_state`, copying on
   both sides; serialisation pickles it (numpy arrays);
-* every exception is caught and logged with its traceback.  pythonfmu 0.7.0 turns an exception
-  raised out of a callback into ``fmi2Fatal`` and cannot return ``fmi2Error``: so bad parameters
-  at ``fmi2ExitInitializationMode`` give a logged error naming parameter, value and bounds and the
-  call fails (status fatal — the instance must be freed), while a step that cannot be taken
-  (NaN/inf input, singular surface, ...) is refused with ``fmi2Discard`` after logging the reason,
-  with the FMU state left at the start of the step, so the master can correct and retry.
+* every exception is caught and logged with its traceback, and none leaves a callback: pythonfmu
+  0.7.0 turns an escaping exception into ``fmi2Fatal`` and then crashes the host in
+  ``fmi2FreeInstance`` (measured), and it has no way to return ``fmi2Error``.  So bad parameters
+  give, at ``fmi2ExitInitializationMode``, a message with status error naming parameter, value and
+  bounds, and every later ``fmi2DoStep`` is refused with ``fmi2Discard`` (repeating the reason);
+  a step with a NaN/inf input is refused with ``fmi2Discard`` after logging the reason, with the
+  FMU left at the start of the step (the master can correct the input and step again); a step that
+  fails inside the model (singular surface, chattering, ...) is refused with ``fmi2Discard`` and
+  the instance refuses further steps until a saved state is restored with ``fmi2SetFMUstate``.
 """
 
 from __future__ import annotations
@@ -62,31 +65,44 @@ def spec() -> dict:
 
 
 def functions() -> dict:
-    """The compiled (or, in the no-compiler fallback, deserialised) functions, loaded once per process."""
+    """The compiled (or, in the no-compiler fallback, deserialised) functions: new wrapper objects per
+    call (each FMU instance owns its evaluation buffers), the library loaded once per process."""
     global _FUNCS
-    if _FUNCS is None:
-        sp = spec()
-        funcs = {}
-        if sp.get("library"):
-            lib = cfunctions.load_library(os.path.join(_HERE, sp["library"]))
-            for name, f in sp["functions"].items():
-                funcs[name] = cfunctions.CFunction(lib, f["symbol"], f["in"], f["out"])
-        else:
+    sp = spec()
+    funcs = {}
+    if sp.get("library"):
+        import sys
+
+        # one handle per build and process, kept across re-instantiations (the host may unload
+        # pythonfmu's binary and delete the extraction directory between instances)
+        reg = sys.__dict__.setdefault("_shimmy_fmu_libraries", {})
+        lib = reg.get(sp["build_tag"])
+        if lib is None:
+            lib = reg[sp["build_tag"]] = cfunctions.load_library(os.path.join(_HERE, sp["library"]))
+        for name, f in sp["functions"].items():
+            funcs[name] = cfunctions.CFunction(lib, f["symbol"], f["in"], f["out"])
+    else:
+        if _FUNCS is None:
             with open(os.path.join(_HERE, "functions.json"), encoding="utf-8") as fh:
-                ser = json.load(fh)
-            for name, f in sp["functions"].items():
-                funcs[name] = cfunctions.SerializedFunction(ser[name], f["out"])
-        _FUNCS = funcs
-    return _FUNCS
+                _FUNCS = json.load(fh)
+        for name, f in sp["functions"].items():
+            funcs[name] = cfunctions.SerializedFunction(_FUNCS[name], f["out"])
+    return funcs
 
 
 def make_engine(sp: dict, funcs: dict):
     """The engine for this FMU's kind (ODE models; the delay tyre adds its memory)."""
     if sp["engine"] == "ode":
         return OdeEngine(sp, funcs)
-    if sp["engine"] in ("delay-towed", "delay-tyre"):
-        from .fmu_delay import DelayEngine  # bundled only with delay-tyre FMUs
-        return DelayEngine(sp, funcs)
+    if sp["engine"] == "rolling-sliding":
+        from .fmu_contact import RollingSlidingEngine
+        return RollingSlidingEngine(sp, funcs)
+    if sp["engine"] == "delay-towed":
+        from .fmu_delay import DelayTowedEngine  # bundled only with delay-tyre FMUs
+        return DelayTowedEngine(sp, funcs)
+    if sp["engine"] == "delay-tyre":
+        from .fmu_delay import DelayTyreEngine
+        return DelayTyreEngine(sp, funcs)
     raise EngineError(f"unknown engine '{sp['engine']}' in spec.json")
 
 
@@ -109,9 +125,31 @@ def slave_init(self, **kwargs) -> None:
         self._by_role.setdefault(v["role"], []).append(v)
     self._t0, self._t_stop, self._tol = 0.0, None, None
     self._engine = None
+    self._broken = False
+    self._in_cache = None   # (u, p_in, bad) of the current input values
+    self._in_new = True     # inputs set since the engine last took them
+    self._init_error = None
     self._initialized = False
     self._out_dirty = True
     self._ports_vr = [v["vr"] for v in self._by_role.get("output", [])]
+    self._ports_bool = [v["type"] == "Boolean" for v in self._by_role.get("output", [])]
+
+
+def slave_del(self) -> None:
+    """On fmi2FreeInstance: forget this FMU's modules (``sys.modules``), so that a later
+    instantiation — typically from a new extraction directory after the host unloaded the binary —
+    imports them afresh.  (Re-instantiating with the stale modules crashed pythonfmu 0.7.0's
+    wrapper; live instances keep their own references and are not affected.)"""
+    try:
+        import sys
+
+        pkg = __name__.rsplit(".", 1)[0]
+        mod = spec().get("slave_module")
+        for k in list(sys.modules):
+            if k == mod or k == pkg or k.startswith(pkg + "."):
+                del sys.modules[k]
+    except Exception:
+        pass
 
 
 def slave_setup_experiment(self, start_time, stop_time=None, tolerance=None) -> None:
@@ -132,7 +170,14 @@ def _log(self, msg: str, status=Fmi2Status.error, category: str = "logStatusErro
 
 
 def _inputs_from_values(self):
-    """(u vector, {parameter: value}) from the current input values; and the first non-finite input."""
+    """(u vector, {parameter: value}, first non-finite input or None) of the current input values,
+    recomputed only after an input was set."""
+    if self._in_cache is None:
+        self._in_cache = _read_inputs(self)
+    return self._in_cache
+
+
+def _read_inputs(self):
     sp = spec()
     u = np.array(sp["u_default"], dtype=float)
     p_in = {}
@@ -149,56 +194,74 @@ def _inputs_from_values(self):
     return u, p_in, bad
 
 
-def slave_exit_initialization_mode(self) -> None:
+def _configured_engine(self, log_problems: bool):
+    """A configured engine from the current parameter, initial-state and input values."""
     sp = spec()
-    try:
-        problems = []
-        params, init = {}, {}
-        for v in self._vars:
-            if v["causality"] != "parameter":
-                continue
-            val = float(self._val[v["vr"]])
-            msg = check_parameter(v["name"], val, v.get("check_min", -math.inf), v.get("check_max", math.inf),
-                                  v.get("min_inclusive", True), v.get("max_inclusive", True))
+    problems = []
+    params, init = {}, {}
+    for v in self._vars:
+        if v["causality"] != "parameter":
+            continue
+        val = float(self._val[v["vr"]])
+        msg = check_parameter(v["name"], val, v.get("check_min"), v.get("check_max"),
+                              v.get("min_inclusive", True), v.get("max_inclusive", True))
+        if msg:
+            problems.append(msg + f" (model {sp['model']}): set a value inside the bounds")
+        if v["role"] == "param":
+            params[v["name"]] = val
+        elif v["role"] == "init":
+            init[v["state"]] = val
+    u, p_in, bad = _inputs_from_values(self)
+    if bad is not None:
+        problems.append(f"input '{bad[0]}' = {bad[1]!r} is not finite; inputs must be finite numbers")
+    for k, val in p_in.items():
+        lim = sp["input_limits"].get(k)
+        if lim:
+            msg = check_parameter(k, val, lim[0], lim[1], lim[2], lim[3])
             if msg:
-                problems.append(msg + f" (model {sp['model']}): set a value inside the bounds")
-            if v["role"] == "param":
-                params[v["name"]] = val
-            elif v["role"] == "init":
-                init[v["state"]] = val
-        u, p_in, bad = _inputs_from_values(self)
-        if bad is not None:
-            problems.append(f"input '{bad[0]}' = {bad[1]!r} is not finite; inputs must be finite numbers")
-        for k, val in p_in.items():
-            lim = sp["input_limits"].get(k)
-            if lim:
-                msg = check_parameter(k, val, lim[0], lim[1], lim[2], lim[3])
-                if msg:
-                    problems.append(msg.replace("parameter", "input", 1))
-        if problems:
+                problems.append(msg.replace("parameter", "input", 1))
+    if problems:
+        if log_problems:
             for m in problems:
                 _log(self, m)
-            raise ValueError(f"{sp['model_identifier']}: invalid start values: " + "; ".join(problems))
-        rtol = params.pop("rtol", None)
-        atol = params.pop("atol", None)
-        if rtol is None:
-            rtol = float(self._tol) if self._tol else sp["rtol"]
-        eng = make_engine(sp, functions())
-        eng.configure(params, init, u, p_in, self._t0, self._t_stop, rtol, atol if atol is not None else sp["atol"])
-        self._engine = eng
-        self._initialized = True
+        raise ValueError(f"{sp['model_identifier']}: invalid start values: " + "; ".join(problems))
+    rtol = params.pop("rtol", sp["rtol"])
+    atol = params.pop("atol", sp["atol"])
+    eng = make_engine(sp, functions())
+    eng.configure(params, init, u, p_in, self._t0, self._t_stop, rtol, atol)
+    return eng
+
+
+def slave_exit_initialization_mode(self) -> None:
+    # Never raise: pythonfmu 0.7.0 turns an exception into fmi2Fatal and then crashes the host in
+    # fmi2FreeInstance (its error path releases the Python instance twice).  A failed
+    # initialisation is logged with status error and every later fmi2DoStep is refused.
+    self._initialized = True
+    self._in_cache, self._in_new = None, True
+    try:
+        self._engine = _configured_engine(self, True)
+        self._init_error = None
         self._out_dirty = True
     except Exception as exc:
-        _log(self, f"fmi2ExitInitializationMode failed: {exc}\n{traceback.format_exc()}")
-        raise
+        self._engine = None
+        self._init_error = str(exc)
+        _log(self, f"fmi2ExitInitializationMode: the FMU cannot be initialised: {exc}\n"
+                   f"{traceback.format_exc()}Every fmi2DoStep will be refused; fix the start values "
+                   f"and instantiate again.")
 
 
 def slave_do_step(self, current_time: float, step_size: float) -> bool:
     eng = self._engine
     if eng is None:
-        _log(self, "fmi2DoStep called before a successful fmi2ExitInitializationMode")
+        if self._init_error:
+            _log(self, f"fmi2DoStep refused: initialisation failed: {self._init_error}")
+        else:
+            _log(self, "fmi2DoStep called before fmi2ExitInitializationMode")
         return False
-    saved = None
+    if self._broken:
+        _log(self, f"fmi2DoStep at t={current_time!r} refused: an earlier step failed and left the FMU in an "
+                   f"undefined state; restore a saved state (fmi2SetFMUstate) or free the instance")
+        return False
     try:
         if not (math.isfinite(step_size) and step_size > 0):
             _log(self, f"fmi2DoStep: communication step size {step_size!r} must be a finite number > 0")
@@ -207,23 +270,24 @@ def slave_do_step(self, current_time: float, step_size: float) -> bool:
             _log(self, f"fmi2DoStep at t={current_time!r}, but the FMU is at t={eng.t!r}; restore the FMU state "
                        f"of that time first (fmi2SetFMUstate)")
             return False
-        u, p_in, bad = _inputs_from_values(self)
-        if bad is not None:
-            _log(self, f"fmi2DoStep at t={current_time:g}: input '{bad[0]}' = {bad[1]!r} is not finite; the step "
-                       f"is refused and the FMU stays at t={eng.t:g} (set finite inputs and step again)")
-            return False
-        lims = spec()["input_limits"]
-        for k, val in p_in.items():
-            lim = lims.get(k)
-            if lim:
-                msg = check_parameter(k, val, lim[0], lim[1], lim[2], lim[3])
-                if msg:
-                    _log(self, f"fmi2DoStep at t={current_time:g}: " + msg.replace("parameter", "input", 1)
-                         + "; the step is refused")
-                    return False
-        saved = eng.get_state()
+        if self._in_new:
+            u, p_in, bad = _inputs_from_values(self)
+            if bad is not None:
+                _log(self, f"fmi2DoStep at t={current_time:g}: input '{bad[0]}' = {bad[1]!r} is not finite; the "
+                           f"step is refused and the FMU stays at t={eng.t:g} (set finite inputs and step again)")
+                return False
+            lims = spec()["input_limits"]
+            for k, val in p_in.items():
+                lim = lims.get(k)
+                if lim:
+                    msg = check_parameter(k, val, lim[0], lim[1], lim[2], lim[3])
+                    if msg:
+                        _log(self, f"fmi2DoStep at t={current_time:g}: " + msg.replace("parameter", "input", 1)
+                             + "; the step is refused")
+                        return False
+            eng.set_inputs(u, p_in)
+            self._in_new = False
         n_ev = eng.n_events
-        eng.set_inputs(u, p_in)
         eng.advance(current_time + step_size)
         if eng.n_events != n_ev:
             for (te, name, a, b) in eng.event_log[-min(eng.n_events - n_ev, len(eng.event_log)):]:
@@ -231,13 +295,11 @@ def slave_do_step(self, current_time: float, step_size: float) -> bool:
         self._out_dirty = True
         return True
     except Exception as exc:
+        # Saving the state before every step would double the cost of a step; instead a failed step
+        # leaves the instance marked: further steps are refused until a saved state is restored.
+        self._broken = True
         _log(self, f"fmi2DoStep from t={current_time!r} with h={step_size!r} failed: {exc}\n"
-                   f"{traceback.format_exc()}The FMU stays at t={current_time!r}.")
-        if saved is not None:
-            try:
-                eng.set_state(saved)
-            except Exception:
-                _log(self, f"restoring the state after the failed step failed:\n{traceback.format_exc()}")
+                   f"{traceback.format_exc()}Restore a saved FMU state (fmi2SetFMUstate) to continue.")
         return False
 
 
@@ -246,27 +308,46 @@ def slave_terminate(self) -> None:
 
 
 def _refresh_outputs(self) -> None:
-    if not self._out_dirty or self._engine is None:
+    if not self._out_dirty:
         return
+    eng = self._engine
+    if eng is None:
+        # before fmi2ExitInitializationMode (initialization mode, InitialUnknowns): the outputs of
+        # the start values, from a provisional engine; zeros if the start values are not admissible
+        try:
+            eng = _configured_engine(self, False)
+        except Exception:
+            for vr, is_bool in zip(self._ports_vr, self._ports_bool):
+                self._val[vr] = False if is_bool else 0.0
+            for v in self._by_role.get("mode_code", []):
+                self._val[v["vr"]] = 0
+            return
     u, p_in, bad = _inputs_from_values(self)
     if bad is None:
-        vals = self._engine.outputs(u, p_in)
-        for vr, val in zip(self._ports_vr, vals):
-            self._val[vr] = float(val)
+        vals = eng.outputs(u, p_in)
+        for vr, val, is_bool in zip(self._ports_vr, vals, self._ports_bool):
+            self._val[vr] = bool(val > 0.5) if is_bool else float(val)
     for v in self._by_role.get("mode_code", []):
-        self._val[v["vr"]] = int(spec()["mode_codes"][self._engine.mode])
-    for v in self._by_role.get("mode_flag", []):
-        self._val[v["vr"]] = self._engine.mode in v["modes"]
-    self._out_dirty = False
+        self._val[v["vr"]] = int(spec()["mode_codes"][eng.mode])
+    self._out_dirty = self._engine is None
 
 
 def _get(self, vrs, conv):
+    """Never raises (an exception here would be fmi2Fatal in the host): failures are logged and
+    give NaN (Real) or 0/false."""
     try:
         _refresh_outputs(self)
     except Exception:
         _log(self, f"computing outputs failed:\n{traceback.format_exc()}")
-        return [conv(math.nan) if conv is float else conv(0) for _ in vrs]
-    return [conv(self._val[vr]) for vr in vrs]
+    out = []
+    for vr in vrs:
+        try:
+            val = self._val[vr]
+            out.append(conv(val) if val is not None else (math.nan if conv is float else conv(0)))
+        except Exception:
+            _log(self, f"value reference {vr!r} cannot be read as {conv.__name__}")
+            out.append(math.nan if conv is float else conv(0))
+    return out
 
 
 def slave_get_real(self, vrs):
@@ -283,7 +364,11 @@ def slave_get_boolean(self, vrs):
 
 def _set(self, vrs, values, conv):
     for vr, val in zip(vrs, values):
-        v = self._vars[vr]
+        try:
+            v = self._vars[vr]
+        except Exception:
+            _log(self, f"value reference {vr!r} does not exist; ignored")
+            continue
         if v["causality"] == "parameter" and self._initialized:
             _log(self, f"parameter '{v['name']}' cannot be changed after initialisation (variability fixed); "
                        f"the value {val!r} is ignored", Fmi2Status.warning, "logStatusWarning")
@@ -294,6 +379,9 @@ def _set(self, vrs, values, conv):
             continue
         self._val[vr] = conv(val)
         self._out_dirty = True
+        if v["causality"] == "input":
+            self._in_cache = None
+            self._in_new = True
 
 
 def slave_set_real(self, vrs, values):
@@ -309,6 +397,14 @@ def slave_set_boolean(self, vrs, values):
 
 
 def slave_get_fmu_state(self):
+    try:
+        return _get_state(self)
+    except Exception:
+        _log(self, f"fmi2GetFMUstate failed:\n{traceback.format_exc()}")
+        return None
+
+
+def _get_state(self):
     return {"values": list(self._val), "initialized": self._initialized,
             "engine": None if self._engine is None else self._engine.get_state(),
             "t0": self._t0, "t_stop": self._t_stop, "tol": self._tol}
@@ -316,6 +412,8 @@ def slave_get_fmu_state(self):
 
 def slave_set_fmu_state(self, state) -> None:
     try:
+        if state is None:
+            raise ValueError("no FMU state (the saved state could not be taken or deserialised)")
         self._val = list(state["values"])
         self._t0, self._t_stop, self._tol = state["t0"], state["t_stop"], state["tol"]
         if state["engine"] is None:
@@ -325,18 +423,27 @@ def slave_set_fmu_state(self, state) -> None:
                 self._engine = make_engine(spec(), functions())
             self._engine.set_state(state["engine"])
         self._initialized = bool(state["initialized"])
+        self._in_cache, self._in_new = None, True
+        self._broken = False
         self._out_dirty = True
     except Exception:
-        _log(self, f"fmi2SetFMUstate failed:\n{traceback.format_exc()}")
-        raise
+        self._broken = True
+        _log(self, f"fmi2SetFMUstate failed (the FMU refuses steps until a valid state is set):\n"
+                   f"{traceback.format_exc()}")
 
 
 def state_to_bytes(state) -> bytes:
-    return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+    try:
+        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+    except Exception:
+        return pickle.dumps(None)
 
 
 def state_from_bytes(data: bytes):
-    return pickle.loads(data)
+    try:
+        return pickle.loads(data)
+    except Exception:
+        return None
 
 
 # ---------------------------------------------------------------------------------------------

@@ -1,0 +1,450 @@
+r"""Transient chaos of the rolling/sliding wheel (Stépán 1998, Sec. 3, Figure 3).
+
+Outside the unstable limit cycle of the subcritical Hopf bifurcation (l slightly above
+l_cr = R √(3 m_w/(2 m_c)), Eq. 3) a rolling trajectory spirals outwards until the force needed for
+rolling exceeds μ_s N (condition 4); the wheel slides (Eq. 5), which is strongly dissipative, and
+re-enters rolling somewhere.  If it re-enters inside the unstable cycle it decays to straight
+rolling; otherwise it spirals out again.  :func:`poincare_study` measures this over many initial
+conditions, :func:`long_time_behaviour` classifies the long-time behaviour for several friction
+ratios μ_s/μ_d.
+
+Definitions used here:
+
+* *Poincaré section*: ψ = 0 crossed with ψ̇ = Ω > 0 (in either mode); the 1-D map is the pair
+  (Ω_k, Ω_{k+1}) of successive crossings (Figure 3, right).  Pairs with both crossings in rolling
+  are flagged ``rolling``.
+* *initial conditions*: on the ψ̇ axis of the section, (ψ, Ω, p) = (0, Ω₀, 0) in rolling, Ω₀
+  evenly spread over ``omega_range`` (outside the unstable cycle, inside the rolling region).
+* *capture*: ``capture_count`` (default 3) consecutive rolling crossings, decreasing and below
+  (1 − ``capture_margin``)·Ω_c, where Ω_c is the section value of the unstable cycle of rolling
+  (found by bisection, :func:`unstable_cycle_section`; inside it rolling decays).  The
+  *lifetime* of the transient is the time of the last rolling re-entry (sliding → rolling switch)
+  before the capture; a trajectory not captured by ``t_max`` is *censored* at ``t_max``.
+* *escape rate* κ, from the exponential tail S(T) = P(lifetime > T) ∝ e^{−κT} above
+  ``tail_start`` T₀ (default: the median lifetime):
+  (1) maximum likelihood with censoring, κ̂ = (number of uncensored lifetimes > T₀) /
+  Σ_{T_i > T₀} (min(T_i, t_max) − T₀) (the exponential distribution's MLE; memorylessness makes the
+  tail above T₀ exponential with the same κ);
+  (2) least squares of ln S against T at the sorted uncensored lifetimes above T₀ (slope −κ).
+  Both estimate the same κ; their agreement is a check that the tail really is exponential.
+
+Long runs write one JSON line per initial condition to ``options["out"]`` as they finish, and
+show a progress bar on stderr (plain text).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from shimmy_fmu.equations import Model, get_model
+from shimmy_fmu.errors import ParameterError
+from shimmy_fmu.runtime.integrator import Event
+
+from .results import jsonable
+from .simulate import HybridSimulator, _options, is_rolling_sliding
+
+
+# ------------------------------------------------------------------------------------------------
+# escape-rate estimators (pure statistics; tested on samples with a known rate)
+# ------------------------------------------------------------------------------------------------
+def escape_rate_mle(lifetimes: Sequence[float], censored: Sequence[bool] | None = None,
+                    tail_start: float = 0.0) -> tuple[float, int]:
+    """Maximum-likelihood escape rate of the exponential tail above ``tail_start``.
+
+    Args:
+        lifetimes: observed lifetimes (censored ones at their censoring time).
+        censored: True where the lifetime is only a lower bound.
+        tail_start: T₀; only lifetimes above it enter.
+
+    Returns:
+        ``(rate, n_events)``; rate is NaN if no uncensored lifetime exceeds T₀.
+    """
+    T = np.asarray(lifetimes, dtype=float)
+    c = np.zeros(T.shape, bool) if censored is None else np.asarray(censored, bool)
+    sel = T > tail_start
+    n = int(np.sum(sel & ~c))
+    exposure = float(np.sum(T[sel] - tail_start))
+    return (n / exposure if n and exposure > 0 else math.nan), n
+
+
+def escape_rate_lsq(lifetimes: Sequence[float], censored: Sequence[bool] | None = None,
+                    tail_start: float = 0.0) -> float:
+    """Least-squares escape rate: slope of ln S(T) over the sorted uncensored lifetimes above T₀.
+
+    S is the empirical survival P(lifetime > T) of the whole sample (censored lifetimes count as
+    surviving to their censoring time); plotting positions S_i = (n − i − 0.5)/n (Hazen).
+    """
+    T = np.asarray(lifetimes, dtype=float)
+    c = np.zeros(T.shape, bool) if censored is None else np.asarray(censored, bool)
+    order = np.argsort(T)
+    T, c = T[order], c[order]
+    n = T.size
+    S = (n - np.arange(n) - 0.5) / n
+    sel = (T > tail_start) & ~c
+    if np.sum(sel) < 3:
+        return math.nan
+    slope = np.polyfit(T[sel], np.log(S[sel]), 1)[0]
+    return float(-slope)
+
+
+def survival(lifetimes: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """Empirical survival function: sorted lifetimes and S(T) = P(lifetime > T) (Hazen positions)."""
+    T = np.sort(np.asarray(lifetimes, dtype=float))
+    n = T.size
+    return T, (n - np.arange(n) - 0.5) / max(n, 1)
+
+
+# ------------------------------------------------------------------------------------------------
+@dataclass
+class PoincareResult:
+    """Outcome of :func:`poincare_study`.
+
+    Attributes:
+        lifetimes: transient lifetime per initial condition (s); ``censored`` marks lower bounds.
+        escape_rate, escape_rate_lsq: the two estimates of κ (1/s) above ``tail_start``.
+        map_pairs: (Ω_k, Ω_{k+1}) of successive section crossings, all trajectories.
+        map_rolling: True where both crossings were in rolling.
+        omega0: the initial Ω₀ of each trajectory; ``reentries``: rolling re-entries per trajectory;
+        ``outcome``: "straight rolling" or "censored".
+    """
+
+    model: str
+    parameters: dict[str, float]
+    omega0: np.ndarray
+    lifetimes: np.ndarray
+    censored: np.ndarray
+    reentries: np.ndarray
+    outcome: list[str]
+    map_pairs: np.ndarray
+    map_rolling: np.ndarray
+    escape_rate: float
+    escape_rate_lsq: float
+    tail_start: float
+    n_tail: int
+    t_max: float
+    status: str = "ok"
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        d = {"model": self.model, "parameters": self.parameters, "omega0": self.omega0,
+             "lifetimes": self.lifetimes, "censored": self.censored, "reentries": self.reentries,
+             "outcome": self.outcome, "map_pairs": self.map_pairs, "map_rolling": self.map_rolling,
+             "escape_rate": self.escape_rate, "escape_rate_lsq": self.escape_rate_lsq,
+             "tail_start": self.tail_start, "n_tail": self.n_tail, "t_max": self.t_max, "status": self.status}
+        d.update(self.extra)
+        return jsonable(d)
+
+
+class _Progress:
+    """A plain-text progress bar on stderr (no dependency)."""
+
+    def __init__(self, total: int, label: str, enabled: bool):
+        self.total, self.label, self.enabled = total, label, enabled
+        self.t0 = time.time()
+        self.done = 0
+
+    def update(self, note: str = "") -> None:
+        self.done += 1
+        if not self.enabled:
+            return
+        frac = self.done / max(self.total, 1)
+        el = time.time() - self.t0
+        eta = el / frac - el if frac > 0 else 0.0
+        bar = "#" * int(30 * frac)
+        sys.stderr.write(f"\r{self.label} [{bar:<30}] {self.done}/{self.total} {el:6.0f}s eta {eta:5.0f}s {note:<24}")
+        if self.done >= self.total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+_STUDY_DEFAULTS: dict[str, Any] = {
+    "n_initial": 100, "omega_range": None, "t_max": 40.0, "rtol": 1e-7, "atol": 1e-9, "capture_count": 3,
+    "capture_margin": 0.02, "omega_cycle": None,
+    "tail_start": None, "out": None, "progress": True, "max_crossings": 4000,
+}
+
+
+def _study_options(options: Mapping[str, Any] | None, defaults: dict) -> dict:
+    opts = dict(defaults)
+    bad = [k for k in (options or {}) if k not in defaults]
+    if bad:
+        raise ParameterError(f"unknown option '{bad[0]}'; options: {', '.join(defaults)}")
+    opts.update(options or {})
+    return opts
+
+
+def _check_model(model: Model | str) -> Model:
+    m = get_model(model) if isinstance(model, str) else model
+    if not is_rolling_sliding(m):
+        raise ParameterError(f"model {m.name} has no rolling/sliding modes; the Poincaré study needs a model "
+                             f"like rigid-wheel (modes rolling with stick_margin, sliding with slip_speed)")
+    return m
+
+
+def unstable_cycle_section(model: Model, values: Mapping[str, float], lo: float = 0.1, hi: float = 100.0,
+                           n_bisect: int = 18, t_settle: float = 1.0, t_run: float = 2.0) -> float:
+    """Ω where the unstable limit cycle of rolling crosses the section ψ = 0, ψ̇ > 0 (bisection).
+
+    Rolling only (no switching): from (0, Ω₀, 0) the section values decrease after the fast real
+    mode has settled (``t_settle``) if Ω₀ is inside the cycle and increase if outside; Ω_c is the
+    boundary, to (hi − lo)/2^n_bisect.  Returns NaN if there is no boundary in [lo, hi] (e.g. l < l_cr,
+    where the straight rolling itself is unstable).
+    """
+    sim = HybridSimulator(model, values, None, _options({"switching": False, "rtol": 1e-8, "atol": 1e-10,
+                                                          "event_samples": False, "singular_tol": 0.2}))
+    ev = {"rolling": (Event("section", lambda t, x: x[0], +1, False),)}
+
+    def grows(w0: float) -> bool:
+        run = sim.run(0.0, np.array([0.0, w0, 0.0]), "rolling", t_run, extra_events=ev)
+        om = [(h.t, h.x[1]) for _, h in run["hits"]]
+        late = [w for t, w in om if t >= t_settle]
+        if run["status"] != "ok" or len(late) < 2:
+            return True  # ran off to the singular surface: outside
+        return late[-1] > late[0]
+
+    if grows(lo) or not grows(hi):
+        return math.nan
+    for _ in range(n_bisect):
+        mid = 0.5 * (lo + hi)
+        if grows(mid):
+            hi = mid
+        else:
+            lo = mid
+    return 0.5 * (lo + hi)
+
+
+def trajectory(sim: HybridSimulator, omega0: float, t_max: float, omega_cycle: float, capture_count: int = 3,
+               capture_margin: float = 0.02, max_crossings: int = 4000, x0: Sequence[float] | None = None) -> dict:
+    """One run from (ψ, Ω, p) = (0, Ω₀, 0) in rolling, stopped at capture or ``t_max``.
+
+    Capture: ``capture_count`` consecutive rolling section crossings, each below
+    (1 − ``capture_margin``)·Ω_c and decreasing (inside the unstable cycle, rolling decays).
+
+    Returns:
+        dict with ``crossings`` [(t, mode, Ω)], ``events``, ``lifetime``, ``captured``, ``reentries``,
+        ``status``, ``t_end``.
+    """
+    crossings: list[tuple[float, str, float]] = []
+    state = {"n": 0, "captured": False}
+    limit = (1.0 - capture_margin) * omega_cycle if math.isfinite(omega_cycle) else -math.inf
+
+    def on_event(mode, hit):
+        crossings.append((float(hit.t), mode, float(hit.x[1])))
+        ok = (mode == "rolling" and crossings[-1][2] < limit and len(crossings) >= 2
+              and crossings[-2][1] == "rolling" and crossings[-1][2] < crossings[-2][2])
+        state["n"] = state["n"] + 1 if ok else 0
+        if state["n"] >= capture_count:
+            state["captured"] = True
+            return True
+        return len(crossings) >= max_crossings
+
+    evs = {m: (Event("section", lambda t, x: x[0], +1, False),) for m in sim.fns}
+    x_init = np.array([0.0, omega0, 0.0] if x0 is None else x0, dtype=float)
+    run = sim.run(0.0, x_init, "rolling", t_max, extra_events=evs, on_event=on_event)
+    reentries = [ev["t"] for ev in run["events"] if ev["to"] == "rolling"]
+    captured = state["captured"]
+    lifetime = (reentries[-1] if reentries else 0.0) if captured else t_max
+    return {"crossings": crossings, "events": run["events"], "lifetime": float(lifetime), "captured": captured,
+            "reentries": len(reentries), "status": run["status"] if not captured else "ok", "t_end": run["t"]}
+
+
+def poincare_study(model: Model | str = "rigid-wheel", params: Mapping[str, float] | None = None, *,
+                   options: Mapping[str, Any] | None = None) -> PoincareResult:
+    """Transient lifetimes and the 1-D Poincaré map over many initial conditions (Figure 3).
+
+    Args:
+        model: a rolling/sliding model (``rigid-wheel``) or its name.
+        params: parameter overrides on top of ``FIG3_PARAMS`` (the values where the study was run).
+        options: ``n_initial`` (100), ``omega_range`` ([lo, hi] rad/s of Ω₀; default
+            [1.02, 1.3]·Ω_c, just outside the unstable cycle), ``omega_cycle`` (Ω_c; default
+            :func:`unstable_cycle_section`), ``capture_margin`` (0.02), ``t_max`` (40 s),
+            ``rtol`` (1e-7), ``atol`` (1e-9), ``capture_count`` (3), ``tail_start`` (default: median
+            lifetime), ``out`` (JSON-lines file, one line per trajectory, written as they finish),
+            ``progress`` (True: progress bar on stderr), ``max_crossings`` (4000 per trajectory).
+
+    Returns:
+        :class:`PoincareResult`.
+
+    Raises:
+        ParameterError: for a model without rolling/sliding modes, unknown options or a bad range.
+    """
+    m = _check_model(model)
+    o = _study_options(options, _STUDY_DEFAULTS)
+    values = m.resolve({**FIG3_PARAMS, **dict(params or {})})
+    omega_c = float(o["omega_cycle"]) if o["omega_cycle"] is not None else unstable_cycle_section(m, values)
+    rng = o["omega_range"]
+    if rng is None:
+        if not math.isfinite(omega_c):
+            raise ParameterError(f"no unstable limit cycle of rolling found (l = {values.get('l')!r}; it exists for "
+                                 f"l slightly above l_cr, Eq. 3); give l > l_cr or the option 'omega_range'")
+        rng = (1.02 * omega_c, 1.3 * omega_c)
+    if not (len(rng) == 2 and 0 < rng[0] < rng[1]):
+        raise ParameterError(f"option 'omega_range' = {rng!r} must be [lo, hi] with 0 < lo < hi (rad/s)")
+    n = int(o["n_initial"])
+    if n < 1:
+        raise ParameterError(f"option 'n_initial' = {n} must be >= 1")
+    sim = HybridSimulator(m, values, None, _options({"rtol": o["rtol"], "atol": o["atol"], "event_samples": False}))
+    omega0 = np.linspace(rng[0], rng[1], n) if n > 1 else np.array([0.5 * (rng[0] + rng[1])])
+    lifetimes, censored, reent, outcome, pairs, proll = [], [], [], [], [], []
+    statuses = set()
+    bar = _Progress(n, "poincare", bool(o["progress"]))
+    fh = open(o["out"], "a") if o["out"] else None
+    try:
+        for k, w0 in enumerate(omega0):
+            tr = trajectory(sim, float(w0), float(o["t_max"]), omega_c, int(o["capture_count"]),
+                            float(o["capture_margin"]), int(o["max_crossings"]))
+            lifetimes.append(tr["lifetime"])
+            censored.append(not tr["captured"])
+            reent.append(tr["reentries"])
+            outcome.append("straight rolling" if tr["captured"] else "censored")
+            if tr["status"] != "ok" and not tr["status"].startswith("stopped by the caller"):
+                statuses.add(tr["status"].split(":")[0])
+            cr = tr["crossings"]
+            for a, b in zip(cr[:-1], cr[1:]):
+                pairs.append((a[2], b[2]))
+                proll.append(a[1] == "rolling" and b[1] == "rolling")
+            if fh is not None:
+                fh.write(json.dumps(jsonable({"index": k, "omega0": w0, "lifetime": tr["lifetime"],
+                                              "captured": tr["captured"], "reentries": tr["reentries"],
+                                              "crossings": cr, "events": tr["events"], "status": tr["status"],
+                                              "parameters": values})) + "\n")
+                fh.flush()
+            bar.update(f"T={tr['lifetime']:.2f}{'+' if not tr['captured'] else ''}")
+    finally:
+        if fh is not None:
+            fh.close()
+    L, C = np.array(lifetimes), np.array(censored)
+    T0 = float(o["tail_start"]) if o["tail_start"] is not None else float(np.median(L))
+    k_mle, n_tail = escape_rate_mle(L, C, T0)
+    k_lsq = escape_rate_lsq(L, C, T0)
+    status = "ok"
+    if n_tail < 10:
+        status = (f"only {n_tail} lifetimes above tail_start={T0:.3g} s: the escape rate is poorly determined; "
+                  f"raise n_initial or lower tail_start")
+    if statuses:
+        status = (status + "; " if status != "ok" else "") + "some runs stopped early: " + "; ".join(sorted(statuses))
+    return PoincareResult(m.name, values, omega0, L, C, np.array(reent), outcome,
+                          np.array(pairs).reshape(-1, 2), np.array(proll, bool), k_mle, k_lsq, T0, n_tail,
+                          float(o["t_max"]), status, {"omega_range": list(rng), "omega_cycle": omega_c, "options": {
+                              k: v for k, v in o.items() if k != "out"}})
+
+
+_BEHAVIOUR_DEFAULTS: dict[str, Any] = {
+    "omega0": None, "t_max": 60.0, "rtol": 1e-7, "atol": 1e-9, "capture_count": 3, "capture_margin": 0.02,
+    "window": 12.0,
+    "period_tol": 1e-3, "max_period": 24, "progress": True, "out": None, "hold": "mu_s", "max_crossings": 20000,
+}
+
+
+def classify(crossings: Sequence[tuple[float, str, float]], captured: bool, t_end: float, window: float,
+             period_tol: float = 1e-3, max_period: int = 24, events: Sequence[Mapping] = ()) -> dict:
+    """Long-time behaviour from the section crossings (and mode switches) of one run.
+
+    Rules, in order: captured (monotone decay inside the unstable cycle) → "straight rolling";
+    the crossings of the last ``window`` seconds repeat, Ω_{k+q} = Ω_k to ``period_tol`` relative
+    (to max |Ω|) for some q <= ``max_period`` → "periodic" (period q crossings); the intervals
+    between the last mode switches repeat with some period q_e <= 8 switches to ``period_tol``
+    relative, over at least two periods → "periodic" (stick–slip, period q_e switches); otherwise
+    → "irregular".  The evidence (recurrence errors, values) is returned with the verdict.
+    """
+    if captured:
+        return {"behaviour": "straight rolling", "evidence": "monotone decay on the section inside the cycle"}
+    w = [c[2] for c in crossings if c[0] >= t_end - window]
+    if len(w) < 4:
+        return {"behaviour": "undetermined", "evidence": f"only {len(w)} section crossings in the last {window} s"}
+    w = np.array(w)
+    scale = float(np.max(np.abs(w)))
+    devs = []
+    for q in range(1, min(max_period, len(w) // 2) + 1):
+        dev = float(np.max(np.abs(w[q:] - w[:-q]))) / scale
+        devs.append(dev)
+        if dev < period_tol:
+            return {"behaviour": "periodic", "period_crossings": q, "deviation": dev, "omega_cycle": w[-q:].tolist(),
+                    "evidence": f"Ω on the section repeats every {q} crossings to {dev:.1e} (relative)"}
+    ts = np.array([float(e["t"]) for e in events])
+    if ts.size >= 6:
+        d = np.diff(ts)
+        for q in range(1, 9):
+            if d.size < 2 * q + q:
+                break
+            tail = d[-3 * q:]
+            dev = float(np.max(np.abs(tail[q:] - tail[:-q]))) / max(float(np.max(tail)), 1e-300)
+            if dev < period_tol:
+                return {"behaviour": "periodic", "period_switches": q, "deviation": dev,
+                        "switch_intervals": tail[-q:].tolist(), "period_s": float(np.sum(tail[-q:])),
+                        "evidence": f"stick-slip: the intervals between switches repeat every {q} switches to "
+                                    f"{dev:.1e} (relative), period {np.sum(tail[-q:]):.4g} s"}
+    best = min(devs) if devs else math.nan
+    return {"behaviour": "irregular", "min_deviation": best, "omega_values": w.tolist(),
+            "switch_times": ts.tolist()[-12:],
+            "evidence": f"no period <= {max_period} crossings or <= 8 switches; best recurrence {best:.2e} (relative)"}
+
+
+def long_time_behaviour(model: Model | str = "rigid-wheel", ratios: Sequence[float] = (1.5, 2.0, 3.0),
+                        params: Mapping[str, float] | None = None, *,
+                        options: Mapping[str, Any] | None = None) -> list[dict]:
+    """Long-time behaviour outside the unstable cycle for several friction ratios μ_s/μ_d.
+
+    The coefficient named by ``options["hold"]`` ("mu_s", default: the rolling region stays the same)
+    keeps its parameter value and the other follows from the ratio.  Each ratio is run
+    from each Ω₀ in ``options["omega0"]`` (default 1.05 and 1.2 times the cycle's Ω_c) for
+    ``t_max`` s and classified by :func:`classify` ("straight rolling", "periodic", "irregular").
+
+    Returns:
+        one dict per (ratio, Ω₀): ``ratio``, ``mu_s``, ``mu_d``, ``omega0``, ``behaviour``, evidence,
+        ``n_switches``, ``t_end``.
+
+    Raises:
+        ParameterError: for a model without rolling/sliding modes or a ratio < 1.
+    """
+    m = _check_model(model)
+    o = _study_options(options, _BEHAVIOUR_DEFAULTS)
+    base = {**FIG3_PARAMS, **dict(params or {})}
+    if o["hold"] not in ("mu_s", "mu_d"):
+        raise ParameterError(f"option 'hold' = {o['hold']!r} must be 'mu_s' or 'mu_d' (the coefficient kept fixed)")
+    held = float(m.resolve(base)[o["hold"]])
+    bad = [r for r in ratios if not r >= 1.0]
+    if bad:
+        raise ParameterError(f"friction ratio mu_s/mu_d = {bad[0]!r} must be >= 1 (static friction >= dynamic)")
+    out = []
+    bar = _Progress(len(ratios) * len(o["omega0"] or [0, 0]), "behaviour", bool(o["progress"]))
+    fh = open(o["out"], "a") if o["out"] else None
+    try:
+        for r in ratios:
+            mu_s, mu_d = (held, held / r) if o["hold"] == "mu_s" else (held * r, held)
+            values = m.resolve(dict(base, mu_s=mu_s, mu_d=mu_d))
+            sim = HybridSimulator(m, values, None, _options({"rtol": o["rtol"], "atol": o["atol"],
+                                                             "event_samples": False}))
+            omega_c = unstable_cycle_section(m, values)
+            om0 = o["omega0"] or ([1.05 * omega_c, 1.2 * omega_c] if math.isfinite(omega_c) else [5.0])
+            for w0 in om0:
+                tr = trajectory(sim, float(w0), float(o["t_max"]), omega_c, int(o["capture_count"]),
+                                float(o["capture_margin"]), int(o["max_crossings"]))
+                cl = classify(tr["crossings"], tr["captured"], tr["t_end"], float(o["window"]),
+                              float(o["period_tol"]), int(o["max_period"]), tr["events"])
+                row = {"ratio": r, "mu_s": mu_s, "mu_d": mu_d, "omega0": w0, "omega_cycle": omega_c, **cl,
+                       "n_switches": len(tr["events"]), "t_end": tr["t_end"], "status": tr["status"]}
+                out.append(row)
+                if fh is not None:
+                    fh.write(json.dumps(jsonable(row)) + "\n")
+                    fh.flush()
+                bar.update(f"{r:g}: {cl['behaviour']}")
+    finally:
+        if fh is not None:
+            fh.close()
+    return jsonable(out)
+
+
+# Parameters where the transient chaos of Figure 3 was found (see the report / docstring of
+# FIG3_PARAMS below); filled in from the exploration.
+FIG3_PARAMS: dict[str, float] = {"l": 0.156, "mu_s": 0.8, "mu_d": 0.34}
+
+__all__ = ["poincare_study", "long_time_behaviour", "PoincareResult", "classify", "trajectory", "unstable_cycle_section", "escape_rate_mle",
+           "escape_rate_lsq", "survival", "FIG3_PARAMS"]

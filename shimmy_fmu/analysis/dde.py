@@ -1,0 +1,964 @@
+r"""The analysis backend for DDE models (``model.kind == "dde"``), e.g. ``delay-tyre``.
+
+A DDE model provides ``model.extras["linear_dde"](values) -> dict`` with keys ``m2, m1, m0, tau,
+kernel, time_scale, alpha`` (optionally ``delays``: list of ``(b, tau_b)``), meaning
+
+    m2 ψ″ + m1 ψ′ + m0 ψ = ∫_{−tau}^{0} (Σ_j kernel[j] θ^j) ψ(t+θ) dθ + Σ b ψ(t − tau_b)
+
+in dimensionless time (``time_scale`` = T seconds per unit; ``alpha`` the natural frequency in
+rad/s, so a dimensionless frequency ω is ω/T rad/s and ω/α = ω/(α T), which is ω·V for the delay
+tyre).  The mathematics (characteristic function, pseudospectral spectrum, Stépán's counting) is in
+:mod:`.dde_linear`.
+
+**Units.**  Eigenvalues, ``omega`` of crossings and codim-2 points are *dimensionless* (unit 1/T;
+``extra["time_unit"]``); every result also carries ``omega_over_alpha`` and the time scale T so that
+physical values are λ/T.
+
+For the delay tyre (Stépán 1998, Eq. 17 linear part with tread damping)::
+
+    D(λ) = V²λ² + κVλ + 1 + κV·2L/(L²+1/3) − k(L)[(L−1)(1−e^{−λ})/λ − 2e^{−λ}/λ + 2(1−e^{−λ})/λ²],
+    k(L) = (L − 1)/(L² + 1/3).
+
+D-subdivision of the (V, L) plane (κ = 0, Figure 5)
+--------------------------------------------------
+With F = (L−1)A + B, A(iω) = (1 − e^{−iω})/(iω), B(iω) = −2e^{−iω}/(iω) + 2(1 − e^{−iω})/(iω)²::
+
+    Re A = sin ω/ω,  Im A = −(1 − cos ω)/ω,
+    Re B = 2 sin ω/ω − 2(1 − cos ω)/ω²,  Im B = 2 cos ω/ω − 2 sin ω/ω²,
+
+Im D(iω) = −k(L) Im F = 0 gives either k = 0, i.e. **L = 1** (there D = V²λ² + 1: roots ±i/V for
+every V, ω/α = 1), or Im F = 0, which is *linear in L*::
+
+    L(ω) = 1 + 2(ω cos ω − sin ω) / (ω (1 − cos ω)),
+
+and then Re D = 0 gives **V(ω)² = (1 − k(L) Re F)/ω²**, Re F = (L+1) sin ω/ω − 2(1 − cos ω)/ω².
+Each ω in (2π(j−1), 2πj) gives one point of lobe j; L → ∞ as ω → 2πj, where V → 1/(2πj)
+(the asymptotes of Eqs. 19–20).  Every lobe with points in the window is traced.
+
+With damping (κ > 0, Figure 6) Im D = κVω − k Im F no longer separates; the general path is used:
+for any pair (x, y) of parameters the boundary is the curve {(x, y, ω): D(iω; x, y) = 0} (two real
+equations, three unknowns), traced by pseudo-arclength continuation from seeds where the unstable
+count changes between neighbouring points of a coarse grid (seeds Newton-corrected on D(iω) = 0
+in (ω, y) at fixed x).  Parameter derivatives are central differences of the declared coefficients;
+the residual is always the exact D, so the accuracy of every point is that of the exact D.
+
+Unstable-root counts on a chart: ``method="counting"`` (default; Stépán's formula, vectorised) or
+``method="spectrum"`` (pseudospectral roots at every point, Newton-polished).
+
+Double-Hopf points: intersections of two boundary curves (or two non-adjacent pieces of one) with
+different frequencies, refined by Newton on D(iω1; x, y) = D(iω2; x, y) = 0 (four real unknowns).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+import numpy as np
+
+from shimmy_fmu.equations import Model
+from shimmy_fmu.errors import AnalysisError, ParameterError
+
+from . import dde_linear as dl
+from .results import BoundaryResult, Codim2Point, Crossing, StabilityChart, StabilityResult
+
+TIME_UNIT = "T (the model's time_scale, T = 2a/v for delay-tyre); eigenvalues and omega are per unit T"
+
+
+# -- the problem: model + fixed parameters ------------------------------------------------------------
+
+class _Problem:
+    """A DDE model at fixed parameters, evaluating the linear DDE at overrides of some parameters."""
+
+    def __init__(self, model: Model, params: Mapping[str, float] | None, vary: tuple[str, ...] = ()):
+        if "linear_dde" not in model.extras:
+            raise ParameterError(f"model {model.name} (kind {model.kind}) has no extras['linear_dde']; "
+                                 f"a DDE model must declare its linear part")
+        self.model = model
+        self.params = dict(params or {})
+        self.vary = tuple(vary)
+        for v in self.vary:
+            if v in self.params:
+                raise ParameterError(f"parameter '{v}' is varied and also given with -p; give it only once")
+            if v not in model.parameters and v not in model.aliases:
+                allowed = ", ".join(list(model.parameters) + list(model.aliases))
+                raise ParameterError(f"'{v}' is not a parameter of model {model.name} (parameters: {allowed})")
+        self._fn = model.extras["linear_dde"]
+
+    def values(self, over: Mapping[str, float] | None = None) -> dict[str, float]:
+        return self.model.resolve({**self.params, **dict(over or {})})
+
+    def raw(self, over: Mapping[str, float] | None = None) -> dict:
+        return self._fn(self.values(over))
+
+    def dde(self, over: Mapping[str, float] | None = None) -> tuple[dl.LinearDDE, dict]:
+        d = self.raw(over)
+        return _to_dde(d, self.model.name), d
+
+    def report(self, over: Mapping[str, float] | None = None) -> dict[str, float]:
+        vals = self.values(over)
+        out = dict(vals)
+        out.update(self.model.alias_values(vals))
+        return out
+
+    def D(self, lam: complex, over: Mapping[str, float]) -> complex:
+        return complex(self.dde(over)[0].D(lam))
+
+    def dD_dpar(self, lam: complex, over: Mapping[str, float], name: str) -> complex:
+        """∂D/∂(name) at fixed λ by central differences of the declared coefficients (one-sided at
+        a bound)."""
+        mu = float(over[name])
+        h = 1e-6 * max(abs(mu), 1e-3)
+        try:
+            return (self.D(lam, {**over, name: mu + h}) - self.D(lam, {**over, name: mu - h})) / (2 * h)
+        except ParameterError:
+            return (self.D(lam, {**over, name: mu + h}) - self.D(lam, over)) / h
+
+
+def _to_dde(d: Mapping[str, Any], name: str) -> dl.LinearDDE:
+    missing = [k for k in ("m2", "m1", "m0", "tau", "kernel") if k not in d]
+    if missing:
+        raise ParameterError(f"model {name}: extras['linear_dde'] returned no {', '.join(missing)}")
+    return dl.LinearDDE(float(d["m2"]), float(d["m1"]), float(d["m0"]), float(d["tau"]),
+                        np.asarray(d["kernel"], dtype=float), tuple(d.get("delays", ())))
+
+
+def _freq_factor(d: Mapping[str, Any]) -> float:
+    """ω/α per unit dimensionless ω: 1/(α T)."""
+    T = float(d.get("time_scale", 1.0))
+    a = float(d.get("alpha", 1.0 / T))
+    return 1.0 / (a * T)
+
+
+# -- linear stability -----------------------------------------------------------------------------------
+
+def linear_stability(model: Model, params=None, *, inputs=None, options=None) -> StabilityResult:
+    """Rightmost characteristic roots of the straight running (ψ ≡ 0).
+
+    Args:
+        model: a DDE model with ``extras['linear_dde']``.
+        params: parameter overrides by name (physical or aliases).
+        inputs: ignored (the linear DDE has no inputs).
+        options: ``n_roots`` (10), ``N`` (fixed collocation degree; adaptive if absent),
+            ``tol`` (Re λ above this counts as unstable, 1e-10).
+
+    Returns:
+        StabilityResult with dimensionless ``eigenvalues`` (unit 1/T) and ``extra`` holding
+        ``time_unit``, ``time_scale``, ``residuals`` |D(λ)|, ``omega_over_alpha``, ``N``,
+        ``eigenvalues_per_second`` and ``unstable_count_formula`` (Stépán's count, m2 > 0).
+
+    Raises:
+        ParameterError: bad parameters.
+    """
+    options = dict(options or {})
+    pr = _Problem(model, params)
+    dde, raw = pr.dde()
+    sp = dl.spectrum(dde, n_roots=int(options.get("n_roots", 10)), N=options.get("N"))
+    tol = float(options.get("tol", 1e-10))
+    n_un = int(np.sum(sp.roots.real > tol))
+    extra = {"time_unit": TIME_UNIT, "time_scale": float(raw.get("time_scale", 1.0)),
+             "residuals": sp.residuals, "omega_over_alpha": np.abs(sp.roots.imag) * _freq_factor(raw),
+             "N": sp.N, "eigenvalues_per_second": sp.roots / float(raw.get("time_scale", 1.0))}
+    status = "ok"
+    if not sp.converged:
+        status = (f"the pseudospectral roots did not settle up to N = {sp.N}; the rightmost roots may be "
+                  f"inaccurate: give options N larger or n_roots smaller")
+    if dde.m2 > 0:
+        cnt, margin = dl.count_unstable([dde.m2], [dde.m1], [dde.m0], [dde.tau], dde.kernel[None, :],
+                                        *_delay_arrays([dde]))
+        extra["unstable_count_formula"] = int(cnt[0])
+        if int(cnt[0]) != n_un and margin[0] > 1e-8:
+            status = (f"the spectrum ({n_un} unstable roots) and Stépán's counting formula ({int(cnt[0])}) "
+                      f"disagree; give options N larger")
+    return StabilityResult(model.name, pr.report(), sp.roots, n_un, n_un == 0, {"psi": 0.0},
+                           method=f"pseudospectral collocation (N = {sp.N}) + Newton polish on the exact D(lambda)",
+                           status=status, extra=extra)
+
+
+def _delay_arrays(ddes):
+    nd = max((len(d.delays) for d in ddes), default=0)
+    b = np.zeros((len(ddes), nd))
+    t = np.zeros((len(ddes), nd))
+    for i, d in enumerate(ddes):
+        for k, (bb, tt) in enumerate(d.delays):
+            b[i, k], t[i, k] = bb, tt
+    return b, t
+
+
+def _stack(ddes):
+    J = max(len(d.kernel) for d in ddes)
+    K = np.zeros((len(ddes), J))
+    for i, d in enumerate(ddes):
+        K[i, :len(d.kernel)] = d.kernel
+    m2 = np.array([d.m2 for d in ddes])
+    m1 = np.array([d.m1 for d in ddes])
+    m0 = np.array([d.m0 for d in ddes])
+    tau = np.array([d.tau for d in ddes])
+    return (m2, m1, m0, tau, K) + _delay_arrays(ddes)
+
+
+def _counts(ddes, method: str):
+    """Unstable counts of a list of LinearDDEs by 'counting' or 'spectrum'."""
+    if method == "counting" and all(d.m2 > 0 for d in ddes):
+        return dl.count_unstable(*_stack(ddes))[0]
+    return np.array([int(np.sum(dl.spectrum(d, n_roots=6).roots.real > 1e-10)) for d in ddes])
+
+
+# -- Newton on the boundary -------------------------------------------------------------------------------
+
+def _newton_hopf(pr: _Problem, name: str, mu0: float, omega0: float, base: Mapping[str, float] | None = None,
+                 tol: float = 1e-13, maxit: int = 40):
+    """Solve D(iω; name = μ) = 0 for (ω, μ); returns (ω, μ) or raises AnalysisError."""
+    base = dict(base or {})
+    w, mu = float(omega0), float(mu0)
+    for _ in range(maxit):
+        over = {**base, name: mu}
+        dde, _ = pr.dde(over)
+        lam = 1j * w
+        Dv = complex(dde.D(lam))
+        Dw = 1j * complex(dde.dD(lam))
+        Dm = pr.dD_dpar(lam, over, name)
+        J = np.array([[Dw.real, Dm.real], [Dw.imag, Dm.imag]])
+        try:
+            step = np.linalg.solve(J, [-Dv.real, -Dv.imag])
+        except np.linalg.LinAlgError:
+            break
+        # damp steps that would leave the admissible range
+        for damp in (1.0, 0.5, 0.25, 0.125, 0.0625):
+            try:
+                pr.values({**base, name: mu + damp * step[1]})
+                break
+            except ParameterError:
+                continue
+        w, mu = w + damp * step[0], mu + damp * step[1]
+        if abs(step[0]) <= tol * max(1.0, abs(w)) and abs(step[1]) <= tol * max(1.0, abs(mu)):
+            return w, mu
+    raise AnalysisError(f"Newton on D(i omega; {name}) = 0 did not converge from {name} = {mu0:g}, "
+                        f"omega = {omega0:g}; give 'near' closer to a boundary or an omega_guess")
+
+
+def _crossing(pr: _Problem, name: str, mu: float, w: float, base=None) -> Crossing:
+    base = dict(base or {})
+    over = {**base, name: mu}
+    dde, raw = pr.dde(over)
+    lam = 1j * w
+    dlam = -pr.dD_dpar(lam, over, name) / complex(dde.dD(lam))
+    res = abs(complex(dde.D(lam)))
+    kind = "hopf" if w > 1e-9 else "real"
+    ff = _freq_factor(raw)
+    return Crossing(float(mu), float(abs(w)), kind, "destabilizing" if dlam.real > 0 else "stabilizing",
+                    {"omega_over_alpha": float(abs(w) * ff), "dlambda": dlam, "residual": res,
+                     "time_unit": TIME_UNIT, "time_scale": float(raw.get("time_scale", 1.0)),
+                     "omega_per_second": float(abs(w) / float(raw.get("time_scale", 1.0))),
+                     "parameters": pr.report(over)})
+
+
+def locate_hopf(model: Model, vary: str, near: float, params=None, omega_guess: float | None = None,
+                options=None) -> Crossing:
+    """The Hopf point of ``vary`` nearest ``near``: Newton on D(iω; μ) = 0 in (ω, μ).
+
+    Args:
+        model: a DDE model.
+        vary: the parameter (physical or alias) to vary.
+        near: starting value of ``vary``.
+        params: the other parameters.
+        omega_guess: dimensionless starting frequency; default: the imaginary parts of the
+            rightmost roots at ``near`` are tried, nearest the imaginary axis first.
+        options: ``tol`` (1e-13, relative Newton step).
+
+    Returns:
+        Crossing with dimensionless ``omega`` and extra ``omega_over_alpha``, ``dlambda`` (dλ/dμ),
+        ``residual`` |D(iω)|, ``parameters``.
+
+    Raises:
+        AnalysisError: if Newton converges from no starting frequency.
+    """
+    options = dict(options or {})
+    pr = _Problem(model, params, (vary,))
+    tol = float(options.get("tol", 1e-13))
+    if omega_guess is not None:
+        guesses = [float(omega_guess)]
+    else:
+        sp = dl.spectrum(pr.dde({vary: near})[0], n_roots=8)
+        up = [z for z in sp.roots if z.imag > 1e-9]
+        guesses = [z.imag for z in sorted(up, key=lambda z: abs(z.real))][:5]
+        if not guesses:
+            raise AnalysisError(f"no oscillatory root at {vary} = {near:g}; no Hopf point to locate nearby")
+    best = None
+    for g in guesses:
+        try:
+            w, mu = _newton_hopf(pr, vary, near, g, tol=tol)
+        except (AnalysisError, ParameterError):
+            continue
+        if w > 0 and (best is None or abs(mu - near) < abs(best[1] - near)):
+            best = (w, mu)
+    if best is None:
+        raise AnalysisError(f"no Hopf point of '{vary}' found near {near:g} for model {model.name} (Newton on "
+                            f"D(i omega) = 0 failed from omega = {', '.join(f'{g:.4g}' for g in guesses)}); "
+                            f"give 'near' closer to a boundary (see 'boundary') or an omega_guess")
+    return _crossing(pr, vary, best[1], best[0])
+
+
+# -- boundaries along one parameter --------------------------------------------------------------------
+
+def stability_boundaries(model: Model, vary: str, lo: float, hi: float, params=None, *, options=None
+                         ) -> BoundaryResult:
+    """Every crossing of the imaginary axis as ``vary`` runs over [lo, hi].
+
+    The unstable count (Stépán's formula, or the spectrum for first-order DDEs) on a grid of
+    ``options['n_grid']`` (201) values brackets the crossings; in each bracket the crossing root is
+    matched between the spectra at the two ends and refined by Newton on D(iω; μ) = 0 (two real
+    unknowns), or on D(0; μ) = 0 for a real root.  Two crossings inside one grid cell whose count
+    changes cancel are missed: refine with ``n_grid``.
+
+    Returns:
+        BoundaryResult with Crossings (``omega`` dimensionless, extra ``omega_over_alpha``).
+    """
+    options = dict(options or {})
+    pr = _Problem(model, params, (vary,))
+    n = int(options.get("n_grid", 201))
+    grid = np.linspace(lo, hi, n)
+    ddes = [pr.dde({vary: mu})[0] for mu in grid]
+    counts = _counts(ddes, options.get("method", "counting"))
+    crossings: list[Crossing] = []
+    for i in range(n - 1):
+        if counts[i] == counts[i + 1]:
+            continue
+        crossings.extend(_refine_bracket(pr, vary, grid[i], grid[i + 1], ddes[i], ddes[i + 1]))
+    crossings.sort(key=lambda c: c.value)
+    status = "ok" if crossings else (f"no stability crossing of '{vary}' in [{lo:g}, {hi:g}] (unstable count "
+                                     f"{int(counts[0])} throughout); widen the range")
+    return BoundaryResult(model.name, vary, (lo, hi), pr.report(), crossings,
+                          method="Stépán root counting on a grid + Newton on D(i omega; mu) = 0", status=status)
+
+
+def _refine_bracket(pr: _Problem, name: str, a: float, b: float, da: dl.LinearDDE, db: dl.LinearDDE,
+                    depth: int = 0) -> list[Crossing]:
+    sa = dl.spectrum(da, n_roots=8).roots
+    sb = dl.spectrum(db, n_roots=8).roots
+    out = []
+    for z in sa:
+        if z.imag < -1e-12:
+            continue
+        zb = sb[np.argmin(np.abs(sb - z))]
+        if np.sign(z.real) == np.sign(zb.real):
+            continue
+        t = z.real / (z.real - zb.real)
+        mu0 = a + t * (b - a)
+        w0 = z.imag + t * (zb.imag - z.imag)
+        if abs(w0) < 1e-8 and abs(z.imag) < 1e-10:
+            mu = _newton_real(pr, name, mu0)
+            if mu is not None and a - 1e-9 <= mu <= b + 1e-9:
+                out.append(_crossing(pr, name, mu, 0.0))
+            continue
+        try:
+            w, mu = _newton_hopf(pr, name, mu0, w0)
+        except AnalysisError:
+            w, mu = None, None
+        if w is not None and a - 1e-9 * max(1, abs(a)) <= mu <= b + 1e-9 * max(1, abs(b)):
+            out.append(_crossing(pr, name, mu, abs(w)))
+    if not out and depth < 3:
+        # the root moved too far between the ends to be matched: subdivide
+        mids = np.linspace(a, b, 5)
+        dd = [pr.dde({name: m})[0] for m in mids]
+        cs = _counts(dd, "counting")
+        for k in range(4):
+            if cs[k] != cs[k + 1]:
+                out.extend(_refine_bracket(pr, name, mids[k], mids[k + 1], dd[k], dd[k + 1], depth + 1))
+    return out
+
+
+def _newton_real(pr: _Problem, name: str, mu0: float):
+    mu = mu0
+    for _ in range(40):
+        over = {name: mu}
+        f = pr.D(0.0, over).real
+        d = pr.dD_dpar(0.0, over, name).real
+        if d == 0:
+            return None
+        step = -f / d
+        mu += step
+        if abs(step) <= 1e-13 * max(1, abs(mu)):
+            return mu
+    return None
+
+
+# -- charts -----------------------------------------------------------------------------------------------
+
+def _axis(ax) -> tuple[str, float, float, int]:
+    return str(ax[0]), float(ax[1]), float(ax[2]), int(ax[3]) if len(ax) > 3 else 2
+
+
+def _tyre_closed_form(V, L, kappa):
+    """Coefficients of the delay tyre's D in (V, L, κ) (module docstring), vectorised."""
+    V = np.asarray(V, dtype=float)
+    L = np.asarray(L, dtype=float)
+    k = (L - 1) / (L * L + 1 / 3)
+    m0 = 1 + kappa * V * 2 * L / (L * L + 1 / 3)
+    return V * V, kappa * V, m0, np.ones_like(V), np.stack([k * (L - 1), -2 * k], axis=-1)
+
+
+def _tyre_structure(pr: _Problem, xname: str, yname: str, xs, ys):
+    """If the chart is in the delay tyre's (V, L) and the model's coefficients are the closed form
+    at sample points (with κ constant), return κ; else None."""
+    if {xname, yname} != {"V", "L"} or "kappa" not in pr.model.aliases:
+        return None
+    pts = [(xs[0], ys[0]), (xs[-1], ys[-1]), (xs[0], ys[-1]), (xs[-1], ys[0]),
+           (xs[len(xs) // 2], ys[len(ys) // 3])]
+    kap = None
+    for xv, yv in pts:
+        over = {xname: xv, yname: yv}
+        vals = pr.values(over)
+        al = pr.model.alias_values(vals)
+        raw = pr._fn(vals)
+        if kap is None:
+            kap = al["kappa"]
+        if abs(al["kappa"] - kap) > 1e-12 * max(1, abs(kap)):
+            return None
+        m2, m1, m0, tau, K = _tyre_closed_form(al["V"], al["L"], kap)
+        got = np.r_[raw["m2"], raw["m1"], raw["m0"], raw["tau"], np.asarray(raw["kernel"], float)]
+        ref = np.r_[m2, m1, m0, tau, K]
+        if got.shape != ref.shape or not np.allclose(got, ref, rtol=1e-11, atol=1e-13):
+            return None
+    return float(kap)
+
+
+def stability_chart(model: Model, x, y, params=None, *, method=None, options=None) -> StabilityChart:
+    """Unstable-root counts on a grid, with the boundary curves (D-subdivision).
+
+    Args:
+        model: a DDE model.
+        x, y: ``(name, lo, hi, n)``; names physical or aliases (``("V", 0.02, 1, 400)``).
+        params: the other parameters.
+        method: ``"counting"`` (Stépán's formula, default) or ``"spectrum"`` (pseudospectral roots).
+        options: ``curves`` (True): compute boundary curves; ``n_omega`` samples per lobe (4000)
+            for the explicit (V, L) D-subdivision; ``seed_grid`` (60) for the general tracer.
+
+    Returns:
+        StabilityChart: ``unstable_count[i, j]`` at ``y_values[i]``, ``x_values[j]``; ``curves`` a
+        list of dicts ``x, y, omega, omega_over_alpha, kind, lobe``; ``extra['curve_method']``.
+
+    Raises:
+        ParameterError: unknown method or parameter.
+    """
+    options = dict(options or {})
+    method = method or "counting"
+    if method not in ("counting", "spectrum"):
+        raise ParameterError(f"chart method '{method}' is not known for DDE models; use 'counting' or 'spectrum'")
+    xn, xlo, xhi, nx = _axis(x)
+    yn, ylo, yhi, ny = _axis(y)
+    pr = _Problem(model, params, (xn, yn))
+    xs = np.linspace(xlo, xhi, nx)
+    ys = np.linspace(ylo, yhi, ny)
+    kap = _tyre_structure(pr, xn, yn, xs, ys)
+    counts, margin = _grid_counts(pr, xn, yn, xs, ys, method, kap)
+    curves: list[dict] = []
+    curve_method = "none"
+    if options.get("curves", True):
+        force_trace = options.get("curve_method") == "trace"
+        if kap is not None and kap == 0.0 and not force_trace:
+            curves = _tyre_curves(xn, yn, (xlo, xhi), (ylo, yhi), int(options.get("n_omega", 4000)))
+            curve_method = "explicit D-subdivision: L(omega) from Im D = 0, V(omega) from Re D = 0"
+        elif kap is not None and not force_trace:
+            curves = _tyre_damped_curves(xn, yn, (xlo, xhi), (ylo, yhi), kap, options)
+            curve_method = ("D-subdivision with damping: V = k Im F/(kappa omega) from Im D = 0, zero contour "
+                            "of Re D in a dense (omega, L) scan, Newton-polished in L")
+        else:
+            curves = _trace_curves(pr, xn, yn, (xlo, xhi), (ylo, yhi), options)
+            curve_method = "pseudo-arclength continuation of D(i omega; x, y) = 0 from grid seeds"
+    fixed = pr.report({xn: xs[0], yn: ys[0]})
+    fixed.pop(xn, None)
+    fixed.pop(yn, None)
+    return StabilityChart(model.name, xn, xs, yn, ys, counts, fixed,
+                          method=("Stépán's root-counting formula (Thm 2.19), vectorised" if method == "counting"
+                                  else "pseudospectral roots + Newton polish at every grid point"),
+                          curves=curves,
+                          extra={"curve_method": curve_method, "time_unit": TIME_UNIT,
+                                 "coefficients": "closed form, verified against the model" if kap is not None
+                                 else "model.extras['linear_dde'] at every grid point",
+                                 "near_boundary": int(np.sum(margin < 1e-9))})
+
+
+def _grid_coeffs(pr: _Problem, xn, yn, xs, ys, kap):
+    """Stacked coefficient arrays over the grid (row-major, y outer)."""
+    X, Y = np.meshgrid(xs, ys)
+    if kap is not None:
+        V = X if xn == "V" else Y
+        L = Y if yn == "L" else X
+        m2, m1, m0, tau, K = _tyre_closed_form(V.ravel(), L.ravel(), kap)
+        P = len(m2)
+        return m2, m1, m0, tau, K, np.zeros((P, 0)), np.zeros((P, 0))
+    ddes = [pr.dde({xn: xv, yn: yv})[0] for xv, yv in zip(X.ravel(), Y.ravel())]
+    return _stack(ddes)
+
+
+def _grid_counts(pr, xn, yn, xs, ys, method, kap):
+    co = _grid_coeffs(pr, xn, yn, xs, ys, kap)
+    shape = (len(ys), len(xs))
+    if method == "counting":
+        if np.any(co[0] <= 0):
+            raise AnalysisError("root counting needs a second-order DDE (m2 > 0) everywhere on the chart; "
+                                "use method='spectrum'")
+        c, m = dl.count_unstable(*co)
+        return c.reshape(shape), m.reshape(shape)
+    m2, m1, m0, tau, K, db, dt = co
+    c = np.empty(len(m2), dtype=int)
+    for i in range(len(m2)):
+        d = dl.LinearDDE(m2[i], m1[i], m0[i], tau[i], K[i], tuple(zip(db[i], dt[i])))
+        c[i] = int(np.sum(dl.spectrum(d, n_roots=6).roots.real > 1e-10))
+    return c.reshape(shape), np.full(shape, np.inf)
+
+
+def tyre_lobe(j: int, n: int = 4000):
+    """Lobe j >= 1 of the delay tyre's κ = 0 D-subdivision: arrays (omega, L, V²) for ω in
+    (2π(j−1), 2πj) (module docstring); points with V² <= 0 are not on the boundary."""
+    s = np.linspace(0.0, 1.0, n + 2)[1:-1]
+    u = (1 - np.cos(np.pi * s)) / 2          # dense near both ends, where L -> infinity
+    w = 2 * np.pi * (j - 1) + 2 * np.pi * u
+    L = 1 + 2 * (w * np.cos(w) - np.sin(w)) / (w * (1 - np.cos(w)))
+    k = (L - 1) / (L * L + 1 / 3)
+    ReF = (L + 1) * np.sin(w) / w - 2 * (1 - np.cos(w)) / w ** 2
+    V2 = (1 - k * ReF) / w ** 2
+    return w, L, V2
+
+
+def _tyre_curves(xn, yn, xr, yr, n):
+    Vr = xr if xn == "V" else yr
+    Lr = yr if yn == "L" else xr
+    curves = []
+
+    def emit(V, L, w, kind, lobe):
+        cx, cy = (V, L) if xn == "V" else (L, V)
+        curves.append({"x": list(map(float, cx)), "y": list(map(float, cy)), "omega": list(map(float, w)),
+                       "omega_over_alpha": list(map(float, w * V)), "kind": kind, "lobe": lobe})
+
+    if Lr[0] <= 1 <= Lr[1]:
+        V = np.linspace(Vr[0], Vr[1], 200)
+        emit(V, np.ones_like(V), 1 / V, "hopf", 0)
+    jmax = int(math.ceil(1 / (2 * math.pi * Vr[0]))) + 2
+    for j in range(1, jmax + 1):
+        w, L, V2 = tyre_lobe(j, n)
+        V = np.sqrt(np.where(V2 > 0, V2, np.nan))
+        inside = (V2 > 0) & (V >= Vr[0]) & (V <= Vr[1]) & (L >= Lr[0]) & (L <= Lr[1])
+        # contiguous runs inside the window
+        idx = np.nonzero(inside)[0]
+        if not len(idx):
+            continue
+        breaks = np.nonzero(np.diff(idx) > 1)[0]
+        for seg in np.split(idx, breaks + 1):
+            if len(seg) >= 2:
+                emit(V[seg], L[seg], w[seg], "hopf", j)
+    return curves
+
+
+def _tyre_E(w, L, kap):
+    """Re D(iω) after eliminating V with Im D = 0 (κ > 0), and that V: returns (E, V)."""
+    k = (L - 1) / (L * L + 1 / 3)
+    cL = 2 * L / (L * L + 1 / 3)
+    s, c = np.sin(w), np.cos(w)
+    ReF = (L + 1) * s / w - 2 * (1 - c) / w ** 2
+    ImF = -(L - 1) * (1 - c) / w + 2 * c / w - 2 * s / w ** 2
+    V = k * ImF / (kap * w)
+    E = 1 - (V * w) ** 2 + kap * V * cL - k * ReF
+    return E, V
+
+
+def _polish_E(w, L, kap):
+    """Newton along the gradient of E(ω, L) (also where the contour turns in L or in ω)."""
+    for _ in range(6):
+        hL = 1e-7 * np.maximum(1, np.abs(L))
+        hw = 1e-7 * np.maximum(1, np.abs(w))
+        e0, _ = _tyre_E(w, L, kap)
+        gL = (_tyre_E(w, L + hL, kap)[0] - _tyre_E(w, L - hL, kap)[0]) / (2 * hL)
+        gw = (_tyre_E(w + hw, L, kap)[0] - _tyre_E(w - hw, L, kap)[0]) / (2 * hw)
+        g2 = gL * gL + gw * gw
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f = np.nan_to_num(np.where(g2 > 0, e0 / g2, 0.0))
+        L = L - np.clip(f * gL, -0.05, 0.05)
+        w = w - np.clip(f * gw, -0.05, 0.05)
+    return w, L
+
+
+def _tyre_damped_curves(xn, yn, xr, yr, kap, options):
+    """κ > 0: Im D = κVω − k Im F = 0 gives V = k Im F/(κω) explicitly; the boundary is the zero
+    contour of E(ω, L) = Re D(iω; V(ω, L), L) on a dense (ω, L) grid, polished by Newton in L."""
+    import contourpy
+
+    Vr = xr if xn == "V" else yr
+    Lr = yr if yn == "L" else xr
+    nL = int(options.get("n_L", 600))
+    dw = float(options.get("d_omega", 0.025))
+    Lg = np.linspace(Lr[0], Lr[1], nL)
+    # every boundary frequency is below the root-modulus bound at the smallest V
+    m2, m1, m0, tau, K = _tyre_closed_form(np.full_like(Lg, Vr[0]), Lg, kap)
+    B0, _, _ = dl._kernel_bounds(K, tau, np.zeros(len(Lg)))
+    C = np.abs(m0) + B0
+    wmax = float(np.max((np.abs(m1) + np.sqrt(m1 ** 2 + 4 * m2 * C)) / (2 * m2)))
+    wg = np.arange(dw, wmax + 2 * dw, dw)
+    W, LL = np.meshgrid(wg, Lg)
+    E, V = _tyre_E(W, LL, kap)
+    gen = contourpy.contour_generator(x=wg, y=Lg, z=E)
+    seeds = []
+    span = np.array([Vr[1] - Vr[0], Lr[1] - Lr[0]])
+    for line in gen.lines(0.0):
+        if len(line) < 2:
+            continue
+        w, L = _polish_E(line[:, 0].copy(), line[:, 1].copy(), kap)
+        # V = k Im F/(κω) can be very sensitive to (ω, L) at small κ: insert (ω, L) midpoints,
+        # polished, until consecutive points are close in the (V, L) window as well
+        for _ in range(8):
+            Vv = _tyre_E(w, L, kap)[1]
+            inwin = (Vv >= Vr[0] - span[0]) & (Vv <= Vr[1] + span[0])
+            gap = np.hypot(np.diff(Vv) / span[0], np.diff(L) / span[1])
+            need = (gap > 0.004) & (inwin[:-1] | inwin[1:])
+            if not np.any(need):
+                break
+            k = np.nonzero(need)[0]
+            wm, Lm = _polish_E(0.5 * (w[k] + w[k + 1]), 0.5 * (L[k] + L[k + 1]), kap)
+            w = np.insert(w, k + 1, wm)
+            L = np.insert(L, k + 1, Lm)
+        E1, Vv = _tyre_E(w, L, kap)
+        E1 = E1 / (1 + np.abs(Vv * w) ** 2)
+        ok = (np.abs(E1) < 1e-9) & (Vv >= Vr[0]) & (Vv <= Vr[1]) & (L >= Lr[0]) & (L <= Lr[1])
+        seeds.append(np.c_[Vv[ok], L[ok], w[ok]])
+    seeds = np.vstack(seeds) if seeds else np.zeros((0, 3))
+    # the contour points are exact boundary points but may be sparse where V is sensitive; trace
+    # each boundary through them by pseudo-arclength continuation in (V, L, ω)
+    swap = xn != "V"
+    ev = _TyreEval(xn, yn, kap)
+    xr_, yr_ = (Lr, Vr) if swap else (Vr, Lr)
+    used = np.zeros(len(seeds), dtype=bool)
+    order = np.argsort(-seeds[:, 2]) if len(seeds) else []
+    curves = []
+    for i in order:
+        if used[i]:
+            continue
+        Vs, Ls, ws = seeds[i]
+        z0 = np.array([Ls, Vs, ws]) if swap else np.array([Vs, Ls, ws])
+        pts = _trace_one(ev, z0, xr_, yr_, 1e-3, int(options.get("max_steps", 3000)))
+        V_, L_ = (pts[:, 1], pts[:, 0]) if swap else (pts[:, 0], pts[:, 1])
+        near = _near_polyline(seeds[:, :2], seeds[:, 2], np.c_[V_, L_], pts[:, 2], span)
+        used |= near
+        used[i] = True
+        inside = (V_ >= Vr[0]) & (V_ <= Vr[1]) & (L_ >= Lr[0]) & (L_ <= Lr[1])
+        idx = np.nonzero(inside)[0]
+        for seg in np.split(idx, np.nonzero(np.diff(idx) > 1)[0] + 1) if len(idx) else []:
+            if len(seg) < 2:
+                continue
+            curves.append({"x": pts[seg, 0].tolist(), "y": pts[seg, 1].tolist(), "omega": pts[seg, 2].tolist(),
+                           "omega_over_alpha": (pts[seg, 2] * V_[seg]).tolist(), "kind": "hopf",
+                           "lobe": len(curves) + 1})
+    return curves
+
+
+def _near_polyline(P, wP, Q, wQ, span, tol=0.01):
+    """Which points P (with frequencies wP) lie within tol (window-scaled) of polyline Q."""
+    if not len(P) or not len(Q):
+        return np.zeros(len(P), dtype=bool)
+    # densify the polyline (its steps are up to 0.03 of the window)
+    f = np.linspace(0, 1, 8, endpoint=False)
+    Q = np.vstack([(Q[:-1, None, :] + f[None, :, None] * np.diff(Q, axis=0)[:, None, :]).reshape(-1, 2), Q[-1:]])
+    wQ = np.r_[(wQ[:-1, None] + f[None, :] * np.diff(wQ)[:, None]).ravel(), wQ[-1:]]
+    Ps = P / span
+    Qs = Q / span
+    out = np.zeros(len(P), dtype=bool)
+    for s0 in range(0, len(Qs), 200):
+        d = np.hypot(Ps[:, None, 0] - Qs[None, s0:s0 + 200, 0], Ps[:, None, 1] - Qs[None, s0:s0 + 200, 1])
+        dw = np.abs(wP[:, None] - wQ[None, s0:s0 + 200]) / np.maximum(1, np.abs(wP[:, None]))
+        out |= np.any((d < tol) & (dw < 0.03), axis=1)
+    return out
+
+
+# -- general boundary tracing -----------------------------------------------------------------------------
+
+class _PrEval:
+    """D(iω; x, y) and its derivatives through the model's declared coefficients."""
+
+    def __init__(self, pr: _Problem, xn: str, yn: str):
+        self.pr, self.xn, self.yn = pr, xn, yn
+
+    def F(self, z):
+        d = self.pr.D(1j * z[2], {self.xn: z[0], self.yn: z[1]})
+        return np.array([d.real, d.imag])
+
+    def J(self, z):
+        over = {self.xn: z[0], self.yn: z[1]}
+        dde, _ = self.pr.dde(over)
+        lam = 1j * z[2]
+        dx = self.pr.dD_dpar(lam, over, self.xn)
+        dy = self.pr.dD_dpar(lam, over, self.yn)
+        dw = 1j * complex(dde.dD(lam))
+        return np.array([[dx.real, dy.real, dw.real], [dx.imag, dy.imag, dw.imag]])
+
+
+class _TyreEval:
+    """The same from the delay tyre's closed-form coefficients (verified against the model)."""
+
+    def __init__(self, xn: str, yn: str, kap: float):
+        self.swap = xn != "V"
+        self.kap = kap
+
+    def _dde(self, x, y):
+        V, L = (y, x) if self.swap else (x, y)
+        m2, m1, m0, tau, K = _tyre_closed_form(V, L, self.kap)
+        return dl.LinearDDE(float(m2), float(m1), float(m0), float(tau), K)
+
+    def F(self, z):
+        d = complex(self._dde(z[0], z[1]).D(1j * z[2]))
+        return np.array([d.real, d.imag])
+
+    def J(self, z):
+        lam = 1j * z[2]
+        hx = 1e-7 * max(abs(z[0]), 1e-3)
+        hy = 1e-7 * max(abs(z[1]), 1e-3)
+        dx = (complex(self._dde(z[0] + hx, z[1]).D(lam)) - complex(self._dde(z[0] - hx, z[1]).D(lam))) / (2 * hx)
+        dy = (complex(self._dde(z[0], z[1] + hy).D(lam)) - complex(self._dde(z[0], z[1] - hy).D(lam))) / (2 * hy)
+        dw = 1j * complex(self._dde(z[0], z[1]).dD(lam))
+        return np.array([[dx.real, dy.real, dw.real], [dx.imag, dy.imag, dw.imag]])
+
+
+def _correct(ev, z, t=None, z0=None, fix=None, tol=1e-12, maxit=20):
+    """Newton on D(iω; x, y) = 0 with either an arclength row t·(z − z0) = 0 or a fixed coordinate."""
+    z = np.array(z, dtype=float)
+    for _ in range(maxit):
+        try:
+            F = ev.F(z)
+            J = ev.J(z)
+        except ParameterError:
+            return None
+        if fix is not None:
+            row = np.zeros(3)
+            row[fix] = 1.0
+            g = 0.0
+        else:
+            row, g = t, float(t @ (z - z0))
+        A = np.vstack([J, row])
+        try:
+            dz = np.linalg.solve(A, -np.r_[F, g])
+        except np.linalg.LinAlgError:
+            return None
+        z = z + dz
+        if np.max(np.abs(dz) / np.maximum(1, np.abs(z))) < tol:
+            return z
+    return None
+
+
+def _tangent(J, prev=None):
+    _, _, Vt = np.linalg.svd(J)
+    t = Vt[-1]
+    if prev is not None and t @ prev < 0:
+        t = -t
+    return t
+
+
+def _trace_one(ev, z0, xr, yr, h0, max_steps):
+    """Trace the boundary through z0 both ways until it leaves the window; returns (n, 3) points."""
+    scale = np.array([xr[1] - xr[0], yr[1] - yr[0], max(1.0, abs(z0[2]))])
+    out = []
+    closed = False
+    h_max = 0.03
+    for sgn in (1, -1):
+        z = z0.copy()
+        t = _tangent(ev.J(z) * scale[None, :]) * sgn
+        pts = []
+        h = h0
+        for _ in range(max_steps):
+            zp = z + h * t * scale
+            zn = _correct(ev, zp, t=t / scale, z0=zp)
+            if zn is None or np.linalg.norm((zn - zp) / scale) > 0.5 * h or zn[2] <= 0:
+                h *= 0.5
+                if h < 1e-7:
+                    break
+                continue
+            tn = _tangent(ev.J(zn) * scale[None, :], t)
+            if tn @ t < 0.98 and h > 1e-6:
+                h *= 0.5        # turning too fast for this step
+                continue
+            z, t = zn, tn
+            pts.append(z.copy())
+            h = min(h * 1.5, h_max)
+            if not (xr[0] <= z[0] <= xr[1] and yr[0] <= z[1] <= yr[1]):
+                break
+            if len(pts) > 5 and np.linalg.norm((z - z0) / scale) < 1.5 * h:
+                closed = True       # back at the seed: a closed lobe
+                break
+        out.append(pts)
+        if closed:
+            return np.array([z0] + pts + [z0])
+    pts = out[1][::-1] + [z0] + out[0]
+    return np.array(pts)
+
+
+def _trace_curves(pr, xn, yn, xr, yr, options):
+    """Boundary curves by continuation from seeds where the count changes on a coarse grid."""
+    ng = int(options.get("seed_grid", 60))
+    xs = np.linspace(xr[0], xr[1], ng)
+    ys = np.linspace(yr[0], yr[1], ng)
+    kap = _tyre_structure(pr, xn, yn, xs, ys)
+    c, _ = _grid_counts(pr, xn, yn, xs, ys, "counting", kap)
+    covered = np.zeros((ng - 1, ng), dtype=bool)
+    curves = []
+    max_steps = int(options.get("max_steps", 4000))
+    for j in range(ng):
+        for i in range(ng - 1):
+            if c[i, j] == c[i + 1, j] or covered[i, j]:
+                continue
+            da, _ = pr.dde({xn: xs[j], yn: ys[i]})
+            db, _ = pr.dde({xn: xs[j], yn: ys[i + 1]})
+            seeds = _bracket_seeds(pr, xn, yn, xs[j], ys[i], ys[i + 1], da, db)
+            for z0 in seeds:
+                pts = _trace_one(_PrEval(pr, xn, yn), z0, xr, yr, 0.01, max_steps)
+                # mark covered grid edges
+                for p in pts:
+                    jj = int(round((p[0] - xr[0]) / (xr[1] - xr[0]) * (ng - 1)))
+                    ii = int(math.floor((p[1] - yr[0]) / (yr[1] - yr[0]) * (ng - 1)))
+                    if 0 <= jj < ng and 0 <= ii < ng - 1:
+                        covered[ii, jj] = True
+                covered[i, j] = True
+                inside = (pts[:, 0] >= xr[0]) & (pts[:, 0] <= xr[1]) & (pts[:, 1] >= yr[0]) & (pts[:, 1] <= yr[1])
+                pts = pts[inside]
+                if len(pts) < 2:
+                    continue
+                ff = np.array([_freq_factor(pr.raw({xn: p[0], yn: p[1]})) for p in pts[:: max(1, len(pts) // 50)]])
+                ffi = np.interp(np.arange(len(pts)), np.arange(len(pts))[:: max(1, len(pts) // 50)], ff)
+                curves.append({"x": pts[:, 0].tolist(), "y": pts[:, 1].tolist(), "omega": pts[:, 2].tolist(),
+                               "omega_over_alpha": (pts[:, 2] * ffi).tolist(), "kind": "hopf",
+                               "lobe": len(curves) + 1})
+    return curves
+
+
+def _bracket_seeds(pr, xn, yn, xv, ya, yb, da, db):
+    sa = dl.spectrum(da, n_roots=8).roots
+    sb = dl.spectrum(db, n_roots=8).roots
+    seeds = []
+    for z in sa:
+        if z.imag <= 1e-9:
+            continue
+        zb = sb[np.argmin(np.abs(sb - z))]
+        if np.sign(z.real) == np.sign(zb.real):
+            continue
+        t = z.real / (z.real - zb.real)
+        z0 = np.array([xv, ya + t * (yb - ya), z.imag + t * (zb.imag - z.imag)])
+        zc = _correct(_PrEval(pr, xn, yn), z0, fix=0)
+        if zc is not None and zc[2] > 0:
+            seeds.append(zc)
+    return seeds
+
+
+# -- double-Hopf points ---------------------------------------------------------------------------------
+
+def _seg_intersections(P: np.ndarray, Q: np.ndarray):
+    """Intersections of polylines P (n,2), Q (m,2): list of (i, j, s, t)."""
+    a = P[:-1][:, None, :]
+    b = P[1:][:, None, :]
+    c = Q[:-1][None, :, :]
+    d = Q[1:][None, :, :]
+    r = b - a
+    s = d - c
+    den = r[..., 0] * s[..., 1] - r[..., 1] * s[..., 0]
+    qp = c - a
+    with np.errstate(all="ignore"):
+        t = (qp[..., 0] * s[..., 1] - qp[..., 1] * s[..., 0]) / den
+        u = (qp[..., 0] * r[..., 1] - qp[..., 1] * r[..., 0]) / den
+    i, j = np.nonzero((t >= 0) & (t < 1) & (u >= 0) & (u < 1))
+    return [(int(ii), int(jj), float(t[ii, jj]), float(u[ii, jj])) for ii, jj in zip(i, j)]
+
+
+def _newton_dh(pr, xn, yn, z, tol=1e-13, maxit=30):
+    """Newton on D(iω1; x, y) = D(iω2; x, y) = 0, z = (x, y, ω1, ω2)."""
+    z = np.array(z, dtype=float)
+    for _ in range(maxit):
+        over = {xn: z[0], yn: z[1]}
+        dde, _ = pr.dde(over)
+        rows, F = [], []
+        for w in (z[2], z[3]):
+            lam = 1j * w
+            d = complex(dde.D(lam))
+            dx = pr.dD_dpar(lam, over, xn)
+            dy = pr.dD_dpar(lam, over, yn)
+            dw = 1j * complex(dde.dD(lam))
+            F += [d.real, d.imag]
+            rows.append((dx, dy, dw))
+        J = np.zeros((4, 4))
+        for k, (dx, dy, dw) in enumerate(rows):
+            J[2 * k] = [dx.real, dy.real, 0, 0]
+            J[2 * k + 1] = [dx.imag, dy.imag, 0, 0]
+            J[2 * k, 2 + k] = dw.real
+            J[2 * k + 1, 2 + k] = dw.imag
+        try:
+            dz = np.linalg.solve(J, -np.array(F))
+        except np.linalg.LinAlgError:
+            return None
+        z = z + dz
+        try:
+            pr.values({xn: z[0], yn: z[1]})
+        except ParameterError:
+            return None
+        if np.max(np.abs(dz) / np.maximum(1, np.abs(z))) < tol:
+            return z
+    return None
+
+
+def codim2_points(model: Model, x, y, params=None, *, options=None) -> list[Codim2Point]:
+    """Double-Hopf points in the window: crossings of two boundary curves, Newton-refined.
+
+    Args:
+        model: a DDE model.
+        x, y: ``(name, lo, hi)`` (a fourth entry, the grid size, is ignored).
+        params: the other parameters.
+        options: passed to :func:`stability_chart` for the curves (``n_omega``, ``seed_grid``).
+
+    Returns:
+        Codim2Points sorted by x, each with ``values`` {x name, y name}, dimensionless
+        ``omega1`` < ``omega2`` and extra ``omega1_over_alpha``, ``omega2_over_alpha``,
+        ``residual`` and ``parameters``.
+    """
+    options = dict(options or {})
+    xn, xlo, xhi = str(x[0]), float(x[1]), float(x[2])
+    yn, ylo, yhi = str(y[0]), float(y[1]), float(y[2])
+    ch = stability_chart(model, (xn, xlo, xhi, 5), (yn, ylo, yhi, 5), params, options=options)
+    pr = _Problem(model, params, (xn, yn))
+    curves = []
+    for c in ch.curves:
+        # detection on at most ~400 vertices per curve (Newton does the accuracy); coordinates
+        # scaled to the window so that the tests are isotropic
+        stride = max(1, len(c["x"]) // 400)
+        xy = np.c_[c["x"], c["y"]]
+        keep = np.r_[np.arange(0, len(xy), stride), len(xy) - 1]
+        keep = np.unique(keep)
+        xy_s = (xy[keep] - [xlo, ylo]) / [xhi - xlo, yhi - ylo]
+        curves.append((xy_s, np.asarray(c["omega"])[keep]))
+    found: list[np.ndarray] = []
+    for a in range(len(curves)):
+        for b in range(a, len(curves)):
+            P, wP = curves[a]
+            Q, wQ = curves[b]
+            if (P[:, 0].max() < Q[:, 0].min() or Q[:, 0].max() < P[:, 0].min()
+                    or P[:, 1].max() < Q[:, 1].min() or Q[:, 1].max() < P[:, 1].min()):
+                continue
+            for i, j, s, t in _seg_intersections(P, Q):
+                if a == b and abs(i - j) <= 2:
+                    continue
+                x0 = (P[i] + s * (P[i + 1] - P[i])) * [xhi - xlo, yhi - ylo] + [xlo, ylo]
+                w1 = wP[i] + s * (wP[i + 1] - wP[i])
+                w2 = wQ[j] + t * (wQ[j + 1] - wQ[j])
+                if abs(w1 - w2) <= 1e-3 * max(abs(w1), abs(w2)):
+                    continue     # the same root pair (e.g. a lobe meeting L = 1 where k(L) = 0)
+                z = _newton_dh(pr, xn, yn, [x0[0], x0[1], min(w1, w2), max(w1, w2)])
+                if z is None or abs(z[2] - z[3]) <= 1e-6 * z[3] or min(z[2], z[3]) <= 0:
+                    continue
+                if not (xlo <= z[0] <= xhi and ylo <= z[1] <= yhi):
+                    continue
+                if any(np.allclose(z, f, rtol=1e-8, atol=1e-10) for f in found):
+                    continue
+                found.append(z)
+    pts = []
+    for z in sorted(found, key=lambda q: q[0]):
+        over = {xn: float(z[0]), yn: float(z[1])}
+        dde, raw = pr.dde(over)
+        ff = _freq_factor(raw)
+        res = max(abs(complex(dde.D(1j * z[2]))), abs(complex(dde.D(1j * z[3]))))
+        pts.append(Codim2Point({xn: float(z[0]), yn: float(z[1])}, float(z[2]), float(z[3]), "double-hopf",
+                               {"omega1_over_alpha": float(z[2] * ff), "omega2_over_alpha": float(z[3] * ff),
+                                "residual": res, "time_unit": TIME_UNIT, "parameters": pr.report(over)}))
+    return pts

@@ -1,0 +1,200 @@
+r"""Engines of the delay-tyre FMUs: the exact contact-line memory held inside the FMU (numpy only).
+
+Both engines run the code of :mod:`.contact_memory` (bundled into the FMU under the FMU's
+unique package name), the same code as the in-process simulation
+:func:`shimmy_fmu.analysis.dde_simulate.simulate`:
+
+* :class:`DelayTowedEngine` (kind ``towed-wheel``) steps :class:`~.contact_memory.TowedCaster` —
+  classical RK4 with the memory committed at every accepted sub-step, the declaration's Ω'
+  evaluated by its CasADi-generated C.  A communication step of length h is cut into
+  ``ceil(h / dt_max)`` equal sub-steps (``dt_max`` a parameter whose default is the in-process
+  simulation's step rule), so any communication step size is correct;
+* :class:`DelayTyreEngine` (kind ``tyre``) holds a :class:`~.contact_memory.ContactMemory` for a
+  wheel carrier in general planar motion: over a communication step the pose moves with the
+  given (constant) velocities, and the memory is committed at sub-steps that roll at most one
+  point spacing (so the laid path is resolved however long the step).
+
+The memory is bounded (ring buffer, constant memory over arbitrarily long runs) and exact for
+any speed history including standstill (sampling by rolled distance; no division by the speed).
+``get_state``/``set_state`` copy everything (memory, time, pose, inputs) for rollback.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .contact_memory import ContactMemory, TowedCaster, wheel_centre
+from .fmu_engine import EngineError
+
+
+def _p(spec, p, name):
+    return float(p[spec["p_names"].index(name)])
+
+
+class DelayTowedEngine:
+    """The towed caster with the contact-line memory (one FMU instance)."""
+
+    def __init__(self, spec: dict, funcs: dict):
+        self.spec = spec
+        self.funcs = funcs
+        self.p_names = list(spec["p_names"])
+        self.p = np.array(spec["p_default"], dtype=float)
+        self.mode = spec["default_mode"]
+        self.t = 0.0
+        self.v = float(self.p[self.p_names.index("v")])
+        self.w = 0.0
+        self.sim: TowedCaster | None = None
+        self.n_events = 0
+        self.event_log: list = []
+        self.dt_max = 1e-4
+
+    def _omega_dot(self):
+        f = self.funcs[self.spec["modes"][self.mode]["rhs"]]
+        p = self.p.copy()
+        iv = self.p_names.index("v")
+        u = np.zeros(len(self.spec["u_names"]))
+        iM = self.spec["u_names"].index("M_contact")
+        x = np.zeros(2)
+
+        def omega_dot(psi, Omega, M, v):
+            x[0], x[1] = psi, Omega
+            u[iM] = M
+            p[iv] = v
+            return float(f(x, u, p)[1])
+        return omega_dot
+
+    def configure(self, params, init, u, p_inputs, t0, t_stop, rtol, atol) -> None:
+        for k, v in params.items():
+            if k in self.p_names:
+                self.p[self.p_names.index(k)] = float(v)
+        self.v = float(p_inputs.get("v", self.v))
+        self.p[self.p_names.index("v")] = self.v
+        self.w = float(u[0]) if len(u) else 0.0
+        a, l, c, I_A = (_p(self.spec, self.p, k) for k in ("a", "l", "c", "I_A"))
+        n = int(round(params.get("n_points", self.spec["extra"]["n_default"])))
+        dt = params.get("dt_max")
+        if dt is None or not dt > 0:
+            alpha = math.sqrt(2 * a * c * (l * l + a * a / 3) / I_A)
+            dt = min(2 * a / self.v, 2 * math.pi / alpha) / 400
+        self.dt_max = float(dt)
+        self.t = float(t0)
+        self.sim = TowedCaster(a, l, c, self._omega_dot(), n=n, psi=float(init.get("psi", 0.0)),
+                               Omega=float(init.get("Omega", 0.0)), history="constant", t=self.t)
+
+    def set_inputs(self, u, p_inputs) -> None:
+        self.v = float(p_inputs.get("v", self.v))
+        self.w = float(u[0]) if len(u) else 0.0
+
+    def advance(self, t_end: float) -> None:
+        h = t_end - self.t
+        n = max(1, int(math.ceil(h / self.dt_max - 1e-9)))
+        dt = h / n
+        sim = self.sim
+        for _ in range(n):
+            sim.step(dt, self.v, self.v, self.w)
+            psi, Om = sim.y[0], sim.y[1]
+            if not (math.isfinite(psi) and math.isfinite(Om)):
+                raise EngineError(f"non-finite state at t={sim.t:g}; give a smaller dt_max (now {self.dt_max:g} s)")
+            if abs(psi) >= 0.5 * math.pi:
+                raise EngineError(f"|psi| reached pi/2 at t={sim.t:g} (the wheel is across the towing direction, "
+                                  f"outside the model)")
+        sim.t = t_end
+        self.t = t_end
+
+    def outputs(self, u, p_inputs) -> list:
+        psi, Om, xi, eta = self.sim.y
+        l, c = _p(self.spec, self.p, "l"), _p(self.spec, self.p, "c")
+        mem = self.sim.memory
+        X, Y = wheel_centre(xi, eta, psi, l)
+        F, _ = mem.integrals(X, Y, psi)
+        M = self.sim.torque(psi, xi, eta)
+        return [c * F * math.cos(psi), 0.0, psi, Om, M, c * F, mem.trailing_deflection(X, Y, psi)]
+
+    def get_state(self) -> dict:
+        return {"t": self.t, "v": self.v, "w": self.w, "p": self.p.copy(), "dt_max": self.dt_max,
+                "sim": self.sim.get_state(), "n": self.sim.memory.n, "capacity": self.sim.memory.capacity}
+
+    def set_state(self, s: dict) -> None:
+        self.t, self.v, self.w = float(s["t"]), float(s["v"]), float(s["w"])
+        self.p = np.array(s["p"], dtype=float).copy()
+        self.dt_max = float(s["dt_max"])
+        a, l, c = (_p(self.spec, self.p, k) for k in ("a", "l", "c"))
+        if self.sim is None or self.sim.memory.n != s["n"] or self.sim.memory.capacity != s["capacity"]:
+            self.sim = TowedCaster(a, l, c, self._omega_dot(), n=int(s["n"]), capacity=int(s["capacity"]))
+        self.sim.set_state(s["sim"])
+
+
+class DelayTyreEngine:
+    """The contact-line memory of a tyre on a wheel carrier in general planar motion."""
+
+    def __init__(self, spec: dict, funcs: dict):
+        self.spec = spec
+        self.p_names = list(spec["p_names"])
+        self.p = np.array(spec["p_default"], dtype=float)
+        self.mode = spec["default_mode"]
+        self.t = 0.0
+        self.X = 0.0
+        self.u = np.zeros(5)   # vx, y, vy, yaw, yaw_rate
+        self.pose = (0.0, 0.0, 0.0)  # X, Y, yaw at self.t (the committed pose)
+        self.mem: ContactMemory | None = None
+        self.n_events = 0
+        self.event_log: list = []
+
+    def configure(self, params, init, u, p_inputs, t0, t_stop, rtol, atol) -> None:
+        for k, v in params.items():
+            if k in self.p_names:
+                self.p[self.p_names.index(k)] = float(v)
+        a = _p(self.spec, self.p, "a")
+        n = int(round(params.get("n_points", self.spec["extra"]["n_default"])))
+        self.mem = ContactMemory(a, n)
+        self.u = np.array(u, dtype=float)
+        self.t = float(t0)
+        self.X = 0.0
+        vx, y, vy, yaw, r = self.u
+        # history: the wheel came straight along its heading (undeformed tyre, q = 0)
+        self.mem.reset_straight(self.X, y, yaw)
+        self.pose = (self.X, y, yaw)
+
+    def set_inputs(self, u, p_inputs) -> None:
+        self.u = np.array(u, dtype=float)
+        # the pose given now (y, yaw) replaces the extrapolated one; X is integrated internally
+        pose = (self.pose[0], float(self.u[1]), float(self.u[3]))
+        if pose != self.pose:
+            self.mem.commit(*pose)   # the carrier moved differently from the extrapolation: follow it
+            self.pose = pose
+
+    def advance(self, t_end: float) -> None:
+        h = t_end - self.t
+        vx, y, vy, yaw, r = (float(z) for z in self.u)
+        X0, Y0, th0 = self.pose
+        mem = self.mem
+        a = mem.a
+        # rolled distance of the leading edge is at most (|v| + a|r|) h; sub-steps roll <= ds
+        n = max(1, int(math.ceil((math.hypot(vx, vy) + a * abs(r)) * h / mem.ds)))
+        for i in range(1, n + 1):
+            s = h * i / n
+            mem.commit(X0 + vx * s, Y0 + vy * s, th0 + r * s)
+        self.pose = (X0 + vx * h, Y0 + vy * h, th0 + r * h)
+        self.t = t_end
+
+    def outputs(self, u, p_inputs) -> list:
+        c = _p(self.spec, self.p, "c")
+        X = self.pose[0]
+        y, yaw = float(u[1]), float(u[3])
+        F, M = self.mem.integrals(X, y, yaw)
+        return [c * F, c * M, self.mem.trailing_deflection(X, y, yaw)]
+
+    def get_state(self) -> dict:
+        return {"t": self.t, "u": self.u.copy(), "pose": tuple(self.pose), "p": self.p.copy(),
+                "mem": self.mem.get_state(), "n": self.mem.n, "capacity": self.mem.capacity}
+
+    def set_state(self, s: dict) -> None:
+        self.t = float(s["t"])
+        self.u = np.array(s["u"], dtype=float).copy()
+        self.pose = tuple(float(z) for z in s["pose"])
+        self.p = np.array(s["p"], dtype=float).copy()
+        if self.mem is None or self.mem.n != s["n"] or self.mem.capacity != s["capacity"]:
+            self.mem = ContactMemory(_p(self.spec, self.p, "a"), int(s["n"]), int(s["capacity"]))
+        self.mem.set_state(s["mem"])

@@ -1,0 +1,134 @@
+"""The method-of-lines model ``delay-tyre-mol`` (Chebyshev collocation of the PDE (12)–(13)).
+
+References: the DDE's rightmost roots from H5a's pseudospectral ``dde_linear.spectrum`` (an
+independent discretisation of the infinitesimal generator, Newton-polished), checked against the
+closed-form characteristic function derived in tests/test_delay_simulation.py; closed-form steady
+profiles; the delay-tyre declaration (parameters, damping torque).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from shimmy_fmu.analysis.dde_linear import LinearDDE, spectrum
+from shimmy_fmu.equations import get_model
+from shimmy_fmu.equations.delay_tyre_mol import DEFAULT_N, build, chebyshev
+from shimmy_fmu.errors import ParameterError
+
+
+def char_D(lam, V, L):
+    """D(λ) = V²λ² + 1 − k[(L−1)(1−e^{−λ})/λ − 2e^{−λ}/λ + 2(1−e^{−λ})/λ²], k = (L−1)/(L²+1/3)
+    (derived in tests/test_delay_simulation.py)."""
+    k = (L - 1) / (L * L + 1 / 3)
+    e = np.exp(-lam)
+    return V * V * lam * lam + 1 - k * ((L - 1) * (1 - e) / lam - 2 * e / lam + 2 * (1 - e) / lam ** 2)
+
+
+def _mol_eigs(n, V, L):
+    m = build(n)
+    vals = m.resolve({"V": V, "L": L})
+    T = 2 * vals["a"] / vals["v"]
+    J = np.array(m.jacobian_function()(np.zeros(n + 2), m.u_vector(), m.p_vector(vals)))
+    return np.linalg.eigvals(J) * T   # in units of 1/T, like the DDE's λ
+
+
+@pytest.mark.parametrize("V, L", [(0.05, 5.0), (0.1, 3.0), (0.3, 0.9)])
+def test_spectrum_converges_spectrally_to_dde_roots(V, L):
+    """The eigenvalue of the MOL Jacobian nearest the DDE's rightmost root converges faster than
+    any power of 1/n (Chebyshev collocation of an analytic eigenfunction): the error falls
+    monotonically over n = 12, 16, 24, 32 and is below 1e-10 at n = 32 (measured ~1e-14); at
+    n >= 24 the MOL's rightmost eigenvalue *is* that root (no spurious eigenvalue to its right).
+    The reference is H5a's pseudospectral spectrum; its root also zeroes the closed-form D."""
+    k = (L - 1) / (L * L + 1 / 3)
+    ref = spectrum(LinearDDE(V * V, 0.0, 1.0, 1.0, [k * (L - 1), -2 * k]), n_roots=4).roots[0]
+    assert abs(char_D(ref, V, L)) < 1e-10
+    errs = []
+    for n in (12, 16, 24, 32):
+        ev = _mol_eigs(n, V, L)
+        errs.append(np.min(np.abs(ev - ref)))
+        if n >= 24:
+            assert abs(ev[np.argmax(ev.real)].real - ref.real) < 1e-6
+    assert all(e1 > e2 for e1, e2 in zip(errs, errs[1:]) if e1 > 1e-13), errs
+    assert errs[-1] < 1e-10, errs
+
+
+def test_both_double_hopf_pairs_resolved():
+    """At the double-Hopf point P (V ≈ 0.13192, L ≈ 0.30495, computed from D(iω1) = D(iω2) = 0 in
+    tests/test_delay_simulation.py: ω1 T ≈ 8.2207, ω2 T ≈ 3.8133) the n = 32 MOL has both pairs
+    within 1e-5 of the imaginary axis at these frequencies (the rounding of P's digits here
+    gives Re λ ~ 1e-6)."""
+    ev = _mol_eigs(32, 0.13191652, 0.3049525)
+    for w in (8.2207361, 3.8133187):
+        e = ev[np.argmin(np.abs(ev - 1j * w))]
+        assert abs(e.real) < 1e-5 and abs(e.imag - w) < 1e-5
+
+
+def test_constant_angle_profile_is_a_steady_state():
+    """Towed at constant ψ with Ω = 0 the PDE (12) has the steady solution q = (a − x) tan ψ
+    (q_t = v sin ψ + q_x v cos ψ = 0, q(a) = 0), with M_contact = −c tan ψ ∫(l − x)(a − x) dx
+    = −c tan ψ (2la² + 2a³/3).  Collocation differentiates and Clenshaw–Curtis integrates a
+    linear profile exactly: tolerance 1e-12 (rounding)."""
+    m = build(20)
+    vals = m.resolve({})
+    a, l, c = vals["a"], vals["l"], vals["c"]
+    psi = 0.3
+    x = np.zeros(22)
+    x[0] = psi
+    x[2:] = (a - a * m.extras["nodes"]) * math.tan(psi)
+    xdot = np.array(m.rhs_function()(x, m.u_vector(), m.p_vector(vals))).ravel()
+    assert np.max(np.abs(xdot[2:])) < 1e-12 * vals["v"]
+    out = dict(zip(m.outputs, np.array(m.output_function()(x, m.u_vector(), m.p_vector(vals))).ravel()))
+    assert out["M_contact"] == pytest.approx(-c * math.tan(psi) * (2 * l * a * a + 2 * a ** 3 / 3), rel=1e-12)
+    assert out["q_trailing"] == pytest.approx(2 * a * math.tan(psi), rel=1e-12)
+
+
+def test_damping_torque_equals_declaration():
+    """The tread damping by quadrature on the grid equals delay-tyre's closed form
+    M_damping = −d[2alv sin ψ + 2a(l² + a²/3)Ω] (the integrand is quadratic in x, which
+    Clenshaw–Curtis integrates exactly): tolerance 1e-12."""
+    base = get_model("delay-tyre")
+    m = build(10)
+    vals = m.resolve({"kappa": 0.3, "L": 2.0})
+    x = np.zeros(12)
+    x[0], x[1] = 0.2, -1.5
+    got = dict(zip(m.outputs, np.array(m.output_function()(x, m.u_vector(), m.p_vector(vals))).ravel()))
+    y = base.output_function()(x[:2], base.u_vector(), base.p_vector(vals))
+    want = dict(zip(base.outputs, np.array(y).ravel()))
+    assert got["M_damping"] == pytest.approx(want["M_damping"], rel=1e-12)
+
+
+def test_parameters_and_aliases_are_delay_tyres():
+    """Same parameter table and aliases as delay-tyre (copied from its declaration), so the same
+    overrides resolve to the same physical values."""
+    base = get_model("delay-tyre")
+    m = get_model("delay-tyre-mol")
+    assert [p.as_dict() for p in m.parameters.values()] == [p.as_dict() for p in base.parameters.values()]
+    assert [a.as_dict() for a in m.aliases.values()] == [a.as_dict() for a in base.aliases.values()]
+    over = {"L": 3.0, "V": 0.1, "kappa": 0.05}
+    assert m.resolve(over) == base.resolve(over)
+    with pytest.raises(ParameterError, match="give only one"):
+        m.resolve({"l": 0.1, "L": 2.0})
+
+
+def test_registry_default_and_build_sizes():
+    """The registered model uses DEFAULT_N; build(n) gives 2 + n states named psi, Omega, q_1..q_n;
+    a bad n is refused."""
+    m = get_model("delay-tyre-mol")
+    assert m.kind == "ode"
+    assert m.state_names() == ("psi", "Omega", *[f"q_{j}" for j in range(1, DEFAULT_N + 1)])
+    assert build(6).state_names()[-1] == "q_6"
+    for bad in (3, 2.5, "8"):
+        with pytest.raises(ParameterError, match="grid size"):
+            build(bad)
+
+
+def test_chebyshev_tools_are_exact_for_polynomials():
+    """Differentiation matrix and Clenshaw–Curtis weights are exact for polynomials of degree <= n
+    (their defining property): x^5 at n = 7, tolerance 1e-12."""
+    x, D, w = chebyshev(7)
+    assert np.allclose(D @ x ** 5, 5 * x ** 4, atol=1e-12)
+    assert w @ x ** 4 == pytest.approx(2 / 5, abs=1e-14)
+    assert w @ x ** 5 == pytest.approx(0.0, abs=1e-14)
