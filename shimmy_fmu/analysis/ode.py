@@ -314,9 +314,7 @@ def stability_chart(model: Model, x, y, params=None, *, method=None, options=Non
     scale = np.maximum(1.0, np.max(np.abs(ev), axis=1))
     counts = np.sum(ev.real > float(options.get("tol", 1e-9)) * scale[:, None], axis=1)
     counts = counts.reshape(len(ys), len(xs))
-    fixed = _report_values(model, model.resolve(params))
-    fixed.pop(x[0], None)
-    fixed.pop(y[0], None)
+    fixed = _fixed_values(model, params, (x[0], y[0]))
     return StabilityChart(model.name, x[0], xs, y[0], ys, counts, fixed,
                           method=f"eigenvalues of the {'exact CasADi' if method == 'eigen' else 'finite-difference'} "
                                  f"Jacobian at every grid point")
@@ -365,6 +363,17 @@ def hopf_normal_form(model: Model, vary: str, near: float, params=None, *, optio
                       status=f"warning: {caveat}" if caveat else "ok",
                       extra={"q": q, "p": pvec, "equilibrium": dict(zip(names, map(float, x0))),
                              "states": list(names)})
+
+
+def _fixed_values(model: Model, params, axes) -> dict[str, float]:
+    """Parameter values held fixed on a chart: all but the axes and what they determine or are
+    determined by (an alias and its physical parameter vary together)."""
+    vals = _report_values(model, model.resolve(params))
+    linked = set(axes)
+    for a in model.aliases.values():
+        if a.name in axes or a.determines in axes:
+            linked |= {a.name, a.determines}
+    return {k: v for k, v in vals.items() if k not in linked}
 
 
 def _lower_bound(model: Model, name: str) -> float:

@@ -60,9 +60,29 @@ def rigid_wheel_section(out: Path, say: Callable[[str], None]) -> list[Path]:
     return files
 
 
+def creep_tyre_section(out: Path, say: Callable[[str], None]) -> list[Path]:
+    """Sec. 4 (creep tyre): l_cr = a + sigma (Eq. 10) without damping; speed-dependent boundary
+    with contact damping (chart over v, l)."""
+    model = get_model("creep-tyre")
+    vals = model.resolve({})
+    l_cr = vals["a"] + vals["sigma"]
+    hopf = hopf_normal_form(model, "l", l_cr)
+    damped = {"kappa": 200.0}
+    chart = stability_chart(model, ("v", 0.1, 15.0, 120), ("l", 0.05, 0.3, 120), damped)
+    files = [_write_json(out / "creep_tyre_chart.json", chart.to_dict())]
+    plot_chart(chart, out / "creep_tyre_chart.png", units=_units(model),
+               title="creep-tyre: straight rolling with contact damping kappa = 200 N s/m2 (Sec. 4, Fig. 2)")
+    files.append(out / "creep_tyre_chart.png")
+    files.append(_write_json(out / "creep_tyre_hopf.json", hopf.to_dict()))
+    say(f"creep-tyre (Sec. 4): l_cr = {hopf.value:.10g} m (Eq. 10, a + sigma = {l_cr:.10g} m), "
+        f"omega = {hopf.omega:.6g} rad/s, l1 = {hopf.l1:.4g} -> {hopf.criticality} (undamped)")
+    return files
+
+
 #: (model name, section function); a section runs only if its model is registered
 SECTIONS: list[tuple[str, Callable[[Path, Callable[[str], None]], list[Path]]]] = [
     ("rigid-wheel", rigid_wheel_section),
+    ("creep-tyre", creep_tyre_section),
 ]
 
 
