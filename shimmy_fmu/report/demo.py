@@ -79,10 +79,61 @@ def creep_tyre_section(out: Path, say: Callable[[str], None]) -> list[Path]:
     return files
 
 
+def delay_tyre_section(out: Path, say: Callable[[str], None]) -> list[Path]:
+    """Sec. 5 (memory tyre): Figure 5's chart in (V, L) with every lobe in the window, the frequency
+    along the boundaries and the criticality of the Hopf bifurcations; the double-Hopf points
+    (the paper's P among them); Figure 6's charts with tread damping."""
+    import numpy as np
+
+    from shimmy_fmu.analysis import codim2_points
+    from shimmy_fmu.analysis.dde_hopf import criticality_along
+
+    model = get_model("delay-tyre")
+    files = []
+    chart = stability_chart(model, ("V", 0.02, 1.0, 400), ("L", 0.0, 10.0, 400))
+    n_sub = sub = 0
+    for cur in chart.curves:   # criticality at samples along each Hopf curve, nearest sample per point
+        if cur.get("kind") != "hopf" or not len(cur["x"]):
+            continue
+        idx = np.unique(np.linspace(0, len(cur["x"]) - 1, 25).astype(int))
+        pts = [{"V": cur["x"][i], "L": cur["y"][i], "omega_over_alpha": cur["omega_over_alpha"][i]} for i in idx]
+        crit = np.array(criticality_along(model, pts))
+        nearest = np.abs(np.arange(len(cur["x"]))[:, None] - idx[None, :]).argmin(axis=1)
+        cur["criticality"] = list(crit[nearest])
+        n_sub += int(np.sum(crit == "subcritical"))
+        sub += len(crit)
+    files.append(_write_json(out / "delay_tyre_chart.json", chart.to_dict()))
+    plot_chart(chart, out / "delay_tyre_chart.png", units=_units(model),
+               title="delay-tyre: stability chart and vibration frequencies (Fig. 5)")
+    files.append(out / "delay_tyre_chart.png")
+    pts = codim2_points(model, ("V", 0.02, 1.0), ("L", 0.0, 10.0))
+    files.append(_write_json(out / "delay_tyre_codim2.json", {"points": [p.to_dict() for p in pts]}))
+    P = min(pts, key=lambda p: abs(p.values["V"] - 0.1319)) if pts else None
+    lobes = len({c.get("lobe") for c in chart.curves})
+    say(f"delay-tyre (Sec. 5): {lobes} boundary families in V in [0.02, 1], L in [0, 10] (L = 1 and the lobes "
+        f"V -> 1/(2 j pi)); {n_sub} of {sub} sampled Hopf points subcritical; {len(pts)} double-Hopf points")
+    if P is not None:
+        say(f"  point P: V = {P.values['V']:.6g}, L = {P.values['L']:.6g}, omega1/alpha = "
+            f"{P.extra.get('omega1_over_alpha', float('nan')):.5g}, omega2/alpha = "
+            f"{P.extra.get('omega2_over_alpha', float('nan')):.5g} (paper: V = 0.1319, one frequency somewhat "
+            f"above alpha, one near alpha/2)")
+    for kappa in (0.005, 0.01, 0.02, 0.05):
+        ch = stability_chart(model, ("V", 0.02, 1.0, 200), ("L", 0.0, 10.0, 200), {"kappa": kappa})
+        name = f"delay_tyre_chart_kappa{kappa:g}"
+        files.append(_write_json(out / f"{name}.json", ch.to_dict()))
+        plot_chart(ch, out / f"{name}.png", units=_units(model),
+                   title=f"delay-tyre with tread damping kappa = {kappa:g} (Fig. 6)")
+        files.append(out / f"{name}.png")
+        say(f"  kappa = {kappa:g}: {int((ch.unstable_count > 0).sum())} of {ch.unstable_count.size} grid points "
+            f"unstable")
+    return files
+
+
 #: (model name, section function); a section runs only if its model is registered
 SECTIONS: list[tuple[str, Callable[[Path, Callable[[str], None]], list[Path]]]] = [
     ("rigid-wheel", rigid_wheel_section),
     ("creep-tyre", creep_tyre_section),
+    ("delay-tyre", delay_tyre_section),
 ]
 
 
