@@ -10,7 +10,10 @@ at a communication step of 1 ms:
   every step (a slowly yawing wheel carrier), so the integrator restarts at every step.
 
 Targets (issue 6 §8): <= 5x for creep-tyre, <= 20x for delay-tyre at its default contact-line
-resolution.  Then the memory test: the delay-tyre tyre FMU (the one with an unbounded-looking
+resolution.  Variants: ``[C step]`` = ``build_fmu(..., stepper="c")`` (the Dormand–Prince port to
+C); ``dt=1ms`` = the delay tyre with ``dt_max`` = 1 ms (one RK4 step per doStep instead of the
+in-process step rule, 4 steps at the defaults).  The towed wheels start near straight running
+(ψ0 = 0.01; the delay tyre at ψ0 = 0: its fixed-step cost does not depend on the amplitude).  Then the memory test: the delay-tyre tyre FMU (the one with an unbounded-looking
 history) runs 10^6 steps (``--quick``: 10^5); the serialised FMU state (all hidden state, including
 the contact memory) and the process's resident memory are printed after 10^3 and after the last step.
 
@@ -122,6 +125,12 @@ def main(quick: bool = False) -> dict:
          lambda t: [10.0, 0.0, 0.0, 0.01 * math.sin(20 * t), 0.2 * math.cos(20 * t)]),
         ("delay-tyre tyre", build_fmu("delay-tyre", kind="tyre", out_dir=out), {"vx": 1.0},
          lambda t: [1.0, 0.0, 0.0, 0.01 * math.sin(20 * t), 0.2 * math.cos(20 * t)]),
+        # variants: the compiled stepper (stepper="c") and the delay tyre with one RK4 step per 1 ms
+        ("creep-tyre towed [C step]", build_fmu("creep-tyre", out_dir=out / "c", stepper="c"), {"psi_0": 0.01}, None),
+        ("creep-tyre tyre [C step]", build_fmu("creep-tyre", kind="tyre", out_dir=out / "c", stepper="c"),
+         {"vx": 10.0}, lambda t: [10.0, 0.0, 0.0, 0.01 * math.sin(20 * t), 0.2 * math.cos(20 * t)]),
+        ("delay-tyre towed dt=1ms", build_fmu("delay-tyre", out_dir=out / "dt"), {"psi_0": 0.0, "dt_max": 1e-3},
+         None),
     ]
     rows = []
     empties = {}
@@ -146,7 +155,7 @@ def main(quick: bool = False) -> dict:
 
     # memory: long run of the delay-tyre tyre FMU
     n_long = 10**5 if quick else 10**6
-    sl = Slave(specs[4][1].fmu, {"vx": 1.0})
+    sl = Slave(specs[4][1].fmu, {"vx": 1.0})  # the delay-tyre tyre FMU
     feed = specs[4][3]
     mem = {}
     t0 = time.perf_counter()

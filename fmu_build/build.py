@@ -108,7 +108,7 @@ def model_identifier(model_name: str, kind: str) -> str:
 
 def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, kind: str = "towed-wheel",
               out_dir: str | os.PathLike, compiler: str | None = "auto", rtol: float = 1e-8,
-              atol: float = 1e-10) -> BuildResult:
+              atol: float = 1e-10, stepper: str = "python") -> BuildResult:
     """Build an FMI 2.0 co-simulation FMU of ``model``.
 
     Args:
@@ -121,6 +121,9 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
             documented fallback (CasADi serialisation; casadi needed at run time).
         rtol, atol: start values of the FMU's integrator tolerance parameters (default: those of the
             in-process ``simulate``, so that the FMU reproduces it).
+        stepper: ``"python"`` (default: the runtime's Dormand–Prince, the same code as the in-process
+            simulation) or ``"c"`` (its port to C, compiled into the FMU: one C call per step, for
+            single-mode models without events; see :mod:`.cstepper`).
 
     Returns:
         :class:`BuildResult`.
@@ -132,6 +135,13 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
     m = get_model(model) if isinstance(model, str) else model
     values = m.resolve(params)
     pd = port_definition(m, kind)
+    if stepper not in ("python", "c"):
+        raise ParameterError(f"stepper '{stepper}' is not 'python' or 'c'")
+    if stepper == "c" and (pd.engine != "ode" or len(pd.modes) != 1 or any(pd.events.values())):
+        raise ParameterError(f"stepper 'c' needs a single-mode model without events; {m.name} ({kind}) has engine "
+                             f"{pd.engine} and modes {list(pd.modes)}: use stepper='python'")
+    if stepper == "c" and compiler is None:
+        raise ParameterError("stepper 'c' needs a C compiler (compiler=None was given)")
     if not (rtol > 0 and atol > 0):
         raise ParameterError(f"rtol={rtol!r} and atol={atol!r} must be > 0")
     out = Path(out_dir)
@@ -147,10 +157,15 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
         pkgdir = tmp / pkg
         pkgdir.mkdir()
         files = list(_RUNTIME_FILES) + (list(_DELAY_FILES) if pd.engine.startswith("delay") else [])
+        if stepper == "c":
+            if not cc:
+                raise BuildError("stepper 'c' needs a C compiler, and none was found (set $CC)")
+            files.append("fmu_cstep.py")
         _copy_runtime(files, pkgdir, pkg)
-        fn_spec, compiled, used_cc = _functions(m, pd, tmp / "gen", pkgdir, tag, cc, notes)
+        fn_spec, compiled, used_cc = _functions(m, pd, tmp / "gen", pkgdir, tag, cc, notes, stepper)
         spec = _spec(m, pd, values, fn_spec, tag, mid, compiled, used_cc, rtol, atol)
         spec["library"] = f"lib_{tag}.so" if compiled else None
+        spec["stepper"] = stepper
         spec["slave_module"] = module
         (pkgdir / "spec.json").write_text(json.dumps(spec, indent=1))
         script = tmp / f"{module}.py"
@@ -291,7 +306,7 @@ def _u_names(m: Model, pd: PortDefinition) -> tuple[list[str], list[float]]:
 
 
 def _functions(m: Model, pd: PortDefinition, gendir: Path, pkgdir: Path, tag: str, cc: str | None,
-               notes: list[str]) -> tuple[dict, bool, str | None]:
+               notes: list[str], stepper: str = "python") -> tuple[dict, bool, str | None]:
     """Generate (and compile) every function the FMU evaluates; returns (function spec, compiled, compiler)."""
     gendir.mkdir(parents=True, exist_ok=True)
     modes = list(pd.modes)
@@ -339,6 +354,14 @@ def _functions(m: Model, pd: PortDefinition, gendir: Path, pkgdir: Path, tag: st
             cg.add(g)
         cg.generate(str(gendir) + "/")
         sources.append(str(gendir / f"fmu_{tag}.c"))
+        if stepper == "c":
+            from .cstepper import c_source
+
+            k = modes[0]
+            f = fns[f"{k}_rhs"]
+            src = gendir / f"stepper_{tag}.c"
+            src.write_text(c_source(f.name(), f.size1_in(0), f.size1_in(1), f.size1_in(2), f.sz_iw(), f.sz_w()))
+            sources.append(str(src))
         lib = pkgdir / f"lib_{tag}.so"
         cmd = [cc, "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-Wl,-Bsymbolic", "-o", str(lib), *sources, "-lm"]
         r = subprocess.run(cmd, capture_output=True, text=True)
@@ -472,7 +495,8 @@ def _finish_spec(m, pd, values, fn_spec, tag, mid, compiled, cc, rtol, atol, var
         "description": pd.description, "generation_tool": f"shimmy-fmu (pythonfmu {pythonfmu.__version__})",
         "version": "0.1.0", "engine": pd.engine, "compiled": compiled, "compiler": cc,
         "functions": fn_spec, "variables": variables, "units": units,
-        "default_experiment": pd.default_experiment,
+        "default_experiment": ({**pd.default_experiment, "tolerance": float(rtol)}
+                               if "tolerance" in pd.default_experiment else dict(pd.default_experiment)),
         "p_names": list(m.parameters), "p_default": [float(values[n]) for n in m.parameters],
         "u_names": u_list, "u_default": u_default,
         "modes": modes, "default_mode": m.default_mode if m.default_mode in modes else list(modes)[0],
@@ -496,8 +520,9 @@ inside the Python of the host.
 * All code of this FMU is in resources/{pkg}/ (a package name unique to this build), so several
   FMUs and several builds run side by side in one process, whatever shimmy_fmu the host imported.
 * Right-hand sides: {rhs}.
-* Inputs are held constant over each communication step; internal error-controlled sub-steps
-  (Dormand-Prince 5(4), parameters rtol/atol) make any communication step size correct.
+* Inputs are held constant over each communication step; internal sub-steps make any
+  communication step size correct: {stepping}.  The tolerance passed to fmi2SetupExperiment is
+  not used (set the parameters rtol/atol), so every importer runs the same integration.
 * fmi2GetFMUstate/SetFMUstate/SerializeFMUstate save all hidden state (integrator, mode, time{mem}).
 * Errors: out-of-bounds parameters make fmi2ExitInitializationMode fail with a logged message
   naming parameter, value and bounds (pythonfmu reports it as fmi2Fatal: free the instance);
@@ -522,7 +547,12 @@ def _doc_text(m: Model, pd: PortDefinition, spec: dict, compiled: bool, cc: str 
         casadi="" if compiled else " and casadi (this build had no C compiler)",
         rhs=(f"CasADi-generated C compiled at build time with {cc}, loaded with ctypes" if compiled else
              "CasADi serialisations (no C compiler at build time): casadi is needed at run time"),
-        mem=", contact-line memory" if pd.engine.startswith("delay") else ""),
+        mem=", contact-line memory" if pd.engine.startswith("delay") else "",
+        stepping=("classical RK4 with sub-steps of at most dt_max, the memory committed at each" if
+                  pd.engine == "delay-towed" else "the memory committed at sub-steps rolling at most one point "
+                  "spacing" if pd.engine == "delay-tyre" else "error-controlled Dormand-Prince 5(4), parameters "
+                  "rtol/atol, " + ("its C port (stepper 'c')" if spec.get("stepper") == "c" else
+                                   "the same code as the in-process simulation"))),
         "", "Model documentation (the declaration's docstring)", "-----------------------------------", m.doc]
     return "\n".join(lines)
 

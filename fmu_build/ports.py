@@ -410,7 +410,7 @@ def _delay_towed(model: Model) -> PortDefinition:
                    {"name": "n_points", "type": "Integer", "description": "contact-line memory resolution: points "
                     "per contact length 2a", "start": n_def, "min": 4},
                    {"name": "dt_max", "unit": "s", "description": "largest internal RK4 sub-step; 0: the in-process "
-                    "simulation's rule min(2a/v, 2 pi/alpha)/400", "start": 0.0, "min": 0.0}]})
+                    "simulation's rule min(2a/v, 2 pi/alpha)/100", "start": 0.0, "min": 0.0}]})
 
 
 _DELAY_TOWED_DOC = """\

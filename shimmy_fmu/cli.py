@@ -156,7 +156,8 @@ def cmd_hopf(args) -> int:
     from shimmy_fmu.analysis import hopf_normal_form
     r = hopf_normal_form(_model(args.model), args.vary, _number(args.near, "--near"),
                          _assignments(args.p, "parameter"))
-    text = (f"model {r.model}: Hopf point {r.parameter} = {r.value:.12g}, omega = {r.omega:.10g}\n"
+    w_a = f" (omega/alpha = {r.extra['omega_over_alpha']:.8g})" if "omega_over_alpha" in r.extra else ""
+    text = (f"model {r.model}: Hopf point {r.parameter} = {r.value:.12g}, omega = {r.omega:.10g}{w_a}\n"
             f"  l1 = {r.l1:.6g} ({r.criticality}); c1 = {r.c1.real:.6g} {r.c1.imag:+.6g}i; "
             f"d lambda/d {r.parameter} = {r.dlambda.real:.6g} {r.dlambda.imag:+.6g}i\n"
             f"  cycle exists {r.cycle_side} {r.parameter} = {r.value:.6g}; amplitude of {r.amplitude_of} ~ "

@@ -270,3 +270,15 @@ def test_fast_path_agrees_with_general_path_under_random_motion():
         assert all(math.isfinite(z) for z in (F1, M1, F2, M2))
         worst = max(worst, abs(F1 - F2) / (2 * A_HALF * 1e-4), abs(M1 - M2) / (2 * A_HALF ** 2 * 1e-4))
     assert worst < 1e-9, worst
+
+
+def test_default_step_at_standstill():
+    """At v = 0 the delay T = 2a/v is infinite, so the step is set by the natural period alone:
+    2π/α/100 with α² = 2ac(l² + a²/3)/I_A (closed form); no division by v."""
+    import math
+
+    from shimmy_fmu.runtime.contact_memory import default_step
+    a, l, c, I_A = 0.05, 0.1, 2e5, 0.5
+    alpha = math.sqrt(2 * a * c * (l * l + a * a / 3) / I_A)
+    assert default_step(a, l, c, I_A, 0.0) == pytest.approx(2 * math.pi / alpha / 100, rel=1e-15)
+    assert default_step(a, l, c, I_A, 1e-9) == pytest.approx(2 * math.pi / alpha / 100, rel=1e-15)

@@ -43,6 +43,7 @@ def fmus(tmp_path_factory):
         "creep_tyre": build_fmu("creep-tyre", CREEP_P, kind="tyre", out_dir=out),
         "delay": build_fmu("delay-tyre", DELAY_P, out_dir=out),
         "delay_tyre": build_fmu("delay-tyre", DELAY_P, kind="tyre", out_dir=out),
+        "creep_c": build_fmu("creep-tyre", CREEP_P, out_dir=out / "c", stepper="c"),
     }
 
 
@@ -114,7 +115,7 @@ def test_build_result_and_file_name(fmus):
     assert read_model_description(d["fmu"]).coSimulation.modelIdentifier == "shimmy_rigid_wheel_towed_wheel"
 
 
-@pytest.mark.parametrize("key", ["rigid", "creep", "creep_tyre", "delay", "delay_tyre"])
+@pytest.mark.parametrize("key", ["rigid", "creep", "creep_tyre", "delay", "delay_tyre", "creep_c"])
 def test_validators_accept_every_fmu(fmus, key):
     """fmpy.validation.validate_fmu returns no problem and ``fmutool -check`` passes (issue 6 §4)."""
     from fmpy.validation import validate_fmu
@@ -286,6 +287,7 @@ def test_any_communication_step_gives_the_same_trajectory(fmus):
     ("creep_tyre", {}, {"vx": 10.0, "yaw": 0.01}),
     ("delay", {"psi_0": 0.02}, {}),
     ("delay_tyre", {}, {"vx": 1.0, "yaw": 0.02, "yaw_rate": 0.1}),
+    ("creep_c", {"psi_0": 0.05}, {}),
 ])
 def test_rollback_reproduces_outputs_bit_for_bit(fmus, key, start, inputs):
     """getFMUstate / setFMUstate / (de)serialise keep ALL hidden state (integrator, mode, time, memory):
@@ -688,3 +690,38 @@ def test_towing_speed_ramp_follows_the_varying_speed_equations(fmus):
         L.close()
     print("ramp errors (4 ms, 1 ms):", errs)
     assert errs[1] < errs[0] and errs[1] < 1e-5
+
+
+def test_compiled_stepper_reproduces_simulate(fmus):
+    """stepper="c" (the Dormand–Prince port to C) takes the steps of the Python integrator up to
+    rounding of the stage sums, so it reproduces the in-process simulation to 1e-9 too, and is
+    comm-step independent like the Python stepper (1 ms vs 10 ms steps agree to 1e-12)."""
+    from shimmy_fmu.analysis.simulate import simulate
+
+    T = 0.5
+    sim = simulate("creep-tyre", CREEP_P, init={"psi": 0.05}, t_end=T, options={"dt_out": 0.01})
+    res = simulate_fmu(str(fmus["creep_c"].fmu), stop_time=T, output_interval=0.01, start_values={"psi_0": 0.05})
+    for a, b in (("psi", "psi"), ("Omega", "psi_dot"), ("q0", "q0")):
+        assert np.max(np.abs(sim.states[a] - res[b])) < 1e-9
+    fine = simulate_fmu(str(fmus["creep_c"].fmu), stop_time=T, output_interval=0.01, step_size=1e-3,
+                        start_values={"psi_0": 0.05})
+    assert np.max(np.abs(fine["psi"][::1] - res["psi"])) < 1e-12
+
+
+def test_compiled_stepper_is_refused_for_hybrid_models(tmp_path):
+    """The C stepper has no events: asking for it on the rolling/sliding wheel is a clear error."""
+    from shimmy_fmu.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="single-mode model without events"):
+        build_fmu("rigid-wheel", out_dir=tmp_path, stepper="c")
+
+
+def test_harness_reports_a_failing_fmu_and_keeps_the_results(fmus):
+    """cosimulate stops at a refused step with a status naming the time and the FMU's message (the
+    delay tyre passing |ψ| = π/2, as in test_failing_step...) and returns the samples up to there."""
+    from shimmy_fmu.harness import cosimulate
+
+    r = cosimulate({"w": fmus["delay"].fmu}, [], t_end=0.05, step=1e-3,
+                   start_values={"w": {"psi_0": 1.0, "Omega_0": 200.0}})
+    assert r.status.startswith("stopped at t=") and "reached pi/2" in r.status
+    assert 0 < len(r.t) < 51 and np.all(np.isfinite(r["w.psi"]))

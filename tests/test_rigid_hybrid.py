@@ -193,3 +193,17 @@ def test_bad_names_and_values_raise_parameter_error():
         simulate(MODEL, t_end=-1.0)
     with pytest.raises(ParameterError, match="mu_d"):
         simulate(MODEL, {"mu_s": 0.3, "mu_d": 0.5}, t_end=1.0)
+
+
+def test_chattering_guard_rule():
+    """The documented guard stops a run when ``chatter_count`` consecutive switches each follow the
+    previous one within ``chatter_dt``.  The run from ψ0 = 0.9 has its first two switches 3.1 s
+    apart (see the reference test), so chatter_count = 2 with chatter_dt = 10 s must stop it at the
+    second switch, and chatter_dt = 1 s must not."""
+    opts = {"dt_out": 0.1, "chatter_count": 2}
+    r = simulate(MODEL, L_ABOVE, init={"psi": 0.9}, t_end=3.5, options=dict(opts, chatter_dt=10.0))
+    assert "chattering" in r.status and len(r.events) == 2
+    assert r.extra["final_time"] == pytest.approx(r.events[-1]["t"], abs=1e-3)
+    r2 = simulate(MODEL, L_ABOVE, init={"psi": 0.9}, t_end=3.5, options=dict(opts, chatter_dt=1.0))
+    assert r2.status == "ok" and len(r2.events) == 2
+

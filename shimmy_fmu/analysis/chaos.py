@@ -30,6 +30,34 @@ Definitions used here:
 
 Long runs write one JSON line per initial condition to ``options["out"]`` as they finish, and
 show a progress bar on stderr (plain text).
+
+**What we found for our parameters** (defaults of ``rigid-wheel``: m_c = 2 kg, m_w = 3 kg,
+R = 0.1 m, s = 2000 N/m, v = 1 m/s, no damping, so l_cr = 0.15 m; rtol 1e-7; Stépán 1991's values
+were not available to us).  The unstable cycle's section value Ω_c is 2.64, 3.68, 5.14, 6.27,
+7.21 rad/s at l = 0.151, 0.152, 0.154, 0.156, 0.158 (Ω_c² doubles from 0.151 to 0.152: Hopf's
+amplitude law).  The cycle lies inside the rolling region (force needed on it 0.84 μ_s N at
+l = 0.156, μ_s = 0.8) only for l <~ 0.158; at v = 3 m/s it does not (the wheel slides at once).
+At l = 0.156, μ_s = 0.8, starting just outside the cycle (Ω₀ ∈ [6.35, 7.3] rad/s):
+
+* μ_s/μ_d = 1.25, 1.5, 1.6: a stable *fast stick–slip* cycle (one stick and one slip phase in
+  every shimmy period, ≈ 0.07 s; period 1 on the section) coexists with the straight rolling;
+* 1.7: a stick–slip motion of period 16 crossings;
+* 1.8: an *irregular* (chaotic-looking) stick–slip motion: no recurrence better than 7e-3 over
+  40 s, ~900 switches at irregular intervals — a candidate chaotic attractor outside the cycle;
+* 1.9, 1.95, 2.0, 2.01, 2.02: *stick–slip* motions: a slide of ≈ 1.1 s, re-entry into rolling
+  just outside the unstable cycle, a slow spiral out (≈ 15 s at 2.0, ≈ 23 s at 2.02, growing as
+  the re-entry point approaches the cycle), stick limit, slide ...; none of 16 (ratio 2.0, 80 s)
+  or 2 × 8 (2.01, 2.02, 120 s) trajectories reached straight rolling, and the rolling phases vary
+  by only ±0.2 s: nearly periodic, not chaotic;
+* >= 2.05 (up to 4): one slide, re-entry *inside* the cycle, straight rolling; the lifetime is a
+  smooth, decreasing function of Ω₀ (2.1–16 s at ratio 2.35), not an exponential distribution.
+
+So the paper's transient chaos at μ_s ≈ 2 μ_d was **not** reproduced with these parameters: the
+sliding phase is so dissipative that the re-entry point depends smoothly (and contractingly) on
+where rolling was left, and the stick–slip orbit meets the unstable cycle between ratios 2.02 and
+2.05 instead of scattering re-entries across it.  ``FIG3_PARAMS`` (ratio 2) is where the map has
+the Figure-3 structure (slow spiral along the diagonal, a jump down through sliding); the escape
+rate there is undetermined (all runs censored), and the study reports that in ``status``.
 """
 
 from __future__ import annotations
@@ -321,11 +349,15 @@ def poincare_study(model: Model | str = "rigid-wheel", params: Mapping[str, floa
         if fh is not None:
             fh.close()
     L, C = np.array(lifetimes), np.array(censored)
-    T0 = float(o["tail_start"]) if o["tail_start"] is not None else float(np.median(L))
+    T0 = float(o["tail_start"]) if o["tail_start"] is not None else float(np.median(L[~C] if np.any(~C) else L))
     k_mle, n_tail = escape_rate_mle(L, C, T0)
     k_lsq = escape_rate_lsq(L, C, T0)
     status = "ok"
-    if n_tail < 10:
+    if np.all(C):
+        status = (f"no trajectory reached straight rolling within t_max = {o['t_max']:g} s: the motion outside "
+                  f"the unstable cycle persists (classify it with long_time_behaviour); raise t_max to look for "
+                  f"escapes")
+    elif n_tail < 10:
         status = (f"only {n_tail} lifetimes above tail_start={T0:.3g} s: the escape rate is poorly determined; "
                   f"raise n_initial or lower tail_start")
     if statuses:
@@ -366,7 +398,7 @@ def classify(crossings: Sequence[tuple[float, str, float]], captured: bool, t_en
         dev = float(np.max(np.abs(w[q:] - w[:-q]))) / scale
         devs.append(dev)
         if dev < period_tol:
-            return {"behaviour": "periodic", "period_crossings": q, "deviation": dev, "omega_cycle": w[-q:].tolist(),
+            return {"behaviour": "periodic", "period_crossings": q, "deviation": dev, "omega_orbit": w[-q:].tolist(),
                     "evidence": f"Ω on the section repeats every {q} crossings to {dev:.1e} (relative)"}
     ts = np.array([float(e["t"]) for e in events])
     if ts.size >= 6:
@@ -442,9 +474,9 @@ def long_time_behaviour(model: Model | str = "rigid-wheel", ratios: Sequence[flo
     return jsonable(out)
 
 
-# Parameters where the transient chaos of Figure 3 was found (see the report / docstring of
-# FIG3_PARAMS below); filled in from the exploration.
-FIG3_PARAMS: dict[str, float] = {"l": 0.156, "mu_s": 0.8, "mu_d": 0.34}
+# The Figure-3 setting explored (module docstring): l slightly above l_cr = 0.15 m, mu_s = 2 mu_d.
+FIG3_PARAMS: dict[str, float] = {"l": 0.156, "mu_s": 0.8, "mu_d": 0.4}
 
-__all__ = ["poincare_study", "long_time_behaviour", "PoincareResult", "classify", "trajectory", "unstable_cycle_section", "escape_rate_mle",
+__all__ = ["poincare_study", "long_time_behaviour", "PoincareResult", "classify", "trajectory",
+           "unstable_cycle_section", "escape_rate_mle",
            "escape_rate_lsq", "survival", "FIG3_PARAMS"]

@@ -35,12 +35,28 @@ and then Re D = 0 gives **V(ω)² = (1 − k(L) Re F)/ω²**, Re F = (L+1) sin �
 Each ω in (2π(j−1), 2πj) gives one point of lobe j; L → ∞ as ω → 2πj, where V → 1/(2πj)
 (the asymptotes of Eqs. 19–20).  Every lobe with points in the window is traced.
 
-With damping (κ > 0, Figure 6) Im D = κVω − k Im F no longer separates; the general path is used:
-for any pair (x, y) of parameters the boundary is the curve {(x, y, ω): D(iω; x, y) = 0} (two real
-equations, three unknowns), traced by pseudo-arclength continuation from seeds where the unstable
-count changes between neighbouring points of a coarse grid (seeds Newton-corrected on D(iω) = 0
-in (ω, y) at fixed x).  Parameter derivatives are central differences of the declared coefficients;
-the residual is always the exact D, so the accuracy of every point is that of the exact D.
+With tread damping (κ > 0, Figure 6; model of the declaration: force per length
+d·(v sin ψ + (l − x)ψ̇), κ = dα/c) Im D = κVω − k(L) Im F no longer separates, but it is still
+explicit in V: **V = k(L) Im F(ω; L)/(κω)**, and Re D = 0 becomes one scalar equation
+
+    E(ω, L) = 1 − (k Im F/κ)² + k Im F · (2L/(L²+1/3))/ω − k Re F = 0.
+
+Its zero contour on a dense (ω, L) grid gives exact boundary points (polished by Newton along
+∇E); because V = k Im F/(κω) is very sensitive to (ω, L) at small κ, these points only seed a
+pseudo-arclength continuation of {(V, L, ω): D(iω; V, L) = 0} (two real equations, three
+unknowns; step control on the correction and on the turning of the tangent; a closed lobe ends
+when the trace returns to its seed with the same tangent).  Every lobe, open or closed, is
+traced once.
+
+General path (any other pair of parameters): the same continuation, seeded where the unstable
+count changes between neighbouring points of a ``seed_grid`` × ``seed_grid`` grid (the seed is
+Newton-corrected on D(iω) = 0 in (y, ω) at fixed x).  A lobe that fits between two grid lines
+can be missed there: refine ``seed_grid``.  Parameter derivatives are central differences of the
+declared coefficients; the residual is always the exact D, so every point is as accurate as D.
+
+The (V, L) paths use the delay tyre's closed-form coefficients (vectorised) only after checking
+them against ``extras["linear_dde"]`` at five points of the chart (to 1e-11); otherwise the
+coefficients are evaluated through the declaration at every grid point (slower).
 
 Unstable-root counts on a chart: ``method="counting"`` (default; Stépán's formula, vectorised) or
 ``method="spectrum"`` (pseudospectral roots at every point, Newton-polished).
@@ -432,7 +448,10 @@ def stability_chart(model: Model, x, y, params=None, *, method=None, options=Non
         params: the other parameters.
         method: ``"counting"`` (Stépán's formula, default) or ``"spectrum"`` (pseudospectral roots).
         options: ``curves`` (True): compute boundary curves; ``n_omega`` samples per lobe (4000)
-            for the explicit (V, L) D-subdivision; ``seed_grid`` (60) for the general tracer.
+            for the explicit (V, L) D-subdivision; ``n_L`` (600), ``d_omega`` (0.025) for the
+            damped (ω, L) scan; ``curve_method="trace"`` forces the general tracer, whose
+            ``seed_grid`` (60) sets the seed grid; ``criticality`` (0): if n > 0, the Hopf normal
+            form at n points per curve gives each curve a ``criticality`` list (slow: ~0.1 s/point).
 
     Returns:
         StabilityChart: ``unstable_count[i, j]`` at ``y_values[i]``, ``x_values[j]``; ``curves`` a
@@ -466,9 +485,14 @@ def stability_chart(model: Model, x, y, params=None, *, method=None, options=Non
         else:
             curves = _trace_curves(pr, xn, yn, (xlo, xhi), (ylo, yhi), options)
             curve_method = "pseudo-arclength continuation of D(i omega; x, y) = 0 from grid seeds"
+    n_crit = int(options.get("criticality", 0))
+    if n_crit > 0 and curves:
+        _add_criticality(model, params, xn, yn, curves, n_crit)
     fixed = pr.report({xn: xs[0], yn: ys[0]})
-    fixed.pop(xn, None)
-    fixed.pop(yn, None)
+    for nm in (xn, yn):
+        fixed.pop(nm, None)
+        if nm in model.aliases:                 # the physical parameter it sets varies too
+            fixed.pop(model.aliases[nm].determines, None)
     return StabilityChart(model.name, xn, xs, yn, ys, counts, fixed,
                           method=("Stépán's root-counting formula (Thm 2.19), vectorised" if method == "counting"
                                   else "pseudospectral roots + Newton polish at every grid point"),
@@ -477,6 +501,41 @@ def stability_chart(model: Model, x, y, params=None, *, method=None, options=Non
                                  "coefficients": "closed form, verified against the model" if kap is not None
                                  else "model.extras['linear_dde'] at every grid point",
                                  "near_boundary": int(np.sum(margin < 1e-9))})
+
+
+def _add_criticality(model, params, xn, yn, curves, n):
+    """``curve["criticality"]``: the DDE Hopf normal form (:mod:`.dde_hopf`) at ``n`` points per
+    curve, assigned to every vertex from the nearest evaluated one ("unknown" where it failed)."""
+    from . import dde_hopf
+
+    for c in curves:
+        m = len(c["x"])
+        idx = np.unique(np.linspace(0, m - 1, min(n, m)).round().astype(int))
+        pts = [{xn: c["x"][i], yn: c["y"][i], "omega_over_alpha": c["omega_over_alpha"][i]} for i in idx]
+        crit = []
+        for pt in pts:
+            try:
+                crit.append(dde_hopf.criticality_along(model, [pt], params)[0])
+            except (AnalysisError, ParameterError):
+                crit.append("unknown")
+        nearest = np.abs(np.arange(m)[:, None] - idx[None, :]).argmin(axis=1)
+        c["criticality"] = [crit[k] for k in nearest]
+
+
+def hopf_normal_form(model: Model, vary: str, near: float, params=None, *, options=None):
+    """The DDE Hopf normal form: delegates to :func:`shimmy_fmu.analysis.dde_hopf.hopf_normal_form`
+    (so that :func:`shimmy_fmu.analysis.hopf_normal_form` dispatches for ``kind == "dde"``)."""
+    from . import dde_hopf
+
+    r = dde_hopf.hopf_normal_form(model, vary, near, params, options=options)
+    # Report in this backend's time unit (per unit T, like every eigenvalue and crossing here);
+    # l1 = Re c1 / omega and the amplitude law do not depend on the time unit.
+    dim = r.extra.get("dimensionless", {})
+    r.extra["per_second"] = {"omega": r.omega, "c1": r.c1, "dlambda": r.dlambda}
+    r.extra["time_unit"] = TIME_UNIT
+    r.omega, r.c1, r.dlambda = float(dim["omega"]), complex(dim["c1"]), complex(dim["dlambda"])
+    r.normalisation = r.normalisation.replace("in the model's time (s)", "per unit of the dimensionless time t/T")
+    return r
 
 
 def _grid_coeffs(pr: _Problem, xn, yn, xs, ys, kap):
@@ -760,6 +819,7 @@ def _trace_one(ev, z0, xr, yr, h0, max_steps):
     for sgn in (1, -1):
         z = z0.copy()
         t = _tangent(ev.J(z) * scale[None, :]) * sgn
+        t0 = t.copy()
         pts = []
         h = h0
         for _ in range(max_steps):
@@ -779,7 +839,7 @@ def _trace_one(ev, z0, xr, yr, h0, max_steps):
             h = min(h * 1.5, h_max)
             if not (xr[0] <= z[0] <= xr[1] and yr[0] <= z[1] <= yr[1]):
                 break
-            if len(pts) > 5 and np.linalg.norm((z - z0) / scale) < 1.5 * h:
+            if len(pts) > 5 and np.linalg.norm((z - z0) / scale) < 1.5 * h and t @ t0 > 0.5:
                 closed = True       # back at the seed: a closed lobe
                 break
         out.append(pts)

@@ -30,9 +30,12 @@ k ≥ 1 are the Chebyshev differentiation matrix, row 0 the domain condition, wi
 integral by Clenshaw–Curtis weights on the same nodes (exact for the interpolant) and point
 delays by barycentric interpolation.  Its eigenvalues converge spectrally to the rightmost
 characteristic roots; each is then Newton-polished on the closed-form D and reported with its
-residual |D(λ)|.  N starts at ≈ ω_max τ/2 + 10 (ω_max the natural-frequency bound below) and is
-doubled until the requested rightmost roots are all *resolved* (the collocation eigenvalue lies
-within 1e-7 (1 + |λ|) of its polished root, and no unresolved eigenvalue lies to their right).
+residual |D(λ)|.  Every root with Re λ >= 0 has |λ| <= ρ (there |e^{λθ}| <= 1, so
+|m2λ² + m1λ + m0| <= B0 + Σ|b_i|); collocation of degree N resolves |λ|τ up to about 2(N − 10),
+and its artefacts sit near |λ|τ ≈ 1.8 N, so only the disc |λ|τ <= 1.4 N − 8 is trusted and N
+starts where that disc holds 1.2 ρ.  N is doubled until the requested rightmost roots are all
+*resolved* (the collocation eigenvalue lies within 1e-7 (1 + |λ|) of its polished root, and no
+unresolved trusted eigenvalue lies to their right).
 
 Root counting (Stépán, Retarded Dynamical Systems, 1989, Thm 2.19)
 -------------------------------------------------------------------
@@ -132,7 +135,8 @@ class LinearDDE:
 
     def kernel_bounds(self) -> tuple[float, float, float]:
         """(B0, B1, Bd): |K(iω)| <= min(B0, B1/ω) for the kernel term, Bd = Σ|b_i|."""
-        return _kernel_bounds(self.kernel[None, :], np.array([self.tau]), np.array([sum(abs(b) for b, _ in self.delays)]))
+        bd = np.array([sum(abs(b) for b, _ in self.delays)])
+        return _kernel_bounds(self.kernel[None, :], np.array([self.tau]), bd)
 
 
 def moments(lam, tau: float, jmax: int) -> np.ndarray:
@@ -271,6 +275,11 @@ def ps_matrix(dde: LinearDDE, N: int) -> np.ndarray:
 
 def newton_polish(dde: LinearDDE, lam0, maxit: int = 40):
     """Newton on D from each λ0; returns (λ, |D(λ)|, converged) arrays."""
+    with np.errstate(all="ignore"):      # far-left starts may overflow e^{−λτ}; they do not converge
+        return _newton(dde, lam0, maxit)
+
+
+def _newton(dde: LinearDDE, lam0, maxit: int):
     lam = np.array(lam0, dtype=complex, ndmin=1)
     conv = np.zeros(lam.shape, dtype=bool)
     for _ in range(maxit):
@@ -284,6 +293,7 @@ def newton_polish(dde: LinearDDE, lam0, maxit: int = 40):
         if np.all(conv):
             break
     res = np.abs(dde.D(lam))
+    conv &= np.isfinite(res)
     return lam, res, conv
 
 
@@ -321,6 +331,11 @@ def spectrum(dde: LinearDDE, n_roots: int = 10, N: int | None = None, N_max: int
         adapt = False
     history = []
     tm = dde.tau_max
+    if not np.any(dde.kernel) and not any(b for b, _ in dde.delays):
+        # no memory term: D is the polynomial m2 λ² + m1 λ + m0
+        r = np.roots([dde.m2, dde.m1, dde.m0] if dde.m2 > 0 else [dde.m1, dde.m0]).astype(complex)
+        r = r[np.lexsort((-r.imag, -r.real))]
+        return Spectrum(r, np.abs(dde.D(r)), 0, r, True, [{"N": 0, "resolved": len(r), "rightmost": complex(r[0])}])
     while True:
         ev = np.linalg.eigvals(ps_matrix(dde, N))
         ev = ev[np.isfinite(ev)]
@@ -338,7 +353,11 @@ def spectrum(dde: LinearDDE, n_roots: int = 10, N: int | None = None, N_max: int
         k = min(n_roots, len(roots))
         thresh = roots[k - 1].real if k else -np.inf
         unresolved_right = bool(np.any(~ok & (cand.real > thresh + 1e-9 * (1 + abs(thresh)))))
-        good = k >= min(n_roots, len(ev)) and not unresolved_right
+        # roots more than 20/τ left of the rightmost one decay e^20 times faster: when fewer than
+        # n_roots lie within that depth, the resolved ones there are the whole relevant spectrum
+        depth = roots[0].real - 20.0 / tm if len(roots) else np.inf
+        shallow = bool(len(roots)) and not np.any(~ok & (cand.real > depth))
+        good = (k >= min(n_roots, len(ev)) or shallow) and not unresolved_right
         history.append({"N": N, "resolved": int(ok.sum()), "rightmost": complex(roots[0]) if len(roots) else None})
         if good or not adapt or 2 * N > N_max:
             return Spectrum(roots[:n_roots], resid[:n_roots], N, ev, bool(good), history)
@@ -487,27 +506,32 @@ def _count_chunk(m2, m1, m0, tau, kernel, db, dt, lo, hi, B0, Bd, M):
     Dv = _Dvec(om, m2, m1, m0, tau, kernel, db, dt)
     R = Dv.real
     sg = np.sign(R)
+    zero_hit = sg == 0
+    sg[zero_hit] = 1.0          # a zero exactly at a sample: counted on the neighbouring interval
     ch = sg[:, :-1] * sg[:, 1:] < 0
-    zero_hit = sg[:, 1:-1] == 0  # exact zeros at samples: treat via neighbours
     counts = (R0 < 0).astype(int)
     margin = np.full(P, np.inf)
     pi, ki = np.nonzero(ch)
     if len(pi):
-        # refine each bracket by a few regula falsi (Illinois) steps on the exact R
+        # refine each bracket by a few regula falsi steps on the exact R (ρ is needed only well
+        # enough to take the sign of S there)
         a = om[pi, ki].copy()
         b = om[pi, ki + 1].copy()
         fa = R[pi, ki].copy()
         fb = R[pi, ki + 1].copy()
         sub = (m2[pi], m1[pi], m0[pi], tau[pi], kernel[pi], db[pi], dt[pi])
         for _ in range(6):
-            c = b - fb * (b - a) / (fb - fa)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                c = b - fb * (b - a) / (fb - fa)
+            c = np.where(np.isfinite(c) & (c > np.minimum(a, b)) & (c < np.maximum(a, b)), c, 0.5 * (a + b))
             fc = _Dvec(c[:, None], *sub)[:, 0].real
             left = np.sign(fc) == np.sign(fa)
             a = np.where(left, c, a)
             fa = np.where(left, fc, fa)
             b = np.where(left, b, c)
             fb = np.where(left, fb, fc)
-        rho = b - fb * (b - a) / (fb - fa)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rho = b - fb * (b - a) / (fb - fa)
         rho = np.where(np.isfinite(rho), rho, 0.5 * (a + b))
         Sr = _Dvec(rho[:, None], *sub)[:, 0].imag
         decreasing = R[pi, ki] > 0
@@ -516,6 +540,5 @@ def _count_chunk(m2, m1, m0, tau, kernel, db, dt, lo, hi, B0, Bd, M):
         np.add.at(counts, pi, contrib)
         scale = np.abs(m0[pi]) + B0[pi] + Bd[pi] + np.abs(m1[pi]) * rho
         np.minimum.at(margin, pi, np.abs(Sr) / np.maximum(scale, 1e-300))
-    if np.any(zero_hit):
-        margin[np.any(zero_hit, axis=1)] = 0.0
+    margin[np.any(zero_hit, axis=1)] = 0.0
     return counts, margin

@@ -68,7 +68,6 @@ so P_tow = v [(m_c/2 + m_w) l (Ω² cos ψ + Ω̇ sin ψ) − F_x cos ψ + F_y s
 from __future__ import annotations
 
 import math
-import sys
 from typing import Any, Callable, Mapping
 
 import casadi as ca
@@ -477,9 +476,14 @@ class HybridSimulator:
             mode, t, x, evlist = pending
             events.extend(evlist)
             fn = self.fns[mode]
-        solver = DormandPrince(fn.rhs, t, x, rtol=o["rtol"], atol=o["atol"], h_max=o["h_max"],
-                               events=self.mode_events(mode, extra_events.get(mode, ())),
-                               event_tol=o["event_tol"], max_steps=o["max_steps"])
+        try:
+            solver = DormandPrince(fn.rhs, t, x, rtol=o["rtol"], atol=o["atol"], h_max=o["h_max"],
+                                   events=self.mode_events(mode, extra_events.get(mode, ())),
+                                   event_tol=o["event_tol"], max_steps=o["max_steps"])
+        except ValueError as exc:
+            raise AnalysisError(f"cannot start model {self.model.name} in mode {mode} at t={t:g}: {exc}; the "
+                                f"equations are singular at this initial state (e.g. sliding with v_P = 0 and "
+                                f"switching off); change the initial state or the mode") from None
         n_steps_total = 0
         while solver.t < t_end:
             if solver.n_steps >= o["max_steps"]:
@@ -631,7 +635,8 @@ def simulate(model: Model | str, params: Mapping[str, float] | None = None, *, i
         options: ``dt_out`` (sample interval, default (t_end − t0)/1000), ``rtol`` (1e-8), ``atol``
             (1e-10), ``mode`` (start mode; default the model's default mode), ``switching`` (True: use
             the rolling/sliding rules if the model has them; False: stay in the start mode),
-            ``slip_tol`` (m/s, default min(1e3·rtol, 1e-4)·v), ``singular_tol`` (1e-2), ``chatter_count`` (20), ``chatter_dt``
+            ``slip_tol`` (m/s, default min(1e3·rtol, 1e-4)·v), ``singular_tol`` (1e-2), ``chatter_count``
+            (20), ``chatter_dt``
             (1e-6 s), ``max_events`` (100000), ``max_steps`` (2e6), ``event_tol`` (1e-12 s),
             ``event_samples`` (True: sample both sides of each event), ``h_max``, ``t0`` (0).
 

@@ -49,11 +49,11 @@ def plot_poincare(result: Any, path: str) -> str:
         sel = roll if roll.size == len(pairs) else np.ones(len(pairs), bool)
         ax1.plot(pairs[sel, 0], pairs[sel, 1], ".", ms=2, color="C0", label="rolling → rolling")
         lo, hi = float(np.nanmin(pairs)), float(np.nanmax(pairs))
-        ax1.plot([lo, hi], [lo, hi], "k-", lw=0.7, label="Ω_{k+1} = Ω_k")
+        ax1.plot([lo, hi], [lo, hi], "k-", lw=0.7, label=r"$\Omega_{k+1} = \Omega_k$")
         if oc is not None and np.isfinite(oc):
-            ax1.axvline(oc, color="C3", lw=0.8, ls="--", label=f"unstable cycle Ω_c = {oc:.3g}")
-    ax1.set_xlabel("Ω_k = ψ̇ at ψ = 0 (rad/s)")
-    ax1.set_ylabel("Ω_{k+1} (rad/s)")
+            ax1.axvline(oc, color="C3", lw=0.8, ls="--", label=rf"unstable cycle $\Omega_c$ = {oc:.3g}")
+    ax1.set_xlabel(r"$\Omega_k = \dot\psi$ at $\psi = 0$ (rad/s)")
+    ax1.set_ylabel(r"$\Omega_{k+1}$ (rad/s)")
     ax1.set_title("1-D Poincaré map (section ψ = 0, ψ̇ > 0)")
     if ax1.get_legend_handles_labels()[0]:
         ax1.legend(fontsize=8, loc="best")
@@ -71,6 +71,9 @@ def plot_poincare(result: Any, path: str) -> str:
             ax2.plot(tt, n_above * rate * np.diff(edges)[0] * np.exp(-rate * (tt - T0)), "C3-",
                      label=f"κ = {rate:.3g}/s (ML), {rate2:.3g}/s (LSQ)")
         ax2.set_yscale("log")
+    if cens.size and np.any(cens):
+        ax2.text(0.5, 0.5 if not done.size else 0.95, f"{int(np.sum(cens))} of {cens.size} runs still outside the "
+                 f"cycle at t_max (censored)", transform=ax2.transAxes, ha="center", va="top", fontsize=9)
     ax2.axvline(T0, color="0.5", lw=0.7, ls=":")
     ax2.set_xlabel("transient lifetime T (s)")
     ax2.set_ylabel("count")

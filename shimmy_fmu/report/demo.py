@@ -86,22 +86,13 @@ def delay_tyre_section(out: Path, say: Callable[[str], None]) -> list[Path]:
     import numpy as np
 
     from shimmy_fmu.analysis import codim2_points
-    from shimmy_fmu.analysis.dde_hopf import criticality_along
 
     model = get_model("delay-tyre")
     files = []
-    chart = stability_chart(model, ("V", 0.02, 1.0, 400), ("L", 0.0, 10.0, 400))
-    n_sub = sub = 0
-    for cur in chart.curves:   # criticality at samples along each Hopf curve, nearest sample per point
-        if cur.get("kind") != "hopf" or not len(cur["x"]):
-            continue
-        idx = np.unique(np.linspace(0, len(cur["x"]) - 1, 25).astype(int))
-        pts = [{"V": cur["x"][i], "L": cur["y"][i], "omega_over_alpha": cur["omega_over_alpha"][i]} for i in idx]
-        crit = np.array(criticality_along(model, pts))
-        nearest = np.abs(np.arange(len(cur["x"]))[:, None] - idx[None, :]).argmin(axis=1)
-        cur["criticality"] = list(crit[nearest])
-        n_sub += int(np.sum(crit == "subcritical"))
-        sub += len(crit)
+    # criticality from the DDE Hopf normal form at 25 points per boundary curve
+    chart = stability_chart(model, ("V", 0.02, 1.0, 400), ("L", 0.0, 10.0, 400), options={"criticality": 25})
+    crit = np.concatenate([np.asarray(c.get("criticality", []), dtype=object) for c in chart.curves])
+    n_sub, sub = int(np.sum(crit == "subcritical")), int(np.sum(crit != "degenerate"))
     files.append(_write_json(out / "delay_tyre_chart.json", chart.to_dict()))
     plot_chart(chart, out / "delay_tyre_chart.png", units=_units(model),
                title="delay-tyre: stability chart and vibration frequencies (Fig. 5)")
@@ -111,7 +102,7 @@ def delay_tyre_section(out: Path, say: Callable[[str], None]) -> list[Path]:
     P = min(pts, key=lambda p: abs(p.values["V"] - 0.1319)) if pts else None
     lobes = len({c.get("lobe") for c in chart.curves})
     say(f"delay-tyre (Sec. 5): {lobes} boundary families in V in [0.02, 1], L in [0, 10] (L = 1 and the lobes "
-        f"V -> 1/(2 j pi)); {n_sub} of {sub} sampled Hopf points subcritical; {len(pts)} double-Hopf points")
+        f"V -> 1/(2 j pi)); {n_sub} of {sub} non-degenerate boundary points subcritical; {len(pts)} double-Hopf points")
     if P is not None:
         say(f"  point P: V = {P.values['V']:.6g}, L = {P.values['L']:.6g}, omega1/alpha = "
             f"{P.extra.get('omega1_over_alpha', float('nan')):.5g}, omega2/alpha = "

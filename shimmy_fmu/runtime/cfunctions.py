@@ -64,6 +64,12 @@ class CFunction:
         self._iw_p = self._iw.ctypes.data
         self._w_p = self._w.ctypes.data
 
+    def raw(self):
+        """(call, input buffers, output buffer): ``call()`` evaluates with whatever the input buffers
+        hold and returns the status (0 = ok).  For hot loops that update single entries in place."""
+        fn, arg, res, iw, w = self._fn, self._arg, self._res, self._iw_p, self._w_p
+        return (lambda: fn(arg, res, iw, w, 0)), self.inputs, self.out
+
     def bind(self, *fixed) -> "Callable[[np.ndarray], np.ndarray]":
         """A callable ``g(x) -> out`` with every input after the first fixed to ``fixed`` (copied now):
         what an integrator calls, without re-copying the inputs and parameters at every evaluation.

@@ -635,16 +635,20 @@ def default_step(a: float, l: float, c: float, I_A: float, v: float) -> float:
     """The default time step [s] of :class:`TowedCaster` runs: min(T, 2π/α)/100 with T = 2a/v and
     α² = 2ac(l² + a²/3)/I_A, i.e. 100 steps per delay and per natural period (RK4 phase error
     ~1e-9 per period; the chord of one step is then about one memory spacing at N = 100).
-    The in-process simulation and the FMUs both use it, so that they take the same steps.
+    The in-process simulation and the FMUs both use it, so that they take the same steps.  At
+    standstill (v = 0) only the natural period limits the step.
 
     Raises:
-        ParameterError: for non-positive a, c, I_A, v or negative l.
+        ParameterError: for non-positive a, c, I_A, negative or non-finite v, or negative l.
     """
-    a, c, I_A, v = (_check_positive(k, x) for k, x in (("a", a), ("c", c), ("I_A", I_A), ("v", v)))
+    a, c, I_A = (_check_positive(k, x) for k, x in (("a", a), ("c", c), ("I_A", I_A)))
     if not (math.isfinite(l) and l >= 0):
         raise _ParameterBase(f"contact memory: 'l' = {l!r} is outside [0, inf); give a non-negative length")
+    if not (math.isfinite(v) and v >= 0):
+        raise _ParameterBase(f"contact memory: 'v' = {v!r} is outside [0, inf); give a non-negative speed")
     alpha = math.sqrt(2 * a * c * (l * l + a * a / 3) / I_A)
-    return min(2 * a / v, 2 * math.pi / alpha) / 100
+    natural = 2 * math.pi / alpha
+    return (min(2 * a / v, natural) if v > 0 else natural) / 100
 
 
 def wheel_centre(xi_A: float, eta_A: float, psi: float, l: float) -> tuple[float, float]:

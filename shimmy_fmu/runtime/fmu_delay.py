@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from .contact_memory import ContactMemory, TowedCaster, wheel_centre
+from .contact_memory import ContactMemory, TowedCaster, default_step, wheel_centre
 from .fmu_engine import EngineError
 
 
@@ -51,14 +51,30 @@ class DelayTowedEngine:
         self.dt_max = 1e-4
 
     def _omega_dot(self):
+        """The declaration's Ω'(ψ, Ω, M_contact, v) from its generated C, written into the function's
+        own buffers (four RK4 stages per sub-step: the call overhead matters)."""
         f = self.funcs[self.spec["modes"][self.mode]["rhs"]]
-        p = self.p.copy()
         iv = self.p_names.index("v")
-        u = np.zeros(len(self.spec["u_names"]))
         iM = self.spec["u_names"].index("M_contact")
+        if hasattr(f, "raw"):
+            call, (xb, ub, pb), out = f.raw()
+            ub[:] = 0.0
+            pb[: len(self.p)] = self.p
+
+            def omega_dot(psi, Omega, M, v):
+                xb[0] = psi
+                xb[1] = Omega
+                ub[iM] = M
+                pb[iv] = v
+                if call():
+                    raise EngineError("the compiled right-hand side reported an evaluation error")
+                return float(out[1])
+            return omega_dot
+        p = self.p.copy()
+        u = np.zeros(len(self.spec["u_names"]))
         x = np.zeros(2)
 
-        def omega_dot(psi, Omega, M, v):
+        def omega_dot(psi, Omega, M, v):   # no-compiler fallback (CasADi serialisation)
             x[0], x[1] = psi, Omega
             u[iM] = M
             p[iv] = v
@@ -75,9 +91,8 @@ class DelayTowedEngine:
         a, l, c, I_A = (_p(self.spec, self.p, k) for k in ("a", "l", "c", "I_A"))
         n = int(round(params.get("n_points", self.spec["extra"]["n_default"])))
         dt = params.get("dt_max")
-        if dt is None or not dt > 0:
-            alpha = math.sqrt(2 * a * c * (l * l + a * a / 3) / I_A)
-            dt = min(2 * a / self.v, 2 * math.pi / alpha) / 400
+        if dt is None or not dt > 0:   # the in-process simulation's rule, one definition for both
+            dt = default_step(a, l, c, I_A, max(self.v, 0.0))
         self.dt_max = float(dt)
         self.t = float(t0)
         self.sim = TowedCaster(a, l, c, self._omega_dot(), n=n, psi=float(init.get("psi", 0.0)),

@@ -64,6 +64,19 @@ def spec() -> dict:
     return _SPEC
 
 
+def library():
+    """The FMU's compiled library (one handle per build and process, kept across re-instantiations:
+    the host may unload pythonfmu's binary and delete the extraction directory between instances)."""
+    import sys
+
+    sp = spec()
+    reg = sys.__dict__.setdefault("_shimmy_fmu_libraries", {})
+    lib = reg.get(sp["build_tag"])
+    if lib is None:
+        lib = reg[sp["build_tag"]] = cfunctions.load_library(os.path.join(_HERE, sp["library"]))
+    return lib
+
+
 def functions() -> dict:
     """The compiled (or, in the no-compiler fallback, deserialised) functions: new wrapper objects per
     call (each FMU instance owns its evaluation buffers), the library loaded once per process."""
@@ -71,14 +84,7 @@ def functions() -> dict:
     sp = spec()
     funcs = {}
     if sp.get("library"):
-        import sys
-
-        # one handle per build and process, kept across re-instantiations (the host may unload
-        # pythonfmu's binary and delete the extraction directory between instances)
-        reg = sys.__dict__.setdefault("_shimmy_fmu_libraries", {})
-        lib = reg.get(sp["build_tag"])
-        if lib is None:
-            lib = reg[sp["build_tag"]] = cfunctions.load_library(os.path.join(_HERE, sp["library"]))
+        lib = library()
         for name, f in sp["functions"].items():
             funcs[name] = cfunctions.CFunction(lib, f["symbol"], f["in"], f["out"])
     else:
@@ -92,6 +98,9 @@ def functions() -> dict:
 
 def make_engine(sp: dict, funcs: dict):
     """The engine for this FMU's kind (ODE models; the delay tyre adds its memory)."""
+    if sp["engine"] == "ode" and sp.get("stepper") == "c":
+        from .fmu_cstep import CStepEngine  # bundled only with stepper="c" builds
+        return CStepEngine(sp, funcs, library())
     if sp["engine"] == "ode":
         return OdeEngine(sp, funcs)
     if sp["engine"] == "rolling-sliding":
@@ -131,6 +140,11 @@ def slave_init(self, **kwargs) -> None:
     self._init_error = None
     self._initialized = False
     self._out_dirty = True
+    self._inputs = [(v["vr"], v["target"][0] == "u", int(v["target"][1]) if v["target"][0] == "u" else v["target"][1],
+                     v["name"]) for v in self._by_role.get("input", [])]
+    self._u_default = [float(x) for x in sp["u_default"]]
+    self._mode_vrs = [v["vr"] for v in self._by_role.get("mode_code", [])]
+    self._mode_codes = dict(sp["mode_codes"])
     self._ports_vr = [v["vr"] for v in self._by_role.get("output", [])]
     self._ports_bool = [v["type"] == "Boolean" for v in self._by_role.get("output", [])]
 
@@ -178,20 +192,19 @@ def _inputs_from_values(self):
 
 
 def _read_inputs(self):
-    sp = spec()
-    u = np.array(sp["u_default"], dtype=float)
+    u = list(self._u_default)
     p_in = {}
     bad = None
-    for v in self._by_role.get("input", []):
-        val = float(self._val[v["vr"]])
-        if not math.isfinite(val) and bad is None:
-            bad = (v["name"], val)
-        kind, where = v["target"]
-        if kind == "u":
-            u[int(where)] = val
-        elif kind == "p":
+    vals = self._val
+    for vr, is_u, where, name in self._inputs:
+        val = float(vals[vr])
+        if val - val != 0.0 and bad is None:   # NaN or inf
+            bad = (name, val)
+        if is_u:
+            u[where] = val
+        else:
             p_in[where] = val
-    return u, p_in, bad
+    return np.array(u, dtype=float), p_in, bad
 
 
 def _configured_engine(self, log_problems: bool):
@@ -325,10 +338,12 @@ def _refresh_outputs(self) -> None:
     u, p_in, bad = _inputs_from_values(self)
     if bad is None:
         vals = eng.outputs(u, p_in)
+        vals = vals.tolist() if hasattr(vals, "tolist") else [float(z) for z in vals]
+        store = self._val
         for vr, val, is_bool in zip(self._ports_vr, vals, self._ports_bool):
-            self._val[vr] = bool(val > 0.5) if is_bool else float(val)
-    for v in self._by_role.get("mode_code", []):
-        self._val[v["vr"]] = int(spec()["mode_codes"][eng.mode])
+            store[vr] = (val > 0.5) if is_bool else val
+    for vr in self._mode_vrs:
+        self._val[vr] = int(self._mode_codes[eng.mode])
     self._out_dirty = self._engine is None
 
 
