@@ -313,4 +313,8 @@ def build() -> Model:
         "kappa > 0 it dominates near onset and the bifurcation is a non-smooth supercritical one (a stable "
         "cycle on the unstable side, amplitude ~ |l - l_cr|; see the creep-tyre model docs)"
         if vals["kappa"] > 0 else None)
+    # Continuation defaults (read by ``shimmy-fmu orbits``): the unstable branch grows into partial
+    # and full sliding within ~1e-4 m of l_cr, where the law's kinks need a small first step and a
+    # finer collocation mesh.
+    b.extras["orbit_options"] = {"start_step": 1e-5, "intervals": 80}
     return b.build()

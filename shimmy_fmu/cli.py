@@ -234,9 +234,13 @@ def cmd_orbits(args) -> int:
     model = _model(args.model)
     start = _number(args.start, "--from")
     stop = _number(args.stop, "--to") if args.stop is not None else None
-    opts: dict[str, Any] = {}
+    opts: dict[str, Any] = dict(model.extras.get("orbit_options", {}))  # the model's own defaults
     if "friction_use" in model.mode().aux:  # mark where rolling needs more than static friction (cond. 4)
         opts["aux_limits"] = {"friction_use": 1.0}
+    if args.intervals:
+        opts["intervals"] = args.intervals
+    if args.max_points:
+        opts["max_points"] = args.max_points
     br = continue_orbits(model, args.vary, start, stop, _assignments(args.p, "parameter"), options=opts)
     if out.suffix.lower() == ".json":
         out.write_text(json.dumps(jsonable(br.to_dict()), indent=2))
@@ -257,14 +261,16 @@ def cmd_poincare(args) -> int:
     opts: dict[str, Any] = {}
     if args.n_initial:
         opts["n_initial"] = args.n_initial
-    opts["progress_file"] = str(out.with_suffix(".progress.jsonl"))
+    opts["out"] = str(out.with_suffix(".runs.jsonl"))      # one line per trajectory, as they finish
+    opts["progress"] = True
     r = poincare_study(model, _assignments(args.p, "parameter"), options=opts)
     if out.suffix.lower() == ".json":
         out.write_text(json.dumps(jsonable(r.to_dict()), indent=2))
     else:
         from shimmy_fmu.report.chaos_plots import plot_poincare
         plot_poincare(r, out)
-    _emit(args, {"out": str(out), "progress": opts["progress_file"]}, f"wrote {out}")
+    _emit(args, {"out": str(out), "runs": opts["out"], "status": getattr(r, "status", "ok")},
+          f"wrote {out} (runs in {opts['out']}); {getattr(r, 'status', 'ok')}")
     return 0
 
 
@@ -289,7 +295,7 @@ def cmd_report(args) -> int:
 
 def cmd_demo(args) -> int:
     from shimmy_fmu.report.demo import run_demo
-    files = run_demo(Path(args.out))
+    files = run_demo(Path(args.out), quick=args.quick)
     _emit(args, {"out": args.out, "files": [str(f) for f in files]},
           "demo wrote:\n" + "\n".join(f"  {f}" for f in files))
     return 0
@@ -358,6 +364,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--vary", required=True, metavar="NAME")
     p.add_argument("--from", dest="start", required=True, metavar="VALUE")
     p.add_argument("--to", dest="stop", default=None, metavar="VALUE")
+    p.add_argument("--intervals", type=int, default=None, help="collocation mesh intervals")
+    p.add_argument("--max-points", type=int, default=None, help="largest number of orbits on the branch")
     p.add_argument("--out", required=True, metavar="FILE.json|FILE.png")
     p.set_defaults(func=cmd_orbits)
 
@@ -382,6 +390,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("demo", help="the main job: charts, Hopf results and a summary into --out")
     p.add_argument("--out", default="out", metavar="DIR")
+    p.add_argument("--quick", action="store_true", help="coarse grids (a fast check of the pipeline)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_demo)
     return ap

@@ -116,10 +116,14 @@ def test_console_script_exit_status(tmp_path):
 
 
 def test_demo_writes_outputs(capsys, tmp_path):
-    code, out, _ = run(capsys, "demo", "--out", str(tmp_path))
+    code, out, _ = run(capsys, "demo", "--quick", "--out", str(tmp_path))
     assert code == 0
-    for name in ("rigid_wheel_chart.png", "rigid_wheel_chart.json", "rigid_wheel_hopf.json", "summary.txt"):
+    for name in ("rigid_wheel_chart.png", "rigid_wheel_chart.json", "rigid_wheel_hopf.json", "summary.txt",
+                 "creep_tyre_chart.png", "creep_tyre_hopf.json", "delay_tyre_chart.png", "delay_tyre_codim2.json"):
         assert (tmp_path / name).exists(), name
     hopf = json.loads((tmp_path / "rigid_wheel_hopf.json").read_text())["hopf"]
     assert hopf["value"] == pytest.approx(L_CR, rel=1e-10) and hopf["criticality"] == "subcritical"
     assert "subcritical" in (tmp_path / "summary.txt").read_text()
+    # the paper's double-Hopf point P (V = 0.1319, Sec. 5) is among the listed points
+    pts = json.loads((tmp_path / "delay_tyre_codim2.json").read_text())["points"]
+    assert any(abs(p["V"] - 0.1319) < 5e-4 for p in pts)

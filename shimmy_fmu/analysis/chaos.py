@@ -52,6 +52,13 @@ At l = 0.156, μ_s = 0.8, starting just outside the cycle (Ω₀ ∈ [6.35, 7.3]
 * >= 2.05 (up to 4): one slide, re-entry *inside* the cycle, straight rolling; the lifetime is a
   smooth, decreasing function of Ω₀ (2.1–16 s at ratio 2.35), not an exponential distribution.
 
+Other caster lengths (μ_s = 0.8, one or two starts each, 60–80 s): at l = 0.158 every ratio 1.8–2.2
+ends in straight rolling after one slide; at l = 0.153 (Ω_c = 4.44 rad/s) the stick–slip motions
+persist to larger ratios: fast periodic stick–slip at 1.8, a period-2-switch stick–slip (3.7 s)
+at 2.0, period-4-switch orbits (period doubling) at 2.2 and 2.3 (one start at 2.2 irregular
+within 80 s), period-2-switch orbits of ≈ 9.6 s at 2.35–2.5, ≈ 20 s at 2.7; no start reached
+straight rolling within 80 s.
+
 So the paper's transient chaos at μ_s ≈ 2 μ_d was **not** reproduced with these parameters: the
 sliding phase is so dissipative that the re-entry point depends smoothly (and contractingly) on
 where rolling was left, and the stick–slip orbit meets the unstable cycle between ratios 2.02 and
@@ -383,7 +390,7 @@ def classify(crossings: Sequence[tuple[float, str, float]], captured: bool, t_en
     the crossings of the last ``window`` seconds repeat, Ω_{k+q} = Ω_k to ``period_tol`` relative
     (to max |Ω|) for some q <= ``max_period`` → "periodic" (period q crossings); the intervals
     between the last mode switches repeat with some period q_e <= 8 switches to ``period_tol``
-    relative, over at least two periods → "periodic" (stick–slip, period q_e switches); otherwise
+    relative (the last two periods agree) → "periodic" (stick–slip, period q_e switches); otherwise
     → "irregular".  The evidence (recurrence errors, values) is returned with the verdict.
     """
     if captured:
@@ -404,9 +411,9 @@ def classify(crossings: Sequence[tuple[float, str, float]], captured: bool, t_en
     if ts.size >= 6:
         d = np.diff(ts)
         for q in range(1, 9):
-            if d.size < 2 * q + q:
+            if d.size < 2 * q:
                 break
-            tail = d[-3 * q:]
+            tail = d[-2 * q:]  # the last two periods must agree
             dev = float(np.max(np.abs(tail[q:] - tail[:-q]))) / max(float(np.max(tail)), 1e-300)
             if dev < period_tol:
                 return {"behaviour": "periodic", "period_switches": q, "deviation": dev,

@@ -279,7 +279,8 @@ def locate_hopf(model: Model, vary: str, near: float, params=None, omega_guess: 
         near: starting value of ``vary``.
         params: the other parameters.
         omega_guess: dimensionless starting frequency; default: the imaginary parts of the
-            rightmost roots at ``near`` are tried, nearest the imaginary axis first.
+            rightmost roots at ``near`` are tried, nearest the imaginary axis first, then the local
+            minima of |D(iω)| at ``near``.
         options: ``tol`` (1e-13, relative Newton step).
 
     Returns:
@@ -292,22 +293,36 @@ def locate_hopf(model: Model, vary: str, near: float, params=None, omega_guess: 
     options = dict(options or {})
     pr = _Problem(model, params, (vary,))
     tol = float(options.get("tol", 1e-13))
+    def newton_from(guesses):
+        best = None
+        for g in guesses:
+            try:
+                w, mu = _newton_hopf(pr, vary, near, g, tol=tol)
+            except (AnalysisError, ParameterError):
+                continue
+            if w > 0 and (best is None or abs(mu - near) < abs(best[1] - near)):
+                best = (w, mu)
+        return best
+
     if omega_guess is not None:
         guesses = [float(omega_guess)]
+        best = newton_from(guesses)
     else:
-        sp = dl.spectrum(pr.dde({vary: near})[0], n_roots=8)
+        dde0, raw = pr.dde({vary: near})
+        sp = dl.spectrum(dde0, n_roots=8)
         up = [z for z in sp.roots if z.imag > 1e-9]
         guesses = [z.imag for z in sorted(up, key=lambda z: abs(z.real))][:5]
-        if not guesses:
-            raise AnalysisError(f"no oscillatory root at {vary} = {near:g}; no Hopf point to locate nearby")
-    best = None
-    for g in guesses:
-        try:
-            w, mu = _newton_hopf(pr, vary, near, g, tol=tol)
-        except (AnalysisError, ParameterError):
-            continue
-        if w > 0 and (best is None or abs(mu - near) < abs(best[1] - near)):
-            best = (w, mu)
+        best = newton_from(guesses)
+        if best is None:
+            # second set of starts: the local minima of |D(i omega)| at mu = near (each nearby
+            # boundary shows as one), omega/alpha in [0.02, 4], smallest |D| first
+            ws = np.geomspace(0.02, 4.0, 400) / _freq_factor(raw)
+            mag = np.abs(dde0.D(1j * ws))
+            idx = [i for i in range(len(ws)) if (i == 0 or mag[i] <= mag[i - 1]) and
+                   (i == len(ws) - 1 or mag[i] <= mag[i + 1])]
+            more = [float(ws[i]) for i in sorted(idx, key=lambda i: mag[i])[:12]]
+            guesses += more
+            best = newton_from(more)
     if best is None:
         raise AnalysisError(f"no Hopf point of '{vary}' found near {near:g} for model {model.name} (Newton on "
                             f"D(i omega) = 0 failed from omega = {', '.join(f'{g:.4g}' for g in guesses)}); "

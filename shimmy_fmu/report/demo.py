@@ -35,12 +35,13 @@ def _write_json(path: Path, data) -> Path:
     return path
 
 
-def rigid_wheel_section(out: Path, say: Callable[[str], None]) -> list[Path]:
+def rigid_wheel_section(out: Path, say: Callable[[str], None], quick: bool = False) -> list[Path]:
     """Figure 2 (rigid wheel): chart over (v, l) with damping, and the undamped Hopf point."""
     model = get_model("rigid-wheel")
     files = []
     damped = {"d_psi": 0.1}
-    chart = stability_chart(model, ("v", 0.1, 10.0, 120), ("l", 0.01, 0.3, 120), damped)
+    n = 30 if quick else 120
+    chart = stability_chart(model, ("v", 0.1, 10.0, n), ("l", 0.01, 0.3, n), damped)
     files.append(_write_json(out / "rigid_wheel_chart.json", chart.to_dict()))
     plot_chart(chart, out / "rigid_wheel_chart.png", units=_units(model),
                title="rigid-wheel: straight rolling, torsional damping d_psi = 0.1 N m s/rad (Fig. 2)")
@@ -60,7 +61,7 @@ def rigid_wheel_section(out: Path, say: Callable[[str], None]) -> list[Path]:
     return files
 
 
-def creep_tyre_section(out: Path, say: Callable[[str], None]) -> list[Path]:
+def creep_tyre_section(out: Path, say: Callable[[str], None], quick: bool = False) -> list[Path]:
     """Sec. 4 (creep tyre): l_cr = a + sigma (Eq. 10) without damping; speed-dependent boundary
     with contact damping (chart over v, l)."""
     model = get_model("creep-tyre")
@@ -68,7 +69,8 @@ def creep_tyre_section(out: Path, say: Callable[[str], None]) -> list[Path]:
     l_cr = vals["a"] + vals["sigma"]
     hopf = hopf_normal_form(model, "l", l_cr)
     damped = {"kappa": 200.0}
-    chart = stability_chart(model, ("v", 0.1, 15.0, 120), ("l", 0.05, 0.3, 120), damped)
+    n = 30 if quick else 120
+    chart = stability_chart(model, ("v", 0.1, 15.0, n), ("l", 0.05, 0.3, n), damped)
     files = [_write_json(out / "creep_tyre_chart.json", chart.to_dict())]
     plot_chart(chart, out / "creep_tyre_chart.png", units=_units(model),
                title="creep-tyre: straight rolling with contact damping kappa = 200 N s/m2 (Sec. 4, Fig. 2)")
@@ -79,7 +81,7 @@ def creep_tyre_section(out: Path, say: Callable[[str], None]) -> list[Path]:
     return files
 
 
-def delay_tyre_section(out: Path, say: Callable[[str], None]) -> list[Path]:
+def delay_tyre_section(out: Path, say: Callable[[str], None], quick: bool = False) -> list[Path]:
     """Sec. 5 (memory tyre): Figure 5's chart in (V, L) with every lobe in the window, the frequency
     along the boundaries and the criticality of the Hopf bifurcations; the double-Hopf points
     (the paper's P among them); Figure 6's charts with tread damping."""
@@ -90,7 +92,8 @@ def delay_tyre_section(out: Path, say: Callable[[str], None]) -> list[Path]:
     model = get_model("delay-tyre")
     files = []
     # criticality from the DDE Hopf normal form at 25 points per boundary curve
-    chart = stability_chart(model, ("V", 0.02, 1.0, 400), ("L", 0.0, 10.0, 400), options={"criticality": 25})
+    n = 80 if quick else 400
+    chart = stability_chart(model, ("V", 0.02, 1.0, n), ("L", 0.0, 10.0, n), options={"criticality": 4 if quick else 25})
     crit = np.concatenate([np.asarray(c.get("criticality", []), dtype=object) for c in chart.curves])
     n_sub, sub = int(np.sum(crit == "subcritical")), int(np.sum(crit != "degenerate"))
     files.append(_write_json(out / "delay_tyre_chart.json", chart.to_dict()))
@@ -108,8 +111,8 @@ def delay_tyre_section(out: Path, say: Callable[[str], None]) -> list[Path]:
             f"{P.extra.get('omega1_over_alpha', float('nan')):.5g}, omega2/alpha = "
             f"{P.extra.get('omega2_over_alpha', float('nan')):.5g} (paper: V = 0.1319, one frequency somewhat "
             f"above alpha, one near alpha/2)")
-    for kappa in (0.005, 0.01, 0.02, 0.05):
-        ch = stability_chart(model, ("V", 0.02, 1.0, 200), ("L", 0.0, 10.0, 200), {"kappa": kappa})
+    for kappa in (0.02,) if quick else (0.005, 0.01, 0.02, 0.05):
+        ch = stability_chart(model, ("V", 0.02, 1.0, n // 2), ("L", 0.0, 10.0, n // 2), {"kappa": kappa})
         name = f"delay_tyre_chart_kappa{kappa:g}"
         files.append(_write_json(out / f"{name}.json", ch.to_dict()))
         plot_chart(ch, out / f"{name}.png", units=_units(model),
@@ -121,15 +124,16 @@ def delay_tyre_section(out: Path, say: Callable[[str], None]) -> list[Path]:
 
 
 #: (model name, section function); a section runs only if its model is registered
-SECTIONS: list[tuple[str, Callable[[Path, Callable[[str], None]], list[Path]]]] = [
+SECTIONS: list[tuple[str, Callable[..., list[Path]]]] = [
     ("rigid-wheel", rigid_wheel_section),
     ("creep-tyre", creep_tyre_section),
     ("delay-tyre", delay_tyre_section),
 ]
 
 
-def run_demo(out: Path) -> list[Path]:
-    """Run every section into ``out`` and write ``summary.txt``; return the files written."""
+def run_demo(out: Path, quick: bool = False) -> list[Path]:
+    """Run every section into ``out`` and write ``summary.txt``; return the files written.
+    ``quick`` uses coarse grids (for tests); the results are then less resolved, not different."""
     from shimmy_fmu.equations import model_names
     out.mkdir(parents=True, exist_ok=True)
     lines: list[str] = ["shimmy-fmu demo (Stépán 1998, Delay, nonlinear oscillations and shimmying wheels)", ""]
@@ -142,6 +146,6 @@ def run_demo(out: Path) -> list[Path]:
     files: list[Path] = []
     for name, section in SECTIONS:
         if name in model_names():
-            files += section(out, say)
+            files += section(out, say, quick)
     say("")
     return files + [summary]
