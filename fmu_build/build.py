@@ -11,7 +11,7 @@ Pipeline (every step reads the one declaration; nothing is kept by hand):
    evaluation does, ``-Wl,-Bsymbolic`` so two FMUs' libraries never bind to each other's symbols.
    Without a compiler the functions are stored serialised by CasADi and the FMU needs casadi at
    run time (documented in the FMU and said in the build result's notes);
-3. copy the runtime (:mod:`shimmy_fmu.runtime`: integrator, engine, slave, memory) into a package
+3. copy the runtime (:mod:`shimmy_fmu.runtime`: integrator, engine, contact rules, slave, memory) into a package
    with a **unique name per build** (``shimmy_rt_<tag>``), rewriting its imports, and write the
    specification ``spec.json`` (variables, value references, units, bounds, descriptions, start
    values, model structure, modes, events) next to it;
@@ -50,7 +50,9 @@ if not _RUNTIME.is_dir():  # installed (non-editable) layout
     _RUNTIME = Path(_rt.__file__).resolve().parent
 
 # runtime modules bundled into every FMU; the delay tyre adds its memory modules
-_RUNTIME_FILES = ["cfunctions.py", "fmu_contact.py", "fmu_engine.py", "fmu_slave.py", "integrator.py"]
+# (fmu_contact.py imports hybrid_rules.py: the rolling/sliding rules shared with the in-process simulation)
+_RUNTIME_FILES = ["cfunctions.py", "fmu_contact.py", "fmu_engine.py", "fmu_slave.py", "hybrid_rules.py",
+                  "integrator.py"]
 _DELAY_FILES = ["contact_memory.py", "fmu_delay.py"]
 
 

@@ -45,12 +45,11 @@ import casadi as ca
 
 from shimmy_fmu.equations import Model
 from shimmy_fmu.errors import ParameterError
+# contact-rule tolerances: one source with shimmy_fmu.analysis.simulate, in the numpy-only rules module
+# the FMU bundles (fmu_build does not import the analysis layer; tests/test_fmu_suite.py checks them)
+from shimmy_fmu.runtime.hybrid_rules import CONTACT_DEFAULTS
 
 KINDS = ("towed-wheel", "tyre", "generic")
-
-# contact-rule tolerances: the defaults of shimmy_fmu.analysis.simulate (fmu_build does not import
-# the analysis layer; tests/test_fmu_build.py checks that the two agree)
-CONTACT_DEFAULTS = {"slip_tol": None, "singular_tol": 1e-2, "chatter_count": 20, "chatter_dt": 1e-6}
 
 
 @dataclass
@@ -188,7 +187,7 @@ def _rigid_wheel_towed(model: Model) -> PortDefinition:
         PortInput("y_v", "m", model.inputs["y_v"].description, model.inputs["y_v"].start, ("u", 0)),
         PortInput("y_v_dot", "m/s", model.inputs["y_v_dot"].description, model.inputs["y_v_dot"].start, ("u", 1)),
     ]
-    # the contact rules are those of the in-process hybrid simulation (runtime/fmu_contact.py);
+    # the contact rules are those of the in-process hybrid simulation (runtime/hybrid_rules.py);
     # they need the slip velocity and its Jacobian in sliding
     xs = model.x_sym("sliding")
     vp = ca.vertcat(slide.aux["v_Px"], slide.aux["v_Py"])

@@ -33,3 +33,20 @@ def test_rigid_wheel_hopf_example():
 def test_stability_chart_example(tmp_path):
     r = load("stability_chart").main(quick=True, out=tmp_path)
     assert Path(r["png"]).exists() and 0 < r["stable_fraction"] < 1
+
+
+def test_fmu_towed_wheel_example(tmp_path):
+    """The towed-wheel FMU reproduces the in-process simulation to 1e-9 (same integrator code and
+    tolerances; see tests/test_fmu_suite.py) and the unstable straight rolling (l < l_cr, Eq. 3)
+    grows from ψ_0 = 0.01."""
+    r = load("fmu_towed_wheel").main(quick=True, out=tmp_path)
+    assert r["max_diff"] < 1e-9
+
+
+def test_fmu_tyre_example(tmp_path):
+    """Tyre FMU + vehicle FMU through the harness approach the monolithic towed wheel with the
+    first-order error of Gauss–Seidel coupling: halving the step halves the error (order 1 ± 0.2),
+    and at 2e-4 s the error is below 1 % of the initial angle 0.05 rad."""
+    r = load("fmu_tyre").main(quick=True, out=tmp_path)
+    assert abs(r["order"] - 1.0) < 0.2
+    assert r["errors"][2e-4] < 5e-4

@@ -65,6 +65,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from shimmy_fmu.equations.spectral import chebyshev
+
 from shimmy_fmu.errors import AnalysisError, ParameterError
 
 
@@ -185,33 +187,13 @@ def _kernel_bounds(kernel: np.ndarray, tau: np.ndarray, bd: np.ndarray):
 
 def _cheb(N: int):
     """Chebyshev extremal nodes x_k = cos(kπ/N) and the differentiation matrix (Trefethen)."""
-    x = np.cos(np.pi * np.arange(N + 1) / N)
-    c = np.ones(N + 1)
-    c[0] = c[-1] = 2.0
-    c *= (-1.0) ** np.arange(N + 1)
-    X = x[:, None] - x[None, :]
-    Dm = np.outer(c, 1.0 / c) / (X + np.eye(N + 1))
-    Dm -= np.diag(Dm.sum(axis=1))
+    x, Dm, _ = chebyshev(N)
     return x, Dm
 
 
 def _clencurt(N: int) -> np.ndarray:
     """Clenshaw–Curtis weights for the nodes cos(kπ/N) on [−1, 1] (Trefethen, Spectral Methods)."""
-    theta = np.pi * np.arange(N + 1) / N
-    w = np.zeros(N + 1)
-    v = np.ones(N - 1)
-    ii = np.arange(1, N)
-    if N % 2 == 0:
-        w[0] = w[N] = 1.0 / (N * N - 1)
-        for k in range(1, N // 2):
-            v -= 2 * np.cos(2 * k * theta[ii]) / (4 * k * k - 1)
-        v -= np.cos(N * theta[ii]) / (N * N - 1)
-    else:
-        w[0] = w[N] = 1.0 / (N * N)
-        for k in range(1, (N - 1) // 2 + 1):
-            v -= 2 * np.cos(2 * k * theta[ii]) / (4 * k * k - 1)
-    w[ii] = 2 * v / N
-    return w
+    return chebyshev(N)[2]
 
 
 def _bary_row(x: np.ndarray, xi: float) -> np.ndarray:

@@ -75,7 +75,10 @@ import numpy as np
 
 from shimmy_fmu.equations import Model, get_model
 from shimmy_fmu.errors import AnalysisError, ParameterError
-from shimmy_fmu.runtime.integrator import DormandPrince, Event, IntegrationError, locate_root
+from shimmy_fmu.runtime.hybrid_rules import (CONTACT_DEFAULTS, SlidingContact, can_roll, default_slip_tol,
+                                             is_chattering, singular_event, slip_event, state_by_name,
+                                             stick_event)
+from shimmy_fmu.runtime.integrator import DormandPrince, Event, IntegrationError
 
 from .results import SimulationResult
 
@@ -217,7 +220,10 @@ def is_rolling_sliding(model: Model) -> bool:
 
 _OPTION_DEFAULTS: dict[str, Any] = {
     "dt_out": None, "rtol": 1e-8, "atol": 1e-10, "mode": None, "switching": True, "max_steps": 2_000_000,
-    "slip_tol": None, "singular_tol": 1e-2, "chatter_count": 20, "chatter_dt": 1e-6, "max_events": 100_000,
+    # the contact-rule tolerances: one source with the FMU (runtime/hybrid_rules.py)
+    "slip_tol": CONTACT_DEFAULTS["slip_tol"], "singular_tol": CONTACT_DEFAULTS["singular_tol"],
+    "chatter_count": CONTACT_DEFAULTS["chatter_count"], "chatter_dt": CONTACT_DEFAULTS["chatter_dt"],
+    "max_events": 100_000,
     "event_tol": 1e-12, "event_samples": True, "h_max": math.inf, "t0": 0.0,
 }
 
@@ -279,11 +285,18 @@ class HybridSimulator:
         if self.opts.get("slip_tol") is None:
             # the loose integration chatters in a band ~ a few rtol·|v_P scale| around v_P = 0
             # capped at 1e-4·v: a larger threshold takes near misses of v_P = 0 for sticks
-            self.opts["slip_tol"] = min(1e3 * self.opts["rtol"], 1e-4) * max(float(self.values.get("v", 1.0)), 1e-3)
+            self.opts["slip_tol"] = default_slip_tol(self.opts["rtol"], float(self.values.get("v", 1.0)))
         elif not (isinstance(self.opts["slip_tol"], (int, float)) and self.opts["slip_tol"] > 0):
             raise ParameterError(f"simulate option 'slip_tol' = {self.opts['slip_tol']!r} must be a number > 0")
         wanted = list(model.modes) if self.hybrid else [self.opts["mode"] or model.default_mode]
         self.fns = {m: _ModeFns(model, m, p, u_of_t) for m in wanted}
+        self.contact: SlidingContact | None = None
+        if self.hybrid:
+            fs, fr = self.fns["sliding"], self.fns["rolling"]
+            self.contact = SlidingContact(
+                fs.rhs, fs.vP, fs.JvP, lambda t, x: fs.switching("slip_speed", t, x), self._velocity_slots(),
+                self.sliding_to_rolling_state, lambda t, x: fr.switching("cos_psi", t, x),
+                lambda t, x: fr.switching("stick_margin", t, x))
         if self.hybrid and self.values.get("mu_d", 0.0) > self.values.get("mu_s", math.inf):
             raise ParameterError(f"mu_d = {self.values['mu_d']:g} > mu_s = {self.values['mu_s']:g} (model "
                                  f"{model.name}): dynamic friction above static friction makes the "
@@ -295,20 +308,18 @@ class HybridSimulator:
         fn = self.fns[mode]
         evs: list[Event] = []
         if self.hybrid and mode == "rolling":
-            evs.append(Event("stick_margin", lambda t, x: fn.switching("stick_margin", t, x), -1, True))
+            evs.append(stick_event(lambda t, x: fn.switching("stick_margin", t, x)))
         if self.hybrid or (is_rolling_sliding(self.model) and mode == "rolling"):
             if mode == "rolling":
-                tol = self.opts["singular_tol"]
-                evs.append(Event("cos_psi", lambda t, x: abs(fn.switching("cos_psi", t, x)) - tol, -1, True))
+                evs.append(singular_event(lambda t, x: fn.switching("cos_psi", t, x), self.opts["singular_tol"]))
         if self.hybrid and mode == "sliding":
-            tol = self.opts["slip_tol"]
-            evs.append(Event("slip_speed", lambda t, x: fn.switching("slip_speed", t, x) - tol, -1, True))
+            evs.append(slip_event(lambda t, x: fn.switching("slip_speed", t, x), self.opts["slip_tol"]))
         if not self.hybrid and not is_rolling_sliding(self.model):
             for k in fn.switch_names:
                 evs.append(Event(k, lambda t, x, k=k: fn.switching(k, t, x), 0, True))
         return tuple(evs) + tuple(extra)
 
-    # -- the contact transitions -------------------------------------------------------------------
+    # -- the contact transitions (the rules: shimmy_fmu.runtime.hybrid_rules, shared with the FMU) -------
     def _velocity_slots(self) -> tuple[int, int]:
         s = self.fns["sliding"].states
         return s.index("p_dot"), s.index("phi_dot")
@@ -316,121 +327,32 @@ class HybridSimulator:
     def rolling_to_sliding_state(self, t: float, xr: np.ndarray) -> np.ndarray:
         """Sliding state continuous with the rolling state ``xr`` (velocities from the rolling aux)."""
         fr, fs = self.fns["rolling"], self.fns["sliding"]
-        aux = dict(zip(fr.aux_names, fr.aux(t, xr)))
-        byname = dict(zip(fr.states, xr))
-        return np.array([byname[n] if n in byname else aux[n] for n in fs.states], dtype=float)
+        return state_by_name(fs.states, fr.states, xr, fr.aux_names, fr.aux(t, xr))
 
     def sliding_to_rolling_state(self, xs: np.ndarray) -> np.ndarray:
-        fr, fs = self.fns["rolling"], self.fns["sliding"]
-        byname = dict(zip(fs.states, xs))
-        return np.array([byname[n] for n in fr.states], dtype=float)
+        return state_by_name(self.fns["rolling"].states, self.fns["sliding"].states, xs)
 
     def project_no_slip(self, t: float, xs: np.ndarray) -> np.ndarray:
-        """Correct ṗ, φ̇ of a sliding state so that v_P = 0 (v_P is affine in them)."""
-        fs = self.fns["sliding"]
-        i, j = self._velocity_slots()
-        J = fs.JvP(t, xs)[:, [i, j]]
-        x = xs.copy()
-        x[[i, j]] -= np.linalg.solve(J, fs.vP(t, xs))
-        return x
+        """Correct ṗ, φ̇ of a sliding state so that v_P = 0 (see :meth:`SlidingContact.project_no_slip`)."""
+        return self.contact.project_no_slip(t, xs)
 
     def rhs_with_slip_direction(self, t: float, x: np.ndarray, e) -> np.ndarray:
-        """Sliding right-hand side at ``x`` with the friction direction forced to −e.
-
-        ṗ, φ̇ are shifted so that v_P = ε e (ε = 1e-9 m/s; v_P is affine in them), which only changes
-        the direction of v_P/|v_P| if v_P(x) ≈ 0.
-        """
-        fs = self.fns["sliding"]
-        i, j = self._velocity_slots()
-        J2 = fs.JvP(t, x)[:, [i, j]]
-        xe = x.copy()
-        xe[[i, j]] += np.linalg.solve(J2, 1e-9 * np.asarray(e, dtype=float) - fs.vP(t, x))
-        return fs.rhs(t, xe)
+        """Sliding right-hand side with the friction direction forced to −e
+        (see :meth:`SlidingContact.rhs_with_slip_direction`)."""
+        return self.contact.rhs_with_slip_direction(t, x, e)
 
     def slip_start(self, t: float, xs: np.ndarray) -> tuple[float, np.ndarray, dict] | None:
         """Start sliding from a state with v_P = 0: the consistent friction direction and one Heun step.
 
         Returns:
             ``(t_start, x_start, info)`` or None if the friction μ_d N can hold the contact (no slip
-            develops).  ``info`` has the slip direction ``e``, the slip acceleration ``s`` and the step ``tau``.
+            develops); see :meth:`SlidingContact.slip_start`.
         """
-        fs = self.fns["sliding"]
-        xs = self.project_no_slip(t, xs)
-        J = fs.JvP(t, xs)
-
-        def acc(e):
-            return J @ self.rhs_with_slip_direction(t, xs, e)
-
-        ap, am, a2 = acc((1.0, 0.0)), acc((-1.0, 0.0)), acc((0.0, 1.0))
-        a0 = 0.5 * (ap + am)
-        B = np.column_stack([0.5 * (ap - am), a2 - a0])
-        I2 = np.eye(2)
-
-        def g(s):
-            return float(np.linalg.norm(np.linalg.solve(I2 - B / s, a0)) - s)
-
-        s_hi = float(np.linalg.norm(a0) + np.linalg.norm(B, 2)) * 1.01 + 1e-300
-        s_lo = s_hi * 1e-12
-        g_lo, g_hi = g(s_lo), g(s_hi)
-        if not (g_lo > 0 > g_hi):
-            return None
-        s, _, _ = locate_root(g, s_hi, s_lo, g_hi, g_lo, tol=1e-13 * s_hi)
-        a = np.linalg.solve(I2 - B / s, a0)
-        e = a / np.linalg.norm(a)
-        fe = self.rhs_with_slip_direction(t, xs, e)
-        tau = min(4 * self.opts["slip_tol"] / s, 1e-4)
-        x1 = xs + tau * fe
-        f1 = fs.rhs(t + tau, x1)  # slip ≈ s·tau > 0 here: the friction direction is defined
-        return t + tau, xs + 0.5 * tau * (fe + f1), {"e": e.tolist(), "s": s, "tau": tau}
-
-    def _refine_slip(self, tA: float, xA: np.ndarray) -> tuple[float, np.ndarray]:
-        """Follow the slip from ``slip_tol`` down to ``slip_tol``/1000 at tight tolerances (rtol 1e-12).
-
-        The loose-tolerance integration cannot approach v_P = 0 closer than a chattering band of a few
-        ``rtol·|velocity|`` (the friction direction flips within accepted steps); over the last
-        ~slip_tol/|a_P| seconds a tight sub-integration can.  Falls back to ``(tA, xA)`` if it fails.
-        """
-        fs = self.fns["sliding"]
-        lim = 1e-3 * self.opts["slip_tol"]
-        a = fs.JvP(tA, xA) @ fs.rhs(tA, xA)
-        horizon = 20 * self.opts["slip_tol"] / max(float(np.linalg.norm(a)), 1e-300)
-        try:
-            sub = DormandPrince(fs.rhs, tA, xA, rtol=1e-12, atol=1e-14, max_steps=5000,
-                                events=[Event("slip", lambda t, x: fs.switching("slip_speed", t, x) - lim, -1)])
-            hits = sub.advance_to(tA + horizon, max_steps=5000)
-        except IntegrationError:
-            return tA, xA
-        if hits and hits[-1].terminal:
-            return hits[-1].t, hits[-1].x
-        return tA, xA
+        return self.contact.slip_start(t, xs, self.opts["slip_tol"])
 
     def slip_zero(self, tA: float, xA: np.ndarray) -> tuple[float, np.ndarray]:
-        """From the slip-threshold event, extrapolate to the zero (minimum) of |v_P|.
-
-        Two Newton corrections of t on v_P·a_P = 0, each followed by a Heun step whose friction
-        direction is held at its value at the event (it does not turn before the zero).
-        """
-        fs = self.fns["sliding"]
-        tA, xA = self._refine_slip(tA, xA)
-        v = fs.vP(tA, xA)
-        e = v / max(float(np.linalg.norm(v)), 1e-300)
-        fA = fs.rhs(tA, xA)
-        t, x, f = tA, xA, fA
-        for _ in range(2):
-            v = fs.vP(t, x)
-            a = fs.JvP(t, x) @ f
-            aa = float(a @ a)
-            if aa == 0.0:
-                break
-            dt = -float(v @ a) / aa
-            dt = max(-abs(t - tA), min(dt, 8 * self.opts["slip_tol"] / math.sqrt(aa)))
-            t_new = t + dt
-            xp = x + dt * f
-            fp = self.rhs_with_slip_direction(t_new, xp, e)
-            x = x + 0.5 * dt * (f + fp)
-            t = t_new
-            f = self.rhs_with_slip_direction(t, x, e)
-        return t, x
+        """From the slip-threshold event, the zero (minimum) of |v_P| (see :meth:`SlidingContact.slip_zero`)."""
+        return self.contact.slip_zero(tA, xA, self.opts["slip_tol"])
 
     # -- the run -----------------------------------------------------------------------------------
     def run(self, t0: float, x0: np.ndarray, mode: str, t_end: float, *, t_samples: np.ndarray | None = None,
@@ -529,8 +451,7 @@ class HybridSimulator:
                           f"raise the option max_events")
                 break
             n = o["chatter_count"]
-            if len(switch_times) >= n and switch_times[-1] - switch_times[-n] < (n - 1) * o["chatter_dt"] and all(
-                    b - a < o["chatter_dt"] for a, b in zip(switch_times[-n:-1], switch_times[-n + 1:])):
+            if is_chattering(switch_times, n, o["chatter_dt"]):
                 status = (f"stopped at t={switch_times[-1]:.10g}: stick-slip chattering, {n} consecutive switches "
                           f"each within chatter_dt={o['chatter_dt']:g} s (the trajectory grazes the boundary of "
                           f"condition (4)); change mu_s/mu_d or the initial state, or raise chatter_count")
@@ -569,8 +490,8 @@ class HybridSimulator:
             return None
         if mode == "sliding" and self.fns["sliding"].switching("slip_speed", t, x) <= self.opts["slip_tol"]:
             xr = self.sliding_to_rolling_state(x)
-            if (abs(self.fns["rolling"].switching("cos_psi", t, xr)) > self.opts["singular_tol"]
-                    and self.fns["rolling"].switching("stick_margin", t, xr) >= 0):
+            c = self.contact
+            if can_roll(c.cos_psi, c.stick_margin, t, xr, self.opts["singular_tol"]):
                 return "rolling", t, xr, [{"t": t, "name": "slip_speed", "from": "sliding", "to": "rolling"}]
             st = self.slip_start(t, x)
             if st is None:
@@ -600,15 +521,13 @@ class HybridSimulator:
             t1, x1, info = st
             return "sliding", t1, x1, [{"t": t, "name": "stick_margin", "from": "rolling", "to": "sliding"}], xs, x
         # slip speed fell to slip_tol: a true zero of v_P, or a near miss (v_P passes by the origin)?
-        tz, xz = self.slip_zero(t, x)
-        if float(np.linalg.norm(self.fns["sliding"].vP(tz, xz))) > 0.1 * self.opts["slip_tol"]:
+        kind, tz, xz, other = self.contact.slip_event(t, x, self.opts["slip_tol"], self.opts["singular_tol"])
+        if kind == "near_miss":
             return "sliding", t, x, [], x, x
-        xr = self.sliding_to_rolling_state(xz)
-        fr = self.fns["rolling"]
-        if (abs(fr.switching("cos_psi", tz, xr)) > self.opts["singular_tol"]
-                and fr.switching("stick_margin", tz, xr) >= 0):
+        if kind == "rolling":
+            xr = other
             return "rolling", tz, xr, [{"t": tz, "name": "slip_speed", "from": "sliding", "to": "rolling"}], xr, xz
-        st = self.slip_start(tz, xz)
+        st = other
         if st is None:
             return (None, f"stopped at t={tz:.10g}: the slip vanished, rolling needs more than mu_s N, yet no "
                           f"slip develops (inconsistent friction data)")

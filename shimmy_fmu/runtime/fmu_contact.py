@@ -17,18 +17,19 @@ simulation does and reproduces it to rounding:
 * the chattering guard: ``chatter_count`` consecutive switches each within ``chatter_dt`` stop it.
 
 Tolerances (``slip_tol`` = 1e3·rtol·v at initialisation, ``singular_tol`` 1e-2, ``chatter_count``
-20, ``chatter_dt`` 1e-6 s) are the in-process defaults, stored in the FMU's spec.  This is a copy of
-the in-process rules (which use CasADi and cannot run in an FMU); the tests compare the two.
+20, ``chatter_dt`` 1e-6 s) are the in-process defaults, stored in the FMU's spec.  The rules
+themselves are not copied: both this engine and the in-process simulation call the numpy-only
+:mod:`.hybrid_rules` (bundled into the FMU), here on the compiled functions; the tests compare the two.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .fmu_engine import EngineError, OdeEngine
-from .integrator import DormandPrince, Event, IntegrationError, locate_root
+from .hybrid_rules import (SlidingContact, default_slip_tol, is_chattering, singular_event, slip_event, state_by_name,
+                           stick_event)
+from .integrator import IntegrationError
 
 
 class RollingSlidingEngine(OdeEngine):
@@ -44,6 +45,13 @@ class RollingSlidingEngine(OdeEngine):
         self.chatter_dt = float(c["chatter_dt"])
         self.switch_times: list[float] = []
         self._ix = {m: {n: i for i, n in enumerate(self.modes[m]["aux_names"])} for m in self.modes}
+        s = self.modes["sliding"]["states"]
+        # the rules of hybrid_rules on the compiled functions (u, p: the current inputs; t unused)
+        self.contact = SlidingContact(
+            lambda t, x: self._rhs_of("sliding", x), lambda t, x: self._vP(x), lambda t, x: self._JvP(x),
+            lambda t, x: self._sw("sliding", "slip_speed", x), (s.index("p_dot"), s.index("phi_dot")),
+            self._sliding_to_rolling, lambda t, x: self._sw("rolling", "cos_psi", x),
+            lambda t, x: self._sw("rolling", "stick_margin", x), refine_errors=(IntegrationError, ValueError))
 
     # -- functions ------------------------------------------------------------------------------
     def _aux(self, mode, x):
@@ -69,20 +77,10 @@ class RollingSlidingEngine(OdeEngine):
         ix = self._ix[self.mode]
         if self.mode == "rolling":
             i_st, i_cs = ix["stick_margin"], ix["cos_psi"]
-            tol = self.singular_tol
-            return [Event("stick_margin", lambda t, x: float(aux_fn(x, u, p)[i_st]), -1, True),
-                    Event("cos_psi", lambda t, x: abs(float(aux_fn(x, u, p)[i_cs])) - tol, -1, True)]
+            return [stick_event(lambda t, x: float(aux_fn(x, u, p)[i_st])),
+                    singular_event(lambda t, x: float(aux_fn(x, u, p)[i_cs]), self.singular_tol)]
         i_sl = ix["slip_speed"]
-        tol = self.slip_tol
-        return [Event("slip_speed", lambda t, x: float(aux_fn(x, u, p)[i_sl]) - tol, -1, True)]
-
-    def _start(self, h0=None) -> None:
-        f = self._rhs()
-        if not np.all(np.isfinite(f(self.t, self.x))):
-            raise EngineError(f"non-finite derivative at t={self.t:g} in mode '{self.mode}' "
-                              f"(state {self.x.tolist()}); check parameters and initial state")
-        self.integ = DormandPrince(f, self.t, self.x, rtol=self.rtol, atol=self.atol, h0=h0, events=self._events())
-        self.pending = None
+        return [slip_event(lambda t, x: float(aux_fn(x, u, p)[i_sl]), self.slip_tol)]
 
     def configure(self, *args, **kwargs) -> None:
         super().configure(*args, **kwargs)
@@ -90,7 +88,7 @@ class RollingSlidingEngine(OdeEngine):
         if self._slip_tol_opt is None:
             # as the in-process default: the loose integration chatters in a band ~ a few rtol·|v_P|
             # around v_P = 0 (v: the towing speed at initialisation)
-            self.slip_tol = 1e3 * self.rtol * max(float(self.p[self.p_names.index("v")]), 1e-3)
+            self.slip_tol = default_slip_tol(self.rtol, float(self.p[self.p_names.index("v")]))
             self._start()
         if self.p[self.p_names.index("mu_d")] > self.p[self.p_names.index("mu_s")]:
             raise EngineError(f"mu_d = {self.p[self.p_names.index('mu_d')]:g} > mu_s = "
@@ -103,7 +101,7 @@ class RollingSlidingEngine(OdeEngine):
                               f"equations; start with |psi| < pi/2")
         if self._sw("rolling", "stick_margin", x) < 0:
             xs = self._rolling_to_sliding(x)
-            st = self._slip_start(self.t, xs)
+            st = self.contact.slip_start(self.t, xs, self.slip_tol)
             if st is not None:
                 t0 = self.t
                 self.mode, self.t, self.x = "sliding", st[0], st[1]
@@ -114,103 +112,11 @@ class RollingSlidingEngine(OdeEngine):
 
     # -- state maps -----------------------------------------------------------------------------------
     def _rolling_to_sliding(self, xr):
-        aux = self._aux("rolling", xr)
-        rs = self.modes["rolling"]["states"]
-        ix = self._ix["rolling"]
-        return np.array([xr[rs.index(n)] if n in rs else aux[ix[n]] for n in self.modes["sliding"]["states"]])
+        r = self.modes["rolling"]
+        return state_by_name(self.modes["sliding"]["states"], r["states"], xr, r["aux_names"], self._aux("rolling", xr))
 
     def _sliding_to_rolling(self, xs):
-        ss = self.modes["sliding"]["states"]
-        return np.array([xs[ss.index(n)] for n in self.modes["rolling"]["states"]])
-
-    def _slots(self):
-        s = self.modes["sliding"]["states"]
-        return s.index("p_dot"), s.index("phi_dot")
-
-    def _project_no_slip(self, xs):
-        i, j = self._slots()
-        J = self._JvP(xs)[:, [i, j]]
-        x = xs.copy()
-        x[[i, j]] -= np.linalg.solve(J, self._vP(xs))
-        return x
-
-    def _rhs_with_slip_direction(self, x, e):
-        """Sliding right-hand side with the friction direction forced to −e (v_P shifted to 1e-9·e)."""
-        i, j = self._slots()
-        J2 = self._JvP(x)[:, [i, j]]
-        xe = x.copy()
-        xe[[i, j]] += np.linalg.solve(J2, 1e-9 * np.asarray(e, dtype=float) - self._vP(x))
-        return self._rhs_of("sliding", xe)
-
-    def _slip_start(self, t, xs):
-        xs = self._project_no_slip(xs)
-        J = self._JvP(xs)
-
-        def acc(e):
-            return J @ self._rhs_with_slip_direction(xs, e)
-
-        ap, am, a2 = acc((1.0, 0.0)), acc((-1.0, 0.0)), acc((0.0, 1.0))
-        a0 = 0.5 * (ap + am)
-        B = np.column_stack([0.5 * (ap - am), a2 - a0])
-        I2 = np.eye(2)
-
-        def g(s):
-            return float(np.linalg.norm(np.linalg.solve(I2 - B / s, a0)) - s)
-
-        s_hi = float(np.linalg.norm(a0) + np.linalg.norm(B, 2)) * 1.01 + 1e-300
-        s_lo = s_hi * 1e-12
-        g_lo, g_hi = g(s_lo), g(s_hi)
-        if not (g_lo > 0 > g_hi):
-            return None
-        s, _, _ = locate_root(g, s_hi, s_lo, g_hi, g_lo, tol=1e-13 * s_hi)
-        a = np.linalg.solve(I2 - B / s, a0)
-        e = a / np.linalg.norm(a)
-        fe = self._rhs_with_slip_direction(xs, e)
-        tau = min(4 * self.slip_tol / s, 1e-4)
-        x1 = xs + tau * fe
-        f1 = self._rhs_of("sliding", x1)
-        return t + tau, xs + 0.5 * tau * (fe + f1)
-
-    def _refine_slip(self, tA, xA):
-        """Follow the slip from slip_tol down to slip_tol/1000 with a tight sub-integration."""
-        lim = 1e-3 * self.slip_tol
-        a = self._JvP(xA) @ self._rhs_of("sliding", xA)
-        horizon = 20 * self.slip_tol / max(float(np.linalg.norm(a)), 1e-300)
-        aux_fn = self.funcs[self.modes["sliding"]["switch"]]
-        i_sl = self._ix["sliding"]["slip_speed"]
-        u, p = self.u.copy(), self.p.copy()
-        f = self.funcs[self.modes["sliding"]["rhs"]]
-        try:
-            sub = DormandPrince(lambda t, x: f(x, u, p), tA, xA, rtol=1e-12, atol=1e-14, max_steps=5000,
-                                events=[Event("slip", lambda t, x: float(aux_fn(x, u, p)[i_sl]) - lim, -1)])
-            hits = sub.advance_to(tA + horizon, max_steps=5000)
-        except (IntegrationError, ValueError):
-            return tA, xA
-        if hits and hits[-1].terminal:
-            return hits[-1].t, hits[-1].x
-        return tA, xA
-
-    def _slip_zero(self, tA, xA):
-        tA, xA = self._refine_slip(tA, xA)
-        v = self._vP(xA)
-        e = v / max(float(np.linalg.norm(v)), 1e-300)
-        fA = self._rhs_of("sliding", xA)
-        t, x, f = tA, xA, fA
-        for _ in range(2):
-            v = self._vP(x)
-            a = self._JvP(x) @ f
-            aa = float(a @ a)
-            if aa == 0.0:
-                break
-            dt = -float(v @ a) / aa
-            dt = max(-abs(t - tA), min(dt, 8 * self.slip_tol / math.sqrt(aa)))
-            t_new = t + dt
-            xp = x + dt * f
-            fp = self._rhs_with_slip_direction(xp, e)
-            x = x + 0.5 * dt * (f + fp)
-            t = t_new
-            f = self._rhs_with_slip_direction(x, e)
-        return t, x
+        return state_by_name(self.modes["rolling"]["states"], self.modes["sliding"]["states"], xs)
 
     # -- the switch ----------------------------------------------------------------------------------
     def _switch(self, hit) -> None:
@@ -222,23 +128,21 @@ class RollingSlidingEngine(OdeEngine):
                               f"the FMU cannot continue")
         if hit.name == "stick_margin":
             xs = self._rolling_to_sliding(xe)
-            st = self._slip_start(te, xs)
+            st = self.contact.slip_start(te, xs, self.slip_tol)
             if st is None:
                 raise EngineError(f"at t={te:.10g} rolling is no longer admissible but no slip develops (mu_d >= mu_s?)")
             new_mode, t_new, x_new, name, t_ev = "sliding", st[0], st[1], "stick_margin", te
         else:
-            tz, xz = self._slip_zero(te, xe)
-            if float(np.linalg.norm(self._vP(xz))) > 0.1 * self.slip_tol:
+            kind, tz, xz, other = self.contact.slip_event(te, xe, self.slip_tol, self.singular_tol)
+            if kind == "near_miss":
                 # a near miss: v_P passes by the origin; sliding goes on from the event point
                 self.mode, self.t, self.x = "sliding", te, xe
                 self._start(h0=h_prev)
                 return
-            xr = self._sliding_to_rolling(xz)
-            if (abs(self._sw("rolling", "cos_psi", xr)) > self.singular_tol
-                    and self._sw("rolling", "stick_margin", xr) >= 0):
-                new_mode, t_new, x_new, name, t_ev = "rolling", tz, xr, "slip_speed", tz
+            if kind == "rolling":
+                new_mode, t_new, x_new, name, t_ev = "rolling", tz, other, "slip_speed", tz
             else:
-                st = self._slip_start(tz, xz)
+                st = other
                 if st is None:
                     raise EngineError(f"at t={tz:.10g} the slip vanished, rolling needs more than mu_s N, yet no "
                                       f"slip develops (inconsistent friction data)")
@@ -248,8 +152,7 @@ class RollingSlidingEngine(OdeEngine):
             del self.switch_times[:-self.chatter_count]
         n = self.chatter_count
         st_ = self.switch_times
-        if len(st_) >= n and st_[-1] - st_[-n] < (n - 1) * self.chatter_dt and all(
-                b - a < self.chatter_dt for a, b in zip(st_[-n:-1], st_[-n + 1:])):
+        if is_chattering(st_, n, self.chatter_dt):
             raise EngineError(f"stick-slip chattering at t={st_[-1]:.10g}: {n} consecutive switches each within "
                               f"{self.chatter_dt:g} s (the trajectory grazes the boundary of condition (4))")
         self.event_log.append((t_ev, name, self.mode, new_mode))
