@@ -181,4 +181,7 @@ def build() -> Model:
              description="needed contact force over mu_s N (rolling needs <= 1, condition 4)")
     b.output("F_kingpin", -par["s"] * (p - par["y_v"]) - par["d_p"] * (dep_sol[0] - par["y_v_dot"]), unit="N",
              description="lateral force of the king-pin support on the caster")
+    # Continuation defaults (read by ``shimmy-fmu orbits``): mark where rolling needs more than the
+    # static friction can give (condition 4): beyond it the branch is mathematical only.
+    b.extras["orbit_options"] = {"aux_limits": {"friction_use": 1.0}}
     return b.build()

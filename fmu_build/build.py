@@ -139,8 +139,9 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
     pd = port_definition(m, kind)
     if stepper not in ("python", "c"):
         raise ParameterError(f"stepper '{stepper}' is not 'python' or 'c'")
-    if stepper == "c" and (pd.engine != "ode" or len(pd.modes) != 1 or any(pd.events.values())):
-        raise ParameterError(f"stepper 'c' needs a single-mode model without events; {m.name} ({kind}) has engine "
+    if stepper == "c" and (pd.engine != "ode" or len(pd.modes) != 1 or any(pd.events.values())
+                           or any(md.get("dv") is not None for md in pd.modes.values())):
+        raise ParameterError(f"stepper 'c' needs a single-mode model without events or speed jumps; {m.name} ({kind}) has engine "
                              f"{pd.engine} and modes {list(pd.modes)}: use stepper='python'")
     if stepper == "c" and compiler is None:
         raise ParameterError("stepper 'c' needs a C compiler (compiler=None was given)")
@@ -154,6 +155,9 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
     module = f"{mid}_{tag}"
     notes: list[str] = []
     cc = find_compiler() if compiler == "auto" else compiler
+    if cc is not None and shutil.which(cc) is None:
+        raise BuildError(f"build_fmu: compiler {cc!r} was not found; give a compiler on PATH, 'auto', or None "
+                         f"(no compiled C: CasADi serialisation, needs casadi at run time)")
     with tempfile.TemporaryDirectory(prefix="shimmy_fmu_build_") as tmp:
         tmp = Path(tmp)
         pkgdir = tmp / pkg
@@ -526,10 +530,12 @@ inside the Python of the host.
   communication step size correct: {stepping}.  The tolerance passed to fmi2SetupExperiment is
   not used (set the parameters rtol/atol), so every importer runs the same integration.
 * fmi2GetFMUstate/SetFMUstate/SerializeFMUstate save all hidden state (integrator, mode, time{mem}).
-* Errors: out-of-bounds parameters make fmi2ExitInitializationMode fail with a logged message
-  naming parameter, value and bounds (pythonfmu reports it as fmi2Fatal: free the instance);
-  a step with a NaN/inf input or a step that cannot be taken is refused with fmi2Discard and a
-  logged message, the FMU stays at the start of the step.  Turn logging on to see messages.
+* Errors (pythonfmu 0.7.0 cannot return fmi2Error): an out-of-bounds parameter is logged at
+  fmi2ExitInitializationMode (status error, naming parameter, value and bounds) and every later
+  fmi2DoStep answers fmi2Discard; a step with a NaN/inf input, or one that cannot be taken, answers
+  fmi2Discard with a logged message and leaves the internal state at the start of the step.  A
+  master must treat fmi2Discard as the end of the run (pythonfmu also reports Terminated) or
+  restore a saved FMU state.  Turn logging on to see the messages.
 """
 
 

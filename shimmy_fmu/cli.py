@@ -37,11 +37,12 @@ def _assignments(items: Sequence[str] | None, what: str) -> dict[str, float]:
     out: dict[str, float] = {}
     for item in items or []:
         name, sep, value = item.partition("=")
+        name = name.strip()
         if not sep or not name:
             raise ParameterError(f"{what} '{item}' is not NAME=VALUE")
         if name in out:
             raise ParameterError(f"{what} '{name}' is given twice")
-        out[name.strip()] = _number(value, f"value of {what} '{name}'")
+        out[name] = _number(value, f"value of {what} '{name}'")
     return out
 
 
@@ -98,11 +99,29 @@ def _units(model) -> dict[str, str]:
 
 
 def _out_path(text: str, allowed: tuple[str, ...]) -> Path:
+    """Validate an output file name (its folder is made only when something is written)."""
     path = Path(text)
     if path.suffix.lower() not in allowed:
         raise ParameterError(f"--out '{text}' must end in {' or '.join(allowed)}")
-    path.parent.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def _write(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+
+
+def _count(minimum: int):
+    """argparse type: an integer >= minimum."""
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
+        if n < minimum:
+            raise argparse.ArgumentTypeError(f"{n} is below the smallest allowed value {minimum}")
+        return n
+    return parse
 
 
 # ---------------------------------------------------------------------------------------------
@@ -142,7 +161,7 @@ def cmd_stability(args) -> int:
 def cmd_boundary(args) -> int:
     from shimmy_fmu.analysis import stability_boundaries
     lo, hi = _range(args.range, "--range")
-    opts = {"n_grid": args.n_grid} if args.n_grid else {}
+    opts = {"n_grid": args.n_grid} if args.n_grid is not None else {}
     r = stability_boundaries(_model(args.model), args.vary, lo, hi, _assignments(args.p, "parameter"), options=opts)
     rows = [f"  {args.vary} = {c.value:.12g}  omega = {c.omega:.10g}  {c.kind:<4}  {c.direction}"
             + (f"  omega/alpha = {c.extra['omega_over_alpha']:.6g}" if "omega_over_alpha" in c.extra else "")
@@ -175,9 +194,10 @@ def cmd_chart(args) -> int:
     x, y = _axis(args.x, "--x"), _axis(args.y, "--y")
     chart = stability_chart(model, x, y, _assignments(args.p, "parameter"), method=args.method)
     if out.suffix.lower() == ".json":
-        out.write_text(json.dumps(jsonable(chart.to_dict())))
+        _write(out, json.dumps(jsonable(chart.to_dict())))
     else:
         from shimmy_fmu.report.plots import plot_chart
+        out.parent.mkdir(parents=True, exist_ok=True)
         plot_chart(chart, out, units=_units(model))
     _emit(args, {"out": str(out), "method": chart.method, "status": chart.status},
           f"wrote {out} ({chart.method})")
@@ -195,6 +215,7 @@ def cmd_simulate(args) -> int:
         opts["dt_out"] = _number(args.dt_out, "--dt-out")
     r = simulate(_model(args.model), _assignments(args.p, "parameter"), init=_assignments(args.init, "--init"),
                  t_end=t_end, options=opts)
+    out.parent.mkdir(parents=True, exist_ok=True)
     r.to_csv(out)
     side = None
     if r.events:
@@ -235,17 +256,16 @@ def cmd_orbits(args) -> int:
     start = _number(args.start, "--from")
     stop = _number(args.stop, "--to") if args.stop is not None else None
     opts: dict[str, Any] = dict(model.extras.get("orbit_options", {}))  # the model's own defaults
-    if "friction_use" in model.mode().aux:  # mark where rolling needs more than static friction (cond. 4)
-        opts["aux_limits"] = {"friction_use": 1.0}
-    if args.intervals:
+    if args.intervals is not None:
         opts["intervals"] = args.intervals
-    if args.max_points:
+    if args.max_points is not None:
         opts["max_points"] = args.max_points
     br = continue_orbits(model, args.vary, start, stop, _assignments(args.p, "parameter"), options=opts)
     if out.suffix.lower() == ".json":
-        out.write_text(json.dumps(jsonable(br.to_dict()), indent=2))
+        _write(out, json.dumps(jsonable(br.to_dict()), indent=2))
     else:
         from shimmy_fmu.report.orbit_plots import plot_orbit_branch
+        out.parent.mkdir(parents=True, exist_ok=True)
         plot_orbit_branch(br, out)
     d = br.to_dict()
     _emit(args, {"out": str(out), "n_orbits": len(d["orbits"]), "status": d["status"]},
@@ -259,13 +279,14 @@ def cmd_poincare(args) -> int:
     out = _out_path(args.out, (".png", ".json"))
     model = _model(args.model)
     opts: dict[str, Any] = {}
-    if args.n_initial:
+    if args.n_initial is not None:
         opts["n_initial"] = args.n_initial
+    out.parent.mkdir(parents=True, exist_ok=True)
     opts["out"] = str(out.with_suffix(".runs.jsonl"))      # one line per trajectory, as they finish
     opts["progress"] = True
     r = poincare_study(model, _assignments(args.p, "parameter"), options=opts)
     if out.suffix.lower() == ".json":
-        out.write_text(json.dumps(jsonable(r.to_dict()), indent=2))
+        _write(out, json.dumps(jsonable(r.to_dict()), indent=2))
     else:
         from shimmy_fmu.report.chaos_plots import plot_poincare
         plot_poincare(r, out)
@@ -288,7 +309,7 @@ def cmd_report(args) -> int:
     r = symbolic_stability_report(model, _assignments(args.p, "parameter"), solve_for=args.solve)
     if args.out:
         out = _out_path(args.out, (".txt", ".md", ".json"))
-        out.write_text(json.dumps(r.to_dict(), indent=2) if out.suffix == ".json" else r.to_text() + "\n")
+        _write(out, json.dumps(r.to_dict(), indent=2) if out.suffix == ".json" else r.to_text() + "\n")
     _emit(args, r.to_dict(), r.to_text())
     return 0
 
@@ -321,14 +342,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("stability", help="linear stability of straight running")
     common(p)
-    p.add_argument("--n-eig", type=int, default=8, help="eigenvalues to print (text output)")
+    p.add_argument("--n-eig", type=_count(1), default=8, help="eigenvalues to print (text output)")
     p.set_defaults(func=cmd_stability)
 
     p = sub.add_parser("boundary", help="stability crossings along one parameter")
     common(p)
     p.add_argument("--vary", required=True, metavar="NAME")
     p.add_argument("--range", required=True, metavar="LO:HI")
-    p.add_argument("--n-grid", type=int, default=None, help="scan points before Newton refinement")
+    p.add_argument("--n-grid", type=_count(2), default=None, help="scan points before Newton refinement")
     p.set_defaults(func=cmd_boundary)
 
     p = sub.add_parser("hopf", help="Hopf point and first Lyapunov coefficient")
@@ -364,14 +385,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--vary", required=True, metavar="NAME")
     p.add_argument("--from", dest="start", required=True, metavar="VALUE")
     p.add_argument("--to", dest="stop", default=None, metavar="VALUE")
-    p.add_argument("--intervals", type=int, default=None, help="collocation mesh intervals")
-    p.add_argument("--max-points", type=int, default=None, help="largest number of orbits on the branch")
+    p.add_argument("--intervals", type=_count(4), default=None, help="collocation mesh intervals")
+    p.add_argument("--max-points", type=_count(1), default=None, help="largest number of orbits on the branch")
     p.add_argument("--out", required=True, metavar="FILE.json|FILE.png")
     p.set_defaults(func=cmd_orbits)
 
     p = sub.add_parser("poincare", help="rigid wheel: 1-D Poincaré map and transient lifetimes")
     common(p)
-    p.add_argument("--n-initial", type=int, default=None, help="number of initial conditions")
+    p.add_argument("--n-initial", type=_count(1), default=None, help="number of initial conditions")
     p.add_argument("--out", required=True, metavar="FILE.json|FILE.png")
     p.set_defaults(func=cmd_poincare)
 

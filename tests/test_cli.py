@@ -86,14 +86,15 @@ def test_chart_png_and_json(capsys, tmp_path):
     (["boundary", "rigid-wheel", "--vary", "l", "--range", "0.5:0.1"], "need LO < HI"),
     (["boundary", "rigid-wheel", "--vary", "nope", "--range", "0.1:0.5"], "'nope' is not a parameter"),
     (["hopf", "rigid-wheel", "--vary", "l", "--near", "0.5"], "no Hopf point of 'l'"),
-    (["chart", "rigid-wheel", "--x", "v=0:1", "--y", "l=0.1:0.2:3", "--out", "x.png"], "is not NAME=LO:HI:N"),
-    (["chart", "rigid-wheel", "--x", "v=0.1:1:3", "--y", "l=0.1:0.2:3", "--out", "x.txt"], "must end in .png or .json"),
+    (["chart", "rigid-wheel", "--x", "v=0:1", "--y", "l=0.1:0.2:3", "--out", "{tmp}/x.png"], "is not NAME=LO:HI:N"),
+    (["chart", "rigid-wheel", "--x", "v=0.1:1:3", "--y", "l=0.1:0.2:3", "--out", "{tmp}/x.txt"], "must end in .png or .json"),
 ])
-def test_bad_input_one_line_exit_2(capsys, argv, needle):
-    code, _, err = run(capsys, *argv)
+def test_bad_input_one_line_exit_2(capsys, tmp_path, argv, needle):
+    code, _, err = run(capsys, *[a.replace("{tmp}", str(tmp_path)) for a in argv])
     assert code == 2
     assert needle in err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not list(tmp_path.iterdir())            # bad input writes nothing
 
 
 def test_usage_error_one_line_exit_2(capsys):

@@ -230,14 +230,14 @@ def test_bad_input_raises_parameter_error(kwargs, match):
 @pytest.mark.parametrize("name", ["delay-tyre", "delay-tyre-mol"])
 def test_python_translation_of_rhs_equals_casadi(name):
     """The simulation evaluates the declaration's right-hand side through a plain-Python
-    translation of the CasADi SX algorithm (speed).  It must equal CasADi's own evaluation at
-    random points to rounding (1e-13 relative): the same operations in the same order."""
-    from shimmy_fmu.analysis.dde_simulate import _python_function
+    translation of the CasADi SX algorithm (speed; ``simulate.fast_function``).  It must equal
+    CasADi's own evaluation at random points to rounding (1e-13 relative): the same operations in
+    the same order."""
+    from shimmy_fmu.analysis.simulate import fast_function
     from shimmy_fmu.equations import get_model
     m = get_model(name)
     f = m.rhs_function()
-    g = _python_function(f)
-    assert g is not None
+    g = fast_function(f)
     rng = np.random.default_rng(3)
     p = m.p_vector(m.resolve({"kappa": 0.1}))
     for _ in range(5):

@@ -153,8 +153,8 @@ def test_momentum_and_energy_balance_along_rolling_motion():
         en_res = dE - (F_A * v - d_p * pd**2 - d_psi * Om**2)
         worst_mom = max(worst_mom, abs(mom_res) / (abs(s * p) + abs(F_eta) + 1e-3))
         worst_en = max(worst_en, abs(en_res) / (abs(F_A * v) + d_p * pd**2 + 1e-3))
-    assert worst_mom < 1e-7
-    assert worst_en < 1e-7
+    assert worst_mom < 1e-9          # measured 1.1e-10
+    assert worst_en < 1e-9           # measured 2.3e-10
 
 
 def test_constraint_relations_of_eq2():
@@ -189,7 +189,7 @@ def test_growth_rate_near_l_cr_matches_eigenvalue():
     l_cr = l_cr_closed_form(MODEL.resolve({}))
     for l in (0.97 * l_cr, 1.03 * l_cr):
         vals = MODEL.resolve({"l": l})
-        ev = linear_stability(MODEL, {"l": l}).eigenvalues[0]
+        ev = max(np.linalg.eigvals(hand_jacobian(vals)), key=lambda z: (z.real, z.imag))  # hand linearisation
         T = 2 * math.pi / abs(ev.imag)
         # start on the critical eigenvector so the real mode is not excited
         A = np.array(MODEL.jacobian_function()(np.zeros(3), MODEL.u_vector(), MODEL.p_vector(vals)))

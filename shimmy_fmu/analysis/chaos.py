@@ -484,6 +484,13 @@ def long_time_behaviour(model: Model | str = "rigid-wheel", ratios: Sequence[flo
 # The Figure-3 setting explored (module docstring): l slightly above l_cr = 0.15 m, mu_s = 2 mu_d.
 FIG3_PARAMS: dict[str, float] = {"l": 0.156, "mu_s": 0.8, "mu_d": 0.4}
 
+# Where the rigid wheel does show the transient chaos of Figure 3 (module docstring, last paragraph):
+# equal masses m_w = m_c = 2 kg (l_cr = R √1.5 = 0.122474 m), l = 0.12739 m = 1.0401 l_cr,
+# mu_s/mu_d = 0.8/0.3837 = 2.085, just below the boundary crisis (≈ 2.09) of the stick-slip
+# attractor; other parameters at the rigid-wheel defaults (R = 0.1 m, s = 2000 N/m, v = 1 m/s,
+# no damping).  Use with poincare_study(params=TRANSIENT_CHAOS_PARAMS) (rtol 1e-7).
+TRANSIENT_CHAOS_PARAMS: dict[str, float] = {"m_w": 2.0, "m_c": 2.0, "l": 0.12739, "mu_s": 0.8, "mu_d": 0.3837}
+
 __all__ = ["poincare_study", "long_time_behaviour", "PoincareResult", "classify", "trajectory",
            "unstable_cycle_section", "escape_rate_mle",
-           "escape_rate_lsq", "survival", "FIG3_PARAMS"]
+           "escape_rate_lsq", "survival", "FIG3_PARAMS", "TRANSIENT_CHAOS_PARAMS"]

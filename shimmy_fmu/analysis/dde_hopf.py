@@ -58,6 +58,7 @@ import numpy as np
 
 from shimmy_fmu.errors import AnalysisError, ParameterError
 
+from .dde_linear import moments
 from .results import HopfResult, jsonable
 
 NORMALISATION_DDE = ("characteristic matrix: Delta(i omega) q = 0, p Delta(i omega) = 0, p Delta'(i omega) q = 1, "
@@ -264,29 +265,15 @@ def first_lyapunov(system: DDESystem | Mapping[str, Any], omega: float, *,
 # the delay tyre (and any model whose extras carry "linear_dde" and "nonlinear_dde")
 # ----------------------------------------------------------------------------------------------
 def kernel_integrals(lam: complex, tau: float, jmax: int) -> np.ndarray:
-    """J_j(λ) = ∫_{−tau}^{0} θ^j e^{λθ} dθ for j = 0..jmax, in closed form.
-
-    Recursion J_0 = (1 − e^{−λτ})/λ, J_j = −(−τ)^j e^{−λτ}/λ − (j/λ) J_{j−1} for |λτ| >= 2; the
-    power series Σ_n λⁿ (−1)^{j+n} τ^{j+n+1}/(n! (j+n+1)) below (the recursion loses digits there).
-    """
-    lam = complex(lam)
-    out = np.zeros(jmax + 1, dtype=complex)
-    if abs(lam * tau) >= 2.0:
-        e = np.exp(-lam * tau)
-        out[0] = (1 - e) / lam
-        for j in range(1, jmax + 1):
-            out[j] = -((-tau) ** j) * e / lam - j / lam * out[j - 1]
-    else:
-        nn = np.arange(40)
-        terms = np.cumprod(np.concatenate([[1.0 + 0j], lam / nn[1:]]))  # λⁿ/n!
-        for j in range(jmax + 1):
-            m = j + nn
-            out[j] = np.sum(terms * (-1.0) ** m * tau ** (m + 1) / (m + 1))
-    return out
+    """J_j(λ) = ∫_{−tau}^{0} θ^j e^{λθ} dθ for j = 0..jmax (closed form; the DDE backend's
+    :func:`shimmy_fmu.analysis.dde_linear.moments`)."""
+    return np.asarray(moments(complex(lam), float(tau), int(jmax)), dtype=complex)
 
 
 def characteristic(lin: Mapping[str, Any], lam: complex) -> tuple[complex, complex]:
-    """D(λ) and D′(λ) of m2ψ″ + m1ψ′ + m0ψ = ∫_{−tau}^0 Σ_j kernel[j] θ^j ψ(t+θ) dθ (exact).
+    """D(λ) and D′(λ) of m2ψ″ + m1ψ′ + m0ψ = ∫_{−tau}^0 Σ_j kernel[j] θ^j ψ(t+θ) dθ − Σ b ψ(t−τ_b)
+    (exact; the DDE backend's :class:`~shimmy_fmu.analysis.dde_linear.LinearDDE`, discrete delays
+    included).
 
     Args:
         lin: the dict of a model's ``extras["linear_dde"](values)``.
@@ -295,11 +282,10 @@ def characteristic(lin: Mapping[str, Any], lam: complex) -> tuple[complex, compl
     Returns:
         (D(λ), dD/dλ).
     """
-    kern = np.asarray(lin["kernel"], dtype=float)
-    J = kernel_integrals(lam, float(lin["tau"]), len(kern))
-    Dv = lin["m2"] * lam ** 2 + lin["m1"] * lam + lin["m0"] - np.dot(kern, J[:len(kern)])
-    dD = 2 * lin["m2"] * lam + lin["m1"] - np.dot(kern, J[1:len(kern) + 1])
-    return complex(Dv), complex(dD)
+    from .dde import _to_dde
+
+    dde = _to_dde(lin, "linear_dde")
+    return complex(dde.D(lam)), complex(dde.dD(lam))
 
 
 class _TyreLine:

@@ -29,6 +29,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from shimmy_fmu.equations import Model, get_model
+from shimmy_fmu.analysis.simulate import fast_function
 from shimmy_fmu.errors import ParameterError
 from shimmy_fmu.runtime.contact_memory import DEFAULT_N, TowedCaster, default_step, wheel_centre
 
@@ -51,58 +52,6 @@ def _speed_function(speed: Any, v: float) -> Callable[[float], float]:
         raise ParameterError(f"option 'speed' = {speed!r} is outside [0, inf); give a non-negative speed")
     return lambda t: vc
 
-
-_BINARY = {"OP_ADD": "{0} + {1}", "OP_SUB": "{0} - {1}", "OP_MUL": "{0} * {1}", "OP_DIV": "{0} / {1}",
-           "OP_POW": "{0} ** {1}", "OP_CONSTPOW": "{0} ** {1}", "OP_ATAN2": "_m.atan2({0}, {1})",
-           "OP_FMIN": "min({0}, {1})", "OP_FMAX": "max({0}, {1})", "OP_HYPOT": "_m.hypot({0}, {1})",
-           "OP_LT": "float({0} < {1})", "OP_LE": "float({0} <= {1})", "OP_EQ": "float({0} == {1})",
-           "OP_NE": "float({0} != {1})", "OP_COPYSIGN": "_m.copysign({0}, {1})"}
-_UNARY = {"OP_NEG": "-{0}", "OP_SQ": "{0} * {0}", "OP_TWICE": "2.0 * {0}", "OP_INV": "1.0 / {0}",
-          "OP_SQRT": "_m.sqrt({0})", "OP_SIN": "_m.sin({0})", "OP_COS": "_m.cos({0})", "OP_TAN": "_m.tan({0})",
-          "OP_EXP": "_m.exp({0})", "OP_LOG": "_m.log({0})", "OP_FABS": "abs({0})", "OP_ASIN": "_m.asin({0})",
-          "OP_ACOS": "_m.acos({0})", "OP_ATAN": "_m.atan({0})", "OP_SINH": "_m.sinh({0})",
-          "OP_COSH": "_m.cosh({0})", "OP_TANH": "_m.tanh({0})", "OP_FLOOR": "float(_m.floor({0}))",
-          "OP_CEIL": "float(_m.ceil({0}))", "OP_ASSIGN": "{0}", "OP_SIGN": "(({0} > 0) - ({0} < 0)) * 1.0",
-          "OP_NOT": "float(not {0})"}
-
-
-def _python_function(f):
-    """Translate a scalar CasADi SX function into plain Python (``g(*inputs) -> list of outputs``,
-    inputs and outputs as flat sequences), or return None if it uses an operation not covered.
-
-    A CasADi call costs tens to hundreds of µs from Python; the translated function costs a few
-    µs, which matters because the right-hand side is called four times per step.
-    """
-    import casadi as ca
-    if not hasattr(f, "n_instructions") or not f.is_a("SXFunction"):
-        return None
-    names = {getattr(ca, k): k for k in dir(ca) if k.startswith("OP_")}
-    lines = []
-    outs = [[None] * f.nnz_out(i) for i in range(f.n_out())]
-    for k in range(f.n_instructions()):
-        op = names.get(f.instruction_id(k))
-        ins, o = f.instruction_input(k), f.instruction_output(k)
-        if op == "OP_INPUT":
-            lines.append(f"w{o[0]} = float(i{ins[0]}[{ins[1]}])")
-        elif op == "OP_OUTPUT":
-            lines.append(f"o{o[0]}_{o[1]} = w{ins[0]}")
-            outs[o[0]][o[1]] = f"o{o[0]}_{o[1]}"
-        elif op == "OP_CONST":
-            lines.append(f"w{o[0]} = {float(f.instruction_constant(k))!r}")
-        elif op in _BINARY:
-            lines.append(f"w{o[0]} = " + _BINARY[op].format(f"w{ins[0]}", f"w{ins[1]}"))
-        elif op in _UNARY:
-            lines.append(f"w{o[0]} = " + _UNARY[op].format(f"w{ins[0]}"))
-        else:
-            return None
-    if any(x is None for out in outs for x in out):
-        return None
-    args = ", ".join(f"i{i}" for i in range(f.n_in()))
-    ret = ", ".join("[" + ", ".join(out) + "]" for out in outs)
-    src = f"def _g({args}):\n    " + "\n    ".join(lines) + f"\n    return [{ret}]\n"
-    scope = {"_m": math}
-    exec(compile(src, f"<python translation of {f.name()}>", "exec"), scope)
-    return scope["_g"]
 
 
 def omega_dot_function(model: Model, values: Mapping[str, float], mode: str | None = None,
@@ -132,15 +81,15 @@ def omega_dot_function(model: Model, values: Mapping[str, float], mode: str | No
     u = model.u_vector(inputs)
     iM = len(model.inputs) + list(model.functionals).index("M_contact")
 
-    g = _python_function(f)
-    if g is not None:
-        pl, ul = [float(z) for z in p], [float(z) for z in u]
+    g = fast_function(f)   # the CasADi expression as straight-line Python (CasADi on arithmetic errors)
+    pl, ul = [float(z) for z in p], [float(z) for z in u]
 
-        def omega_dot(psi: float, Omega: float, M: float, v: float) -> float:
-            pl[iv] = v
-            ul[iM] = M
-            return g((psi, Omega), ul, pl)[0][1]
-        return omega_dot
+    def omega_dot(psi: float, Omega: float, M: float, v: float) -> float:
+        pl[iv] = v
+        ul[iM] = M
+        return g((psi, Omega), ul, pl)[0][1]
+
+    return omega_dot
 
     def omega_dot(psi: float, Omega: float, M: float, v: float) -> float:  # noqa: F811 - CasADi fallback
         p[iv] = v

@@ -505,8 +505,6 @@ def _locate_hopf(pr: _Problem, start: float, opts) -> tuple[float, float, np.nda
 
     try:
         x, ev, _ = spectrum(start, x)
-    except ParameterError:
-        raise
     except AnalysisError as exc:
         raise AnalysisError(f"no equilibrium of model {m.name} at {pr.vary}={start:g} to start a branch from "
                             f"({exc}); give 'start' near a Hopf point or an initial orbit") from exc

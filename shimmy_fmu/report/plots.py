@@ -76,18 +76,3 @@ def plot_chart(chart: StabilityChart, path, *, units: Mapping[str, str] | None =
     fig.tight_layout(rect=(0, 0.03, 1, 1))
     fig.savefig(path, dpi=130)
     plt.close(fig)
-
-
-def plot_timeseries(t, series: Mapping[str, np.ndarray], path, *, title: str = "", units=None) -> None:
-    """One panel per series against time."""
-    plt = _mpl()
-    fig, axes = plt.subplots(len(series), 1, figsize=(7.5, 1.8 * len(series) + 1), sharex=True, squeeze=False)
-    for ax, (name, y) in zip(axes[:, 0], series.items()):
-        ax.plot(t, y, lw=0.9)
-        ax.set_ylabel(_label(name, units))
-        ax.grid(alpha=0.3)
-    axes[-1, 0].set_xlabel("t [s]")
-    axes[0, 0].set_title(title, fontsize=11)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)

@@ -20,7 +20,8 @@ What this module adds to a plain pythonfmu slave (see ``/work/shared/notes/fmi.m
   give, at ``fmi2ExitInitializationMode``, a message with status error naming parameter, value and
   bounds, and every later ``fmi2DoStep`` is refused with ``fmi2Discard`` (repeating the reason);
   a step with a NaN/inf input is refused with ``fmi2Discard`` after logging the reason, with the
-  FMU left at the start of the step (the master can correct the input and step again); a step that
+  internal state left at the start of the step (pythonfmu also reports Terminated: the master
+  restores a saved FMU state to go on); a step that
   fails inside the model (singular surface, chattering, ...) is refused with ``fmi2Discard`` and
   the instance refuses further steps until a saved state is restored with ``fmi2SetFMUstate``.
 """
@@ -287,7 +288,7 @@ def slave_do_step(self, current_time: float, step_size: float) -> bool:
             u, p_in, bad = _inputs_from_values(self)
             if bad is not None:
                 _log(self, f"fmi2DoStep at t={current_time:g}: input '{bad[0]}' = {bad[1]!r} is not finite; the "
-                           f"step is refused and the FMU stays at t={eng.t:g} (set finite inputs and step again)")
+                           f"step is refused and the FMU stays at t={eng.t:g} (restore a saved FMU state to continue)")
                 return False
             lims = spec()["input_limits"]
             for k, val in p_in.items():
