@@ -19,7 +19,7 @@ from scipy.integrate import quad
 
 from shimmy_fmu.analysis.dde_hopf import (DDESystem, criticality_along, first_lyapunov, hopf_along,
                                           hopf_normal_form, kernel_integrals)
-from shimmy_fmu.equations import ModelBuilder, get_model, model_names
+from shimmy_fmu.equations import ModelBuilder, get_model
 from shimmy_fmu.errors import AnalysisError, ParameterError
 
 PI = math.pi
@@ -263,7 +263,6 @@ def test_mol_l1_converges_to_the_dde_l1(tyre):
     assert abs(r.l1 / abs(r.extra["q"][0]) ** 2 - hk.l1) < 1e-9
 
 
-@pytest.mark.skipif("delay-tyre-mol" not in model_names(), reason="H5c's delay-tyre-mol model not registered yet")
 def test_registered_mol_model_l1_converges_to_the_dde_l1(tyre):
     """The same cross-check with the project's ``delay-tyre-mol`` model (H5c's Chebyshev MOL in
     physical units, ``build(n)``), through ``shimmy_fmu.analysis.hopf_normal_form``: the rescaled
@@ -341,7 +340,6 @@ def test_cycle_amplitude_from_exact_memory_simulation(tyre):
     is the simulated amplitude.  Besides the O(δ) normal-form error (−0.6 %, measured with the
     spectral MOL above), the simulation's chord error O(Δs²) shifts its onset: measured −2.4 % with
     n = 128 and −1.65 % with n = 256 memory points.  Asserted with n = 256: within 3 %."""
-    pytest.importorskip("shimmy_fmu.analysis.dde_simulate")
     from shimmy_fmu.analysis.dde_simulate import simulate
     h = hopf_normal_form(tyre, "V", 0.13, {"L": 3})
     dV = 1e-4

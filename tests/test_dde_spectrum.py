@@ -93,7 +93,7 @@ def test_rightmost_pair_against_mpmath(V, L):
     """Rightmost root against an independent solver: mpmath.findroot on the test's own closed-form
     D at 30 digits, started from a rounded (1e-3) copy of our root.  Issue target 1e-10 for
     V >= 0.02; also the PS eigenvalue itself (before polish) must be within 1e-7."""
-    mp = pytest.importorskip("mpmath")
+    import mpmath as mp   # installed with sympy (a dependency)
     mp.mp.dps = 30
     sp = dl.spectrum(tyre(V, L), n_roots=6)
     lam = sp.roots[0]

@@ -201,7 +201,7 @@ def test_criticality_along_curves_option(model):
     vertex, from the DDE Hopf normal form (H5b's dde_hopf); the L = 1 border, where the memory
     torque vanishes (conservative oscillator, l1 = 0), is labelled "degenerate"."""
     ch = dde.stability_chart(model, ("V", 0.12, 0.3, 3), ("L", 0.0, 3.0, 3), options={"criticality": 3})
-    allowed = {"subcritical", "supercritical", "degenerate", "unknown"}
+    allowed = {"subcritical", "supercritical", "degenerate"}
     for c in ch.curves:
         assert len(c["criticality"]) == len(c["x"]) and set(c["criticality"]) <= allowed
     border = [c for c in ch.curves if c["lobe"] == 0]

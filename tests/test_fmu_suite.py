@@ -21,7 +21,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-fmpy = pytest.importorskip("fmpy")
 from fmpy import read_model_description, simulate_fmu  # noqa: E402
 from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
@@ -498,7 +497,6 @@ def test_libcosimpy_and_fmpy_agree(fmus, key, start, names):
     the same step and no stop time: results agree to rounding (1e-12 relative), and fmpy's
     ``simulate_fmu`` agrees with both (it passes a stop time, which only ends the last internal step
     exactly there: agreement to the integrator tolerance, 1e-7 relative)."""
-    pytest.importorskip("libcosimpy")
     T, h = 0.2, 1e-3
     lc = _libcosim_run(fmus[key].fmu, start, T, h, names)
     L = Loop(fmus[key].fmu, stop=None)
@@ -688,8 +686,8 @@ def test_towing_speed_ramp_follows_the_varying_speed_equations(fmus):
             L.step(hstep)
         errs.append(abs(L.get("psi")[0] - ref.y[0, -1]))
         L.close()
-    print("ramp errors (4 ms, 1 ms):", errs)
-    assert errs[1] < errs[0] and errs[1] < 1e-5
+    # second order: 4x smaller step -> ~16x smaller error (measured 1.7e-6 -> 1.0e-7)
+    assert errs[0] / errs[1] > 10 and errs[1] < 1e-5
 
 
 def test_compiled_stepper_reproduces_simulate(fmus):

@@ -106,7 +106,7 @@ def test_locate_root_bracket_and_sides():
     b_end, a_end, n = locate_root(math.cos, 0.0, 3.0, 1.0, math.cos(3.0), 1e-13)
     assert abs(b_end - a_end) <= 1e-13 and math.cos(b_end) <= 0 <= math.cos(a_end)
     assert abs(b_end - math.pi / 2) <= 1e-13
-    assert n < 60  # superlinear: far fewer than bisection's 45 + safeguard
+    assert n <= 25  # superlinear (measured 19); plain bisection would need 45
 
 
 def test_state_save_restore_is_bit_for_bit():
@@ -131,16 +131,19 @@ def test_state_save_restore_is_bit_for_bit():
 
 
 def test_communication_points_exact_and_no_accuracy_loss():
-    """advance_to lands exactly on each communication point, and 1000 intervals of 0.01 give the
-    same accuracy class as one interval (error vs cos t below 100·tol) without a step-size collapse
-    (at most ~2 steps per interval beyond the free run: the proposal is kept across clipping)."""
+    """advance_to lands exactly on each communication point, and communication intervals longer
+    than the natural step (0.37 here, natural step ~0.07 at tol 1e-9) cost at most one extra
+    (clipped) step per interval over the free run: the step-size proposal is kept across clipping;
+    the error vs cos t stays in the same class (below 100·tol)."""
     tol = 1e-9
+    free = DormandPrince(_osc, 0.0, [1.0, 0.0], rtol=tol, atol=tol)
+    free.advance_to(0.37 * 100)
     s = DormandPrince(_osc, 0.0, [1.0, 0.0], rtol=tol, atol=tol)
-    for k in range(1, 1001):
-        s.advance_to(0.01 * k)
-        assert s.t == 0.01 * k
-    assert abs(s.x[0] - math.cos(10.0)) < 100 * tol
-    assert s.n_steps <= 2000
+    for k in range(1, 101):
+        s.advance_to(0.37 * k)
+        assert s.t == 0.37 * k
+    assert abs(s.x[0] - math.cos(37.0)) < 100 * tol
+    assert s.n_steps <= free.n_steps + 100 + 5
 
 
 def test_step_size_underflow_is_reported():
