@@ -119,13 +119,15 @@ def tyre():
     return get_model("delay-tyre")
 
 
-def _D_by_quadrature(lin, lam):
-    """D(λ) = m2λ² + m1λ + m0 − ∫_{−1}^0 (k0 + k1θ) e^{λθ} dθ typed from Eq. (17), by scipy quad."""
-    k0, k1 = lin["kernel"]
-    integrand = lambda t: (k0 + k1 * t) * np.exp(lam * t)  # noqa: E731
+def _D_by_quadrature(V, L, kappa, lam):
+    """D(λ) of Eq. (17) with the damping terms, typed from the closed form (not from the model):
+    V²λ² + κVλ + 1 + κV·2L/(L²+1/3) − k(L)∫_{−1}^0 (L − 1 − 2θ) e^{λθ} dθ, k = (L−1)/(L²+1/3),
+    the integral by scipy quad."""
+    k = (L - 1) / (L * L + 1 / 3)
+    integrand = lambda t: k * (L - 1 - 2 * t) * np.exp(lam * t)  # noqa: E731
     re = quad(lambda t: integrand(t).real, -1, 0, epsabs=1e-14, limit=400)[0]
     im = quad(lambda t: integrand(t).imag, -1, 0, epsabs=1e-14, limit=400)[0]
-    return lin["m2"] * lam ** 2 + lin["m1"] * lam + lin["m0"] - (re + 1j * im)
+    return V * V * lam ** 2 + kappa * V * lam + 1 + kappa * V * 2 * L / (L * L + 1 / 3) - (re + 1j * im)
 
 
 def test_tyre_hopf_point_is_a_root_of_the_characteristic_function(tyre):
@@ -137,7 +139,9 @@ def test_tyre_hopf_point_is_a_root_of_the_characteristic_function(tyre):
         vals = tyre.resolve({**params, vary: h.value})
         lin = tyre.extras["linear_dde"](vals)
         lam = 1j * h.omega * lin["time_scale"]
-        assert abs(_D_by_quadrature(lin, lam)) <= 1e-10 * (1 + lin["m2"] * abs(lam) ** 2)
+        dimless = tyre.alias_values(vals)
+        V, L, kappa = dimless["V"], dimless["L"], dimless["kappa"]
+        assert abs(_D_by_quadrature(V, L, kappa, lam)) <= 1e-10 * (1 + V * V * abs(lam) ** 2)
         assert h.extra["omega_over_alpha"] == pytest.approx(h.omega / lin["alpha"], rel=1e-14)
         assert h.criticality in ("subcritical", "supercritical")
 

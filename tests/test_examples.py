@@ -31,14 +31,20 @@ def test_rigid_wheel_hopf_example():
 
 
 def test_stability_chart_example(tmp_path):
+    """The example's 20 x 20 chart (d_psi = 0.1, defaults m_c = 2, m_w = 3, R = 0.1) has exactly the
+    stable fraction of the Routh-Hurwitz closed form m_c l² v/6 + d_psi l − m_w R² v/4 > 0
+    (rigid-wheel docstring, d_p = 0) on the same grid."""
+    import numpy as np
     r = load("stability_chart").main(quick=True, out=tmp_path)
-    assert Path(r["png"]).exists() and 0 < r["stable_fraction"] < 1
+    assert Path(r["png"]).exists()
+    v, l = np.meshgrid(np.linspace(0.1, 10.0, 20), np.linspace(0.01, 0.3, 20))
+    expected = float(np.mean(2.0 * l**2 * v / 6 + 0.1 * l - 3.0 * 0.01 * v / 4 > 0))
+    assert r["stable_fraction"] == expected
 
 
 def test_fmu_towed_wheel_example(tmp_path):
-    """The towed-wheel FMU reproduces the in-process simulation to 1e-9 (same integrator code and
-    tolerances; see tests/test_fmu_suite.py) and the unstable straight rolling (l < l_cr, Eq. 3)
-    grows from ψ_0 = 0.01."""
+    """The towed-wheel FMU (l = 0.14 < l_cr, Eq. 3) reproduces the in-process simulation to 1e-9
+    (same integrator code and tolerances; see tests/test_fmu_suite.py)."""
     r = load("fmu_towed_wheel").main(quick=True, out=tmp_path)
     assert r["max_diff"] < 1e-9
 
