@@ -109,10 +109,12 @@ def test_poincare_study_quick_writes_as_it_goes(tmp_path, capsys):
 
 
 def test_long_time_behaviour_quick_and_errors():
-    """One ratio, one start, short run: a classified row with evidence; bad inputs raise ParameterError."""
-    rows = long_time_behaviour(MODEL, [2.0], {"l": 0.156}, options={"omega0": [6.6], "t_max": 3.0, "window": 2.0,
+    """A start inside the unstable cycle (Ω0 = 2 rad/s, the cycle crosses the section near 6.27
+    rad/s) at l = 0.156 > l_cr = 0.15 (Eq. 3; straight rolling is stable and the Hopf is
+    subcritical) must be classified "straight rolling", with evidence; bad inputs raise ParameterError."""
+    rows = long_time_behaviour(MODEL, [2.0], {"l": 0.156}, options={"omega0": [2.0], "t_max": 3.0, "window": 2.0,
                                                                      "progress": False})
-    assert len(rows) == 1 and rows[0]["behaviour"] in {"straight rolling", "periodic", "irregular", "undetermined"}
+    assert len(rows) == 1 and rows[0]["behaviour"] == "straight rolling"
     assert "evidence" in rows[0] and rows[0]["mu_s"] == pytest.approx(2.0 * rows[0]["mu_d"])
     with pytest.raises(ParameterError, match=">= 1"):
         long_time_behaviour(MODEL, [0.5], options={"progress": False})
