@@ -119,7 +119,7 @@ def test_damped_fold_of_cycles_against_shooting():
     br = continue_orbits(m, "l", 0.0848, 0.5, DAMPED, options={"ds": 0.01, "ds_max": 2.0, "max_amplitude": 1.45})
     assert len(br.folds) == 1 and br.folds[0]["located"]
     lf = br.folds[0]["value"]
-    assert 1.2 < br.folds[0]["amplitude"] < 1.45
+    assert 1.2 < br.folds[0]["amplitude"] < 1.45  # regression value (this code, 2026-12-13); the shooting check below is the independent one
     vals = np.array(br.values)
     kf = int(np.argmax(vals))
     assert vals[kf] <= lf + 1e-9
@@ -151,7 +151,7 @@ def test_undamped_branch_saturates_far_from_singular_surface():
     assert br.status.startswith("ok") and br.values[-1] > 4.0
     amps = br.amplitudes()
     assert np.all(np.diff(amps) > 0)
-    assert 0.52 < amps[-1] < 0.54 and amps[-1] - amps[-5] < 0.01
+    assert 0.52 < amps[-1] < 0.54 and amps[-1] - amps[-5] < 0.01  # 0.528: regression value (this code); shooting at l = 4 checks it independently
     o = br.orbits[-1]
     t, x = o.sample()
     sh = periodic_orbit_by_shooting(m, {"l": br.values[-1]}, x[:, 0], o.period, options={"rtol": 1e-11})
