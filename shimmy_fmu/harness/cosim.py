@@ -183,22 +183,26 @@ def cosimulate(fmus: Mapping[str, str | Path], connections: Sequence[tuple[str, 
         # inputs at t0 from the outputs of the start values (one Jacobi sweep)
         for name, u in units.items():
             u.slave.exitInitializationMode()
-        by_dst: dict[str, list] = {}
+        # value references batched at set-up: one getReal per source FMU and one setReal per
+        # destination per exchange, one getReal per FMU per sample (per-variable FMI calls cost ~6x)
+        by_dst: dict[str, dict[str, tuple[list, list]]] = {}
         for a, ovr, b, ivr in conns:
-            by_dst.setdefault(b, []).append((a, ovr, ivr))
+            src = by_dst.setdefault(b, {}).setdefault(a, ([], []))
+            src[0].append(ovr)
+            src[1].append(ivr)
+        rec_by_fmu: dict[str, tuple[list, list]] = {}
+        for r, (a, vr) in rec_vr.items():
+            rec_by_fmu.setdefault(a, ([], []))[0].append(vr)
+            rec_by_fmu[a][1].append(r)
 
         def exchange(dst: str) -> None:
-            lst = by_dst.get(dst)
-            if not lst:
-                return
-            vals = []
-            for a, ovr, _ in lst:
-                vals.append(units[a].slave.getReal([ovr])[0])
-            units[dst].slave.setReal([ivr for _, _, ivr in lst], vals)
+            for a, (ovrs, ivrs) in by_dst.get(dst, {}).items():
+                units[dst].slave.setReal(ivrs, units[a].slave.getReal(ovrs))
 
         def sample(i: int) -> None:
-            for r, (a, vr) in rec_vr.items():
-                out[r][i] = units[a].slave.getReal([vr])[0]
+            for a, (vrs, names) in rec_by_fmu.items():
+                for r, val in zip(names, units[a].slave.getReal(vrs)):
+                    out[r][i] = val
 
         if algorithm == "jacobi":
             for name in units:
