@@ -65,6 +65,79 @@ where rolling was left, and the stick–slip orbit meets the unstable cycle betw
 2.05 instead of scattering re-entries across it.  ``FIG3_PARAMS`` (ratio 2) is where the map has
 the Figure-3 structure (slow spiral along the diagonal, a jump down through sliding); the escape
 rate there is undetermined (all runs censored), and the study reports that in ``status``.
+
+**Second search: other parameters; transient chaos found** (helper H3c).  Short runs first:
+l = 1.04 l_cr, three starts Ω₀ ∈ [1.02, 1.3] Ω_c, t_max = 20 s, ratios μ_s/μ_d = 1.8, 2.0, 2.2,
+one parameter changed from the defaults at a time (30 settings × 3 starts = 90 runs):
+
+=========================  ===================================================================
+changed                    seen
+=========================  ===================================================================
+m_w/m_c = 0.5 (m_w = 1)    captured after 19–48 fast stick–slip re-entries, lifetime 2.5–5.4 s,
+                           increasing smoothly with Ω₀
+m_w/m_c = 1 (m_w = 2)      1.8: one start stick–slip, two captured after 3 re-entries (1.5, 2.1 s);
+                           2.0: captured after 1–6 re-entries, 2.2–3.2 s; 2.2: stick–slip
+                           (5–8 re-entries, censored)
+m_w/m_c = 3 (m_w = 6)      all censored (stick–slip, 0–45 re-entries in 20 s)
+s = 500 N/m                all censored (stick–slip, 14–72 re-entries)
+s = 8000 N/m               one slide, then straight rolling; lifetime 3.7–6.4 s, smooth in Ω₀
+v = 0.3, 0.5 m/s           all censored (slow outward spirals, stick–slip; 0–84 re-entries)
+v = 2 m/s                  captured after 10–19 re-entries; lifetime 3.9–5.9 s, smooth in Ω₀
+μ_s = 0.5                  one slide, then straight rolling (2.9–6.3 s, smooth)
+μ_s = 1.2                  all censored (stick–slip, 1–230 re-entries)
+=========================  ===================================================================
+
+Damping kills the effect (4 starts each, 40 s, at the set below with ratio 2.085): d_psi = 0.001
+or 0.005 N m s, or d_p = 1 N s/m: Ω_c grows to 8.5, 12.0, 20.1 rad/s, one or a few fast slips, then
+straight rolling after 1.0–1.9 s, smooth in Ω₀; at the defaults (l = 0.156, ratio 2), d_p = 2 or
+d_psi = 0.005 likewise (one start with d_p = 2 stopped early, at t = 1.01 s; not examined further).
+
+Equal masses m_w = m_c = 2 kg (l_cr = 0.12247 m) refined (8–12 starts, 40–60 s): at l = 1.04 l_cr,
+ratio 1.9: smooth short lifetimes (1.2–2.5 s; one start stick–slip); 2.0: 1.75–8.9 s, mostly smooth
+in Ω₀; 2.05 and 2.07: 3.4–11 s, not monotone in Ω₀, but a single outward spiral (60 starts at 2.07,
+60 s: all captured, 0.4–20.8 s: the initial slides put the wheel back at a varying distance from the
+cycle, the spiral time sets the lifetime, then one long slide (1.61 s) lands inside); 2.08: 4.7–26 s,
+1–3 outward spirals; 2.085: 13–48 s, 1–10 outward spirals, 2 of 10 censored at 60 s; 2.09 and 2.1:
+all censored (persisting stick–slip).  At l = 1.03 l_cr (ratio 2.0) all 8 stayed on stick–slip for
+40 s, at 1.05 l_cr all were captured after 1.9–3.0 s (smooth).
+
+``TRANSIENT_CHAOS_PARAMS`` (m_w = m_c = 2 kg, l = 0.12739 m = 1.0401 l_cr, μ_s = 0.8,
+μ_d = 0.3837, ratio 2.085; Ω_c = 7.381 rad/s) shows the paper's picture: rolling spirals out from
+near the cycle (1355 such phases > 1 s in the run below: median 3.8 s, 90 % within 3.4–10.2 s,
+max 25.8 s), brief stick–slip, re-entry *outside* the cycle at a varying distance,
+another spiral ..., until a slide of 1.61 s lands inside the cycle (199 of the 200 captures
+below).  200 starts evenly over
+[7.516, 9.579] rad/s (two interleaved grids of 100, t_max = 200 s, rtol 1e-7): all 200 captured;
+lifetime min 0.41, quartiles 13.7 / 27.1 / 50.8 s, mean 38.6 s, standard deviation 37.6 s (≈ the
+mean, as for an exponential), max 194.5 s; histogram (20 s bins from 0) 83, 48, 33, 15, 6, 5, 2, 4,
+1, 3; outward spirals (rolling phases > 1 s) per start: median 4, max 36 (1 start 0, 44 with 1, 29
+with 2, 126 with 3 or more); lifetimes along Ω₀ change direction at 130 of 198 interior points
+(2/3 for an independent sequence); escape rate above T₀ = 5 s: κ_MLE = 0.0279 ± 0.0020 1/s
+(188 tail events), κ_LSQ = 0.0260 1/s; above the median (27.1 s): 0.0271 and 0.0251 1/s.  The
+survival S(T) at 20, 40, 60, 100, 150 s is 0.585, 0.345, 0.180, 0.075, 0.025 against
+e^{−κ(T−5)} = 0.658, 0.377, 0.216, 0.071, 0.018.  The window in the ratio is narrow (between ≈ 2.07
+and 2.09 at this l); mean lifetimes grow towards its upper end.
+
+*Caveat: the window's position depends on the integration tolerance* (through the stick threshold
+``slip_tol`` = min(1e3·rtol, 1e-4)·v of :mod:`.simulate`).  At rtol = 1e-8 (atol 1e-10) the same set
+gives mostly single-spiral transients (24 starts, 120 s: all captured, 1.9–24 s, κ_MLE = 0.131,
+κ_LSQ = 0.133 1/s), and so do ratios 2.09, 2.10 (12 starts each); at 2.11, 2.115, 2.12, 2.15 the
+starts stay on a stick–slip orbit with rolling phases of 4.0–4.4 s (80 s); in between, at ratio
+2.1075 (μ_d = 0.379597), the multi-re-entry transients reappear (8 starts, 80 s: lifetimes 0.55, 7.3,
+21.8, 25.8, 38.1, 53.7, 74.4 s and one censored; 3–18 rolling phases of ≈ 4.0 s before the
+capturing slide of 1.89 s; κ_MLE = 0.023, κ_LSQ = 0.022 1/s above 5 s, n_tail = 6).  At
+rtol = 1e-9 (6 starts, 60 s each) ratios 2.105 and 2.1075 give single-spiral transients (1.3–43 s,
+all captured) and 2.115, 2.12 the stick–slip orbit (rolling phases 4.07/4.14 s); at 2.11 and
+2.1125 the multi-re-entry transients are back (2.11: 4.9–46 s, 1–10 rolling phases; 2.1125: 29.6,
+49.2, 54.6 s and 3 of 6 censored at 60 s, 4–12 phases, most of them ≈ 4.07 s, i.e. repeats of the
+stick–slip orbit lingering before escape).  The window moves from ≈ 2.085 (rtol 1e-7) to ≈ 2.1075
+(1e-8) and ≈ 2.11–2.1125 (1e-9): the shift shrinks, so it seems to converge.  The duration of the
+capturing slide is not converged either (same ratio 2.105: 1.89 s at 1e-8, 1.68 s at 1e-9; 2.1075:
+1.89 s and 1.75 s): the end of a long slide (the stick) is found at a tolerance-dependent time,
+which probably is what moves the window.  So the
+transient chaos is a property of the hybrid model just below the ratio where the stick–slip orbit
+disappears, but that ratio, and with it κ at a fixed parameter set, is not converged in rtol;
+compare escape rates only at the same tolerance (``TRANSIENT_CHAOS_PARAMS`` are for rtol 1e-7).
 """
 
 from __future__ import annotations
@@ -486,9 +559,10 @@ FIG3_PARAMS: dict[str, float] = {"l": 0.156, "mu_s": 0.8, "mu_d": 0.4}
 
 # Where the rigid wheel does show the transient chaos of Figure 3 (module docstring, last paragraph):
 # equal masses m_w = m_c = 2 kg (l_cr = R √1.5 = 0.122474 m), l = 0.12739 m = 1.0401 l_cr,
-# mu_s/mu_d = 0.8/0.3837 = 2.085, just below the boundary crisis (≈ 2.09) of the stick-slip
-# attractor; other parameters at the rigid-wheel defaults (R = 0.1 m, s = 2000 N/m, v = 1 m/s,
-# no damping).  Use with poincare_study(params=TRANSIENT_CHAOS_PARAMS) (rtol 1e-7).
+# mu_s/mu_d = 0.8/0.3837 = 2.085, just below the ratio (2.09) at which all starts stayed on
+# stick-slip motions for 40 s; other parameters at the rigid-wheel defaults (R = 0.1 m, s = 2000 N/m, v = 1 m/s,
+# no damping).  Use with poincare_study(params=TRANSIENT_CHAOS_PARAMS) at rtol 1e-7 (the study's
+# default): at rtol 1e-8 the window moves to mu_s/mu_d ≈ 2.1075 (docstring caveat).
 TRANSIENT_CHAOS_PARAMS: dict[str, float] = {"m_w": 2.0, "m_c": 2.0, "l": 0.12739, "mu_s": 0.8, "mu_d": 0.3837}
 
 __all__ = ["poincare_study", "long_time_behaviour", "PoincareResult", "classify", "trajectory",
