@@ -54,6 +54,17 @@ def _speed_function(speed: Any, v: float) -> Callable[[float], float]:
 
 
 
+def _time_option(name: str, value: Any, t_end: float, what: str) -> float:
+    """A time option in (0, t_end], or ParameterError naming it, the value and the range."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"option '{name}' = {value!r} is not a number; give {what}") from None
+    if not (math.isfinite(value) and 0 < value <= t_end):
+        raise ParameterError(f"option '{name}' = {value!r} is outside (0, t_end = {t_end:g}]; give {what}")
+    return value
+
+
 def omega_dot_function(model: Model, values: Mapping[str, float], mode: str | None = None,
                        inputs: Mapping[str, float] | None = None) -> Callable[[float, float, float, float], float]:
     """The declaration's Ω' as ``f(psi, Omega, M_contact, v) -> dOmega/dt`` (CasADi, in process).
@@ -155,13 +166,7 @@ def simulate(model: Model | str, params: Mapping[str, float] | None = None, *,
     a, l, c, I_A, v = (values[k] for k in _REQUIRED)
     alpha = math.sqrt(2 * a * c * (l * l + a * a / 3) / I_A)
     T = 2 * a / v
-    dt = options.get("dt", default_step(a, l, c, I_A, v))
-    try:
-        dt = float(dt)
-    except (TypeError, ValueError):
-        raise ParameterError(f"option 'dt' = {dt!r} is not a number; give a step in s")
-    if not (math.isfinite(dt) and 0 < dt <= t_end):
-        raise ParameterError(f"option 'dt' = {dt!r} is outside (0, t_end = {t_end:g}]; give a positive step")
+    dt = _time_option("dt", options.get("dt", default_step(a, l, c, I_A, v)), t_end, "a step in s")
     n = options.get("n", DEFAULT_N)
     history = options.get("history", "constant")
     speed = _speed_function(options.get("speed"), v)
@@ -170,12 +175,7 @@ def simulate(model: Model | str, params: Mapping[str, float] | None = None, *,
     if dt_out is not None:
         if "record_every" in options:
             raise ParameterError("options 'dt_out' and 'record_every' are both given; give only one")
-        try:
-            dt_out = float(dt_out)
-        except (TypeError, ValueError):
-            raise ParameterError(f"option 'dt_out' = {dt_out!r} is not a number; give a sample interval in s")
-        if not (math.isfinite(dt_out) and 0 < dt_out <= t_end):
-            raise ParameterError(f"option 'dt_out' = {dt_out!r} is outside (0, t_end = {t_end:g}]")
+        dt_out = _time_option("dt_out", dt_out, t_end, "a sample interval in s")
         k = int(math.ceil(dt_out / dt - 1e-9))
         dt = dt_out / k           # a whole number of steps per sample
         steps = int(math.ceil(t_end / dt - 1e-9))

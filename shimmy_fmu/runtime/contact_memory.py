@@ -284,12 +284,7 @@ class ContactMemory:
         F += d * qn * 0.5
         M += d * (xn * qn + 0.5 * (d * qn - xn * qn) - d * qn / 3.0)
         if k + 1 < nl:
-            key = (k + 1) * 1048576 + nl
-            if key != self._cache_key:
-                cum, i1, i0 = self._cum, nl * _NMOM, (k + 1) * _NMOM
-                self._cache = [u - w for u, w in zip(cum[i1:i1 + _NMOM], cum[i0:i0 + _NMOM])]
-                self._cache_key = key
-            (Dx, Dy, S00, S01, S10, S11, T00x, T00y, T01x, T01y, T11x, T11y) = self._cache
+            (Dx, Dy, S00, S01, S10, S11, T00x, T00y, T01x, T01y, T11x, T11y) = self._moments(k + 1, nl)
             Cx = cx * c + cy * s
             Cy = cy * c - cx * s
             Dex = Dx * c + Dy * s
@@ -304,7 +299,7 @@ class ContactMemory:
     def _integrals_general(self, cx: float, cy: float, c: float, s: float) -> tuple[float, float]:
         a = self.a
         px, py = self._px, self._py
-        o, h = self._o, self._h
+        h = self._h
         nl = h - 1                      # newest committed point
         k = self._trailing_index(cx, cy, c, s)
         xk = (px[k] - cx) * c + (py[k] - cy) * s
@@ -343,12 +338,7 @@ class ContactMemory:
                 F2, M2 = _segment_integrals(xj, qj, a, qj + f * (qj1 - qj))
         F, M = F1 + F2, M1 + M2
         if k + 1 < end:
-            key = (k + 1) * 1048576 + end
-            if key != self._cache_key:
-                cum, i1, i0 = self._cum, end * _NMOM, (k + 1) * _NMOM
-                self._cache = [u - w for u, w in zip(cum[i1:i1 + _NMOM], cum[i0:i0 + _NMOM])]
-                self._cache_key = key
-            (Dx, Dy, S00, S01, S10, S11, T00x, T00y, T01x, T01y, T11x, T11y) = self._cache
+            (Dx, Dy, S00, S01, S10, S11, T00x, T00y, T01x, T01y, T11x, T11y) = self._moments(k + 1, end)
             ex0, ex1, ey0, ey1 = c, s, -s, c
             Cx = cx * ex0 + cy * ex1
             Cy = cx * ey0 + cy * ey1
@@ -596,6 +586,16 @@ class ContactMemory:
     def nbytes(self) -> int:
         """Bytes held by the point and moment buffers (constant for the life of the memory)."""
         return int(self._vx.nbytes + self._vy.nbytes + self._vcum.nbytes)
+
+    def _moments(self, i0: int, i1: int) -> list:
+        """Ground-frame moments of the stored segments i0 … i1 − 1 (prefix-sum differences),
+        cached for the last window asked for (the window changes only when points are laid)."""
+        key = i0 * 1048576 + i1
+        if key != self._cache_key:
+            cum, j1, j0 = self._cum, i1 * _NMOM, i0 * _NMOM
+            self._cache = [u - w for u, w in zip(cum[j1:j1 + _NMOM], cum[j0:j0 + _NMOM])]
+            self._cache_key = key
+        return self._cache
 
     def get_state(self) -> dict:
         """An independent copy of everything that determines the future (for FMU rollback)."""
