@@ -10,14 +10,20 @@ A the ψ amplitude.  The creep law gives G(q0) = l F_y + M_z ≈ K q0 − β q0|
 β = (l + a + σ) k_F / q_m (module doc: F ≈ k_F q0 (1 − |q0|/q_m), M ≈ k_M q0 − (a+σ)(k_F/q_m) q0|q0|).
 The first harmonic of q0|q0| for q0 = A_q cos θ is (8/3π) A_q² cos θ, so on the cycle the
 stiffness is K_eff = K − (8/3π) β A_q, A_q = A |q_q0/q_ψ|, and the growth rate of the amplitude is
-Re λ(l) + Re(∂λ/∂K) (K_eff − K) + O(A²), with ∂λ/∂K = −P_K/P_λ from the characteristic polynomial
-P (module doc), P_K = (l − a) λ + v.  Without damping Re ∂λ/∂K = 0 on the boundary (it does not
+Re λ(l, K_eff) = Re λ(l) + Re(∂λ/∂K) (K_eff − K) + ½ Re(∂²λ/∂K²) (K_eff − K)² + O(A³), with
+∂λ/∂K = −P_K/P_λ and ∂²λ/∂K² = −(P_λλ (∂λ/∂K)² + 2 P_λK ∂λ/∂K)/P_λ from the characteristic
+polynomial P (module doc), which is linear in K: P_K = (l − a) λ + v, P_λK = l − a, P_KK = 0.  Without damping Re ∂λ/∂K = 0 on the boundary (it does not
 depend on K): the O(A) term vanishes and the smooth normal form (cubic) decides.  With damping
 Re ∂λ/∂K > 0 here, so the O(A) term b A, b = Re(∂λ/∂K)(8/3π) β |q_q0/q_ψ|, is stabilising and
 dominates near onset: a *stable* cycle with A ≈ Re λ'(l_cr)(l − l_cr)/b (> 0: Re λ' < 0) on the
 unstable side l < l_cr.  With the smooth cubic term e A², e = Re c1/(4|q_ψ|²) (> 0, subcritical) the
-amplitude equation 0 = Re λ'(l − l_cr) − b A + e A² has a fold of cycles at A_f = b/(2e),
-l_f = l_cr + b²/(4 e Re λ').
+amplitude equation 0 = Re λ'(l − l_cr) − b A + (e + e₂) A², with the second-order stiffness term
+e₂ = ½ Re(∂²λ/∂K²) ((8/3π) β |q_q0/q_ψ|)² (< 0 here), has a fold of cycles at A_f = b/(2(e + e₂)),
+l_f = l_cr + b²/(4 (e + e₂) Re λ').  (Without e₂ the fold came out 11 % low against the
+continuation: e₂ is of the same order as e and was the missing term.)  Still neglected at this
+order: the change of the mode shape |q_q0/q_ψ| with the frequency shift that ΔK causes, and
+cross terms of the smooth quadratic terms with the non-smooth one; the first of these, evaluated
+by solving Re λ(l, K_eff(A)) + e A² = 0 with the shape at λ(K_eff), moves the fold by 3–4 %.
 """
 
 import math
@@ -35,7 +41,7 @@ MODEL = get_model("creep-tyre")
 
 
 def _averaging(over):
-    """Hopf point plus the averaging coefficients b, e of the module doc above."""
+    """Hopf point plus the averaging coefficients b, e, e₂ of the module doc above."""
     h = hopf_normal_form(MODEL, "l", 0.19, over)
     vals = MODEL.resolve({**over, "l": h.value})
     a, s, c, N, mu, I, l, v, kap = (vals[k] for k in ("a", "sigma", "c", "N", "mu_d", "I_A", "l", "v", "kappa"))
@@ -46,11 +52,15 @@ def _averaging(over):
     Dp, Dq = 2 * kap * a * a * (l + a / 3), 2 * a * kap * l
     C = [I, I * v / s + Dp + Dq * (l - a), Dp * v / s + K * (l - a) + Dq * v, K * v]
     lam = 1j * h.omega
-    dldK = -((l - a) * lam + v) / (3 * C[0] * lam**2 + 2 * C[1] * lam + C[2])
+    P_lam = 3 * C[0] * lam**2 + 2 * C[1] * lam + C[2]
+    dldK = -((l - a) * lam + v) / P_lam
+    d2ldK2 = -((6 * C[0] * lam + 2 * C[1]) * dldK**2 + 2 * (l - a) * dldK) / P_lam
     q = np.asarray(h.extra["q"])
-    b = dldK.real * 8 / (3 * math.pi) * (l + a + s) * kF / qm * abs(q[2] / q[0])
+    gamma = 8 / (3 * math.pi) * (l + a + s) * kF / qm * abs(q[2] / q[0])   # -dK_eff/dA
+    b = dldK.real * gamma
     e = h.c1.real / (4 * abs(q[0]) ** 2)
-    return h, b, e, dldK
+    e2 = 0.5 * d2ldK2.real * gamma**2
+    return h, b, e, e2
 
 
 def _rhs(over):
@@ -102,19 +112,20 @@ def test_damped_onset_is_a_stable_cycle_with_linear_amplitude_law():
 def test_damped_fold_of_cycles_matches_amplitude_equation():
     """κ = 20 N s/m²: the small cycle of onset (stable, b > 0) folds into the cycle that continues
     to l > l_cr (the unstable branch of the undamped case).  The continuation's first fold is
-    compared with the amplitude equation's fold A_f = b/(2e), l_f − l_cr = b²/(4e Re λ') (above).
-    Tolerances: the equation neglects O(A³) terms and the O(A)-relative non-smooth correction seen
-    in the undamped test (≈ 0.2 A): 20 % on A_f, 35 % on l_f − l_cr (∝ A_f²)."""
+    compared with the amplitude equation's fold A_f = b/(2(e + e₂)), l_f − l_cr = b²/(4(e + e₂) Re λ')
+    (above; measured 1.1 % and 1.5 % off).  Both are ∝ 1/(e + e₂), so the neglected O(A²) terms of the
+    module doc (one of them evaluated at 3–4 %) enter both alike: tolerance 6 % on each."""
     over = {"kappa": 20.0}
-    h, b, e, _ = _averaging(over)
-    A_f, dl_f = b / (2 * e), b * b / (4 * e * h.dlambda.real)
+    h, b, e, e2 = _averaging(over)
+    assert e2 < 0 < e   # the second-order stiffness term lowers the cubic coefficient: the fold moves out
+    A_f, dl_f = b / (2 * (e + e2)), b * b / (4 * (e + e2) * h.dlambda.real)
     br = continue_orbits(MODEL, "l", h.value, 0.3, over,
                          options={"start": "tangent", "start_step": 1e-5, "max_points": 16, "intervals": 30,
                                   "ds": 0.1, "ds_max": 0.3})
     assert br.folds, br.status
     f = br.folds[0]
-    assert f["amplitude"] == pytest.approx(A_f, rel=0.2)
-    assert f["value"] - h.value == pytest.approx(dl_f, rel=0.35)
+    assert f["amplitude"] == pytest.approx(A_f, rel=0.06)
+    assert f["value"] - h.value == pytest.approx(dl_f, rel=0.06)
     # the branch turns: amplitudes grow on both sides, l decreases before the fold, increases after
     before = [lv for lv, o in zip(br.values, br.orbits) if o.amplitude < 0.5 * f["amplitude"]]
     after = [lv for lv, o in zip(br.values, br.orbits) if o.amplitude > 2 * f["amplitude"]]
