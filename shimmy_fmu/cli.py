@@ -398,7 +398,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("build", help="build an FMI 2.0 co-simulation FMU")
     common(p)
-    p.add_argument("--kind", default="towed-wheel", choices=["towed-wheel", "tyre"])
+    # no argparse choices: the kinds and which model has which are fmu_build.ports' (checked by build_fmu
+    # before anything is written)
+    p.add_argument("--kind", default="towed-wheel", metavar="KIND",
+                   help="towed-wheel (default; every model), tyre (creep-tyre, delay-tyre) or generic (any "
+                        "single-mode ODE declaration)")
     p.add_argument("--out", required=True, metavar="DIR")
     p.set_defaults(func=cmd_build)
 

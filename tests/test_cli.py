@@ -88,6 +88,9 @@ def test_chart_png_and_json(capsys, tmp_path):
     (["hopf", "rigid-wheel", "--vary", "l", "--near", "0.5"], "no Hopf point of 'l'"),
     (["chart", "rigid-wheel", "--x", "v=0:1", "--y", "l=0.1:0.2:3", "--out", "{tmp}/x.png"], "is not NAME=LO:HI:N"),
     (["chart", "rigid-wheel", "--x", "v=0.1:1:3", "--y", "l=0.1:0.2:3", "--out", "{tmp}/x.txt"], "must end in .png or .json"),
+    (["build", "rigid-wheel", "--kind", "tire", "--out", "{tmp}/fmu"], "FMU kind 'tire' is not known; kinds: "
+     "towed-wheel, tyre, generic"),
+    (["build", "rigid-wheel", "--kind", "tyre", "--out", "{tmp}/fmu"], "model rigid-wheel has no FMU of kind 'tyre'"),
 ])
 def test_bad_input_one_line_exit_2(capsys, tmp_path, argv, needle):
     code, _, err = run(capsys, *[a.replace("{tmp}", str(tmp_path)) for a in argv])
