@@ -268,7 +268,7 @@ class _Problem:
         where = f"{self.vary}={y[-1]:g}" if self.vary is not None else "the given parameters"
         raise AnalysisError(f"collocation Newton did not converge for model {self.model.name} at {where} "
                             f"(mesh of {self.coll.mesh.N} intervals); give a guess closer to the orbit, or more "
-                            f"mesh intervals (options['intervals'])")
+                            f"mesh intervals (options['intervals'], CLI --intervals)")
 
     def corrector(self, y_pred: np.ndarray, t: np.ndarray, r: np.ndarray):
         """Newton on the pseudo-arclength system; returns (y, J, Rp, iterations) or None."""
@@ -679,7 +679,7 @@ def continue_orbits(model: Model | str, vary: str, start: float, stop: float | N
             if ds < ds_min:
                 status = (f"continuation stopped at {vary}={y[-1]:.6g}: no step of arclength >= ds_min={ds_min:g} "
                           f"converged (the branch may end at a singularity of the equations); try more mesh "
-                          f"intervals (options['intervals']) or a smaller ds_min")
+                          f"intervals (options['intervals'], CLI --intervals) or a smaller ds_min")
                 break
             continue
         y_new, J, Rp, its = res
@@ -712,7 +712,7 @@ def continue_orbits(model: Model | str, vary: str, start: float, stop: float | N
             status = (f"stopped at {vary}={mu:.6g}: the trivial Floquet multiplier is off 1 by "
                       f"{orb.extra['trivial_multiplier_error']:.2g} > max_trivial_error="
                       f"{float(opts['max_trivial_error']):g}, the mesh no longer resolves the orbit; use more mesh "
-                      f"intervals (options['intervals'])")
+                      f"intervals (options['intervals'], CLI --intervals)")
             break
         if orb.amplitude >= float(opts["max_amplitude"]):
             status = f"ok: amplitude of {pr.amp_of} reached max_amplitude={float(opts['max_amplitude']):g}"
@@ -727,7 +727,7 @@ def continue_orbits(model: Model | str, vary: str, start: float, stop: float | N
             break
     if status is None:
         status = (f"stopped after max_points={max_points} orbits at {vary}={y[-1]:.6g}; increase "
-                  f"options['max_points'] or ds_max to go further")
+                  f"options['max_points'] (CLI --max-points) or ds_max to go further")
     branch = OrbitBranch(m.name, vary, fixed, orbits, values, folds, pds, hopf, status=status)
     branch.aux_limits = _aux_crossings(branch, opts.get("aux_limits"), aux_hits)
     branch.extra["mesh"] = {"intervals": pr.coll.mesh.N, "degree": pr.coll.mesh.m}
@@ -735,7 +735,7 @@ def continue_orbits(model: Model | str, vary: str, start: float, stop: float | N
     branch.extra["max_trivial_multiplier_error"] = err
     if err > 1e-4:
         branch.status += (f" (warning: the trivial Floquet multiplier is off 1 by {err:.2g}: multipliers near 1 are "
-                          f"unreliable; use more mesh intervals, options['intervals'])")
+                          f"unreliable; use more mesh intervals: options['intervals'], CLI --intervals)")
     return branch
 
 
