@@ -4,7 +4,6 @@ Expected numbers come from the closed form of Eq. (3) (l_cr = R sqrt(3 m_w/(2 m_
 the defaults m_c = 2, m_w = 3, R = 0.1) and from the paper's claim of a subcritical Hopf."""
 
 import json
-import math
 import subprocess
 import sys
 
@@ -12,7 +11,9 @@ import pytest
 
 from shimmy_fmu.cli import main
 
-L_CR = 0.1 * math.sqrt(1.5 * 3 / 2)
+from known_answers import rigid_wheel_l_cr
+
+L_CR = rigid_wheel_l_cr(R=0.1, m_w=3.0, m_c=2.0)
 
 
 def run(capsys, *argv):

@@ -23,23 +23,12 @@ from shimmy_fmu.analysis import dde_linear as dl
 from shimmy_fmu.equations import get_model
 from shimmy_fmu.errors import AnalysisError, ParameterError
 
+from known_answers import tyre_D, tyre_linear_dde
+
 
 @pytest.fixture(scope="module")
 def model():
     return get_model("delay-tyre")
-
-
-def tyre(V, L, kappa=0.0):
-    """The lead's formula for the delay tyre's linear DDE (issue 5, P5a brief), independent of the model."""
-    k = (L - 1) / (L * L + 1 / 3)
-    return dl.LinearDDE(V * V, kappa * V, 1 + kappa * V * 2 * L / (L * L + 1 / 3), 1.0, [k * (L - 1), -2 * k])
-
-
-def D_closed(lam, V, L):
-    """D(λ) of Stépán's characteristic function, written out directly (numpy)."""
-    k = (L - 1) / (L * L + 1 / 3)
-    e = np.exp(-lam)
-    return V * V * lam ** 2 + 1 - k * ((L - 1) * (1 - e) / lam - 2 * e / lam + 2 * (1 - e) / lam ** 2)
 
 
 def winding_count(f, re_lo, re_hi, im_lo, im_hi, n=4000):
@@ -95,7 +84,7 @@ def test_rightmost_pair_against_mpmath(V, L):
     V >= 0.02; also the PS eigenvalue itself (before polish) must be within 1e-7."""
     import mpmath as mp   # installed with sympy (a dependency)
     mp.mp.dps = 30
-    sp = dl.spectrum(tyre(V, L), n_roots=6)
+    sp = dl.spectrum(tyre_linear_dde(V, L), n_roots=6)
     lam = sp.roots[0]
     k = mp.mpf(L - 1) / (mp.mpf(L) ** 2 + mp.mpf(1) / 3)
     Vm, Lm = mp.mpf(V), mp.mpf(L)
@@ -117,7 +106,7 @@ def test_root_count_in_rectangle_argument_principle(V, L):
     """All roots in a rectangle of the right half of the spectrum are found: the number of
     polished roots inside equals the winding number of the closed-form D along the boundary
     (independent of the discretisation).  The rectangle's edges avoid the roots by > 1e-2."""
-    sp = dl.spectrum(tyre(V, L), n_roots=16)
+    sp = dl.spectrum(tyre_linear_dde(V, L), n_roots=16)
     # a left edge halfway between the 6th and 7th distinct real parts, well inside the resolved set
     re_parts = np.unique(np.round(sp.roots.real, 9))[::-1]
     re_lo = 0.5 * (re_parts[5] + re_parts[6])
@@ -125,14 +114,14 @@ def test_root_count_in_rectangle_argument_principle(V, L):
     assert np.min(np.abs(sp.roots.real - re_lo)) > 1e-3
     assert np.all(np.abs(np.abs(sp.roots.imag) - wmax) > 1e-2)
     inside = np.sum((sp.roots.real > re_lo) & (np.abs(sp.roots.imag) < wmax))
-    n = winding_count(lambda z: D_closed(z, V, L), re_lo, 3.0, -wmax, wmax)
+    n = winding_count(lambda z: tyre_D(z, V, L), re_lo, 3.0, -wmax, wmax)
     assert n == inside
 
 
 def test_spectral_convergence_in_N():
     """Spectral convergence (methods.md: N = 20 ~1e-10, N = 30 ~1e-13 at ωτ ~ 10): the raw
     collocation eigenvalue nearest the exact rightmost root converges fast in N."""
-    d = tyre(0.1, 3.0)
+    d = tyre_linear_dde(0.1, 3.0)
     exact = dl.spectrum(d, n_roots=4).roots[0]
     errs = []
     for N in (12, 20, 30):
@@ -159,7 +148,7 @@ def test_linear_stability_model(model):
     (same pseudospectral code, but coefficients through the declaration); the formula count
     agrees; ω/α = ω·V (V = 1/(αT))."""
     r = dde.linear_stability(model, {"V": 0.02, "L": 3.0})
-    ref = dl.spectrum(tyre(0.02, 3.0)).roots
+    ref = dl.spectrum(tyre_linear_dde(0.02, 3.0)).roots
     assert abs(r.eigenvalues[0] - ref[0]) < 1e-10 * abs(ref[0])
     assert r.unstable_count == r.extra["unstable_count_formula"] == 2   # 0.148 ± 50.07i
     assert abs(r.extra["omega_over_alpha"][0] - abs(ref[0].imag) * 0.02) < 1e-10

@@ -21,6 +21,8 @@ from shimmy_fmu.analysis import dde
 from shimmy_fmu.analysis import dde_linear as dl
 from shimmy_fmu.equations import get_model
 
+from known_answers import tyre_D, tyre_linear_dde
+
 
 @pytest.fixture(scope="module")
 def model():
@@ -32,14 +34,8 @@ def fig5(model):
     return dde.stability_chart(model, ("V", 0.02, 1.0, 40), ("L", 0.0, 10.0, 40))
 
 
-def tyre(V, L, kappa=0.0):
-    """The lead's formula for the linear DDE (brief), independent of the model declaration."""
-    k = (L - 1) / (L * L + 1 / 3)
-    return dl.LinearDDE(V * V, kappa * V, 1 + kappa * V * 2 * L / (L * L + 1 / 3), 1.0, [k * (L - 1), -2 * k])
-
-
 def n_unstable(V, L, kappa=0.0):
-    return int(np.sum(dl.spectrum(tyre(V, L, kappa), n_roots=6).roots.real > 1e-10))
+    return int(np.sum(dl.spectrum(tyre_linear_dde(V, L, kappa), n_roots=6).roots.real > 1e-10))
 
 
 def test_chart_uses_verified_closed_form(fig5):
@@ -85,11 +81,7 @@ def test_lobes_present(fig5):
     assert set(range(0, 8)) <= lobes
     for c in fig5.curves[1:]:
         V, L, w = (np.asarray(c[k]) for k in ("x", "y", "omega"))
-        k = (L - 1) / (L * L + 1 / 3)
-        lam = 1j * w
-        e = np.exp(-lam)
-        Dv = V * V * lam ** 2 + 1 - k * ((L - 1) * (1 - e) / lam - 2 * e / lam + 2 * (1 - e) / lam ** 2)
-        assert np.max(np.abs(Dv)) < 1e-9
+        assert np.max(np.abs(tyre_D(1j * w, V, L))) < 1e-9
         assert np.allclose(c["omega_over_alpha"], w * V)
 
 
@@ -144,7 +136,7 @@ def test_double_hopf_point_P(model):
     for p in pts:
         for w in (p.omega1, p.omega2):
             V, L = p.values["V"], p.values["L"]
-            assert abs(tyre(V, L).D(1j * w)) < 1e-12
+            assert abs(tyre_linear_dde(V, L).D(1j * w)) < 1e-12
         assert p.kind == "double-hopf" and p.omega1 < p.omega2
     assert len(pts) >= 10   # lobe 1 crosses lobes 2..7 twice each inside the window
 
@@ -167,7 +159,7 @@ def test_damping_leaves_finitely_many_lobes(model):
         for c in ch.curves:
             V, L, w = (np.asarray(c[k]) for k in ("x", "y", "omega"))
             for q in range(0, len(V), max(1, len(V) // 10)):
-                assert abs(tyre(V[q], L[q], kap).D(1j * w[q])) < 1e-9
+                assert abs(tyre_linear_dde(V[q], L[q], kap).D(1j * w[q])) < 1e-9
     seq = [counts[k] for k in (0.0, 0.02, 0.05, 0.1)]
     assert all(a >= b for a, b in zip(seq, seq[1:])) and seq[0] > seq[-1] >= 1
     assert len(_n_curves(model, 0.05, 0.01).curves) == counts[0.05]

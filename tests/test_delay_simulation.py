@@ -5,12 +5,9 @@ derived below, with roots polished by Newton; (b) the method-of-lines model ``de
 integrated by CasADi's CVODES (an independent discretisation and an independent integrator);
 (c) the paper's definition of α as the natural frequency at v = 0.
 
-Characteristic function (time in units of T = 2a/v).  Linearising the travelling wave (14)–(15):
-a tip laid τ ago sits at x = a − vτ with q = vτ ψ(t) + (l − a)(ψ(t) − ψ(t − τ)); inserting in (11),
-∫(l − x)² dx = 2a(l² + a²/3) and dividing by I_A α² gives V²ψ'' + ψ = k ∫_{−1}^{0}(L − 1 − 2θ)ψ(t+θ)dθ,
-k = (L − 1)/(L² + 1/3), hence with ∫e^{λθ} = (1 − e^{−λ})/λ and ∫θe^{λθ} = e^{−λ}/λ − (1 − e^{−λ})/λ²:
+Characteristic function (time in units of T = 2a/v), derived in ``tests/known_answers.py``:
 
-    D(λ) = V²λ² + 1 − k [ (L − 1)(1 − e^{−λ})/λ − 2 e^{−λ}/λ + 2 (1 − e^{−λ})/λ² ].
+    D(λ) = V²λ² + 1 − k [ (L − 1)(1 − e^{−λ})/λ − 2 e^{−λ}/λ + 2 (1 − e^{−λ})/λ² ],  k = (L − 1)/(L² + 1/3).
 """
 
 from __future__ import annotations
@@ -25,29 +22,14 @@ from shimmy_fmu.analysis.dde_simulate import simulate
 from shimmy_fmu.equations.delay_tyre_mol import build as build_mol
 from shimmy_fmu.errors import ParameterError
 
+from known_answers import tyre_D, tyre_root
 
-def char_D(lam, V, L):
-    """D(λ) of the module docstring."""
-    k = (L - 1) / (L * L + 1 / 3)
-    e = np.exp(-lam)
-    return V * V * lam * lam + 1 - k * ((L - 1) * (1 - e) / lam - 2 * e / lam + 2 * (1 - e) / lam ** 2)
-
-
-def char_root(lam, V, L):
-    """Newton on D from ``lam`` (derivative by a complex central difference)."""
-    for _ in range(60):
-        h = 1e-6
-        step = char_D(lam, V, L) / ((char_D(lam + h, V, L) - char_D(lam - h, V, L)) / (2 * h))
-        lam -= step
-        if abs(step) < 1e-14:
-            return lam
-    raise AssertionError("Newton on D did not converge")
 
 
 def double_hopf_point(V=0.1319, L=0.30, w1=8.2, w2=3.8):
     """(V, L, ω1, ω2) with D(iω1) = D(iω2) = 0: Newton on the four real equations."""
     def F(z):
-        d1, d2 = char_D(1j * z[2], z[0], z[1]), char_D(1j * z[3], z[0], z[1])
+        d1, d2 = tyre_D(1j * z[2], z[0], z[1]), tyre_D(1j * z[3], z[0], z[1])
         return np.array([d1.real, d1.imag, d2.real, d2.imag])
     z = np.array([V, L, w1, w2], dtype=float)
     for _ in range(40):
@@ -80,7 +62,7 @@ def test_growth_and_decay_match_rightmost_root_across_L_equals_1(L, side):
     the default step shift Re λ by ~2e-4 relative (measured), the peak fit on a sampled signal
     adds ~1e-4."""
     V = 0.3
-    lam = char_root(3.3j, V, L)
+    lam = tyre_root(3.3j, V, L)
     assert (lam.real > 0) == (side == "unstable")
     probe = simulate("delay-tyre", {"V": V, "L": L}, t_end=1e-3, options={"dt": 1e-3})
     T = probe.extra["T"]

@@ -13,18 +13,12 @@ import math
 import numpy as np
 import pytest
 
-from shimmy_fmu.analysis.dde_linear import LinearDDE, spectrum
+from shimmy_fmu.analysis.dde_linear import spectrum
 from shimmy_fmu.equations import get_model
 from shimmy_fmu.equations.delay_tyre_mol import DEFAULT_N, build, chebyshev
 from shimmy_fmu.errors import ParameterError
 
-
-def char_D(lam, V, L):
-    """D(λ) = V²λ² + 1 − k[(L−1)(1−e^{−λ})/λ − 2e^{−λ}/λ + 2(1−e^{−λ})/λ²], k = (L−1)/(L²+1/3)
-    (derived in tests/test_delay_simulation.py)."""
-    k = (L - 1) / (L * L + 1 / 3)
-    e = np.exp(-lam)
-    return V * V * lam * lam + 1 - k * ((L - 1) * (1 - e) / lam - 2 * e / lam + 2 * (1 - e) / lam ** 2)
+from known_answers import tyre_D, tyre_linear_dde
 
 
 def _mol_eigs(n, V, L):
@@ -42,9 +36,8 @@ def test_spectrum_converges_spectrally_to_dde_roots(V, L):
     monotonically over n = 12, 16, 24, 32 and is below 1e-10 at n = 32 (measured ~1e-14); at
     n >= 24 the MOL's rightmost eigenvalue *is* that root (no spurious eigenvalue to its right).
     The reference is H5a's pseudospectral spectrum; its root also zeroes the closed-form D."""
-    k = (L - 1) / (L * L + 1 / 3)
-    ref = spectrum(LinearDDE(V * V, 0.0, 1.0, 1.0, [k * (L - 1), -2 * k]), n_roots=4).roots[0]
-    assert abs(char_D(ref, V, L)) < 1e-10
+    ref = spectrum(tyre_linear_dde(V, L), n_roots=4).roots[0]
+    assert abs(tyre_D(ref, V, L)) < 1e-10
     errs = []
     for n in (12, 16, 24, 32):
         ev = _mol_eigs(n, V, L)

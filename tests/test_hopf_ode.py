@@ -11,6 +11,8 @@ from shimmy_fmu.analysis import hopf_normal_form
 from shimmy_fmu.analysis.shooting import periodic_orbit_by_shooting
 from shimmy_fmu.equations import ModelBuilder, get_model
 
+from known_answers import rigid_wheel_l_cr
+
 
 def cartesian_normal_form(a: float, b: float, omega: float):
     B = ModelBuilder("hopf-nf", "Cartesian Hopf normal form")
@@ -79,7 +81,7 @@ def test_rigid_wheel_hopf_is_subcritical():
     l1 > 0, and the unstable cycle surrounds the stable straight rolling, i.e. exists for l > l_cr."""
     m = get_model("rigid-wheel")
     vals = m.resolve({})
-    l_cr = vals["R"] * math.sqrt(1.5 * vals["m_w"] / vals["m_c"])
+    l_cr = rigid_wheel_l_cr(vals["R"], vals["m_w"], vals["m_c"])
     h = hopf_normal_form(m, "l", 1.05 * l_cr)
     assert h.value == pytest.approx(l_cr, rel=1e-10)
     assert h.l1 > 0 and h.criticality == "subcritical"

@@ -20,6 +20,8 @@ from scipy.optimize import brentq
 from shimmy_fmu.analysis import linear_stability, stability_boundaries
 from shimmy_fmu.equations import get_model
 
+from known_answers import rigid_wheel_l_cr
+
 MODEL = get_model("rigid-wheel")
 
 PARAM_SETS = [
@@ -30,8 +32,8 @@ PARAM_SETS = [
 
 
 def l_cr_closed_form(vals):
-    """Eq. (3): l_cr = R sqrt(3 m_w / (2 m_c))."""
-    return vals["R"] * math.sqrt(1.5 * vals["m_w"] / vals["m_c"])
+    """Eq. (3) (tests/known_answers.py) at the resolved parameters ``vals``."""
+    return rigid_wheel_l_cr(vals["R"], vals["m_w"], vals["m_c"])
 
 
 def hand_jacobian(vals):
