@@ -24,6 +24,17 @@ def cartesian_normal_form(a: float, b: float, omega: float):
     return B.build()
 
 
+def test_degenerate_when_the_cubic_coefficient_vanishes():
+    """Known answer: with a = 0 the Cartesian normal form has Re c1 = 0 exactly (c1 = i b: the cubic
+    term only detunes), so the criticality is "degenerate" and the status says why; a = 1e-3 (far above
+    the 1e-9·|c1| threshold) is decided again (l1 = 2a/ω > 0)."""
+    r = hopf_normal_form(cartesian_normal_form(0.0, 0.8, 1.5), "mu", 0.0)
+    assert r.criticality == "degenerate" and r.status.startswith("warning: Re c1")
+    r = hopf_normal_form(cartesian_normal_form(1e-3, 0.8, 1.5), "mu", 0.0)
+    assert r.criticality == "subcritical" and r.status == "ok"
+    assert r.l1 == pytest.approx(2e-3 / 1.5, rel=1e-9)
+
+
 def brusselator(A: float):
     B = ModelBuilder("brusselator", "Brusselator")
     Bp = B.parameter("B", unit="1", default=1 + A**2, description="bifurcation parameter")

@@ -25,6 +25,8 @@ Everything is computed from the declaration with exact CasADi derivatives:
   the bifurcating cycle is x ≈ x₀ + 2 Re(z q), and the normal form z' = λ(μ) z + c1 z|z|² gives
   |z|² = −Re λ'(μ_c) (μ − μ_c) / Re c1, so the amplitude of state ``psi`` is
   2 |q_psi| √(|Re λ' / Re c1|) · √|μ − μ_c|.  l1 > 0: subcritical (unstable cycle on the stable side).
+  When |Re c1| ≤ ``options["degenerate_tol"]`` (default 1e-9) · |c1| the criticality is "degenerate"
+  (a Bautin point, or a conservative system: the cubic term does not decide), as in the DDE backend.
   A model whose right-hand side is not C³ at the equilibrium says so with
   ``extras["hopf_caveat"](values) -> str | None``; the message becomes the result's ``status``
   ("warning: ...") because l1 then does not decide the criticality alone.
@@ -357,8 +359,13 @@ def hopf_normal_form(model: Model, vary: str, near: float, params=None, *, optio
     coeff = 2 * abs(q[names.index(amp_of)]) * math.sqrt(abs(ratio))
     caveat = model.extras.get("hopf_caveat")
     caveat = caveat(vals) if caveat else None
+    tiny = abs(c1.real) <= float(options.get("degenerate_tol", 1e-9)) * abs(c1)
+    crit = "degenerate" if tiny else "subcritical" if l1 > 0 else "supercritical"
+    if tiny and not caveat:
+        caveat = (f"Re c1 = {c1.real:.3g} is zero to degenerate_tol·|c1| (|c1| = {abs(c1):.3g}): the cubic normal "
+                  f"form does not decide the criticality (a Bautin point or a conservative system)")
     return HopfResult(model.name, vary, mu, omega, complex(c1), l1,
-                      "subcritical" if l1 > 0 else "supercritical", d, coeff, "above" if ratio > 0 else "below",
+                      crit, d, coeff, "above" if ratio > 0 else "below",
                       _report_values(model, vals), NORMALISATION_ODE, amp_of,
                       status=f"warning: {caveat}" if caveat else "ok",
                       extra={"q": q, "p": pvec, "equilibrium": dict(zip(names, map(float, x0))),
