@@ -13,7 +13,7 @@ from functools import lru_cache
 
 from shimmy_fmu.errors import UnknownModelError
 
-from .core import Alias, Mode, Model, ModelBuilder, Parameter, Variable
+from .core import Alias, Mode, Model, ModelBuilder, Parameter, ParameterLine, Variable
 
 # name -> module that defines ``build() -> Model``.  Later models add one line here.
 _REGISTRY: dict[str, str] = {
@@ -37,4 +37,4 @@ def get_model(name: str) -> Model:
     return importlib.import_module(_REGISTRY[name]).build()
 
 
-__all__ = ["Alias", "Mode", "Model", "ModelBuilder", "Parameter", "Variable", "get_model", "model_names"]
+__all__ = ["Alias", "Mode", "Model", "ModelBuilder", "Parameter", "ParameterLine", "Variable", "get_model", "model_names"]

@@ -529,6 +529,16 @@ class Model:
         """The aliases' values at the given physical parameters."""
         return {a.name: float(a.from_physical(values)) for a in self.aliases.values()}
 
+    def line(self, vary: str, params: Mapping[str, float] | None = None) -> "ParameterLine":
+        """The model along the parameter (or alias) ``vary`` with ``params`` fixed: the common ground of
+        every one-parameter analysis (boundaries, Hopf points, continuation).
+
+        Raises:
+            ParameterError: ``vary`` is not a parameter or alias, is also among ``params``, or ``params``
+                do not resolve.
+        """
+        return ParameterLine(self, vary, params)
+
     def p_vector(self, values: Mapping[str, float]) -> np.ndarray:
         return np.array([float(values[n]) for n in self.parameters], dtype=float)
 
@@ -595,3 +605,52 @@ class Model:
                        "aux": list(m.aux), "switching": list(m.switching)} for m in self.modes.values()],
             "default_mode": self.default_mode,
         }
+
+
+class ParameterLine:
+    """A model along one parameter or alias ``vary``, every other parameter fixed (see :meth:`Model.line`).
+
+    Attributes:
+        model, vary, params: the model, the varied name, the fixed overrides.
+        phys: the physical parameter that ``vary`` sets (``vary`` itself, or the one its alias determines).
+        index: position of ``phys`` in the parameter vector.
+        parameter: the :class:`Parameter` of ``vary`` (bounds; an alias as a parameter).
+    """
+
+    def __init__(self, model: Model, vary: str, params: Mapping[str, float] | None = None):
+        if vary not in model.parameters and vary not in model.aliases:
+            allowed = ", ".join(list(model.parameters) + list(model.aliases))
+            raise ParameterError(f"'{vary}' is not a parameter of model {model.name} (parameters: {allowed})")
+        self.model, self.vary, self.params = model, vary, dict(params or {})
+        if vary in self.params:
+            raise ParameterError(f"parameter '{vary}' is varied and also given as a fixed value (-p / params); "
+                                 f"give it only once")
+        model.resolve(self.params)  # the fixed values, validated once with the model's messages
+        self.is_alias = vary in model.aliases
+        self.phys = model.aliases[vary].determines if self.is_alias else vary
+        self.index = list(model.parameters).index(self.phys)
+        self.parameter = model.parameters[vary] if not self.is_alias else model.aliases[vary].as_parameter()
+
+    def values(self, mu: float) -> dict[str, float]:
+        """The resolved physical parameter values at ``vary = mu``."""
+        return self.model.resolve({**self.params, self.vary: mu})
+
+    def report(self, mu: float) -> dict[str, float]:
+        """:meth:`values` plus the aliases' values (what results report)."""
+        vals = self.values(mu)
+        return {**vals, **self.model.alias_values(vals)}
+
+    def lower_bound(self, open_margin: float = 0.0) -> float:
+        """The smallest admissible value of ``vary`` (−inf if none); an open bound is moved inside by
+        ``open_margin``·max(1, |bound|)."""
+        lo = self.parameter.min
+        if math.isinf(lo):
+            return -math.inf
+        return lo if self.parameter.min_inclusive else lo + open_margin * max(1.0, abs(lo))
+
+    def dphys_dmu(self, mu: float) -> float:
+        """d(phys)/d(vary): 1, or by central differences through the alias map."""
+        if not self.is_alias:
+            return 1.0
+        h = 1e-6 * max(1.0, abs(mu))
+        return (self.values(mu + h)[self.phys] - self.values(mu - h)[self.phys]) / (2 * h)

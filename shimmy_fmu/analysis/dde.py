@@ -93,12 +93,7 @@ class _Problem:
         self.model = model
         self.params = dict(params or {})
         self.vary = tuple(vary)
-        for v in self.vary:
-            if v in self.params:
-                raise ParameterError(f"parameter '{v}' is varied and also given with -p; give it only once")
-            if v not in model.parameters and v not in model.aliases:
-                allowed = ", ".join(list(model.parameters) + list(model.aliases))
-                raise ParameterError(f"'{v}' is not a parameter of model {model.name} (parameters: {allowed})")
+        self.lines = {v: model.line(v, params) for v in self.vary}   # validates each varied name
         self._fn = model.extras["linear_dde"]
 
     def values(self, over: Mapping[str, float] | None = None) -> dict[str, float]:

@@ -296,17 +296,9 @@ class _TyreLine:
             if key not in model.extras:
                 raise ParameterError(f"model {model.name} has no extras['{key}']; the DDE Hopf normal form needs "
                                      f"'linear_dde' and 'nonlinear_dde'")
-        if vary not in model.parameters and vary not in model.aliases:
-            allowed = ", ".join(list(model.parameters) + list(model.aliases))
-            raise ParameterError(f"'{vary}' is not a parameter of model {model.name} (parameters: {allowed})")
-        self.model, self.vary = model, vary
-        self.params = dict(params or {})
-        if vary in self.params:
-            raise ParameterError(f"parameter '{vary}' is varied and also given in params; give it only once")
-        self.model.resolve(self.params)  # validates the fixed parameters once, with the model's messages
-
-    def values(self, mu: float) -> dict[str, float]:
-        return self.model.resolve({**self.params, self.vary: mu})
+        self.line = model.line(vary, params)
+        self.model, self.vary, self.params = model, vary, self.line.params
+        self.values = self.line.values
 
     def lin(self, mu: float) -> dict:
         return self.model.extras["linear_dde"](self.values(mu))
@@ -331,8 +323,7 @@ class _TyreLine:
         return (f[0] - 8 * f[1] + 8 * f[2] - f[3]) / (12 * h)
 
     def lower_bound(self) -> float:
-        par = self.model.parameters.get(self.vary) or self.model.aliases[self.vary].as_parameter()
-        return par.min if math.isfinite(par.min) else -math.inf
+        return self.line.lower_bound()
 
 
 def _newton_hopf(line: _TyreLine, mu: float, omega: float, tol: float = 1e-13, maxit: int = 40):

@@ -37,7 +37,6 @@ from __future__ import annotations
 import math
 from typing import Any, Mapping
 
-import casadi as ca
 import numpy as np
 
 from shimmy_fmu.equations import Model
@@ -68,18 +67,14 @@ class _Problem:
         self.model = model
         self.params = dict(params or {})
         self.vary = vary
-        if vary is not None and vary in self.params:
-            raise ParameterError(f"parameter '{vary}' is varied and also given with -p; give it only once")
+        self.line = model.line(vary, params) if vary is not None else None
         self.mode = options.get("mode")
         self.u = model.u_vector(inputs)
         self.x_guess = None if options.get("x0") is None else np.asarray(options["x0"], float)
         self.f = model.rhs_function(self.mode)
         self.J = model.jacobian_function(self.mode)
         self.BC = model.directional_derivatives_function(self.mode)
-        self._alias = vary is not None and vary in model.aliases
-        self.phys = model.aliases[vary].determines if self._alias else vary
-        self.pidx = list(model.parameters).index(self.phys) if vary is not None else None
-        self.dJ = model.parameter_jacobian_function(self.phys, self.mode) if vary is not None else None
+        self.dJ = model.parameter_jacobian_function(self.line.phys, self.mode) if vary is not None else None
 
     def values(self, mu: float | None = None) -> dict[str, float]:
         over = dict(self.params)
@@ -97,13 +92,6 @@ class _Problem:
         if not np.all(np.abs(r) <= 1e-14 * (1 + np.abs(x))):
             x = self.model.equilibrium(vals, None, x, self.mode)
         return vals, p, x, np.array(self.J(x, self.u, p))
-
-    def dmu_phys(self, mu: float) -> float:
-        """d(physical parameter)/d(vary): 1, or by central differences through an alias map."""
-        if not self._alias:
-            return 1.0
-        h = 1e-6 * max(1.0, abs(mu))
-        return (self.values(mu + h)[self.phys] - self.values(mu - h)[self.phys]) / (2 * h)
 
     def bilinear(self, x0, p, a, b) -> np.ndarray:
         """B(a, b) for complex vectors (B is symmetric bilinear)."""
@@ -131,7 +119,7 @@ class _Problem:
         dA = dJ.reshape(n, n, order="F")  # jacobian of vec(J) (column major)
         dx = np.linalg.lstsq(A, -df.ravel(), rcond=None)[0] if np.any(df) else np.zeros(n)
         term = dA @ q + (self.bilinear(x0, p, q, dx.astype(complex)) if np.any(dx) else 0)
-        return complex(np.conj(w) @ term / (np.conj(w) @ q)) * self.dmu_phys(mu)
+        return complex(np.conj(w) @ term / (np.conj(w) @ q)) * self.line.dphys_dmu(mu)
 
 
 def _eig_lr(A: np.ndarray, lam_guess: complex):
@@ -328,7 +316,7 @@ def hopf_normal_form(model: Model, vary: str, near: float, params=None, *, optio
     sw = float(options.get("search_width", 0.25))
     width = sw * abs(near) if near != 0 else sw
     lo, hi = near - width, near + width
-    lo_allowed = _lower_bound(model, vary)
+    lo_allowed = pr.line.lower_bound(open_margin=1e-12)
     lo = max(lo, lo_allowed)
     bnd = stability_boundaries(model, vary, lo, hi, params, options={**options, "n_grid": options.get("n_grid", 41)})
     hopfs = [c for c in bnd.crossings if c.kind == "hopf"]
@@ -381,11 +369,3 @@ def _fixed_values(model: Model, params, axes) -> dict[str, float]:
         if a.name in axes or a.determines in axes:
             linked |= {a.name, a.determines}
     return {k: v for k, v in vals.items() if k not in linked}
-
-
-def _lower_bound(model: Model, name: str) -> float:
-    par = model.parameters.get(name) or model.aliases[name].as_parameter()
-    lo = par.min
-    if math.isinf(lo):
-        return -math.inf
-    return lo if par.min_inclusive else lo + 1e-12 * max(1.0, abs(lo))

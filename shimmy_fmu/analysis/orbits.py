@@ -180,12 +180,7 @@ class _Problem:
         self.model = model
         self.vary = vary
         self.params = dict(params or {})
-        if vary is not None:
-            if vary not in model.parameters and vary not in model.aliases:
-                allowed = ", ".join(list(model.parameters) + list(model.aliases))
-                raise ParameterError(f"'{vary}' is not a parameter of model {model.name} (parameters: {allowed})")
-            if vary in self.params:
-                raise ParameterError(f"parameter '{vary}' is varied and also given in params; give it only once")
+        self.line = model.line(vary, params) if vary is not None else None
         self.mode = model.mode(options.get("mode")).name
         self.names = list(model.state_names(self.mode))
         self.n = len(self.names)
@@ -196,8 +191,8 @@ class _Problem:
                                  f"<= 2000 and 1 <= degree <= 7 (typical: 40 and 4)")
         self.coll: Collocation = collocation_for(model, self.mode, Mesh.uniform(N, m))
         self.nn = self.coll.n_nodes
-        self.phys = model.aliases[vary].determines if vary in model.aliases else vary
-        self.pidx = list(model.parameters).index(self.phys) if vary is not None else None
+        self.phys = self.line.phys if vary is not None else None
+        self.pidx = self.line.index if vary is not None else None
         self.tol = float(options["tol"])
         self.max_newton = int(options["max_newton"])
         amp_of = options.get("amplitude_of") or ("psi" if "psi" in self.names else self.names[0])
@@ -229,10 +224,7 @@ class _Problem:
         """{physical parameter: d/dμ}: 1, or through the alias map by central differences."""
         if self.vary is None:
             return {}
-        if self.vary in self.model.aliases:
-            h = 1e-6 * max(1.0, abs(mu))
-            return {self.phys: (self.values(mu + h)[self.phys] - self.values(mu - h)[self.phys]) / (2 * h)}
-        return {self.phys: 1.0}
+        return {self.phys: self.line.dphys_dmu(mu)}
 
     def eval(self, y: np.ndarray, r: np.ndarray):
         """(G, dG/d(X,T), dG/dμ) at y = (vec X, T, μ)."""
