@@ -235,19 +235,72 @@ Outputs:
 # creep-tyre
 # ---------------------------------------------------------------------------------------------
 def _creep_towed(model: Model) -> PortDefinition:
+    r"""The towed-wheel FMU of ``creep-tyre``, with the king pin's lateral velocity as an input.
+
+    *Kinematics.*  The declaration tows the king pin A at (v, 0) in ground axes (ISO: x forward, y
+    left); the wheel centre C = A − l e_x, e_x = (cos ψ, sin ψ), e_y = (−sin ψ, cos ψ), has the
+    wheel-frame velocity (V_x, V_y) = (v cos ψ, −v sin ψ − l ψ̇).  The declaration's right-hand
+    sides (Eqs. 8–9 and the contact damping) depend on v and ψ only through these: v and ψ appear
+    only in q̇0 = v sin ψ + (l − a) Ω − (v/σ) q0 cos ψ, which F_d and the yaw equation use (the
+    creep law depends on q0 alone); l also appears as the moment arm of the yaw equation.
+
+    With the king pin at velocity (v, ẏ_A), C moves at (v, ẏ_A) − l ψ̇ e_y, so
+
+        V_x = v cos ψ + ẏ_A sin ψ,   V_y = −v sin ψ + ẏ_A cos ψ − l ψ̇.
+
+    Write (v, ẏ_A) = V (cos β, sin β), V = √(v² + ẏ_A²), β = atan2(ẏ_A, v) (the direction of the
+    king pin's velocity, counter-clockwise from x).  Then V_x = V cos(ψ − β) and
+    V_y = −V sin(ψ − β) − l ψ̇: the substitution v → V, ψ → ψ − β (Ω and l unchanged) turns the
+    declaration's expressions into those of this motion exactly — the paper's wheel towed at the
+    speed V, with its caster angle measured from the towing direction β.  Written out,
+
+        q̇0 = v sin ψ − ẏ_A cos ψ + (l − a) Ω − (q0/σ)(v cos ψ + ẏ_A sin ψ)
+
+    (tests/test_fmu_kingpin.py checks the generated expression against this).  No division by the
+    speed: V cos(ψ − β) and V sin(ψ − β) are products, V ≥ v > 0 on the input domain (v > 0), so the
+    square root and atan2 are smooth there, and their values stay finite even at V = 0
+    (atan2(0, 0) = 0).  With ẏ_A = 0, fl(√(fl(v·v) + 0)) = v exactly (a correctly rounded square
+    root of a correctly rounded square) and atan2(0, v) = +0, so every operation receives the operands
+    of the unsubstituted declaration: the FMU is then the old one (no king-pin input) bit for bit.
+
+    *Port outputs.*  The caster has no mass in the declaration (only its yaw inertia I_A about A), so
+    its translational balance is 0 = (ground force on the tyre) + (king-pin force on the caster): the
+    king pin passes the ground force F e_y, F = F_y + F_d (wheel axes), on to the vehicle.  Its
+    component along the vehicle's y axis is F cos ψ; the vehicle axes are the ground axes (the port
+    has no vehicle yaw) and ψ is measured from them, so the rotation is by ψ, not by ψ − β (the
+    lateral velocity changes the tyre kinematics, not the axes the force is resolved in).  The pin is
+    frictionless and the caster's yaw inertia is inside the FMU, so the moment about z on the vehicle
+    is M_z = 0.  A lateral *acceleration* of A has no inertial effect: a caster of mass m with its
+    centre of mass G = A − e e_x would add the moment of its inertial force about the accelerating A,
+    −m ((G − A) × a_A)_z = m e (ÿ_A cos ψ − v̇ sin ψ), to the yaw equation, and −m a_G to the force on
+    the vehicle; the declaration carries neither m nor e (a light caster; its mass belongs to the
+    vehicle model), so the coupling is kinematic.
+    """
     S = _sym(model)
     cr = model.modes["creep"]
-    psi, Omega, q0 = S["psi"], S["Omega"], S["q0"]
-    F_tot = cr.aux["F_y"] + cr.aux["F_d"]
+    psi, Omega, q0, v = S["psi"], S["Omega"], S["q0"], S["v"]
+    y_A_dot = ca.SX.sym("y_A_dot")
+    # the king pin's velocity (v, y_A_dot) as speed and direction; v > 0 keeps both smooth
+    speed = ca.sqrt(v * v + y_A_dot * y_A_dot)
+    beta = ca.atan2(y_A_dot, v)
+
+    def sub(e):
+        return ca.substitute(ca.SX(e), ca.vertcat(v, psi), ca.vertcat(speed, psi - beta))
+
+    rhs = ca.vertcat(*[sub(e) for e in cr.rhs])
+    F_tot = sub(cr.aux["F_y"] + cr.aux["F_d"])
     sliding = ca.if_else(ca.fabs(q0) >= cr.aux["q0_sl"], 1, 0)
-    ports = ca.vertcat(F_tot * ca.cos(psi), 0, psi, Omega, q0, cr.aux["friction_use"], cr.aux["slide_length"],
-                       cr.aux["M_kingpin"], sliding)
+    # F_tot acts along the wheel's e_y; its vehicle-axis y component uses the caster angle psi itself
+    ports = ca.vertcat(F_tot * ca.cos(psi), 0, psi, Omega, q0, sub(cr.aux["friction_use"]),
+                       sub(cr.aux["slide_length"]), sub(cr.aux["M_kingpin"]), sliding)
     outputs = [
-        PortOutput("F_y", "N", "lateral force of the wheel assembly on the vehicle at the king pin, vehicle axes "
-                   "(+y left): the tyre's ground force (creep + contact damping) transmitted by the caster, whose "
-                   "translational inertia the declaration does not carry"),
-        PortOutput("M_z", "N.m", "yaw moment on the vehicle (+z up): 0, the king pin is a free pivot"),
-        PortOutput("psi", "rad", "caster angle"),
+        PortOutput("F_y", "N", "lateral force of the wheel assembly on the vehicle at the king pin, vehicle "
+                   "(= ground) axes, +y left: the tyre's ground force (creep + contact damping, along the wheel's "
+                   "y axis) passed on by the caster, times cos(psi); the caster has no translational inertia in "
+                   "the declaration (a light caster)"),
+        PortOutput("M_z", "N.m", "yaw moment on the vehicle (+z up): 0, the king pin is a frictionless pivot and "
+                   "the caster's yaw inertia is inside the FMU"),
+        PortOutput("psi", "rad", "caster angle from the vehicle's x axis (straight running: atan2(y_A_dot, v))"),
         PortOutput("psi_dot", "rad/s", "caster angular velocity"),
         PortOutput("q0", "m", "lateral deformation of the tyre's leading edge"),
         PortOutput("friction_use", "1", "|F_y| / (mu_d N): 1 in full sliding", min=0.0),
@@ -256,29 +309,52 @@ def _creep_towed(model: Model) -> PortDefinition:
         PortOutput("M_kingpin", "N.m", "moment of the ground forces about the king pin (Eq. 8)"),
         PortOutput("sliding", "1", "true in full sliding (|q0| >= q0_sl)", type="Boolean"),
     ]
-    inputs = [PortInput("v", "m/s", "towing speed of the vehicle (king pin forward speed)",
-                        model.parameters["v"].default, ("p", "v"), min=0.0, min_inclusive=False)]
+    inputs = [
+        PortInput("v", "m/s", "towing speed of the vehicle (king pin forward speed, vehicle x axis)",
+                  model.parameters["v"].default, ("p", "v"), min=0.0, min_inclusive=False),
+        PortInput("y_A_dot", "m/s", "lateral velocity of the king pin (vehicle side), ground axes (ISO y left): "
+                  "turns the king pin's velocity to atan2(y_A_dot, v) and enters the tyre kinematics exactly; "
+                  "kinematic only (the declaration has no caster mass, so a lateral acceleration has no "
+                  "inertial effect)", 0.0, ("u", 0)),
+    ]
     return PortDefinition(
         kind="towed-wheel", description="towed-wheel FMU of creep-tyre: caster on a rigid king pin, elastic tyre "
         "with the stationary creep force (Stepan 1998, Sec. 4)", engine="ode", inputs=inputs, outputs=outputs,
-        parameters=[n for n in model.parameters if n != "v"], modes={"creep": {"ports": ports, "dv": None}},
+        parameters=[n for n in model.parameters if n != "v"],
+        modes={"creep": {"ports": ports, "dv": None, "x": model.x_sym("creep"),
+                         "states": list(model.state_names("creep")), "rhs": rhs}},
         events={}, mode_codes={"creep": 0}, speed_parameter="v", init_states=["psi", "Omega", "q0"],
         documentation=_CREEP_TOWED_DOC,
-        default_experiment={"startTime": 0.0, "stopTime": 2.0, "stepSize": 1e-3, "tolerance": 1e-9})
+        default_experiment={"startTime": 0.0, "stopTime": 2.0, "stepSize": 1e-3, "tolerance": 1e-9},
+        extra={"u_sym": ca.vertcat(y_A_dot), "u_names": ["y_A_dot"], "u_default": [0.0]})
 
 
 _CREEP_TOWED_DOC = """\
-Model: creep-tyre (Stepan 1998, Sec. 4, Eqs. 6-10): rigid king pin towed at speed v, caster of
-length l and yaw inertia I_A, stretched-string tyre with leading-edge deformation q0 and the
-stationary creep force/aligning moment with partial and full sliding.
+Model: creep-tyre (Stepan 1998, Sec. 4, Eqs. 6-10): rigid king pin A towed by the vehicle,
+caster of length l and yaw inertia I_A about A, stretched-string tyre with leading-edge
+deformation q0 and the stationary creep force/aligning moment with partial and full sliding.
 
-Input: v [m/s] (> 0), held constant over each communication step.  The declaration carries no
-king-pin lateral motion and no caster mass, so (i) the vehicle-side lateral motion of the king
-pin is not an input of this FMU (the king pin is rigid, s -> infinity, as in the paper), and
-(ii) a change of v enters through the tyre kinematics only (the v-dot inertial term of the caster
-would need its static moment, which the model does not declare).
-Outputs: F_y on the vehicle (vehicle axes), M_z = 0 (pivot), psi, psi_dot, q0, friction_use,
-slide_length, M_kingpin, sliding (full sliding).
+Inputs (held constant over each communication step, FMI semantics; ground = vehicle axes, ISO):
+  v        [m/s]  towing speed (> 0): the king pin's velocity along the vehicle's x axis
+  y_A_dot  [m/s]  lateral velocity of the king pin (+y left).  The king pin moves at
+                  V = sqrt(v^2 + y_A_dot^2) in the direction beta = atan2(y_A_dot, v); the
+                  declaration's equations are evaluated at v -> V, psi -> psi - beta (exact: they
+                  depend on the motion only through the wheel-frame velocity of the wheel centre
+                  and psi_dot; no division by the speed).  Default 0: the paper's towed wheel.
+Modelling choices (the declaration's): the king pin is rigid (s -> infinity, as in the paper),
+and the caster carries a yaw inertia I_A about the king pin but no mass: a light caster whose
+mass belongs to the vehicle model.  So the vehicle-side motion couples kinematically only: a
+lateral acceleration of the king pin, or a change of v, has no inertial effect on the caster
+(that would need the caster's mass and centre-of-mass offset, which the model does not declare).
+The lateral position of the king pin is not an input: the tyre has no memory of the path beyond
+q0, so nothing depends on it.
+Outputs:
+  F_y  [N]    lateral force on the vehicle at the king pin, vehicle axes: the tyre's ground force
+              (creep + contact damping, wheel axes) passed on by the massless caster, times
+              cos(psi)
+  M_z  [N.m]  0: the king pin is a frictionless pivot (no moment passes to the vehicle)
+  psi [rad] (from the vehicle x axis; straight running at psi = beta), psi_dot, q0,
+  friction_use, slide_length, M_kingpin, sliding (full sliding).
 """
 
 
@@ -418,8 +494,20 @@ to the ground; the deformed contact line is the leading edge's past path, held i
 exact contact-line memory (resolution n_points, default {n}; bounded ring buffer; exact for any
 speed history, standstill included).  Caster equation from the declaration's generated C,
 classical RK4 with sub-steps of at most dt_max (the in-process simulation's method and step rule).
-History before t = 0: towed straight at the constant angle psi_0.
-Inputs: v [m/s] (> 0) and y_A_dot [m/s] (lateral king-pin velocity), constant over each step.
+History before t = 0: towed straight along the vehicle's x axis at the constant angle psi_0
+(q = (a - x) tan psi_0; a lateral king-pin velocity starts at t = 0).
+Inputs (constant over each step; ground = vehicle axes, ISO):
+  v        [m/s]  towing speed (> 0), the king pin's velocity along the vehicle's x axis
+  y_A_dot  [m/s]  lateral velocity of the king pin (+y left): the king pin moves at (v, y_A_dot)
+                  and the contact line is laid from the actual path.  Kinematic only: the
+                  caster has a yaw inertia I_A but no mass in the declaration (a light caster;
+                  its mass belongs to the vehicle model), so a lateral acceleration of the king
+                  pin has no inertial effect.  The tread damping d (default 0) is evaluated at
+                  the equivalent straight towing (speed sqrt(v^2 + y_A_dot^2) at the angle
+                  psi - atan2(y_A_dot, v)), i.e. exactly.
+Outputs: F_y on the vehicle (vehicle axes: the tread force in wheel axes times cos psi),
+M_z = 0 (frictionless pivot), psi (from the vehicle x axis), psi_dot, M_contact, F_tyre,
+q_trailing.
 """
 
 

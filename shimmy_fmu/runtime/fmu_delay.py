@@ -52,7 +52,12 @@ class DelayTowedEngine:
 
     def _omega_dot(self):
         """The declaration's Ω'(ψ, Ω, M_contact, v) from its generated C, written into the function's
-        own buffers (four RK4 stages per sub-step: the call overhead matters)."""
+        own buffers (four RK4 stages per sub-step: the call overhead matters).
+
+        With a lateral king-pin velocity w the declaration is evaluated at the equivalent straight
+        towing: speed V = hypot(v, w) along the direction β = atan2(w, v), i.e. at ψ − β (its tread
+        damping depends on the motion only through the wheel-frame velocity, see fmu_build/ports.py's
+        creep-tyre derivation); at w = 0 the arguments are exactly ψ and v."""
         f = self.funcs[self.spec["modes"][self.mode]["rhs"]]
         iv = self.p_names.index("v")
         iM = self.spec["u_names"].index("M_contact")
@@ -62,10 +67,11 @@ class DelayTowedEngine:
             pb[: len(self.p)] = self.p
 
             def omega_dot(psi, Omega, M, v):
-                xb[0] = psi
+                w = self.w
+                xb[0] = psi - math.atan2(w, v)
                 xb[1] = Omega
                 ub[iM] = M
-                pb[iv] = v
+                pb[iv] = math.hypot(v, w)
                 if call():
                     raise EngineError("the compiled right-hand side reported an evaluation error")
                 return float(out[1])
@@ -75,9 +81,10 @@ class DelayTowedEngine:
         x = np.zeros(2)
 
         def omega_dot(psi, Omega, M, v):   # no-compiler fallback (CasADi serialisation)
-            x[0], x[1] = psi, Omega
+            w = self.w
+            x[0], x[1] = psi - math.atan2(w, v), Omega
             u[iM] = M
-            p[iv] = v
+            p[iv] = math.hypot(v, w)
             return float(f(x, u, p)[1])
         return omega_dot
 
