@@ -10,10 +10,15 @@ at a communication step of 1 ms:
   every step (a slowly yawing wheel carrier), so the integrator restarts at every step.
 
 Targets (issue 6 §8): <= 5x for creep-tyre, <= 20x for delay-tyre at its default contact-line
-resolution.  Variants: ``[C step]`` = ``build_fmu(..., stepper="c")`` (the Dormand–Prince port to
-C); ``dt=1ms`` = the delay tyre with ``dt_max`` = 1 ms (one RK4 step per doStep instead of the
-in-process step rule, 4 steps at the defaults).  The towed wheels start near straight running
-(ψ0 = 0.01; the delay tyre at ψ0 = 0: its fixed-step cost does not depend on the amplitude).  Then the memory test: the delay-tyre tyre FMU (the one with an unbounded-looking
+resolution.  The default builds: the creep-tyre FMUs get the compiled Dormand–Prince
+(``stepper="auto"`` -> ``"c"``, the integrator the in-process ``simulate`` runs for them), the
+rigid wheel the Python one (modes, events).  Variants: ``[python]`` = ``build_fmu(...,
+stepper="python")`` (the runtime's Python Dormand–Prince, for comparison); ``dt=1ms`` = the delay
+tyre with ``dt_max`` = 1 ms (one RK4 step per doStep instead of the in-process step rule, 4 steps
+at the defaults).  The towed wheels start near straight running (ψ0 = 0.01; the delay tyre at
+ψ0 = 0: its fixed-step cost does not depend on the amplitude).  Then the in-process ``simulate``
+of creep-tyre (2 s, samples every 1 ms) with ``stepper="c"`` and ``"python"`` (warm compile cache:
+best of 3).  Then the memory test: the delay-tyre tyre FMU (the one with an unbounded-looking
 history) runs 10^6 steps (``--quick``: 10^5); the serialised FMU state (all hidden state, including
 the contact memory) and the process's resident memory are printed after 10^3 and after the last step.
 
@@ -104,6 +109,15 @@ def time_loop(sl: Slave, n: int, h: float, exchange: bool, inputs=None) -> float
     return (time.perf_counter() - t0) / n * 1e6
 
 
+def _stepper_of(fmu: Path) -> str:
+    import json
+    import zipfile
+
+    with zipfile.ZipFile(fmu) as z:
+        name = next(n for n in z.namelist() if n.endswith("/spec.json"))
+        return json.loads(z.read(name)).get("stepper", "?")
+
+
 def rss_kib() -> int:
     with open("/proc/self/statm") as fh:
         pages = int(fh.read().split()[1])
@@ -125,9 +139,10 @@ def main(quick: bool = False) -> dict:
          lambda t: [10.0, 0.0, 0.0, 0.01 * math.sin(20 * t), 0.2 * math.cos(20 * t)]),
         ("delay-tyre tyre", build_fmu("delay-tyre", kind="tyre", out_dir=out), {"vx": 1.0},
          lambda t: [1.0, 0.0, 0.0, 0.01 * math.sin(20 * t), 0.2 * math.cos(20 * t)]),
-        # variants: the compiled stepper (stepper="c") and the delay tyre with one RK4 step per 1 ms
-        ("creep-tyre towed [C step]", build_fmu("creep-tyre", out_dir=out / "c", stepper="c"), {"psi_0": 0.01}, None),
-        ("creep-tyre tyre [C step]", build_fmu("creep-tyre", kind="tyre", out_dir=out / "c", stepper="c"),
+        # variants: the Python stepper (stepper="python") and the delay tyre with one RK4 step per 1 ms
+        ("creep-tyre towed [python]", build_fmu("creep-tyre", out_dir=out / "py", stepper="python"),
+         {"psi_0": 0.01}, None),
+        ("creep-tyre tyre [python]", build_fmu("creep-tyre", kind="tyre", out_dir=out / "py", stepper="python"),
          {"vx": 10.0}, lambda t: [10.0, 0.0, 0.0, 0.01 * math.sin(20 * t), 0.2 * math.cos(20 * t)]),
         ("delay-tyre towed dt=1ms", build_fmu("delay-tyre", out_dir=out / "dt"), {"psi_0": 0.0, "dt_max": 1e-3},
          None),
@@ -152,6 +167,22 @@ def main(quick: bool = False) -> dict:
     for key, (a, b) in empties.items():
         print(f"{'empty slave %d in/%d out' % key:26s} {a:10.2f} {1.0:7.1f} {b:18.2f} {1.0:7.1f}")
     print("targets: creep-tyre <= 5x, delay-tyre <= 20x (issue 6 section 8)")
+    print("FMU integrators: " + ", ".join(f"{name}: {_stepper_of(r.fmu)}" for name, r, _, _ in specs
+                                          if name.startswith(("creep", "rigid"))))
+
+    # in-process simulate, compiled vs Python Dormand-Prince (same method; warm cache: first call compiles)
+    from shimmy_fmu.analysis.simulate import simulate
+
+    wall = {}
+    for st in ("c", "python"):
+        best = math.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            r = simulate("creep-tyre", init={"psi": 0.01}, t_end=2.0, options={"dt_out": 1e-3, "stepper": st})
+            best = min(best, time.perf_counter() - t0) if r.extra["stepper"] == st else math.nan
+        wall[st] = best
+    print(f"simulate creep-tyre 2 s, dt_out 1 ms: stepper c {wall['c'] * 1e3:.1f} ms, python "
+          f"{wall['python'] * 1e3:.1f} ms, ratio python/c {wall['python'] / wall['c']:.1f}")
 
     # memory: long run of the delay-tyre tyre FMU
     n_long = 10**5 if quick else 10**6
@@ -173,7 +204,7 @@ def main(quick: bool = False) -> dict:
     print(f"delay-tyre tyre FMU, {n_long} steps in {time.perf_counter() - t0:.1f} s:")
     for k, (size, rss) in mem.items():
         print(f"  after {k:>8d} steps: serialised FMU state {size:7d} bytes, process RSS {rss:8d} KiB")
-    return {"rows": rows, "memory": mem}
+    return {"rows": rows, "memory": mem, "simulate_s": wall}
 
 
 if __name__ == "__main__":

@@ -42,6 +42,7 @@ from shimmy_fmu.errors import ParameterError, ShimmyError
 
 from . import units as _units
 from .ports import PortDefinition, finite_or_none, port_definition
+from .shim import STATUS_VR, install_shim
 
 _RUNTIME = Path(__file__).resolve().parent.parent / "shimmy_fmu" / "runtime"
 if not _RUNTIME.is_dir():  # installed (non-editable) layout
@@ -94,13 +95,11 @@ class BuildResult:
 
 
 def find_compiler() -> str | None:
-    """The C compiler to use: ``$CC`` if set, else ``cc``, ``gcc`` or ``clang`` on PATH; None if none."""
-    cand = [os.environ["CC"]] if os.environ.get("CC") else ["cc", "gcc", "clang"]
-    for c in cand:
-        path = shutil.which(c)
-        if path:
-            return path
-    return None
+    """The C compiler to use: ``$CC`` if set, else ``cc``, ``gcc`` or ``clang`` on PATH; None if none
+    (the rule of the in-process compiled integrator, :func:`shimmy_fmu.runtime.dopri_c.find_compiler`)."""
+    from shimmy_fmu.runtime.dopri_c import find_compiler as _find
+
+    return _find()
 
 
 def model_identifier(model_name: str, kind: str) -> str:
@@ -110,7 +109,7 @@ def model_identifier(model_name: str, kind: str) -> str:
 
 def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, kind: str = "towed-wheel",
               out_dir: str | os.PathLike, compiler: str | None = "auto", rtol: float = 1e-8,
-              atol: float = 1e-10, stepper: str = "python") -> BuildResult:
+              atol: float = 1e-10, stepper: str = "auto") -> BuildResult:
     """Build an FMI 2.0 co-simulation FMU of ``model``.
 
     Args:
@@ -123,9 +122,13 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
             documented fallback (CasADi serialisation; casadi needed at run time).
         rtol, atol: start values of the FMU's integrator tolerance parameters (default: those of the
             in-process ``simulate``, so that the FMU reproduces it).
-        stepper: ``"python"`` (default: the runtime's Dormand–Prince, the same code as the in-process
-            simulation) or ``"c"`` (its port to C, compiled into the FMU: one C call per step, for
-            single-mode models without events; see :mod:`.cstepper`).
+        stepper: the FMU's integrator.  ``"c"``: the compiled Dormand–Prince of
+            :mod:`shimmy_fmu.runtime.dopri_c`, the same C source and compiler flags as the in-process
+            ``simulate`` uses for such models (one C call per communication step); only for an ODE
+            engine with one mode, no events and no speed jump (creep-tyre, generic declarations),
+            and it needs a compiler.  ``"python"``: the runtime's Python Dormand–Prince (the code of
+            the in-process simulation for hybrid models).  ``"auto"`` (default): ``"c"`` where
+            eligible and a compiler is found, else ``"python"``.
 
     Returns:
         :class:`BuildResult`.
@@ -137,14 +140,16 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
     m = get_model(model) if isinstance(model, str) else model
     values = m.resolve(params)
     pd = port_definition(m, kind)
-    if stepper not in ("python", "c"):
-        raise ParameterError(f"stepper '{stepper}' is not 'python' or 'c'")
-    if stepper == "c" and (pd.engine != "ode" or len(pd.modes) != 1 or any(pd.events.values())
-                           or any(md.get("dv") is not None for md in pd.modes.values())):
-        raise ParameterError(f"stepper 'c' needs a single-mode model without events or speed jumps; {m.name} ({kind}) has engine "
-                             f"{pd.engine} and modes {list(pd.modes)}: use stepper='python'")
+    if stepper not in ("auto", "python", "c"):
+        raise ParameterError(f"build_fmu: stepper {stepper!r} is not one of 'auto', 'c', 'python'")
+    c_eligible = (pd.engine == "ode" and len(pd.modes) == 1 and not any(pd.events.values())
+                  and all(md.get("dv") is None for md in pd.modes.values()))
+    if stepper == "c" and not c_eligible:
+        raise ParameterError(f"stepper 'c' needs a single-mode model without events or speed jumps; {m.name} ({kind}) "
+                             f"has engine {pd.engine} and modes {list(pd.modes)}: use stepper='python' or 'auto'")
     if stepper == "c" and compiler is None:
-        raise ParameterError("stepper 'c' needs a C compiler (compiler=None was given)")
+        raise ParameterError("stepper 'c' needs a C compiler (compiler=None was given): use stepper='python' or "
+                             "'auto'")
     if not (rtol > 0 and atol > 0):
         raise ParameterError(f"rtol={rtol!r} and atol={atol!r} must be > 0")
     out = Path(out_dir)
@@ -158,6 +163,8 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
     if cc is not None and shutil.which(cc) is None:
         raise BuildError(f"build_fmu: compiler {cc!r} was not found; give a compiler on PATH, 'auto', or None "
                          f"(no compiled C: CasADi serialisation, needs casadi at run time)")
+    if stepper == "auto":
+        stepper = "c" if c_eligible and cc else "python"
     with tempfile.TemporaryDirectory(prefix="shimmy_fmu_build_") as tmp:
         tmp = Path(tmp)
         pkgdir = tmp / pkg
@@ -166,12 +173,13 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
         if stepper == "c":
             if not cc:
                 raise BuildError("stepper 'c' needs a C compiler, and none was found (set $CC)")
-            files.append("fmu_cstep.py")
+            files += ["dopri_c.py", "fmu_cstep.py"]
         _copy_runtime(files, pkgdir, pkg)
         fn_spec, compiled, used_cc = _functions(m, pd, tmp / "gen", pkgdir, tag, cc, notes, stepper)
         spec = _spec(m, pd, values, fn_spec, tag, mid, compiled, used_cc, rtol, atol)
         spec["library"] = f"lib_{tag}.so" if compiled else None
         spec["stepper"] = stepper
+        spec["status_vr"] = STATUS_VR  # the status shim's channel to the slave (see .shim)
         spec["slave_module"] = module
         (pkgdir / "spec.json").write_text(json.dumps(spec, indent=1))
         script = tmp / f"{module}.py"
@@ -191,6 +199,11 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
         if r.returncode != 0 or not dest.exists():
             raise BuildError(f"pythonfmu build of {mid} failed (exit {r.returncode}):\n{r.stdout}\n{r.stderr}")
         _keep_platform(dest, compiled)
+        if compiled:
+            _install_status_shim(dest, spec, used_cc, tmp, notes)
+        else:
+            notes.append("no FMI status shim without a C compiler: errors are reported as fmi2Discard "
+                         "(pythonfmu also reports Terminated), not fmi2Error")
     if not compiled:
         note = ("no C compiler found: right-hand sides are stored as CasADi serialisations; the FMU needs "
                 "casadi installed in the Python environment that runs it")
@@ -199,6 +212,22 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
 
         warnings.warn(f"{mid}: {note}", RuntimeWarning, stacklevel=2)
     return BuildResult(dest, m.name, kind, mid, compiled, used_cc, notes, spec["guid"], tag, dict(values))
+
+
+def _install_status_shim(fmu: Path, spec: dict, cc: str, workdir: Path, notes: list[str]) -> None:
+    """Put the FMI status shim (:mod:`.shim`) in front of pythonfmu's wrapper, so that the FMU returns
+    fmi2Error for bad parameters, non-finite inputs and failed steps (pythonfmu alone gives
+    fmi2Discard).  Linux only (the platform the compiled library is built for)."""
+    import platform
+
+    if platform.system() != "Linux":
+        notes.append(f"no FMI status shim on {platform.system()}: errors are reported as fmi2Discard")
+        return
+    try:
+        install_shim(fmu, spec["model_identifier"], {v["vr"]: v["name"] for v in spec["variables"]}, cc,
+                     workdir / "shim")
+    except (OSError, RuntimeError) as exc:
+        raise BuildError(f"build_fmu: installing the FMI status shim into {fmu.name} failed: {exc}") from exc
 
 
 def _keep_platform(fmu: Path, compiled: bool) -> None:
@@ -245,6 +274,8 @@ class {cls}(Fmi2Slave):
     terminate = _rt.slave_terminate
     get_real = _rt.slave_get_real
     get_integer = _rt.slave_get_integer
+    get_string = _rt.slave_get_string
+    set_string = _rt.slave_set_string
     get_boolean = _rt.slave_get_boolean
     set_real = _rt.slave_set_real
     set_integer = _rt.slave_set_integer
@@ -369,7 +400,10 @@ def _functions(m: Model, pd: PortDefinition, gendir: Path, pkgdir: Path, tag: st
             src.write_text(c_source(f.name(), f.size1_in(0), f.size1_in(1), f.size1_in(2), f.sz_iw(), f.sz_w()))
             sources.append(str(src))
         lib = pkgdir / f"lib_{tag}.so"
-        cmd = [cc, "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-Wl,-Bsymbolic", "-o", str(lib), *sources, "-lm"]
+        # the flags of the in-process compiled integrator too (one definition: runtime/dopri_c.py)
+        from .cstepper import compile_command
+
+        cmd = compile_command(cc, lib, sources)
         r = subprocess.run(cmd, capture_output=True, text=True)
         if r.returncode != 0:
             raise BuildError(f"compiling the generated C failed ({' '.join(cmd)}):\n{r.stderr[-4000:]}")
@@ -520,9 +554,15 @@ inside the Python of the host.
 * Python hosts (fmpy, libcosimpy, ...): the FMU runs in the host's interpreter; that environment
   must provide numpy{casadi}.
 * Non-Python hosts (C programs, the FMU Compliance Checker, Simulink, ...): preload the shared
-  libpython of the Python that should run it, and put that Python's environment first:
-    export LD_PRELOAD=$(python3 -c "import sysconfig,os;print(os.path.join(sysconfig.get_config_var('LIBDIR'),sysconfig.get_config_var('INSTSONAME')))")
-  (needsExecutionTool="true").  Without it loading fails with "undefined symbol: _Py_NoneStruct".
+  libpython of the Python environment that should run the FMU (it must hold numpy) and put that
+  environment's bin directory first on PATH -- pythonfmu's embedded interpreter takes its prefix,
+  and so its site-packages, from the python3 it finds first on PATH (another python3 there, e.g.
+  /usr/bin's, gives "No module named ..." at fmi2Instantiate; PYTHONPATH does not change that):
+    PY=/path/to/env/bin/python3
+    export LD_PRELOAD=$($PY -c "import sysconfig,os;print(os.path.join(sysconfig.get_config_var('LIBDIR'),sysconfig.get_config_var('INSTSONAME')))")
+    export PATH=$(dirname $PY):$PATH
+  (needsExecutionTool="true").  Without the preload fmi2Instantiate logs "undefined symbol:
+  _Py_NoneStruct" with this remedy and returns NULL.
 * All code of this FMU is in resources/{pkg}/ (a package name unique to this build), so several
   FMUs and several builds run side by side in one process, whatever shimmy_fmu the host imported.
 * Right-hand sides: {rhs}.
@@ -530,12 +570,20 @@ inside the Python of the host.
   communication step size correct: {stepping}.  The tolerance passed to fmi2SetupExperiment is
   not used (set the parameters rtol/atol), so every importer runs the same integration.
 * fmi2GetFMUstate/SetFMUstate/SerializeFMUstate save all hidden state (integrator, mode, time{mem}).
-* Errors (pythonfmu 0.7.0 cannot return fmi2Error): an out-of-bounds parameter is logged at
-  fmi2ExitInitializationMode (status error, naming parameter, value and bounds) and every later
-  fmi2DoStep answers fmi2Discard; a step with a NaN/inf input, or one that cannot be taken, answers
-  fmi2Discard with a logged message and leaves the internal state at the start of the step.  A
-  master must treat fmi2Discard as the end of the run (pythonfmu also reports Terminated) or
-  restore a saved FMU state.  Turn logging on to see the messages.
+* Errors.  pythonfmu 0.7.0 alone cannot return fmi2Error; builds with a C compiler put a small C
+  status shim in front of its wrapper (binaries/linux64/{mid}.so; the wrapper is
+  {mid}_pythonfmu.so beside it).  With it: an out-of-bounds parameter gives fmi2Error at
+  fmi2ExitInitializationMode with a logged message (category logStatusError) naming parameter,
+  value and bounds, and every later fmi2DoStep gives fmi2Error; fmi2SetReal with a NaN or
+  infinite value gives fmi2Error naming the variable and takes no value of that call; a step at
+  the wrong time or of non-positive size gives fmi2Error and leaves the state at the start of the
+  step; a step that fails inside the model gives fmi2Error with its traceback logged, and steps
+  are refused until fmi2SetFMUstate restores a saved state.  After an fmi2Fatal (an exception
+  escaping the Python code; ours catch them all) only fmi2FreeInstance is accepted, and it is
+  safe.  Under libcosim, which aborts the process on an error during initialisation, such an
+  error is answered with fmi2Warning and the first fmi2DoStep with fmi2Error.  Without a C
+  compiler (the casadi fallback) there is no shim: the same refusals are fmi2Discard (pythonfmu
+  also reports Terminated).  Turn logging on to see the messages.
 """
 
 
@@ -559,8 +607,11 @@ def _doc_text(m: Model, pd: PortDefinition, spec: dict, compiled: bool, cc: str 
         stepping=("classical RK4 with sub-steps of at most dt_max, the memory committed at each" if
                   pd.engine == "delay-towed" else "the memory committed at sub-steps rolling at most one point "
                   "spacing" if pd.engine == "delay-tyre" else "error-controlled Dormand-Prince 5(4), parameters "
-                  "rtol/atol, " + ("its C port (stepper 'c')" if spec.get("stepper") == "c" else
-                                   "the same code as the in-process simulation"))),
+                  "rtol/atol, " + ("the same compiled Dormand-Prince as the in-process simulation (one C source "
+                                   "and the same compiler flags; simulate's stepper 'c', its default for this "
+                                   "model), one C call per communication step" if spec.get("stepper") == "c" else
+                                   "the runtime's Python Dormand-Prince, the same code as the in-process "
+                                   "simulation (simulate's stepper 'python')"))),
         "", "Model documentation (the declaration's docstring)", "-----------------------------------", m.doc]
     return "\n".join(lines)
 

@@ -326,24 +326,28 @@ def test_rollback_reproduces_outputs_bit_for_bit(fmus, key, start, inputs):
 
 # -- 4. robustness -------------------------------------------------------------------------------------
 def test_out_of_bounds_parameter_is_refused_with_a_message(fmus):
-    """m_c = −1 is outside its declared interval (0, inf): initialisation logs, with status error, a
-    message naming parameter, value and bounds, and every step is refused with fmi2Discard (issue 6
-    §5; pythonfmu 0.7.0 cannot return fmi2Error, and an exception would crash the host at
-    fmi2FreeInstance, so the FMU reports this way).  The host survives freeInstance."""
+    """m_c = −1 is outside its declared interval (0, inf): fmi2ExitInitializationMode answers
+    fmi2Error (3; FMI 2.0 §2.1.3, through the FMU's status shim in front of pythonfmu's wrapper) and
+    logs, with status error, a message naming parameter, value and bounds; every step is refused with
+    fmi2Error (issue 6 §5).  The host survives freeInstance (tests/test_fmu_errors.py checks that
+    in a separate process)."""
     L = Loop(fmus["rigid"].fmu)
     L.set(m_c=-1.0)
-    L.s.exitInitializationMode()
+    with pytest.raises(FMICallException) as e:
+        L.s.exitInitializationMode()
+    assert e.value.status == 3
     errors = [m for st, m in L.log if st == 3]
     assert any("parameter 'm_c' = -1.0 is outside (0, inf)" in m for m in errors)
     with pytest.raises(FMICallException) as e:
         L.step(0.01)
-    assert e.value.status == 2 and "initialisation failed" in L.messages()
-    L.close()
+    assert e.value.status == 3 and "initialisation failed" in L.messages()
+    L.s.freeInstance()
 
 
 def test_nan_input_is_refused_and_the_state_kept(fmus):
-    """A NaN input gives fmi2Discard with a message naming the input; the FMU stays at the start of
-    the step, so after a finite input the run equals one that never saw the NaN."""
+    """A NaN input gives fmi2Error (3) at fmi2SetReal with a message naming the input, and the value
+    is not taken, so after a finite input the run equals one that never saw the NaN (bit for bit:
+    same code and inputs)."""
     A = Loop(fmus["rigid"].fmu, "a")
     A.init(psi_0=0.05)
     B = Loop(fmus["rigid"].fmu, "b")
@@ -351,11 +355,10 @@ def test_nan_input_is_refused_and_the_state_kept(fmus):
     for _ in range(5):
         A.step(0.01)
         B.step(0.01)
-    A.set(y_v=float("nan"))
     with pytest.raises(FMICallException) as e:
-        A.s.doStep(currentCommunicationPoint=A.t, communicationStepSize=0.01)
-    assert e.value.status == 2
-    assert "input 'y_v' = nan is not finite" in A.messages()
+        A.set(y_v=float("nan"))
+    assert e.value.status == 3
+    assert "variable 'y_v' (value reference 1) = nan must be a finite number" in A.messages()
     A.set(y_v=0.0)
     for _ in range(5):
         A.step(0.01)
@@ -368,19 +371,20 @@ def test_nan_input_is_refused_and_the_state_kept(fmus):
 def test_failing_step_is_logged_with_traceback_and_recoverable(fmus):
     """A step that fails inside the model (delay tyre: ψ_0 = 1 rad spinning at 200 rad/s passes
     |ψ| = π/2, where the wheel is across the towing direction and the model ends; dde_simulate stops
-    there too) is refused with fmi2Discard, the traceback is logged, later steps are refused, and
-    restoring a saved state makes the FMU usable again."""
+    there too) is refused with fmi2Error (3), the traceback is logged, later steps are refused with
+    fmi2Error, and restoring a saved state makes the FMU usable again (FMI 2.0 §2.1.3)."""
     L = Loop(fmus["delay"].fmu)
     L.init(psi_0=1.0, Omega_0=200.0)
     st = L.s.getFMUstate()
     with pytest.raises(FMICallException) as e:
         for _ in range(100):
             L.step(1e-3)
-    assert e.value.status == 2
+    assert e.value.status == 3
     msg = L.messages()
     assert "reached pi/2" in msg and "Traceback" in msg
-    with pytest.raises(FMICallException):
+    with pytest.raises(FMICallException) as e:
         L.s.doStep(currentCommunicationPoint=L.t, communicationStepSize=1e-3)
+    assert e.value.status == 3
     L.s.setFMUstate(st)
     L.t = 0.0
     L.step(1e-4)
@@ -691,9 +695,11 @@ def test_towing_speed_ramp_follows_the_varying_speed_equations(fmus):
 
 
 def test_compiled_stepper_reproduces_simulate(fmus):
-    """stepper="c" (the Dormand–Prince port to C) takes the steps of the Python integrator up to
-    rounding of the stage sums, so it reproduces the in-process simulation to 1e-9 too, and is
-    comm-step independent like the Python stepper (1 ms vs 10 ms steps agree to 1e-12)."""
+    """stepper="c" (the compiled Dormand–Prince, which the in-process simulation runs too for this
+    model) reproduces simulate to the issue's 1e-9 through fmpy's simulate_fmu (bit for bit in
+    tests/test_compiled_stepper.py, where the FMU's stop time is simulate's t_end), and is comm-step
+    independent: 1 ms and 10 ms steps agree to 1e-12 (the inputs do not change, so the integrator
+    never restarts and the outputs are its dense output; 1e-12 allows for the interpolation's rounding)."""
     from shimmy_fmu.analysis.simulate import simulate
 
     T = 0.5

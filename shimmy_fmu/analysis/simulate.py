@@ -1,8 +1,14 @@
 r"""Time simulation of a declared model: generic ODEs and the rolling/sliding hybrid wheel.
 
-:func:`simulate` integrates a model with the numpy-only Dormand–Prince 5(4) integrator of
-:mod:`shimmy_fmu.runtime.integrator` (the same code the FMUs run), sampling the dense output on a
-grid.  Models of kind ``"dde"`` are delegated to :func:`shimmy_fmu.analysis.dde_simulate.simulate`.
+:func:`simulate` integrates a model with the Dormand–Prince 5(4) integrator the FMUs run, sampling
+the dense output on a grid: for a run in one mode without switching events, with constant inputs,
+the compiled C integrator of :mod:`shimmy_fmu.runtime.dopri_c` (option ``stepper``, default
+``"auto"``: when a C compiler is found; the mode's right-hand side is generated as C by CasADi and
+compiled once into a cache), sampled as the FMU engine samples at its communication points, so
+that such an FMU reproduces the simulation bit for bit; otherwise (modes, events, inputs that are
+functions of time) the numpy-only Python integrator of :mod:`shimmy_fmu.runtime.integrator` (the
+code the hybrid FMUs run), which is the same method.  Models of kind ``"dde"`` are delegated to
+:func:`shimmy_fmu.analysis.dde_simulate.simulate`.
 
 **Generic ODE.**  One mode (the default or ``options["mode"]``) is integrated.  If that mode has
 switching functions and no transition rule is known for the model, the run stops at the first
@@ -78,6 +84,7 @@ from shimmy_fmu.errors import AnalysisError, ParameterError
 from shimmy_fmu.runtime.hybrid_rules import (CONTACT_DEFAULTS, SlidingContact, can_roll, default_slip_tol,
                                              is_chattering, singular_event, slip_event, state_by_name,
                                              stick_event)
+from shimmy_fmu.runtime import dopri_c
 from shimmy_fmu.runtime.integrator import DormandPrince, Event, IntegrationError
 
 from .results import SimulationResult
@@ -225,7 +232,10 @@ _OPTION_DEFAULTS: dict[str, Any] = {
     "chatter_count": CONTACT_DEFAULTS["chatter_count"], "chatter_dt": CONTACT_DEFAULTS["chatter_dt"],
     "max_events": 100_000,
     "event_tol": 1e-12, "event_samples": True, "h_max": math.inf, "t0": 0.0,
+    "stepper": "auto",
 }
+
+_STEPPERS = ("auto", "c", "python")
 
 
 def _options(options: Mapping[str, Any] | None) -> dict:
@@ -240,6 +250,9 @@ def _options(options: Mapping[str, Any] | None) -> dict:
             raise ParameterError(f"simulate option '{k}' = {v!r} must be a number > 0")
     if opts["dt_out"] is not None and not (isinstance(opts["dt_out"], (int, float)) and opts["dt_out"] > 0):
         raise ParameterError(f"simulate option 'dt_out' = {opts['dt_out']!r} must be a number > 0")
+    if opts["stepper"] not in _STEPPERS:
+        raise ParameterError(f"simulate option 'stepper' = {opts['stepper']!r} is not one of "
+                             f"{', '.join(repr(k) for k in _STEPPERS)}")
     return opts
 
 
@@ -280,6 +293,7 @@ class HybridSimulator:
             def u_of_t(t, u0=u0):
                 return u0
         self.u_of_t = u_of_t
+        self.input_functions = sorted(funcs)
         p = model.p_vector(self.values)
         self.hybrid = bool(self.opts["switching"]) and is_rolling_sliding(model)
         if self.opts.get("slip_tol") is None:
@@ -475,6 +489,64 @@ class HybridSimulator:
         return {"samples": samples, "events": events, "hits": hits_out, "status": status, "t": solver.t,
                 "x": solver.x.copy(), "mode": mode, "n_steps": n_steps_total, "time_in": time_in}
 
+    # -- the compiled integrator (one mode, no events, constant inputs) ------------------------------
+    def c_stepper_obstacle(self, mode: str) -> str | None:
+        """Why the run in ``mode`` cannot use the compiled Dormand–Prince, or None if it can.
+
+        The compiled integrator (:mod:`shimmy_fmu.runtime.dopri_c`, the one the FMUs run) integrates
+        one right-hand side with constant inputs and parameters and locates no events."""
+        if self.hybrid:
+            return (f"model {self.model.name} switches between its modes {', '.join(self.model.modes)} "
+                    f"(rolling/sliding rules), and the compiled stepper integrates one mode without events")
+        evs = self.mode_events(mode)
+        if evs:
+            return (f"mode {mode} of model {self.model.name} has switching events "
+                    f"({', '.join(e.name for e in evs)}), which the compiled stepper does not locate")
+        if self.input_functions:
+            return (f"input(s) {', '.join(self.input_functions)} are functions of time; the compiled stepper "
+                    f"takes constant inputs")
+        if math.isfinite(self.opts["h_max"]):
+            return "option h_max is set; the compiled stepper has no step-size cap"
+        return None
+
+    def run_compiled(self, t0: float, x0: np.ndarray, mode: str, t_end: float, stepper: dopri_c.CDormandPrince,
+                     *, t_samples: np.ndarray | None = None) -> dict:
+        """As :meth:`run`, integrated by the compiled Dormand–Prince ``stepper`` (see
+        :meth:`c_stepper_obstacle` for when that is possible).
+
+        The sampling is the FMU engine's at its communication points: for each sample time the
+        integrator steps (steps limited by ``t_end``, the FMU's stop time) until it is reached and the
+        state there is read from the dense output; so an FMU of the model stepped on the sample grid
+        with stop time ``t_end`` takes exactly these steps.
+
+        Returns:
+            the dict of :meth:`run` (no events, no hits).
+        """
+        o = self.opts
+        c = stepper
+        c.set_inputs(self.u_of_t(t0), self.model.p_vector(self.values))
+        if c.start(t0, x0, o["rtol"], o["atol"]):
+            raise AnalysisError(f"cannot start model {self.model.name} in mode {mode} at t={t0:g}: non-finite "
+                                f"derivative at the initial state {np.asarray(x0).tolist()}; the equations are "
+                                f"singular there: change the initial state or the parameters")
+        ts = np.asarray(t_samples if t_samples is not None else [], dtype=float)
+        ts = ts[ts <= t_end]
+        keep = ts.size
+        if keep == 0 or ts[-1] < t_end:
+            ts = np.append(ts, t_end)  # integrate to the end even if nothing is sampled there
+        rc, X = c.advance_grid(ts, t_end, o["max_steps"])
+        samples = [(float(ts[j]), mode, X[j].copy()) for j in range(min(len(X), keep))]
+        status = "ok"
+        if rc == 3:
+            status = (f"stopped at t={c.t:.10g}: more than max_steps={o['max_steps']} steps; raise the option "
+                      f"max_steps or shorten t_end")
+        elif rc:
+            status = (f"stopped at t={c.t:.10g} in mode {mode}: {dopri_c.ERRORS.get(rc, rc)} at "
+                      f"h={c.h:.3g} (state {np.round(c.x, 8).tolist()}); check the model/state or loosen "
+                      f"rtol/atol")
+        return {"samples": samples, "events": [], "hits": [], "status": status, "t": c.t, "x": c.x, "mode": mode,
+                "n_steps": c.n_steps, "time_in": {m: (c.t - t0 if m == mode else 0.0) for m in self.fns}}
+
     def _initial_transition(self, t: float, x: np.ndarray, mode: str):
         """Apply the contact rules to an initial state that is not admissible for ``mode``."""
         if mode == "rolling":
@@ -540,6 +612,70 @@ def _resolve_model(model: Model | str) -> Model:
     return get_model(model) if isinstance(model, str) else model
 
 
+def compiled_stepper(model: Model, mode: str, cc: str) -> dopri_c.CDormandPrince:
+    """The compiled Dormand–Prince of one mode of ``model`` (the integrator the model's FMUs run).
+
+    The mode's right-hand side (``Model.rhs_function``, densified as the FMU build does) is
+    generated as C by CasADi's CodeGenerator, joined with the integrator's C
+    (:func:`shimmy_fmu.runtime.dopri_c.c_source`) and compiled with the FMU build's flags into the
+    cache of :func:`shimmy_fmu.runtime.dopri_c.compiled_library` (compiled once per content, loaded
+    once per process).  Parameter values are not part of the C (they are an input), so one library
+    serves every parameter set.
+
+    Args:
+        model: the declaration.
+        mode: the mode to integrate.
+        cc: the C compiler.
+
+    Returns:
+        a new :class:`~shimmy_fmu.runtime.dopri_c.CDormandPrince` (own buffers and state).
+
+    Raises:
+        AnalysisError: if compiling fails.
+    """
+    f = model.rhs_function(mode)
+    if not f.sparsity_out(0).is_dense():  # as fmu_build: the stepper reads a dense derivative
+        ins = f.sx_in()
+        f = ca.Function(f"dense_{mode}_rhs", ins, [ca.densify(f.call(ins)[0])])
+    cg = ca.CodeGenerator("rhs.c", {"with_header": False})
+    cg.add(f)
+    sources = {"rhs.c": cg.dump(),
+               "stepper.c": dopri_c.c_source(f.name(), f.size1_in(0), f.size1_in(1), f.size1_in(2), f.sz_iw(),
+                                             f.sz_w())}
+    try:
+        lib, _ = dopri_c.compiled_library(sources, cc)
+    except dopri_c.CompileError as exc:
+        raise AnalysisError(f"model {model.name}, mode {mode}: {exc}; use the option stepper='python'") from None
+    return dopri_c.CDormandPrince(lib, f.size1_in(0), f.size1_in(1), f.size1_in(2))
+
+
+def _choose_stepper(m: Model, sim: HybridSimulator, mode: str, wanted: str):
+    """(stepper name, compiled stepper or None, reason the Python stepper runs or None)."""
+    if wanted == "python":
+        return "python", None, "option stepper='python'"
+    reason = sim.c_stepper_obstacle(mode)
+    cc = None
+    if reason is None:
+        cc = dopri_c.find_compiler()
+        if cc is None:
+            reason = "no C compiler was found (set $CC, or install cc, gcc or clang)"
+    if reason is not None:
+        if wanted == "c":
+            raise ParameterError(f"simulate option stepper='c' cannot be used for model {m.name}: {reason}; use "
+                                 f"stepper='auto' or 'python'")
+        return "python", None, reason
+    try:
+        return "c", compiled_stepper(m, mode, cc), None
+    except AnalysisError as exc:
+        if wanted == "c":
+            raise
+        import warnings
+
+        warnings.warn(f"simulate: the compiled stepper is unavailable, using the Python one: {exc}",
+                      RuntimeWarning, stacklevel=3)
+        return "python", None, str(exc)
+
+
 def simulate(model: Model | str, params: Mapping[str, float] | None = None, *, init: Mapping[str, float] | None = None,
              t_end: float, inputs: Mapping[str, Any] | None = None,
              options: Mapping[str, Any] | None = None) -> SimulationResult:
@@ -557,15 +693,22 @@ def simulate(model: Model | str, params: Mapping[str, float] | None = None, *, i
             ``slip_tol`` (m/s, default min(1e3·rtol, 1e-4)·v), ``singular_tol`` (1e-2), ``chatter_count``
             (20), ``chatter_dt``
             (1e-6 s), ``max_events`` (100000), ``max_steps`` (2e6), ``event_tol`` (1e-12 s),
-            ``event_samples`` (True: sample both sides of each event), ``h_max``, ``t0`` (0).
+            ``event_samples`` (True: sample both sides of each event), ``h_max``, ``t0`` (0),
+            ``stepper`` (``"auto"``: the compiled Dormand–Prince — the FMUs' integrator — when the run
+            is eligible (one mode without switching events, no rolling/sliding rules, constant inputs,
+            no ``h_max``) and a C compiler is found, else the Python one; ``"c"``: the compiled one or
+            a ParameterError naming why not; ``"python"``).
 
     Returns:
         :class:`SimulationResult` with ``mode`` per sample and ``events`` [{t, name, from, to}];
-        ``extra`` holds ``n_steps``, ``time_in_mode`` and the final state.
+        ``extra`` holds ``n_steps``, ``time_in_mode``, the final state, ``stepper`` (``"c"`` or
+        ``"python"``: which integrator ran) and ``stepper_reason`` (why the Python one ran, or None).
 
     Raises:
         ParameterError: for unknown parameters, states, inputs, options or bad values (the message
-            names the allowed ones).
+            names the allowed ones); for ``stepper="c"`` when the run is not eligible or no compiler
+            is found (the message names the reason).
+        AnalysisError: if the initial state is singular, or ``stepper="c"`` and compiling fails.
     """
     m = _resolve_model(model)
     if m.kind == "dde":
@@ -589,7 +732,12 @@ def simulate(model: Model | str, params: Mapping[str, float] | None = None, *, i
     grid = t0 + dt * np.arange(n + 1)
     if grid[-1] < t_end - 1e-12 * max(1.0, abs(t_end)):
         grid = np.append(grid, t_end)
-    run = sim.run(t0, x0, start_mode, t_end, t_samples=grid)
+    name, stepper, reason = _choose_stepper(m, sim, start_mode, opts["stepper"])
+    if stepper is not None:
+        run = sim.run_compiled(t0, x0, start_mode, t_end, stepper, t_samples=grid)
+    else:
+        run = sim.run(t0, x0, start_mode, t_end, t_samples=grid)
+    run["stepper"], run["stepper_reason"] = name, reason
     return _to_result(m, values, sim, run)
 
 
@@ -626,8 +774,9 @@ def _to_result(m: Model, values: dict, sim: HybridSimulator, run: dict) -> Simul
                     outputs[k][i] = v
     extra = {"n_steps": run["n_steps"], "time_in_mode": run["time_in"], "final_mode": run["mode"],
              "final_time": run["t"], "final_state": dict(zip(sim.fns[run["mode"]].states, run["x"].tolist())),
-             "hybrid": sim.hybrid}
+             "hybrid": sim.hybrid, "stepper": run.get("stepper", "python"),
+             "stepper_reason": run.get("stepper_reason")}
     return SimulationResult(m.name, values, t, states, outputs, modes, run["events"], run["status"], extra)
 
 
-__all__ = ["simulate", "HybridSimulator", "fast_function", "is_rolling_sliding"]
+__all__ = ["simulate", "HybridSimulator", "compiled_stepper", "fast_function", "is_rolling_sliding"]

@@ -6,7 +6,9 @@ reads both and advances the model between communication points:
 
 * the right-hand side of the active mode is integrated with
   :class:`~.integrator.DormandPrince` — the same integrator (same code, bundled into the FMU) as
-  the in-process :func:`shimmy_fmu.analysis.simulate.simulate`;
+  the in-process :func:`shimmy_fmu.analysis.simulate.simulate` runs for hybrid models (modes,
+  events); single-mode models without events run its compiled form instead, in both places
+  (:mod:`.dopri_c`, the engine :class:`~.fmu_cstep.CStepEngine`);
 * **communication points do not disturb the integration**: while the inputs stay the same, the
   integrator keeps stepping with its own error-controlled steps and the outputs at a
   communication point are read from its dense output.  So any communication step size gives the

@@ -16,14 +16,23 @@ What this module adds to a plain pythonfmu slave (see ``/work/shared/notes/fmi.m
   both sides; serialisation pickles it (numpy arrays);
 * every exception is caught and logged with its traceback, and none leaves a callback: pythonfmu
   0.7.0 turns an escaping exception into ``fmi2Fatal`` and then crashes the host in
-  ``fmi2FreeInstance`` (measured), and it has no way to return ``fmi2Error``.  So bad parameters
-  give, at ``fmi2ExitInitializationMode``, a message with status error naming parameter, value and
-  bounds, and every later ``fmi2DoStep`` is refused with ``fmi2Discard`` (repeating the reason);
-  a step with a NaN/inf input is refused with ``fmi2Discard`` after logging the reason, with the
-  internal state left at the start of the step (pythonfmu also reports Terminated: the master
-  restores a saved FMU state to go on); a step that
-  fails inside the model (singular surface, chattering, ...) is refused with ``fmi2Discard`` and
-  the instance refuses further steps until a saved state is restored with ``fmi2SetFMUstate``.
+  ``fmi2FreeInstance`` (measured);
+* **statuses**: pythonfmu 0.7.0 cannot return ``fmi2Error`` (a refused ``do_step`` is
+  ``fmi2Discard``).  Every refusal here records the status it means (:func:`_refuse`: 3 = error)
+  and the FMI status shim that builds with a C compiler put in front of pythonfmu's wrapper
+  (:mod:`shimmy_fmu.fmu_build.shim`) reads it after ``fmi2ExitInitializationMode`` and after a
+  ``fmi2Discard``, through ``fmi2GetInteger`` of the reserved value reference
+  ``spec["status_vr"]`` (answered by :func:`slave_get_integer`, then cleared), and returns
+  ``fmi2Error``.  So: bad parameters give, at ``fmi2ExitInitializationMode``, a logged message
+  naming parameter, value and bounds and ``fmi2Error``, and every later ``fmi2DoStep`` is refused
+  with ``fmi2Error`` (repeating the reason); a step with a NaN/inf input (the shim already refuses
+  such a ``fmi2SetReal``; this guard serves builds without the shim) or at the wrong time or with a
+  non-positive size is refused with ``fmi2Error``, the internal state left at the start of the
+  step; a step that fails inside the model (singular surface, chattering, step-size underflow) is
+  refused with ``fmi2Error``, its traceback logged, and the instance refuses further steps until a
+  saved state is restored with ``fmi2SetFMUstate`` (FMI 2.0 allows exactly that after an error).
+  Without the shim (no C compiler at build time) the same refusals reach the host as
+  ``fmi2Discard`` (pythonfmu also reports Terminated).
 """
 
 from __future__ import annotations
@@ -148,6 +157,8 @@ def slave_init(self, **kwargs) -> None:
     self._mode_codes = dict(sp["mode_codes"])
     self._ports_vr = [v["vr"] for v in self._by_role.get("output", [])]
     self._ports_bool = [v["type"] == "Boolean" for v in self._by_role.get("output", [])]
+    self._status = 0                        # status meant by the last refusal (0 ok, 2 discard, 3 error)
+    self._status_vr = sp.get("status_vr")   # where the status shim asks for it (not in the modelDescription)
 
 
 def slave_del(self) -> None:
@@ -168,9 +179,12 @@ def slave_del(self) -> None:
 
 
 def slave_setup_experiment(self, start_time, stop_time=None, tolerance=None) -> None:
-    self._t0 = float(start_time or 0.0)
-    self._t_stop = None if stop_time is None else float(stop_time)
-    self._tol = tolerance
+    try:
+        self._t0 = float(start_time or 0.0)
+        self._t_stop = None if stop_time is None else float(stop_time)
+        self._tol = tolerance
+    except Exception:
+        _log(self, f"fmi2SetupExperiment: bad arguments:\n{traceback.format_exc()}")
 
 
 def slave_enter_initialization_mode(self) -> None:
@@ -182,6 +196,14 @@ def _log(self, msg: str, status=Fmi2Status.error, category: str = "logStatusErro
         self.log(msg, status, category)
     except Exception:  # logging must never be the reason an FMU fails
         pass
+
+
+def _refuse(self, msg: str) -> bool:
+    """Log ``msg`` with status error, record fmi2Error as the meant status (for the status shim)
+    and return False (pythonfmu: fmi2Discard)."""
+    _log(self, msg)
+    self._status = 3
+    return False
 
 
 def _inputs_from_values(self):
@@ -252,6 +274,7 @@ def slave_exit_initialization_mode(self) -> None:
     # initialisation is logged with status error and every later fmi2DoStep is refused.
     self._initialized = True
     self._in_cache, self._in_new = None, True
+    self._status = 0
     try:
         self._engine = _configured_engine(self, True)
         self._init_error = None
@@ -259,46 +282,40 @@ def slave_exit_initialization_mode(self) -> None:
     except Exception as exc:
         self._engine = None
         self._init_error = str(exc)
-        _log(self, f"fmi2ExitInitializationMode: the FMU cannot be initialised: {exc}\n"
-                   f"{traceback.format_exc()}Every fmi2DoStep will be refused; fix the start values "
-                   f"and instantiate again.")
+        _refuse(self, f"fmi2ExitInitializationMode: the FMU cannot be initialised: {exc}\n"
+                      f"{traceback.format_exc()}Every fmi2DoStep will be refused; fix the start values "
+                      f"and instantiate again (or restore an FMU state saved before initialisation).")
 
 
 def slave_do_step(self, current_time: float, step_size: float) -> bool:
     eng = self._engine
     if eng is None:
         if self._init_error:
-            _log(self, f"fmi2DoStep refused: initialisation failed: {self._init_error}")
-        else:
-            _log(self, "fmi2DoStep called before fmi2ExitInitializationMode")
-        return False
+            return _refuse(self, f"fmi2DoStep refused: initialisation failed: {self._init_error}")
+        return _refuse(self, "fmi2DoStep called before fmi2ExitInitializationMode")
     if self._broken:
-        _log(self, f"fmi2DoStep at t={current_time!r} refused: an earlier step failed and left the FMU in an "
-                   f"undefined state; restore a saved state (fmi2SetFMUstate) or free the instance")
-        return False
+        return _refuse(self, f"fmi2DoStep at t={current_time!r} refused: an earlier step failed and left the FMU "
+                             f"in an undefined state; restore a saved state (fmi2SetFMUstate) or free the instance")
     try:
         if not (math.isfinite(step_size) and step_size > 0):
-            _log(self, f"fmi2DoStep: communication step size {step_size!r} must be a finite number > 0")
-            return False
+            return _refuse(self, f"fmi2DoStep: communication step size {step_size!r} must be a finite number > 0")
         if abs(current_time - eng.t) > 1e-12 * max(1.0, abs(eng.t)):
-            _log(self, f"fmi2DoStep at t={current_time!r}, but the FMU is at t={eng.t!r}; restore the FMU state "
-                       f"of that time first (fmi2SetFMUstate)")
-            return False
+            return _refuse(self, f"fmi2DoStep at t={current_time!r}, but the FMU is at t={eng.t!r}; restore the FMU "
+                                 f"state of that time first (fmi2SetFMUstate)")
         if self._in_new:
             u, p_in, bad = _inputs_from_values(self)
             if bad is not None:
-                _log(self, f"fmi2DoStep at t={current_time:g}: input '{bad[0]}' = {bad[1]!r} is not finite; the "
-                           f"step is refused and the FMU stays at t={eng.t:g} (restore a saved FMU state to continue)")
-                return False
+                return _refuse(self, f"fmi2DoStep at t={current_time:g}: input '{bad[0]}' = {bad[1]!r} is not "
+                                     f"finite; the step is refused and the FMU stays at t={eng.t:g} (set a finite "
+                                     f"value to continue)")
             lims = spec()["input_limits"]
             for k, val in p_in.items():
                 lim = lims.get(k)
                 if lim:
                     msg = check_parameter(k, val, lim[0], lim[1], lim[2], lim[3])
                     if msg:
-                        _log(self, f"fmi2DoStep at t={current_time:g}: " + msg.replace("parameter", "input", 1)
-                             + "; the step is refused")
-                        return False
+                        return _refuse(self, f"fmi2DoStep at t={current_time:g}: "
+                                       + msg.replace("parameter", "input", 1) + "; the step is refused")
             eng.set_inputs(u, p_in)
             self._in_new = False
         n_ev = eng.n_events
@@ -312,13 +329,25 @@ def slave_do_step(self, current_time: float, step_size: float) -> bool:
         # Saving the state before every step would double the cost of a step; instead a failed step
         # leaves the instance marked: further steps are refused until a saved state is restored.
         self._broken = True
-        _log(self, f"fmi2DoStep from t={current_time!r} with h={step_size!r} failed: {exc}\n"
-                   f"{traceback.format_exc()}Restore a saved FMU state (fmi2SetFMUstate) to continue.")
-        return False
+        return _refuse(self, f"fmi2DoStep from t={current_time!r} with h={step_size!r} failed: {exc}\n"
+                             f"{traceback.format_exc()}Restore a saved FMU state (fmi2SetFMUstate) to continue.")
 
 
 def slave_terminate(self) -> None:
     pass
+
+
+def slave_get_string(self, vrs):
+    """No String variables (the status shim answers fmi2GetString itself; this serves builds without it)."""
+    if len(vrs):
+        _log(self, f"value references {list(vrs)!r} are not String variables (this FMU has none)")
+    return ["" for _ in vrs]
+
+
+def slave_set_string(self, vrs, values):
+    """No String variables: values are ignored with a message (see :func:`slave_get_string`)."""
+    if len(vrs):
+        _log(self, f"value references {list(vrs)!r} are not String variables (this FMU has none); ignored")
 
 
 def _refresh_outputs(self) -> None:
@@ -371,7 +400,19 @@ def slave_get_real(self, vrs):
 
 
 def slave_get_integer(self, vrs):
-    return _get(self, vrs, int)
+    svr = self._status_vr
+    if svr is None or svr not in vrs:
+        return _get(self, vrs, int)
+    # the status shim's question: the status meant by the last refusal, then cleared
+    try:
+        st, self._status = self._status, 0
+        if len(vrs) == 1:
+            return [st]
+        rest = iter(_get(self, [vr for vr in vrs if vr != svr], int))
+        return [st if vr == svr else next(rest) for vr in vrs]
+    except Exception:
+        _log(self, f"fmi2GetInteger failed:\n{traceback.format_exc()}")
+        return [0 for _ in vrs]
 
 
 def slave_get_boolean(self, vrs):
@@ -379,8 +420,18 @@ def slave_get_boolean(self, vrs):
 
 
 def _set(self, vrs, values, conv):
+    """Never raises (see :func:`_get`): bad value references and values are logged and ignored."""
+    try:
+        _set_values(self, vrs, values, conv)
+    except Exception:
+        _log(self, f"setting values failed:\n{traceback.format_exc()}")
+
+
+def _set_values(self, vrs, values, conv):
     for vr, val in zip(vrs, values):
         try:
+            if vr < 0:
+                raise IndexError(vr)
             v = self._vars[vr]
         except Exception:
             _log(self, f"value reference {vr!r} does not exist; ignored")

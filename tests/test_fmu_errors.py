@@ -1,0 +1,394 @@
+"""FMU errors (issue 6 §5) and a host that is not a Python program (issue 6 §7).
+
+pythonfmu 0.7.0 alone cannot return fmi2Error; the FMI status shim (:mod:`shimmy_fmu.fmu_build.shim`)
+that every compiled build puts in front of its wrapper does.  The expected statuses are the FMI
+2.0 standard's (fmi2Error = 3 for an invalid parameter or input, §2.1.3), the bounds in the expected
+messages are the declaration's, and the numbers a C host prints are compared with an independent
+importer (fmpy's low-level loop) running the same FMU.  Whatever can crash a process runs in a
+subprocess that must print "alive" at its end.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import sysconfig
+import textwrap
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+
+from shimmy_fmu.equations import get_model
+from shimmy_fmu.fmu_build import build_fmu, find_compiler
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from test_fmu_suite import CREEP_P, DELAY_P, RIGID_P, Loop  # noqa: E402
+
+HOST_C = Path(__file__).resolve().parent / "c_host" / "fmi2_host.c"
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fmus_errors")
+    return {
+        "rigid": build_fmu("rigid-wheel", RIGID_P, out_dir=out),
+        "creep": build_fmu("creep-tyre", CREEP_P, out_dir=out),
+        "delay": build_fmu("delay-tyre", DELAY_P, out_dir=out),
+        "delay_tyre": build_fmu("delay-tyre", DELAY_P, kind="tyre", out_dir=out),
+    }
+
+
+def _bounds(model: str, name: str) -> str:
+    """The declared interval of a parameter, written as the FMU's messages write it."""
+    p = get_model(model).parameters[name]
+    lo = f"{p.min:g}" if math.isfinite(p.min) else "-inf"
+    hi = f"{p.max:g}" if math.isfinite(p.max) else "inf"
+    return ("[" if p.min_inclusive and math.isfinite(p.min) else "(") + f"{lo}, {hi}" + (
+        "]" if p.max_inclusive and math.isfinite(p.max) else ")")
+
+
+def _run(code: str, *args, env=None, timeout=300):
+    r = subprocess.run([sys.executable, "-c", textwrap.dedent(code), *map(str, args)], capture_output=True,
+                       text=True, timeout=timeout, env=env)
+    return r
+
+
+# -- the shim is there, and the modelDescription is pythonfmu's ----------------------------------------
+def test_compiled_builds_carry_the_status_shim(fmus):
+    """binaries/linux64/<id>.so is the shim (it exports the 34 functions of FMI 2.0 for co-simulation
+    and needs no libpython), pythonfmu's wrapper sits beside it as <id>_pythonfmu.so (the standard
+    allows extra files there)."""
+    r = fmus["rigid"]
+    with zipfile.ZipFile(r.fmu) as z:
+        names = z.namelist()
+        shim = z.read(f"binaries/linux64/{r.model_identifier}.so")
+    assert f"binaries/linux64/{r.model_identifier}_pythonfmu.so" in names
+    assert b"_Py_NoneStruct" not in shim and b"fmi2DeSerializeFMUstate" in shim
+
+
+# -- §5: fmi2Error ------------------------------------------------------------------------------------
+_BAD_PARAMETER = '''
+    import json, sys
+    from fmpy import read_model_description, extract
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, \\
+        fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
+    from fmpy import calloc, free
+    path, name, value = sys.argv[1], sys.argv[2], float(sys.argv[3])
+    md = read_model_description(path)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="bad")
+    log = []
+    cbs = fmi2CallbackFunctions()
+    cbs.logger = fmi2CallbackLoggerTYPE(lambda env, inst, st, cat, msg: log.append([st, msg.decode()]))
+    cbs.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    cbs.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    s.instantiate(loggingOn=True, callbacks=cbs)
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.setReal([vr[name]], [value])
+    out = {}
+    for what, call in (("exit", s.exitInitializationMode), ("step", lambda: s.doStep(0.0, 1e-3))):
+        try:
+            call()
+            out[what] = 0
+        except FMICallException as e:
+            out[what] = e.status
+    s.freeInstance()
+    out["log"] = log
+    print(json.dumps(out))
+    print("alive")
+'''
+
+
+def test_bad_parameter_is_fmi2Error_and_the_host_survives(fmus):
+    """m_c = −1 kg is outside the declared interval of a mass: fmi2ExitInitializationMode answers
+    fmi2Error (3) with a logged message naming parameter, value and bounds, the next fmi2DoStep is
+    fmi2Error too, fmi2FreeInstance works and the process lives to print "alive"."""
+    r = _run(_BAD_PARAMETER, fmus["rigid"].fmu, "m_c", -1.0)
+    assert r.returncode == 0, r.stderr[-3000:]
+    lines = r.stdout.strip().splitlines()
+    assert lines[-1] == "alive"
+    out = json.loads(lines[-2])
+    assert out["exit"] == 3 and out["step"] == 3
+    expected = f"parameter 'm_c' = -1.0 is outside {_bounds('rigid-wheel', 'm_c')}"
+    assert expected == "parameter 'm_c' = -1.0 is outside (0, inf)"
+    assert any(st == 3 and expected in msg for st, msg in out["log"])
+
+
+def test_reset_after_a_bad_parameter_starts_afresh(fmus):
+    """After fmi2Error at initialisation, fmi2Reset (allowed after fmi2Error, FMI 2.0 §2.1.6) gives a
+    fresh instance: with good start values it runs exactly like an untouched twin (bit for bit)."""
+    A = Loop(fmus["rigid"].fmu, "a")
+    A.set(m_c=-1.0)
+    with pytest.raises(FMICallException) as e:
+        A.s.exitInitializationMode()
+    assert e.value.status == 3
+    A.s.reset()
+    A.s.setupExperiment(startTime=0.0)
+    A.s.enterInitializationMode()
+    A.init(psi_0=0.05)
+    B = Loop(fmus["rigid"].fmu, "b")
+    B.init(psi_0=0.05)
+    for _ in range(10):
+        A.step(0.01)
+        B.step(0.01)
+    assert A.get("psi", "psi_dot") == B.get("psi", "psi_dot")
+    A.close()
+    B.close()
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_nonfinite_input_is_fmi2Error_and_not_taken(fmus, bad):
+    """A non-finite input value: fmi2SetReal answers fmi2Error with a message naming the variable;
+    no value of that call is taken (also not the finite one beside it).  Expected: after a finite
+    value the run equals an untouched twin bit for bit (same code, same inputs: exact equality is
+    the only honest tolerance)."""
+    A = Loop(fmus["rigid"].fmu, "a")
+    A.init(psi_0=0.05)
+    B = Loop(fmus["rigid"].fmu, "b")
+    B.init(psi_0=0.05)
+    for _ in range(5):
+        A.step(0.01)
+        B.step(0.01)
+    with pytest.raises(FMICallException) as e:
+        A.s.setReal([A.vr["y_v_dot"], A.vr["y_v"]], [1e-3, bad])
+    assert e.value.status == 3
+    assert "variable 'y_v'" in A.messages() and "must be a finite number" in A.messages()
+    A.set(y_v=0.0)
+    for _ in range(5):
+        A.step(0.01)
+        B.step(0.01)
+    assert A.get("psi", "psi_dot", "F_y") == B.get("psi", "psi_dot", "F_y")
+    A.close()
+    B.close()
+
+
+def test_model_failure_in_a_step_is_fmi2Error_until_a_state_is_restored(fmus):
+    """The delay-tyre towed wheel with ψ₀ = 1 rad spinning at 200 rad/s passes |ψ| = π/2, where the
+    model ends (the wheel across the towing direction; dde_simulate stops there too): the step
+    answers fmi2Error with the traceback logged, later steps answer fmi2Error, and after
+    fmi2SetFMUstate (FMI 2.0 §2.1.3: the way on after an error) steps succeed again."""
+    L = Loop(fmus["delay"].fmu)
+    L.init(psi_0=1.0, Omega_0=200.0)
+    st = L.s.getFMUstate()
+    with pytest.raises(FMICallException) as e:
+        for _ in range(100):
+            L.step(1e-3)
+    assert e.value.status == 3
+    msg = L.messages()
+    assert "reached pi/2" in msg and "Traceback" in msg
+    with pytest.raises(FMICallException) as e:
+        L.s.doStep(currentCommunicationPoint=L.t, communicationStepSize=1e-3)
+    assert e.value.status == 3 and "an earlier step failed" in L.messages()
+    L.s.setFMUstate(st)
+    L.t = 0.0
+    L.step(1e-4)
+    assert math.isfinite(L.get("psi")[0])
+    L.s.freeFMUstate(st)
+    L.close()
+
+
+def test_step_at_the_wrong_time_or_size_is_fmi2Error_and_harmless(fmus):
+    """fmi2DoStep with a non-positive step or from a time the FMU is not at answers fmi2Error with a
+    message and leaves the state alone: the run then equals an untouched twin bit for bit."""
+    A = Loop(fmus["creep"].fmu, "a")
+    A.init(psi_0=0.05)
+    B = Loop(fmus["creep"].fmu, "b")
+    B.init(psi_0=0.05)
+    A.step(0.01)
+    B.step(0.01)
+    for t, h in ((A.t, 0.0), (A.t, -1e-3), (A.t + 0.5, 1e-3)):
+        with pytest.raises(FMICallException) as e:
+            A.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+        assert e.value.status == 3
+    assert "must be a finite number > 0" in A.messages() and "but the FMU is at t=" in A.messages()
+    for _ in range(5):
+        A.step(0.01)
+        B.step(0.01)
+    assert A.get("psi", "q0") == B.get("psi", "q0")
+    A.close()
+    B.close()
+
+
+_INJECTED = '''
+    import glob, sys
+    from fmpy import read_model_description, extract
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Slave
+    path = sys.argv[1]
+    md = read_model_description(path)
+    d = str(extract(path))
+    # an exception escaping the slave (ours never lets one escape; this one is injected)
+    with open(glob.glob(d + "/resources/shimmy_rt_*/fmu_slave.py")[0], "a") as fh:
+        fh.write("\\n\\ndef slave_do_step(self, current_time, step_size):\\n    raise RuntimeError('injected')\\n")
+    s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="f")
+    s.instantiate()
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    for _ in range(2):
+        try:
+            s.doStep(0.0, 0.01)
+        except FMICallException as e:
+            print("status", e.status)
+    s.freeInstance()
+    print("alive")
+'''
+
+
+def test_fatal_error_does_not_take_the_host_down(fmus):
+    """An exception that escapes the Python slave is fmi2Fatal (pythonfmu); the next call would
+    reach pythonfmu's half-destroyed instance (measured: segmentation fault), so the shim answers
+    every later call with fmi2Fatal itself and fmi2FreeInstance frees only its own part: the
+    process lives."""
+    r = _run(_INJECTED, fmus["rigid"].fmu)
+    assert r.returncode == 0, r.stderr[-3000:]
+    mine = [ln for ln in r.stdout.splitlines() if ln.startswith(("status", "alive"))]  # fmpy prints the log too
+    assert mine == ["status 4", "status 4", "alive"]
+    assert "only fmi2FreeInstance is allowed" in r.stdout
+
+
+_LIBCOSIM = '''
+    import sys
+    from fmpy import read_model_description
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+    log_output_level(CosimLogLevel.WARNING)
+    path, name, value = sys.argv[1], sys.argv[2], float(sys.argv[3])
+    vr = {v.name: v.valueReference for v in read_model_description(path).modelVariables}
+    ex = CosimExecution.from_step_size(step_size=int(1e6))
+    i = ex.add_local_slave(CosimLocalSlave(fmu_path=path, instance_name="x"))
+    ex.add_observer(CosimObserver.create_last_value())
+    ex.real_initial_value(i, vr[name], value)
+    print("simulate_until", ex.simulate_until(int(1e8)), flush=True)
+    del ex
+    print("alive")
+'''
+
+
+def test_libcosimpy_reports_failure_and_survives(fmus):
+    """libcosim aborts the process on an fmi2Error during initialisation (it calls
+    fmi2ExitInitializationMode in a worker thread without catching: measured, libcosimpy 0.0.6),
+    so under libcosim the shim answers that error with fmi2Warning and the first fmi2DoStep with
+    fmi2Error, which libcosim reports: simulate_until returns False, the process lives, and the
+    reason (parameter, value, bounds) is in libcosim's log."""
+    r = _run(_LIBCOSIM, fmus["rigid"].fmu, "m_c", -1.0)
+    assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
+    mine = [ln for ln in r.stdout.splitlines() if ln.startswith(("simulate_until", "alive"))]  # libcosim logs too
+    assert mine == ["simulate_until False", "alive"]
+    text = r.stdout + r.stderr
+    assert "parameter 'm_c' = -1.0 is outside (0, inf)" in text and "refused: the initialisation failed" in text
+
+
+def test_fallback_build_without_compiler_reports_fmi2Discard(tmp_path):
+    """Without a C compiler there is no shim (documented): the bad start value is logged with status
+    error at initialisation, exitInitializationMode answers fmi2OK and the step fmi2Discard (2) —
+    pythonfmu's own mapping — and the process lives."""
+    with pytest.warns(RuntimeWarning, match="no C compiler"):
+        r = build_fmu("creep-tyre", CREEP_P, out_dir=tmp_path, compiler=None)
+    assert any("fmi2Discard" in n for n in r.notes)
+    with zipfile.ZipFile(r.fmu) as z:
+        assert not any(n.endswith("_pythonfmu.so") for n in z.namelist())
+    out = _run(_BAD_PARAMETER, r.fmu, "sigma", -0.1)
+    assert out.returncode == 0, out.stderr[-3000:]
+    lines = out.stdout.strip().splitlines()
+    res = json.loads(lines[-2])
+    assert lines[-1] == "alive" and res["exit"] == 0 and res["step"] == 2
+    expected = f"parameter 'sigma' = -0.1 is outside {_bounds('creep-tyre', 'sigma')}"
+    assert any(st == 3 and expected in msg for st, msg in res["log"])
+
+
+# -- §7: a host that is not a Python program --------------------------------------------------------------
+def _libpython() -> str | None:
+    so = sysconfig.get_config_var("INSTSONAME")
+    path = os.path.join(sysconfig.get_config_var("LIBDIR") or "", so or "")
+    return path if so and os.path.exists(path) else None
+
+
+@pytest.fixture(scope="module")
+def c_host(tmp_path_factory):
+    cc = find_compiler()
+    if cc is None:
+        pytest.skip("no C compiler for the C host")
+    if _libpython() is None:
+        pytest.skip("this Python has no shared libpython to preload")
+    exe = tmp_path_factory.mktemp("c_host") / "fmi2_host"
+    subprocess.run([cc, "-O2", "-o", str(exe), str(HOST_C), "-ldl"], check=True, capture_output=True)
+    return exe
+
+
+def _host_env(preload=True) -> dict:
+    """The README's recipe: preload the libpython of the Python that should run the FMU and put that
+    environment's bin directory first on PATH (pythonfmu's interpreter takes its prefix from the
+    python3 found there); nothing else of this process is inherited."""
+    env = {"PATH": f"{Path(sys.executable).parent}:/usr/bin:/bin"}
+    if preload:
+        env["LD_PRELOAD"] = _libpython()
+    return env
+
+
+def _host(c_host, fmu, h, n, outs, start, preload=True):
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    d = extract(str(fmu))
+    args = [str(c_host), str(d), md.coSimulation.modelIdentifier, md.guid, repr(h), str(n),
+            ",".join(str(vr[o]) for o in outs)] + [f"{vr[k]}={v!r}" for k, v in start.items()]
+    r = subprocess.run(args, capture_output=True, text=True, env=_host_env(preload), timeout=300)
+    return r
+
+
+@pytest.mark.parametrize("key,start", [("creep", {"psi_0": 0.05}), ("delay_tyre", {"vx": 1.0, "yaw": 0.02})])
+def test_c_host_reproduces_fmpy_bit_for_bit(fmus, c_host, key, start):
+    """A C program (no Python of its own) runs the FMU with the README's recipe; its outputs after
+    each of 200 steps of 1 ms equal those of fmpy's low-level loop in this process bit for bit (the
+    same FMU code and inputs; only the host differs, so exact equality is expected), and it exits
+    with 0 (pythonfmu's double release of its interpreter state at exit, which aborted this host
+    every run, is prevented by the shim)."""
+    md = read_model_description(str(fmus[key].fmu))
+    outs = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    h, n = 1e-3, 200
+    r = _host(c_host, fmus[key].fmu, h, n, outs, start)
+    assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
+    rows = np.array([[float(x) for x in ln.split()[1:]] for ln in r.stdout.splitlines() if ln.startswith("out ")])
+    assert rows.shape == (n, 1 + len(outs)) and "freed" in r.stdout and r.stdout.rstrip().endswith("done")
+    L = Loop(fmus[key].fmu, stop=None)
+    L.init(**start)
+    ref = []
+    for _ in range(n):
+        L.step(h)
+        ref.append(L.get(*outs))
+    L.close()
+    assert np.array_equal(rows[:, 1:], np.array(ref))
+    assert np.any(rows[:, 1:] != 0.0)
+
+
+def test_c_host_sees_fmi2Error_and_exits_normally(fmus, c_host):
+    """An out-of-range parameter set before exitInitializationMode: the C host gets status 3 and
+    the logged message, the refused step is 3 too, fmi2FreeInstance returns and the host exits 0."""
+    r = _host(c_host, fmus["creep"].fmu, 1e-3, 5, ["psi"], {"sigma": -0.1})
+    assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
+    out = r.stdout
+    assert "status exitInitializationMode 3" in out and "status doStep 3 (after the failure)" in out
+    assert f"parameter 'sigma' = -0.1 is outside {_bounds('creep-tyre', 'sigma')}" in out
+    assert out.rstrip().endswith("freed\ndone")
+
+
+def test_c_host_without_preload_gets_a_message_not_a_crash(fmus, c_host):
+    """Without libpython preloaded, loading pythonfmu's wrapper fails (undefined _Py symbols): the
+    shim logs why and what to do, fmi2Instantiate returns NULL, and the host ends normally (its
+    own exit code 2 for "cannot instantiate")."""
+    r = _host(c_host, fmus["creep"].fmu, 1e-3, 5, ["psi"], {}, preload=False)
+    assert r.returncode == 2, (r.stdout + r.stderr)[-3000:]
+    assert "undefined symbol: _Py" in r.stdout and "LD_PRELOAD" in r.stdout and "instantiate failed" in r.stdout
