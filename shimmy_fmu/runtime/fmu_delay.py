@@ -68,10 +68,14 @@ class DelayTowedEngine:
 
             def omega_dot(psi, Omega, M, v):
                 w = self.w
-                xb[0] = psi - math.atan2(w, v)
+                if w:
+                    xb[0] = psi - math.atan2(w, v)
+                    pb[iv] = math.hypot(v, w)
+                else:  # the same values, without the two calls (four RK4 stages per sub-step)
+                    xb[0] = psi
+                    pb[iv] = v
                 xb[1] = Omega
                 ub[iM] = M
-                pb[iv] = math.hypot(v, w)
                 if call():
                     raise EngineError("the compiled right-hand side reported an evaluation error")
                 return float(out[1])
