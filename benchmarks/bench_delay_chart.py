@@ -82,7 +82,7 @@ def main(n: int = 400, sample: int = 200) -> dict:
           f"({t_raw_pt * 1e3:.2f} ms/point); speed-up {t_raw_pt * n * n / t_count:.1f} x; "
           f"agree {agree_raw}/{sample}")
     print(f"  counts agree on the subsample (adaptive):      {agree}/{sample}")
-    print(f"  counts in the window: " + ", ".join(f"{k} unstable: {int(np.sum(ch.unstable_count == k))}"
+    print("  counts in the window: " + ", ".join(f"{k} unstable: {int(np.sum(ch.unstable_count == k))}"
                                                  for k in np.unique(ch.unstable_count)))
     print(f"  D-subdivision curves (every lobe + L = 1):     {t_curves:8.2f} s   ({len(chc.curves)} curve pieces, "
           f"lobes {sorted({c['lobe'] for c in chc.curves})})")

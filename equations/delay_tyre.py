@@ -252,7 +252,7 @@ def build() -> Model:
                     description="half length of the contact line")
     l = b.parameter("l", unit="m", default=0.15, min=0, ref="Sec. 5, Fig. 1",
                     description="caster length (king pin to wheel centre)")
-    c = b.parameter("c", unit="N/m2", default=2.0e5, min=0, min_inclusive=False, ref="Eq. (11)",
+    b.parameter("c", unit="N/m2", default=2.0e5, min=0, min_inclusive=False, ref="Eq. (11)",
                     description="lateral stiffness of the tread per unit length of contact line")
     I_A = b.parameter("I_A", unit="kg.m2", default=0.5, min=0, min_inclusive=False, ref="Eq. (11)",
                       description="yaw moment of inertia of caster and wheel about the king pin")

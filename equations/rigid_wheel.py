@@ -49,7 +49,6 @@ and on the boundary the shimmy frequency is ω² = (s l² + d_p l v)/J.
 
 from __future__ import annotations
 
-import math
 
 import casadi as ca
 
@@ -128,7 +127,7 @@ def build() -> Model:
     phi_dot = b.state("phi_dot", unit="rad/s", description="wheel spin rate (sliding mode only)")
     phi = ca.SX.sym("phi")  # cyclic: appears in no equation
 
-    R, l, v, m_c, m_w = par["R"], par["l"], par["v"], par["m_c"], par["m_w"]
+    m_c, m_w = par["m_c"], par["m_w"]
     N = (m_c / 2 + m_w) * par["g"]
 
     # --- rolling: v_P = 0 solved for the dependent speeds, Maggi's equation for Omega -------------

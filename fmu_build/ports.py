@@ -135,7 +135,6 @@ def _rigid_wheel_towed(model: Model) -> PortDefinition:
     psi, Omega, p = S["psi"], S["Omega"], S["p"]
     roll, slide = model.modes["rolling"], model.modes["sliding"]
     mu_s, mu_d = S["mu_s"], S["mu_d"]
-    N = roll.aux["N"]
 
     # rolling: outputs from the declared auxiliary expressions
     pd_r = roll.aux["p_dot"]

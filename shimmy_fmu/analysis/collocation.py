@@ -112,7 +112,7 @@ class Collocation:
         self.mode = model.mode(mode).name
         self.mesh = mesh
         self.n = len(model.state_names(self.mode))
-        n, m, N = self.n, mesh.m, mesh.N
+        m, N = mesh.m, mesh.N
         self.n_nodes = N * m + 1
         g, w = np.polynomial.legendre.leggauss(m)
         self.gauss = (g + 1) / 2
