@@ -630,6 +630,9 @@ class ParameterLine:
         self.phys = model.aliases[vary].determines if self.is_alias else vary
         self.index = list(model.parameters).index(self.phys)
         self.parameter = model.parameters[vary] if not self.is_alias else model.aliases[vary].as_parameter()
+        # an alias among the fixed values is resolved after ``vary`` and may depend on it (delay tyre:
+        # V = v/(2aα) held while l varies moves v, α depending on l): then more than ``phys`` moves
+        self.coupled = any(k in model.aliases for k in self.params)
 
     def values(self, mu: float) -> dict[str, float]:
         """The resolved physical parameter values at ``vary = mu``."""
@@ -641,16 +644,29 @@ class ParameterLine:
         return {**vals, **self.model.alias_values(vals)}
 
     def lower_bound(self, open_margin: float = 0.0) -> float:
-        """The smallest admissible value of ``vary`` (−inf if none); an open bound is moved inside by
-        ``open_margin``·max(1, |bound|)."""
+        """The lower bound of ``vary`` (the infimum of its admissible values; −inf if none); an open
+        bound is moved inside by ``open_margin``·max(1, |bound|)."""
         lo = self.parameter.min
         if math.isinf(lo):
             return -math.inf
         return lo if self.parameter.min_inclusive else lo + open_margin * max(1.0, abs(lo))
 
-    def dphys_dmu(self, mu: float) -> float:
-        """d(phys)/d(vary): 1, or by central differences through the alias map."""
-        if not self.is_alias:
-            return 1.0
+    def dparams_dmu(self, mu: float) -> dict[str, float]:
+        """{physical parameter: d/d(vary)} of every physical parameter that moves along the line.
+
+        ``{phys: 1.0}`` when ``vary`` is physical and no alias is among the fixed values; otherwise
+        central differences of the resolved values, step 1e-6·max(1, |mu|) (one-sided at the lower
+        bound), error O(h²) ≈ 1e-12 relative."""
+        if not self.is_alias and not self.coupled:
+            return {self.phys: 1.0}
         h = 1e-6 * max(1.0, abs(mu))
-        return (self.values(mu + h)[self.phys] - self.values(mu - h)[self.phys]) / (2 * h)
+        lo = self.lower_bound()
+        hi = self.parameter.max
+        if mu - h <= lo:
+            a, b = mu, mu + h
+        elif mu + h >= hi:
+            a, b = mu - h, mu
+        else:
+            a, b = mu - h, mu + h
+        va, vb = self.values(a), self.values(b)
+        return {k: (vb[k] - va[k]) / (b - a) for k in vb if vb[k] != va[k]}

@@ -147,11 +147,12 @@ collocation follows the normal-form amplitude law (to 0.1 % at ψ amplitude 0.00
 The q0|q0| term of the creep law, G ≈ K q0 − β q0|q0| with β = (l + a + σ) k_F/q_m, is not twice
 differentiable at 0.  CasADi differentiates |q0| with sign(0) = 0, so the generic
 ``hopf_normal_form`` sees only the smooth terms.  Averaging gives the amplitude equation
-Ȧ = A [Re λ(l) − b A + e A² + ...] with b = Re(∂λ/∂K)(8/3π) β |q_q0/q_ψ| and e = Re c1/(4|q_ψ|²).
+Ȧ = A [Re λ(l) − b A + (e + e₂) A² + ...] with b = Re(∂λ/∂K)(8/3π) β |q_q0/q_ψ|, e = Re c1/(4|q_ψ|²)
+and the second-order stiffness term e₂ = ½ Re(∂²λ/∂K²)((8/3π) β |q_q0/q_ψ|)² (derived in the test).
 Without damping b = 0 and the smooth l1 decides.  **With damping** Re ∂λ/∂K > 0 (a stiffer tyre
 is less stable), so b > 0 dominates near onset.  The generic tool still reports "subcritical",
 but the bifurcation is a non-smooth *supercritical* one: a stable cycle with amplitude
-∝ (l_cr − l) exists on the unstable side.  It folds at A_f ≈ b/(2e) into the unstable cycle, which
+∝ (l_cr − l) exists on the unstable side.  It folds at A_f ≈ b/(2(e + e₂)) into the unstable cycle, which
 continues to l > l_cr as in the undamped case.
 
 Scan at v = 10 m/s (continuation and simulation):

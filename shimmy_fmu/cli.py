@@ -176,12 +176,15 @@ def cmd_hopf(args) -> int:
     r = hopf_normal_form(_model(args.model), args.vary, _number(args.near, "--near"),
                          _assignments(args.p, "parameter"))
     w_a = f" (omega/alpha = {r.extra['omega_over_alpha']:.8g})" if "omega_over_alpha" in r.extra else ""
+    if r.cycle_side == "undetermined":
+        cycle = "  degenerate (Re c1 = 0): the cubic normal form gives neither the cycle's side nor its amplitude\n"
+    else:
+        cycle = (f"  cycle exists {r.cycle_side} {r.parameter} = {r.value:.6g}; amplitude of {r.amplitude_of} ~ "
+                 f"{r.amplitude_coefficient:.6g} * sqrt(|{r.parameter} - {r.value:.6g}|)\n")
     text = (f"model {r.model}: Hopf point {r.parameter} = {r.value:.12g}, omega = {r.omega:.10g}{w_a}\n"
             f"  l1 = {r.l1:.6g} ({r.criticality}); c1 = {r.c1.real:.6g} {r.c1.imag:+.6g}i; "
             f"d lambda/d {r.parameter} = {r.dlambda.real:.6g} {r.dlambda.imag:+.6g}i\n"
-            f"  cycle exists {r.cycle_side} {r.parameter} = {r.value:.6g}; amplitude of {r.amplitude_of} ~ "
-            f"{r.amplitude_coefficient:.6g} * sqrt(|{r.parameter} - {r.value:.6g}|)\n"
-            f"  normalisation: {r.normalisation}" + ("" if r.status == "ok" else f"\n  {r.status}"))
+            + cycle + f"  normalisation: {r.normalisation}" + ("" if r.status == "ok" else f"\n  {r.status}"))
     _emit(args, r.to_dict(), text)
     return 0
 
@@ -402,7 +405,7 @@ def build_parser() -> argparse.ArgumentParser:
     # before anything is written)
     p.add_argument("--kind", default="towed-wheel", metavar="KIND",
                    help="towed-wheel (default; every model), tyre (creep-tyre, delay-tyre) or generic (any "
-                        "single-mode ODE declaration)")
+                        "single-mode ODE declaration without functionals)")
     p.add_argument("--out", required=True, metavar="DIR")
     p.set_defaults(func=cmd_build)
 

@@ -1,14 +1,17 @@
-r"""Closed forms shared by several test files, derived from the paper independently of the code under test.
+r"""Closed forms shared by several test files, derived from the paper (the tread damping: from our declared
+model) independently of the code under test.
 
 **Rigid wheel, Eq. (3)** (with the square root our copy of the paper lost): the undamped
 rolling wheel loses stability at the caster length l_cr = R √(3 m_w / (2 m_c)), whatever v and s
 (derivation: the hand linearisation in ``equations/rigid_wheel.py``'s docstring; its Routh–Hurwitz
 condition is checked against the symbolic report in ``tests/test_rigid_wheel.py``).
 
-**Delay tyre, linear DDE (17)** (time in units of T = 2a/v; V = v/(2aα), L = l/a, κ the
-dimensionless tread damping).  Linearising the travelling wave (14)–(15): a tip laid τ ago sits at
-x = a − vτ with q = vτ ψ(t) + (l − a)(ψ(t) − ψ(t − τ)); inserting in (11), ∫(l − x)² dx =
-2a(l² + a²/3) and dividing by I_A α² gives
+**Delay tyre, linear DDE (17)** (time in units of T = 2a/v; V = v/(2aα), L = l/a).  Linearising the
+travelling wave (14)–(15): a tip laid τ ago sits at x = a − vτ with q = vτ ψ(t) + (l − a)(ψ(t) − ψ(t − τ));
+inserting in (11), ∫(l − x)² dx = 2a(l² + a²/3) and dividing by I_A α² gives the paper's equation
+(κ = 0).  The damping terms are our model's, not the paper's (``equations/delay_tyre.py``: a
+Kelvin–Voigt tread, moment M_d = −d [2alvψ + 2a(l² + a²/3)ψ̇] linearised, κ = dα/c): divided by
+I_A α² they are −κVψ′ and −κV·2L/(L² + 1/3) ψ.  Together
 
     V²ψ'' + κVψ' + (1 + 2κVL/(L² + 1/3)) ψ = k ∫_{−1}^{0} (L − 1 − 2θ) ψ(t + θ) dθ,
     k = (L − 1)/(L² + 1/3),

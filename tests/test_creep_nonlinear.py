@@ -20,10 +20,11 @@ unstable side l < l_cr.  With the smooth cubic term e A², e = Re c1/(4|q_ψ|²)
 amplitude equation 0 = Re λ'(l − l_cr) − b A + (e + e₂) A², with the second-order stiffness term
 e₂ = ½ Re(∂²λ/∂K²) ((8/3π) β |q_q0/q_ψ|)² (< 0 here), has a fold of cycles at A_f = b/(2(e + e₂)),
 l_f = l_cr + b²/(4 (e + e₂) Re λ').  (Without e₂ the fold came out 11 % low against the
-continuation: e₂ is of the same order as e and was the missing term.)  Still neglected at this
-order: the change of the mode shape |q_q0/q_ψ| with the frequency shift that ΔK causes, and
-cross terms of the smooth quadratic terms with the non-smooth one; the first of these, evaluated
-by solving Re λ(l, K_eff(A)) + e A² = 0 with the shape at λ(K_eff), moves the fold by 3–4 %.
+continuation: e₂ is of the same order as e and was the missing term.)  Neglected: the higher
+orders in ΔK and in A (cross terms of the smooth quadratic terms with the non-smooth one).  As a
+size estimate, solving Re λ(l, K_eff(A)) + e A² = 0 exactly in ΔK (the mode-shape change with the
+frequency shift contributes only 0.02 % of it) moves the fold by about 2 % and lands 3–4 % from the
+continuation.
 """
 
 import math
@@ -113,8 +114,8 @@ def test_damped_fold_of_cycles_matches_amplitude_equation():
     """κ = 20 N s/m²: the small cycle of onset (stable, b > 0) folds into the cycle that continues
     to l > l_cr (the unstable branch of the undamped case).  The continuation's first fold is
     compared with the amplitude equation's fold A_f = b/(2(e + e₂)), l_f − l_cr = b²/(4(e + e₂) Re λ')
-    (above; measured 1.1 % and 1.5 % off).  Both are ∝ 1/(e + e₂), so the neglected O(A²) terms of the
-    module doc (one of them evaluated at 3–4 %) enter both alike: tolerance 6 % on each."""
+    (above; measured 1.1 % and 1.5 % off).  Both are ∝ 1/(e + e₂), so the neglected terms of the module
+    doc (their size estimate lands 3–4 % from the continuation) enter both alike: tolerance 6 % on each."""
     over = {"kappa": 20.0}
     h, b, e, e2 = _averaging(over)
     assert e2 < 0 < e   # the second-order stiffness term lowers the cubic coefficient: the fold moves out

@@ -116,3 +116,41 @@ def test_describe_lists_units_and_bounds():
         assert n in names
     assert all(p["unit"] and p["description"] for p in d["parameters"])
     assert [s["name"] for s in d["states"]][:3] == ["psi", "Omega", "p"]
+
+
+def test_parameter_line_derivatives_and_bounds():
+    """``Model.line``: along an alias (ω0 -> k = m ω0²) dk/dω0 = 2 m ω0 (closed form); along the
+    delay tyre's L with V held, l = aL and v = 2aα(l)V move together, α² = 2ac(l² + a²/3)/I_A, so
+    dl/dL = a and dv/dL = 2aV·a·dα/dl = 4a³cVl/(I_A α) (closed form; central differences, step
+    1e-6: tolerance 1e-8 relative).  An open lower bound is the infimum (0 for V, not admissible),
+    and next to it the derivative is taken one-sided instead of failing."""
+    osc = _oscillator()
+    line = osc.line("omega0", {"m": 2.0})
+    assert line.phys == "k" and line.is_alias and not line.coupled
+    assert line.dparams_dmu(3.0) == pytest.approx({"k": 2 * 2.0 * 3.0}, rel=1e-8)
+    assert osc.line("k").dparams_dmu(4.0) == {"k": 1.0}
+    tyre = get_model("delay-tyre")
+    line = tyre.line("L", {"V": 0.2})
+    assert line.coupled
+    L = 2.5
+    vals = line.values(L)
+    a, c, I_A, l = vals["a"], vals["c"], vals["I_A"], vals["l"]
+    alpha = _alpha(vals)
+    d = line.dparams_dmu(L)
+    assert set(d) == {"l", "v"}
+    assert d["l"] == pytest.approx(a, rel=1e-8)
+    assert d["v"] == pytest.approx(4 * a ** 3 * c * 0.2 * l / (I_A * alpha), rel=1e-8)
+    vline = tyre.line("V")
+    assert vline.lower_bound() == 0.0 and vline.lower_bound(open_margin=1e-12) == 1e-12
+    dflt = tyre.resolve({})
+    assert vline.dparams_dmu(5e-7)["v"] == pytest.approx(2 * dflt["a"] * _alpha(dflt), rel=1e-8)
+    with pytest.raises(ParameterError, match="'zz' is not a parameter of model delay-tyre"):
+        tyre.line("zz")
+    with pytest.raises(ParameterError, match="'L' is varied and also given as a fixed value"):
+        tyre.line("L", {"L": 3.0})
+
+
+def _alpha(vals):
+    """α = sqrt(2ac(l² + a²/3)/I_A) of the delay tyre (Eq. 11, hand-derived as above)."""
+    a, c, I_A, l = vals["a"], vals["c"], vals["I_A"], vals["l"]
+    return math.sqrt(2 * a * c * (l * l + a * a / 3) / I_A)

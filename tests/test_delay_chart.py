@@ -136,7 +136,7 @@ def test_double_hopf_point_P(model):
     for p in pts:
         for w in (p.omega1, p.omega2):
             V, L = p.values["V"], p.values["L"]
-            assert abs(tyre_linear_dde(V, L).D(1j * w)) < 1e-12
+            assert abs(tyre_D(1j * w, V, L)) < 1e-12
         assert p.kind == "double-hopf" and p.omega1 < p.omega2
     assert len(pts) >= 10   # lobe 1 crosses lobes 2..7 twice each inside the window
 
@@ -159,7 +159,7 @@ def test_damping_leaves_finitely_many_lobes(model):
         for c in ch.curves:
             V, L, w = (np.asarray(c[k]) for k in ("x", "y", "omega"))
             for q in range(0, len(V), max(1, len(V) // 10)):
-                assert abs(tyre_linear_dde(V[q], L[q], kap).D(1j * w[q])) < 1e-9
+                assert abs(tyre_D(1j * w[q], V[q], L[q], kap)) < 1e-9
     seq = [counts[k] for k in (0.0, 0.02, 0.05, 0.1)]
     assert all(a >= b for a, b in zip(seq, seq[1:])) and seq[0] > seq[-1] >= 1
     assert len(_n_curves(model, 0.05, 0.01).curves) == counts[0.05]

@@ -25,7 +25,6 @@ from shimmy_fmu.errors import ParameterError
 from known_answers import tyre_D, tyre_root
 
 
-
 def double_hopf_point(V=0.1319, L=0.30, w1=8.2, w2=3.8):
     """(V, L, ω1, ω2) with D(iω1) = D(iω2) = 0: Newton on the four real equations."""
     def F(z):

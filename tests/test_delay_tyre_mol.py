@@ -125,3 +125,45 @@ def test_chebyshev_tools_are_exact_for_polynomials():
     assert np.allclose(D @ x ** 5, 5 * x ** 4, atol=1e-12)
     assert w @ x ** 4 == pytest.approx(2 / 5, abs=1e-14)
     assert w @ x ** 5 == pytest.approx(0.0, abs=1e-14)
+
+
+def test_hopf_along_L_with_V_held_includes_the_speed_that_moves():
+    """Along L with V held, v = 2aα(l)V moves with l (α depends on l), so dλ/dL has a ∂/∂v part.
+    References: (i) central differences (h = 1e-6) of the MOL eigenvalue nearest iω from
+    ``linear_stability`` — a second route; truncation O(h²) and rounding ~1e-9 relative: tolerance
+    1e-7; (ii) the DDE backend's dλ/dL (per unit of t/T) divided by T, an independent spectrum
+    (MOL at n = 24 is spectrally converged, ~1e-10): tolerance 1e-7.  Without the ∂/∂v part the ODE
+    backend gave −5.48 + 8.98i instead of −2.26 + 10.62i."""
+    from shimmy_fmu.analysis import hopf_normal_form, linear_stability
+
+    mol = build(24)
+    h = hopf_normal_form(mol, "L", 0.59, {"V": 0.2})
+
+    def lam(L):
+        ev = np.asarray(linear_stability(mol, {"V": 0.2, "L": L}).eigenvalues)
+        return ev[np.argmin(np.abs(ev - 1j * h.omega))]
+
+    d = 1e-6
+    fd = (lam(h.value + d) - lam(h.value - d)) / (2 * d)
+    assert abs(h.dlambda - fd) < 1e-7 * abs(fd)
+    hd = hopf_normal_form(get_model("delay-tyre"), "L", 0.59, {"V": 0.2})
+    assert abs(h.dlambda - hd.dlambda / hd.extra["time_scale"]) < 1e-7 * abs(fd)
+
+
+def test_orbits_along_L_with_V_held_follow_the_normal_form():
+    """Continuation of the MOL cycle from the same Hopf point (collocation with the derivative in
+    both moving parameters, l and v): the first cycle at ε = 1e-4 has the normal form's amplitude
+    (the next term is O(ε) relative: tolerance 0.5 %), and the DDE backend's amplitude coefficient
+    (an independent normal form) equals the MOL's to 1e-4 (spectral MOL error at n = 16)."""
+    from shimmy_fmu.analysis import hopf_normal_form
+    from shimmy_fmu.analysis.orbits import continue_orbits
+
+    mol = build(16)
+    h = hopf_normal_form(mol, "L", 0.59, {"V": 0.2})
+    hd = hopf_normal_form(get_model("delay-tyre"), "L", 0.59, {"V": 0.2})
+    assert h.amplitude_coefficient == pytest.approx(hd.amplitude_coefficient, rel=1e-4)
+    br = continue_orbits(mol, "L", 0.59, 0.4, {"V": 0.2},
+                         options={"max_points": 2, "intervals": 20, "start_step": 1e-4})
+    lv, o = br.values[0], br.orbits[0]
+    assert o.amplitude == pytest.approx(h.amplitude_coefficient * math.sqrt(abs(lv - h.value)), rel=5e-3)
+    assert "v" not in br.parameters and "l" not in br.parameters   # both move along the branch

@@ -38,9 +38,7 @@ def _backend(model: Model, verb: str):
 
 
 def _check_param(model: Model, name: str) -> None:
-    if name not in model.parameters and name not in model.aliases:
-        allowed = ", ".join(list(model.parameters) + list(model.aliases))
-        raise ParameterError(f"'{name}' is not a parameter of model {model.name} (parameters: {allowed})")
+    model.line(name)   # the one check of a varied name (ParameterError naming the allowed ones)
 
 
 def linear_stability(model: Model | str, params: Mapping[str, float] | None = None, *,

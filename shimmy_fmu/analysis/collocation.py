@@ -161,25 +161,26 @@ class Collocation:
         self._per = per.tocsr()
         return None
 
-    def _fJ_map(self, name: str | None) -> ca.Function:
-        """(f, ∂f/∂x[, ∂f/∂name]) mapped over the Gauss points, as one CasADi SX function so that
-        the common subexpressions of the three are evaluated once (the declaration's exact
-        expressions; equivalent to rhs_function, jacobian_function and the last output of
+    def _fJ_map(self, names: tuple[str, ...]) -> ca.Function:
+        """(f, ∂f/∂x[, ∂f/∂(names)]) mapped over the Gauss points, as one CasADi SX function so that
+        the common subexpressions are evaluated once (the declaration's exact expressions;
+        equivalent to rhs_function, jacobian_function and the last output of
         parameter_jacobian_function, at about half their combined cost)."""
-        if name not in self._fJ:
+        if names not in self._fJ:
             m = self.model
             x, f = m.x_sym(self.mode), m.rhs_expr(self.mode)
             outs = [f, ca.jacobian(f, x)]
-            if name is not None:
-                outs.append(ca.jacobian(f, m.parameters[name].symbol))
+            if names:
+                outs.append(ca.jacobian(f, ca.vertcat(*[m.parameters[k].symbol for k in names])))
             single = ca.Function("fJ", [x, m.u_sym, m.p_sym], outs)
-            self._fJ[name] = single.map(self._ng, "serial")
-        return self._fJ[name]
+            self._fJ[names] = single.map(self._ng, "serial")
+        return self._fJ[names]
 
     def residual(self, W, P, U, r, dparam: Mapping[str, float] | None = None):
         """(R, dR/dW as scipy csc, dR/dμ) at W = (vec X, T).
 
-        ``dparam`` maps physical parameter names to dp/dμ (the varied parameter's chain rule);
+        ``dparam`` maps physical parameter names to dp/dμ (the chain rule of the varied parameter:
+        one entry, or several when an alias held fixed moves another parameter along the line);
         dR/dμ is zero without it.  The Jacobian is exact: dR/dX = (Dᵀ ⊗ I) − T diag(J(x_g)) (Lᵀ ⊗ I)
         on the collocation rows, with the CasADi Jacobian J of the model at every Gauss point."""
         n, nn, ng = self.n, self.n_nodes, self._ng
@@ -188,10 +189,8 @@ class Collocation:
         T = float(W[n * nn])
         Xg = (self._LT @ X.T).T
         dparam = {k: d for k, d in (dparam or {}).items() if d != 0}
-        if len(dparam) > 1:
-            raise ValueError("collocation residual: at most one parameter derivative at a time")
-        name = next(iter(dparam), None)
-        out = self._fJ_map(name)(Xg, U, P)
+        names = tuple(sorted(dparam))
+        out = self._fJ_map(names)(Xg, U, P)
         F = np.array(out[0])
         Jg = np.array(out[1]).reshape(n, ng, n).transpose(1, 0, 2)  # J_g[i, j]
         C = (self._DT @ X.T).T - T * F
@@ -203,9 +202,9 @@ class Collocation:
         ph = sp.csr_matrix(np.append(np.asarray(r).T.ravel(), 0.0)[None, :])
         J = sp.vstack([top, per, ph], format="csc")
         Rp = np.zeros(len(R))
-        if name is not None:
-            Fp = np.array(out[2]).reshape(n, ng)
-            Rp[:n * ng] = -T * dparam[name] * Fp.T.ravel()
+        if names:
+            Fp = np.array(out[2]).reshape(n, ng, len(names)) @ np.array([dparam[k] for k in names])
+            Rp[:n * ng] = -T * Fp.T.ravel()
         return R, J, Rp
 
     # -- helpers on node values ----------------------------------------------------------

@@ -93,7 +93,8 @@ class _Problem:
         self.model = model
         self.params = dict(params or {})
         self.vary = tuple(vary)
-        self.lines = {v: model.line(v, params) for v in self.vary}   # validates each varied name
+        for v in self.vary:
+            model.line(v, params)   # validates each varied name against the fixed values
         self._fn = model.extras["linear_dde"]
 
     def values(self, over: Mapping[str, float] | None = None) -> dict[str, float]:

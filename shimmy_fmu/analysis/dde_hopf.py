@@ -459,8 +459,7 @@ def _normal_form_at(line: _TyreLine, mu: float, omega: float, options: Mapping[s
     # on L = 1 the tyre is a conservative oscillator (l = a: no memory torque), l1 = 0 exactly
     tiny = abs(c1.real) <= float(options.get("degenerate_tol", 1e-9)) * abs(c1)
     crit = "degenerate" if tiny else "subcritical" if l1 > 0 else "supercritical"
-    reported = dict(vals)
-    reported.update(model.alias_values(vals))
+    reported = line.line.report(mu)
     dl = {k: lin[k] for k in ("L", "V", "kappa") if k in lin}
     extra = {"omega_over_alpha": omega / alpha, **dl, "alpha": alpha, "time_scale": T,
              "dimensionless": {"omega": w_d, "c1": co.c1, "dlambda": dlam * T, "l1": co.l1},
@@ -468,8 +467,9 @@ def _normal_form_at(line: _TyreLine, mu: float, omega: float, options: Mapping[s
              "method": "characteristic-matrix formula on DDE (17) to third order; exact CasADi derivatives; "
                        "Gauss-Legendre quadrature of the distributed integrals; Hopf point by Newton on the exact "
                        "characteristic function; d lambda/d mu by 4-point central differences of D"}
+    side = "undetermined" if tiny else "above" if ratio > 0 else "below"
     return HopfResult(model.name, line.vary, float(mu), float(omega), complex(c1), float(l1), crit, complex(dlam),
-                      float(coeff), "above" if ratio > 0 else "below", reported, NORMALISATION_DDE, "psi",
+                      math.nan if tiny else float(coeff), side, reported, NORMALISATION_DDE, "psi",
                       extra=extra)
 
 

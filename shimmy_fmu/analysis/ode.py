@@ -74,7 +74,6 @@ class _Problem:
         self.f = model.rhs_function(self.mode)
         self.J = model.jacobian_function(self.mode)
         self.BC = model.directional_derivatives_function(self.mode)
-        self.dJ = model.parameter_jacobian_function(self.line.phys, self.mode) if vary is not None else None
 
     def values(self, mu: float | None = None) -> dict[str, float]:
         over = dict(self.params)
@@ -113,13 +112,18 @@ class _Problem:
         return out
 
     def dlambda(self, mu: float, x0, p, A, lam, q, w) -> complex:
-        """Exact d lambda / d mu for the simple eigenvalue lam with right/left eigenvectors q, w."""
-        _, dJ, df = (np.array(z) for z in self.dJ(x0, self.u, p))
+        """Exact d lambda / d mu for the simple eigenvalue lam with right/left eigenvectors q, w: the
+        exact derivatives in every physical parameter that moves along the line, times its dp/dμ
+        (:meth:`~shimmy_fmu.equations.core.ParameterLine.dparams_dmu`)."""
         n = A.shape[0]
-        dA = dJ.reshape(n, n, order="F")  # jacobian of vec(J) (column major)
-        dx = np.linalg.lstsq(A, -df.ravel(), rcond=None)[0] if np.any(df) else np.zeros(n)
-        term = dA @ q + (self.bilinear(x0, p, q, dx.astype(complex)) if np.any(dx) else 0)
-        return complex(np.conj(w) @ term / (np.conj(w) @ q)) * self.line.dphys_dmu(mu)
+        total = 0j
+        for name, dp in self.line.dparams_dmu(mu).items():
+            _, dJ, df = (np.array(z) for z in self.model.parameter_jacobian_function(name, self.mode)(x0, self.u, p))
+            dA = dJ.reshape(n, n, order="F")  # jacobian of vec(J) (column major)
+            dx = np.linalg.lstsq(A, -df.ravel(), rcond=None)[0] if np.any(df) else np.zeros(n)
+            term = dA @ q + (self.bilinear(x0, p, q, dx.astype(complex)) if np.any(dx) else 0)
+            total += complex(np.conj(w) @ term / (np.conj(w) @ q)) * dp
+        return total
 
 
 def _eig_lr(A: np.ndarray, lam_guess: complex):
@@ -352,8 +356,9 @@ def hopf_normal_form(model: Model, vary: str, near: float, params=None, *, optio
     if tiny and not caveat:
         caveat = (f"Re c1 = {c1.real:.3g} is zero to degenerate_tol·|c1| (|c1| = {abs(c1):.3g}): the cubic normal "
                   f"form does not decide the criticality (a Bautin point or a conservative system)")
+    side = "undetermined" if tiny else "above" if ratio > 0 else "below"
     return HopfResult(model.name, vary, mu, omega, complex(c1), l1,
-                      crit, d, coeff, "above" if ratio > 0 else "below",
+                      crit, d, math.nan if tiny else coeff, side,
                       _report_values(model, vals), NORMALISATION_ODE, amp_of,
                       status=f"warning: {caveat}" if caveat else "ok",
                       extra={"q": q, "p": pvec, "equilibrium": dict(zip(names, map(float, x0))),

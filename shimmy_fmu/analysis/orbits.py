@@ -126,7 +126,8 @@ class OrbitBranch:
 
     Attributes:
         model, parameter: model name and the varied parameter (physical or alias).
-        parameters: the fixed parameter values (the varied one excluded).
+        parameters: the fixed parameter values (those that move along the branch excluded: the varied one,
+            and one an alias held fixed makes move, e.g. v at fixed V along L).
         orbits: the :class:`PeriodicOrbit` s in continuation order; ``values`` their parameter values.
         folds, period_doublings: located bifurcations, dicts {"value", "amplitude", "period", ...}.
         hopf: the Hopf point the branch started from (dict), if any.
@@ -224,7 +225,7 @@ class _Problem:
         """{physical parameter: d/dμ}: 1, or through the alias map by central differences."""
         if self.vary is None:
             return {}
-        return {self.phys: self.line.dphys_dmu(mu)}
+        return self.line.dparams_dmu(mu)
 
     def eval(self, y: np.ndarray, r: np.ndarray):
         """(G, dG/d(X,T), dG/dμ) at y = (vec X, T, μ)."""
@@ -574,7 +575,7 @@ def _start_from_hopf(pr: _Problem, start: float, params, opts):
     mu1 = mu_c + sign * abs(float(step))
     c1r = complex(h.c1).real
     dl = complex(h.dlambda).real
-    if c1r == 0 or not math.isfinite(c1r):
+    if h.criticality == "degenerate" or c1r == 0 or not math.isfinite(c1r):
         raise AnalysisError(f"the Hopf point of '{pr.vary}' at {mu_c:g} is degenerate (Re c1 = 0): no normal-form "
                             f"amplitude; use options['start'] = 'tangent'")
     z = math.sqrt(abs(-dl * (mu1 - mu_c) / c1r))
@@ -643,7 +644,8 @@ def continue_orbits(model: Model | str, vary: str, start: float, stop: float | N
             _, J, Rp = pr.eval(y, r_first)
     mu_ref = hopf["value"] if hopf else start
     direction = None if stop is None else (1.0 if stop >= mu_ref else -1.0)
-    fixed = {k: v for k, v in pr.values(float(y[-1])).items() if k != pr.phys}
+    moving = set(pr.dP(float(y[-1]))) | {pr.phys}   # an alias held fixed can move another parameter
+    fixed = {k: v for k, v in pr.values(float(y[-1])).items() if k not in moving}
 
     orbits: list[PeriodicOrbit] = []
     values: list[float] = []

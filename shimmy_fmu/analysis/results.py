@@ -145,7 +145,8 @@ class HopfResult:
     ``c1`` is the complex cubic coefficient of the normal form z' = lambda(mu) z + c1 z|z|^2 in the
     normalisation ``normalisation``; ``l1`` = Re c1 / omega.  ``dlambda`` is d lambda/d mu at the
     critical root.  ``amplitude_coefficient``: the amplitude of psi on the bifurcating cycle is
-    ≈ amplitude_coefficient · sqrt(|mu − value|), on the side ``cycle_side`` ("below"/"above")."""
+    ≈ amplitude_coefficient · sqrt(|mu − value|), on the side ``cycle_side`` ("below"/"above"; for a
+    "degenerate" criticality "undetermined", with amplitude_coefficient NaN)."""
 
     model: str
     parameter: str
