@@ -116,7 +116,9 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
         model: a :class:`~shimmy_fmu.equations.Model` or a registered model name.
         params: parameter overrides by name (physical parameters or aliases); they become the
             FMU's parameter start values.
-        kind: ``"towed-wheel"`` (every model) or ``"tyre"`` (``creep-tyre``, ``delay-tyre``).
+        kind: ``"towed-wheel"`` (every model), ``"tyre"`` (``creep-tyre``, ``delay-tyre``) or
+            ``"generic"`` (any single-mode ODE declaration without functionals: its inputs in, its
+            states and declared outputs out).
         out_dir: directory for ``<ModelIdentifier>.fmu`` (created if missing).
         compiler: C compiler command, ``"auto"`` (:func:`find_compiler`) or None to force the
             documented fallback (CasADi serialisation; casadi needed at run time).
@@ -392,7 +394,7 @@ def _functions(m: Model, pd: PortDefinition, gendir: Path, pkgdir: Path, tag: st
         cg.generate(str(gendir) + "/")
         sources.append(str(gendir / f"fmu_{tag}.c"))
         if stepper == "c":
-            from .cstepper import c_source
+            from shimmy_fmu.runtime.dopri_c import c_source
 
             k = modes[0]
             f = fns[f"{k}_rhs"]
@@ -401,7 +403,7 @@ def _functions(m: Model, pd: PortDefinition, gendir: Path, pkgdir: Path, tag: st
             sources.append(str(src))
         lib = pkgdir / f"lib_{tag}.so"
         # the flags of the in-process compiled integrator too (one definition: runtime/dopri_c.py)
-        from .cstepper import compile_command
+        from shimmy_fmu.runtime.dopri_c import compile_command
 
         cmd = compile_command(cc, lib, sources)
         r = subprocess.run(cmd, capture_output=True, text=True)

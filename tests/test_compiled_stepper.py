@@ -12,8 +12,12 @@ with the same flags, stepped on the same points, must give the same bits.
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 import math
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -151,10 +155,13 @@ def test_creep_towed_fmu_reproduces_simulate_bit_for_bit(cache, tmp_path):
     """The default creep-tyre towed-wheel FMU (stepper "auto" -> "c") vs ``simulate`` (stepper
     "auto" -> "c"), 1 ms communication steps, v held at its start value, 1 s (past the onset of
     the mildly unstable growth, where the two Python/C implementations drift apart at ~1e-7).
-    The issue asks 1e-9; here equality is asserted: both run the same C integrator source and the
-    same CasADi-generated right-hand side, compiled with the same flags (no FMA contraction), on
-    the same step sequence (steps limited by the stop time = simulate's t_end, states read by the
-    same dense output at the same points), so every operation is the same IEEE operation."""
+    The issue asks 1e-9; here equality is asserted: both run the same C integrator source, compiled
+    with the same flags (no FMA contraction), on the same step sequence (steps limited by the stop
+    time = simulate's t_end, communication points on simulate's grid k·h, states read by the same
+    dense output at the same points).  The right-hand sides are CasADi C of the declaration; the
+    FMU's has the king-pin input substituted (v -> sqrt(v² + w²), ψ -> ψ − atan2(w, v),
+    fmu_build/ports.py), which at w = 0 gives exactly v and ψ in IEEE arithmetic (√(v·v) = v,
+    atan2(0, v) = +0), so every operation is the same IEEE operation."""
     r = build_fmu("creep-tyre", CREEP_P, out_dir=tmp_path)
     sp = _spec_of(r.fmu)
     assert sp["stepper"] == "c"
@@ -254,4 +261,42 @@ def test_the_compiled_integrator_is_compiled_once(tmp_path, monkeypatch):
     assert dopri_c.compile_count() == n0 + 1 and c.extra["stepper"] == "c"
     assert sorted(tmp_path.iterdir()) == libs and libs[0].stat().st_mtime_ns == mtime
     np.testing.assert_array_equal(a.states["x"], c.states["x"])
+    dopri_c.forget_loaded()
+
+
+@needs_cc
+def test_an_unusable_cache_falls_back_or_recompiles(tmp_path, monkeypatch):
+    """A cache directory that cannot be created (under a regular file): "auto" warns and runs the
+    Python stepper, naming the directory; "c" is an AnalysisError with the remedy.  A damaged cached
+    library (truncated to 0 bytes) is compiled afresh once and the result is the undamaged one's."""
+    from shimmy_fmu.errors import AnalysisError
+
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    monkeypatch.setenv("SHIMMY_FMU_CACHE", str(blocker / "cache"))
+    dopri_c.forget_loaded()
+    with pytest.warns(RuntimeWarning, match="compiled stepper is unavailable"):
+        r = simulate(_oscillator(), t_end=0.1)
+    assert r.extra["stepper"] == "python" and "SHIMMY_FMU_CACHE" in r.extra["stepper_reason"]
+    with pytest.raises(AnalysisError, match="cannot be used.*SHIMMY_FMU_CACHE"):
+        simulate(_oscillator(), t_end=0.1, options={"stepper": "c"})
+    # the damaged file must come from another process: truncating a library this process has mapped
+    # would kill it (SIGBUS), which is also why a library is never rewritten in place
+    good = tmp_path / "cache"
+    code = ("import sys; sys.path.insert(0, %r); from test_compiled_stepper import _oscillator; "
+            "from shimmy_fmu.analysis.simulate import simulate; "
+            "r = simulate(_oscillator(), t_end=0.5, inputs={'u': 0.1}); print(r.extra['stepper'], "
+            "repr(float(r.states['x'][-1])))" % str(Path(__file__).parent))
+    # cwd: not the repository root, whose source shimmy_fmu/ would shadow the installed package
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=str(tmp_path),
+                         env={**os.environ, "SHIMMY_FMU_CACHE": str(good)}).stdout.split()
+    assert out[0] == "c"
+    (lib,) = good.iterdir()
+    lib.write_bytes(b"")
+    monkeypatch.setenv("SHIMMY_FMU_CACHE", str(good))
+    dopri_c.forget_loaded()
+    n0 = dopri_c.compile_count()
+    b = simulate(_oscillator(), t_end=0.5, inputs={"u": 0.1})
+    assert b.extra["stepper"] == "c" and dopri_c.compile_count() == n0 + 1 and lib.stat().st_size > 0
+    assert float(b.states["x"][-1]) == float(out[1])
     dopri_c.forget_loaded()

@@ -22,7 +22,6 @@ import numpy as np
 import pytest
 
 from fmpy import read_model_description, simulate_fmu  # noqa: E402
-from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
 
 from shimmy_fmu.fmu_build import build_fmu  # noqa: E402
@@ -324,72 +323,8 @@ def test_rollback_reproduces_outputs_bit_for_bit(fmus, key, start, inputs):
     L.close()
 
 
-# -- 4. robustness -------------------------------------------------------------------------------------
-def test_out_of_bounds_parameter_is_refused_with_a_message(fmus):
-    """m_c = −1 is outside its declared interval (0, inf): fmi2ExitInitializationMode answers
-    fmi2Error (3; FMI 2.0 §2.1.3, through the FMU's status shim in front of pythonfmu's wrapper) and
-    logs, with status error, a message naming parameter, value and bounds; every step is refused with
-    fmi2Error (issue 6 §5).  The host survives freeInstance (tests/test_fmu_errors.py checks that
-    in a separate process)."""
-    L = Loop(fmus["rigid"].fmu)
-    L.set(m_c=-1.0)
-    with pytest.raises(FMICallException) as e:
-        L.s.exitInitializationMode()
-    assert e.value.status == 3
-    errors = [m for st, m in L.log if st == 3]
-    assert any("parameter 'm_c' = -1.0 is outside (0, inf)" in m for m in errors)
-    with pytest.raises(FMICallException) as e:
-        L.step(0.01)
-    assert e.value.status == 3 and "initialisation failed" in L.messages()
-    L.s.freeInstance()
-
-
-def test_nan_input_is_refused_and_the_state_kept(fmus):
-    """A NaN input gives fmi2Error (3) at fmi2SetReal with a message naming the input, and the value
-    is not taken, so after a finite input the run equals one that never saw the NaN (bit for bit:
-    same code and inputs)."""
-    A = Loop(fmus["rigid"].fmu, "a")
-    A.init(psi_0=0.05)
-    B = Loop(fmus["rigid"].fmu, "b")
-    B.init(psi_0=0.05)
-    for _ in range(5):
-        A.step(0.01)
-        B.step(0.01)
-    with pytest.raises(FMICallException) as e:
-        A.set(y_v=float("nan"))
-    assert e.value.status == 3
-    assert "variable 'y_v' (value reference 1) = nan must be a finite number" in A.messages()
-    A.set(y_v=0.0)
-    for _ in range(5):
-        A.step(0.01)
-        B.step(0.01)
-    assert A.get("psi", "psi_dot") == B.get("psi", "psi_dot")
-    A.close()
-    B.close()
-
-
-def test_failing_step_is_logged_with_traceback_and_recoverable(fmus):
-    """A step that fails inside the model (delay tyre: ψ_0 = 1 rad spinning at 200 rad/s passes
-    |ψ| = π/2, where the wheel is across the towing direction and the model ends; dde_simulate stops
-    there too) is refused with fmi2Error (3), the traceback is logged, later steps are refused with
-    fmi2Error, and restoring a saved state makes the FMU usable again (FMI 2.0 §2.1.3)."""
-    L = Loop(fmus["delay"].fmu)
-    L.init(psi_0=1.0, Omega_0=200.0)
-    st = L.s.getFMUstate()
-    with pytest.raises(FMICallException) as e:
-        for _ in range(100):
-            L.step(1e-3)
-    assert e.value.status == 3
-    msg = L.messages()
-    assert "reached pi/2" in msg and "Traceback" in msg
-    with pytest.raises(FMICallException) as e:
-        L.s.doStep(currentCommunicationPoint=L.t, communicationStepSize=1e-3)
-    assert e.value.status == 3
-    L.s.setFMUstate(st)
-    L.t = 0.0
-    L.step(1e-4)
-    assert math.isfinite(L.get("psi")[0])
-    L.close()
+# -- 4. robustness: tests/test_fmu_errors.py (fmi2Error for bad parameters, non-finite inputs, failing
+#    steps, wrong times; the host survives; the C host) ---------------------------------------------
 
 
 # -- 5. unique code per build, no host shimmy_fmu ----------------------------------------------------

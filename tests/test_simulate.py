@@ -119,3 +119,18 @@ def test_fast_function_matches_casadi():
     x = ca.SX.sym("x")
     f = ca.Function("f", [x], [ca.sqrt(x) / x])
     assert math.isnan(fast_function(f)([0.0])[0][0]) == math.isnan(float(f(0.0)))
+
+
+@pytest.mark.parametrize("stepper", ["python", "c"])
+def test_the_last_sample_is_t_end_when_k_dt_rounds_past_it(stepper):
+    """t_end = 0.3 with dt_out = 0.1: 3·0.1 = 0.30000000000000004 > 0.3 in floating point, and that
+    sample used to be dropped (3 samples).  Expected (by definition of the grid): 4 samples
+    0, 0.1, 0.2, 0.3, the last exactly at t_end, for both integrators."""
+    if stepper == "c":
+        from shimmy_fmu.runtime.dopri_c import find_compiler
+        if find_compiler() is None:
+            pytest.skip("no C compiler: the compiled stepper is not available")
+    for t_end, n in ((0.3, 4), (0.7, 8)):
+        r = simulate(_oscillator(), t_end=t_end, options={"dt_out": 0.1, "stepper": stepper})
+        assert len(r.t) == n and r.t[-1] == t_end and np.all(np.diff(r.t) > 0)
+        assert np.all(np.isfinite(r.states["x"]))

@@ -730,7 +730,9 @@ def simulate(model: Model | str, params: Mapping[str, float] | None = None, *, i
     dt = opts["dt_out"] or (t_end - t0) / 1000.0
     n = int(math.floor((t_end - t0) / dt + 1e-9))
     grid = t0 + dt * np.arange(n + 1)
-    if grid[-1] < t_end - 1e-12 * max(1.0, abs(t_end)):
+    if grid[-1] > t_end:   # k·dt rounded past t_end (0.1·3 = 0.30000000000000004): the sample is t_end's
+        grid[-1] = t_end
+    elif grid[-1] < t_end - 1e-12 * max(1.0, abs(t_end)):
         grid = np.append(grid, t_end)
     name, stepper, reason = _choose_stepper(m, sim, start_mode, opts["stepper"])
     if stepper is not None:

@@ -290,7 +290,9 @@ def forget_loaded() -> None:
 
 
 def library_key(sources: Mapping[str, str], cc: str) -> str:
-    """SHA-256 (hex) of the C sources (by file name), the compiler path, the flags and the machine."""
+    """SHA-256 (hex) of the C sources (by file name), the compiler path, the flags and the machine (not the
+    compiler's version: an upgraded compiler reuses the cached libraries, which the C flags make
+    harmless; empty the cache to rebuild)."""
     h = hashlib.sha256()
     for name in sorted(sources):
         h.update(name.encode() + b"\0" + sources[name].encode() + b"\0")
@@ -309,39 +311,51 @@ def compiled_library(sources: Mapping[str, str], cc: str) -> tuple[ctypes.CDLL, 
         (handle, path of the library in the cache).
 
     Raises:
-        CompileError: if the compiler fails or the cache directory cannot be written.
+        CompileError: if the compiler fails, or the cache directory cannot be written or read (the
+            message names the directory and the remedy).
     """
-    global _N_COMPILES
     key = library_key(sources, cc)
     d = cache_dir()
     lib_path = d / f"shimmy_{key[:32]}.so"
     handle = _LOADED.get(str(lib_path))
     if handle is not None:
         return handle, lib_path
-    if not lib_path.exists():
+    remedy = "set $SHIMMY_FMU_CACHE to a writable directory, or use the option stepper='python'"
+    try:
+        if not lib_path.exists():
+            _compile_into(sources, cc, d, lib_path)
         try:
-            d.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise CompileError(f"cannot create the cache directory {d}: {exc}; set $SHIMMY_FMU_CACHE to a "
-                               f"writable directory") from None
-        with tempfile.TemporaryDirectory(prefix="shimmy_cc_", dir=str(d)) as tmp:
-            paths = []
-            for name, text in sources.items():
-                p = Path(tmp) / name
-                p.write_text(text, encoding="utf-8")
-                paths.append(p)
-            out = Path(tmp) / "lib.so"
-            cmd = compile_command(cc, out, paths)
-            r = subprocess.run(cmd, capture_output=True, text=True)
-            _N_COMPILES += 1
-            if r.returncode != 0 or not out.exists():
-                raise CompileError(f"compiling the in-process integrator failed ({' '.join(cmd)}):\n"
-                                   f"{r.stderr[-4000:]}")
-            # atomic: a parallel process sees either no file or the complete library
-            os.replace(out, lib_path)
-    handle = load_library(str(lib_path))
+            handle = load_library(str(lib_path))
+        except OSError:
+            # a damaged cache file (truncated copy, full disk, another architecture): compile afresh once
+            lib_path.unlink(missing_ok=True)
+            _compile_into(sources, cc, d, lib_path)
+            handle = load_library(str(lib_path))
+    except OSError as exc:
+        raise CompileError(f"the compile cache {d} cannot be used: {exc}; {remedy}") from None
     _LOADED[str(lib_path)] = handle
     return handle, lib_path
+
+
+def _compile_into(sources: Mapping[str, str], cc: str, d: Path, lib_path: Path) -> None:
+    """Compile ``sources`` in a private temporary directory of ``d`` and move the library to ``lib_path``
+    atomically (a parallel process sees either no file or the complete library).  OSError passes."""
+    global _N_COMPILES
+    d.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="shimmy_cc_", dir=str(d)) as tmp:
+        paths = []
+        for name, text in sources.items():
+            p = Path(tmp) / name
+            p.write_text(text, encoding="utf-8")
+            paths.append(p)
+        out = Path(tmp) / "lib.so"
+        cmd = compile_command(cc, out, paths)
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        _N_COMPILES += 1
+        if r.returncode != 0 or not out.exists():
+            raise CompileError(f"compiling the in-process integrator failed ({' '.join(cmd)}):\n"
+                               f"{r.stderr[-4000:]}")
+        os.replace(out, lib_path)
 
 
 # return codes of shimmy_start / shimmy_advance / shimmy_advance_grid

@@ -3,7 +3,9 @@ models without events when a C compiler is found), numpy only.
 
 The stepper is the C Dormand–Prince of :mod:`.dopri_c`, compiled into the FMU's library with the
 same source and flags as the in-process simulation's (so an FMU stepped on simulate's sample grid
-with its stop time at simulate's ``t_end`` takes the same steps and returns the same numbers).  One
+t0 + k·dt with its stop time at simulate's ``t_end`` takes the same steps and returns the same
+numbers, when its right-hand side evaluates to the declaration's: for the creep-tyre towed wheel
+with the king-pin velocity at 0, see fmu_build/ports.py; on other grids they agree to ~1e-14).  One
 ctypes call per communication step; its whole state is one float64 array (time, proposed step,
 the last step's stages), copied by :meth:`CStepEngine.get_state` / :meth:`CStepEngine.set_state`.
 """
