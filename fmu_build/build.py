@@ -564,7 +564,10 @@ inside the Python of the host.
     export LD_PRELOAD=$($PY -c "import sysconfig,os;print(os.path.join(sysconfig.get_config_var('LIBDIR'),sysconfig.get_config_var('INSTSONAME')))")
     export PATH=$(dirname $PY):$PATH
   (needsExecutionTool="true").  Without the preload fmi2Instantiate logs "undefined symbol:
-  _Py_NoneStruct" with this remedy and returns NULL.
+  _Py_NoneStruct" with this remedy and returns NULL.  Free every instance before exit(): an
+  atexit handler of the host registered before the first fmi2Instantiate that frees an instance
+  crashes inside pythonfmu (so does its wrapper alone if registered before loading the binary).
+  Value reference 0x7FFFFFF0 is reserved (fmi2Error).
 * All code of this FMU is in resources/{pkg}/ (a package name unique to this build), so several
   FMUs and several builds run side by side in one process, whatever shimmy_fmu the host imported.
 * Right-hand sides: {rhs}.
@@ -577,13 +580,15 @@ inside the Python of the host.
   {mid}_pythonfmu.so beside it).  With it: an out-of-bounds parameter gives fmi2Error at
   fmi2ExitInitializationMode with a logged message (category logStatusError) naming parameter,
   value and bounds, and every later fmi2DoStep gives fmi2Error; fmi2SetReal with a NaN or
-  infinite value gives fmi2Error naming the variable and takes no value of that call; a step at
+  infinite value gives fmi2Error naming the variable and takes no value of that call; a value
+  reference that is not a variable (not in 0..n-1) gives fmi2Error in every get and set; a step at
   the wrong time or of non-positive size gives fmi2Error and leaves the state at the start of the
   step; a step that fails inside the model gives fmi2Error with its traceback logged, and steps
   are refused until fmi2SetFMUstate restores a saved state.  After an fmi2Fatal (an exception
   escaping the Python code; ours catch them all) only fmi2FreeInstance is accepted, and it is
-  safe.  Under libcosim, which aborts the process on an error during initialisation, such an
-  error is answered with fmi2Warning and the first fmi2DoStep with fmi2Error.  Without a C
+  safe.  When the calling host is libcosim (decided per instance: fmi2Instantiate called from a
+  library libcosim*), which aborts the process on an error during initialisation, such an error
+  is answered with fmi2Warning and the first fmi2DoStep with fmi2Error.  Without a C
   compiler (the casadi fallback) there is no shim: the same refusals are fmi2Discard (pythonfmu
   also reports Terminated).  Turn logging on to see the messages.
 """

@@ -10,6 +10,15 @@ moves beside it as ``<id>_pythonfmu.so``.  The shim ``dlopen``s the wrapper by f
 directory of the shim itself, found with ``dladdr``; ``RTLD_NOW | RTLD_LOCAL``) at the first
 ``fmi2Instantiate`` and forwards all 34 functions of FMI 2.0 for co-simulation.  It adds only:
 
+* ``fmi2GetReal``/``GetInteger``/``GetBoolean``/``SetReal``/``SetInteger``/``SetBoolean``: a value
+  reference that is not a variable of the FMU (the value references are 0..n-1, n variables, from
+  the specification) is refused in C — logged (category ``logStatusError``, naming the value
+  reference and the valid range) and answered with ``fmi2Error``; a refused set takes no value of
+  the call, a refused get returns NaN (Real) or 0 (Integer, Boolean) for every value of the call.
+  Without this check pythonfmu's wrapper passed a value reference >= 2^31 to Python as a negative
+  int, which read another variable, and one that does not exist gave ``fmi2OK``.  The reserved
+  :data:`STATUS_VR` is refused like any other (the shim itself reads it through the wrapper's
+  function, not through its own exported ``fmi2GetInteger``);
 * ``fmi2SetReal``: a non-finite value is refused in C — logged (category ``logStatusError``,
   naming the variable from a value-reference table generated from the specification) and
   answered with ``fmi2Error``; no value of that call is taken;
@@ -30,11 +39,16 @@ directory of the shim itself, found with ``dladdr``; ``RTLD_NOW | RTLD_LOCAL``) 
   the exception it throws for fmi2Error, so an honest error there aborts the whole process
   (``terminate called after throwing an instance of 'cosim::error'``; measured with libcosimpy
   0.0.6, ``fixed_step_algorithm::initialize`` and ``utility/thread_pool.hpp`` of libcosim); its
-  ``do_step`` catches and reports.  So when the process has libcosim loaded (a shared object named
-  ``libcosim*``, found with ``dl_iterate_phdr`` at fmi2Instantiate), an error before the first
+  ``do_step`` catches and reports.  So when the calling host is libcosim, an error before the first
   fmi2DoStep is logged with status error as usual but answered with ``fmi2Warning``, and every
   fmi2DoStep then answers ``fmi2Error`` (libcosim: the run fails, the process lives).  Every other
-  host gets ``fmi2Error`` where it happens;
+  host gets ``fmi2Error`` where it happens, also in a process that holds libcosim too (fmpy beside
+  a libcosimpy execution).  "The calling host is libcosim" is decided per instance in
+  fmi2Instantiate, from its return address (``dladdr(__builtin_return_address(0))``): the shared
+  object it lies in is named ``libcosim*``.  Measured: libcosimpy 0.0.6's call comes from its
+  ``libcosimc.so`` (the FMI Library that makes the call is linked into it statically), fmpy's from
+  ``libffi.so.8`` (ctypes).  A libcosim built against a shared FMI Library (``libfmilib_shared.so``)
+  would not be recognised and get ``fmi2Error``, i.e. abort: not seen with libcosimpy;
 * loading failures (typically a non-Python host without libpython preloaded: ``undefined symbol:
   _Py_NoneStruct``) are logged with the remedy and ``fmi2Instantiate`` returns NULL, instead of
   the host failing to load the FMU's binary;
@@ -44,10 +58,10 @@ directory of the shim itself, found with ``dladdr``; ``RTLD_NOW | RTLD_LOCAL``) 
   ``finalizePythonInterpreter`` under ``_dl_fini``, in Python hosts too).  In a host that is not a
   Python program that double release corrupts the heap and the process aborts after ``main``
   returned (``free(): corrupted unsorted chunks``; measured with the creep-tyre FMU in the C host
-  of the tests, every run).  The shim finds ``finalizePythonInterpreter`` in the wrapper's ELF
-  symbol table (it is not exported) and calls it from an ``atexit`` handler registered after the
-  first fmi2Instantiate, i.e. before the static destructor: the state is released once, the
-  later calls find it released.  The shim is linked ``-z nodelete`` (pythonfmu's wrapper is
+  of the tests, from the second run of an extraction on).  The shim looks up the wrapper's exported
+  ``finalizePythonInterpreter`` with ``dlsym`` and calls it from an ``atexit`` handler registered
+  after the first fmi2Instantiate, i.e. before the static destructor: the state is released once,
+  the later calls find it released.  The shim is linked ``-z nodelete`` (pythonfmu's wrapper is
   never unloaded either: its ``STB_GNU_UNIQUE`` symbols make it so), so that handler runs at exit
   and not when a host unloads the FMU's binary — unloading would otherwise end the embedded
   interpreter of a non-Python host, which numpy cannot survive being started again.
@@ -65,7 +79,7 @@ from pathlib import Path
 from typing import Mapping
 
 #: value reference of the status channel between the shim and the Python slave (outside every
-#: modelDescription: our value references are 0, 1, 2, ...)
+#: modelDescription: our value references are 0, 1, 2, ...; refused when a host uses it)
 STATUS_VR = 0x7FFFFFF0
 
 #: suffix of pythonfmu's wrapper inside the FMU: binaries/linux64/<id><INNER_SUFFIX>
@@ -78,11 +92,6 @@ _FUNCTIONS = [
      "a, b, c, d, e"),
     ("EnterInitializationMode", "fmi2Status", "", ""),
     ("Terminate", "fmi2Status", "", ""),
-    ("GetReal", "fmi2Status", "const fmi2ValueReference a[], size_t b, fmi2Real c[]", "a, b, c"),
-    ("GetInteger", "fmi2Status", "const fmi2ValueReference a[], size_t b, fmi2Integer c[]", "a, b, c"),
-    ("GetBoolean", "fmi2Status", "const fmi2ValueReference a[], size_t b, fmi2Boolean c[]", "a, b, c"),
-    ("SetInteger", "fmi2Status", "const fmi2ValueReference a[], size_t b, const fmi2Integer c[]", "a, b, c"),
-    ("SetBoolean", "fmi2Status", "const fmi2ValueReference a[], size_t b, const fmi2Boolean c[]", "a, b, c"),
     ("GetFMUstate", "fmi2Status", "fmi2FMUstate* a", "a"),
     ("SetFMUstate", "fmi2Status", "fmi2FMUstate a", "a"),
     ("FreeFMUstate", "fmi2Status", "fmi2FMUstate* a", "a"),
@@ -105,18 +114,16 @@ _FUNCTIONS = [
 # forwarded by hand in the template (their pointer types are declared there); fmi2GetString and
 # fmi2SetString are answered by the shim itself, fmi2GetTypesPlatform and fmi2GetVersion too
 _SPECIAL = ["Instantiate", "FreeInstance", "ExitInitializationMode", "SetReal", "DoStep", "Reset"]
+# checked in the shim (every value reference must exist), then forwarded: name, value type, the value
+# a refused get leaves in the host's array
+_CHECKED = [("GetReal", "fmi2Real", "NAN"), ("GetInteger", "fmi2Integer", "0"), ("GetBoolean", "fmi2Boolean", "0"),
+            ("SetInteger", "fmi2Integer", None), ("SetBoolean", "fmi2Boolean", None)]
 
 _HEAD = r"""/* FMI 2.0 status shim of FMU {mid}; generated by shimmy-fmu (fmu_build/shim.py), do not edit.
    Forwards every fmi2 function to pythonfmu's wrapper {inner} (same directory) and returns
    fmi2Error where the FMU means an error (see shim.py). */
 #define _GNU_SOURCE
 #include <dlfcn.h>
-#include <elf.h>
-#include <fcntl.h>
-#include <link.h>
-#include <sys/mman.h>
-#include <sys/stat.h>
-#include <unistd.h>
 #include <math.h>
 #include <pthread.h>
 #include <stdarg.h>
@@ -158,7 +165,8 @@ typedef struct {{
   fmi2ComponentEnvironment env;
   char* name;
   int fatal;  /* the wrapper returned fmi2Fatal: only fmi2FreeInstance (not forwarded) is left */
-  int defer;  /* the host is libcosim: errors before the first fmi2DoStep are reported there (see shim.py) */
+  int defer;  /* fmi2Instantiate was called by libcosim: errors before the first fmi2DoStep are reported there
+                 (see shim.py) */
   int started;     /* fmi2DoStep was called */
   int init_error;  /* (defer) an error before the first fmi2DoStep is still to be reported */
 }} Shim;
@@ -171,6 +179,11 @@ typedef struct {{
   fmi2Status (*SetReal)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Real[]);
   fmi2Status (*DoStep)(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
   fmi2Status (*Reset)(fmi2Component);
+  fmi2Status (*GetReal)(fmi2Component, const fmi2ValueReference*, size_t, fmi2Real*);
+  fmi2Status (*GetInteger)(fmi2Component, const fmi2ValueReference*, size_t, fmi2Integer*);
+  fmi2Status (*GetBoolean)(fmi2Component, const fmi2ValueReference*, size_t, fmi2Boolean*);
+  fmi2Status (*SetInteger)(fmi2Component, const fmi2ValueReference*, size_t, const fmi2Integer*);
+  fmi2Status (*SetBoolean)(fmi2Component, const fmi2ValueReference*, size_t, const fmi2Boolean*);
 {members}
 }} Inner;
 
@@ -179,50 +192,6 @@ static void* handle_ = NULL;
 static Inner F;
 static void (*inner_finalize_)(void) = NULL;  /* pythonfmu's finalizePythonInterpreter (see shim.py) */
 static int exit_hook_ = 0;
-
-/* The address of a function defined in the loaded library `handle` (file `path`) that is in its
-   ELF symbol table but not exported; NULL if there is none (stripped or another pythonfmu). */
-static void* local_function(const char* path, void* handle, const char* name) {{
-  struct link_map* lm = NULL;
-  struct stat st;
-  void* found = NULL;
-  int fd;
-  char* m;
-  if (dlinfo(handle, RTLD_DI_LINKMAP, &lm) != 0 || !lm) return NULL;
-  fd = open(path, O_RDONLY);
-  if (fd < 0) return NULL;
-  if (fstat(fd, &st) != 0 || (size_t)st.st_size < sizeof(Elf64_Ehdr)) {{
-    close(fd);
-    return NULL;
-  }}
-  m = (char*)mmap(NULL, (size_t)st.st_size, PROT_READ, MAP_PRIVATE, fd, 0);
-  close(fd);
-  if (m == MAP_FAILED) return NULL;
-  {{
-    size_t size = (size_t)st.st_size;
-    const Elf64_Ehdr* eh = (const Elf64_Ehdr*)m;
-    if (memcmp(eh->e_ident, ELFMAG, SELFMAG) == 0 && eh->e_ident[EI_CLASS] == ELFCLASS64 &&
-        eh->e_shoff + (size_t)eh->e_shnum * sizeof(Elf64_Shdr) <= size) {{
-      const Elf64_Shdr* sh = (const Elf64_Shdr*)(m + eh->e_shoff);
-      for (int i = 0; i < eh->e_shnum && !found; i++) {{
-        const Elf64_Shdr* str;
-        if (sh[i].sh_type != SHT_SYMTAB || sh[i].sh_link >= eh->e_shnum) continue;
-        str = &sh[sh[i].sh_link];
-        if (sh[i].sh_offset + sh[i].sh_size > size || str->sh_offset + str->sh_size > size) continue;
-        for (size_t k = 0; k < sh[i].sh_size / sizeof(Elf64_Sym); k++) {{
-          const Elf64_Sym* s = (const Elf64_Sym*)(m + sh[i].sh_offset) + k;
-          if (ELF64_ST_TYPE(s->st_info) != STT_FUNC || s->st_shndx == SHN_UNDEF || s->st_name >= str->sh_size) continue;
-          if (strncmp(m + str->sh_offset + s->st_name, name, str->sh_size - s->st_name) == 0) {{
-            found = (void*)(lm->l_addr + s->st_value);
-            break;
-          }}
-        }}
-      }}
-    }}
-    munmap(m, size);
-  }}
-  return found;
-}}
 
 static void release_python_state_at_exit(void) {{
   if (inner_finalize_) inner_finalize_();
@@ -285,7 +254,7 @@ static int load_inner(char* err, size_t n) {{
     if (!F.NAME) {{ snprintf(err, n, "pythonfmu's wrapper %s lacks fmi2" #NAME, path); dlclose(h); ok = 0; goto done; }} }} while (0)
 {loads}
 #undef LOAD
-    *(void**)(&inner_finalize_) = local_function(path, h, "finalizePythonInterpreter");
+    *(void**)(&inner_finalize_) = dlsym(h, "finalizePythonInterpreter");  /* exported (NULL: another pythonfmu) */
     handle_ = h;
   }}
 done:
@@ -293,26 +262,39 @@ done:
   return ok;
 }}
 
-static int is_libcosim(struct dl_phdr_info* info, size_t size, void* found) {{
-  const char* n = info->dlpi_name;
-  const char* b = n ? strrchr(n, '/') : NULL;
-  (void)size;
-  b = b ? b + 1 : n;
-  if (b && strncmp(b, "libcosim", 8) == 0) {{
-    *(int*)found = 1;
-    return 1;
-  }}
-  return 0;
+/* Whether the code at `caller` (the return address of fmi2Instantiate) is libcosim's: a shared object
+   named libcosim* (libcosimpy ships libcosimc.so, with the FMI Library that makes the call linked in
+   statically). */
+static int called_by_libcosim(const void* caller) {{
+  Dl_info info;
+  const char* b;
+  if (!caller || !dladdr(caller, &info) || !info.dli_fname) return 0;
+  b = strrchr(info.dli_fname, '/');
+  b = b ? b + 1 : info.dli_fname;
+  return strncmp(b, "libcosim", 8) == 0;
 }}
 
 /* An error before the first fmi2DoStep: libcosim aborts the process on it, so tell it later. */
-static fmi2Status init_error(Shim* s, fmi2Status st, const char* where) {{
+static fmi2Status defer_init_error(Shim* s, fmi2Status st, const char* where) {{
   if (st != fmi2Error || !s->defer || s->started) return st;
   s->init_error = 1;
   shim_log(s, fmi2Warning, "logStatusWarning", "%s: the error above is answered with fmi2Warning and every "
            "fmi2DoStep with fmi2Error, because this host (libcosim) aborts the process on an error during "
            "initialisation", where);
   return fmi2Warning;
+}}
+
+/* 1 (logged) if a value reference of the call is not a variable of this FMU: valid are 0..N_NAMES-1;
+   STATUS_VR, the shim's channel to the slave, is refused too (the shim asks through F.GetInteger). */
+static int bad_vr(Shim* s, const char* what, const fmi2ValueReference vr[], size_t nvr, const char* effect) {{
+  for (size_t i = 0; i < nvr; i++) {{
+    if (vr[i] >= N_NAMES) {{
+      shim_log(s, fmi2Error, "logStatusError", "%s: value reference %u does not exist (this FMU's value references "
+               "are 0..%d, see its modelDescription); %s", what, vr[i], N_NAMES - 1, effect);
+      return 1;
+    }}
+  }}
+  return 0;
 }}
 
 static fmi2Status track(Shim* s, fmi2Status st) {{
@@ -342,6 +324,8 @@ EXPORT const char* fmi2GetVersion(void) {{ return "2.0"; }}
 
 EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
                                      const fmi2CallbackFunctions* cb, fmi2Boolean visible, fmi2Boolean loggingOn) {{
+  /* decided per instance from the caller, not per process: a process may hold libcosim and another host */
+  const void* caller = __builtin_extract_return_addr(__builtin_return_address(0));
   char err[4096];
   Shim* s;
   if (!load_inner(err, sizeof err)) {{
@@ -353,7 +337,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
   s->logger = cb ? cb->logger : NULL;
   s->env = cb ? cb->componentEnvironment : NULL;
   s->name = strdup(name ? name : "");
-  dl_iterate_phdr(is_libcosim, &s->defer);
+  s->defer = called_by_libcosim(caller);
   s->inner = F.Instantiate(name, type, guid, resources, cb, visible, loggingOn);
   if (!s->inner) {{
     free(s->name);
@@ -385,16 +369,18 @@ EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {{
   SHIM(c, "fmi2ExitInitializationMode")
   fmi2Status st = track(s, F.ExitInitializationMode(s->inner));
   if (st == fmi2Fatal) return st;
-  return init_error(s, asked(s, st), "fmi2ExitInitializationMode");
+  return defer_init_error(s, asked(s, st), "fmi2ExitInitializationMode");
 }}
 
 EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {{
   SHIM(c, "fmi2SetReal")
+  if (bad_vr(s, "fmi2SetReal", vr, nvr, "no value of this call was taken"))
+    return defer_init_error(s, fmi2Error, "fmi2SetReal");
   for (size_t i = 0; i < nvr; i++) {{
     if (!isfinite(value[i])) {{
       shim_log(s, fmi2Error, "logStatusError", "fmi2SetReal: variable '%s' (value reference %u) = %.17g must be a "
                "finite number; no value of this call was taken", var_name(vr[i]), vr[i], value[i]);
-      return init_error(s, fmi2Error, "fmi2SetReal");
+      return defer_init_error(s, fmi2Error, "fmi2SetReal");
     }}
   }}
   return track(s, F.SetReal(s->inner, vr, nvr, value));
@@ -440,6 +426,16 @@ EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], 
 }}
 """
 
+_CHECKED_FORWARD = r"""
+EXPORT fmi2Status fmi2{name}(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, {const}{typ} value[]) {{
+  SHIM(c, "fmi2{name}")
+  if (bad_vr(s, "fmi2{name}", vr, nvr, "{effect}")) {{
+{fill}    return defer_init_error(s, fmi2Error, "fmi2{name}");
+  }}
+  return track(s, F.{name}(s->inner, vr, nvr, value));
+}}
+"""
+
 _FORWARD = r"""
 EXPORT {ret} fmi2{name}(fmi2Component comp{comma}{params}) {{
   SHIM(comp, "fmi2{name}")
@@ -467,11 +463,16 @@ def c_source(model_identifier: str, names: Mapping[int, str], inner: str | None 
     for name, ret, params, args in _FUNCTIONS:
         p = "fmi2Component" + (", " + ", ".join(_types(params)) if params else "")
         members.append(f"  {ret} (*{name})({p});")
-    for name in _SPECIAL + [f[0] for f in _FUNCTIONS]:
+    for name in _SPECIAL + [f[0] for f in _CHECKED] + [f[0] for f in _FUNCTIONS]:
         loads.append(f"    LOAD({name});")
     text = _HEAD.format(mid=model_identifier, inner=inner, status_vr=STATUS_VR, n_names=n,
                         names=", ".join(json.dumps(t) for t in table), members="\n".join(members),
                         loads="\n".join(loads))
+    for name, typ, fill in _CHECKED:
+        text += _CHECKED_FORWARD.format(
+            name=name, typ=typ, const="" if fill else "const ",
+            effect="no value of this call was read" if fill else "no value of this call was taken",
+            fill=f"    for (size_t i = 0; i < nvr; i++) value[i] = {fill};\n" if fill else "")
     for name, ret, params, args in _FUNCTIONS:
         body = f"return track(s, F.{name}(s->inner{', ' + args if args else ''}));"
         text += _FORWARD.format(ret=ret, name=name, comma=", " if params else "", params=params, body=body)

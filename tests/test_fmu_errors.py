@@ -17,6 +17,7 @@ import subprocess
 import sys
 import sysconfig
 import textwrap
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -173,6 +174,46 @@ def test_nonfinite_input_is_fmi2Error_and_not_taken(fmus, bad):
     B.close()
 
 
+#: the value reference reserved for the status channel between the shim and the slave (documented)
+RESERVED_VR = 0x7FFFFFF0
+
+
+def test_nonexistent_value_reference_is_fmi2Error(fmus):
+    """FMI 2.0 (§2.1.7, §2.1.3): a value reference not in the modelDescription is an invalid
+    argument, i.e. fmi2Error.  The FMU's value references are 0..n-1 with n the number of
+    ScalarVariables of its modelDescription; n itself, 2^32 - 1 (which reached Python as -1 and read
+    the last variable) and the reserved 0x7FFFFFF0 are refused by each of the six get/set functions
+    with a message naming the value reference and the valid range, a refused fmi2SetReal takes no
+    value (also not the valid one beside it): afterwards the run equals an untouched twin bit for
+    bit (same code, same inputs: exact equality is the only honest tolerance)."""
+    A = Loop(fmus["rigid"].fmu, "a")
+    A.init(psi_0=0.05)
+    B = Loop(fmus["rigid"].fmu, "b")
+    B.init(psi_0=0.05)
+    n = len(A.md.modelVariables)
+    assert sorted(A.vr.values()) == list(range(n))
+    calls = {"fmi2GetReal": lambda v: A.s.getReal([A.vr["psi"], v]),
+             "fmi2GetInteger": lambda v: A.s.getInteger([v]),
+             "fmi2GetBoolean": lambda v: A.s.getBoolean([v]),
+             "fmi2SetReal": lambda v: A.s.setReal([A.vr["y_v"], v], [1e-3, 1.0]),
+             "fmi2SetInteger": lambda v: A.s.setInteger([v], [1]),
+             "fmi2SetBoolean": lambda v: A.s.setBoolean([v], [True])}
+    for bad in (n, 0xFFFFFFFF, RESERVED_VR):
+        for what, call in calls.items():
+            del A.log[:]
+            with pytest.raises(FMICallException) as e:
+                call(bad)
+            assert e.value.status == 3, (what, bad)
+            assert f"{what}: value reference {bad} does not exist" in A.messages()
+            assert f"0..{n - 1}" in A.messages()
+    for _ in range(5):
+        A.step(0.01)
+        B.step(0.01)
+    assert A.get("psi", "psi_dot", "F_y") == B.get("psi", "psi_dot", "F_y")
+    A.close()
+    B.close()
+
+
 def test_model_failure_in_a_step_is_fmi2Error_until_a_state_is_restored(fmus):
     """The delay-tyre towed wheel with ψ₀ = 1 rad spinning at 200 rad/s passes |ψ| = π/2, where the
     model ends (the wheel across the towing direction; dde_simulate stops there too): the step
@@ -281,8 +322,8 @@ _LIBCOSIM = '''
 def test_libcosimpy_reports_failure_and_survives(fmus):
     """libcosim aborts the process on an fmi2Error during initialisation (it calls
     fmi2ExitInitializationMode in a worker thread without catching: measured, libcosimpy 0.0.6),
-    so under libcosim the shim answers that error with fmi2Warning and the first fmi2DoStep with
-    fmi2Error, which libcosim reports: simulate_until returns False, the process lives, and the
+    so when the calling host is libcosim the shim answers that error with fmi2Warning and the first
+    fmi2DoStep with fmi2Error, which libcosim reports: simulate_until returns False, the process lives, and the
     reason (parameter, value, bounds) is in libcosim's log."""
     r = _run(_LIBCOSIM, fmus["rigid"].fmu, "m_c", -1.0)
     assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
@@ -292,12 +333,80 @@ def test_libcosimpy_reports_failure_and_survives(fmus):
     assert "parameter 'm_c' = -1.0 is outside (0, inf)" in text and "refused: the initialisation failed" in text
 
 
-def test_fallback_build_without_compiler_reports_fmi2Discard(tmp_path):
+_LIBCOSIM_AND_FMPY = '''
+    import json, sys
+    from fmpy import read_model_description, extract
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Slave
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+    log_output_level(CosimLogLevel.WARNING)
+    path, name, value = sys.argv[1], sys.argv[2], float(sys.argv[3])
+    md = read_model_description(path)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    ex = CosimExecution.from_step_size(step_size=int(1e6))
+    i = ex.add_local_slave(CosimLocalSlave(fmu_path=path, instance_name="x"))  # libcosim instantiates here
+    ex.add_observer(CosimObserver.create_last_value())
+    ex.real_initial_value(i, vr[name], value)
+
+    def fmpy_statuses():
+        s = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName="fmpy")
+        s.instantiate()
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.setReal([vr[name]], [value])
+        out = []
+        for call in (s.exitInitializationMode, lambda: s.doStep(0.0, 1e-3)):
+            try:
+                call()
+                out.append(0)  # fmpy raises for every status above fmi2Warning
+            except FMICallException as e:
+                out.append(e.status)
+        s.freeInstance()
+        return out
+
+    out = {"fmpy_before": fmpy_statuses()}
+    out["simulate_until"] = ex.simulate_until(int(1e8))
+    out["fmpy_after"] = fmpy_statuses()
+    print(json.dumps(out), flush=True)
+    del ex
+    print("alive")
+'''
+
+
+def test_libcosim_detection_is_per_caller_not_per_process(fmus):
+    """One process holds a libcosimpy execution and an fmpy FMU2Slave of the same FMU, both with
+    m_c = -1 kg.  The shim decides "the host is libcosim" per instance, from the library that called
+    fmi2Instantiate, so fmpy (whose call comes from ctypes/libffi) gets the FMI 2.0 status fmi2Error
+    (3, §2.1.3) at fmi2ExitInitializationMode and at the step, before and after libcosim's run, while
+    libcosim's own instance keeps the deferred error: simulate_until returns False and the process
+    lives.  (With detection per process, fmpy got fmi2Warning at fmi2ExitInitializationMode.)"""
+    r = _run(_LIBCOSIM_AND_FMPY, fmus["rigid"].fmu, "m_c", -1.0)
+    assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
+    lines = [ln for ln in r.stdout.splitlines() if ln.startswith(("{", "alive"))]  # libcosim logs too
+    assert lines[-1] == "alive", (r.stdout + r.stderr)[-3000:]
+    out = json.loads(lines[-2])
+    assert out == {"fmpy_before": [3, 3], "simulate_until": False, "fmpy_after": [3, 3]}
+
+
+@pytest.fixture(scope="module")
+def fallback(tmp_path_factory):
+    """A creep-tyre build without a C compiler (no shim) and the warnings its build raised."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        r = build_fmu("creep-tyre", CREEP_P, out_dir=tmp_path_factory.mktemp("fallback"), compiler=None)
+    return r, [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)]
+
+
+def test_fallback_build_without_compiler_reports_fmi2Discard(fallback):
     """Without a C compiler there is no shim (documented): the bad start value is logged with status
     error at initialisation, exitInitializationMode answers fmi2OK and the step fmi2Discard (2) —
     pythonfmu's own mapping — and the process lives."""
-    with pytest.warns(RuntimeWarning, match="no C compiler"):
-        r = build_fmu("creep-tyre", CREEP_P, out_dir=tmp_path, compiler=None)
+    r, warned = fallback
+    assert any("no C compiler" in w for w in warned)
     assert any("fmi2Discard" in n for n in r.notes)
     with zipfile.ZipFile(r.fmu) as z:
         assert not any(n.endswith("_pythonfmu.so") for n in z.namelist())
@@ -308,6 +417,27 @@ def test_fallback_build_without_compiler_reports_fmi2Discard(tmp_path):
     assert lines[-1] == "alive" and res["exit"] == 0 and res["step"] == 2
     expected = f"parameter 'sigma' = -0.1 is outside {_bounds('creep-tyre', 'sigma')}"
     assert any(st == 3 and expected in msg for st, msg in res["log"])
+
+
+def test_fallback_build_reads_nonexistent_value_references_as_nan(fallback):
+    """Without the shim pythonfmu answers every get with fmi2OK, so the slave itself must not read
+    a variable for a value reference that does not exist: the FMU's value references are 0..n-1
+    (n ScalarVariables in the modelDescription); n and 2^32 - 1 (which reaches Python as -1, and read
+    the last variable, atol, before) give NaN for Real, 0 for Integer and false for Boolean, each
+    logged as not existing, while a valid value reference beside them reads its start value (the
+    modelDescription's, exactly)."""
+    L = Loop(fallback[0].fmu, "f")
+    n = len(L.md.modelVariables)
+    assert sorted(L.vr.values()) == list(range(n))
+    start = {v.name: float(v.start) for v in L.md.modelVariables if v.type == "Real" and v.start is not None}
+    name = next(k for k in ("sigma", "atol") if k in start)
+    got = L.s.getReal([0xFFFFFFFF, L.vr[name], n])
+    assert math.isnan(got[0]) and got[1] == start[name] and math.isnan(got[2])
+    assert L.s.getInteger([0xFFFFFFFF, n]) == [0, 0]
+    assert L.s.getBoolean([0xFFFFFFFF, n]) == [False, False]
+    msg = L.messages()
+    assert f"value reference {n} does not exist" in msg and "value reference 4294967295 does not exist" in msg
+    L.s.freeInstance()
 
 
 # -- §7: a host that is not a Python program --------------------------------------------------------------
@@ -339,10 +469,10 @@ def _host_env(preload=True) -> dict:
     return env
 
 
-def _host(c_host, fmu, h, n, outs, start, preload=True):
+def _host(c_host, fmu, h, n, outs, start, preload=True, unzipped=None):
     md = read_model_description(str(fmu))
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    d = extract(str(fmu))
+    d = unzipped or extract(str(fmu))
     args = [str(c_host), str(d), md.coSimulation.modelIdentifier, md.guid, repr(h), str(n),
             ",".join(str(vr[o]) for o in outs)] + [f"{vr[k]}={v!r}" for k, v in start.items()]
     r = subprocess.run(args, capture_output=True, text=True, env=_host_env(preload), timeout=300)
@@ -392,3 +522,23 @@ def test_c_host_without_preload_gets_a_message_not_a_crash(fmus, c_host):
     r = _host(c_host, fmus["creep"].fmu, 1e-3, 5, ["psi"], {}, preload=False)
     assert r.returncode == 2, (r.stdout + r.stderr)[-3000:]
     assert "undefined symbol: _Py" in r.stdout and "LD_PRELOAD" in r.stdout and "instantiate failed" in r.stdout
+
+
+def test_c_host_exits_normally_with_a_stripped_wrapper(fmus, c_host, tmp_path):
+    """The shim finds pythonfmu's finalizePythonInterpreter with dlsym (pythonfmu exports it), so a
+    wrapper whose ELF symbol table is stripped (``strip --strip-all`` keeps only the dynamic
+    symbols, as distributions strip libraries) still gets the one release at exit: the C host runs
+    the FMU and exits 0, twice (without that release it aborts after main returned with "free():
+    corrupted unsorted chunks": measured 6 of 6 runs from the second run on; the first run in a
+    fresh extraction, which writes the bytecode caches, survived by luck of heap layout)."""
+    fmu = fmus["creep"]
+    d = Path(extract(str(fmu.fmu), unzipdir=str(tmp_path / "x")))
+    inner = d / "binaries" / "linux64" / f"{fmu.model_identifier}_pythonfmu.so"
+    subprocess.run(["strip", "--strip-all", str(inner)], check=True, capture_output=True)
+    symtab = subprocess.run(["nm", str(inner)], capture_output=True, text=True)
+    dynsym = subprocess.run(["nm", "-D", "--defined-only", str(inner)], capture_output=True, text=True).stdout
+    assert "no symbols" in symtab.stdout + symtab.stderr and " T finalizePythonInterpreter" in dynsym
+    for _ in range(2):
+        r = _host(c_host, fmu.fmu, 1e-3, 20, ["psi"], {"psi_0": 0.05}, unzipped=str(d))
+        assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
+        assert r.stdout.rstrip().endswith("freed\ndone")

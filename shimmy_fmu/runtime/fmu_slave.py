@@ -379,14 +379,23 @@ def _refresh_outputs(self) -> None:
 
 def _get(self, vrs, conv):
     """Never raises (an exception here would be fmi2Fatal in the host): failures are logged and
-    give NaN (Real) or 0/false."""
+    give NaN (Real) or 0/false.  A value reference that is not a variable (< 0: pythonfmu passes
+    one >= 2**31 as a negative int, which would index from the end; or >= the number of variables)
+    is logged as nonexistent and gives NaN/0/false too.  (With the status shim such a call never
+    gets here: the shim answers it with fmi2Error.)"""
     try:
         _refresh_outputs(self)
     except Exception:
         _log(self, f"computing outputs failed:\n{traceback.format_exc()}")
     out = []
+    n = len(self._val)
     for vr in vrs:
         try:
+            if not 0 <= vr < n:
+                _log(self, f"value reference {vr % 2**32 if vr < 0 else vr} does not exist (this FMU's value "
+                           f"references are 0..{n - 1}); read as {'NaN' if conv is float else conv(0)!r}")
+                out.append(math.nan if conv is float else conv(0))
+                continue
             val = self._val[vr]
             out.append(conv(val) if val is not None else (math.nan if conv is float else conv(0)))
         except Exception:
