@@ -4,6 +4,7 @@
   sys.path, where ``shimmy_fmu/`` lacks the ``equations`` and ``fmu_build`` sub-packages (they are
   mapped in by setuptools ``package-dir``), so the root is taken off the path here.
 * Headless matplotlib.
+* ``fmus``: every FMU of the FMU tests, built once per session (tests/fmu_common.py).
 """
 
 import os
@@ -12,3 +13,12 @@ import sys
 _ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _ROOT]
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def fmus(tmp_path_factory):
+    from fmu_common import build_all
+
+    return build_all(tmp_path_factory.mktemp("fmus"))

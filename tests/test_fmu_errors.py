@@ -31,20 +31,9 @@ from shimmy_fmu.equations import get_model
 from shimmy_fmu.fmu_build import build_fmu, find_compiler
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_fmu_suite import CREEP_P, DELAY_P, RIGID_P, Loop  # noqa: E402
+from fmu_common import CREEP_P, Loop  # noqa: E402  (fixture ``fmus``: conftest.py)
 
 HOST_C = Path(__file__).resolve().parent / "c_host" / "fmi2_host.c"
-
-
-@pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fmus_errors")
-    return {
-        "rigid": build_fmu("rigid-wheel", RIGID_P, out_dir=out),
-        "creep": build_fmu("creep-tyre", CREEP_P, out_dir=out),
-        "delay": build_fmu("delay-tyre", DELAY_P, out_dir=out),
-        "delay_tyre": build_fmu("delay-tyre", DELAY_P, kind="tyre", out_dir=out),
-    }
 
 
 def _bounds(model: str, name: str) -> str:

@@ -1,6 +1,7 @@
 """FMI 2.0 co-simulation FMUs of every model (issue 6): build, validity, agreement, state, robustness.
 
-Every FMU is built once per session (fixture ``fmus``).  The expected values come from
+Every FMU is built once per session (fixture ``fmus`` in conftest.py, shared with
+test_fmu_errors.py).  The expected values come from
 *outside* the FMU: the in-process simulations (``simulate``, ``dde_simulate``: the same
 equations evaluated by a different code path — CasADi's own evaluation in Python instead of the
 generated C inside the FMU), closed-form steady states derived in the docstrings, the FMI
@@ -22,78 +23,10 @@ import numpy as np
 import pytest
 
 from fmpy import read_model_description, simulate_fmu  # noqa: E402
-from fmpy.fmi2 import FMU2Slave  # noqa: E402
 
 from shimmy_fmu.fmu_build import build_fmu  # noqa: E402
 
-RIGID_P = {"l": 0.3}
-CREEP_P = {"l": 0.19}
-DELAY_P = {"L": 3.0, "V": 0.2}
-KEEP = []  # ctypes callbacks handed to FMUs must outlive them (see harness/cosim.py)
-
-
-@pytest.fixture(scope="session")
-def fmus(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fmus")
-    return {
-        "rigid": build_fmu("rigid-wheel", RIGID_P, out_dir=out),
-        "creep": build_fmu("creep-tyre", CREEP_P, out_dir=out),
-        "creep_tyre": build_fmu("creep-tyre", CREEP_P, kind="tyre", out_dir=out),
-        "delay": build_fmu("delay-tyre", DELAY_P, out_dir=out),
-        "delay_tyre": build_fmu("delay-tyre", DELAY_P, kind="tyre", out_dir=out),
-        "creep_c": build_fmu("creep-tyre", CREEP_P, out_dir=out / "c", stepper="c"),
-    }
-
-
-# -- a low-level fmpy loop -------------------------------------------------------------------------
-class Loop:
-    """fmpy FMU2Slave with a message-collecting logger."""
-
-    def __init__(self, path, name="inst", stop=None):
-        from fmpy import extract
-        from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CallbackAllocateMemoryTYPE, \
-            fmi2CallbackFreeMemoryTYPE
-        from fmpy import calloc, free
-
-        self.md = read_model_description(str(path))
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.dir = extract(str(path))
-        self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
-                           modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        self.log = []
-        log = self.log
-        cb = fmi2CallbackLoggerTYPE(lambda env, inst, st, cat, msg: log.append((st, (msg or b"").decode())))
-        cbs = fmi2CallbackFunctions()
-        cbs.logger = cb
-        cbs.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cbs.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        KEEP.append((cb, cbs, log))
-        self.s.instantiate(loggingOn=True, callbacks=cbs)
-        self.s.setupExperiment(startTime=0.0, stopTime=stop)
-        self.s.enterInitializationMode()
-        self.t = 0.0
-
-    def set(self, **values):
-        for k, v in values.items():
-            self.s.setReal([self.vr[k]], [float(v)])
-
-    def init(self, **values):
-        self.set(**values)
-        self.s.exitInitializationMode()
-
-    def get(self, *names):
-        return self.s.getReal([self.vr[n] for n in names])
-
-    def step(self, h):
-        self.s.doStep(currentCommunicationPoint=self.t, communicationStepSize=h)
-        self.t += h
-
-    def messages(self):
-        return "\n".join(m for _, m in self.log)
-
-    def close(self):
-        self.s.terminate()
-        self.s.freeInstance()
+from fmu_common import CREEP_P, DELAY_P, RIGID_P, Loop  # noqa: E402  (fixture ``fmus``: conftest.py)
 
 
 def _grid_after_events(sim):

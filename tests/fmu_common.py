@@ -1,0 +1,76 @@
+"""What the FMU test files share: the build parameters and a low-level fmpy loop (the session fixture
+``fmus`` that builds every FMU once is in conftest.py)."""
+
+from __future__ import annotations
+
+from fmpy import read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+RIGID_P = {"l": 0.3}
+CREEP_P = {"l": 0.19}
+DELAY_P = {"L": 3.0, "V": 0.2}
+KEEP = []  # ctypes callbacks handed to FMUs must outlive them (see harness/cosim.py)
+
+
+def build_all(out):
+    """Every FMU of the suite, built into ``out`` (the conftest fixture ``fmus``)."""
+    from shimmy_fmu.fmu_build import build_fmu
+
+    return {
+        "rigid": build_fmu("rigid-wheel", RIGID_P, out_dir=out),
+        "creep": build_fmu("creep-tyre", CREEP_P, out_dir=out),
+        "creep_tyre": build_fmu("creep-tyre", CREEP_P, kind="tyre", out_dir=out),
+        "delay": build_fmu("delay-tyre", DELAY_P, out_dir=out),
+        "delay_tyre": build_fmu("delay-tyre", DELAY_P, kind="tyre", out_dir=out),
+        "creep_c": build_fmu("creep-tyre", CREEP_P, out_dir=out / "c", stepper="c"),
+    }
+
+
+class Loop:
+    """fmpy FMU2Slave with a message-collecting logger."""
+
+    def __init__(self, path, name="inst", stop=None):
+        from fmpy import extract
+        from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CallbackAllocateMemoryTYPE, \
+            fmi2CallbackFreeMemoryTYPE
+        from fmpy import calloc, free
+
+        self.md = read_model_description(str(path))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.dir = extract(str(path))
+        self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                           modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        self.log = []
+        log = self.log
+        cb = fmi2CallbackLoggerTYPE(lambda env, inst, st, cat, msg: log.append((st, (msg or b"").decode())))
+        cbs = fmi2CallbackFunctions()
+        cbs.logger = cb
+        cbs.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cbs.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        KEEP.append((cb, cbs, log))
+        self.s.instantiate(loggingOn=True, callbacks=cbs)
+        self.s.setupExperiment(startTime=0.0, stopTime=stop)
+        self.s.enterInitializationMode()
+        self.t = 0.0
+
+    def set(self, **values):
+        for k, v in values.items():
+            self.s.setReal([self.vr[k]], [float(v)])
+
+    def init(self, **values):
+        self.set(**values)
+        self.s.exitInitializationMode()
+
+    def get(self, *names):
+        return self.s.getReal([self.vr[n] for n in names])
+
+    def step(self, h):
+        self.s.doStep(currentCommunicationPoint=self.t, communicationStepSize=h)
+        self.t += h
+
+    def messages(self):
+        return "\n".join(m for _, m in self.log)
+
+    def close(self):
+        self.s.terminate()
+        self.s.freeInstance()
