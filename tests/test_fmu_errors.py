@@ -36,6 +36,21 @@ from fmu_common import CREEP_P, Loop  # noqa: E402  (fixture ``fmus``: conftest.
 HOST_C = Path(__file__).resolve().parent / "c_host" / "fmi2_host.c"
 
 
+def _twins(fmu, **init):
+    """The instance under test and its untouched twin, both initialised with ``init``."""
+    A, B = Loop(fmu, "a"), Loop(fmu, "b")
+    A.init(**init)
+    B.init(**init)
+    return A, B
+
+
+def _step_both(A, B, n, h=0.01):
+    """n equal steps of the instance under test and of its twin."""
+    for _ in range(n):
+        A.step(h)
+        B.step(h)
+
+
 def _bounds(model: str, name: str) -> str:
     """The declared interval of a parameter, written as the FMU's messages write it."""
     p = get_model(model).parameters[name]
@@ -129,9 +144,7 @@ def test_reset_after_a_bad_parameter_starts_afresh(fmus):
     A.init(psi_0=0.05)
     B = Loop(fmus["rigid"].fmu, "b")
     B.init(psi_0=0.05)
-    for _ in range(10):
-        A.step(0.01)
-        B.step(0.01)
+    _step_both(A, B, 10)
     assert A.get("psi", "psi_dot") == B.get("psi", "psi_dot")
     A.close()
     B.close()
@@ -143,21 +156,14 @@ def test_nonfinite_input_is_fmi2Error_and_not_taken(fmus, bad):
     no value of that call is taken (also not the finite one beside it).  Expected: after a finite
     value the run equals an untouched twin bit for bit (same code, same inputs: exact equality is
     the only honest tolerance)."""
-    A = Loop(fmus["rigid"].fmu, "a")
-    A.init(psi_0=0.05)
-    B = Loop(fmus["rigid"].fmu, "b")
-    B.init(psi_0=0.05)
-    for _ in range(5):
-        A.step(0.01)
-        B.step(0.01)
+    A, B = _twins(fmus["rigid"].fmu, psi_0=0.05)
+    _step_both(A, B, 5)
     with pytest.raises(FMICallException) as e:
         A.s.setReal([A.vr["y_v_dot"], A.vr["y_v"]], [1e-3, bad])
     assert e.value.status == 3
     assert "variable 'y_v'" in A.messages() and "must be a finite number" in A.messages()
     A.set(y_v=0.0)
-    for _ in range(5):
-        A.step(0.01)
-        B.step(0.01)
+    _step_both(A, B, 5)
     assert A.get("psi", "psi_dot", "F_y") == B.get("psi", "psi_dot", "F_y")
     A.close()
     B.close()
@@ -175,10 +181,7 @@ def test_nonexistent_value_reference_is_fmi2Error(fmus):
     with a message naming the value reference and the valid range, a refused fmi2SetReal takes no
     value (also not the valid one beside it): afterwards the run equals an untouched twin bit for
     bit (same code, same inputs: exact equality is the only honest tolerance)."""
-    A = Loop(fmus["rigid"].fmu, "a")
-    A.init(psi_0=0.05)
-    B = Loop(fmus["rigid"].fmu, "b")
-    B.init(psi_0=0.05)
+    A, B = _twins(fmus["rigid"].fmu, psi_0=0.05)
     n = len(A.md.modelVariables)
     assert sorted(A.vr.values()) == list(range(n))
     calls = {"fmi2GetReal": lambda v: A.s.getReal([A.vr["psi"], v]),
@@ -195,9 +198,7 @@ def test_nonexistent_value_reference_is_fmi2Error(fmus):
             assert e.value.status == 3, (what, bad)
             assert f"{what}: value reference {bad} does not exist" in A.messages()
             assert f"0..{n - 1}" in A.messages()
-    for _ in range(5):
-        A.step(0.01)
-        B.step(0.01)
+    _step_both(A, B, 5)
     assert A.get("psi", "psi_dot", "F_y") == B.get("psi", "psi_dot", "F_y")
     A.close()
     B.close()
@@ -231,20 +232,14 @@ def test_model_failure_in_a_step_is_fmi2Error_until_a_state_is_restored(fmus):
 def test_step_at_the_wrong_time_or_size_is_fmi2Error_and_harmless(fmus):
     """fmi2DoStep with a non-positive step or from a time the FMU is not at answers fmi2Error with a
     message and leaves the state alone: the run then equals an untouched twin bit for bit."""
-    A = Loop(fmus["creep"].fmu, "a")
-    A.init(psi_0=0.05)
-    B = Loop(fmus["creep"].fmu, "b")
-    B.init(psi_0=0.05)
-    A.step(0.01)
-    B.step(0.01)
+    A, B = _twins(fmus["creep"].fmu, psi_0=0.05)
+    _step_both(A, B, 1)
     for t, h in ((A.t, 0.0), (A.t, -1e-3), (A.t + 0.5, 1e-3)):
         with pytest.raises(FMICallException) as e:
             A.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
         assert e.value.status == 3
     assert "must be a finite number > 0" in A.messages() and "but the FMU is at t=" in A.messages()
-    for _ in range(5):
-        A.step(0.01)
-        B.step(0.01)
+    _step_both(A, B, 5)
     assert A.get("psi", "q0") == B.get("psi", "q0")
     A.close()
     B.close()
