@@ -52,8 +52,8 @@ if not _RUNTIME.is_dir():  # installed (non-editable) layout
 
 # runtime modules bundled into every FMU; the delay tyre adds its memory modules
 # (fmu_contact.py imports hybrid_rules.py: the rolling/sliding rules shared with the in-process simulation)
-_RUNTIME_FILES = ["cfunctions.py", "fmu_contact.py", "fmu_engine.py", "fmu_slave.py", "hybrid_rules.py",
-                  "integrator.py"]
+_RUNTIME_FILES = ["cfunctions.py", "fmu_contact.py", "fmu_engine.py", "fmu_slave.py", "fmu_state.py",
+                  "hybrid_rules.py", "integrator.py"]
 _DELAY_FILES = ["contact_memory.py", "fmu_delay.py"]
 
 
@@ -226,8 +226,7 @@ def _install_status_shim(fmu: Path, spec: dict, cc: str, workdir: Path, notes: l
         notes.append(f"no FMI status shim on {platform.system()}: errors are reported as fmi2Discard")
         return
     try:
-        install_shim(fmu, spec["model_identifier"], {v["vr"]: v["name"] for v in spec["variables"]}, cc,
-                     workdir / "shim")
+        install_shim(fmu, spec, cc, workdir / "shim")
     except (OSError, RuntimeError) as exc:
         raise BuildError(f"build_fmu: installing the FMI status shim into {fmu.name} failed: {exc}") from exc
 

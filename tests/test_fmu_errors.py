@@ -453,13 +453,14 @@ def _host_env(preload=True) -> dict:
     return env
 
 
-def _host(c_host, fmu, h, n, outs, start, preload=True, unzipped=None):
+def _host(c_host, fmu, h, n, outs, start, preload=True, unzipped=None, env=None):
     md = read_model_description(str(fmu))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     d = unzipped or extract(str(fmu))
     args = [str(c_host), str(d), md.coSimulation.modelIdentifier, md.guid, repr(h), str(n),
             ",".join(str(vr[o]) for o in outs)] + [f"{vr[k]}={v!r}" for k, v in start.items()]
-    r = subprocess.run(args, capture_output=True, text=True, env=_host_env(preload), timeout=300)
+    r = subprocess.run(args, capture_output=True, text=True, env=env if env is not None else _host_env(preload),
+                       timeout=300)
     return r
 
 
@@ -499,13 +500,32 @@ def test_c_host_sees_fmi2Error_and_exits_normally(fmus, c_host):
     assert out.rstrip().endswith("freed\ndone")
 
 
-def test_c_host_without_preload_gets_a_message_not_a_crash(fmus, c_host):
-    """Without libpython preloaded, loading pythonfmu's wrapper fails (undefined _Py symbols): the
-    shim logs why and what to do, fmi2Instantiate returns NULL, and the host ends normally (its
-    own exit code 2 for "cannot instantiate")."""
-    r = _host(c_host, fmus["creep"].fmu, 1e-3, 5, ["psi"], {}, preload=False)
+def test_c_host_in_a_plain_environment_runs_the_fmu(fmus, c_host):
+    """Issue 13 sec. 3 (replaces issue 6's "without preload: a message, no crash"): a C host with
+    nothing of this Python in its environment (``env -i PATH=/usr/bin:/bin``, no LD_PRELOAD) runs the
+    FMU, because the shim loads the shared libpython recorded at build and puts that Python first on
+    PATH of the process (pythonfmu takes its prefix from there).  Expected: the same outputs as with
+    the README's preload recipe, bit for bit (same FMU code and inputs; only how libpython got into
+    the process differs), and a normal exit."""
+    args = (c_host, fmus["creep"].fmu, 1e-3, 50, ["psi", "q0"], {"psi_0": 0.05})
+    plain = _host(*args, env={"PATH": "/usr/bin:/bin"})
+    assert plain.returncode == 0, (plain.stdout + plain.stderr)[-3000:]
+    assert plain.stdout.rstrip().endswith("freed\ndone")
+    recipe = _host(*args)
+    rows = [ln for ln in plain.stdout.splitlines() if ln.startswith("out ")]
+    assert len(rows) == 50 and rows == [ln for ln in recipe.stdout.splitlines() if ln.startswith("out ")]
+
+
+def test_c_host_without_the_build_python_gets_the_remedy(fmus, c_host):
+    """When the libpython the shim would load is missing (here: $SHIMMY_FMU_LIBPYTHON names a file
+    that does not exist), fmi2Instantiate logs what to install or set and returns NULL; the host ends
+    normally (its own exit code 2 for "cannot instantiate")."""
+    r = _host(c_host, fmus["creep"].fmu, 1e-3, 5, ["psi"], {},
+              env={"PATH": "/usr/bin:/bin", "SHIMMY_FMU_LIBPYTHON": "/nonexistent/libpython3.so"})
     assert r.returncode == 2, (r.stdout + r.stderr)[-3000:]
-    assert "undefined symbol: _Py" in r.stdout and "LD_PRELOAD" in r.stdout and "instantiate failed" in r.stdout
+    out = r.stdout
+    assert "/nonexistent/libpython3.so" in out and "SHIMMY_FMU_LIBPYTHON" in out and "install" in out
+    assert "instantiate failed" in out
 
 
 def test_c_host_exits_normally_with_a_stripped_wrapper(fmus, c_host, tmp_path):

@@ -13,7 +13,9 @@ What this module adds to a plain pythonfmu slave (see ``/work/shared/notes/fmi.m
   honest ``dependencies`` and complete InitialUnknowns;
 * all hidden state (engine: integrator, mode, time, inputs; memory where there is one) is
   saved and restored by :func:`slave_get_fmu_state` / :func:`slave_set_fmu_state`, copying on
-  both sides; serialisation pickles it (numpy arrays);
+  both sides; serialisation writes plain data in the versioned format of
+  ``fmu_build/c/STATE_FORMAT.md`` (:mod:`.fmu_state`; never pickle), and a state that does not fit
+  (garbage, truncated, another FMU or build) is refused with fmi2Error, the instance unchanged;
 * every exception is caught and logged with its traceback, and none leaves a callback: pythonfmu
   0.7.0 turns an escaping exception into ``fmi2Fatal`` and then crashes the host in
   ``fmi2FreeInstance`` (measured);
@@ -40,7 +42,7 @@ from __future__ import annotations
 import json
 import math
 import os
-import pickle
+import threading
 import traceback
 from xml.etree.ElementTree import Element, SubElement
 
@@ -49,7 +51,19 @@ from pythonfmu.enums import Fmi2Status
 from pythonfmu.fmi2slave import Fmi2Slave
 
 from . import cfunctions
+from . import fmu_state
 from .fmu_engine import EngineError, OdeEngine, check_parameter
+
+# the FMI 2.0 co-simulation states (``sg_state`` of fmu_build/c/fmi2_guard.h); the slave keeps its
+# own, saved with every FMU state, so that the status shim learns the state a restored FMU state
+# was taken in (it asks through fmi2GetInteger of spec["status_vr"] + 1)
+PHASE_INSTANTIATED, PHASE_INIT_MODE, PHASE_STEP_COMPLETE, PHASE_STEP_FAILED, PHASE_TERMINATED, PHASE_ERROR = range(6)
+#: status codes of the status channel: 3 = fmi2Error, state unchanged; 5 = fmi2Error, the instance is
+#: now in the Error state (a failed initialisation or step)
+STATUS_ERROR, STATUS_ERROR_STATE = 3, 5
+# a refusal found while deserialising (a static method, no instance): reported at the shim's next
+# question on this thread
+_PENDING = threading.local()
 
 _HERE = os.path.dirname(os.path.abspath(__file__))
 _SPEC: dict | None = None
@@ -157,8 +171,10 @@ def slave_init(self, **kwargs) -> None:
     self._mode_codes = dict(sp["mode_codes"])
     self._ports_vr = [v["vr"] for v in self._by_role.get("output", [])]
     self._ports_bool = [v["type"] == "Boolean" for v in self._by_role.get("output", [])]
-    self._status = 0                        # status meant by the last refusal (0 ok, 2 discard, 3 error)
+    self._status = 0                        # status meant by the last refusal (0 ok, 2 discard, 3/5 error)
     self._status_vr = sp.get("status_vr")   # where the status shim asks for it (not in the modelDescription)
+    self._phase_vr = None if self._status_vr is None else self._status_vr + 1   # and for the FMI state
+    self._phase = PHASE_INSTANTIATED
 
 
 def slave_del(self) -> None:
@@ -188,7 +204,7 @@ def slave_setup_experiment(self, start_time, stop_time=None, tolerance=None) -> 
 
 
 def slave_enter_initialization_mode(self) -> None:
-    pass
+    self._phase = PHASE_INIT_MODE
 
 
 def _log(self, msg: str, status=Fmi2Status.error, category: str = "logStatusError") -> None:
@@ -198,11 +214,14 @@ def _log(self, msg: str, status=Fmi2Status.error, category: str = "logStatusErro
         pass
 
 
-def _refuse(self, msg: str) -> bool:
-    """Log ``msg`` with status error, record fmi2Error as the meant status (for the status shim)
-    and return False (pythonfmu: fmi2Discard)."""
+def _refuse(self, msg: str, status: int = STATUS_ERROR) -> bool:
+    """Log ``msg`` with status error, record fmi2Error as the meant status (for the status shim;
+    ``STATUS_ERROR_STATE``: the instance is now in the FMI Error state) and return False
+    (pythonfmu: fmi2Discard)."""
     _log(self, msg)
-    self._status = 3
+    self._status = status
+    if status == STATUS_ERROR_STATE:
+        self._phase = PHASE_ERROR
     return False
 
 
@@ -279,12 +298,15 @@ def slave_exit_initialization_mode(self) -> None:
         self._engine = _configured_engine(self, True)
         self._init_error = None
         self._out_dirty = True
+        self._phase = PHASE_STEP_COMPLETE
+        _check_outputs(self, "fmi2ExitInitializationMode")
     except Exception as exc:
         self._engine = None
         self._init_error = str(exc)
         _refuse(self, f"fmi2ExitInitializationMode: the FMU cannot be initialised: {exc}\n"
                       f"{traceback.format_exc()}Every fmi2DoStep will be refused; fix the start values "
-                      f"and instantiate again (or restore an FMU state saved before initialisation).")
+                      f"and instantiate again (or restore an FMU state saved before initialisation).",
+                STATUS_ERROR_STATE)
 
 
 def slave_do_step(self, current_time: float, step_size: float) -> bool:
@@ -297,6 +319,9 @@ def slave_do_step(self, current_time: float, step_size: float) -> bool:
         return _refuse(self, f"fmi2DoStep at t={current_time!r} refused: an earlier step failed and left the FMU "
                              f"in an undefined state; restore a saved state (fmi2SetFMUstate) or free the instance")
     try:
+        if not math.isfinite(current_time):
+            return _refuse(self, f"fmi2DoStep: communication point {current_time!r} must be a finite number; the "
+                                 f"FMU stays at t={eng.t!r}")
         if not (math.isfinite(step_size) and step_size > 0):
             return _refuse(self, f"fmi2DoStep: communication step size {step_size!r} must be a finite number > 0")
         if abs(current_time - eng.t) > 1e-12 * max(1.0, abs(eng.t)):
@@ -323,18 +348,33 @@ def slave_do_step(self, current_time: float, step_size: float) -> bool:
         if eng.n_events != n_ev:
             for (te, name, a, b) in eng.event_log[-min(eng.n_events - n_ev, len(eng.event_log)):]:
                 _log(self, f"t={te:.12g}: event '{name}': mode {a} -> {b}", Fmi2Status.ok, "logEvents")
-        self._out_dirty = True
+        _check_outputs(self, f"fmi2DoStep from t={current_time!r} with h={step_size!r}")
         return True
     except Exception as exc:
         # Saving the state before every step would double the cost of a step; instead a failed step
-        # leaves the instance marked: further steps are refused until a saved state is restored.
+        # leaves the instance marked (the FMI Error state): further steps are refused until a saved
+        # state is restored.
         self._broken = True
         return _refuse(self, f"fmi2DoStep from t={current_time!r} with h={step_size!r} failed: {exc}\n"
-                             f"{traceback.format_exc()}Restore a saved FMU state (fmi2SetFMUstate) to continue.")
+                             f"{traceback.format_exc()}Restore a saved FMU state (fmi2SetFMUstate) to continue.",
+                       STATUS_ERROR_STATE)
+
+
+def _check_outputs(self, where: str) -> None:
+    """Compute the outputs now and raise EngineError naming the first non-finite one (no output is
+    NaN or infinite after fmi2OK: the model diverged, e.g. a parameter or input of extreme size)."""
+    self._out_dirty = True
+    _refresh_outputs(self)
+    for v in self._by_role.get("output", []):
+        val = self._val[v["vr"]]
+        if isinstance(val, float) and not math.isfinite(val):
+            self._out_dirty = True
+            raise EngineError(f"{where}: output '{v['name']}' = {val!r} is not finite: the model diverged (check "
+                              f"parameters and inputs of extreme size)")
 
 
 def slave_terminate(self) -> None:
-    pass
+    self._phase = PHASE_TERMINATED
 
 
 def slave_get_string(self, vrs):
@@ -410,11 +450,19 @@ def slave_get_real(self, vrs):
 
 def slave_get_integer(self, vrs):
     svr = self._status_vr
-    if svr is None or svr not in vrs:
+    if svr is None or (svr not in vrs and self._phase_vr not in vrs):
         return _get(self, vrs, int)
+    if len(vrs) == 1 and vrs[0] == self._phase_vr:
+        return [int(self._phase)]   # the status shim's question after fmi2SetFMUstate
     # the status shim's question: the status meant by the last refusal, then cleared
     try:
         st, self._status = self._status, 0
+        pending = getattr(_PENDING, "error", None)
+        if pending:
+            _PENDING.error = None
+            _log(self, f"fmi2DeSerializeFMUstate refused: {pending}; no FMU state was made and the instance is "
+                       f"unchanged")
+            st = STATUS_ERROR
         if len(vrs) == 1:
             return [st]
         rest = iter(_get(self, [vr for vr in vrs if vr != svr], int))
@@ -477,49 +525,139 @@ def slave_get_fmu_state(self):
         return _get_state(self)
     except Exception:
         _log(self, f"fmi2GetFMUstate failed:\n{traceback.format_exc()}")
+        self._status = STATUS_ERROR
         return None
 
 
+_STATE_KEYS = ("build_tag", "values", "phase", "initialized", "broken", "init_error", "engine", "t0", "t_stop",
+               "tol")
+
+
 def _get_state(self):
-    return {"values": list(self._val), "initialized": self._initialized,
+    return {"build_tag": spec()["build_tag"], "values": list(self._val), "phase": int(self._phase),
+            "initialized": self._initialized, "broken": self._broken, "init_error": self._init_error,
             "engine": None if self._engine is None else self._engine.get_state(),
             "t0": self._t0, "t_stop": self._t_stop, "tol": self._tol}
 
 
-def slave_set_fmu_state(self, state) -> None:
+class _Deserialized(dict):
+    """A state read from bytes (checked in full before it is restored)."""
+
+
+def _check_state(self, state) -> None:
+    """Raise ValueError naming what is wrong with ``state``; nothing of the instance is touched.  A
+    state taken by this build's fmi2GetFMUstate is checked for its identity only; one read from bytes
+    in full (types, sizes, finite values)."""
+    if state is None:
+        raise ValueError("no FMU state (the saved state could not be taken)")
+    if isinstance(state, dict) and "_invalid" in state:
+        raise ValueError(f"the FMU state was refused at fmi2DeSerializeFMUstate: {state['_invalid']}")
+    if not isinstance(state, dict) or set(state) != set(_STATE_KEYS):
+        raise ValueError(f"the FMU state is not a state of this FMU (keys {sorted(state) if isinstance(state, dict) else type(state).__name__})")
+    if state["build_tag"] != spec()["build_tag"]:
+        raise ValueError(f"the FMU state belongs to build {state['build_tag']!r}, not to this FMU's build "
+                         f"{spec()['build_tag']!r} (a state of another FMU or build)")
+    if not isinstance(state, _Deserialized):
+        return
+    vals = state["values"]
+    if not isinstance(vals, list) or len(vals) != len(self._vars):
+        raise ValueError(f"the FMU state holds {len(vals) if isinstance(vals, list) else '?'} variable values, this "
+                         f"FMU has {len(self._vars)}")
+    for v, val in zip(self._vars, vals):
+        ok = {"Real": (float, int, type(None)), "Integer": (int, type(None)), "Boolean": (bool, type(None))}[v["type"]]
+        if not isinstance(val, ok) or (v["type"] != "Boolean" and isinstance(val, bool)) or (
+                isinstance(val, float) and not math.isfinite(val)):
+            raise ValueError(f"the FMU state's value of '{v['name']}' is {val!r}, not a finite {v['type']}")
+    if state["phase"] not in range(6) or not isinstance(state["phase"], int):
+        raise ValueError(f"the FMU state's phase {state['phase']!r} is not an FMI state code 0..5")
+    for k in ("t0",):
+        if not isinstance(state[k], float) or not math.isfinite(state[k]):
+            raise ValueError(f"the FMU state's {k} = {state[k]!r} is not a finite number")
+    for k in ("t_stop", "tol"):
+        if state[k] is not None and (not isinstance(state[k], float) or math.isnan(state[k])):
+            raise ValueError(f"the FMU state's {k} = {state[k]!r} is not a number")
+    eng_state = state["engine"]
+    if eng_state is not None:
+        if not isinstance(eng_state, dict):
+            raise ValueError("the FMU state's engine part is not a record")
+        if fmu_state.has_nan(eng_state):
+            raise ValueError("the FMU state's engine part holds NaN")
+
+
+def _restored_engine(self, eng_state):
+    """The instance's engine (a new one if it has none) set to ``eng_state``; on failure the engine is
+    set back to what it was and ValueError is raised."""
+    if eng_state is None:
+        return None
+    eng = self._engine
+    saved = None
+    if eng is None:
+        eng = make_engine(spec(), functions())
+    else:
+        saved = eng.get_state()
     try:
-        if state is None:
-            raise ValueError("no FMU state (the saved state could not be taken or deserialised)")
+        eng.set_state(eng_state)
+        if not math.isfinite(float(eng.t)):
+            raise ValueError(f"time {eng.t!r} is not finite")
+    except Exception as exc:
+        if saved is not None:
+            eng.set_state(saved)
+        raise ValueError(f"the FMU state's engine part does not fit this FMU ({type(exc).__name__}: {exc})") from None
+    return eng
+
+
+def slave_set_fmu_state(self, state) -> None:
+    """Restore ``state`` (checked in full first: a state that does not fit is refused with fmi2Error
+    and the instance is left exactly as it was)."""
+    try:
+        _check_state(self, state)
+        eng = _restored_engine(self, state["engine"])
+    except Exception as exc:
+        _refuse(self, f"fmi2SetFMUstate refused: {exc}; the instance is unchanged")
+        return
+    try:
         self._val = list(state["values"])
         self._t0, self._t_stop, self._tol = state["t0"], state["t_stop"], state["tol"]
-        if state["engine"] is None:
-            self._engine = None
-        else:
-            if self._engine is None:
-                self._engine = make_engine(spec(), functions())
-            self._engine.set_state(state["engine"])
+        self._engine = eng
         self._initialized = bool(state["initialized"])
+        self._phase = int(state["phase"])
+        self._broken = bool(state["broken"])
+        self._init_error = state["init_error"]
         self._in_cache, self._in_new = None, True
-        self._broken = False
         self._out_dirty = True
     except Exception:
         self._broken = True
-        _log(self, f"fmi2SetFMUstate failed (the FMU refuses steps until a valid state is set):\n"
-                   f"{traceback.format_exc()}")
+        _refuse(self, f"fmi2SetFMUstate failed (the FMU refuses steps until a valid state is set):\n"
+                      f"{traceback.format_exc()}", STATUS_ERROR_STATE)
 
 
 def state_to_bytes(state) -> bytes:
+    """The serialised form of a state of :func:`slave_get_fmu_state`: the versioned header of
+    fmu_build/c/STATE_FORMAT.md and a plain-data payload (:mod:`.fmu_state`); never pickle."""
+    sp = spec()
     try:
-        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
-    except Exception:
-        return pickle.dumps(None)
+        payload = fmu_state.encode(state)
+    except Exception as exc:   # never raise into pythonfmu (fmi2Fatal)
+        payload = fmu_state.encode({"_invalid": f"the state could not be serialised: {exc}"})
+    return fmu_state.pack_header(sp["model_identifier"], fmu_state.build_tag(sp["guid"]), payload) + payload
 
 
 def state_from_bytes(data: bytes):
+    """A state from :func:`state_to_bytes` bytes.  Bytes that are not a state of this FMU and build
+    (checked: header fields, length, checksum, payload syntax) give a marker that
+    :func:`slave_set_fmu_state` refuses, and the refusal is reported to the status shim, which
+    answers fmi2DeSerializeFMUstate with fmi2Error.  Nothing in the bytes is ever executed."""
+    sp = spec()
+    _PENDING.error = None
     try:
-        return pickle.loads(data)
-    except Exception:
-        return None
+        payload = fmu_state.unpack(data, sp["model_identifier"], fmu_state.build_tag(sp["guid"]))
+        state = fmu_state.decode(payload)
+        if not isinstance(state, dict):
+            raise fmu_state.StateFormatError("serialized FMU state: the payload is not a record")
+        return _Deserialized(state)
+    except Exception as exc:
+        _PENDING.error = str(exc)
+        return {"_invalid": str(exc)}
 
 
 # ---------------------------------------------------------------------------------------------
