@@ -266,23 +266,23 @@ def build() -> Model:
     """
     b = ModelBuilder("creep-tyre", "Elastic tyre with the stationary creep force on a rigid king pin "
                      "(Stépán 1998, Sec. 4)", doc=__doc__)
-    I_A = b.parameter("I_A", unit="kg.m2", default=0.2, min=0, min_inclusive=False, ref="Eq. (8)",
+    I_A = b.parameter("I_A", unit="kg.m2", default=0.2, min=0, max=1e4, min_inclusive=False, ref="Eq. (8)",
                       description="yaw moment of inertia of wheel and caster about the king pin")
-    l = b.parameter("l", unit="m", default=0.25, min=0, min_inclusive=False, ref="Eqs. (8)-(10)",
+    l = b.parameter("l", unit="m", default=0.25, min=0, max=10.0, min_inclusive=False, ref="Eqs. (8)-(10)",
                     description="caster length (king pin to wheel centre)")
-    v = b.parameter("v", unit="m/s", default=10.0, min=0, min_inclusive=False, ref="Eq. (9)",
+    v = b.parameter("v", unit="m/s", default=10.0, min=0, max=500.0, min_inclusive=False, ref="Eq. (9)",
                     description="towing speed")
-    a = b.parameter("a", unit="m", default=0.05, min=0, min_inclusive=False, ref="Sec. 2, Eqs. (6)-(10)",
+    a = b.parameter("a", unit="m", default=0.05, min=0, max=1.0, min_inclusive=False, ref="Sec. 2, Eqs. (6)-(10)",
                     description="half contact length of the tyre")
-    sigma = b.parameter("sigma", unit="m", default=0.15, min=0, min_inclusive=False, ref="Sec. 2, Eqs. (6)-(10)",
+    sigma = b.parameter("sigma", unit="m", default=0.15, min=0, max=10.0, min_inclusive=False, ref="Sec. 2, Eqs. (6)-(10)",
                         description="relaxation length of the stretched-string tyre")
-    c = b.parameter("c", unit="N/m2", default=3.75e5, min=0, min_inclusive=False, ref="Sec. 2, Eqs. (6)-(7)",
+    c = b.parameter("c", unit="N/m2", default=3.75e5, min=0, max=1e10, min_inclusive=False, ref="Sec. 2, Eqs. (6)-(7)",
                     description="lateral stiffness of the tyre (string foundation) per unit length")
-    N = b.parameter("N", unit="N", default=2000.0, min=0, min_inclusive=False, ref="Eqs. (6)-(7)",
+    N = b.parameter("N", unit="N", default=2000.0, min=0, max=1e7, min_inclusive=False, ref="Eqs. (6)-(7)",
                     description="normal load on the wheel (uniform contact pressure N/(2a))")
-    mu_d = b.parameter("mu_d", unit="1", default=0.6, min=0, min_inclusive=False, ref="Eqs. (6)-(7)",
+    mu_d = b.parameter("mu_d", unit="1", default=0.6, min=0, max=10.0, min_inclusive=False, ref="Eqs. (6)-(7)",
                        description="dynamic (sliding) friction coefficient tyre-ground")
-    kappa = b.parameter("kappa", unit="N.s/m2", default=0.0, min=0, ref="Sec. 4, Fig. 2 (kappa > 0)",
+    kappa = b.parameter("kappa", unit="N.s/m2", default=0.0, min=0, max=1e8, ref="Sec. 4, Fig. 2 (kappa > 0)",
                         description="viscous damping of the tread deformation rate per unit contact length")
     b.alias("l_rel", unit="1", description="caster length over a + sigma (1 on the undamped boundary, Eq. 10)",
             determines="l", to_physical=lambda vals, x: x * (vals["a"] + vals["sigma"]),

@@ -248,17 +248,17 @@ def contact_torque_exact(values: Mapping[str, float], psi_lag: Callable, psi_dot
 def build() -> Model:
     b = ModelBuilder("delay-tyre", "Memory (delay) tyre: rigid carcass, whole contact line sticking, sigma = 0 "
                      "(Stépán 1998, Sec. 5)", doc=__doc__, kind="dde")
-    a = b.parameter("a", unit="m", default=0.05, min=0, min_inclusive=False, ref="Sec. 5, Fig. 1",
+    a = b.parameter("a", unit="m", default=0.05, min=0, max=1.0, min_inclusive=False, ref="Sec. 5, Fig. 1",
                     description="half length of the contact line")
-    l = b.parameter("l", unit="m", default=0.15, min=0, ref="Sec. 5, Fig. 1",
+    l = b.parameter("l", unit="m", default=0.15, min=0, max=10.0, ref="Sec. 5, Fig. 1",
                     description="caster length (king pin to wheel centre)")
-    b.parameter("c", unit="N/m2", default=2.0e5, min=0, min_inclusive=False, ref="Eq. (11)",
+    b.parameter("c", unit="N/m2", default=2.0e5, min=0, max=1e10, min_inclusive=False, ref="Eq. (11)",
                     description="lateral stiffness of the tread per unit length of contact line")
-    I_A = b.parameter("I_A", unit="kg.m2", default=0.5, min=0, min_inclusive=False, ref="Eq. (11)",
+    I_A = b.parameter("I_A", unit="kg.m2", default=0.5, min=0, max=1e4, min_inclusive=False, ref="Eq. (11)",
                       description="yaw moment of inertia of caster and wheel about the king pin")
-    v = b.parameter("v", unit="m/s", default=1.0, min=0, min_inclusive=False, ref="Eq. (12)",
+    v = b.parameter("v", unit="m/s", default=1.0, min=0, max=500.0, min_inclusive=False, ref="Eq. (12)",
                     description="towing speed")
-    d = b.parameter("d", unit="N.s/m2", default=0.0, min=0, ref="Fig. 6 (our Kelvin-Voigt tread model)",
+    d = b.parameter("d", unit="N.s/m2", default=0.0, min=0, max=1e8, ref="Fig. 6 (our Kelvin-Voigt tread model)",
                     description="viscous damping of the tread per unit length of contact line")
 
     def _alpha(vals):

@@ -152,8 +152,8 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
     if stepper == "c" and compiler is None:
         raise ParameterError("stepper 'c' needs a C compiler (compiler=None was given): use stepper='python' or "
                              "'auto'")
-    if not (rtol > 0 and atol > 0):
-        raise ParameterError(f"rtol={rtol!r} and atol={atol!r} must be > 0")
+    if not (0 < rtol < 1 and 0 < atol <= 1):
+        raise ParameterError(f"rtol={rtol!r} must be in (0, 1) and atol={atol!r} in (0, 1]")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     tag = uuid.uuid4().hex[:12]
@@ -491,10 +491,11 @@ def _spec(m: Model, pd: PortDefinition, values: dict, fn_spec: dict, tag: str, m
         return _finish_spec(m, pd, values, fn_spec, tag, mid, compiled, cc, rtol, atol, variables, u_list, u_default)
     add("rtol", "Real", "parameter", "fixed", "relative tolerance of the FMU's internal Dormand-Prince 5(4) "
         "integrator (the same code as the in-process simulation)", "param", unit="1", initial="exact",
-        start=float(rtol), min=0.0, check_min=0.0, check_max=1.0, min_inclusive=False, max_inclusive=False)
+        start=float(rtol), min=0.0, max=1.0, check_min=0.0, check_max=1.0, min_inclusive=False, max_inclusive=False)
+    # atol <= 1: a tolerance of one unit of the state (1 rad, 1 m, 1 rad/s) is no error control at all
     add("atol", "Real", "parameter", "fixed", "absolute tolerance of the internal integrator (in the units "
-        "of each state)", "param", unit="1", initial="exact", start=float(atol), min=0.0, check_min=0.0,
-        check_max=float("inf"), min_inclusive=False)
+        "of each state)", "param", unit="1", initial="exact", start=float(atol), min=0.0, max=1.0, check_min=0.0,
+        check_max=1.0, min_inclusive=False)
     return _finish_spec(m, pd, values, fn_spec, tag, mid, compiled, cc, rtol, atol, variables, u_list, u_default)
 
 
@@ -542,7 +543,10 @@ def _finish_spec(m, pd, values, fn_spec, tag, mid, compiled, cc, rtol, atol, var
         "u_names": u_list, "u_default": u_default,
         "modes": modes, "default_mode": m.default_mode if m.default_mode in modes else list(modes)[0],
         "mode_codes": pd.mode_codes, "speed_parameter": pd.speed_parameter, "input_limits": input_limits,
-        "rtol": float(rtol), "atol": float(atol), "max_events_per_step": 1000, "extra": pd.extra.get("spec", {}),
+        "rtol": float(rtol), "atol": float(atol), "max_events_per_step": 1000,
+        # bounded work per doStep (issue 13): internal steps of the Python engines; the compiled stepper
+        # (fmu_cstep.py, ~1 us per step) keeps its own max_steps_per_step
+        "max_internal_steps": 20000, "extra": pd.extra.get("spec", {}),
         "contact": pd.extra.get("contact"),
     }
 

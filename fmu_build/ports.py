@@ -482,9 +482,9 @@ def _delay_towed(model: Model) -> PortDefinition:
         extra={"solver": "rk4", "spec": {"n_default": n_def},
                "parameters": [
                    {"name": "n_points", "type": "Integer", "description": "contact-line memory resolution: points "
-                    "per contact length 2a", "start": n_def, "min": 4},
+                    "per contact length 2a", "start": n_def, "min": 4, "max": 100000},
                    {"name": "dt_max", "unit": "s", "description": "largest internal RK4 sub-step; 0: the in-process "
-                    "simulation's rule min(2a/v, 2 pi/alpha)/100", "start": 0.0, "min": 0.0}]})
+                    "simulation's rule min(2a/v, 2 pi/alpha)/100", "start": 0.0, "min": 0.0, "max": 1.0}]})
 
 
 _DELAY_TOWED_DOC = """\
@@ -537,7 +537,7 @@ def _delay_tyre(model: Model) -> PortDefinition:
         extra={"solver": "none", "spec": {"n_default": n_def}, "u_sym": ca.vertcat(*[ca.SX.sym(n) for n in names]),
                "u_names": names, "u_default": [0.0] * 5,
                "parameters": [{"name": "n_points", "type": "Integer", "description": "contact-line memory resolution: "
-                               "points per contact length 2a", "start": n_def, "min": 4}]})
+                               "points per contact length 2a", "start": n_def, "min": 4, "max": 100000}]})
 
 
 _DELAY_TYRE_EXTRA = """\

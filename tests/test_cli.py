@@ -80,7 +80,7 @@ def test_chart_png_and_json(capsys, tmp_path):
 @pytest.mark.parametrize("argv,needle", [
     (["stability", "no-such-model"], "unknown model 'no-such-model'"),
     (["stability", "rigid-wheel", "-p", "zzz=1"], "'zzz' is not a parameter of model rigid-wheel"),
-    (["stability", "rigid-wheel", "-p", "l=-1"], "parameter 'l' = -1 is outside (0, inf)"),
+    (["stability", "rigid-wheel", "-p", "l=-1"], "parameter 'l' = -1 is outside (0, 10]"),
     (["stability", "rigid-wheel", "-p", "l"], "parameter 'l' is not NAME=VALUE"),
     (["stability", "rigid-wheel", "-p", "l=abc"], "is not a number"),
     (["boundary", "rigid-wheel", "--vary", "l", "--range", "0.5"], "--range '0.5' is not LO:HI"),
@@ -116,7 +116,7 @@ def test_console_script_exit_status(tmp_path):
     r = subprocess.run([sys.executable, "-m", "shimmy_fmu.cli", "stability", "rigid-wheel", "-p", "v=-3"],
                        capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 2
-    assert r.stderr.strip().startswith("shimmy-fmu: error: parameter 'v' = -3 is outside (0, inf)")
+    assert r.stderr.strip().startswith("shimmy-fmu: error: parameter 'v' = -3 is outside (0, 500]")
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 

@@ -126,7 +126,7 @@ def test_bad_parameter_is_fmi2Error_and_the_host_survives(fmus):
     out = json.loads(lines[-2])
     assert out["exit"] == 3 and out["step"] == 3
     expected = f"parameter 'm_c' = -1.0 is outside {_bounds('rigid-wheel', 'm_c')}"
-    assert expected == "parameter 'm_c' = -1.0 is outside (0, inf)"
+    assert expected == "parameter 'm_c' = -1.0 is outside (0, 10000]"
     assert any(st == 3 and expected in msg for st, msg in out["log"])
 
 
@@ -314,7 +314,7 @@ def test_libcosimpy_reports_failure_and_survives(fmus):
     mine = [ln for ln in r.stdout.splitlines() if ln.startswith(("simulate_until", "alive"))]  # libcosim logs too
     assert mine == ["simulate_until False", "alive"]
     text = r.stdout + r.stderr
-    assert "parameter 'm_c' = -1.0 is outside (0, inf)" in text and "refused: the initialisation failed" in text
+    assert "parameter 'm_c' = -1.0 is outside (0, 10000]" in text and "refused: the initialisation failed" in text
 
 
 _LIBCOSIM_AND_FMPY = '''

@@ -531,9 +531,26 @@ EXPORT fmi2Status fmi2##NAME(fmi2Component c, const fmi2ValueReference vr[], siz
     for (size_t i = 0; i < nvr; i++) value[i] = FILL; \
     return defer_init_error(s, fmi2Error, "fmi2" #NAME); \
   } \
-  return track(s, F.NAME(s->inner, vr, nvr, value)); \
+  return POST(s, track(s, F.NAME(s->inner, vr, nvr, value)), vr, nvr, value); \
 }
+/* never a non-finite Real with fmi2OK (issue 13): the model diverged (extreme parameters or inputs) */
+static fmi2Status finite_reals(Shim* s, fmi2Status st, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
+  if (st > fmi2Warning) return st;
+  for (size_t i = 0; i < nvr; i++) {
+    if (!isfinite(value[i])) {
+      shim_log(s, fmi2Error, "logStatusError", "fmi2GetReal: variable '%s' (value reference %u) = %.17g is not a finite "
+               "number: the model diverged (check parameters and inputs of extreme size)", var_name(vr[i]), vr[i],
+               value[i]);
+      return defer_init_error(s, fmi2Error, "fmi2GetReal");
+    }
+  }
+  return st;
+}
+#define NO_POST(s, st, vr, nvr, value) (st)
+#define POST finite_reals
 GETTER(GetReal, fmi2Real, 'R', SG_CALL_getReal, NAN)
+#undef POST
+#define POST NO_POST
 GETTER(GetInteger, fmi2Integer, 'I', SG_CALL_getInteger, 0)
 GETTER(GetBoolean, fmi2Boolean, 'B', SG_CALL_getBoolean, 0)
 

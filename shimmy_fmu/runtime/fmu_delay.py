@@ -33,6 +33,15 @@ def _p(spec, p, name):
     return float(p[spec["p_names"].index(name)])
 
 
+def _check_work(spec: dict, n: int, what: str) -> None:
+    """Bounded work per doStep (issue 13): refuse a step that needs more than
+    ``spec["max_internal_steps"]`` internal steps, naming the cause, instead of hanging the host."""
+    cap = int(spec.get("max_internal_steps", 20000))
+    if n > cap:
+        raise EngineError(f"the step needs {n:.3g} {what}, more than the {cap} allowed per communication step: "
+                          f"use a smaller communication step or less extreme parameters/inputs")
+
+
 class DelayTowedEngine:
     """The towed caster with the contact-line memory (one FMU instance)."""
 
@@ -116,6 +125,8 @@ class DelayTowedEngine:
     def advance(self, t_end: float) -> None:
         h = t_end - self.t
         n = max(1, int(math.ceil(h / self.dt_max - 1e-9)))
+        _check_work(self.spec, n, f"RK4 sub-steps of at most dt_max = {self.dt_max:.3g} s over the communication "
+                    f"step of {h:.3g} s")
         dt = h / n
         sim = self.sim
         for _ in range(n):
@@ -198,7 +209,14 @@ class DelayTyreEngine:
         mem = self.mem
         a = mem.a
         # rolled distance of the leading edge is at most (|v| + a|r|) h; sub-steps roll <= ds
-        n = max(1, int(math.ceil((math.hypot(vx, vy) + a * abs(r)) * h / mem.ds)))
+        roll = (math.hypot(vx, vy) + a * abs(r)) * h / mem.ds
+        if not math.isfinite(roll):
+            raise EngineError(f"the inputs vx = {vx!r}, vy = {vy!r}, yaw_rate = {r!r} roll the contact line a "
+                              f"non-finite distance in one step")
+        n = max(1, int(math.ceil(roll)))
+        _check_work(self.spec, n, f"memory commits (the leading edge rolls (|v| + a|yaw_rate|) h = "
+                    f"{roll * mem.ds:.3g} m at most one point spacing {mem.ds:.3g} m each; vx = {vx:g}, vy = {vy:g}, "
+                    f"yaw_rate = {r:g})")
         for i in range(1, n + 1):
             s = h * i / n
             mem.commit(X0 + vx * s, Y0 + vy * s, th0 + r * s)

@@ -185,7 +185,8 @@ class OdeEngine:
     def advance(self, t_end: float) -> None:
         """Advance from ``self.t`` to ``t_end`` (a communication point), switching modes at events."""
         max_events = int(self.spec.get("max_events_per_step", 1000))
-        n_ev = 0
+        max_steps = int(self.spec.get("max_internal_steps", 20000))
+        n_ev = n_steps = 0
         while True:
             if self.pending is not None and self.pending.t <= t_end:
                 self._switch(self.pending)
@@ -199,6 +200,12 @@ class OdeEngine:
                 break
             if self.pending is not None:
                 break
+            n_steps += 1
+            if n_steps > max_steps:   # bounded work per doStep: the host gets fmi2Error, not a hang
+                raise EngineError(f"more than {max_steps} internal steps in one communication step (to t={t_end:g}), "
+                                  f"the last of h={self.integ.h:.3g} at t={self.integ.t:.10g} in mode '{self.mode}' "
+                                  f"(state {np.round(self.integ.x, 8).tolist()}): the model is too stiff or diverged "
+                                  f"here; use a smaller communication step or less extreme parameters/inputs")
             limit = self.t_stop if self.t_stop > t_end else t_end
             hits = self.integ.step(limit)
             if hits and hits[-1].terminal:
