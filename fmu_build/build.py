@@ -544,9 +544,10 @@ def _finish_spec(m, pd, values, fn_spec, tag, mid, compiled, cc, rtol, atol, var
         "modes": modes, "default_mode": m.default_mode if m.default_mode in modes else list(modes)[0],
         "mode_codes": pd.mode_codes, "speed_parameter": pd.speed_parameter, "input_limits": input_limits,
         "rtol": float(rtol), "atol": float(atol), "max_events_per_step": 1000,
-        # bounded work per doStep (issue 13): internal steps of the Python engines; the compiled stepper
-        # (fmu_cstep.py, ~1 us per step) keeps its own max_steps_per_step
-        "max_internal_steps": 20000, "extra": pd.extra.get("spec", {}),
+        # bounded work per doStep (issue 13: fmi2Error within about a second): internal steps of the
+        # Python engines (measured on the 2-core build machine under load: up to ~200 us per step of the
+        # rigid wheel, i.e. ~1 s), and of the compiled stepper (fmu_cstep.py, ~3 us per step)
+        "max_internal_steps": 5000, "max_steps_per_step": 200_000, "extra": pd.extra.get("spec", {}),
         "contact": pd.extra.get("contact"),
     }
 

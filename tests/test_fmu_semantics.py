@@ -292,3 +292,73 @@ def test_state_restores_the_fmi_state(fmus):
     assert _same_after(A, B)
     A.close()
     B.close()
+
+
+# -- bounds and bounded work ------------------------------------------------------------------------------
+@pytest.mark.parametrize("key, model", [("rigid", "rigid-wheel"), ("creep", "creep-tyre"), ("creep_tyre", "creep-tyre"),
+                                        ("delay", "delay-tyre"), ("delay_tyre", "delay-tyre")])
+def test_every_parameter_has_its_declared_upper_bound(fmus, key, model):
+    """Every model parameter of the FMU carries ``max`` in the modelDescription, equal to the upper
+    bound of its declaration (equations/*.py), and that bound is finite (issue 13: parameters had only
+    lower bounds).  rtol/atol carry max 1."""
+    from fmpy import read_model_description
+
+    from shimmy_fmu.equations import get_model
+
+    decl = get_model(model).parameters
+    md = {v.name: v for v in read_model_description(str(fmus[key].fmu)).modelVariables}
+    params = [n for n, v in md.items() if v.causality == "parameter" and n in decl]
+    assert params
+    for n in params:
+        assert md[n].max is not None and float(md[n].max) == decl[n].max and math.isfinite(decl[n].max), n
+    for n in ("rtol", "atol"):
+        if n in md:
+            assert float(md[n].max) == 1.0
+
+
+@pytest.mark.parametrize("key, start", [("rigid", {"d_p": 1e300}), ("delay", {"c": 1e300}), ("creep", {"a": 1e300}),
+                                        ("creep", {"atol": 1e300}), ("rigid", {"m_c": 1e300}),
+                                        ("creep", {"y_A_dot": 1e300})])
+def test_issue_extremes_are_fmi2Error_at_initialisation(fmus, key, start):
+    """The issue's values that hung a step (d_p, c = 1e300) or gave NaN outputs with fmi2OK (a, atol,
+    m_c, y_A_dot = 1e300): fmi2ExitInitializationMode answers fmi2Error (a parameter beyond its
+    declared bound is named with its interval; the input y_A_dot = 1e300 makes the derivatives
+    non-finite, said so), no output reads NaN with fmi2OK, and a step is refused."""
+    L = Loop(fmus[key].fmu)
+    L.set(**start)
+    assert _status(L.s.exitInitializationMode) == 3
+    name = next(iter(start))
+    msg = L.messages()
+    assert (f"parameter '{name}' = 1e+300 is outside" in msg) or "non-finite" in msg or "is not finite" in msg
+    for vr in [v.valueReference for v in L.md.modelVariables if v.type == "Real"]:
+        st = _status(lambda: L.s.getReal([vr]))
+        if st == 0:
+            assert math.isfinite(L.s.getReal([vr])[0])
+    assert _status(lambda: L.s.doStep(0.0, 1e-3)) == 3
+    L.s.freeInstance()
+
+
+@pytest.mark.parametrize("key, start, h, cause", [
+    ("delay_tyre", {"vx": 1.0, "yaw_rate": -1e300}, 1e-3, "memory commits"),
+    ("rigid", {"psi_0": 0.05}, 1e300, "internal steps in one communication step"),
+    ("creep", {"psi_0": 0.05}, 1e300, "internal steps per communication step"),
+    ("delay", {"psi_0": 0.05}, 1e300, "RK4 sub-steps"),
+])
+def test_unbounded_step_is_fmi2Error_naming_the_cause(fmus, key, start, h, cause):
+    """A step whose internal work would be unbounded (the issue's delay tyre with yaw_rate = -1e300
+    took 274 s; a communication step of 1e300 s) answers fmi2Error with a message saying what
+    would have needed how many internal steps, and a state saved before restores the instance (its
+    next 1 ms steps equal an untouched twin's bit for bit).  (Timing is not asserted: the cap is a
+    count of internal steps, max_internal_steps / max_steps_per_step in spec.json.)"""
+    A, B = _pair(fmus[key].fmu, **start)
+    st = A.s.getFMUstate()
+    assert _status(lambda: A.s.doStep(0.0, h)) == 3
+    assert cause in A.messages()
+    A.s.setFMUstate(st)
+    A.s.freeFMUstate(st)
+    if "yaw_rate" in start:
+        A.set(yaw_rate=0.1)
+        B.set(yaw_rate=0.1)
+    assert _same_after(A, B)
+    A.close()
+    B.close()

@@ -66,8 +66,9 @@ class CStepEngine(OdeEngine):
         limit = self.t_stop if self.t_stop > t_end else t_end
         rc = self.c.advance(float(t_end), float(limit), self.max_steps)
         if rc:
-            raise EngineError(f"compiled stepper failed between t={self.t:g} and {t_end:g}: {ERRORS.get(rc, rc)}; "
-                              f"check the model/state or loosen rtol/atol")
+            raise EngineError(f"compiled stepper failed between t={self.t:g} and {t_end:g}: {ERRORS.get(rc, rc)} "
+                              f"(at most {self.max_steps} internal steps per communication step); check the "
+                              f"model/state, use a smaller communication step or loosen rtol/atol")
         self.t = float(t_end)
         self.x = self.c.result()
 

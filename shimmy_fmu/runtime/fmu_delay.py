@@ -36,7 +36,7 @@ def _p(spec, p, name):
 def _check_work(spec: dict, n: int, what: str) -> None:
     """Bounded work per doStep (issue 13): refuse a step that needs more than
     ``spec["max_internal_steps"]`` internal steps, naming the cause, instead of hanging the host."""
-    cap = int(spec.get("max_internal_steps", 20000))
+    cap = int(spec.get("max_internal_steps", 5000))
     if n > cap:
         raise EngineError(f"the step needs {n:.3g} {what}, more than the {cap} allowed per communication step: "
                           f"use a smaller communication step or less extreme parameters/inputs")

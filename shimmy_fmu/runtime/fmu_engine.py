@@ -185,7 +185,7 @@ class OdeEngine:
     def advance(self, t_end: float) -> None:
         """Advance from ``self.t`` to ``t_end`` (a communication point), switching modes at events."""
         max_events = int(self.spec.get("max_events_per_step", 1000))
-        max_steps = int(self.spec.get("max_internal_steps", 20000))
+        max_steps = int(self.spec.get("max_internal_steps", 5000))
         n_ev = n_steps = 0
         while True:
             if self.pending is not None and self.pending.t <= t_end:
