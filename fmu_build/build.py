@@ -559,29 +559,41 @@ The FMU is a pythonfmu FMU: binaries/linux64/{mid}.so embeds no Python interpret
 inside the Python of the host.
 * Python hosts (fmpy, libcosimpy, ...): the FMU runs in the host's interpreter; that environment
   must provide numpy{casadi}.
-* Non-Python hosts (C programs, the FMU Compliance Checker, Simulink, ...): preload the shared
-  libpython of the Python environment that should run the FMU (it must hold numpy) and put that
-  environment's bin directory first on PATH -- pythonfmu's embedded interpreter takes its prefix,
-  and so its site-packages, from the python3 it finds first on PATH (another python3 there, e.g.
-  /usr/bin's, gives "No module named ..." at fmi2Instantiate; PYTHONPATH does not change that):
+* Non-Python hosts (C programs, the FMU Compliance Checker, Simulink, ...): the status shim
+  (binaries/linux64/{mid}.so) loads the shared libpython recorded at build ({libpython}) when the
+  host has no Python, and puts {python} first on the process's PATH (pythonfmu's embedded
+  interpreter takes its prefix, and so its site-packages, from the python3 it finds first on
+  PATH).  So on the build machine a plain host works.  Elsewhere set SHIMMY_FMU_LIBPYTHON to the
+  shared libpython of a Python environment holding numpy and SHIMMY_FMU_PYTHON to its python3;
+  when the library is missing, fmi2Instantiate logs what to install or set and returns NULL.
+  The older recipe works too: preload that libpython and put the environment's bin first on PATH:
     PY=/path/to/env/bin/python3
     export LD_PRELOAD=$($PY -c "import sysconfig,os;print(os.path.join(sysconfig.get_config_var('LIBDIR'),sysconfig.get_config_var('INSTSONAME')))")
     export PATH=$(dirname $PY):$PATH
-  (needsExecutionTool="true").  Without the preload fmi2Instantiate logs "undefined symbol:
-  _Py_NoneStruct" with this remedy and returns NULL.  Free every instance before exit(): an
+  (needsExecutionTool="true").  Free every instance before exit(): an
   atexit handler of the host registered before the first fmi2Instantiate that frees an instance
   crashes inside pythonfmu (so does its wrapper alone if registered before loading the binary).
-  Value reference 0x7FFFFFF0 is reserved (fmi2Error).
+  Value references 0x7FFFFFF0 and 0x7FFFFFF1 are reserved (fmi2Error).
 * All code of this FMU is in resources/{pkg}/ (a package name unique to this build), so several
   FMUs and several builds run side by side in one process, whatever shimmy_fmu the host imported.
 * Right-hand sides: {rhs}.
 * Inputs are held constant over each communication step; internal sub-steps make any
   communication step size correct: {stepping}.  The tolerance passed to fmi2SetupExperiment is
   not used (set the parameters rtol/atol), so every importer runs the same integration.
-* fmi2GetFMUstate/SetFMUstate/SerializeFMUstate save all hidden state (integrator, mode, time{mem}).
+* fmi2GetFMUstate/SetFMUstate/SerializeFMUstate save all hidden state (integrator, mode, time{mem},
+  the FMI state).  Serialized states are plain data in a versioned format (magic "SHIMMYS1",
+  version, runtime, model identifier, build tag = the GUID's hex digits, payload length, FNV-1a
+  checksum, then numbers; never pickle): empty, garbage, truncated or altered bytes and states of
+  another FMU or build give fmi2Error at fmi2DeSerializeFMUstate / fmi2SetFMUstate, naming the
+  field, and the instance is unchanged.
 * Errors.  pythonfmu 0.7.0 alone cannot return fmi2Error; builds with a C compiler put a small C
   status shim in front of its wrapper (binaries/linux64/{mid}.so; the wrapper is
-  {mid}_pythonfmu.so beside it).  With it: an out-of-bounds parameter gives fmi2Error at
+  {mid}_pythonfmu.so beside it).  With it: the FMI 2.0 co-simulation state machine is enforced (a
+  call not allowed in the current state, setting an output, a calculated parameter, a fixed
+  parameter after initialisation or a variable of another type, a NaN or infinite communication
+  point or step: fmi2Error naming the call and the state, nothing changed); every parameter has an
+  upper bound (max); each fmi2DoStep is capped in internal steps and answers fmi2Error saying what
+  diverged; no output is NaN or infinite with fmi2OK; an out-of-bounds parameter gives fmi2Error at
   fmi2ExitInitializationMode with a logged message (category logStatusError) naming parameter,
   value and bounds, and every later fmi2DoStep gives fmi2Error; fmi2SetReal with a NaN or
   infinite value gives fmi2Error naming the variable and takes no value of that call; a value
@@ -609,8 +621,12 @@ def _doc_text(m: Model, pd: PortDefinition, spec: dict, compiled: bool, cc: str 
             dep = " depends on: " + (", ".join(v["dependencies"]) or "no input")
         lines.append(f"  vr {v['vr']:3d} {v['causality']:9s} {v['type']:7s} {v['name']}{unit}{start}: "
                      f"{v['description']}{dep}")
+    from .shim import build_python
+
+    libpython, python = build_python()
     lines += ["", _HOST_NOTE.format(
         mid=spec["model_identifier"], pkg=f"shimmy_rt_{spec['build_tag']}",
+        libpython=libpython or "none: this Python has no shared libpython", python=python or "(none)",
         casadi="" if compiled else " and casadi (this build had no C compiler)",
         rhs=(f"CasADi-generated C compiled at build time with {cc}, loaded with ctypes" if compiled else
              "CasADi serialisations (no C compiler at build time): casadi is needed at run time"),

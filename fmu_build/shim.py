@@ -8,7 +8,31 @@ fmi2Error for a bad parameter or input.  So :func:`install_shim`, at build time,
 compiles the C below and puts it into the FMU as ``binaries/linux64/<id>.so``; pythonfmu's wrapper
 moves beside it as ``<id>_pythonfmu.so``.  The shim ``dlopen``s the wrapper by full path (the
 directory of the shim itself, found with ``dladdr``; ``RTLD_NOW | RTLD_LOCAL``) at the first
-``fmi2Instantiate`` and forwards all 34 functions of FMI 2.0 for co-simulation.  It adds only:
+``fmi2Instantiate`` and forwards all 34 functions of FMI 2.0 for co-simulation.  The C is
+``fmu_build/c/pythonfmu_shim.c`` after a generated configuration block (:func:`c_source`: model
+identifier, build tag, the ``sg_var`` table of the variables from the specification, the recorded
+libpython).  It adds (issue 13):
+
+* the FMI 2.0 co-simulation state machine of ``fmu_build/c/fmi2_guard.h`` (shared with the native
+  runtime): a call not allowed in the instance's state, and a set the variable's causality,
+  variability, initial or type forbids in that state, is logged naming call, variable and state and
+  answered with ``fmi2Error``, nothing forwarded; ``fmi2DoStep`` with a NaN/infinite communication
+  point or a NaN/infinite/non-positive step likewise.  The state follows the answers
+  (exitInitializationMode -> StepComplete, or Error when it failed; a failed step -> Error; terminate,
+  reset); after ``fmi2SetFMUstate`` the shim asks the slave the FMI state the restored state was
+  taken in (``fmi2GetInteger`` of ``STATUS_VR + 1``);
+* FMU states in boxes the shim knows: a pointer that is not a live state of this FMU (another FMU's,
+  a freed one) is refused without being touched; ``fmi2DeSerializeFMUstate`` checks the header of
+  ``fmu_build/c/STATE_FORMAT.md`` (magic, version, runtime, model identifier, build tag, length,
+  FNV-1a checksum) in C before Python sees the bytes, and asks the slave whether the payload parsed;
+  ``fmi2SetFMUstate`` asks whether the state fit: either failure is ``fmi2Error``;
+* ``fmi2GetReal`` never returns a non-finite value with ``fmi2OK`` (``fmi2Error``: the model diverged);
+* a host without Python in its process: the shim loads the shared libpython recorded at build
+  (``$SHIMMY_FMU_LIBPYTHON`` overrides) with ``RTLD_GLOBAL`` and puts the build's ``python3``
+  (``$SHIMMY_FMU_PYTHON``) first on ``PATH`` before pythonfmu's wrapper starts its interpreter; a
+  missing library gives a message saying what to install or set.
+
+And, as before:
 
 * ``fmi2GetReal``/``GetInteger``/``GetBoolean``/``SetReal``/``SetInteger``/``SetBoolean``: a value
   reference that is not a variable of the FMU (the value references are 0..n-1, n variables, from
