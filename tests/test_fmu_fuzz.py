@@ -51,6 +51,7 @@ def _run_case(case: dict, tmp: Path) -> dict:
 
 
 def _cases(paths: list[Path]) -> list[dict]:
+    """The long run(s) first (one worker runs them while the other takes the random cases)."""
     cases = []
     for i, p in enumerate(paths):
         other = paths[(i + 1) % len(paths)] if len(paths) > 1 else None
@@ -58,9 +59,7 @@ def _cases(paths: list[Path]) -> list[dict]:
             cases.append({"fmu": str(p), "kind": "random", "seed": 1000 * i + k, "calls": CALLS,
                           "foreign": str(other) if other and k % 2 == 0 else None})
     longs = paths if LONG_ALL else [next((p for p in paths if "delay_tyre_tyre" in p.name), paths[0])]
-    for p in longs:
-        cases.append({"fmu": str(p), "kind": "long", "seed": 0, "steps": 100_000})
-    return cases
+    return [{"fmu": str(p), "kind": "long", "seed": 0, "steps": 100_000} for p in longs] + cases
 
 
 @pytest.mark.parametrize("runtime", sorted(RUNTIMES))

@@ -493,13 +493,13 @@ def _set_values(self, vrs, values, conv):
         except Exception:
             _log(self, f"value reference {vr!r} does not exist; ignored")
             continue
+        # (with the status shim such a set never gets here: fmi2_guard.h refuses it with fmi2Error)
         if v["causality"] == "parameter" and self._initialized:
-            _log(self, f"parameter '{v['name']}' cannot be changed after initialisation (variability fixed); "
-                       f"the value {val!r} is ignored", Fmi2Status.warning, "logStatusWarning")
+            _refuse(self, f"parameter '{v['name']}' cannot be changed after initialisation (variability fixed); "
+                          f"the value {val!r} is ignored")
             continue
         if v["causality"] not in ("parameter", "input"):
-            _log(self, f"variable '{v['name']}' (causality {v['causality']}) cannot be set; ignored",
-                 Fmi2Status.warning, "logStatusWarning")
+            _refuse(self, f"variable '{v['name']}' (causality {v['causality']}) cannot be set; ignored")
             continue
         self._val[vr] = conv(val)
         self._out_dirty = True
