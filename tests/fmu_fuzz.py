@@ -128,10 +128,12 @@ class Case:
         return None
 
     def snapshot(self):
-        return (frozenset(self.states), self.t, self.outputs() if self.states == {C} else None)
+        return (frozenset(self.states), self.t, self.outputs() if self.states == {C} else None, dict(self.values),
+                self.t0)
 
     def restore(self, snap, what: str) -> None:
-        self.states, self.t = set(snap[0]), snap[1]
+        # an FMU state holds the variable values and the start time too
+        self.states, self.t, self.values, self.t0 = set(snap[0]), snap[1], dict(snap[3]), snap[4]
         if snap[2] is not None:
             y = self.outputs()
             if y is not None and y != snap[2]:
@@ -346,7 +348,7 @@ class Case:
            ("op_serialize", 3), ("op_deserialize", 5)]
 
     def run_random(self, n_calls: int) -> None:
-        self.slave.instantiate(loggingOn=False)
+        self.slave.instantiate(loggingOn=os.environ.get("SHIMMY_FUZZ_LOG") == "1")   # 1: the FMU's messages
         names = [o for o, _ in self.OPS]
         weights = [w for _, w in self.OPS]
         # most cases get through initialisation to stepping: a normal start, then the random part

@@ -362,3 +362,24 @@ def test_unbounded_step_is_fmi2Error_naming_the_cause(fmus, key, start, h, cause
     assert _same_after(A, B)
     A.close()
     B.close()
+
+
+def test_state_taken_in_the_error_state_round_trips(fmus):
+    """Found by the fuzzer: a state taken after a diverging step (FMI state Error; its stored outputs may
+    be NaN) is still a valid FMU state: serialize -> deSerialize -> setFMUstate answer fmi2OK, the
+    instance is then in state Error (fmi2DoStep refused), and a state saved before the failure makes
+    it step again like an untouched twin."""
+    A, B = _pair(fmus["delay_tyre"].fmu, vx=1.0)
+    good = A.s.getFMUstate()
+    A.set(yaw_rate=-1e300)
+    assert _status(lambda: A.s.doStep(0.0, 1e-3)) == 3
+    bad = A.s.getFMUstate()
+    st = A.s.deSerializeFMUstate(A.s.serializeFMUstate(bad))
+    A.s.setFMUstate(st)
+    assert _status(lambda: A.s.doStep(0.0, 1e-3)) == 3 and "taken in state Error" in A.messages()
+    A.s.setFMUstate(good)
+    for s in (good, bad, st):
+        A.s.freeFMUstate(s)
+    assert _same_after(A, B)
+    A.close()
+    B.close()

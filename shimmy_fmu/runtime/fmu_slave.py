@@ -563,13 +563,16 @@ def _check_state(self, state) -> None:
     if not isinstance(vals, list) or len(vals) != len(self._vars):
         raise ValueError(f"the FMU state holds {len(vals) if isinstance(vals, list) else '?'} variable values, this "
                          f"FMU has {len(self._vars)}")
+    if not isinstance(state["phase"], int) or state["phase"] not in range(6):
+        raise ValueError(f"the FMU state's phase {state['phase']!r} is not an FMI state code 0..5")
+    # a state taken in the Error state (after a diverging step) may hold what diverged; it cannot be
+    # stepped from, so only its structure is checked.  Outputs are recomputed after a restore.
+    need_finite = state["phase"] != PHASE_ERROR
     for v, val in zip(self._vars, vals):
         ok = {"Real": (float, int, type(None)), "Integer": (int, type(None)), "Boolean": (bool, type(None))}[v["type"]]
         if not isinstance(val, ok) or (v["type"] != "Boolean" and isinstance(val, bool)) or (
-                isinstance(val, float) and not math.isfinite(val)):
+                need_finite and v["causality"] != "output" and isinstance(val, float) and not math.isfinite(val)):
             raise ValueError(f"the FMU state's value of '{v['name']}' is {val!r}, not a finite {v['type']}")
-    if state["phase"] not in range(6) or not isinstance(state["phase"], int):
-        raise ValueError(f"the FMU state's phase {state['phase']!r} is not an FMI state code 0..5")
     for k in ("t0",):
         if not isinstance(state[k], float) or not math.isfinite(state[k]):
             raise ValueError(f"the FMU state's {k} = {state[k]!r} is not a finite number")
@@ -580,7 +583,7 @@ def _check_state(self, state) -> None:
     if eng_state is not None:
         if not isinstance(eng_state, dict):
             raise ValueError("the FMU state's engine part is not a record")
-        if fmu_state.has_nan(eng_state):
+        if need_finite and fmu_state.has_nan(eng_state):
             raise ValueError("the FMU state's engine part holds NaN")
 
 
@@ -597,8 +600,8 @@ def _restored_engine(self, eng_state):
         saved = eng.get_state()
     try:
         eng.set_state(eng_state)
-        if not math.isfinite(float(eng.t)):
-            raise ValueError(f"time {eng.t!r} is not finite")
+        if math.isnan(float(eng.t)):
+            raise ValueError(f"time {eng.t!r} is not a number")
     except Exception as exc:
         if saved is not None:
             eng.set_state(saved)
