@@ -53,6 +53,8 @@
  *   Names are the spec's with every non [A-Za-z0-9_] character replaced by '_'.
  *
  * ADDITION -- semantics the fmi2 layer relies on:
+ *   - Outputs: the fmi2 layer reads a Boolean output as out[i] > 0.5 (the pythonfmu runtime's rule for
+ *     Boolean ports), so a component may pass the port expression through unchanged.
  *   - Call order: sc_instance_size -> (block zeroed) -> sc_configure -> sc_set_stop_time ->
  *     { sc_set_inputs? sc_outputs* sc_do_step }*.
  *   - sc_set_inputs only STORES the inputs in the block (cheap, any number of times, idempotent).
@@ -64,7 +66,8 @@
  *     The fmi2 layer calls sc_set_inputs before every sc_do_step and sc_outputs when an input was
  *     set since the last call, and once after sc_configure.
  *   - sc_do_step is called with t equal to the component's current time (checked by the fmi2
- *     layer) and finite h > 0. On return 0, a non-empty msg is an event note, logged by the fmi2
+ *     layer, within 1e-12 relative: it is the host's communication point, and the step ends at t + h
+ *     exactly, as in the pythonfmu engine's advance(current_time + step_size)) and finite h > 0. On return 0, a non-empty msg is an event note, logged by the fmi2
  *     layer with fmi2OK in category logEvents (e.g. "t=0.123: event 'slip_start': mode rolling ->
  *     sliding"; several may be separated by '\n'). On return 1 the message says what diverged
  *     and the fmi2 layer restores the block as it was before the call.
@@ -109,5 +112,14 @@ void sc_get_info(sc_info *info);
    to its stop time takes the steps of the in-process simulation); components that do not need it
    ignore it. */
 void sc_set_stop_time(void *inst, double t_stop);
+
+/* ADDITION: is this block (taken from a deserialised FMU state, so possibly crafted: the state's checksum
+   is no signature) one this component could have produced for these parameter values? Return 0 if
+   so, else nonzero and a message naming what is wrong. It must reject everything the component
+   would otherwise trust: non-finite numbers where finite ones are required, ring-buffer indices or
+   counts out of range, unknown mode numbers, ... (the block is then used without further checks, so
+   an index read from it must never reach memory outside the block). The fmi2 layer calls it at
+   fmi2DeSerializeFMUstate (and the block size was checked against sc_instance_size(params) before). */
+int sc_validate(const void *inst, const double *params, char *msg, size_t msglen);
 
 #endif
