@@ -109,7 +109,7 @@ def model_identifier(model_name: str, kind: str) -> str:
 
 def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, kind: str = "towed-wheel",
               out_dir: str | os.PathLike, compiler: str | None = "auto", rtol: float = 1e-8,
-              atol: float = 1e-10, stepper: str = "auto") -> BuildResult:
+              atol: float = 1e-10, stepper: str = "auto", runtime: str = "pythonfmu") -> BuildResult:
     """Build an FMI 2.0 co-simulation FMU of ``model``.
 
     Args:
@@ -131,6 +131,10 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
             and it needs a compiler.  ``"python"``: the runtime's Python Dormand–Prince (the code of
             the in-process simulation for hybrid models).  ``"auto"`` (default): ``"c"`` where
             eligible and a compiler is found, else ``"python"``.
+        runtime: ``"pythonfmu"`` (default: the pythonfmu FMU, the reference implementation) or
+            ``"native"``: an FMU with no Python at all, one shared library from the same spec and the
+            same generated C plus the C runtime of ``fmu_build/native/`` (see :mod:`.native_build`;
+            needs a C compiler; ``stepper`` must be ``"auto"`` or ``"c"``).
 
     Returns:
         :class:`BuildResult`.
@@ -139,6 +143,13 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
         ParameterError: unknown model, kind or parameter, or a value outside its bounds.
         BuildError: compilation or packaging failed.
     """
+    if runtime not in ("pythonfmu", "native"):
+        raise ParameterError(f"build_fmu: runtime {runtime!r} is not one of 'pythonfmu', 'native'")
+    if runtime == "native":
+        from .native_build import build_native_fmu
+
+        return build_native_fmu(model, params, kind=kind, out_dir=out_dir, compiler=compiler, rtol=rtol, atol=atol,
+                                stepper=stepper)
     m = get_model(model) if isinstance(model, str) else model
     values = m.resolve(params)
     pd = port_definition(m, kind)
@@ -345,8 +356,11 @@ def _u_names(m: Model, pd: PortDefinition) -> tuple[list[str], list[float]]:
 
 
 def _functions(m: Model, pd: PortDefinition, gendir: Path, pkgdir: Path, tag: str, cc: str | None,
-               notes: list[str], stepper: str = "python") -> tuple[dict, bool, str | None]:
-    """Generate (and compile) every function the FMU evaluates; returns (function spec, compiled, compiler)."""
+               notes: list[str], stepper: str = "python", generated: dict | None = None) -> tuple[dict, bool, str | None]:
+    """Generate (and compile) every function the FMU evaluates; returns (function spec, compiled, compiler).
+
+    ``generated`` (a dict, for the native runtime): receives ``"sources"`` (the generated C files) and
+    ``"functions"`` (name -> casadi.Function), and nothing is compiled."""
     gendir.mkdir(parents=True, exist_ok=True)
     modes = list(pd.modes)
     fns: dict[str, ca.Function] = {}
@@ -401,6 +415,9 @@ def _functions(m: Model, pd: PortDefinition, gendir: Path, pkgdir: Path, tag: st
             src = gendir / f"stepper_{tag}.c"
             src.write_text(c_source(f.name(), f.size1_in(0), f.size1_in(1), f.size1_in(2), f.sz_iw(), f.sz_w()))
             sources.append(str(src))
+        if generated is not None:
+            generated.update(sources=sources, functions=fns)
+            return spec, True, cc
         lib = pkgdir / f"lib_{tag}.so"
         # the flags of the in-process compiled integrator too (one definition: runtime/dopri_c.py)
         from shimmy_fmu.runtime.dopri_c import compile_command
@@ -594,7 +611,8 @@ inside the Python of the host.
 """
 
 
-def _doc_text(m: Model, pd: PortDefinition, spec: dict, compiled: bool, cc: str | None) -> str:
+def _doc_text(m: Model, pd: PortDefinition, spec: dict, compiled: bool, cc: str | None,
+              host_note: str | None = None) -> str:
     lines = [f"{spec['model_identifier']}: FMI 2.0 co-simulation FMU of shimmy-fmu model '{m.name}', "
              f"kind '{pd.kind}'", "", pd.description, "", pd.documentation, "", "Variables", "---------"]
     for v in spec["variables"]:
@@ -605,7 +623,7 @@ def _doc_text(m: Model, pd: PortDefinition, spec: dict, compiled: bool, cc: str 
             dep = " depends on: " + (", ".join(v["dependencies"]) or "no input")
         lines.append(f"  vr {v['vr']:3d} {v['causality']:9s} {v['type']:7s} {v['name']}{unit}{start}: "
                      f"{v['description']}{dep}")
-    lines += ["", _HOST_NOTE.format(
+    lines += ["", host_note if host_note is not None else _HOST_NOTE.format(
         mid=spec["model_identifier"], pkg=f"shimmy_rt_{spec['build_tag']}",
         casadi="" if compiled else " and casadi (this build had no C compiler)",
         rhs=(f"CasADi-generated C compiled at build time with {cc}, loaded with ctypes" if compiled else
@@ -623,9 +641,10 @@ def _doc_text(m: Model, pd: PortDefinition, spec: dict, compiled: bool, cc: str 
     return "\n".join(lines)
 
 
-def _documentation(m: Model, pd: PortDefinition, spec: dict, compiled: bool, cc: str | None) -> str:
+def _documentation(m: Model, pd: PortDefinition, spec: dict, compiled: bool, cc: str | None,
+                   host_note: str | None = None) -> str:
     import html
 
     return ("<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>" + html.escape(spec["model_identifier"])
-            + "</title></head><body><pre>\n" + html.escape(_doc_text(m, pd, spec, compiled, cc))
+            + "</title></head><body><pre>\n" + html.escape(_doc_text(m, pd, spec, compiled, cc, host_note))
             + "\n</pre></body></html>\n")

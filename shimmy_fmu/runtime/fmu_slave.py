@@ -531,10 +531,14 @@ def _num(x: float) -> str:
 
 def slave_to_xml(self, model_options=None) -> Element:
     """The complete modelDescription (the builder calls this at build time)."""
+    return model_description(spec())
+
+
+def model_description(sp: dict) -> Element:
+    """The complete modelDescription of the FMU of spec ``sp`` (the pythonfmu FMU's, and the native
+    runtime's: shimmy_fmu.fmu_build.native_build sets needsExecutionTool and adds SourceFiles)."""
     import datetime
 
-    sp = spec()
-    model_options = dict(model_options or {})
     root = Element("fmiModelDescription", {
         "fmiVersion": "2.0", "modelName": sp["model_identifier"], "guid": "{" + sp["guid"] + "}",
         "description": sp["description"], "author": "shimmy-fmu", "version": sp.get("version", ""),

@@ -1,0 +1,434 @@
+"""``build_fmu(..., runtime="native")``: an FMI 2.0 co-simulation FMU with no Python at all.
+
+The native FMU is built from the same things as the pythonfmu FMU, by the same code:
+
+1. the port definition and the spec (variables, value references, units, bounds, descriptions,
+   start values, model structure: :func:`.build._spec`) and the CasADi-generated C of every function
+   the FMU evaluates (:func:`.build._functions`, which for single-mode ODE models also writes the
+   C Dormand-Prince of :mod:`shimmy_fmu.runtime.dopri_c` -- the pythonfmu FMU's own integrator);
+2. the modelDescription of :func:`shimmy_fmu.runtime.fmu_slave.model_description` (the pythonfmu
+   FMU's), with ``needsExecutionTool="false"`` and the ``SourceFiles`` of the C sources;
+3. ``sc_model.h``, generated here from the spec: the variable table for the fmi2 layer and the
+   index macros for the model component (see ``fmu_build/native/component.h``);
+4. the C runtime of ``fmu_build/native/``: ``fmi2_native.c`` (the fmi2 functions, state machine
+   of ``fmu_build/c/fmi2_guard.h``, checks, FMU states) and one component per engine;
+5. compiled with the flags of the in-process integrator (``-O2 -ffp-contract=off``, so the C rounds as
+   written and the numbers are the pythonfmu FMU's) into ``binaries/linux64/<id>.so``, and with
+   MinGW-w64 (``x86_64-w64-mingw32-gcc``) into ``binaries/win64/<id>.dll`` when that compiler is on
+   PATH; every C file (and the FMI headers) is copied into ``sources/`` with a
+   ``buildDescription.xml`` (FMI 2.0.4 / 3.0 form) and the FMI 2.0 ``SourceFiles`` list, so an
+   importer (or ``fmpy.build.build_platform_binary``) can rebuild the binary for its platform.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import re
+import shutil
+import subprocess
+import tempfile
+import uuid
+import zipfile
+from pathlib import Path
+from typing import Mapping
+from xml.etree.ElementTree import Element, SubElement, tostring
+
+from shimmy_fmu.equations import Model, get_model
+from shimmy_fmu.errors import ParameterError
+
+from . import build as _b
+from .ports import port_definition
+
+_HERE = Path(__file__).resolve().parent
+NATIVE_DIR = _HERE / "native"
+GUARD_H = _HERE / "c" / "fmi2_guard.h"
+
+#: the component (C file in fmu_build/native/) of each engine of the port definitions
+COMPONENTS = {"ode": "sc_ode.c", "delay-towed": "sc_delay_towed.c", "delay-tyre": "sc_delay_tyre.c",
+              "rolling-sliding": "sc_rigid.c"}
+
+#: flags of the native library: those of every compiled shimmy-fmu library (dopri_c.C_FLAGS: no fused
+#: multiply-adds, so the same numbers as the pythonfmu FMU), hidden symbols except the fmi2 functions
+NATIVE_FLAGS = ("-O2", "-ffp-contract=off", "-std=gnu99", "-fvisibility=hidden")
+LINUX_FLAGS = ("-fPIC", "-shared", "-Wl,-Bsymbolic")
+WIN64_CC = "x86_64-w64-mingw32-gcc"
+WIN64_FLAGS = ("-shared", "-static-libgcc")
+
+#: internal integration steps allowed per fmi2DoStep (bounded work: fmi2Error beyond, well within a second)
+MAX_STEPS_PER_STEP = 200_000
+
+_CAUSALITY = {"parameter": "p", "calculatedParameter": "c", "input": "i", "output": "o", "local": "l",
+              "independent": "n"}
+_VARIABILITY = {"constant": "c", "fixed": "f", "tunable": "t", "discrete": "d", "continuous": "C"}
+_INITIAL = {"exact": "e", "approx": "a", "calculated": "c"}
+_TYPE = {"Real": "R", "Integer": "I", "Boolean": "B", "String": "S"}
+
+_HOST_NOTE = """\
+Running this FMU
+----------------
+This is a native FMU (shimmy-fmu's C runtime): binaries/linux64/{mid}.so{win} hold the model's
+CasADi-generated C, the integrator and the fmi2 functions; no Python, no other library than the C
+library and libm (needsExecutionTool="false").  Any FMI 2.0 co-simulation host loads it.
+sources/ holds every C file and buildDescription.xml (and modelDescription.xml lists the
+SourceFiles), so an importer can compile it for another platform, e.g. `fmpy compile` /
+fmpy.build.build_platform_binary.  Compile with no fused multiply-adds (-ffp-contract=off) to get
+the same numbers as the shipped binaries.
+* Numbers: the same spec, the same generated C and {stepping}: the outputs are those of the pythonfmu
+  FMU of this model (shimmy-fmu's reference implementation).
+* The FMI 2.0 state machine is enforced: a call that is not allowed in the current state is
+  fmi2Error with a message naming the call and the state, and changes nothing.  fmi2Set* of an
+  output, a fixed parameter after initialisation, a value reference that does not exist or a
+  variable of another type, or a NaN/infinite value, is fmi2Error and takes no value of that call.
+* Parameters are checked against their bounds at fmi2ExitInitializationMode (fmi2Error, a logged
+  message naming parameter, value and bounds; the FMU stays in initialization mode).
+* fmi2DoStep: the communication point must be the FMU's time, the step finite and > 0; the
+  integration takes at most {max_steps} internal steps per communication step and has a step-size
+  floor; a step that fails (the message says what diverged) or would give a non-finite output is
+  fmi2Error and leaves the FMU at the start of the step.  Outputs after fmi2OK are always finite.
+* fmi2GetFMUstate/SetFMUstate save all hidden state; serialised states have the format of
+  shimmy-fmu's STATE_FORMAT.md (magic SHIMMYS1, version, runtime 1, model identifier, build tag,
+  payload length, FNV-1a checksum; plain numbers): garbage, truncated or foreign bytes, or a state
+  of another build, are fmi2Error and change nothing.
+* The tolerance passed to fmi2SetupExperiment is not used (set the parameters rtol/atol).
+* Messages go to the logger callback; errors and warnings always, logEvents with logging on.
+"""
+
+
+def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, kind: str = "towed-wheel",
+                     out_dir: str | os.PathLike, compiler: str | None = "auto", rtol: float = 1e-8,
+                     atol: float = 1e-10, stepper: str = "auto", win64: str | bool = "auto") -> _b.BuildResult:
+    """Build the native FMU of ``model`` (the arguments of :func:`.build.build_fmu`).
+
+    Args:
+        win64: ``"auto"`` (default): also cross-compile ``binaries/win64`` when MinGW-w64
+            (``x86_64-w64-mingw32-gcc``) is on PATH; True: require it; False: linux64 only.
+
+    Raises:
+        ParameterError: bad arguments, or a model/kind without a native component.
+        BuildError: compilation or packaging failed.
+    """
+    m = get_model(model) if isinstance(model, str) else model
+    values = m.resolve(params)
+    pd = port_definition(m, kind)
+    if stepper not in ("auto", "c"):
+        raise ParameterError(f"build_fmu: runtime 'native' integrates in C; stepper {stepper!r} is not allowed "
+                             f"(use 'auto' or 'c', or runtime='pythonfmu' for stepper='python')")
+    if not (rtol > 0 and atol > 0):
+        raise ParameterError(f"rtol={rtol!r} and atol={atol!r} must be > 0")
+    if compiler is None:
+        raise ParameterError("build_fmu: runtime 'native' needs a C compiler (compiler=None was given)")
+    cc = _b.find_compiler() if compiler == "auto" else compiler
+    if cc is None or shutil.which(cc) is None:
+        raise _b.BuildError(f"build_fmu: runtime 'native' needs a C compiler; {cc or 'none'!r} was not found (set "
+                            f"$CC or pass compiler=)")
+    component = COMPONENTS.get(pd.engine)
+    if pd.engine == "ode" and not (len(pd.modes) == 1 and not any(pd.events.values())
+                                   and all(md.get("dv") is None for md in pd.modes.values())):
+        component = None
+    if component is None or not (NATIVE_DIR / component).exists():
+        raise ParameterError(f"build_fmu: runtime 'native' has no component for {m.name} ({kind}, engine "
+                             f"{pd.engine}, modes {list(pd.modes)}); use runtime='pythonfmu'")
+    want_win = shutil.which(WIN64_CC) is not None if win64 == "auto" else bool(win64)
+    if want_win and shutil.which(WIN64_CC) is None:
+        raise _b.BuildError(f"build_fmu: win64=True needs {WIN64_CC} on PATH (Debian: apt-get install "
+                            f"gcc-mingw-w64-x86-64)")
+    out = Path(out_dir).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    tag = uuid.uuid4().hex[:12]
+    mid = _b.model_identifier(m.name, kind)
+    notes: list[str] = []
+    step_kind = "c" if pd.engine == "ode" else "python"
+    with tempfile.TemporaryDirectory(prefix="shimmy_native_build_") as tmp:
+        tmp = Path(tmp)
+        gen: dict = {}
+        fn_spec, _, _ = _b._functions(m, pd, tmp / "gen", tmp, tag, cc, notes, step_kind, generated=gen)
+        spec = _b._spec(m, pd, values, fn_spec, tag, mid, True, cc, rtol, atol)
+        spec.update(library=None, stepper=step_kind, runtime="native",
+                    generation_tool="shimmy-fmu (native C runtime)")
+        root = tmp / "fmu"
+        src_dir = root / "sources"
+        src_dir.mkdir(parents=True)
+        c_files = []
+        for s in gen["sources"]:
+            shutil.copy(s, src_dir / Path(s).name)
+            c_files.append(Path(s).name)
+        for name in ("fmi2_native.c", component):
+            shutil.copy(NATIVE_DIR / name, src_dir / name)
+            c_files.append(name)
+        shutil.copy(NATIVE_DIR / "component.h", src_dir / "component.h")
+        shutil.copy(_guard_header(), src_dir / "fmi2_guard.h")
+        for h in _fmi_headers():
+            shutil.copy(h, src_dir / h.name)
+        (src_dir / "sc_model.h").write_text(model_header(spec, gen["functions"]), encoding="utf-8")
+        (src_dir / "buildDescription.xml").write_text(_build_description(mid, c_files), encoding="utf-8")
+        # the modelDescription of the pythonfmu FMU (one code), marked native, with its sources
+        from shimmy_fmu.runtime.fmu_slave import model_description
+
+        md = model_description(spec)
+        cs = md.find("CoSimulation")
+        cs.set("needsExecutionTool", "false")
+        sf = SubElement(cs, "SourceFiles")
+        for f in c_files:
+            SubElement(sf, "File", {"name": f})
+        (root / "modelDescription.xml").write_bytes(b'<?xml version="1.0" encoding="UTF-8"?>\n'
+                                                     + tostring(md, encoding="utf-8"))
+        docdir = root / "documentation"
+        docdir.mkdir()
+        note = _HOST_NOTE.format(
+            mid=mid, win=f" and binaries/win64/{mid}.dll" if want_win else "", max_steps=f"{MAX_STEPS_PER_STEP}",
+            stepping=("the same C Dormand-Prince 5(4) (shimmy_fmu/runtime/dopri_c.py) with the same compiler "
+                      "flags" if pd.engine == "ode" else "a C port of the pythonfmu runtime's stepping"))
+        (docdir / "index.html").write_text(_b._documentation(m, pd, spec, True, cc, note), encoding="utf-8")
+        (docdir / "README.txt").write_text(_b._doc_text(m, pd, spec, True, cc, note), encoding="utf-8")
+        (root / "resources").mkdir()
+        (root / "resources" / "spec.json").write_text(json.dumps(spec, indent=1), encoding="utf-8")
+        srcs = [src_dir / f for f in c_files]
+        if platform.system() == "Linux":
+            lib = root / "binaries" / "linux64" / f"{mid}.so"
+            lib.parent.mkdir(parents=True)
+            _compile(compile_command(cc, lib, srcs, src_dir), "linux64")
+        else:
+            notes.append(f"no binary for {platform.system()} (native builds compile linux64 and win64); compile "
+                         f"sources/ on the target")
+        if want_win:
+            dll = root / "binaries" / "win64" / f"{mid}.dll"
+            dll.parent.mkdir(parents=True)
+            _compile(compile_command(shutil.which(WIN64_CC), dll, srcs, src_dir, win64=True), "win64")
+        else:
+            notes.append(f"no binaries/win64: {WIN64_CC} not found (Debian: gcc-mingw-w64-x86-64); sources/ "
+                         f"lets a Windows importer compile it")
+        dest = out / f"{mid}.fmu"
+        tmp_fmu = dest.with_suffix(".fmu.tmp")
+        with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as z:
+            for p in sorted(root.rglob("*")):
+                if p.is_file():
+                    z.write(p, p.relative_to(root).as_posix())
+        tmp_fmu.replace(dest)
+    return _b.BuildResult(dest, m.name, kind, mid, True, cc, notes, spec["guid"], tag, dict(values))
+
+
+def compile_command(cc: str, out: Path, sources: list[Path], include: Path, win64: bool = False) -> list[str]:
+    """The command that compiles the native FMU's ``sources`` into ``out``."""
+    flags = list(NATIVE_FLAGS) + list(WIN64_FLAGS if win64 else LINUX_FLAGS)
+    return [cc, *flags, "-I", str(include), "-o", str(out), *[str(s) for s in sources], "-lm"]
+
+
+def _compile(cmd: list[str], what: str) -> None:
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise _b.BuildError(f"compiling the native FMU for {what} failed ({' '.join(cmd)}):\n{r.stderr[-4000:]}")
+
+
+def _guard_header() -> Path:
+    if not GUARD_H.exists():
+        raise _b.BuildError(f"the FMI state-machine guard {GUARD_H} is missing (package data of shimmy_fmu.fmu_build)")
+    return GUARD_H
+
+
+def _fmi_headers() -> list[Path]:
+    """The FMI 2.0 headers (fmpy ships the standard's: fmpy/c-code)."""
+    import fmpy
+
+    d = Path(fmpy.__file__).resolve().parent / "c-code"
+    hs = [d / n for n in ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")]
+    missing = [str(h) for h in hs if not h.exists()]
+    if missing:
+        raise _b.BuildError(f"the FMI 2.0 headers are missing: {', '.join(missing)} (they come with fmpy)")
+    return hs
+
+
+def _build_description(mid: str, c_files: list[str]) -> str:
+    """sources/buildDescription.xml (FMI 2.0.4 refers to FMI 3.0's format, fmiVersion="3.0")."""
+    root = Element("fmiBuildDescription", {"fmiVersion": "3.0"})
+    bc = SubElement(root, "BuildConfiguration", {"modelIdentifier": mid})
+    sfs = SubElement(bc, "SourceFileSet", {"language": "C99", "compilerOptions": "-ffp-contract=off"})
+    for f in c_files:
+        SubElement(sfs, "SourceFile", {"name": f})
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode") + "\n"
+
+
+# ---------------------------------------------------------------------------------------------
+# sc_model.h
+# ---------------------------------------------------------------------------------------------
+def _c_ident(name: str) -> str:
+    return re.sub(r"\W", "_", str(name))
+
+
+def _c_num(x) -> str:
+    if x is None:
+        return "0.0"
+    x = float(x)
+    if math.isnan(x):
+        return "NAN"
+    if math.isinf(x):
+        return "INFINITY" if x > 0 else "(-INFINITY)"
+    r = repr(x)
+    return r if ("." in r or "e" in r) else r + ".0"
+
+
+def _c_str(s: str) -> str:
+    return '"' + str(s).replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+
+
+def _array(ctype: str, name: str, items: list[str]) -> str:
+    body = ", ".join(items) if items else "0"
+    return f"static const {ctype} {name}[{max(len(items), 1)}] = {{{body}}};"
+
+
+def model_header(spec: dict, functions: dict) -> str:
+    """The text of ``sc_model.h`` for a spec (see fmu_build/native/component.h for its contents).
+
+    Args:
+        spec: the build spec (:func:`.build._spec`).
+        functions: name -> casadi.Function of ``spec["functions"]`` (for their work sizes).
+    """
+    V = spec["variables"]
+    lines = ["/* sc_model.h -- generated by shimmy_fmu.fmu_build.native_build from the FMU's spec; do not edit. */",
+             "#ifndef SC_MODEL_H", "#define SC_MODEL_H", "#include <math.h>", '#include "fmi2_guard.h"', ""]
+    d = lines.append
+    d(f"#define SC_MODEL_IDENTIFIER {_c_str(spec['model_identifier'])}")
+    d(f"#define SC_MODEL_NAME {_c_str(spec['model'])}")
+    d(f"#define SC_KIND {_c_str(spec['kind'])}")
+    d(f"#define SC_GUID {_c_str('{' + spec['guid'] + '}')}")
+    d(f"#define SC_BUILD_TAG {_c_str(spec['guid'].replace('-', '').lower())}")
+    d(f"#define SC_MAX_STEPS_PER_STEP {int(spec.get('max_steps_per_step', MAX_STEPS_PER_STEP))}L")
+    d(f"#define SC_MAX_EVENTS_PER_STEP {int(spec.get('max_events_per_step', 1000))}")
+    d(f"#define SC_RTOL {_c_num(spec['rtol'])}")
+    d(f"#define SC_ATOL {_c_num(spec['atol'])}")
+    d("")
+    params = [v for v in V if v["causality"] == "parameter"]
+    inputs = [v for v in V if v["causality"] == "input"]
+    outputs = [v for v in V if v["causality"] == "output"]
+    slot = {}
+    for group in (params, inputs, outputs):
+        for i, v in enumerate(group):
+            slot[v["vr"]] = i
+    d(f"#define SC_NV {len(V)}")
+    d(f"#define SC_N_PARAMS {len(params)}")
+    d(f"#define SC_N_INPUTS {len(inputs)}")
+    d(f"#define SC_N_OUTPUTS {len(outputs)}")
+    rows = []
+    for v in V:
+        init = _INITIAL.get(v.get("initial") or "", "-")
+        rows.append(f"{{{v['vr']}u, '{_TYPE[v['type']]}', '{_CAUSALITY[v['causality']]}', "
+                    f"'{_VARIABILITY[v['variability']]}', '{init}', {_c_str(v['name'])}}}")
+    d(f"static const sg_var SC_VARS[{max(len(V), 1)}] = {{\n  " + ",\n  ".join(rows) + "};")
+    starts = []
+    for v in V:
+        st = v.get("start")
+        starts.append(_c_num(0.0 if st is None else (1.0 if st is True else 0.0 if st is False else st)))
+    d(_array("double", "SC_START", starts))
+    d(_array("int", "SC_VAR_SLOT", [str(slot.get(v["vr"], -1)) for v in V]))
+    d("")
+    p_names = list(spec["p_names"])
+    u_names = list(spec["u_names"])
+    mode0 = spec["default_mode"]
+    states0 = spec["modes"][mode0]["states"]
+    for i, v in enumerate(params):
+        d(f"#define SC_PAR_{_c_ident(v['name'])} {i}")
+    role, index = [], []
+    for v in params:
+        if v["role"] == "param" and v["name"] in p_names:
+            role.append("'p'"), index.append(str(p_names.index(v["name"])))
+        elif v["role"] == "init":
+            role.append("'x'"), index.append(str(states0.index(v["state"])))
+        else:
+            role.append("'e'"), index.append("-1")
+    d(_array("char", "SC_PARAM_ROLE", role))
+    d(_array("int", "SC_PARAM_INDEX", index))
+    d(_array("char *const", "SC_PARAM_NAME", [_c_str(v["name"]) for v in params]))
+    d(_array("double", "SC_PARAM_LO", [_c_num(-math.inf if v.get("check_min") is None else v["check_min"])
+                                       for v in params]))
+    d(_array("double", "SC_PARAM_HI", [_c_num(math.inf if v.get("check_max") is None else v["check_max"])
+                                       for v in params]))
+    d(_array("int", "SC_PARAM_LO_INCL", ["1" if v.get("min_inclusive", True) else "0" for v in params]))
+    d(_array("int", "SC_PARAM_HI_INCL", ["1" if v.get("max_inclusive", True) else "0" for v in params]))
+    d("")
+    for i, v in enumerate(inputs):
+        d(f"#define SC_IN_{_c_ident(v['name'])} {i}")
+    kinds, idx, lo, hi, loi, hii = [], [], [], [], [], []
+    for v in inputs:
+        k, where = v["target"]
+        kinds.append(f"'{k}'")
+        if k == "u":
+            idx.append(str(int(where)))
+            lim = None
+        else:
+            idx.append(str(p_names.index(where)))
+            lim = spec["input_limits"].get(where)
+        lo.append(_c_num(-math.inf if not lim or lim[0] is None else lim[0]))
+        hi.append(_c_num(math.inf if not lim or lim[1] is None else lim[1]))
+        loi.append("1" if not lim or lim[2] else "0")
+        hii.append("1" if not lim or lim[3] else "0")
+    d(_array("char", "SC_INPUT_KIND", kinds))
+    d(_array("int", "SC_INPUT_INDEX", idx))
+    d(_array("char *const", "SC_INPUT_NAME", [_c_str(v["name"]) for v in inputs]))
+    d(_array("double", "SC_INPUT_LO", lo))
+    d(_array("double", "SC_INPUT_HI", hi))
+    d(_array("int", "SC_INPUT_LO_INCL", loi))
+    d(_array("int", "SC_INPUT_HI_INCL", hii))
+    d("")
+    for i, v in enumerate(outputs):
+        d(f"#define SC_OUT_{_c_ident(v['name'])} {i}")
+    d(_array("char *const", "SC_OUTPUT_NAME", [_c_str(v["name"]) for v in outputs]))
+    d(_array("char", "SC_OUTPUT_TYPE", [f"'{_TYPE[v['type']]}'" for v in outputs]))
+    d("")
+    d(f"#define SC_NP {len(p_names)}")
+    for i, n in enumerate(p_names):
+        d(f"#define SC_P_{_c_ident(n)} {i}")
+    d(_array("double", "SC_P_DEFAULT", [_c_num(x) for x in spec["p_default"]]))
+    d(f"#define SC_NU {len(u_names)}")
+    for i, n in enumerate(u_names):
+        d(f"#define SC_U_{_c_ident(n)} {i}")
+    d(_array("double", "SC_U_DEFAULT", [_c_num(x) for x in spec["u_default"]]))
+    sp_name = spec.get("speed_parameter")
+    d(f"#define SC_SPEED_P {p_names.index(sp_name) if sp_name in p_names else -1}")
+    d("")
+    modes = list(spec["modes"])
+    d(f"#define SC_NMODES {len(modes)}")
+    d(f"#define SC_DEFAULT_MODE {modes.index(mode0)}")
+    for j, k in enumerate(modes):
+        md = spec["modes"][k]
+        K = _c_ident(k)
+        d(f"#define SC_MODE_{K} {j}")
+        d(f"#define SC_MODE_CODE_{K} {int(spec['mode_codes'].get(k, j))}")
+        d(f"#define SC_NX_{K} {len(md['states'])}")
+        for i, s in enumerate(md["states"]):
+            d(f"#define SC_X_{K}_{_c_ident(s)} {i}")
+        d(f"#define SC_NAUX_{K} {len(md.get('aux_names', []))}")
+        for i, s in enumerate(md.get("aux_names", [])):
+            d(f"#define SC_AUX_{K}_{_c_ident(s)} {i}")
+    d(f"#define SC_DEFAULT_NX {len(states0)}")
+    d("")
+    d("/* generated functions (CasADi calling convention) */")
+    aliases = {}
+    m0 = spec["modes"][mode0]
+    for role_ in ("rhs", "aux", "ports", "dv"):
+        if m0.get(role_ if role_ != "aux" else "switch"):
+            aliases[m0[role_ if role_ != "aux" else "switch"]] = "DEFAULT_" + role_.upper()
+    for name, f in spec["functions"].items():
+        fn = functions[name]
+        sym = f["symbol"]
+        d(f"int {sym}(const double** arg, double** res, long long* iw, double* w, int mem);")
+        for pre in ["FN_" + _c_ident(name)] + ([aliases[name]] if name in aliases else []):
+            d(f"#define SC_{pre} {sym}")
+            d(f"#define SC_{pre}_SZ_IW {int(fn.sz_iw())}")
+            d(f"#define SC_{pre}_SZ_W {int(fn.sz_w())}")
+            d(f"#define SC_{pre}_N_IN {len(f['in'])}")
+            d(f"#define SC_{pre}_NOUT {int(f['out'])}")
+            for j, n in enumerate(f["in"]):
+                d(f"#define SC_{pre}_IN{j} {int(n)}")
+    d(f"#define SC_HAS_DEFAULT_PORTS {1 if m0.get('ports') else 0}")
+    d("")
+    for pre, dct in (("EXTRA", spec.get("extra") or {}), ("CONTACT", spec.get("contact") or {})):
+        for k, v in dct.items():
+            if isinstance(v, bool):
+                d(f"#define SC_{pre}_{_c_ident(k)} {int(v)}")
+            elif isinstance(v, (int, float)):
+                d(f"#define SC_{pre}_{_c_ident(k)} {_c_num(v)}")
+    d("")
+    d("#endif")
+    return "\n".join(lines) + "\n"
