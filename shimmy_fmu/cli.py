@@ -300,7 +300,8 @@ def cmd_poincare(args) -> int:
 
 def cmd_build(args) -> int:
     from shimmy_fmu.fmu_build import build_fmu
-    r = build_fmu(_model(args.model), _assignments(args.p, "parameter"), kind=args.kind, out_dir=args.out)
+    r = build_fmu(_model(args.model), _assignments(args.p, "parameter"), kind=args.kind, out_dir=args.out,
+                  runtime=args.runtime)
     d = r.to_dict()
     _emit(args, d, str(d["fmu"]))
     return 0
@@ -407,6 +408,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="towed-wheel (default; every model), tyre (creep-tyre, delay-tyre) or generic (any "
                         "single-mode ODE declaration without functionals)")
     p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--runtime", default="pythonfmu", choices=("pythonfmu", "native"),
+                   help="pythonfmu (default; the reference implementation, runs in a Python host) or native "
+                        "(one C library, no Python: any FMI host, sources/ and win64 binaries)")
     p.set_defaults(func=cmd_build)
 
     p = sub.add_parser("report", help="symbolic stability report: closed-form Jacobian, characteristic "
