@@ -437,7 +437,64 @@ static inline double cm_trailing_deflection(cm_mem *m, double X, double Y, doubl
   return qk + f * (qk1 - qk);
 }
 
-/* ContactMemory.commit.  Returns the number of points committed (>= 0), or -1 with a message. */
+/* Overflow policy (issue 10 sec. 6; semantics agreed with the Python memory, notes n13b-to-v10.md).
+   Called right after cm_compact where the Python code overflowed: while `need` more points do not fit,
+   thin the window [o, h) in place, always keeping the oldest point and the newest two (the newest chord
+   and the live segment stay as they are):
+     pass 1 (decimate to the nominal resolution): drop every point closer than ds/2 (ground distance)
+       to the last point kept -- dense points come from a host that corrects the pose every step (each
+       correction lays a stop and a restart point) or from back-and-forth motion; rolling forward, the
+       window then holds at most about 2n + 16 points, which always fits 4n + 64;
+     pass 2, only if that is not enough (a window that really is longer than the capacity, e.g. a path
+       that curled up while turning): keep every second interior point, until it fits.
+   The prefix sums are recomputed; n_resampled counts the thinnings (the engines report them).  The
+   resolution is reduced where points were dropped; nothing fails or is corrupted. */
+static inline long cm_thin_pass(cm_mem *m, double min_d2) {
+  double *px = CM_PX(m), *py = CM_PY(m);
+  long o = m->o, h = m->h, i, j = o + 1;
+  for (i = o + 1; i < h - 2; i++) {
+    int keep;
+    if (min_d2 > 0) {
+      double dx = px[i] - px[j - 1], dy = py[i] - py[j - 1];
+      keep = dx * dx + dy * dy >= min_d2;
+    } else {
+      keep = (i - o) % 2 == 0;
+    }
+    if (keep) {
+      px[j] = px[i];
+      py[j] = py[i];
+      j++;
+    }
+  }
+  for (i = h - 2; i < h; i++) {
+    px[j] = px[i];
+    py[j] = py[i];
+    j++;
+  }
+  return j;
+}
+
+static inline void cm_make_room(cm_mem *m, long need) {
+  int pass = 1;
+  while (m->h + need > m->capacity && m->h - m->o > 5) {
+    double *px = CM_PX(m), *py = CM_PY(m);
+    long j, i, K = m->capacity, h0 = m->h;
+    double half = 0.5 * m->ds;
+    j = cm_thin_pass(m, pass == 1 ? half * half : 0.0);
+    pass = 2;
+    if (j == h0) continue; /* pass 1 found nothing to drop: halve */
+    for (i = j; i < K; i++) px[i] = py[i] = 0.0;
+    memset(CM_CUM(m) + j * CM_NMOM, 0, (size_t)(K - j) * CM_NMOM * sizeof(double));
+    m->h = j;
+    m->khint = m->o;
+    cm_recompute_cum(m);
+    m->n_resampled += 1;
+  }
+}
+
+/* ContactMemory.commit.  Returns the number of points committed (>= 0), or -1 with a message (a
+   non-finite pose; a jump of more than 4e18 point spacings).  Where the Python code overflowed its arrays
+   (IndexError, or ContactMemoryError), cm_make_room thins the window instead. */
 static inline long cm_commit(cm_mem *m, double X, double Y, double psi, char *msg, size_t msglen) {
   double c, s, cx, cy, Lx, Ly, pm, dLx, dLy, rolled, s1;
   long added = 0;
@@ -471,11 +528,7 @@ static inline long cm_commit(cm_mem *m, double X, double Y, double psi, char *ms
         Lx = cx + m->a * c;
         Ly = cy + m->a * s;
       }
-      if (m->h + 1 > m->capacity) { /* the Python code's IndexError: see the overflow policy below */
-        snprintf(msg, msglen, "contact memory: the contact window of %ld points fills the capacity %ld; give a "
-                 "larger n_points", m->h - m->o, m->capacity);
-        return -1;
-      }
+      cm_make_room(m, 1); /* the Python code's IndexError was here */
       cm_append(m, m->lx, m->ly);
       added += 1;
       s1 = rolled;
@@ -500,11 +553,7 @@ static inline long cm_commit(cm_mem *m, double X, double Y, double psi, char *ms
       Lx = cx + m->a * c;
       Ly = cy + m->a * s;
     }
-    if (m->h + (mcount - first + 1) > m->capacity) {
-      snprintf(msg, msglen, "contact memory: %ld new points do not fit into capacity %ld (window %ld); give a "
-               "larger n_points", mcount - first + 1, m->capacity, m->h - m->o);
-      return -1;
-    }
+    cm_make_room(m, mcount - first + 1);
     s0 = m->s_live;
     lx = m->lx;
     ly = m->ly;
@@ -522,6 +571,53 @@ static inline long cm_commit(cm_mem *m, double X, double Y, double psi, char *ms
   cm_drop_behind(m, cx, cy, c, s);
   if (m->h >= m->capacity - 1 || fabs(Lx) + fabs(Ly) > 16.0 * m->a) cm_compact(m);
   return added;
+}
+
+/* Is `m` a memory cm_init(a, n) and later calls could have produced (for sc_validate: a block from a
+   deserialised state may be crafted)?  Every index later used to address the arrays is checked here, so
+   a block that passes never makes the code read or write outside it.  0 ok, else 1 and a message. */
+static inline int cm_validate(const cm_mem *m, double a, double n_real, char *msg, size_t msglen) {
+  long K, i;
+  const double *px, *py, *cum;
+  if (!(isfinite(n_real) && n_real == floor(n_real) && n_real >= 4 && n_real <= (double)CM_MAX_N)) {
+    snprintf(msg, msglen, "contact memory state: n_points = %g is not an integer in [4, %ld]", n_real, CM_MAX_N);
+    return 1;
+  }
+  K = cm_capacity_for((long)n_real);
+  if (m->n != (long)n_real || m->capacity != K || m->a != a || m->ds != 2.0 * a / (double)m->n) {
+    snprintf(msg, msglen, "contact memory state: (a, n, capacity) = (%g, %ld, %ld) does not belong to the parameters "
+             "a = %g, n_points = %g", m->a, m->n, m->capacity, a, n_real);
+    return 1;
+  }
+  if (m->off_px != (long)sizeof(cm_mem) || m->off_py != m->off_px + (long)(K * sizeof(double)) ||
+      m->off_cum != m->off_py + (long)(K * sizeof(double))) {
+    snprintf(msg, msglen, "contact memory state: the array offsets are not this build's layout");
+    return 1;
+  }
+  if (!(m->o >= 0 && m->h <= K && m->h - m->o >= 2 && m->khint >= 0 && m->khint < K &&
+        (m->standing == 0 || m->standing == 1) && m->n_resampled >= 0)) {
+    snprintf(msg, msglen, "contact memory state: indices (oldest %ld, end %ld, hint %ld, standing %ld) are out of "
+             "range for capacity %ld", m->o, m->h, m->khint, m->standing, K);
+    return 1;
+  }
+  if (!(isfinite(m->ox) && isfinite(m->oy) && isfinite(m->s_live) && isfinite(m->lx) && isfinite(m->ly) &&
+        isfinite(m->lpsi))) {
+    snprintf(msg, msglen, "contact memory state: non-finite origin, leading edge or rolled distance");
+    return 1;
+  }
+  px = CM_CPX(m);
+  py = CM_CPY(m);
+  cum = CM_CCUM(m);
+  for (i = m->o; i < m->h; i++) {
+    long k;
+    int ok = isfinite(px[i]) && isfinite(py[i]);
+    for (k = 0; k < CM_NMOM; k++) ok = ok && isfinite(cum[i * CM_NMOM + k]);
+    if (!ok) {
+      snprintf(msg, msglen, "contact memory state: point %ld or its moments are not finite", i);
+      return 1;
+    }
+  }
+  return 0;
 }
 
 /* wheel_centre: C = A - l e_x */

@@ -220,6 +220,23 @@ int sc_configure(void *vinst, const double *params, const double *inputs, double
   return 0;
 }
 
+int sc_validate(const void *vinst, const double *params, char *msg, size_t msglen) {
+  const dtw_inst *d = (const dtw_inst *)vinst;
+  int i, ok = isfinite(d->t) && isfinite(d->v) && isfinite(d->w) && isfinite(d->dt_max) && d->dt_max > 0 &&
+              d->a == d->p[SC_P_a] && d->l == d->p[SC_P_l] && d->c == d->p[SC_P_c] && d->rhs_error == 0;
+  for (i = 0; i < SC_NP; i++) ok = ok && isfinite(d->p[i]);
+  for (i = 0; i < SC_N_INPUTS; i++) ok = ok && isfinite(d->u_in[i]);
+  for (i = 0; i < 4; i++) ok = ok && isfinite(d->y[i]);
+  for (i = 0; i < SC_N_PARAMS; i++)
+    if (SC_PARAM_ROLE[i] == 'p' && SC_PARAM_INDEX[i] >= 0 && SC_PARAM_INDEX[i] != SC_P_v)
+      ok = ok && d->p[SC_PARAM_INDEX[i]] == params[i];
+  if (!ok) {
+    snprintf(msg, msglen, "delay towed wheel state: non-finite numbers, or parameters not those of the FMU");
+    return 1;
+  }
+  return cm_validate(&d->mem, d->a, params[SC_PAR_n_points], msg, msglen);
+}
+
 void sc_set_inputs(void *vinst, const double *inputs) {
   dtw_inst *d = (dtw_inst *)vinst;
   int i;
@@ -249,7 +266,7 @@ void sc_outputs(const void *vinst, double *out) { dtw_outputs((dtw_inst *)vinst,
 int sc_do_step(void *vinst, double t, double hstep, long max_internal_steps, char *msg, size_t msglen) {
   dtw_inst *d = (dtw_inst *)vinst;
   double t_end = t + hstep, h, nd, dt, out[SC_N_OUTPUTS];
-  long n, i, k;
+  long n, i, k, n_res0 = d->mem.n_resampled;
   msg[0] = '\0';
   /* DelayTowedEngine.set_inputs (it only takes the values) */
   d->v = d->u_in[SC_IN_v];
@@ -288,5 +305,9 @@ int sc_do_step(void *vinst, double t, double hstep, long max_internal_steps, cha
       snprintf(msg, msglen, "delay towed wheel: non-finite output %ld (%g) at t = %.17g", k, out[k], t_end);
       return 1;
     }
+  if (d->mem.n_resampled != n_res0)
+    snprintf(msg, msglen, "delay towed wheel: the contact-line memory window exceeded its capacity %ld before t = %.12g and was "
+             "thinned (%ld times so far; resolution reduced to about the nominal spacing there); raise n_points or "
+             "reduce the communication step", d->mem.capacity, t_end, d->mem.n_resampled);
   return 0;
 }

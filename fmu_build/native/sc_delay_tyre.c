@@ -92,6 +92,18 @@ int sc_configure(void *vinst, const double *params, const double *inputs, double
   return 0;
 }
 
+int sc_validate(const void *vinst, const double *params, char *msg, size_t msglen) {
+  const dty_inst *d = (const dty_inst *)vinst;
+  int i, ok = isfinite(d->t) && isfinite(d->pose[0]) && isfinite(d->pose[1]) && isfinite(d->pose[2]) &&
+              (d->in_new == 0 || d->in_new == 1) && d->a == params[SC_PAR_a] && d->c == params[SC_PAR_c];
+  for (i = 0; i < 5; i++) ok = ok && isfinite(d->u[i]) && isfinite(d->u_in[i]);
+  if (!ok) {
+    snprintf(msg, msglen, "delay tyre state: time, pose or inputs not finite, or a, c not those of the parameters");
+    return 1;
+  }
+  return cm_validate(&d->mem, params[SC_PAR_a], params[SC_PAR_n_points], msg, msglen);
+}
+
 void sc_set_inputs(void *vinst, const double *inputs) {
   dty_inst *d = (dty_inst *)vinst;
   dty_read_inputs(inputs, d->u_in);
@@ -115,7 +127,7 @@ int sc_do_step(void *vinst, double t, double hstep, long max_internal_steps, cha
   dty_inst *d = (dty_inst *)vinst;
   cm_mem *mem = &d->mem;
   double t_end = t + hstep, h, vx, vy, r, X0, Y0, th0, nd, out[SC_N_OUTPUTS];
-  long n, i, k;
+  long n, i, k, n_res0 = mem->n_resampled;
   msg[0] = '\0';
   if (d->in_new) { /* DelayTyreEngine.set_inputs */
     double pose[3];
@@ -163,5 +175,9 @@ int sc_do_step(void *vinst, double t, double hstep, long max_internal_steps, cha
                "outside what double precision can hold", k, out[k], t_end);
       return 1;
     }
+  if (mem->n_resampled != n_res0)
+    snprintf(msg, msglen, "delay tyre: the contact-line memory window exceeded its capacity %ld before t = %.12g and was "
+             "thinned (%ld times so far; resolution reduced to about the nominal spacing there); raise n_points or "
+             "reduce the communication step", mem->capacity, t_end, mem->n_resampled);
   return 0;
 }
