@@ -158,7 +158,8 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
         for name in ("fmi2_native.c", component):
             shutil.copy(NATIVE_DIR / name, src_dir / name)
             c_files.append(name)
-        shutil.copy(NATIVE_DIR / "component.h", src_dir / "component.h")
+        for h in sorted(NATIVE_DIR.glob("*.h")):  # component.h and the components' header-only helpers
+            shutil.copy(h, src_dir / h.name)
         shutil.copy(_guard_header(), src_dir / "fmi2_guard.h")
         for h in _fmi_headers():
             shutil.copy(h, src_dir / h.name)

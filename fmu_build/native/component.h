@@ -57,14 +57,15 @@
  *     Boolean ports), so a component may pass the port expression through unchanged.
  *   - Call order: sc_instance_size -> (block zeroed) -> sc_configure -> sc_set_stop_time ->
  *     { sc_set_inputs? sc_outputs* sc_do_step }*.
- *   - sc_set_inputs only STORES the inputs in the block (cheap, any number of times, idempotent).
+ *   - sc_set_inputs STORES the inputs in the block and marks them new (cheap, idempotent).  The fmi2
+ *     layer calls it only when the host set an input since the last sc_do_step (even to the same
+ *     value: the pythonfmu slave's `_in_new`), once after sc_configure, and after fmi2SetFMUstate.
  *     sc_outputs uses the stored inputs (direct feedthrough: outputs read after fmi2SetReal and
  *     before fmi2DoStep reflect the new inputs, as in the pythonfmu engine's `outputs(u, p_inputs)`).
  *     What a change of inputs does to the integration (restart at the communication point, the
  *     towing-speed jump) is applied inside the next sc_do_step, when the stored inputs differ from
  *     those the integration last used -- exactly when the pythonfmu engine's set_inputs acts.
- *     The fmi2 layer calls sc_set_inputs before every sc_do_step and sc_outputs when an input was
- *     set since the last call, and once after sc_configure.
+ *     (On a failed step the fmi2 layer restores the block, the "new" mark included.)
  *   - sc_do_step is called with t equal to the component's current time (checked by the fmi2
  *     layer, within 1e-12 relative: it is the host's communication point, and the step ends at t + h
  *     exactly, as in the pythonfmu engine's advance(current_time + step_size)) and finite h > 0. On return 0, a non-empty msg is an event note, logged by the fmi2

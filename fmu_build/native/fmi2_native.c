@@ -202,7 +202,7 @@ static void refresh_outputs(inst_t *c) {
   if (!c->out_dirty) return;
   gather(c);
   if (c->s.configured) {
-    sc_set_inputs(c->block, c->inputs);
+    if (c->inputs_dirty) sc_set_inputs(c->block, c->inputs);
     sc_outputs(c->block, c->out);
     c->out_dirty = 0;
     return;
@@ -579,7 +579,9 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
   gather(c);
   if (check_inputs(c, "fmi2DoStep")) return fmi2Error;
   memcpy(c->scratch, c->block, c->block_size);
-  sc_set_inputs(c->block, c->inputs);
+  /* only when an input was set since the last step (the pythonfmu slave's _in_new): the delay tyre
+     commits the host's pose then, even if it equals the one set before */
+  if (c->inputs_dirty) sc_set_inputs(c->block, c->inputs);
   m[0] = 0;
   rc = sc_do_step(c->block, t, h, (long)SC_MAX_STEPS_PER_STEP, m, sizeof m);
   if (rc) {
