@@ -52,13 +52,13 @@ COMPONENTS = {"ode": "sc_ode.c", "delay-towed": "sc_delay_towed.c", "delay-tyre"
 
 #: flags of the native library: those of every compiled shimmy-fmu library (dopri_c.C_FLAGS: no fused
 #: multiply-adds, so the same numbers as the pythonfmu FMU), hidden symbols except the fmi2 functions
-NATIVE_FLAGS = ("-O2", "-ffp-contract=off", "-std=gnu99", "-fvisibility=hidden")
+NATIVE_FLAGS = ("-O2", "-ffp-contract=off", "-std=gnu99", "-fvisibility=hidden", "-DCASADI_SYMBOL_EXPORT=")
 LINUX_FLAGS = ("-fPIC", "-shared", "-Wl,-Bsymbolic")
 WIN64_CC = "x86_64-w64-mingw32-gcc"
 WIN64_FLAGS = ("-shared", "-static-libgcc")
 
 #: internal integration steps allowed per fmi2DoStep (bounded work: fmi2Error beyond, well within a second)
-MAX_STEPS_PER_STEP = 200_000
+MAX_STEPS_PER_STEP = 100_000
 
 _CAUSALITY = {"parameter": "p", "calculatedParameter": "c", "input": "i", "output": "o", "local": "l",
               "independent": "n"}
@@ -174,6 +174,9 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
         sf = SubElement(cs, "SourceFiles")
         for f in c_files:
             SubElement(sf, "File", {"name": f})
+        from xml.etree.ElementTree import indent
+
+        indent(md, space="\t")
         (root / "modelDescription.xml").write_bytes(b'<?xml version="1.0" encoding="UTF-8"?>\n'
                                                      + tostring(md, encoding="utf-8"))
         docdir = root / "documentation"
