@@ -22,6 +22,11 @@ best of 3).  Then the memory test: the delay-tyre tyre FMU (the one with an unbo
 history) runs 10^6 steps (``--quick``: 10^5); the serialised FMU state (all hidden state, including
 the contact memory) and the process's resident memory are printed after 10^3 and after the last step.
 
+Then the native C runtime (``build_fmu(..., runtime="native")``, issue 13 §1): the same loops for the
+native FMU of each model/kind that has a native component, as ratios against an *empty native C FMU*
+(built in the same run: copies values, returns fmi2OK) with as many inputs/outputs, and the
+pythonfmu FMU's absolute µs beside.  Targets: creep tyre <= 3x, delay tyre <= 10x, rigid wheel <= 10x.
+
 Run: python benchmarks/bench_fmu.py [--quick]        (FMUs go to a temporary directory)
 """
 
@@ -47,6 +52,98 @@ class {name}(Fmi2Slave):
     def do_step(self, current_time, step_size):
         return True
 '''
+
+
+# the empty native FMU: a C FMU doing nothing but what every FMI call must (copy values in and out), the
+# baseline of the native rows (the cost of fmpy's call into a C library)
+_EMPTY_C = r"""
+#include <stdlib.h>
+#include <string.h>
+#include "fmi2Functions.h"
+typedef struct { double u[NIN + 1], y[NOUT + 1]; } inst_t;
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]) { return fmi2OK; }
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type t, fmi2String guid, fmi2String res,
+                              const fmi2CallbackFunctions *f, fmi2Boolean vis, fmi2Boolean log) {
+  return calloc(1, sizeof(inst_t)); }
+void fmi2FreeInstance(fmi2Component c) { free(c); }
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean a, fmi2Real b, fmi2Real d, fmi2Boolean e, fmi2Real g) {
+  return fmi2OK; }
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2Reset(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
+  inst_t *x = (inst_t *)c; size_t i;
+  for (i = 0; i < n; i++) { if (vr[i] >= NIN + NOUT) return fmi2Error; v[i] = vr[i] < NIN ? x->u[vr[i]] : x->y[vr[i] - NIN]; }
+  return fmi2OK; }
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
+  inst_t *x = (inst_t *)c; size_t i;
+  for (i = 0; i < n; i++) { if (vr[i] >= NIN) return fmi2Error; x->u[vr[i]] = v[i]; }
+  return fmi2OK; }
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean nsp) { return fmi2OK; }
+#define NOPE(name, ...) fmi2Status name(__VA_ARGS__) { return fmi2Error; }
+NOPE(fmi2GetInteger, fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[])
+NOPE(fmi2GetBoolean, fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[])
+NOPE(fmi2GetString, fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[])
+NOPE(fmi2SetInteger, fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[])
+NOPE(fmi2SetBoolean, fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[])
+NOPE(fmi2SetString, fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[])
+NOPE(fmi2GetFMUstate, fmi2Component c, fmi2FMUstate *s)
+NOPE(fmi2SetFMUstate, fmi2Component c, fmi2FMUstate s)
+NOPE(fmi2FreeFMUstate, fmi2Component c, fmi2FMUstate *s)
+NOPE(fmi2SerializedFMUstateSize, fmi2Component c, fmi2FMUstate s, size_t *n)
+NOPE(fmi2SerializeFMUstate, fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n)
+NOPE(fmi2DeSerializeFMUstate, fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s)
+NOPE(fmi2GetDirectionalDerivative, fmi2Component c, const fmi2ValueReference a[], size_t na,
+     const fmi2ValueReference b[], size_t nb, const fmi2Real d[], fmi2Real e[])
+NOPE(fmi2SetRealInputDerivatives, fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[],
+     const fmi2Real v[])
+NOPE(fmi2GetRealOutputDerivatives, fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[],
+     fmi2Real v[])
+NOPE(fmi2CancelStep, fmi2Component c)
+NOPE(fmi2GetStatus, fmi2Component c, const fmi2StatusKind k, fmi2Status *v)
+NOPE(fmi2GetRealStatus, fmi2Component c, const fmi2StatusKind k, fmi2Real *v)
+NOPE(fmi2GetIntegerStatus, fmi2Component c, const fmi2StatusKind k, fmi2Integer *v)
+NOPE(fmi2GetBooleanStatus, fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v)
+NOPE(fmi2GetStringStatus, fmi2Component c, const fmi2StatusKind k, fmi2String *v)
+"""
+
+
+def build_empty_native(out: Path, n_in: int, n_out: int) -> Path:
+    """An empty native C FMU with n_in inputs and n_out outputs (same compiler flags as the native runtime)."""
+    import zipfile
+
+    import fmpy
+
+    from shimmy_fmu.fmu_build import find_compiler
+    from shimmy_fmu.fmu_build.native_build import LINUX_FLAGS, NATIVE_FLAGS
+
+    mid = f"empty_native_{n_in}_{n_out}"
+    d = out / mid
+    (d / "binaries" / "linux64").mkdir(parents=True, exist_ok=True)
+    src = d / "empty.c"
+    src.write_text(_EMPTY_C)
+    inc = Path(fmpy.__file__).parent / "c-code"
+    subprocess.run([find_compiler(), *NATIVE_FLAGS, *LINUX_FLAGS, f"-DNIN={n_in}", f"-DNOUT={n_out}", "-I", str(inc),
+                    "-o", str(d / "binaries" / "linux64" / f"{mid}.so"), str(src)], check=True, capture_output=True)
+    svs = "".join(f'<ScalarVariable name="u{i}" valueReference="{i}" causality="input" variability="continuous">'
+                  f'<Real start="0"/></ScalarVariable>' for i in range(n_in))
+    svs += "".join(f'<ScalarVariable name="y{i}" valueReference="{n_in + i}" causality="output" '
+                   f'variability="continuous" initial="exact"><Real start="0"/></ScalarVariable>' for i in range(n_out))
+    outs = "".join(f'<Unknown index="{n_in + i + 1}" dependencies=""/>' for i in range(n_out))
+    (d / "modelDescription.xml").write_text(
+        f'<?xml version="1.0" encoding="UTF-8"?><fmiModelDescription fmiVersion="2.0" modelName="{mid}" '
+        f'guid="{{00000000-0000-0000-0000-000000000000}}" variableNamingConvention="flat" numberOfEventIndicators="0">'
+        f'<CoSimulation modelIdentifier="{mid}" needsExecutionTool="false" canHandleVariableCommunicationStepSize='
+        f'"true"/><ModelVariables>{svs}</ModelVariables><ModelStructure><Outputs>{outs}</Outputs>'
+        f'</ModelStructure></fmiModelDescription>')
+    fmu = out / f"{mid}.fmu"
+    with zipfile.ZipFile(fmu, "w") as z:
+        z.write(d / "modelDescription.xml", "modelDescription.xml")
+        z.write(d / "binaries" / "linux64" / f"{mid}.so", f"binaries/linux64/{mid}.so")
+    return fmu
 
 
 def build_empty(out: Path, n_in: int, n_out: int) -> Path:
@@ -170,6 +267,8 @@ def main(quick: bool = False) -> dict:
     print("FMU integrators: " + ", ".join(f"{name}: {_stepper_of(r.fmu)}" for name, r, _, _ in specs
                                           if name.startswith(("creep", "rigid"))))
 
+    native_rows = native_section(out, h, n, specs, {name: (a, b) for name, a, _, b, _ in rows})
+
     # in-process simulate, compiled vs Python Dormand-Prince (same method; warm cache: first call compiles)
     from shimmy_fmu.analysis.simulate import simulate
 
@@ -204,7 +303,46 @@ def main(quick: bool = False) -> dict:
     print(f"delay-tyre tyre FMU, {n_long} steps in {time.perf_counter() - t0:.1f} s:")
     for k, (size, rss) in mem.items():
         print(f"  after {k:>8d} steps: serialised FMU state {size:7d} bytes, process RSS {rss:8d} KiB")
-    return {"rows": rows, "memory": mem, "simulate_s": wall}
+    return {"rows": rows, "native_rows": native_rows, "memory": mem, "simulate_s": wall}
+
+
+def native_section(out: Path, h: float, n: int, specs, pythonfmu_us: dict) -> list:
+    """The native C runtime (build_fmu(..., runtime="native")): the same loops, ratios against an empty
+    native C FMU with as many inputs/outputs (same run), and the pythonfmu FMU's absolute µs beside."""
+    from shimmy_fmu.fmu_build import build_fmu
+    from shimmy_fmu.errors import ParameterError
+
+    print()
+    print("native C runtime (runtime='native'), ratios against an empty native C FMU; pythonfmu us beside")
+    print(f"{'FMU':26s} {'us/doStep':>10s} {'ratio':>7s} {'pythonfmu':>10s} {'us/(set+step+get)':>18s} {'ratio':>7s} "
+          f"{'pythonfmu':>10s}")
+    rows = []
+    empties = {}
+    for name, r, start, inputs in specs[:5]:
+        model, kind = name.split()[0], ("tyre" if name.endswith(" tyre") else "towed-wheel")
+        try:
+            nat = build_fmu(model, out_dir=out / "native", kind=kind, runtime="native")
+        except ParameterError as exc:
+            print(f"{name:26s} (no native component: {exc})")
+            continue
+        sl = Slave(nat.fmu, start)
+        key = (len(sl.ins), len(sl.outs))
+        if key not in empties:
+            e = Slave(build_empty_native(out, *key))
+            time_loop(e, 200, h, False)
+            empties[key] = (time_loop(e, n, h, False), time_loop(e, n, h, True))
+        e_step, e_full = empties[key]
+        time_loop(sl, 200, h, False)
+        us_step = time_loop(sl, n, h, False)
+        us_full = time_loop(sl, n, h, True, inputs)
+        py_step, py_full = pythonfmu_us[name]
+        rows.append((name, us_step, us_step / e_step, py_step, us_full, us_full / e_full, py_full))
+        print(f"{name:26s} {us_step:10.2f} {us_step / e_step:7.1f} {py_step:10.1f} {us_full:18.2f} "
+              f"{us_full / e_full:7.1f} {py_full:10.1f}")
+    for key, (a, b) in empties.items():
+        print(f"{'empty native %d in/%d out' % key:26s} {a:10.2f} {1.0:7.1f} {'':>10s} {b:18.2f} {1.0:7.1f}")
+    print("targets (issue 13 section 1, per 1 ms doStep): creep tyre <= 3x, delay tyre <= 10x, rigid wheel <= 10x")
+    return rows
 
 
 if __name__ == "__main__":
