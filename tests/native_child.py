@@ -287,11 +287,14 @@ def work(args):
         X.start(args["init"])
         X.step(1e-3)
         X.set({name: value})
+        st_get, y_get = X.call(X.get, outs)
+        res.setdefault("get_after_set", []).append(
+            [name, value, st_get, st_get != 0 or all(math.isfinite(v) for v in y_get)])
         t0 = time.perf_counter()
         st, _ = X.call(X.step, 1e-3)
         dt = time.perf_counter() - t0
-        y = X.get(outs)
-        res["extreme"].append([name, value, st, dt, all(math.isfinite(v) for v in y) if st == 0 else True])
+        st_y, y = X.call(X.get, outs)
+        res["extreme"].append([name, value, st, dt, st_y != 0 or all(math.isfinite(v) for v in y)])
         X.s.freeInstance()
     for X in (I, T):
         X.s.freeInstance()

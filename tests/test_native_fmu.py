@@ -260,6 +260,8 @@ def test_bounded_work_and_no_nan_after_ok(native, key, init, extreme):
     assert r["usable_after"] == [0, 0, True]
     for name, value, st, dt, finite in r["extreme"]:
         assert st in (0, 3) and finite, (name, value, st, dt)
+    for name, value, st, finite in r["get_after_set"]:  # direct feedthrough before the step
+        assert st in (0, 3) and finite, (name, value, st)
 
 
 # -- FMU states -----------------------------------------------------------------------------------------------

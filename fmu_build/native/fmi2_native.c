@@ -247,9 +247,19 @@ static fmi2Status get_values(inst_t *c, const fmi2ValueReference vr[], size_t nv
                  (unsigned)vr[k], sg_type_name(SC_VARS[vr[k]].type));
   }
   for (k = 0; k < nvr; k++) {
+    if (SC_VARS[vr[k]].causality == 'o') {
+      char b1[32], b2[32];
+      refresh_outputs(c);
+      if (!isfinite(c->out[SC_VAR_SLOT[vr[k]]]))
+        /* inputs set since the last step can make a direct-feedthrough output overflow: never a
+           non-finite value with fmi2OK */
+        return ERR(c, "%s: output '%s' is %s for the inputs set at t=%s (not a finite number); set other inputs",
+                   fname, SC_VARS[vr[k]].name, num(c->out[SC_VAR_SLOT[vr[k]]], b1), num(c->s.t, b2));
+    }
+  }
+  for (k = 0; k < nvr; k++) {
     double v;
     if (SC_VARS[vr[k]].causality == 'o') {
-      refresh_outputs(c);
       v = c->out[SC_VAR_SLOT[vr[k]]];
     } else {
       v = c->s.vals[vr[k]];
