@@ -111,8 +111,9 @@ def _md_without_build_identity(path):
 def test_native_fmu_is_the_pythonfmu_fmu_without_python(native, fmus, key, ref):
     """The modelDescription is the pythonfmu FMU's (one code: same variables, value references, units,
     bounds, descriptions, start values, DefaultExperiment, ModelStructure, LogCategories) except
-    needsExecutionTool="false" and the SourceFiles; fmpy validates it; the binary needs only the C
-    library and libm and exports exactly the 34 FMI 2.0 co-simulation functions."""
+    needsExecutionTool="false" and the SourceFiles; fmpy validates it, and so does the FMU Manipulation
+    Toolbox (``fmutool -check``: schema and semantic checks); the binary needs only the C library and
+    libm and exports exactly the 34 FMI 2.0 co-simulation functions."""
     from fmpy.validation import validate_fmu
 
     r = native[key]
@@ -134,6 +135,9 @@ def test_native_fmu_is_the_pythonfmu_fmu_without_python(native, fmus, key, ref):
     dyn = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True).stdout
     exported = sorted(ln.split()[-1] for ln in dyn.splitlines() if " T " in ln)
     assert exported == sorted(FMI2_CS_FUNCTIONS)
+    chk = subprocess.run([str(Path(sys.executable).with_name("fmutool")), "-input", str(r.fmu), "-check"],
+                         capture_output=True, text=True, timeout=120)
+    assert "compliant with FMI-2.0" in chk.stdout + chk.stderr and "No semantic error" in chk.stdout + chk.stderr
 
 
 # -- the numbers: native == pythonfmu ---------------------------------------------------------------------------
@@ -463,3 +467,17 @@ def test_build_refuses_what_has_no_native_component(tmp_path):
         build_fmu("creep-tyre", kind="tyre", out_dir=tmp_path, runtime="native", compiler=None)
     with pytest.raises(ParameterError, match="runtime 'bogus' is not one of 'pythonfmu', 'native'"):
         build_fmu("creep-tyre", kind="tyre", out_dir=tmp_path, runtime="bogus")
+
+
+def test_cli_builds_a_native_fmu(tmp_path, capsys):
+    """``shimmy-fmu build creep-tyre --kind tyre --runtime native --json``: exit 0, the JSON names the FMU,
+    whose modelDescription says needsExecutionTool="false"; an unknown runtime is a usage error (2)."""
+    from shimmy_fmu.cli import main
+
+    assert main(["build", "creep-tyre", "--kind", "tyre", "--runtime", "native", "--out", str(tmp_path), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    with zipfile.ZipFile(d["fmu"]) as z:
+        assert 'needsExecutionTool="false"' in z.read("modelDescription.xml").decode()
+    with pytest.raises(SystemExit) as e:
+        main(["build", "creep-tyre", "--runtime", "bogus", "--out", str(tmp_path)])
+    assert e.value.code == 2
