@@ -108,3 +108,67 @@ def build_component(tmp: Path, source: str, header: str, extra_sources=(), name=
     if r.returncode != 0:
         raise RuntimeError(f"compiling {source} failed ({' '.join(map(str, cmd))}):\n{r.stderr}")
     return lib
+
+
+# ---------------------------------------------------------------------------------------------
+# the delay-tyre components: headers and the Python reference engines with the same generated C
+# ---------------------------------------------------------------------------------------------
+TYRE_PARAMS = ["a", "c", "n_points"]
+TYRE_INPUTS = ["vx", "y", "vy", "yaw", "yaw_rate"]
+TYRE_OUTPUTS = ["Fy", "Mz", "q_trailing"]
+TOWED_PARAMS = ["a", "l", "c", "I_A", "d", "psi_0", "Omega_0", "n_points", "dt_max"]   # the FMU's vr order
+TOWED_INPUTS = ["v", "y_A_dot"]
+TOWED_OUTPUTS = ["F_y", "M_z", "psi", "psi_dot", "M_contact", "F_tyre", "q_trailing"]
+
+
+def delay_tyre_model():
+    from shimmy_fmu.equations import get_model
+
+    return get_model("delay-tyre")
+
+
+def python_spec(m) -> dict:
+    """The parts of spec.json the delay engines read (as fmu_build/build.py writes them)."""
+    pn = list(m.parameters)
+    d = m.defaults()
+    return {"p_names": pn, "p_default": [float(d[k]) for k in pn], "default_mode": m.default_mode,
+            "modes": {m.default_mode: {"rhs": f"{m.default_mode}_rhs"}}, "u_names": ["M_contact"],
+            "extra": {"n_default": 128}}
+
+
+def generate_rhs(m, tmp: Path):
+    """CasADi-generated C of the default mode's right-hand side (as the build generates it), compiled
+    alone for the Python engine (cfunctions.CFunction); returns (casadi Function, C file, library)."""
+    import casadi as ca
+
+    f = m.rhs_function(m.default_mode)
+    cg = ca.CodeGenerator("gen_rhs.c", {"with_header": False})
+    cg.add(f)
+    cg.generate(str(tmp) + "/")
+    lib = tmp / "librhs.so"
+    r = subprocess.run(compile_command(find_compiler(), lib, [tmp / "gen_rhs.c"]), capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(r.stderr)
+    return f, tmp / "gen_rhs.c", lib
+
+
+def towed_header(m, f) -> str:
+    pn = list(m.parameters)
+    d = m.defaults()
+    states = list(m.state_names(m.default_mode))
+    role = "".join("p" if k in pn else ("x" if k.endswith("_0") else "e") for k in TOWED_PARAMS)
+    idx = [pn.index(k) if k in pn else (states.index(k[:-2]) if k.endswith("_0") else -1) for k in TOWED_PARAMS]
+    mode = m.default_mode
+    extra = "\n".join([
+        f"#define SC_NP {len(pn)}",
+        "static const double SC_P_DEFAULT[SC_NP] = {" + ", ".join(repr(float(d[k])) for k in pn) + "};",
+        *[f"#define SC_P_{_ident(k)} {i}" for i, k in enumerate(pn)],
+        "#define SC_NU 1", "#define SC_U_M_contact 0",
+        f'static const char SC_PARAM_ROLE[] = "{role}";',
+        "static const int SC_PARAM_INDEX[] = {" + ", ".join(map(str, idx)) + "};",
+        f"#define SC_FN_{mode}_rhs {f.name()}",
+        f"#define SC_FN_{mode}_rhs_SZ_IW {f.sz_iw()}", f"#define SC_FN_{mode}_rhs_SZ_W {f.sz_w()}",
+        f"#define SC_FN_{mode}_rhs_N_IN {f.n_in()}", f"#define SC_FN_{mode}_rhs_SZ_ARG {f.sz_arg()}",
+        f"#define SC_FN_{mode}_rhs_SZ_RES {f.sz_res()}",
+        f"int {f.name()}(const double** arg, double** res, long long* iw, double* w, int mem);"])
+    return model_header(TOWED_PARAMS, TOWED_INPUTS, TOWED_OUTPUTS, extra)

@@ -441,22 +441,29 @@ static inline double cm_trailing_deflection(cm_mem *m, double X, double Y, doubl
    Called right after cm_compact where the Python code overflowed: while `need` more points do not fit,
    thin the window [o, h) in place, always keeping the oldest point and the newest two (the newest chord
    and the live segment stay as they are):
-     pass 1 (decimate to the nominal resolution): drop every point closer than ds/2 (ground distance)
-       to the last point kept -- dense points come from a host that corrects the pose every step (each
-       correction lays a stop and a restart point) or from back-and-forth motion; rolling forward, the
-       window then holds at most about 2n + 16 points, which always fits 4n + 64;
+     pass 1 (decimate to about the nominal resolution): drop every point closer than ds/2 (ground
+       distance) to the last point kept that is not a corner (within ds/1000 of the chord from the last
+       kept point to its successor) -- dense points come from a host that corrects the pose every step
+       (each correction lays a stop and a restart point) or from back-and-forth motion; rolling forward,
+       the window then holds about 2n + 16 points plus its corners, which fits 4n + 64;
      pass 2, only if that is not enough (a window that really is longer than the capacity, e.g. a path
        that curled up while turning): keep every second interior point, until it fits.
    The prefix sums are recomputed; n_resampled counts the thinnings (the engines report them).  The
    resolution is reduced where points were dropped; nothing fails or is corrupted. */
-static inline long cm_thin_pass(cm_mem *m, double min_d2) {
+static inline long cm_thin_pass(cm_mem *m, int halve) {
   double *px = CM_PX(m), *py = CM_PY(m);
   long o = m->o, h = m->h, i, j = o + 1;
+  double half = 0.5 * m->ds, eps = 1e-3 * m->ds;
   for (i = o + 1; i < h - 2; i++) {
     int keep;
-    if (min_d2 > 0) {
+    if (!halve) {
+      /* drop a point closer than ds/2 to the last kept one that lies within ds/1000 of the chord from
+         the last kept one to its successor (a corner -- e.g. where the wheel stopped, turned on the spot
+         and went on -- is kept) */
       double dx = px[i] - px[j - 1], dy = py[i] - py[j - 1];
-      keep = dx * dx + dy * dy >= min_d2;
+      double ex = px[i + 1] - px[j - 1], ey = py[i + 1] - py[j - 1];
+      double cr = dx * ey - dy * ex;
+      keep = dx * dx + dy * dy >= half * half || cr * cr > eps * eps * (ex * ex + ey * ey);
     } else {
       keep = (i - o) % 2 == 0;
     }
@@ -479,8 +486,7 @@ static inline void cm_make_room(cm_mem *m, long need) {
   while (m->h + need > m->capacity && m->h - m->o > 5) {
     double *px = CM_PX(m), *py = CM_PY(m);
     long j, i, K = m->capacity, h0 = m->h;
-    double half = 0.5 * m->ds;
-    j = cm_thin_pass(m, pass == 1 ? half * half : 0.0);
+    j = cm_thin_pass(m, pass != 1);
     pass = 2;
     if (j == h0) continue; /* pass 1 found nothing to drop: halve */
     for (i = j; i < K; i++) px[i] = py[i] = 0.0;

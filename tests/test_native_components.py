@@ -1,0 +1,340 @@
+"""The native (no-Python) model components of the delay tyre, driven through ctypes.
+
+The components (fmu_build/native/sc_delay_tyre.c, sc_delay_towed.c on contact_memory_c.h) are
+compiled with the system C compiler and the FMU build's flags into a test library and called
+through the component interface (INTERFACES.md C, fmu_build/native/component.h), before and
+without the fmi2 layer.
+
+Where expected values come from:
+
+* **the Python reference implementation** (shimmy_fmu/runtime: DelayTyreEngine, DelayTowedEngine
+  on contact_memory.py) -- the engines the pythonfmu FMUs run, an independent implementation in
+  another language, stepped side by side with the same inputs.  The C is a port with the same
+  operations in the same order compiled without contraction (``-ffp-contract=off``), and the towed
+  wheel's Omega' is the same CasADi-generated C in both, so the outputs must be *equal*
+  (``assert_array_equal``: issue 13 asks for 1e-12 relative and bit for bit where the arithmetic is
+  the same; it is the same everywhere here);
+* **the exact geometry** of the contact line (Stepan 1998, Sec. 5, sigma = 0: the deformed contact
+  line is the leading edge's past ground path, q = (L(t') - C(t)).e_y(t)), computed in the test from
+  the prescribed motion on a fine grid of t' (trapezoid rule on 40001 samples, error ~1e-9 of the
+  amplitude), for the cases the Python memory cannot run (small steps: IndexError, issue 10 sec. 6);
+* **closed-form stopping rules** for bounded work (issue 13 sec. 2): a step that would need more
+  than ``max_internal_steps`` sub-steps is refused at once with a message naming the cause.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from native_harness import (TOWED_INPUTS, TOWED_OUTPUTS, TOWED_PARAMS, TYRE_INPUTS, TYRE_OUTPUTS, TYRE_PARAMS,
+                            Component, build_component, delay_tyre_model, generate_rhs, model_header, python_spec,
+                            towed_header)
+from shimmy_fmu.runtime.dopri_c import find_compiler
+
+pytestmark = pytest.mark.skipif(find_compiler() is None,
+                                reason="no C compiler (cc/gcc/clang or $CC): the native components cannot be built")
+
+A, C = 0.05, 2e5   # the declaration's defaults of a [m] and c [N/m^2]
+
+
+@pytest.fixture(scope="module")
+def libs(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("native_components")
+    m = delay_tyre_model()
+    tyre = build_component(tmp, "sc_delay_tyre.c", model_header(TYRE_PARAMS, TYRE_INPUTS, TYRE_OUTPUTS),
+                           name="tyre")
+    f, src, rhs_lib = generate_rhs(m, tmp)
+    towed = build_component(tmp, "sc_delay_towed.c", towed_header(m, f), extra_sources=[src], name="towed")
+    return {"model": m, "tyre": tyre, "towed": towed, "rhs": rhs_lib, "f": f}
+
+
+# -- the tyre ------------------------------------------------------------------------------------
+def _tyre(libs, n, u0, a=A, c=C):
+    comp = Component(libs["tyre"], 3, 5, 3)
+    rc, msg = comp.configure([a, c, n], u0)
+    assert rc == 0, msg
+    return comp
+
+
+def _python_tyre(libs, n, u0, a=A, c=C):
+    from shimmy_fmu.runtime.fmu_delay import DelayTyreEngine
+
+    e = DelayTyreEngine(python_spec(libs["model"]), {})
+    e.configure({"a": a, "c": c, "n_points": n}, {}, list(u0), {}, 0.0, None, 1e-8, 1e-10)
+    return e
+
+
+TYRE_CASES = {
+    # name: (n_points, h, steps, inputs(t) -> [vx, y, vy, yaw, yaw_rate], set inputs every k-th step)
+    "shimmy-like yaw, host sets yaw only": (128, 1e-3, 3000, lambda t: [0.641, 0.0, 0.0, 1e-3 * math.sin(30 * t), 0.0], 1),
+    "cornering with lateral motion": (128, 1e-3, 3000, lambda t: [1.0, 0.002 * math.sin(4 * t), 0.008 * math.cos(4 * t),
+                                                                 0.03 * math.sin(5 * t), 0.15 * math.cos(5 * t)], 1),
+    "coarse memory, fast, large angles": (32, 2e-3, 2500, lambda t: [2.0, 0.01 * math.sin(5 * t), 0.0,
+                                                                     0.05 * math.sin(12 * t), 0.6 * math.cos(12 * t)], 1),
+    "stop, turn on the spot, restart": (64, 1e-3, 3000, lambda t: [0.5 if (t < 1.0 or t > 1.5) else 0.0, 0.0, 0.0,
+                                                                  0.02 * min(max(t - 1.0, 0.0), 0.5), 0.0], 1),
+    "host sets inputs every 3rd step": (128, 1e-3, 3000, lambda t: [0.8, 0.0, 0.01, 0.02 * math.sin(3 * t),
+                                                                    0.06 * math.cos(3 * t)], 3),
+}
+
+
+@pytest.mark.parametrize("case", list(TYRE_CASES))
+def test_delay_tyre_component_equals_python_engine(libs, case):
+    """Long runs (2500-3000 communication steps, 3 s) of the C tyre and DelayTyreEngine side by side,
+    the same input sequence (incl. steps where the host sets no input: the engine then extrapolates):
+    every output after every step is equal (bit for bit, see the module docstring)."""
+    n, h, steps, u, every = TYRE_CASES[case]
+    comp, eng = _tyre(libs, n, u(0.0)), _python_tyre(libs, n, u(0.0))
+    np.testing.assert_array_equal(comp.outputs(), eng.outputs(np.array(u(0.0)), {}))
+    cur = u(0.0)
+    for k in range(steps):
+        t = k * h
+        if k % every == 0:
+            cur = u(t)
+            eng.set_inputs(np.array(cur), {})
+            comp.set_inputs(cur)
+        eng.advance(t + h)
+        rc, msg = comp.do_step(t, h)
+        assert rc == 0 and msg == "", msg
+        np.testing.assert_array_equal(comp.outputs(), eng.outputs(np.array(cur), {}), err_msg=f"step {k}")
+    assert np.all(np.isfinite(comp.outputs()))
+
+
+def _exact_Fy(t, X_of, psi_of, rolling_of, a=A, c=C, samples=40001):
+    """c * integral of q dx over the exact contact line at time t: the leading edge's past ground path
+    L(t') = C(t') + a e_x(t') of the times t' it was rolling (u > 0; a stop lays no tread, so the path
+    jumps from the stop point to the restart point, as the contact line does), in the wheel frame at t,
+    clipped at x = -a (x is monotone in t' for these motions)."""
+    tp = np.linspace(-1.0, t, samples)
+    tp = tp[rolling_of(tp) | (tp == t)]
+    X, ps = X_of(tp), psi_of(tp)
+    Lx, Ly = X + a * np.cos(ps), a * np.sin(ps)
+    Cx, p = X_of(np.array([t]))[0], psi_of(np.array([t]))[0]
+    x = (Lx - Cx) * math.cos(p) + Ly * math.sin(p)
+    q = -(Lx - Cx) * math.sin(p) + Ly * math.cos(p)
+    i = int(np.searchsorted(x, -a))
+    f = (-a - x[i - 1]) / (x[i] - x[i - 1])
+    xs = np.concatenate([[-a], x[i:]])
+    qs = np.concatenate([[q[i - 1] + f * (q[i] - q[i - 1])], q[i:]])
+    return c * float(np.sum(np.diff(xs) * (qs[:-1] + qs[1:]) * 0.5))
+
+
+@pytest.mark.parametrize("n", [16, 128])
+@pytest.mark.parametrize("h", [1e-5, 1e-4, 1e-3, 1e-2])
+def test_delay_tyre_small_steps_never_fail_and_match_exact_geometry(libs, n, h):
+    """Issue 10 sec. 6: the pythonfmu tyre failed with IndexError at h = 1e-4, vx = 0.641 m/s,
+    yaw = 1e-3 sin(30 t) (the host's pose correction every step lays a stop and a restart point, so the
+    window outgrows the arrays).  The C memory thins instead (to about the nominal spacing): no step
+    fails, and Fy stays close to the exact geometry (_exact_Fy), incl. a standstill with a turn on the
+    spot (0.01 rad) in the middle (its corner lies mid-contact at the end).  Tolerance: the memory's
+    chord error (k ds)^2/12 (k = 30/0.641 1/m the wave number of the laid path, ds = 2a/n;
+    contact_memory.py's estimate), doubled, relative to the scale 2 c a^2 (1e-3 + 0.01) of Fy (a
+    constant angle psi gives 2 c a^2 tan psi).  Measured: at most 7.6e-5 of the scale (n = 128, h =
+    1e-2), 6e-6 where the window was thinned."""
+    amp, w, v = 1e-3, 30.0, 0.641
+    t_stop, t_go = 0.15, 0.18    # standstill in between; yaw turns by 0.01 rad on the spot
+
+    def vx(t):
+        return 0.0 if t_stop <= t < t_go else v
+
+    def X_of(t):
+        t = np.asarray(t, dtype=float)
+        return v * np.where(t < t_stop, t, np.where(t < t_go, t_stop, t - (t_go - t_stop)))
+
+    def psi_of(t):
+        t = np.asarray(t, dtype=float)
+        turn = 0.01 * np.clip((t - t_stop) / (t_go - t_stop), 0.0, 1.0)
+        return np.where(t > 0, amp * np.sin(w * t), 0.0) + turn
+
+    def rolling_of(t):
+        t = np.asarray(t, dtype=float)
+        return (t < t_stop) | (t >= t_go)
+
+    T = 0.25   # the stop/restart corner is then in the middle of the contact line
+    steps = int(round(T / h))
+    comp = _tyre(libs, n, [v, 0.0, 0.0, 0.0, 0.0])
+    notes = 0
+    for k in range(steps):
+        t = k * h
+        turning = 0.01 / (t_go - t_stop) if t_stop <= t < t_go else 0.0
+        comp.set_inputs([vx(t), 0.0, 0.0, float(psi_of(t)), amp * w * math.cos(w * t) + turning])
+        rc, msg = comp.do_step(t, h)
+        assert rc == 0, msg
+        notes += bool(msg)
+        assert ("thinned" in msg) == bool(msg)
+    t_end = steps * h
+    comp.set_inputs([v, 0.0, 0.0, float(psi_of(t_end)), 0.0])
+    Fy = comp.outputs()[0]
+    exact = _exact_Fy(t_end, X_of, psi_of, rolling_of)
+    tol = 2 * ((w / v) * (2 * A / n)) ** 2 / 12
+    assert abs(Fy - exact) <= tol * 2 * C * A * A * (amp + 0.01), (Fy, exact, notes)
+
+
+def test_delay_tyre_steady_cornering_closed_form(libs):
+    """Towed straight along x at a constant yaw psi: the contact line is the straight past path,
+    q(x) = (a - x) tan psi, so Fy = 2 c a^2 tan psi and Mz = -(2/3) c a^3 tan psi (exact for the
+    polyline: straight lines have no chord error); 1e-12 relative (rounding of ~10^3 additions)."""
+    psi = 0.02
+    comp = _tyre(libs, 128, [1.0, 0.0, 0.0, psi, 0.0])
+    for k in range(400):   # 0.4 m rolled: the initial (undeformed) history has left the contact line
+        rc, msg = comp.do_step(k * 1e-3, 1e-3)
+        assert rc == 0, msg
+    Fy, Mz, _ = comp.outputs()
+    assert Fy == pytest.approx(2 * C * A * A * math.tan(psi), rel=1e-12)
+    assert Mz == pytest.approx(-2.0 / 3.0 * C * A ** 3 * math.tan(psi), rel=1e-12)
+
+
+@pytest.mark.parametrize("inputs", [[0.641, 0.0, 0.0, 0.0, -1e300], [1e300, 0.0, 0.0, 0.0, 0.0],
+                                    [0.0, 0.0, 1e300, 0.0, 0.0], [1e200, 1e200, 1e200, 1e200, 1e200]])
+def test_delay_tyre_huge_inputs_answer_an_error_at_once(libs, inputs):
+    """Issue 13 sec. 2: yaw_rate = -1e300 took 274 s in one pythonfmu doStep.  The number of commit
+    sub-steps is known before stepping ((|v| + a|r|) h / ds): over the cap the step is refused at once
+    with a message naming the cause (or, for an absurd pose jump, the memory refuses the commit), and the block is restored (the fmi2 layer's rule, done by the
+    harness), so the instance goes on from the start of the step."""
+    comp = _tyre(libs, 128, [0.641, 0.0, 0.0, 0.0, 0.0])
+    before = comp.outputs()
+    comp.set_inputs(inputs)
+    t0 = time.perf_counter()
+    rc, msg = comp.do_step(0.0, 1e-3, max_steps=100_000)
+    assert time.perf_counter() - t0 < 1.0
+    assert rc == 1 and ("sub-steps" in msg or "jumped too far" in msg), msg
+    comp.set_inputs([0.641, 0.0, 0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(comp.outputs(), before)
+    assert comp.do_step(0.0, 1e-3)[0] == 0
+    assert np.all(np.isfinite(comp.outputs()))
+
+
+def test_delay_tyre_state_copy_resteps_bit_for_bit_and_bad_blocks_are_rejected(libs):
+    """The block is the whole state: a copy taken mid-run and restored re-steps to identical outputs;
+    sc_validate accepts the block and rejects one with an index outside the arrays (a crafted state)."""
+    import ctypes
+
+    u = TYRE_CASES["cornering with lateral motion"][3]
+    comp = _tyre(libs, 64, u(0.0))
+    for k in range(300):
+        comp.set_inputs(u(k * 1e-3))
+        comp.do_step(k * 1e-3, 1e-3)
+    saved = comp.get_state()
+
+    def run():
+        out = []
+        for k in range(300, 600):
+            comp.set_inputs(u(k * 1e-3))
+            assert comp.do_step(k * 1e-3, 1e-3)[0] == 0
+            out.append(comp.outputs())
+        return np.array(out)
+
+    first = run()
+    comp.set_state(saved)
+    np.testing.assert_array_equal(run(), first)
+    lib = comp.lib
+    lib.sc_validate.restype = ctypes.c_int
+    lib.sc_validate.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_double), ctypes.c_char_p, ctypes.c_size_t]
+    p = np.array([A, C, 64.0])
+    pp = p.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+    assert lib.sc_validate(comp.block, pp, comp.msg, len(comp.msg)) == 0, comp.msg.value
+    # corrupt the memory's end index (cm_mem.h, the 6th 8-byte field of the header after the engine part)
+    raw = bytearray(comp.get_state())
+    ok = bytes(raw)
+    off = raw.find(np.array([A, 2 * A / 64], dtype=float).tobytes())   # cm_mem starts with a, ds
+    assert off > 0
+    raw[off + 40: off + 48] = np.array([10 ** 9], dtype=np.int64).tobytes()
+    comp.set_state(bytes(raw))
+    assert lib.sc_validate(comp.block, pp, comp.msg, len(comp.msg)) == 1
+    assert b"out of range" in comp.msg.value
+    comp.set_state(ok)
+    p[0] = 0.06
+    assert lib.sc_validate(comp.block, pp, comp.msg, len(comp.msg)) == 1
+
+
+# -- the towed wheel -------------------------------------------------------------------------------
+def _towed(libs, P, v0, w0):
+    comp = Component(libs["towed"], len(TOWED_PARAMS), 2, 7)
+    rc, msg = comp.configure([P[k] for k in TOWED_PARAMS], [v0, w0])
+    return comp, rc, msg
+
+
+def _python_towed(libs, P, v0, w0):
+    from shimmy_fmu.runtime.cfunctions import CFunction, load_library
+    from shimmy_fmu.runtime.fmu_delay import DelayTowedEngine
+
+    f = libs["f"]
+    funcs = {f"{libs['model'].default_mode}_rhs": CFunction(load_library(str(libs["rhs"])), f.name(), [2, 1, 6], 2)}
+    e = DelayTowedEngine(python_spec(libs["model"]), funcs)
+    params = {k: v for k, v in P.items() if k not in ("psi_0", "Omega_0")}
+    e.configure(params, {"psi": P["psi_0"], "Omega": P["Omega_0"]}, np.array([w0]), {"v": v0}, 0.0, None,
+                1e-8, 1e-10)
+    return e
+
+
+DEFAULTS = dict(a=0.05, l=0.15, c=2e5, I_A=0.5, d=0.0, psi_0=0.01, Omega_0=0.0, n_points=128, dt_max=0.0)
+TOWED_CASES = {
+    # name: (parameter overrides, h, steps, v(t), y_A_dot(t))
+    "default wheel, constant speed": ({}, 1e-3, 3000, lambda t: 1.0, lambda t: 0.0),
+    "tread damping, varying speed, lateral king pin": ({"d": 5.0}, 1e-3, 3000, lambda t: 0.8 + 0.3 * math.sin(2 * t),
+                                                       lambda t: 0.05 * math.sin(7 * t)),
+    "slow, coarse memory, large angle": ({"psi_0": 0.2, "n_points": 32}, 3e-3, 1200, lambda t: 0.3, lambda t: 0.0),
+    "explicit dt_max, long communication steps": ({"dt_max": 2e-4, "l": 0.1}, 1e-2, 400, lambda t: 1.5,
+                                                  lambda t: 0.01 * math.cos(3 * t)),
+}
+
+
+@pytest.mark.parametrize("case", list(TOWED_CASES))
+def test_delay_towed_component_equals_python_engine(libs, case):
+    """Long runs (1200-3000 communication steps, 3-4 s: many shimmy periods, growing or decaying) of the
+    C towed wheel and DelayTowedEngine side by side: all seven outputs equal after every step (same
+    RK4, same memory arithmetic, the same generated Omega')."""
+    over, h, steps, v, w = TOWED_CASES[case]
+    P = dict(DEFAULTS, **over)
+    comp, rc, msg = _towed(libs, P, v(0.0), w(0.0))
+    assert rc == 0, msg
+    eng = _python_towed(libs, P, v(0.0), w(0.0))
+    for k in range(steps):
+        t = k * h
+        eng.set_inputs(np.array([w(t)]), {"v": v(t)})
+        comp.set_inputs([v(t), w(t)])
+        eng.advance(t + h)
+        rc, msg = comp.do_step(t, h)
+        assert rc == 0 and msg == "", msg
+        np.testing.assert_array_equal(comp.outputs(), eng.outputs(None, None), err_msg=f"step {k}")
+    assert abs(comp.outputs()[2]) > 0   # it moved
+
+
+@pytest.mark.parametrize("over", [{"c": 1e300}, {"I_A": 1e-300}, {"dt_max": 1e-300}])
+def test_delay_towed_huge_parameters_answer_an_error_at_once(libs, over):
+    """Issue 13 sec. 2: c = 1e300 did not return in 400 s.  The RK4 sub-step dt_max (the in-process
+    rule min(2a/v, 2 pi/alpha)/100 with alpha^2 = 2ac(l^2 + a^2/3)/I_A) is known before stepping: a step
+    needing more sub-steps than the cap is refused at once, naming dt_max."""
+    comp, rc, msg = _towed(libs, dict(DEFAULTS, **over), 1.0, 0.0)
+    assert rc == 0, msg
+    t0 = time.perf_counter()
+    rc, msg = comp.do_step(0.0, 1e-3, max_steps=100_000)
+    assert time.perf_counter() - t0 < 1.0
+    assert rc == 1 and "dt_max" in msg, msg
+
+
+def test_delay_towed_divergence_is_an_error_not_nan(libs):
+    """A sub-step far too long for the stiff tread (dt_max = 0.05 s against a natural period of
+    2 pi/alpha = 0.06 s... at c = 2e7: 0.006 s) makes RK4 diverge: the step answers an error naming the
+    cause (|psi| reaching pi/2 or a non-finite state), never NaN outputs with success."""
+    comp, rc, msg = _towed(libs, dict(DEFAULTS, c=2e7, dt_max=0.05, psi_0=0.05), 1.0, 0.0)
+    assert rc == 0, msg
+    for k in range(2000):
+        rc, msg = comp.do_step(k * 0.05, 0.05)
+        if rc:
+            break
+        assert np.all(np.isfinite(comp.outputs()))
+    assert rc == 1 and ("pi/2" in msg or "non-finite" in msg), msg
+
+
+@pytest.mark.parametrize("over,what", [({"a": -1.0}, "'a'"), ({"n_points": 3.5}, "n_points"),
+                                       ({"l": math.nan}, "'l'"), ({"I_A": 0.0}, "'I_A'")])
+def test_delay_towed_bad_parameters_refused_at_configure(libs, over, what):
+    """Bad values are refused by sc_configure with a message naming the parameter (the Python engine
+    raises ParameterError for the same values)."""
+    comp, rc, msg = _towed(libs, dict(DEFAULTS, **over), 1.0, 0.0)
+    assert rc != 0 and what in msg, msg
