@@ -41,7 +41,13 @@ typedef struct cm_mem {
   double lpsi;        /* heading at the last commit */
   long standing;      /* the last commit rolled no distance */
   long khint;
-  long n_resampled;   /* how often the window had to be thinned to fit (overflow policy) */
+  long flip;          /* rolling backwards: the internal heading is psi + pi (cm_reverse) */
+  long run_n;         /* stop/resume points laid since the last regular point (cm_append_kink) */
+  double run_s;       /* rolled distance since the first point of that run [m] */
+  double back;        /* backward rolled distance since the wheel last rolled forwards [m] */
+  double fwd;         /* forward rolled distance since the wheel stopped [m] */
+  long n_thinned;     /* times a full window was thinned (cm_thin); the engines report increases */
+  long n_reversals;   /* times the rolling direction reversed (cm_reverse) */
   long off_px, off_py, off_cum; /* byte offsets of the arrays from this header */
 } cm_mem;
 
@@ -229,6 +235,11 @@ static inline int cm_reset_straight(cm_mem *m, double X, double Y, double psi, d
   m->lpsi = psi;
   m->s_live = 0.0;
   m->standing = 0;
+  m->flip = 0;
+  m->run_n = 0;
+  m->run_s = 0.0;
+  m->back = 0.0;
+  m->fwd = 0.0;
   cm_recompute_cum(m);
   cm_drop_behind(m, X - m->ox, Y - m->oy, c, s);
   return 0;
@@ -339,7 +350,7 @@ static inline void cm_integrals_general(cm_mem *m, double cx, double cy, double 
 }
 
 /* ContactMemory._integrals (local wheel-centre coordinates cx, cy; c = cos psi, s = sin psi) */
-static inline void cm_integrals_local(cm_mem *m, double cx, double cy, double c, double s, double *Fo, double *Mo) {
+static inline void cm_integrals_int(cm_mem *m, double cx, double cy, double c, double s, double *Fo, double *Mo) {
   double a = m->a;
   const double *px = CM_CPX(m), *py = CM_CPY(m);
   long nl = m->h - 1, k = m->khint;
@@ -406,13 +417,24 @@ static inline void cm_integrals_local(cm_mem *m, double cx, double cy, double c,
   *Mo = M;
 }
 
+/* ContactMemory._eval: in the user's frame whatever the internal rolling direction (flipped: internal
+   heading psi + pi, x' = -x, q' = -q) */
+static inline void cm_integrals_local(cm_mem *m, double cx, double cy, double c, double s, double *F, double *M) {
+  if (m->flip) {
+    cm_integrals_int(m, cx, cy, -c, -s, F, M);
+    *F = -*F;
+  } else {
+    cm_integrals_int(m, cx, cy, c, s, F, M);
+  }
+}
+
 /* ContactMemory.integrals at a ground pose */
 static inline void cm_integrals(cm_mem *m, double X, double Y, double psi, double *F, double *M) {
   cm_integrals_local(m, X - m->ox, Y - m->oy, cos(psi), sin(psi), F, M);
 }
 
-/* ContactMemory.trailing_deflection */
-static inline double cm_trailing_deflection(cm_mem *m, double X, double Y, double psi) {
+/* ContactMemory._trailing */
+static inline double cm_trailing_int(cm_mem *m, double X, double Y, double psi) {
   double c = cos(psi), s = sin(psi), cx = X - m->ox, cy = Y - m->oy, a = m->a;
   const double *px = CM_CPX(m), *py = CM_CPY(m);
   long nl = m->h - 1, k = cm_trailing_index(m, cx, cy, c, s);
@@ -437,105 +459,261 @@ static inline double cm_trailing_deflection(cm_mem *m, double X, double Y, doubl
   return qk + f * (qk1 - qk);
 }
 
-/* Overflow policy (issue 10 sec. 6; semantics agreed with the Python memory, notes n13b-to-v10.md).
-   Called right after cm_compact where the Python code overflowed: while `need` more points do not fit,
-   thin the window [o, h) in place, always keeping the oldest point and the newest two (the newest chord
-   and the live segment stay as they are):
-     pass 1 (decimate to about the nominal resolution): drop every point closer than ds/2 (ground
-       distance) to the last point kept that is not a corner (within ds/1000 of the chord from the last
-       kept point to its successor) -- dense points come from a host that corrects the pose every step
-       (each correction lays a stop and a restart point) or from back-and-forth motion; rolling forward,
-       the window then holds about 2n + 16 points plus its corners, which fits 4n + 64;
-     pass 2, only if that is not enough (a window that really is longer than the capacity, e.g. a path
-       that curled up while turning): keep every second interior point, until it fits.
-   The prefix sums are recomputed; n_resampled counts the thinnings (the engines report them).  The
-   resolution is reduced where points were dropped; nothing fails or is corrupted. */
-static inline long cm_thin_pass(cm_mem *m, int halve) {
-  double *px = CM_PX(m), *py = CM_PY(m);
-  long o = m->o, h = m->h, i, j = o + 1;
-  double half = 0.5 * m->ds, eps = 1e-3 * m->ds;
-  for (i = o + 1; i < h - 2; i++) {
-    int keep;
-    if (!halve) {
-      /* drop a point closer than ds/2 to the last kept one that lies within ds/1000 of the chord from
-         the last kept one to its successor (a corner -- e.g. where the wheel stopped, turned on the spot
-         and went on -- is kept) */
-      double dx = px[i] - px[j - 1], dy = py[i] - py[j - 1];
-      double ex = px[i + 1] - px[j - 1], ey = py[i + 1] - py[j - 1];
-      double cr = dx * ey - dy * ex;
-      keep = dx * dx + dy * dy >= half * half || cr * cr > eps * eps * (ex * ex + ey * ey);
-    } else {
-      keep = (i - o) % 2 == 0;
+/* ContactMemory._leading */
+static inline double cm_leading_int(cm_mem *m, double X, double Y, double psi) {
+  double c = cos(psi), s = sin(psi), cx = X - m->ox, cy = Y - m->oy, a = m->a, xj, xi;
+  const double *px = CM_CPX(m), *py = CM_CPY(m);
+  long j = m->h - 1;
+  xj = (px[j] - cx) * c + (py[j] - cy) * s;
+  if (xj <= a) return 0.0;
+  while (j > m->o) {
+    xi = (px[j - 1] - cx) * c + (py[j - 1] - cy) * s;
+    if (xi <= a) {
+      double qi = -(px[j - 1] - cx) * s + (py[j - 1] - cy) * c;
+      double qj = -(px[j] - cx) * s + (py[j] - cy) * c;
+      return qi + (a - xi) / (xj - xi) * (qj - qi);
     }
-    if (keep) {
-      px[j] = px[i];
-      py[j] = py[i];
+    j = j - 1;
+    xj = xi;
+  }
+  return 0.0;
+}
+
+/* ContactMemory.trailing_deflection */
+static inline double cm_trailing_deflection(cm_mem *m, double X, double Y, double psi) {
+  if (m->flip) return -cm_leading_int(m, X, Y, psi + 3.141592653589793);
+  return cm_trailing_int(m, X, Y, psi);
+}
+
+/* ---- commit: ContactMemory.commit and its helpers (the fixed memory of helper v10, issue 10 sec. 6:
+   stop/resume points budgeted, a full window thinned instead of overflowing, backward rolling turns
+   the memory round, heading changes modulo 2 pi).  Python's x ** 2 is pow(x, 2.0) here. ---------- */
+
+/* _thin: make room in a full window: drop interior points closer than ds/2 to the point kept before
+   them; if more than 3/4 of the capacity remain, drop every second interior point of those kept.  The
+   oldest point and the newest two are kept.  Called after cm_compact (o = 0). */
+static inline void cm_thin(cm_mem *m) {
+  double *px = CM_PX(m), *py = CM_PY(m), *cum = CM_CUM(m);
+  long o = m->o, h = m->h, w = h - o, i, last = 0, nkeep, j, K = m->capacity;
+  double lim2 = pow(0.5 * m->ds, 2.0);
+  /* keep flags in the moment rows (scratch: they are recomputed below) */
+  double *keep = cum;
+  for (i = 0; i < w; i++) keep[i] = 1.0;
+  for (i = 1; i < w - 2; i++) {
+    if (pow(px[o + i] - px[o + last], 2.0) + pow(py[o + i] - py[o + last], 2.0) < lim2)
+      keep[i] = 0.0;
+    else
+      last = i;
+  }
+  nkeep = 0;
+  for (i = 0; i < w; i++) nkeep += keep[i] != 0.0;
+  if ((double)nkeep > 0.75 * (double)K) {
+    /* idx = kept indices; inner = idx[1:-2]; drop inner[1::2] */
+    long rank = 0;
+    for (i = 0; i < w; i++)
+      if (keep[i] != 0.0) {
+        /* rank r of this kept index: inner position p = r - 1 for 1 <= r <= nkeep - 3 */
+        if (rank >= 1 && rank <= nkeep - 3 && (rank - 1) % 2 == 1) keep[i] = 0.0;
+        rank++;
+      }
+  }
+  j = 0;
+  for (i = 0; i < w; i++)
+    if (keep[i] != 0.0) {
+      px[j] = px[o + i];
+      py[j] = py[o + i];
       j++;
     }
-  }
-  for (i = h - 2; i < h; i++) {
-    px[j] = px[i];
-    py[j] = py[i];
-    j++;
-  }
-  return j;
+  for (i = j; i < K; i++) px[i] = py[i] = 0.0;
+  memset(cum, 0, (size_t)K * CM_NMOM * sizeof(double));
+  m->o = 0;
+  m->h = j;
+  m->khint = 0;
+  m->run_n = 0;
+  m->run_s = 0.0;
+  cm_recompute_cum(m);
+  m->n_thinned += 1;
 }
 
-static inline void cm_make_room(cm_mem *m, long need) {
-  int pass = 1;
-  while (m->h + need > m->capacity && m->h - m->o > 5) {
-    double *px = CM_PX(m), *py = CM_PY(m);
-    long j, i, K = m->capacity, h0 = m->h;
-    j = cm_thin_pass(m, pass != 1);
-    pass = 2;
-    if (j == h0) continue; /* pass 1 found nothing to drop: halve */
-    for (i = j; i < K; i++) px[i] = py[i] = 0.0;
-    memset(CM_CUM(m) + j * CM_NMOM, 0, (size_t)(K - j) * CM_NMOM * sizeof(double));
-    m->h = j;
-    m->khint = m->o;
-    cm_recompute_cum(m);
-    m->n_resampled += 1;
+/* _append_safe: append a point (local coordinates of the current origin), making room first */
+static inline void cm_append_safe(cm_mem *m, double x1, double y1) {
+  if (m->h >= m->capacity) {
+    double ox = m->ox, oy = m->oy;
+    cm_compact(m);
+    x1 = x1 + ox - m->ox;
+    y1 = y1 + oy - m->oy;
+    if (m->h >= m->capacity - 2) cm_thin(m);
   }
+  cm_append(m, x1, y1);
 }
 
-/* ContactMemory.commit.  Returns the number of points committed (>= 0), or -1 with a message (a
-   non-finite pose; a jump of more than 4e18 point spacings).  Where the Python code overflowed its arrays
-   (IndexError, or ContactMemoryError), cm_make_room thins the window instead. */
+/* _append_kink: a stop/resume point, at most two per ds of rolled distance */
+static inline void cm_append_kink(cm_mem *m, double x1, double y1) {
+  if (m->run_n >= 2 && m->run_s < m->ds && m->h - m->o > 2) {
+    m->h -= 1; /* replace the run's newest point (its prefix-sum row is rewritten) */
+    if (m->h - 2 < m->khint) m->khint = m->h - 2;
+  } else if (m->run_n == 0 || m->run_s >= m->ds) {
+    m->run_n = 1;
+    m->run_s = 0.0;
+    cm_append_safe(m, x1, y1);
+    return;
+  } else {
+    m->run_n += 1;
+  }
+  cm_append_safe(m, x1, y1);
+}
+
+/* _reverse: turn the memory round at the last accepted pose (the wheel starts rolling backwards; the
+   edge in the rolling direction lays the tread).  Returns the number of points added. */
+static inline long cm_reverse(cm_mem *m) {
+  double a = m->a, lpsi = m->lpsi, c = cos(lpsi), s = sin(lpsi), Lx = m->lx, Ly = m->ly;
+  double cx = Lx - a * c, cy = Ly - a * s, nLx, nLy, crx = 0.0, cry = 0.0, e2 = pow(1e-9 * a, 2.0);
+  double *px = CM_PX(m), *py = CM_PY(m), *cum = CM_CUM(m);
+  long o = m->o, h = m->h, w0 = h - o, K = m->capacity, k, i, nk = 0, w;
+  int has_cross = 0;
+  /* scratch for the new list in the moment rows (recomputed below): x at cum[0..], y at cum[K+3..] */
+  double *kx = cum, *ky = cum + K + 3;
+  k = w0;
+  for (i = 0; i < w0; i++)
+    if ((px[o + i] - cx) * c + (py[o + i] - cy) * s > -a) {
+      k = i;
+      break;
+    }
+  if (k > 0) {
+    double x0 = (px[o + k - 1] - cx) * c + (py[o + k - 1] - cy) * s, x1, P1x, P1y, f;
+    if (k < w0) {
+      x1 = (px[o + k] - cx) * c + (py[o + k] - cy) * s;
+      P1x = px[o + k];
+      P1y = py[o + k];
+    } else {
+      x1 = a;
+      P1x = Lx;
+      P1y = Ly;
+    }
+    f = x1 != x0 ? (-a - x0) / (x1 - x0) : 1.0;
+    crx = px[o + k - 1] + f * (P1x - px[o + k - 1]);
+    cry = py[o + k - 1] + f * (P1y - py[o + k - 1]);
+    has_cross = 1;
+  }
+  /* kept = points[k:] (+ L if apart from the last point), reversed */
+  if (pow(Lx - px[h - 1], 2.0) + pow(Ly - py[h - 1], 2.0) > e2) {
+    kx[nk] = Lx;
+    ky[nk] = Ly;
+    nk++;
+  }
+  for (i = w0 - 1; i >= k; i--) {
+    kx[nk] = px[o + i];
+    ky[nk] = py[o + i];
+    nk++;
+  }
+  if (has_cross) {
+    kx[nk] = crx;
+    ky[nk] = cry;
+    nk++;
+  }
+  nLx = cx - a * c;
+  nLy = cy - a * s;
+  if (pow(nLx - kx[nk - 1], 2.0) + pow(nLy - ky[nk - 1], 2.0) > e2) {
+    kx[nk] = nLx;
+    ky[nk] = nLy;
+    nk++;
+  }
+  if (nk < 2) { /* keep a segment: duplicate the edge point */
+    kx[1] = kx[0];
+    ky[1] = ky[0];
+    kx[0] = kx[1] + a * c;
+    ky[0] = ky[1] + a * s;
+    nk = 2;
+  }
+  w = nk;
+  i = 0;
+  if (w > K - 2) {
+    i = w - K + 2;
+    w = K - 2;
+  }
+  {
+    long j;
+    double tmpx, tmpy;
+    for (j = 0; j < w; j++) {
+      tmpx = kx[i + j];
+      tmpy = ky[i + j];
+      px[j] = tmpx;
+      py[j] = tmpy;
+    }
+  }
+  for (k = w; k < K; k++) px[k] = py[k] = 0.0;
+  m->o = 0;
+  m->h = w;
+  cm_recompute_cum(m);
+  m->flip = !m->flip;
+  m->lx = nLx;
+  m->ly = nLy;
+  m->lpsi = lpsi + 3.141592653589793;
+  m->s_live = 0.0;
+  m->standing = 0;
+  m->khint = 0;
+  m->run_n = 0;
+  m->run_s = 0.0;
+  m->n_reversals += 1;
+  return w - w0;
+}
+
+/* ContactMemory.commit.  Returns 0, or -1 with a message (a non-finite pose; a jump of more than 4e18
+   point spacings: Python would try to lay them). */
 static inline long cm_commit(cm_mem *m, double X, double Y, double psi, char *msg, size_t msglen) {
-  double c, s, cx, cy, Lx, Ly, pm, dLx, dLy, rolled, s1;
+  const double PI = 3.141592653589793;
+  double a = m->a, psi_i, c, s, cx, cy, Lx, Ly, dpsi, pm, dLx, dLy, rolled, s1;
   long added = 0;
-  int moving;
+  int moving, rebased = 0;
   if (!(isfinite(X) && isfinite(Y) && isfinite(psi))) {
     snprintf(msg, msglen, "contact memory: commit got a non-finite pose (%g, %g, %g); give finite numbers", X, Y,
              psi);
     return -1;
   }
-  c = cos(psi);
-  s = sin(psi);
+  psi_i = m->flip ? psi + PI : psi;
+  c = cos(psi_i);
+  s = sin(psi_i);
   cx = X - m->ox;
   cy = Y - m->oy;
-  Lx = cx + m->a * c;
-  Ly = cy + m->a * s;
-  pm = 0.5 * (psi + m->lpsi);
+  Lx = cx + a * c;
+  Ly = cy + a * s;
+  dpsi = remainder(psi_i - m->lpsi, 2.0 * PI);
+  pm = m->lpsi + 0.5 * dpsi;
   dLx = Lx - m->lx;
   dLy = Ly - m->ly;
   rolled = dLx * cos(pm) + dLy * sin(pm);
+  if (rolled < 0.0)
+    m->back += rolled;
+  else if (rolled > 1e-12 * a)
+    m->back = 0.0;
+  if (m->back < -0.5 * m->ds) {
+    m->back = 0.0;
+    added += cm_reverse(m);
+    psi_i += PI;
+    c = -c;
+    s = -s;
+    Lx = cx + a * c;
+    Ly = cy + a * s;
+    pm += PI;
+    dLx = Lx - m->lx;
+    dLy = Ly - m->ly;
+    rolled = dLx * cos(pm) + dLy * sin(pm);
+  }
   s1 = m->s_live + rolled;
-  moving = rolled > 1e-12 * m->a;
+  if (m->standing) {
+    double f = m->fwd + rolled;
+    m->fwd = f > 0.0 ? f : 0.0; /* max(0.0, f) */
+    moving = m->fwd > 1e-3 * m->ds;
+  } else {
+    moving = rolled > 1e-12 * a;
+    m->fwd = 0.0;
+  }
+  if (moving) m->run_s += rolled;
   if (moving == (int)m->standing) {
     const double *px = CM_CPX(m), *py = CM_CPY(m);
-    double gx = m->lx - px[m->h - 1], gy = m->ly - py[m->h - 1];
-    double gap2 = gx * gx + gy * gy, e = 1e-9 * m->a;
-    if (gap2 > e * e) {
-      if (m->h + 1 > m->capacity - 1) {
-        cm_compact(m);
-        cx = X - m->ox;
-        cy = Y - m->oy;
-        Lx = cx + m->a * c;
-        Ly = cy + m->a * s;
-      }
-      cm_make_room(m, 1); /* the Python code's IndexError was here */
-      cm_append(m, m->lx, m->ly);
+    double gap2 = pow(m->lx - px[m->h - 1], 2.0) + pow(m->ly - py[m->h - 1], 2.0);
+    if (gap2 > pow(1e-9 * a, 2.0)) {
+      cm_append_kink(m, m->lx, m->ly);
       added += 1;
       s1 = rolled;
       m->s_live = 0.0;
@@ -543,7 +721,7 @@ static inline long cm_commit(cm_mem *m, double X, double Y, double psi, char *ms
   }
   m->standing = !moving;
   if (rolled > 0.0 && s1 >= m->ds) {
-    double md = cm_floordiv(s1, m->ds), s0, lx, ly;
+    double md = cm_floordiv(s1, m->ds), s0, lx, ly, ox0;
     long first = 1, mcount, j, skip;
     if (!(md < 4.0e18)) {
       snprintf(msg, msglen, "contact memory: one commit rolls %g point spacings; the pose jumped too far", md);
@@ -552,31 +730,36 @@ static inline long cm_commit(cm_mem *m, double X, double Y, double psi, char *ms
     mcount = (long)md;
     skip = mcount - (m->n + 8);
     if (skip > 0) first = skip + 1;
-    if (m->h + (mcount - first + 1) > m->capacity) {
-      cm_compact(m);
-      cx = X - m->ox;
-      cy = Y - m->oy;
-      Lx = cx + m->a * c;
-      Ly = cy + m->a * s;
-    }
-    cm_make_room(m, mcount - first + 1);
     s0 = m->s_live;
     lx = m->lx;
     ly = m->ly;
+    ox0 = m->ox;
     for (j = first; j <= mcount; j++) {
       double f = ((double)j * m->ds - s0) / rolled;
-      cm_append(m, lx + f * dLx, ly + f * dLy);
+      cm_append_safe(m, lx + f * dLx, ly + f * dLy);
+      if (m->ox != ox0) { /* the window was re-based to make room: follow the origin */
+        rebased = 1;
+        ox0 = m->ox;
+        cx = X - m->ox;
+        cy = Y - m->oy;
+        Lx = cx + a * c;
+        Ly = cy + a * s;
+        lx = Lx - dLx;
+        ly = Ly - dLy;
+      }
     }
     added += mcount - first + 1;
     s1 -= (double)mcount * m->ds;
+    m->run_n = 0;
   }
   m->s_live = s1;
   m->lx = Lx;
   m->ly = Ly;
-  m->lpsi = psi;
+  m->lpsi = psi_i;
   cm_drop_behind(m, cx, cy, c, s);
-  if (m->h >= m->capacity - 1 || fabs(Lx) + fabs(Ly) > 16.0 * m->a) cm_compact(m);
-  return added;
+  if (m->h >= m->capacity - 1 || fabs(Lx) + fabs(Ly) > 16.0 * a || rebased) cm_compact(m);
+  (void)added; /* the Python method returns it (points added, negative after a reversal); unused here */
+  return 0;
 }
 
 /* Is `m` a memory cm_init(a, n) and later calls could have produced (for sc_validate: a block from a
@@ -601,13 +784,14 @@ static inline int cm_validate(const cm_mem *m, double a, double n_real, char *ms
     return 1;
   }
   if (!(m->o >= 0 && m->h <= K && m->h - m->o >= 2 && m->khint >= 0 && m->khint < K &&
-        (m->standing == 0 || m->standing == 1) && m->n_resampled >= 0)) {
+        (m->standing == 0 || m->standing == 1) && (m->flip == 0 || m->flip == 1) && m->run_n >= 0 &&
+        m->n_thinned >= 0 && m->n_reversals >= 0)) {
     snprintf(msg, msglen, "contact memory state: indices (oldest %ld, end %ld, hint %ld, standing %ld) are out of "
              "range for capacity %ld", m->o, m->h, m->khint, m->standing, K);
     return 1;
   }
   if (!(isfinite(m->ox) && isfinite(m->oy) && isfinite(m->s_live) && isfinite(m->lx) && isfinite(m->ly) &&
-        isfinite(m->lpsi))) {
+        isfinite(m->lpsi) && isfinite(m->run_s) && isfinite(m->back) && isfinite(m->fwd))) {
     snprintf(msg, msglen, "contact memory state: non-finite origin, leading edge or rolled distance");
     return 1;
   }

@@ -266,7 +266,7 @@ void sc_outputs(const void *vinst, double *out) { dtw_outputs((dtw_inst *)vinst,
 int sc_do_step(void *vinst, double t, double hstep, long max_internal_steps, char *msg, size_t msglen) {
   dtw_inst *d = (dtw_inst *)vinst;
   double t_end = t + hstep, h, nd, dt, out[SC_N_OUTPUTS];
-  long n, i, k, n_res0 = d->mem.n_resampled;
+  long n, i, k, n_thin0 = d->mem.n_thinned;
   msg[0] = '\0';
   /* DelayTowedEngine.set_inputs (it only takes the values) */
   d->v = d->u_in[SC_IN_v];
@@ -305,9 +305,9 @@ int sc_do_step(void *vinst, double t, double hstep, long max_internal_steps, cha
       snprintf(msg, msglen, "delay towed wheel: non-finite output %ld (%g) at t = %.17g", k, out[k], t_end);
       return 1;
     }
-  if (d->mem.n_resampled != n_res0)
-    snprintf(msg, msglen, "delay towed wheel: the contact-line memory window exceeded its capacity %ld before t = %.12g and was "
-             "thinned (%ld times so far; resolution reduced to about the nominal spacing there); raise n_points or "
-             "reduce the communication step", d->mem.capacity, t_end, d->mem.n_resampled);
+  if (d->mem.n_thinned != n_thin0) /* as fmu_delay._report_thinning */
+    snprintf(msg, msglen, "t=%.12g: contact memory: the window filled its capacity %ld and was thinned (%ld times so "
+             "far): the resolution there is about 2*ds; raise n_points (now %ld) or shorten the communication step",
+             t_end, d->mem.capacity, d->mem.n_thinned, d->mem.n);
   return 0;
 }

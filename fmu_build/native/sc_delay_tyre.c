@@ -127,7 +127,7 @@ int sc_do_step(void *vinst, double t, double hstep, long max_internal_steps, cha
   dty_inst *d = (dty_inst *)vinst;
   cm_mem *mem = &d->mem;
   double t_end = t + hstep, h, vx, vy, r, X0, Y0, th0, nd, out[SC_N_OUTPUTS];
-  long n, i, k, n_res0 = mem->n_resampled;
+  long n, i, k, n_thin0 = mem->n_thinned;
   msg[0] = '\0';
   if (d->in_new) { /* DelayTyreEngine.set_inputs */
     double pose[3];
@@ -175,9 +175,9 @@ int sc_do_step(void *vinst, double t, double hstep, long max_internal_steps, cha
                "outside what double precision can hold", k, out[k], t_end);
       return 1;
     }
-  if (mem->n_resampled != n_res0)
-    snprintf(msg, msglen, "delay tyre: the contact-line memory window exceeded its capacity %ld before t = %.12g and was "
-             "thinned (%ld times so far; resolution reduced to about the nominal spacing there); raise n_points or "
-             "reduce the communication step", mem->capacity, t_end, mem->n_resampled);
+  if (mem->n_thinned != n_thin0) /* as fmu_delay._report_thinning */
+    snprintf(msg, msglen, "t=%.12g: contact memory: the window filled its capacity %ld and was thinned (%ld times so "
+             "far): the resolution there is about 2*ds; raise n_points (now %ld) or shorten the communication step",
+             t_end, mem->capacity, mem->n_thinned, mem->n);
   return 0;
 }
