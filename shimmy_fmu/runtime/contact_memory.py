@@ -176,6 +176,12 @@ class ContactMemory:
         self._ly = 0.0
         self._lpsi = 0.0     # heading at the last commit
         self._standing = False  # the last commit rolled no distance
+        self._flip = False      # rolling backwards: the internal heading is psi + pi (see _reverse)
+        self._run_n = 0         # stop/resume points laid since the last regular point (_append_kink)
+        self._run_s = 0.0       # rolled distance since the first point of that run [m]
+        self._back = 0.0        # backward rolled distance since the wheel last rolled forwards [m]
+        self.n_thinned = 0      # times a full window was thinned (_thin); the FMUs log increases
+        self.n_reversals = 0    # times the rolling direction reversed (_reverse)
         self._cache_key = -1
         self._cache = None
         self._khint = 0
@@ -223,6 +229,8 @@ class ContactMemory:
         self._lx, self._ly, self._lpsi = 0.0, 0.0, float(psi)
         self._s_live = 0.0
         self._standing = False
+        self._flip = False
+        self._run_n, self._run_s, self._back = 0, 0.0, 0.0
         self._recompute_cum()
         self._drop_behind(X - self._ox, Y - self._oy, c, s)
 
@@ -246,7 +254,19 @@ class ContactMemory:
             The two integrals; the force is c times the first, the aligning moment about the
             wheel centre c times the second.
         """
-        return self._integrals(X - self._ox, Y - self._oy, math.cos(psi), math.sin(psi))
+        return self._eval(X - self._ox, Y - self._oy, math.cos(psi), math.sin(psi))
+
+    def _eval(self, cx: float, cy: float, c: float, s: float) -> tuple[float, float]:
+        """The integrals at a pose given by local wheel centre and (cos, sin) of the heading,
+        in the user's frame whatever the internal rolling direction."""
+        if self._flip:
+            return self._integrals_flipped(cx, cy, c, s)
+        return self._integrals(cx, cy, c, s)
+
+    def _integrals_flipped(self, cx: float, cy: float, c: float, s: float) -> tuple[float, float]:
+        # rolling backwards: internal heading psi + pi, x' = -x, q' = -q (see _reverse)
+        F, M = self._integrals(cx, cy, -c, -s)
+        return -F, M
 
     def _integrals(self, cx: float, cy: float, c: float, s: float) -> tuple[float, float]:
         # Fast path for the usual configuration (trailing crossing on a committed segment, newest
@@ -375,12 +395,17 @@ class ContactMemory:
             c: lateral tread stiffness per unit length [N/m²].
         """
         cp, sp = math.cos(psi), math.sin(psi)
-        F, M = self._integrals(xi_A - l * cp - self._ox, eta_A - l * sp - self._oy, cp, sp)
+        F, M = self._eval(xi_A - l * cp - self._ox, eta_A - l * sp - self._oy, cp, sp)
         return c * (M - l * F)
 
     def profile(self, X: float, Y: float, psi: float, x) -> np.ndarray:
         """The lateral deformation q(x) [m] at wheel-frame abscissae ``x`` ∈ [−a, a] (for output and
         tests; vectorised, O(N)).  Assumes the contact line is a graph over x (no fold)."""
+        if self._flip:
+            return -self._profile(X, Y, psi + math.pi, -np.asarray(x, dtype=float))
+        return self._profile(X, Y, psi, x)
+
+    def _profile(self, X: float, Y: float, psi: float, x) -> np.ndarray:
         c, s = math.cos(psi), math.sin(psi)
         cx, cy = X - self._ox, Y - self._oy
         o, h = self._o, self._h
@@ -391,6 +416,11 @@ class ContactMemory:
 
     def trailing_deflection(self, X: float, Y: float, psi: float) -> float:
         """q(−a) [m], the deformation at the trailing edge (interpolated on the contact polyline; O(1))."""
+        if self._flip:
+            return -self._leading(X, Y, psi + math.pi)
+        return self._trailing(X, Y, psi)
+
+    def _trailing(self, X: float, Y: float, psi: float) -> float:
         c, s = math.cos(psi), math.sin(psi)
         cx, cy = X - self._ox, Y - self._oy
         px, py, a = self._px, self._py, self.a
@@ -413,6 +443,11 @@ class ContactMemory:
     def leading_deflection(self, X: float, Y: float, psi: float) -> float:
         """q(a) [m] at the leading edge: 0 (σ = 0), except after turning on the spot, when the
         stuck tips there are sheared (the contact line is then clipped at x = a)."""
+        if self._flip:
+            return -self._trailing(X, Y, psi + math.pi)
+        return self._leading(X, Y, psi)
+
+    def _leading(self, X: float, Y: float, psi: float) -> float:
         c, s = math.cos(psi), math.sin(psi)
         cx, cy = X - self._ox, Y - self._oy
         px, py, a = self._px, self._py, self.a
@@ -449,9 +484,14 @@ class ContactMemory:
     def commit(self, X: float, Y: float, psi: float) -> int:
         """Accept a pose: lay the points the leading edge has rolled over since the last commit.
 
-        The rolled distance is (L_new − L_old)·e_x(ψ_mid) with ψ_mid the mid heading; a point is
-        committed at every multiple of Δs, on the chord L_old → L_new.  Then points more than four
-        behind the trailing edge are dropped.
+        The rolled distance is (L_new − L_old)·e_x(ψ_mid) with ψ_mid the mid heading (the
+        heading change is taken modulo 2π, so a heading given wrapped to (−π, π] is followed
+        through ±π); a point is committed at every multiple of Δs, on the chord L_old → L_new.
+        Rolling backwards (a rolled distance < 0) turns the memory round (:meth:`_reverse`: the
+        edge that lays tread is the one in the direction of rolling).  Then points more than four
+        behind the trailing edge are dropped.  The number of kept points is bounded for any
+        motion (stop/resume points: at most two per Δs of rolled distance; a full window is
+        thinned, see :attr:`n_thinned`), so a commit never fails for want of space.
 
         Args:
             X, Y, psi: accepted wheel-centre position [m] and heading [rad].
@@ -461,32 +501,51 @@ class ContactMemory:
 
         Raises:
             ParameterError: for a non-finite pose.
-            AnalysisError: if the arrays cannot hold the contact line (pathological motion).
         """
         if not (math.isfinite(X) and math.isfinite(Y) and math.isfinite(psi)):
             raise _ParameterBase(f"contact memory: commit got a non-finite pose ({X}, {Y}, {psi}); "
                                  f"give finite numbers")
-        c, s = math.cos(psi), math.sin(psi)
+        a = self.a
+        psi_i = psi + math.pi if self._flip else float(psi)   # the internal heading (rolling direction)
+        c, s = math.cos(psi_i), math.sin(psi_i)
         cx, cy = X - self._ox, Y - self._oy
-        Lx, Ly = cx + self.a * c, cy + self.a * s
-        pm = 0.5 * (psi + self._lpsi)
+        Lx, Ly = cx + a * c, cy + a * s
+        dpsi = math.remainder(psi_i - self._lpsi, 2.0 * math.pi)
+        pm = self._lpsi + 0.5 * dpsi
         dLx, dLy = Lx - self._lx, Ly - self._ly
         rolled = dLx * math.cos(pm) + dLy * math.sin(pm)
-        s1 = self._s_live + rolled
         added = 0
-        moving = rolled > 1e-12 * self.a   # roundoff of a turn on the spot is not rolling
+        rebased = False
+        if rolled < 0.0:
+            self._back += rolled
+        elif rolled > 1e-12 * a:
+            self._back = 0.0
+        if self._back < -0.5 * self.ds:
+            # rolling backwards by more than half a spacing: the other edge lays the tread now
+            # (turn the memory round at the last accepted pose, then this step rolls forwards in
+            # the new direction).  A shorter backward motion (e.g. the correction of an
+            # extrapolated pose at a communication point) slides the wheel over the stuck tips
+            # like a turn on the spot: reversing for it would cut the contact line every time.
+            self._back = 0.0
+            added += self._reverse()
+            psi_i += math.pi
+            c, s = -c, -s
+            Lx, Ly = cx + a * c, cy + a * s
+            pm += math.pi
+            dLx, dLy = Lx - self._lx, Ly - self._ly
+            rolled = dLx * math.cos(pm) + dLy * math.sin(pm)
+        s1 = self._s_live + rolled
+        moving = rolled > 1e-12 * a   # roundoff of a turn on the spot is not rolling
+        if moving:
+            self._run_s += rolled
         if moving == self._standing:
             # rolling stops or resumes: the leading edge at the last accepted pose is a tip laid
             # exactly there (at a stop: the last tread laid; at a restart: the first tread laid
             # again).  Commit it, so that the turn on the spot in between shears the stuck tips
             # instead of being mistaken for laid tread.
             gap2 = (self._lx - self._px[self._h - 1]) ** 2 + (self._ly - self._py[self._h - 1]) ** 2
-            if gap2 > (1e-9 * self.a) ** 2:
-                if self._h + 1 > self.capacity - 1:
-                    self._compact()
-                    cx, cy = X - self._ox, Y - self._oy
-                    Lx, Ly = cx + self.a * c, cy + self.a * s
-                self._append(self._lx, self._ly)
+            if gap2 > (1e-9 * a) ** 2:
+                self._append_kink(self._lx, self._ly)
                 added += 1
                 s1 = rolled
                 self._s_live = 0.0
@@ -498,27 +557,167 @@ class ContactMemory:
             skip = m - (self.n + 8)
             if skip > 0:
                 first = skip + 1
-            if self._h + (m - first + 1) > self.capacity:
-                self._compact()
-                cx, cy = X - self._ox, Y - self._oy
-                Lx, Ly = cx + self.a * c, cy + self.a * s
-            if self._h + (m - first + 1) > self.capacity:
-                raise ContactMemoryError(f"contact memory: {m - first + 1} new points do not fit into capacity "
-                                   f"{self.capacity} (window {self._h - self._o}); give a larger capacity")
             s0, lx, ly = self._s_live, self._lx, self._ly
+            ox0 = self._ox
             for j in range(first, m + 1):
                 f = (j * self.ds - s0) / rolled
-                self._append(lx + f * dLx, ly + f * dLy)
+                self._append_safe(lx + f * dLx, ly + f * dLy)
+                if self._ox != ox0:   # the window was re-based to make room: follow the origin
+                    rebased, ox0 = True, self._ox
+                    cx, cy = X - self._ox, Y - self._oy
+                    Lx, Ly = cx + a * c, cy + a * s
+                    lx, ly = Lx - dLx, Ly - dLy
             added += m - first + 1
             s1 -= m * self.ds
+            self._run_n = 0   # a regular point ends a run of stop/resume points
         self._s_live = s1
-        self._lx, self._ly, self._lpsi = Lx, Ly, float(psi)
+        self._lx, self._ly, self._lpsi = Lx, Ly, psi_i
         self._drop_behind(cx, cy, c, s)
         # re-base when the arrays are full, or when the contact line is far from the local origin
         # (after a very long step), so that the moments never grow large and lose digits
-        if self._h >= self.capacity - 1 or abs(Lx) + abs(Ly) > 16.0 * self.a:
+        # (or after a re-base in the middle of a long step: the prefix sums then still span the
+        # long segment to the points dropped since, and their differences would lose digits)
+        if self._h >= self.capacity - 1 or abs(Lx) + abs(Ly) > 16.0 * a or rebased:
             self._compact()
         return added
+
+    def _append_kink(self, x1: float, y1: float) -> None:
+        """Append a stop/resume point, at most two per Δs of rolled distance.
+
+        A *run* is the stop/resume points laid since the last regular point; its first point is
+        kept, and a later point of a run that has rolled less than Δs since its first point
+        replaces the run's newest point instead of being appended (the tread laid in between is
+        shorter than the resolution Δs).  So a wheel that stops and starts at every
+        communication step keeps a bounded number of points instead of two per step."""
+        if self._run_n >= 2 and self._run_s < self.ds and self._h - self._o > 2:
+            self._h -= 1            # replace the run's newest point (its prefix-sum row is rewritten)
+            self._cache_key = -1
+            self._khint = min(self._khint, self._h - 2)
+        elif self._run_n == 0 or self._run_s >= self.ds:
+            self._run_n, self._run_s = 1, 0.0
+            self._append_safe(x1, y1)
+            return
+        else:
+            self._run_n += 1
+        self._append_safe(x1, y1)
+
+    def _append_safe(self, x1: float, y1: float) -> None:
+        """Append a point, making room first: re-base the window to the start of the arrays and,
+        if it still fills them, thin it (:meth:`_thin`).  ``x1, y1`` are local coordinates of the
+        current origin (re-basing moves the origin: the point is moved with it)."""
+        if self._h >= self.capacity:
+            ox, oy = self._ox, self._oy
+            self._compact()
+            x1, y1 = x1 + ox - self._ox, y1 + oy - self._oy
+            if self._h >= self.capacity - 2:
+                self._thin()
+        self._append(x1, y1)
+
+    def _thin(self) -> None:
+        """Make room in a full window (a motion the resolution cannot follow, e.g. sustained
+        turning on the spot back and forth): drop interior points closer than Δs/2 to the point
+        kept before them; if that frees less than a quarter of the arrays, drop every second
+        interior point (the resolution there becomes 2Δs).  The oldest point and the newest two
+        are kept.  Counted in :attr:`n_thinned`, which the FMU engines log as a warning."""
+        o, h = self._o, self._h
+        x, y = self._vx[o:h].copy(), self._vy[o:h].copy()
+        w = h - o
+        keep = np.ones(w, dtype=bool)
+        lim2 = (0.5 * self.ds) ** 2
+        last = 0
+        for i in range(1, w - 2):
+            if (x[i] - x[last]) ** 2 + (y[i] - y[last]) ** 2 < lim2:
+                keep[i] = False
+            else:
+                last = i
+        if keep.sum() > 0.75 * self.capacity:
+            idx = np.flatnonzero(keep)
+            inner = idx[1:-2]
+            keep[inner[1::2]] = False
+        x, y = x[keep], y[keep]
+        w = len(x)
+        self._vx[:] = 0.0
+        self._vy[:] = 0.0
+        self._vx[:w], self._vy[:w] = x, y
+        self._o, self._h = 0, w
+        self._khint = 0
+        self._run_n, self._run_s = 0, 0.0
+        self._vcum[:] = 0.0
+        self._recompute_cum()
+        self.n_thinned += 1
+
+    def _reverse(self) -> int:
+        """Turn the memory round at the last accepted pose: the wheel starts rolling backwards.
+
+        The tread is laid by the edge in the direction of rolling (the tyre is symmetric; with
+        σ = 0 a tip enters contact undeformed, q = 0, at either edge).  Internally the heading is
+        ψ + π while rolling backwards (x' = −x, q' = −q, so ∫q dx = −∫q' dx' and ∫x q dx =
+        ∫x' q' dx'); the polyline is cut at the old trailing edge (the crossing, by linear
+        interpolation on the chord, is a stuck tip), the old leading edge is added as the far
+        end, the order is reversed, and the new leading edge (the old trailing edge) is laid as
+        the newest point, so that tread laid from now on starts there.  Returns the points added."""
+        a = self.a
+        lpsi = self._lpsi
+        c, s = math.cos(lpsi), math.sin(lpsi)
+        Lx, Ly = self._lx, self._ly
+        cx, cy = Lx - a * c, Ly - a * s            # wheel centre at the last accepted pose (local)
+        o, h = self._o, self._h
+        px, py = self._vx[o:h].copy(), self._vy[o:h].copy()
+        xs = (px - cx) * c + (py - cy) * s
+        qs = -(px - cx) * s + (py - cy) * c
+        inside = np.flatnonzero(xs > -a)
+        pts = []
+        if len(inside) == 0:
+            k = len(xs)            # every point behind the trailing edge: only the live segment
+        else:
+            k = int(inside[0])
+        if k > 0:
+            # crossing of the trailing edge between k - 1 and k (or the last point and the leading edge)
+            if k < len(xs):
+                x0, q0, x1, q1 = xs[k - 1], qs[k - 1], xs[k], qs[k]
+                P1 = (px[k], py[k])
+            else:
+                x0, q0, x1, q1 = xs[k - 1], qs[k - 1], a, 0.0
+                P1 = (Lx, Ly)
+            f = (-a - x0) / (x1 - x0) if x1 != x0 else 1.0
+            cross = (px[k - 1] + f * (P1[0] - px[k - 1]), py[k - 1] + f * (P1[1] - py[k - 1]))
+        else:
+            cross = None
+        kept_x, kept_y = list(px[k:]), list(py[k:])
+        gap2 = (Lx - px[-1]) ** 2 + (Ly - py[-1]) ** 2
+        if gap2 > (1e-9 * a) ** 2:
+            kept_x.append(Lx)
+            kept_y.append(Ly)
+        kept_x.reverse()
+        kept_y.reverse()
+        if cross is not None:
+            kept_x.append(cross[0])
+            kept_y.append(cross[1])
+        nLx, nLy = cx - a * c, cy - a * s          # the new leading edge: the old trailing edge
+        if (nLx - kept_x[-1]) ** 2 + (nLy - kept_y[-1]) ** 2 > (1e-9 * a) ** 2:
+            kept_x.append(nLx)
+            kept_y.append(nLy)
+        if len(kept_x) < 2:                       # keep a segment: duplicate the edge point
+            kept_x.insert(0, kept_x[0] + a * c)
+            kept_y.insert(0, kept_y[0] + a * s)
+        w = len(kept_x)
+        if w > self.capacity - 2:
+            kept_x, kept_y = kept_x[w - self.capacity + 2:], kept_y[w - self.capacity + 2:]
+            w = len(kept_x)
+        self._vx[:] = 0.0
+        self._vy[:] = 0.0
+        self._vx[:w] = kept_x
+        self._vy[:w] = kept_y
+        self._o, self._h = 0, w
+        self._recompute_cum()
+        self._flip = not self._flip
+        self._lx, self._ly, self._lpsi = nLx, nLy, lpsi + math.pi
+        self._s_live = 0.0
+        self._standing = False
+        self._khint = 0
+        self._run_n, self._run_s = 0, 0.0
+        self.n_reversals += 1
+        return w - (h - o)
 
     def _append(self, x1: float, y1: float) -> None:
         h = self._h
@@ -603,6 +802,8 @@ class ContactMemory:
         return {"o": o, "h": h, "px": self._vx[o:h].copy(), "py": self._vy[o:h].copy(),
                 "cum": self._vcum[o:h].copy(), "origin": (self._ox, self._oy), "s_live": self._s_live,
                 "standing": self._standing, "khint": self._khint, "lead": (self._lx, self._ly, self._lpsi),
+                "flip": self._flip, "run": (self._run_n, self._run_s, self._back),
+                "counts": (self.n_thinned, self.n_reversals),
                 "a": self.a, "n": self.n, "capacity": self.capacity}
 
     def set_state(self, state: dict) -> None:
@@ -628,6 +829,10 @@ class ContactMemory:
         self._standing = bool(state["standing"])
         self._khint = int(state["khint"])
         self._lx, self._ly, self._lpsi = state["lead"]
+        self._flip = bool(state.get("flip", False))
+        rn, rs, rb = state.get("run", (0, 0.0, 0.0))
+        self._run_n, self._run_s, self._back = int(rn), float(rs), float(rb)
+        self.n_thinned, self.n_reversals = (int(z) for z in state.get("counts", (0, 0)))
         self._cache_key = -1
 
 
@@ -719,7 +924,7 @@ class TowedCaster:
         psi, Om, xi, eta = self.y
         f = self.omega_dot
         mem = self.memory
-        ev = mem._integrals
+        ev = mem._integrals_flipped if mem._flip else mem._integrals   # the direction changes only at commits
         l, c = self.l, self.c
         ox, oy = mem._ox, mem._oy   # the origin moves only at commits
         cos, sin = math.cos, math.sin
