@@ -180,6 +180,7 @@ class ContactMemory:
         self._run_n = 0         # stop/resume points laid since the last regular point (_append_kink)
         self._run_s = 0.0       # rolled distance since the first point of that run [m]
         self._back = 0.0        # backward rolled distance since the wheel last rolled forwards [m]
+        self._fwd = 0.0         # forward rolled distance since the wheel stopped [m]
         self.n_thinned = 0      # times a full window was thinned (_thin); the FMUs log increases
         self.n_reversals = 0    # times the rolling direction reversed (_reverse)
         self._cache_key = -1
@@ -230,7 +231,7 @@ class ContactMemory:
         self._s_live = 0.0
         self._standing = False
         self._flip = False
-        self._run_n, self._run_s, self._back = 0, 0.0, 0.0
+        self._run_n, self._run_s, self._back, self._fwd = 0, 0.0, 0.0, 0.0
         self._recompute_cum()
         self._drop_behind(X - self._ox, Y - self._oy, c, s)
 
@@ -535,7 +536,16 @@ class ContactMemory:
             dLx, dLy = Lx - self._lx, Ly - self._ly
             rolled = dLx * math.cos(pm) + dLy * math.sin(pm)
         s1 = self._s_live + rolled
-        moving = rolled > 1e-12 * a   # roundoff of a turn on the spot is not rolling
+        if self._standing:
+            # rolling resumes once the wheel has rolled 1e-3 Δs forwards since it stopped: the
+            # poses of a turn on the spot given with linearised kinematics (an FMU host's constant
+            # velocities over a step, then the exact pose at the next communication point) move
+            # the leading edge back and forth along e_x by O(h²); that is not rolling
+            self._fwd = max(0.0, self._fwd + rolled)
+            moving = self._fwd > 1e-3 * self.ds
+        else:
+            moving = rolled > 1e-12 * a   # roundoff of a turn on the spot is not rolling
+            self._fwd = 0.0
         if moving:
             self._run_s += rolled
         if moving == self._standing:
@@ -802,7 +812,7 @@ class ContactMemory:
         return {"o": o, "h": h, "px": self._vx[o:h].copy(), "py": self._vy[o:h].copy(),
                 "cum": self._vcum[o:h].copy(), "origin": (self._ox, self._oy), "s_live": self._s_live,
                 "standing": self._standing, "khint": self._khint, "lead": (self._lx, self._ly, self._lpsi),
-                "flip": self._flip, "run": (self._run_n, self._run_s, self._back),
+                "flip": self._flip, "run": (self._run_n, self._run_s, self._back, self._fwd),
                 "counts": (self.n_thinned, self.n_reversals),
                 "a": self.a, "n": self.n, "capacity": self.capacity}
 
@@ -830,8 +840,8 @@ class ContactMemory:
         self._khint = int(state["khint"])
         self._lx, self._ly, self._lpsi = state["lead"]
         self._flip = bool(state.get("flip", False))
-        rn, rs, rb = state.get("run", (0, 0.0, 0.0))
-        self._run_n, self._run_s, self._back = int(rn), float(rs), float(rb)
+        rn, rs, rb, rf = state.get("run", (0, 0.0, 0.0, 0.0))
+        self._run_n, self._run_s, self._back, self._fwd = int(rn), float(rs), float(rb), float(rf)
         self.n_thinned, self.n_reversals = (int(z) for z in state.get("counts", (0, 0)))
         self._cache_key = -1
 

@@ -33,6 +33,19 @@ def _p(spec, p, name):
     return float(p[spec["p_names"].index(name)])
 
 
+def _report_thinning(engine, mem, n_before: int) -> None:
+    """Log a thinning of the contact-line memory (its window filled the arrays: a motion the
+    resolution cannot follow, e.g. sustained turning on the spot back and forth).  The FMU's
+    only message channel from an engine is its event log (logged by fmu_slave at every step)."""
+    if mem.n_thinned != n_before:
+        engine.event_log.append((engine.t, f"contact memory: the window filled its capacity {mem.capacity} and was "
+                                 f"thinned ({mem.n_thinned} times so far): the resolution there is about 2*ds; raise "
+                                 f"n_points (now {mem.n}) or shorten the communication step", engine.mode, engine.mode))
+        if len(engine.event_log) > 64:
+            del engine.event_log[:-64]
+        engine.n_events += 1
+
+
 class DelayTowedEngine:
     """The towed caster with the contact-line memory (one FMU instance)."""
 
@@ -118,6 +131,7 @@ class DelayTowedEngine:
         n = max(1, int(math.ceil(h / self.dt_max - 1e-9)))
         dt = h / n
         sim = self.sim
+        n_thin = sim.memory.n_thinned
         for _ in range(n):
             sim.step(dt, self.v, self.v, self.w)
             psi, Om = sim.y[0], sim.y[1]
@@ -128,6 +142,7 @@ class DelayTowedEngine:
                                   f"outside the model)")
         sim.t = t_end
         self.t = t_end
+        _report_thinning(self, sim.memory, n_thin)
 
     def outputs(self, u, p_inputs) -> list:
         psi, Om, xi, eta = self.sim.y
@@ -197,6 +212,7 @@ class DelayTyreEngine:
         X0, Y0, th0 = self.pose
         mem = self.mem
         a = mem.a
+        n_thin = mem.n_thinned
         # rolled distance of the leading edge is at most (|v| + a|r|) h; sub-steps roll <= ds
         n = max(1, int(math.ceil((math.hypot(vx, vy) + a * abs(r)) * h / mem.ds)))
         for i in range(1, n + 1):
@@ -204,6 +220,7 @@ class DelayTyreEngine:
             mem.commit(X0 + vx * s, Y0 + vy * s, th0 + r * s)
         self.pose = (X0 + vx * h, Y0 + vy * h, th0 + r * h)
         self.t = t_end
+        _report_thinning(self, mem, n_thin)
 
     def outputs(self, u, p_inputs) -> list:
         c = _p(self.spec, self.p, "c")
