@@ -421,6 +421,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="coarse grids (a fast check of the pipeline)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_demo)
+
+    from shimmy_fmu.cli_cosim import add_cosim_parser  # co-simulation scenarios (own module)
+    add_cosim_parser(sub)
     return ap
 
 
@@ -434,6 +437,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("shimmy-fmu: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `... --json | head`: the reader left; stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # the flush at exit must not raise again
+        return 1
     except Exception as exc:  # an analysis that fails at this point: one line, exit 2
         if os.environ.get("SHIMMY_FMU_DEBUG"):
             raise

@@ -595,5 +595,5 @@ def test_harness_reports_a_failing_fmu_and_keeps_the_results(fmus):
 
     r = cosimulate({"w": fmus["delay"].fmu}, [], t_end=0.05, step=1e-3,
                    start_values={"w": {"psi_0": 1.0, "Omega_0": 200.0}})
-    assert r.status.startswith("stopped at t=") and "reached pi/2" in r.status
+    assert r.status == "error" and r.message.startswith("stopped at t=") and "reached pi/2" in r.message
     assert 0 < len(r.t) < 51 and np.all(np.isfinite(r["w.psi"]))

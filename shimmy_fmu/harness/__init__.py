@@ -1,11 +1,20 @@
-"""shimmy_fmu.harness: co-simulation of FMUs with fmpy (``cosimulate``) and a small test vehicle.
+"""shimmy_fmu.harness: co-simulation of FMI 2.0 co-simulation FMUs with fmpy.
 
-    from shimmy_fmu.harness import cosimulate
-    r = cosimulate({"tyre": tyre_fmu, "car": vehicle_fmu},
-                   [("car.vx", "tyre.vx"), ..., ("tyre.Fy", "car.Fy")], t_end=1.0, step=1e-3)
+Scenarios (a TOML file: FMUs, connections, experiment; see examples/scenarios/) are loaded,
+validated against the FMUs' model descriptions and run::
+
+    from shimmy_fmu.harness import load_scenario, validate_scenario, run_scenario
+    s = load_scenario("examples/scenarios/creep_tyre_on_caster.toml", overrides={"car.l": 0.21})
+    for p in validate_scenario(s):
+        print(p)
+    r = run_scenario(s, out_dir="out/cosim")      # CosimResult: r.status, r.time, r["car.psi"]
+
+``cosimulate(fmus, connections, t_end=..., step=...)`` is the keyword form of the same master.
 """
 
-from .cosim import CosimResult, cosimulate
+from .cosim import CosimResult, cosimulate, coupling_phase, dominant_omega, run_scenario
+from .scenario import (Problem, Scenario, ScenarioError, load_scenario, register_model, validate_scenario)
 from .vehicle import caster_vehicle_model
 
-__all__ = ["cosimulate", "CosimResult", "caster_vehicle_model"]
+__all__ = ["load_scenario", "validate_scenario", "run_scenario", "CosimResult", "ScenarioError", "Problem",
+           "Scenario", "register_model", "cosimulate", "coupling_phase", "dominant_omega", "caster_vehicle_model"]
