@@ -113,9 +113,44 @@ class CosimResult:
 
 
 class _Stop(Exception):
-    def __init__(self, message: str):
+    def __init__(self, message: str, t: float):
         super().__init__(message)
         self.message = message
+        self.t = t
+
+
+# fmpy's native logger proxy formats the varargs and calls one Python logger; messages are routed
+# to their unit by the instance name (unique per live instance, so concurrent runs do not mix)
+_SINKS: dict[str, "_Unit"] = {}
+_LOGGER: list = []
+
+
+def _register_sink(name: str, unit) -> str:
+    iname, k = name, 1
+    while iname in _SINKS:
+        k += 1
+        iname = f"{name}#{k}"
+    _SINKS[iname] = unit
+    return iname
+
+
+def _dispatch(env, inst, status, cat, msg):
+    try:
+        iname = inst.decode(errors="replace") if inst else ""
+        unit = _SINKS.get(iname)
+        text = msg.decode(errors="replace") if msg else ""
+        category = cat.decode(errors="replace") if cat else ""
+        if unit is not None:
+            unit.receive(int(status), category, text)
+    except Exception:  # noqa: BLE001 - never raise into the FMU
+        pass
+
+
+def _logger_callback():
+    from fmpy.fmi2 import fmi2CallbackLoggerTYPE
+    if not _LOGGER:
+        _LOGGER.append(fmi2CallbackLoggerTYPE(_dispatch))
+    return _LOGGER[0]
 
 
 class _Unit:
@@ -123,8 +158,7 @@ class _Unit:
 
     def __init__(self, name: str, info, log: list):
         from fmpy import calloc, extract, free
-        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.fmi2 import FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions
 
         self.name = name
         self.info = info
@@ -134,18 +168,12 @@ class _Unit:
         self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
                                modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
         self.log = log
-        self.n_warn = 0
-
-        def logger(env, inst, status, cat, msg):
-            st = int(status)
-            text = msg.decode(errors="replace") if msg else ""
-            log.append((name, st, cat.decode(errors="replace") if cat else "", text))
-            if st == 1:
-                self.n_warn += 1
-
+        self.n_warn = 0        # calls that returned fmi2Warning
+        self.n_warn_log = 0    # messages logged with status fmi2Warning
+        self.iname = _register_sink(name, self)
+        self.slave.instanceName = self.iname
         cbs = fmi2CallbackFunctions()
-        self._cb = fmi2CallbackLoggerTYPE(logger)
-        cbs.logger = self._cb
+        cbs.logger = _logger_callback()
         cbs.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         cbs.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         try:  # fmpy's native proxy formats the printf arguments a ctypes callback cannot see
@@ -154,7 +182,7 @@ class _Unit:
         except Exception:  # noqa: BLE001 - without the proxy messages keep their format strings
             pass
         self._cbs = cbs
-        _KEEP_ALIVE.append((self._cb, cbs))
+        _KEEP_ALIVE.append(cbs)
         self.slave.instantiate(loggingOn=True, callbacks=cbs)
         f = self.slave._functions
         self.c = self.slave.component
@@ -179,7 +207,7 @@ class _Unit:
             return
         last = self.last_message()
         raise _Stop(f"FMU '{self.name}': {call} returned fmi2{_STATUS.get(st, st)} at t={t:.9g}"
-                    + (f": {last}" if last else ""))
+                    + (f": {last}" if last else ""), t)
 
     def set_start(self, values: Mapping[str, Any], t: float) -> None:
         from fmpy.fmi2 import fmi2Boolean, fmi2Integer, fmi2Real, fmi2ValueReference
@@ -200,7 +228,13 @@ class _Unit:
                 continue
             self.check(st, f"{call}({k}={val!r})", t)
 
+    def receive(self, status: int, category: str, message: str) -> None:
+        self.log.append((self.name, status, category, message))
+        if status == 1:
+            self.n_warn_log += 1
+
     def close(self) -> None:
+        _SINKS.pop(self.iname, None)
         if self.live:
             self.live = False
             try:
@@ -327,9 +361,13 @@ def dominant_omega(t: np.ndarray, Y: np.ndarray) -> float | None:
         if len(P) < 3:
             continue
         P[0] = 0.0
-        k = int(np.argmax(P))
+        if len(P) < 4:
+            continue
+        # a genuine oscillation: a local spectral maximum at two or more periods in the record
+        # (a monotone decay or drift has its largest power in the lowest bins)
+        k = 2 + int(np.argmax(P[2:]))
         tot = float(np.sum(P))
-        if k == 0 or tot <= 0 or P[k] / tot < 0.05:
+        if tot <= 0 or P[k] / tot < 0.05 or not P[k] > P[k - 1] or not P[k] >= P[1]:
             continue
         kk = float(k)
         if 0 < k < len(P) - 1:
@@ -382,7 +420,7 @@ def coarse_step_problem(scenario: Scenario, omega: float, source: str, h: float 
             "iterative": "the held inputs of iterative coupling"}[exp.algorithm]
     return Problem("warning", "", "", "coarse-step",
                    f"coupling too coarse for the dynamics: {source} omega = {omega:.4g} rad/s, omega*h = {omega * h:.3g} "
-                   f"at step {h:.3g} s; {what} gives a loop phase error of {phi:.3g} rad > {exp.coarse_phase:g} "
+                   f"at step {h:.3g} s; with {what} the loop phase error is {phi:.3g} rad > {exp.coarse_phase:g} "
                    f"(it shifts stability boundaries, e.g. +5 % on the creep tyre's onset at 0.019 rad); use step <= "
                    f"{hs:.2g} s{alt}")
 
@@ -626,6 +664,7 @@ class _Master:
                 steps, t = self._run_iterative(units, t0, t_end, h, n, every, rec, prog, residuals, fmi2FMUstate)
         except _Stop as exc:
             stopped = exc.message
+            t = exc.t
         except ScenarioError:
             raise
         except Exception as exc:  # noqa: BLE001 - an FMU that cannot load/instantiate: named, not raised
@@ -639,12 +678,14 @@ class _Master:
             data = rec.close() if rec is not None else np.zeros((0, len(getattr(self, 'rec_names', [])) + 1))
             for u in self.units.values():
                 u.close()
-        n_fmu_warn = sum(u.n_warn for u in self.units.values())
         warns = list(self.warnings)
-        if n_fmu_warn:
-            msgs = [m for m in self.log if m[1] == 1]
-            warns.append(f"the FMUs reported {n_fmu_warn} warning(s)" +
-                         (f"; last ({msgs[-1][0]}): {msgs[-1][3]}" if msgs else ""))
+        n_fmu_warn = 0
+        for u in self.units.values():
+            if u.n_warn or u.n_warn_log:
+                n_fmu_warn += max(u.n_warn, u.n_warn_log)
+                msgs = [m for m in self.log if m[0] == u.name and m[1] == 1]
+                warns.append(f"FMU '{u.name}': {u.n_warn} call(s) returned fmi2Warning, {u.n_warn_log} warning "
+                             f"message(s) logged" + (f"; last: {msgs[-1][3]}" if msgs else ""))
         extra: dict[str, Any] = {"algorithm": exp.algorithm, "step": h, "order": self.plan["order"],
                                  "fmu_warnings": n_fmu_warn}
         if exp.algorithm == "iterative":
