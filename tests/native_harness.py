@@ -172,3 +172,53 @@ def towed_header(m, f) -> str:
         f"#define SC_FN_{mode}_rhs_SZ_RES {f.sz_res()}",
         f"int {f.name()}(const double** arg, double** res, long long* iw, double* w, int mem);"])
     return model_header(TOWED_PARAMS, TOWED_INPUTS, TOWED_OUTPUTS, extra)
+
+
+# ---------------------------------------------------------------------------------------------
+# the rigid wheel: the build's generated C and sc_model.h (fmu_build/native_build.py), the Python engine
+# ---------------------------------------------------------------------------------------------
+def generate_model(model: str, kind: str, tmp: Path):
+    """The build's spec, generated C sources (CasADi) and sc_model.h (written to ``tmp``), as
+    build_native_fmu makes them; returns (spec, list of C sources)."""
+    import shimmy_fmu.fmu_build.build as _b
+    from shimmy_fmu.equations import get_model
+    from shimmy_fmu.fmu_build.native_build import model_header as native_model_header
+    from shimmy_fmu.fmu_build.ports import port_definition
+
+    tmp.mkdir(parents=True, exist_ok=True)
+    m = get_model(model)
+    values = m.resolve(None)
+    pd = port_definition(m, kind)
+    cc = find_compiler()
+    gen: dict = {}
+    fn_spec, _, _ = _b._functions(m, pd, tmp / "gen", tmp, "t0", cc, [], "python", generated=gen)
+    spec = _b._spec(m, pd, values, fn_spec, "t0", _b.model_identifier(m.name, kind), True, cc, 1e-8, 1e-10)
+    (tmp / "sc_model.h").write_text(native_model_header(spec, gen["functions"]))
+    return spec, [Path(s) for s in gen["sources"]]
+
+
+def build_rigid(tmp: Path):
+    """(spec, component library, library of the generated functions alone for the Python engine)."""
+    spec, sources = generate_model("rigid-wheel", "towed-wheel", tmp)
+    cc = find_compiler()
+    flib = tmp / "libfuncs.so"
+    r = subprocess.run(compile_command(cc, flib, sources), capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(r.stderr)
+    lib = tmp / "librigid.so"
+    guard = NATIVE.parent / "c"
+    cmd = compile_command(cc, lib, [NATIVE / "sc_rigid.c", *sources])
+    cmd[1:1] = ["-std=c99", "-Wall", "-Werror", f"-I{tmp}", f"-I{NATIVE}", f"-I{guard}", f"-I{tmp / 'gen'}"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"compiling sc_rigid.c failed:\n{r.stderr}")
+    return spec, lib, flib
+
+
+def python_rigid_engine(spec: dict, flib: Path):
+    from shimmy_fmu.runtime.cfunctions import CFunction, load_library
+    from shimmy_fmu.runtime.fmu_contact import RollingSlidingEngine
+
+    L = load_library(str(flib))
+    funcs = {k: CFunction(L, f["symbol"], f["in"], f["out"]) for k, f in spec["functions"].items()}
+    return RollingSlidingEngine(spec, funcs)

@@ -338,3 +338,159 @@ def test_delay_towed_bad_parameters_refused_at_configure(libs, over, what):
     raises ParameterError for the same values)."""
     comp, rc, msg = _towed(libs, dict(DEFAULTS, **over), 1.0, 0.0)
     assert rc != 0 and what in msg, msg
+
+
+# -- the rigid wheel -----------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def rigid(tmp_path_factory):
+    from native_harness import build_rigid
+
+    spec, lib, flib = build_rigid(tmp_path_factory.mktemp("native_rigid"))
+    params = [v["name"] for v in spec["variables"] if v["causality"] == "parameter"]
+    start = {v["name"]: v["start"] for v in spec["variables"] if v["causality"] == "parameter"}
+    return {"spec": spec, "lib": lib, "flib": flib, "params": params, "start": start}
+
+
+def _rigid_pair(rigid, over, v0=2.0, u0=(0.0, 0.0), python=True, psi_shift=0.0):
+    from native_harness import python_rigid_engine
+
+    P = dict(rigid["start"], **over)
+    comp = Component(rigid["lib"], len(rigid["params"]), 3, 10)
+    rc, msg = comp.configure([P[k] for k in rigid["params"]], [v0, *u0])
+    if not python:
+        return comp, rc, msg, None
+    eng = python_rigid_engine(rigid["spec"], rigid["flib"])
+    prm = {k: P[k] for k in rigid["params"] if k not in ("psi_0", "Omega_0", "p_0", "rtol", "atol")}
+    eng.configure(prm, {"psi": P["psi_0"] + psi_shift, "Omega": P["Omega_0"], "p": P["p_0"]}, np.array(u0),
+                  {"v": v0}, 0.0, None, P["rtol"], P["atol"])
+    return comp, rc, msg, eng
+
+
+def _python_outputs(rigid, eng, u, pin):
+    return np.array(list(eng.outputs(np.array(u), pin)) + [rigid["spec"]["mode_codes"][eng.mode]], dtype=float)
+
+
+RIGID_CASES = {
+    # name: (parameter overrides, towing speed v(t), (y_v, y_v_dot)(t))
+    "rolls, then slides once, then rolls": ({"psi_0": 0.3, "mu_s": 0.15, "mu_d": 0.1, "d_p": 2.0},
+                                            lambda t: 2.0, lambda t: (0.0, 0.0)),
+    "stick-slip with reversals": ({"psi_0": 0.1, "Omega_0": 8.0, "mu_s": 0.6, "mu_d": 0.5, "d_psi": 0.05},
+                                  lambda t: 2.0, lambda t: (0.0, 0.0)),
+    "soft king pin, repeated slip reversals": ({"psi_0": 0.4, "mu_s": 0.3, "mu_d": 0.25, "s": 500.0},
+                                               lambda t: 2.0, lambda t: (0.0, 0.0)),
+    "varying speed (velocity jumps) and moving king pin": ({"psi_0": 0.2, "mu_s": 0.3, "mu_d": 0.2},
+                                                           lambda t: 1.5 + 0.5 * math.sin(3 * t),
+                                                           lambda t: (0.01 * math.sin(4 * t), 0.04 * math.cos(4 * t))),
+}
+
+
+@pytest.mark.parametrize("case", list(RIGID_CASES))
+def test_rigid_component_agrees_with_python_engine(rigid, case):
+    """5 s (5000 communication steps of 1 ms) of the C rigid wheel and RollingSlidingEngine side by
+    side: the same events (names and modes, in the same order, times within 1e-9 s or the tolerance
+    below) and outputs that agree to rounding.  Rounding, not bits: the Python rules sum some 2 x 5 products with BLAS kernels
+    and take a matrix 2-norm by LAPACK's SVD, whose order the C does not reproduce, and the hybrid
+    dynamics amplify the last-bit differences.  The tolerance is therefore measured, not guessed: the
+    Python engine run against itself with psi_0 moved by one ulp gives the problem's own amplification
+    of a rounding-level change (5e-14 ... 6e-7 of an output's range for these cases); the C must stay
+    within 100 times that (many last-bit differences per step instead of one), and within 1e-12 where
+    the run is that well conditioned."""
+    over, v, u = RIGID_CASES[case]
+    h, steps = 1e-3, 5000
+    comp, rc, msg, eng = _rigid_pair(rigid, over, v(0.0), u(0.0))
+    assert rc == 0, msg
+    _, _, _, ref = _rigid_pair(rigid, over, v(0.0), u(0.0), psi_shift=math.ulp(over["psi_0"]))
+    out_c, out_p, out_r, ev_c, ev_p, ev_r = [], [], [], [], [], []
+    for k in range(steps):
+        t = k * h
+        pin = {"v": v(t)}
+        for e in (eng, ref):
+            e.set_inputs(np.array(u(t)), pin)
+        comp.set_inputs([v(t), *u(t)])
+        n0, r0 = eng.n_events, ref.n_events
+        eng.advance(t + h)
+        ref.advance(t + h)
+        ev_r += ref.event_log[len(ref.event_log) - (ref.n_events - r0):] if ref.n_events > r0 else []
+        rc, msg = comp.do_step(t, h)
+        assert rc == 0, msg
+        ev_c += [line for line in msg.split("\n") if line]
+        ev_p += eng.event_log[len(eng.event_log) - (eng.n_events - n0):] if eng.n_events > n0 else []
+        out_c.append(comp.outputs())
+        out_p.append(_python_outputs(rigid, eng, u(t), pin))
+        out_r.append(_python_outputs(rigid, ref, u(t), pin))
+    assert len(ev_p) > 0 and len(ev_c) == len(ev_p) == len(ev_r)
+    for line, (te, name, a, b), (tr, *_) in zip(ev_c, ev_p, ev_r):
+        tc = float(line.split(":")[0][2:])   # logged with 12 significant digits
+        assert f"event '{name}': mode {a} -> {b}" in line
+        assert abs(tc - te) <= max(1e-9, 100 * abs(tr - te)), (line, te, tr)
+    out_c, out_p, out_r = np.array(out_c), np.array(out_p), np.array(out_r)
+    np.testing.assert_array_equal(out_c[:, -1], out_p[:, -1])   # the mode sequence
+    scale = np.maximum(np.abs(out_p).max(axis=0), 1e-300)
+    diff = np.abs(out_c - out_p).max(axis=0) / scale
+    own = np.abs(out_r - out_p).max(axis=0) / scale
+    assert np.all(diff <= np.maximum(100 * own, 1e-12)), (diff, own)
+
+
+def test_rigid_rolling_only_run_is_equal_to_rounding(rigid):
+    """A rolling run without events (10 s, speed changes every step: a velocity jump and a restart of
+    the integrator at every communication point): outputs within 1e-12 of their range (bit for bit on
+    x86-64 with numpy 2: the rolling state has 3 components, where numpy's sums are reproduced)."""
+    comp, rc, msg, eng = _rigid_pair(rigid, {"psi_0": 0.05}, 1.0)
+    assert rc == 0, msg
+    oc, op = [], []
+    for k in range(2000):
+        t = k * 5e-3
+        v = 1.0 + 0.2 * math.sin(t)
+        eng.set_inputs(np.zeros(2), {"v": v})
+        comp.set_inputs([v, 0.0, 0.0])
+        eng.advance(t + 5e-3)
+        assert comp.do_step(t, 5e-3)[0] == 0
+        oc.append(comp.outputs())
+        op.append(_python_outputs(rigid, eng, (0.0, 0.0), {"v": v}))
+    oc, op = np.array(oc), np.array(op)
+    assert eng.n_events == 0
+    scale = np.maximum(np.abs(op).max(axis=0), 1e-300)
+    assert np.all(np.abs(oc - op).max(axis=0) / scale <= 1e-12)
+
+
+@pytest.mark.parametrize("over,inputs", [({"psi_0": 0.3, "mu_s": 0.15, "mu_d": 0.1, "d_p": 1e12}, (1.0, 0.0, 0.0)),
+                                         ({"d_p": 1e300, "psi_0": 0.1}, (1.0, 0.0, 0.0)),
+                                         ({"psi_0": 0.1}, (1e300, 0.0, 0.0)),
+                                         ({"d_psi": 1e300, "psi_0": 0.1}, (1.0, 0.0, 0.0))])
+def test_rigid_huge_values_answer_an_error_within_a_second(rigid, over, inputs):
+    """Issue 13 sec. 2: d_p = 1e300 did not return in 400 s.  Every case answers an error within a
+    second -- at sc_configure (outputs that cannot be evaluated) or in the first steps (the step cap
+    of 200000 integrator steps, step-size underflow, a non-finite derivative) -- with a message that
+    names it, and nothing non-finite is ever returned with success."""
+    comp, rc, msg, _ = _rigid_pair(rigid, over, inputs[0], inputs[1:], python=False)
+    t0 = time.perf_counter()
+    k = 0
+    while rc == 0 and k < 200:
+        rc, msg = comp.do_step(k * 1e-3, 1e-3, max_steps=200_000)
+        if rc == 0:
+            assert np.all(np.isfinite(comp.outputs()))
+        k += 1
+    assert time.perf_counter() - t0 < 1.0
+    assert rc != 0 and any(w in msg for w in ("not finite", "integrator steps", "underflow", "non-finite")), msg
+
+
+def test_rigid_state_copy_resteps_bit_for_bit(rigid):
+    """The block is the whole state (integrator, mode, pending event, chatter history): restored
+    mid-run (while sliding) it re-steps to identical outputs and events."""
+    comp, rc, msg, _ = _rigid_pair(rigid, RIGID_CASES["stick-slip with reversals"][0], python=False)
+    assert rc == 0, msg
+    for k in range(700):
+        assert comp.do_step(k * 1e-3, 1e-3)[0] == 0
+    saved = comp.get_state()
+
+    def run():
+        out = []
+        for k in range(700, 1400):
+            rc, msg = comp.do_step(k * 1e-3, 1e-3)
+            assert rc == 0
+            out.append(np.append(comp.outputs(), len(msg)))
+        return np.array(out)
+
+    first = run()
+    comp.set_state(saved)
+    np.testing.assert_array_equal(run(), first)

@@ -145,6 +145,8 @@ static int dtw_positive(const char *name, double x, char *msg, size_t msglen) {
   return 1;
 }
 
+static void dtw_outputs(dtw_inst *d, double *out);
+
 int sc_configure(void *vinst, const double *params, const double *inputs, double t0, char *msg, size_t msglen) {
   dtw_inst *d = (dtw_inst *)vinst;
   double a, l, c, I_A, n = params[SC_PAR_n_points], dt, X, Y, psi0, Om0;
@@ -217,6 +219,18 @@ int sc_configure(void *vinst, const double *params, const double *inputs, double
   cm_wheel_centre(0.0, 0.0, psi0, l, &X, &Y);
   /* history "constant": towed along xi at the constant angle psi_0 */
   if (cm_reset_straight(&d->mem, X, Y, psi0, 0.0, msg, msglen)) return 1;
+  {
+    double out[SC_N_OUTPUTS];
+    long kh = d->mem.khint, k;
+    dtw_outputs(d, out);
+    d->mem.khint = kh;
+    for (k = 0; k < SC_N_OUTPUTS; k++)
+      if (!isfinite(out[k])) {
+        snprintf(msg, msglen, "the initial output %ld = %g is not finite: the parameters or inputs are outside what "
+                 "the model can evaluate in double precision", k, out[k]);
+        return 1;
+      }
+  }
   return 0;
 }
 

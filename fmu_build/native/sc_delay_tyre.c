@@ -57,6 +57,8 @@ void sc_set_stop_time(void *inst, double t_stop) {
   (void)t_stop;
 }
 
+static void dty_outputs(dty_inst *d, double *out);
+
 int sc_configure(void *vinst, const double *params, const double *inputs, double t0, char *msg, size_t msglen) {
   dty_inst *d = (dty_inst *)vinst;
   double a = params[SC_PAR_a], c = params[SC_PAR_c], n = params[SC_PAR_n_points];
@@ -89,6 +91,18 @@ int sc_configure(void *vinst, const double *params, const double *inputs, double
   d->pose[1] = d->u[1];
   d->pose[2] = d->u[3];
   d->n_warned = 0;
+  {
+    double out[SC_N_OUTPUTS];
+    long kh = d->mem.khint, k;
+    dty_outputs(d, out);
+    d->mem.khint = kh;
+    for (k = 0; k < SC_N_OUTPUTS; k++)
+      if (!isfinite(out[k])) {
+        snprintf(msg, msglen, "the initial output %ld = %g is not finite: the parameters or inputs are outside what "
+                 "the model can evaluate in double precision", k, out[k]);
+        return 1;
+      }
+  }
   return 0;
 }
 

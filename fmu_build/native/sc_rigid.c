@@ -605,6 +605,16 @@ int sc_configure(void *vinst, const double *params, const double *inputs, double
       d->t = tt0; /* the FMU stays at the start time; the restart state holds until ts */
     }
   }
+  {
+    double out[SC_N_OUTPUTS];
+    sc_outputs(d, out);
+    for (i = 0; i < SC_N_OUTPUTS; i++)
+      if (!isfinite(out[i])) {
+        snprintf(msg, msglen, "the initial output %s = %g is not finite: the parameters or inputs are outside what "
+                 "the model can evaluate in double precision", SC_OUTPUT_NAME[i], out[i]);
+        return 1;
+      }
+  }
   return 0;
 }
 
