@@ -108,3 +108,117 @@ def build_component(tmp: Path, source: str, header: str, extra_sources=(), name=
     if r.returncode != 0:
         raise RuntimeError(f"compiling {source} failed ({' '.join(map(str, cmd))}):\n{r.stderr}")
     return lib
+
+
+# ---------------------------------------------------------------------------------------------
+# the delay-tyre components: headers and the Python reference engines with the same generated C
+# ---------------------------------------------------------------------------------------------
+TYRE_PARAMS = ["a", "c", "n_points"]
+TYRE_INPUTS = ["vx", "y", "vy", "yaw", "yaw_rate"]
+TYRE_OUTPUTS = ["Fy", "Mz", "q_trailing"]
+TOWED_PARAMS = ["a", "l", "c", "I_A", "d", "psi_0", "Omega_0", "n_points", "dt_max"]   # the FMU's vr order
+TOWED_INPUTS = ["v", "y_A_dot"]
+TOWED_OUTPUTS = ["F_y", "M_z", "psi", "psi_dot", "M_contact", "F_tyre", "q_trailing"]
+
+
+def delay_tyre_model():
+    from shimmy_fmu.equations import get_model
+
+    return get_model("delay-tyre")
+
+
+def python_spec(m) -> dict:
+    """The parts of spec.json the delay engines read (as fmu_build/build.py writes them)."""
+    pn = list(m.parameters)
+    d = m.defaults()
+    return {"p_names": pn, "p_default": [float(d[k]) for k in pn], "default_mode": m.default_mode,
+            "modes": {m.default_mode: {"rhs": f"{m.default_mode}_rhs"}}, "u_names": ["M_contact"],
+            "extra": {"n_default": 128}}
+
+
+def generate_rhs(m, tmp: Path):
+    """CasADi-generated C of the default mode's right-hand side (as the build generates it), compiled
+    alone for the Python engine (cfunctions.CFunction); returns (casadi Function, C file, library)."""
+    import casadi as ca
+
+    f = m.rhs_function(m.default_mode)
+    cg = ca.CodeGenerator("gen_rhs.c", {"with_header": False})
+    cg.add(f)
+    cg.generate(str(tmp) + "/")
+    lib = tmp / "librhs.so"
+    r = subprocess.run(compile_command(find_compiler(), lib, [tmp / "gen_rhs.c"]), capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(r.stderr)
+    return f, tmp / "gen_rhs.c", lib
+
+
+def towed_header(m, f) -> str:
+    pn = list(m.parameters)
+    d = m.defaults()
+    states = list(m.state_names(m.default_mode))
+    role = "".join("p" if k in pn else ("x" if k.endswith("_0") else "e") for k in TOWED_PARAMS)
+    idx = [pn.index(k) if k in pn else (states.index(k[:-2]) if k.endswith("_0") else -1) for k in TOWED_PARAMS]
+    mode = m.default_mode
+    extra = "\n".join([
+        f"#define SC_NP {len(pn)}",
+        "static const double SC_P_DEFAULT[SC_NP] = {" + ", ".join(repr(float(d[k])) for k in pn) + "};",
+        *[f"#define SC_P_{_ident(k)} {i}" for i, k in enumerate(pn)],
+        "#define SC_NU 1", "#define SC_U_M_contact 0",
+        f'static const char SC_PARAM_ROLE[] = "{role}";',
+        "static const int SC_PARAM_INDEX[] = {" + ", ".join(map(str, idx)) + "};",
+        f"#define SC_FN_{mode}_rhs {f.name()}",
+        f"#define SC_FN_{mode}_rhs_SZ_IW {f.sz_iw()}", f"#define SC_FN_{mode}_rhs_SZ_W {f.sz_w()}",
+        f"#define SC_FN_{mode}_rhs_N_IN {f.n_in()}", f"#define SC_FN_{mode}_rhs_SZ_ARG {f.sz_arg()}",
+        f"#define SC_FN_{mode}_rhs_SZ_RES {f.sz_res()}",
+        f"int {f.name()}(const double** arg, double** res, long long* iw, double* w, int mem);"])
+    return model_header(TOWED_PARAMS, TOWED_INPUTS, TOWED_OUTPUTS, extra)
+
+
+# ---------------------------------------------------------------------------------------------
+# the rigid wheel: the build's generated C and sc_model.h (fmu_build/native_build.py), the Python engine
+# ---------------------------------------------------------------------------------------------
+def generate_model(model: str, kind: str, tmp: Path):
+    """The build's spec, generated C sources (CasADi) and sc_model.h (written to ``tmp``), as
+    build_native_fmu makes them; returns (spec, list of C sources)."""
+    import shimmy_fmu.fmu_build.build as _b
+    from shimmy_fmu.equations import get_model
+    from shimmy_fmu.fmu_build.native_build import model_header as native_model_header
+    from shimmy_fmu.fmu_build.ports import port_definition
+
+    tmp.mkdir(parents=True, exist_ok=True)
+    m = get_model(model)
+    values = m.resolve(None)
+    pd = port_definition(m, kind)
+    cc = find_compiler()
+    gen: dict = {}
+    fn_spec, _, _ = _b._functions(m, pd, tmp / "gen", tmp, "t0", cc, [], "python", generated=gen)
+    spec = _b._spec(m, pd, values, fn_spec, "t0", _b.model_identifier(m.name, kind), True, cc, 1e-8, 1e-10)
+    (tmp / "sc_model.h").write_text(native_model_header(spec, gen["functions"]))
+    return spec, [Path(s) for s in gen["sources"]]
+
+
+def build_rigid(tmp: Path):
+    """(spec, component library, library of the generated functions alone for the Python engine)."""
+    spec, sources = generate_model("rigid-wheel", "towed-wheel", tmp)
+    cc = find_compiler()
+    flib = tmp / "libfuncs.so"
+    r = subprocess.run(compile_command(cc, flib, sources), capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(r.stderr)
+    lib = tmp / "librigid.so"
+    guard = NATIVE.parent / "c"
+    cmd = compile_command(cc, lib, [NATIVE / "sc_rigid.c", *sources])
+    cmd[1:1] = ["-std=c99", "-Wall", "-Werror", f"-I{tmp}", f"-I{NATIVE}", f"-I{guard}", f"-I{tmp / 'gen'}"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"compiling sc_rigid.c failed:\n{r.stderr}")
+    return spec, lib, flib
+
+
+def python_rigid_engine(spec: dict, flib: Path):
+    from shimmy_fmu.runtime.cfunctions import CFunction, load_library
+    from shimmy_fmu.runtime.fmu_contact import RollingSlidingEngine
+
+    L = load_library(str(flib))
+    funcs = {k: CFunction(L, f["symbol"], f["in"], f["out"]) for k, f in spec["functions"].items()}
+    return RollingSlidingEngine(spec, funcs)

@@ -145,6 +145,8 @@ static int dtw_positive(const char *name, double x, char *msg, size_t msglen) {
   return 1;
 }
 
+static void dtw_outputs(dtw_inst *d, double *out);
+
 int sc_configure(void *vinst, const double *params, const double *inputs, double t0, char *msg, size_t msglen) {
   dtw_inst *d = (dtw_inst *)vinst;
   double a, l, c, I_A, n = params[SC_PAR_n_points], dt, X, Y, psi0, Om0;
@@ -217,6 +219,18 @@ int sc_configure(void *vinst, const double *params, const double *inputs, double
   cm_wheel_centre(0.0, 0.0, psi0, l, &X, &Y);
   /* history "constant": towed along xi at the constant angle psi_0 */
   if (cm_reset_straight(&d->mem, X, Y, psi0, 0.0, msg, msglen)) return 1;
+  {
+    double out[SC_N_OUTPUTS];
+    long kh = d->mem.khint, k;
+    dtw_outputs(d, out);
+    d->mem.khint = kh;
+    for (k = 0; k < SC_N_OUTPUTS; k++)
+      if (!isfinite(out[k])) {
+        snprintf(msg, msglen, "the initial output %ld = %g is not finite: the parameters or inputs are outside what "
+                 "the model can evaluate in double precision", k, out[k]);
+        return 1;
+      }
+  }
   return 0;
 }
 
@@ -266,7 +280,7 @@ void sc_outputs(const void *vinst, double *out) { dtw_outputs((dtw_inst *)vinst,
 int sc_do_step(void *vinst, double t, double hstep, long max_internal_steps, char *msg, size_t msglen) {
   dtw_inst *d = (dtw_inst *)vinst;
   double t_end = t + hstep, h, nd, dt, out[SC_N_OUTPUTS];
-  long n, i, k, n_res0 = d->mem.n_resampled;
+  long n, i, k, n_thin0 = d->mem.n_thinned;
   msg[0] = '\0';
   /* DelayTowedEngine.set_inputs (it only takes the values) */
   d->v = d->u_in[SC_IN_v];
@@ -305,9 +319,9 @@ int sc_do_step(void *vinst, double t, double hstep, long max_internal_steps, cha
       snprintf(msg, msglen, "delay towed wheel: non-finite output %ld (%g) at t = %.17g", k, out[k], t_end);
       return 1;
     }
-  if (d->mem.n_resampled != n_res0)
-    snprintf(msg, msglen, "delay towed wheel: the contact-line memory window exceeded its capacity %ld before t = %.12g and was "
-             "thinned (%ld times so far; resolution reduced to about the nominal spacing there); raise n_points or "
-             "reduce the communication step", d->mem.capacity, t_end, d->mem.n_resampled);
+  if (d->mem.n_thinned != n_thin0) /* as fmu_delay._report_thinning */
+    snprintf(msg, msglen, "t=%.12g: contact memory: the window filled its capacity %ld and was thinned (%ld times so "
+             "far): the resolution there is about 2*ds; raise n_points (now %ld) or shorten the communication step",
+             t_end, d->mem.capacity, d->mem.n_thinned, d->mem.n);
   return 0;
 }
