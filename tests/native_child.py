@@ -86,6 +86,7 @@ def run(args):
         I.start(args.get("init", {}), args.get("stop"))
     names = _real_outputs(next(iter(insts.values())))
     out = {k: [] for k in insts}
+    modes = {k: [] for k in insts}
     changes = {int(k): v for k, v in args.get("changes", {}).items()}
     for k in range(int(args["n"])):
         for key, I in insts.items():
@@ -93,10 +94,13 @@ def run(args):
                 I.set(changes[k])
             I.step(args["h"])
             out[key].append(I.get(names))
+            if args.get("modes"):
+                modes[key].append(I.s.getInteger([I.vr[args["modes"]]])[0])
     for I in insts.values():
         I.s.terminate()
         I.s.freeInstance()
-    return {"names": names, "out": out}
+    events = {k: [m for _, m in I.log if "event" in m] for k, I in insts.items()}
+    return {"names": names, "out": out, "modes": modes, "events": events}
 
 
 def illegal(args):

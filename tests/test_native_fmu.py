@@ -7,7 +7,8 @@ Where the expected numbers come from:
   in one fresh process.  For creep-tyre and generic both integrate with the one C Dormand–Prince of
   ``runtime/dopri_c.py`` on the same CasADi C, compiled with the same flags, in the same order of
   operations, so equality is expected bit for bit (asserted exactly).  The delay-tyre components
-  (n13b) are C ports of the Python engines with the same arithmetic: bit for bit too.
+  (n13b) are C ports of the Python engines with the same arithmetic: bit for bit too; so is the
+  rigid wheel (n13b) while it rolls; sliding, see test_native_rigid_wheel_stick_slip_equals_pythonfmu.
 * **the FMI 2.0 standard** for every status (fmi2OK = 0, fmi2Error = 3; the allowed calls per state:
   FMI 2.0.4 §4.2.4, the set rules: §2.2.7, the FMU state functions: §2.1.8) and
   ``fmu_build/c/STATE_FORMAT.md`` for the serialised layout;
@@ -34,7 +35,7 @@ from shimmy_fmu.fmu_build import build_fmu, find_compiler
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from fmu_common import CREEP_P, DELAY_P  # noqa: E402  (fixture ``fmus``: conftest.py)
+from fmu_common import CREEP_P, DELAY_P, RIGID_P  # noqa: E402  (fixture ``fmus``: conftest.py)
 
 CHILD = HERE / "native_child.py"
 CHECK_HOST = HERE / "c_host" / "fmi2_check_host.c"
@@ -83,6 +84,7 @@ def native(tmp_path_factory):
         "delay": build_fmu("delay-tyre", DELAY_P, out_dir=out / "delay", runtime="native"),
         "delay_tyre": build_fmu("delay-tyre", DELAY_P, kind="tyre", out_dir=out / "delay_tyre", runtime="native"),
         "creep_second": build_fmu("creep-tyre", CREEP_P, out_dir=out / "creep_second", runtime="native"),
+        "rigid": build_fmu("rigid-wheel", RIGID_P, out_dir=out / "rigid", runtime="native"),
     }
 
 
@@ -107,7 +109,7 @@ def _md_without_build_identity(path):
 
 
 @pytest.mark.parametrize("key,ref", [("creep", "creep"), ("creep_tyre", "creep_tyre"), ("delay", "delay"),
-                                     ("delay_tyre", "delay_tyre"), ("generic", None)])
+                                     ("delay_tyre", "delay_tyre"), ("generic", None), ("rigid", "rigid")])
 def test_native_fmu_is_the_pythonfmu_fmu_without_python(native, fmus, key, ref):
     """The modelDescription is the pythonfmu FMU's (one code: same variables, value references, units,
     bounds, descriptions, start values, DefaultExperiment, ModelStructure, LogCategories) except
@@ -147,6 +149,7 @@ def test_native_fmu_is_the_pythonfmu_fmu_without_python(native, fmus, key, ref):
     ("generic", None, {"psi_0": 0.01}, {"3000": {"Fy": 100.0}, "7000": {"Mz": -5.0}}),
     ("delay", "delay", {"psi_0": 0.02}, {"2000": {"v": 0.25}, "6000": {"y_A_dot": 0.01}}),
     ("delay_tyre", "delay_tyre", {"vx": 1.0, "yaw": 0.02}, {"3000": {"vy": 0.01, "y": 0.001}}),
+    ("rigid", "rigid", {"psi_0": 0.05}, {"3000": {"v": 0.7}, "6000": {"y_v_dot": 0.001}}),   # rolling throughout
 ])
 def test_native_equals_pythonfmu_bit_for_bit_on_long_runs(native, fmus, key, ref, init, changes):
     """10 s at 1 ms (10⁴ communication steps) with input changes, native and pythonfmu side by side in
@@ -161,6 +164,24 @@ def test_native_equals_pythonfmu_bit_for_bit_on_long_runs(native, fmus, key, ref
     bad = [(k, i) for k, (ra, rb) in enumerate(zip(a, b)) for i, (x, y) in enumerate(zip(ra, rb)) if x != y]
     assert not bad, f"first difference at step {bad[0][0]}, output {r['names'][bad[0][1]]}: " \
                     f"{a[bad[0][0]][bad[0][1]]!r} vs {b[bad[0][0]][bad[0][1]]!r}"
+
+
+def test_native_rigid_wheel_stick_slip_equals_pythonfmu(native, fmus):
+    """The rigid wheel at v = 5 m/s, ψ0 = 0.1 slides at t ≈ 0.032 s and sticks again at t ≈ 0.144 s: native
+    and pythonfmu log the same events (same times to the 12 digits of the message) and the same mode
+    after every step, and the outputs agree to 1e-12 of each output's magnitude over the 10 s run.  Not
+    bit for bit: the Python sliding rules (hybrid_rules.py) evaluate small matrix products and a matrix
+    norm with numpy's BLAS/LAPACK, whose order of operations C does not reproduce (n13b's
+    tests/test_native_components.py measures the Python engine's own sensitivity to 1 ulp)."""
+    r = _child("run", {"fmus": {"native": str(native["rigid"].fmu), "pythonfmu": str(fmus["rigid"].fmu)},
+                       "init": {"psi_0": 0.1, "v": 5.0}, "h": 1e-3, "n": 10_000, "modes": "mode"})
+    a, b = r["out"]["native"], r["out"]["pythonfmu"]
+    assert r["modes"]["native"] == r["modes"]["pythonfmu"]
+    assert 0 in r["modes"]["native"] and 1 in r["modes"]["native"]
+    assert r["events"]["native"] == r["events"]["pythonfmu"] and len(r["events"]["native"]) >= 2
+    for j in range(len(r["names"])):
+        scale = max(abs(row[j]) for row in b)
+        assert max(abs(x[j] - y[j]) for x, y in zip(a, b)) <= 1e-12 * scale, r["names"][j]
 
 
 # -- the FMI state machine and set rules -------------------------------------------------------------------
@@ -182,7 +203,7 @@ EXPECTED_STATUSES = [
 
 _ILLEGAL = {"creep": ("l", "y_A_dot", {"psi_0": 0.01}), "creep_tyre": ("a", "vy", {"vx": 10.0, "yaw": 0.01}),
             "delay": ("c", "y_A_dot", {"psi_0": 0.02}), "delay_tyre": ("a", "vy", {"vx": 1.0, "yaw": 0.02}),
-            "generic": ("l", "Fy", {"psi_0": 0.01})}
+            "generic": ("l", "Fy", {"psi_0": 0.01}), "rigid": ("m_c", "y_v_dot", {"psi_0": 0.05})}
 
 
 @pytest.mark.parametrize("key", list(_ILLEGAL))
@@ -204,7 +225,7 @@ def test_native_state_machine_and_set_rules(native, key):
     assert any("value reference 99999 does not exist" in m for m in errors)
 
 
-@pytest.mark.parametrize("key", ["creep", "delay_tyre"])
+@pytest.mark.parametrize("key", ["creep", "delay_tyre", "rigid"])
 def test_native_and_pythonfmu_give_the_same_error_answers(native, fmus, key):
     """The same sequence on the pythonfmu FMU (reference runtime, p13's status shim and guard): the
     same status for every call."""
@@ -250,13 +271,16 @@ print(json.dumps({{'st': st, 'equal': ya == yb, 'log': [m for s, m in I.log if s
     ("creep_tyre", {"vx": 10.0, "yaw": 0.01, "sigma": 1e-6}, [["vy", 1e300], ["yaw_rate", -1e300], ["vx", 1e300]]),
     ("delay", {"psi_0": 0.02}, [["y_A_dot", 1e300], ["v", 1e300]]),
     ("delay_tyre", {"vx": 1.0, "yaw": 0.02}, [["yaw_rate", -1e300], ["vy", 1e300]]),
+    ("rigid", {"psi_0": 0.05, "d_p": 1e6}, [["y_v_dot", 1e300], ["v", 1e300]]),
 ])
 def test_bounded_work_and_no_nan_after_ok(native, key, init, extreme):
     """A 1000 s communication step needs far more internal steps than the cap allows (the creep towed
     wheel oscillates at ≈ 190 rad/s, at rtol = 1e-13; the creep tyre with σ = 1 µm relaxes in
-    σ/V = 0.1 µs, a stiff equation for an explicit integrator): fmi2Error (the message says which
-    limit) and the FMU stays usable at the start of the step (the next 1 ms step equals a twin's).  Extreme finite inputs (1e300) give fmi2Error or finite outputs, never NaN with
-    fmi2OK.  (No timing assertion; the wall times are in the message of a failure.)"""
+    σ/V = 0.1 µs and the rigid wheel with d_p = 1e6 N s/m in m/d_p ≈ µs: stiff equations for an
+    explicit integrator; the delay FMUs' fixed sub-steps): fmi2Error (the message says which limit)
+    and the FMU stays usable at the start of the step (the next 1 ms step equals a twin's).  Extreme
+    finite inputs (1e300) give fmi2Error or finite outputs, never NaN with fmi2OK, at fmi2GetReal
+    right after fmi2SetReal (direct feedthrough) and after the step.  (No timing assertion.)"""
     r = _child("work", {"fmu": str(native[key].fmu), "init": init, "h_big": 1000.0, "extreme": extreme}, timeout=120)
     st, dt, msgs = r["big_step"]
     assert st == 3, (dt, msgs)
@@ -273,6 +297,7 @@ def test_bounded_work_and_no_nan_after_ok(native, key, init, extreme):
     ("creep", {"psi_0": 0.01}, ["creep_second", "creep_tyre"]),
     ("delay_tyre", {"vx": 1.0, "yaw": 0.02}, ["delay"]),
     ("generic", {"psi_0": 0.01}, ["generic_py"]),
+    ("rigid", {"psi_0": 0.1, "v": 5.0}, ["creep"]),
 ])
 def test_native_fmu_states(native, key, init, foreign):
     """get/set/serialise (STATE_FORMAT.md): the header says SHIMMYS1, version 1, runtime 1, the model
@@ -446,6 +471,7 @@ def test_win64_dll_runs_under_wine(native, tmp_path):
 @pytest.mark.parametrize("key,ref,start,names", [
     ("creep", "creep", {"psi_0": 0.05}, ["psi", "q0", "F_y"]),
     ("delay_tyre", "delay_tyre", {"vx": 1.0, "yaw": 0.02}, ["Fy", "Mz"]),
+    ("rigid", "rigid", {"psi_0": 0.05}, ["psi", "psi_dot", "F_y"]),
 ])
 def test_libcosimpy_runs_the_native_fmu(native, fmus, key, ref, start, names):
     """libcosimpy (OSP's C++ master on FMI Library) runs the native FMU to 0.2 s at 1 ms; its last
