@@ -16,8 +16,13 @@
  *  - errors are return codes with a message (no exceptions);
  *  - the moments cache of ContactMemory._moments is not kept: it only avoids recomputing the same
  *    12 differences, which give the same values;
- *  - capacity overflow (the Python code's IndexError, issue 10 sec. 6): see cm_commit; the policy
- *    follows the fixed Python code (shared semantics agreed with helper v10).
+ *  - the Python code's IndexError (issue 10 sec. 6) is fixed in both the same way (helper v10's
+ *    fix, commit 6e6f741, mirrored here line for line: stop/resume points budgeted to two per ds, a
+ *    full window thinned, backward rolling turning the memory round, heading changes modulo 2 pi,
+ *    rolling resumes after 1e-3 ds forward); the window never outgrows the arrays;
+ *  - Python's x ** 2 is pow(x, 2.0) here, numpy elementwise expressions are the same scalar formulas;
+ *  - cm_commit returns 0 or -1 (error), not the number of points added (nothing uses it), and refuses a
+ *    single commit that would roll more than 4e18 spacings (a pose jump Python would try to lay).
  */
 #ifndef SHIMMY_CONTACT_MEMORY_C_H
 #define SHIMMY_CONTACT_MEMORY_C_H
