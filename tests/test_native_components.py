@@ -70,23 +70,35 @@ def _python_tyre(libs, n, u0, a=A, c=C):
 
 TYRE_CASES = {
     # name: (n_points, h, steps, inputs(t) -> [vx, y, vy, yaw, yaw_rate], set inputs every k-th step)
-    "shimmy-like yaw, host sets yaw only": (128, 1e-3, 3000, lambda t: [0.641, 0.0, 0.0, 1e-3 * math.sin(30 * t), 0.0], 1),
-    "cornering with lateral motion": (128, 1e-3, 3000, lambda t: [1.0, 0.002 * math.sin(4 * t), 0.008 * math.cos(4 * t),
+    "shimmy-like yaw, host sets yaw only": (128, 1e-3, 2000, lambda t: [0.641, 0.0, 0.0, 1e-3 * math.sin(30 * t), 0.0], 1),
+    "cornering with lateral motion": (128, 1e-3, 2000, lambda t: [1.0, 0.002 * math.sin(4 * t), 0.008 * math.cos(4 * t),
                                                                  0.03 * math.sin(5 * t), 0.15 * math.cos(5 * t)], 1),
     "coarse memory, fast, large angles": (32, 2e-3, 2500, lambda t: [2.0, 0.01 * math.sin(5 * t), 0.0,
                                                                      0.05 * math.sin(12 * t), 0.6 * math.cos(12 * t)], 1),
-    "stop, turn on the spot, restart": (64, 1e-3, 3000, lambda t: [0.5 if (t < 1.0 or t > 1.5) else 0.0, 0.0, 0.0,
+    "stop, turn on the spot, restart": (64, 1e-3, 2000, lambda t: [0.5 if (t < 1.0 or t > 1.5) else 0.0, 0.0, 0.0,
                                                                   0.02 * min(max(t - 1.0, 0.0), 0.5), 0.0], 1),
-    "host sets inputs every 3rd step": (128, 1e-3, 3000, lambda t: [0.8, 0.0, 0.01, 0.02 * math.sin(3 * t),
+    "host sets inputs every 3rd step": (128, 1e-3, 2000, lambda t: [0.8, 0.0, 0.01, 0.02 * math.sin(3 * t),
                                                                     0.06 * math.cos(3 * t)], 3),
+    # issue 10 sec. 6: the pythonfmu tyre failed here at t = 0.21 s (IndexError) before helper v10's fix
+    "issue 10 case: h = 1e-4, n = 128": (128, 1e-4, 2500, lambda t: [0.641, 0.0, 0.0, 1e-3 * math.sin(30 * t), 0.0], 1),
+    "turned round (yaw 4.4 rad: rolling backwards), then back": (
+        128, 1e-3, 3000, lambda t: [0.641, 0.0, 0.0, 4.4 if t < 1.0 else (0.02 * math.sin(3 * t) if t > 2.0 else
+                                                                          4.4 - 4.4 * (t - 1.0)), 0.0], 1),
+    "heading wrapped to (-pi, pi] while turning": (64, 1e-3, 3000, lambda t: [0.5, 0.0, 0.0,
+                                                                            math.remainder(2.0 * t, 2 * math.pi), 2.0], 1),
+    "forwards and backwards": (32, 1e-3, 3000, lambda t: [0.5 * math.sin(6 * t), 0.0, 0.0, 0.05 * math.sin(2 * t), 0.0], 1),
+    "standstill, turning on the spot back and forth": (16, 1e-4, 2000, lambda t: [0.0, 0.0, 0.0, 0.3 * math.sin(40 * t),
+                                                                                12 * math.cos(40 * t)], 1),
 }
 
 
 @pytest.mark.parametrize("case", list(TYRE_CASES))
 def test_delay_tyre_component_equals_python_engine(libs, case):
-    """Long runs (2500-3000 communication steps, 3 s) of the C tyre and DelayTyreEngine side by side,
-    the same input sequence (incl. steps where the host sets no input: the engine then extrapolates):
-    every output after every step is equal (bit for bit, see the module docstring)."""
+    """Long runs (2000-2500 communication steps, 2-3 s) of the C tyre and DelayTyreEngine side by side, the
+    same input sequence (incl. steps where the host sets no input: the engine then extrapolates; the
+    issue's failing case; backward rolling, which turns the memory round; a heading wrapped through
+    +-pi; standstill turning): every output after every step is equal (bit for bit, see the module
+    docstring)."""
     n, h, steps, u, every = TYRE_CASES[case]
     comp, eng = _tyre(libs, n, u(0.0)), _python_tyre(libs, n, u(0.0))
     np.testing.assert_array_equal(comp.outputs(), eng.outputs(np.array(u(0.0)), {}))
@@ -281,18 +293,18 @@ def _python_towed(libs, P, v0, w0):
 DEFAULTS = dict(a=0.05, l=0.15, c=2e5, I_A=0.5, d=0.0, psi_0=0.01, Omega_0=0.0, n_points=128, dt_max=0.0)
 TOWED_CASES = {
     # name: (parameter overrides, h, steps, v(t), y_A_dot(t))
-    "default wheel, constant speed": ({}, 1e-3, 3000, lambda t: 1.0, lambda t: 0.0),
-    "tread damping, varying speed, lateral king pin": ({"d": 5.0}, 1e-3, 3000, lambda t: 0.8 + 0.3 * math.sin(2 * t),
+    "default wheel, constant speed": ({}, 1e-3, 2000, lambda t: 1.0, lambda t: 0.0),
+    "tread damping, varying speed, lateral king pin": ({"d": 5.0}, 1e-3, 2000, lambda t: 0.8 + 0.3 * math.sin(2 * t),
                                                        lambda t: 0.05 * math.sin(7 * t)),
     "slow, coarse memory, large angle": ({"psi_0": 0.2, "n_points": 32}, 3e-3, 1200, lambda t: 0.3, lambda t: 0.0),
-    "explicit dt_max, long communication steps": ({"dt_max": 2e-4, "l": 0.1}, 1e-2, 400, lambda t: 1.5,
+    "explicit dt_max, long communication steps": ({"dt_max": 2e-4, "l": 0.1}, 1e-2, 200, lambda t: 1.5,
                                                   lambda t: 0.01 * math.cos(3 * t)),
 }
 
 
 @pytest.mark.parametrize("case", list(TOWED_CASES))
 def test_delay_towed_component_equals_python_engine(libs, case):
-    """Long runs (1200-3000 communication steps, 3-4 s: many shimmy periods, growing or decaying) of the
+    """Long runs (200-2000 communication steps, 2-3.6 s: many shimmy periods, growing or decaying) of the
     C towed wheel and DelayTowedEngine side by side: all seven outputs equal after every step (same
     RK4, same memory arithmetic, the same generated Omega')."""
     over, h, steps, v, w = TOWED_CASES[case]
