@@ -6,9 +6,8 @@
  *
  * Arithmetic: the Python integrator computes its stage sums with numpy (np.dot of a coefficient vector
  * with the stage matrix, K.T @ P, Q @ theta).  Where the order numpy uses on this platform is known it is
- * mirrored (measured against numpy 2.x on x86-64: vector.matrix sums of m >= 4 terms are
- * ((p0 + p1) + (p2 + p3)) + p4 + ...; K.T @ P is a fused multiply-add chain; Q @ theta is
- * (p0 + p2) + (p1 + p3)); elsewhere sums run left to right.  So results agree with the Python
+ * mirrored (measured against numpy 2.x with its bundled OpenBLAS on x86-64: see dp_vecdot; K.T @ P
+ * is a fused multiply-add chain; Q @ theta is (p0 + p2) + (p1 + p3)); elsewhere sums run left to right.  So results agree with the Python
  * integrator to rounding, usually bit for bit, not guaranteed bit for bit on every platform.
  *
  * Header-only (static functions); no allocation: the integrator's whole state is the dp_state struct
@@ -64,17 +63,43 @@ static const double DP_P[7][4] = {
     {0.0, -282668133.0 / 205662961, 2019193451.0 / 616988883, -1453857185.0 / 822651844},
     {0.0, 40617522.0 / 29380423, -110615467.0 / 29380423, 69997945.0 / 29380423}};
 
-/* numpy's np.dot(coefficients[m], K[:m]) for one column (see the header comment) */
-static inline double dp_vecdot(const double *a, double K[][DP_NXMAX], int m, int col) {
+/* numpy's np.dot(coefficients[m], K[:m]) for column `col` of an nx-column stage matrix (measured, see
+   the header comment): with fewer than 4 columns, m < 4 terms left to right and m >= 4 as
+   ((p0 + p1) + (p2 + p3)) + p4 + ...; with 4 or more columns (a BLAS gemv kernel), rows in blocks of 4,
+   in the columns of the 4-wide vector part y += fma(a2, k2, p0) + fma(a3, k3, p1) per block,
+   y += (p0 + p1) for a remaining pair and y += p for a last row; in the tail columns
+   y += ((p0 + p1) + p2) + p3 per block, (y + p0) + p1 for a pair, y + p for a last row. */
+static inline double dp_vecdot(const double *a, double K[][DP_NXMAX], int m, int col, long nx) {
   double acc;
   int j;
-  if (m < 4) {
-    acc = 0.0;
-    for (j = 0; j < m; j++) acc += a[j] * K[j][col];
+  if (nx < 4) {
+    if (m < 4) {
+      acc = 0.0;
+      for (j = 0; j < m; j++) acc += a[j] * K[j][col];
+      return acc;
+    }
+    acc = (a[0] * K[0][col] + a[1] * K[1][col]) + (a[2] * K[2][col] + a[3] * K[3][col]);
+    for (j = 4; j < m; j++) acc += a[j] * K[j][col];
     return acc;
   }
-  acc = (a[0] * K[0][col] + a[1] * K[1][col]) + (a[2] * K[2][col] + a[3] * K[3][col]);
-  for (j = 4; j < m; j++) acc += a[j] * K[j][col];
+  acc = 0.0;
+  j = 0;
+  if (col < 4 * (nx / 4)) {
+    for (; m - j >= 4; j += 4)
+      acc = acc + (fma(a[j + 2], K[j + 2][col], a[j] * K[j][col]) + fma(a[j + 3], K[j + 3][col], a[j + 1] * K[j + 1][col]));
+    if (m - j >= 2) {
+      acc = acc + (a[j] * K[j][col] + a[j + 1] * K[j + 1][col]);
+      j += 2;
+    }
+  } else {
+    for (; m - j >= 4; j += 4)
+      acc = acc + (((a[j] * K[j][col] + a[j + 1] * K[j + 1][col]) + a[j + 2] * K[j + 2][col]) + a[j + 3] * K[j + 3][col]);
+    if (m - j >= 2) {
+      acc = (acc + a[j] * K[j][col]) + a[j + 1] * K[j + 1][col];
+      j += 2;
+    }
+  }
+  if (m - j >= 1) acc = acc + a[j] * K[j][col];
   return acc;
 }
 
@@ -240,18 +265,18 @@ static inline int dp_step(dp_state *s, dp_rhs_fn f, dp_event_fn ev, void *ctx, d
     if (h <= h_min) return 2;
     for (i = 0; i < n; i++) s->K[0][i] = s->k[i];
     for (st = 1; st < 6 && !bad; st++) {
-      for (i = 0; i < n; i++) y[i] = x[i] + h * dp_vecdot(DP_A[st], s->K, st, (int)i);
+      for (i = 0; i < n; i++) y[i] = x[i] + h * dp_vecdot(DP_A[st], s->K, st, (int)i, n);
       bad = dp_eval(s, f, ctx, t + DP_C[st] * h, y, s->K[st]);
     }
     if (!bad) {
-      for (i = 0; i < n; i++) xn[i] = x[i] + h * dp_vecdot(DP_B, s->K, 6, (int)i);
+      for (i = 0; i < n; i++) xn[i] = x[i] + h * dp_vecdot(DP_B, s->K, 6, (int)i, n);
       t_new = clipped ? t_limit : t + h;
       bad = dp_eval(s, f, ctx, t_new, xn, s->K[6]);
     }
     en = NAN;
     if (!bad) {
       for (i = 0; i < n; i++) {
-        r[i] = h * dp_vecdot(DP_E, s->K, 7, (int)i);
+        r[i] = h * dp_vecdot(DP_E, s->K, 7, (int)i, n);
         r[i] /= s->atol + s->rtol * dp_max(fabs(x[i]), fabs(xn[i]));
       }
       acc = 0.0;

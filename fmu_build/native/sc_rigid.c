@@ -9,8 +9,9 @@
  * SC_FN_sliding_JvP), the same the pythonfmu FMU calls.
  *
  * Differences from the Python code, all at the level of rounding: np.linalg.norm(B, 2) of the 2x2
- * slip-start matrix is the closed-form largest singular value (LAPACK's SVD in Python); 2 x n
- * matrix-vector products are summed left to right.  Bounded work: at most max_internal_steps
+ * slip-start matrix is the closed-form largest singular value (LAPACK's SVD in Python); numpy's
+ * summation orders are mirrored where measured (dopri_events.h, rw_matvec), which holds for numpy 2.x
+ * with its bundled OpenBLAS on x86-64 and may differ in the last bit elsewhere.  Bounded work: at most max_internal_steps
  * integrator steps per sc_do_step (the Python engine has no such cap), SC_MAX_EVENTS_PER_STEP switches.
  */
 #include "component.h"
@@ -192,12 +193,18 @@ static int rw_solve2(double a00, double a01, double a10, double a11, double b0, 
 
 static double rw_norm2(double a, double b) { return sqrt(a * a + b * b); }
 
-/* J (2 x n) @ v (n) */
+/* J (2 x n) @ v (n), in numpy's order for n = 5 (measured: a BLAS gemv kernel, ((p0 + p2) + (p1 + p3))
+   then fused multiply-adds of the remaining terms); left to right for n < 4 */
 static void rw_matvec(double J[2][NXS], const double *v, double *out) {
   int r, c;
   for (r = 0; r < 2; r++) {
     double acc = 0.0;
-    for (c = 0; c < NXS; c++) acc += J[r][c] * v[c];
+    if (NXS >= 4) {
+      acc = (J[r][0] * v[0] + J[r][2] * v[2]) + (J[r][1] * v[1] + J[r][3] * v[3]);
+      for (c = 4; c < NXS; c++) acc = fma(J[r][c], v[c], acc);
+    } else {
+      for (c = 0; c < NXS; c++) acc += J[r][c] * v[c];
+    }
     out[r] = acc;
   }
 }
