@@ -407,13 +407,14 @@ RIGID_CASES = {
 def test_rigid_component_agrees_with_python_engine(rigid, case):
     """3 s (3000 communication steps of 1 ms) of the C rigid wheel and RollingSlidingEngine side by
     side: the same events (names and modes, in the same order, times within 1e-9 s or the tolerance
-    below) and outputs that agree to rounding.  Rounding, not bits: the Python rules sum some 2 x 5 products with BLAS kernels
-    and take a matrix 2-norm by LAPACK's SVD, whose order the C does not reproduce, and the hybrid
-    dynamics amplify the last-bit differences.  The tolerance is therefore measured, not guessed: the
-    Python engine run against itself with psi_0 moved by one ulp gives the problem's own amplification
-    of a rounding-level change (5e-14 ... 6e-7 of an output's range for these cases); the C must stay
-    within 100 times that (many last-bit differences per step instead of one), and within 1e-12 where
-    the run is that well conditioned."""
+    below) and outputs that agree to rounding.  On x86-64 with numpy 2's bundled OpenBLAS they are
+    equal bit for bit (the C mirrors the summation orders numpy's kernels were measured to use,
+    dopri_events.h), but those orders depend on the numpy build and the CPU's kernel, so equality is
+    not asserted.  Instead the tolerance is measured, not guessed: the Python engine run against
+    itself with psi_0 moved by one ulp gives this problem's own amplification of a rounding-level
+    change (5e-14 ... 6e-7 of an output's range for these cases: the stick-slip switches amplify);
+    the C must stay within 100 times that (several last-bit differences per step instead of one),
+    or within 1e-12 where the run is that well conditioned."""
     over, v, u = RIGID_CASES[case]
     h, steps = 1e-3, 3000
     comp, rc, msg, eng = _rigid_pair(rigid, over, v(0.0), u(0.0))
@@ -452,8 +453,8 @@ def test_rigid_component_agrees_with_python_engine(rigid, case):
 
 def test_rigid_rolling_only_run_is_equal_to_rounding(rigid):
     """A rolling run without events (10 s, speed changes every step: a velocity jump and a restart of
-    the integrator at every communication point): outputs within 1e-12 of their range (bit for bit on
-    x86-64 with numpy 2: the rolling state has 3 components, where numpy's sums are reproduced)."""
+    the integrator at every communication point): outputs within 1e-12 of their range (a run without
+    switches does not amplify rounding; bit for bit on x86-64 with numpy 2, see above)."""
     comp, rc, msg, eng = _rigid_pair(rigid, {"psi_0": 0.05}, 1.0)
     assert rc == 0, msg
     oc, op = [], []
