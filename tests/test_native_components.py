@@ -68,6 +68,9 @@ def _python_tyre(libs, n, u0, a=A, c=C):
     return e
 
 
+_rng = np.random.default_rng(1)
+_JITTER = [[1e-4 * (-1) ** k, 1e-5 * _rng.standard_normal(), 0.0, 0.3 * _rng.standard_normal(), 0.0]
+           for k in range(4000)]
 TYRE_CASES = {
     # name: (n_points, h, steps, inputs(t) -> [vx, y, vy, yaw, yaw_rate], set inputs every k-th step)
     "shimmy-like yaw, host sets yaw only": (128, 1e-3, 2000, lambda t: [0.641, 0.0, 0.0, 1e-3 * math.sin(30 * t), 0.0], 1),
@@ -87,6 +90,14 @@ TYRE_CASES = {
     "heading wrapped to (-pi, pi] while turning": (64, 1e-3, 3000, lambda t: [0.5, 0.0, 0.0,
                                                                             math.remainder(2.0 * t, 2 * math.pi), 2.0], 1),
     "forwards and backwards": (32, 1e-3, 3000, lambda t: [0.5 * math.sin(6 * t), 0.0, 0.0, 0.05 * math.sin(2 * t), 0.0], 1),
+    # helper v10's grid-test motions (tests/test_contact_memory_grid.py): crabbing through turns with the
+    # yaw wrapped (backward rolling while cos psi < 0), and stop-and-go with a jittering pose
+    "crabbing through turns, wrapped yaw": (64, 1e-3, 2500, lambda t: [1.0, 0.0, 0.0,
+                                                                       math.remainder(0.3 + 2.0 * t, 2 * math.pi), 2.0], 1),
+    "stop-and-go with jitter": (32, 1e-3, 2500, lambda t: _JITTER[int(round(t / 1e-3)) % len(_JITTER)], 1),
+    # the leading edge circles round the wheel (radius v/r < a): the window fills and is thinned
+    "tight circles (the window is thinned)": (16, 1e-3, 3000, lambda t: [0.2, 0.0, 0.0,
+                                                                         math.remainder(30.0 * t, 2 * math.pi), 30.0], 1),
     "standstill, turning on the spot back and forth": (16, 1e-4, 2000, lambda t: [0.0, 0.0, 0.0, 0.3 * math.sin(40 * t),
                                                                                 12 * math.cos(40 * t)], 1),
 }
@@ -103,6 +114,7 @@ def test_delay_tyre_component_equals_python_engine(libs, case):
     comp, eng = _tyre(libs, n, u(0.0)), _python_tyre(libs, n, u(0.0))
     np.testing.assert_array_equal(comp.outputs(), eng.outputs(np.array(u(0.0)), {}))
     cur = u(0.0)
+    thinned = 0
     for k in range(steps):
         t = k * h
         if k % every == 0:
@@ -111,9 +123,13 @@ def test_delay_tyre_component_equals_python_engine(libs, case):
             comp.set_inputs(cur)
         eng.advance(t + h)
         rc, msg = comp.do_step(t, h)
-        assert rc == 0 and msg == "", msg
+        assert rc == 0 and (msg == "" or "was thinned" in msg), msg
+        thinned += bool(msg)
         np.testing.assert_array_equal(comp.outputs(), eng.outputs(np.array(cur), {}), err_msg=f"step {k}")
     assert np.all(np.isfinite(comp.outputs()))
+    assert thinned == eng.mem.n_thinned   # the C reports each thinning as the Python engine counts it
+    if "thinned" in case:
+        assert thinned > 0
 
 
 def _exact_Fy(t, X_of, psi_of, rolling_of, a=A, c=C, samples=40001):
