@@ -413,6 +413,8 @@ RIGID_CASES = {
                                   lambda t: 2.0, lambda t: (0.0, 0.0)),
     "soft king pin, repeated slip reversals": ({"psi_0": 0.4, "mu_s": 0.3, "mu_d": 0.25, "s": 500.0},
                                                lambda t: 2.0, lambda t: (0.0, 0.0)),
+    "starts sliding at initialisation": ({"psi_0": 0.5, "mu_s": 0.1, "mu_d": 0.05}, lambda t: 2.0,
+                                         lambda t: (0.0, 0.0)),
     "varying speed (velocity jumps) and moving king pin": ({"psi_0": 0.2, "mu_s": 0.3, "mu_d": 0.2},
                                                            lambda t: 1.5 + 0.5 * math.sin(3 * t),
                                                            lambda t: (0.01 * math.sin(4 * t), 0.04 * math.cos(4 * t))),
@@ -513,7 +515,8 @@ def test_rigid_huge_values_answer_an_error_within_a_second(rigid, over, inputs):
 
 def test_rigid_state_copy_resteps_bit_for_bit(rigid):
     """The block is the whole state (integrator, mode, pending event, chatter history): restored
-    mid-run (while sliding) it re-steps to identical outputs and events."""
+    mid-run (while sliding) it re-steps to identical outputs and events; sc_validate accepts it and
+    rejects a block with an unknown mode number (a crafted state)."""
     comp, rc, msg, _ = _rigid_pair(rigid, RIGID_CASES["stick-slip with reversals"][0], python=False)
     assert rc == 0, msg
     for k in range(700):
@@ -531,3 +534,15 @@ def test_rigid_state_copy_resteps_bit_for_bit(rigid):
     first = run()
     comp.set_state(saved)
     np.testing.assert_array_equal(run(), first)
+    import ctypes
+
+    lib = comp.lib
+    lib.sc_validate.restype = ctypes.c_int
+    lib.sc_validate.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_double), ctypes.c_char_p, ctypes.c_size_t]
+    p = np.zeros(len(rigid["params"]))
+    pp = p.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+    assert lib.sc_validate(comp.block, pp, comp.msg, len(comp.msg)) == 0, comp.msg.value
+    raw = bytearray(comp.get_state())
+    raw[16:24] = np.array([7], dtype=np.int64).tobytes()   # rw_inst.mode (after t, t_stop): no such mode
+    comp.set_state(bytes(raw))
+    assert lib.sc_validate(comp.block, pp, comp.msg, len(comp.msg)) == 1
