@@ -608,6 +608,17 @@ class _Master:
         for u in self.units.values():
             self._write(u, t)
 
+    def _settle(self, units, t0: float) -> None:
+        prev = None
+        for _ in range(len(units) + 2):
+            for u in units:
+                self._read(u, t0)
+            vals = self._coupled()
+            if prev is not None and all(abs(a - b) <= 1e-13 * (1 + abs(a)) for a, b in zip(vals, prev)):
+                break
+            prev = vals
+            self._set_coupled(vals, t0)
+
     # -- the run ------------------------------------------------------------------------------
     def run(self) -> CosimResult:
         from fmpy.fmi2 import fmi2FMUstate
@@ -637,20 +648,15 @@ class _Master:
                 u.slave.setupExperiment(startTime=t0, stopTime=t_end)
                 u.slave.enterInitializationMode()
                 u.set_start(u.info.start, t0)
+            # consistent values at t0, in initialization mode (inputs are settable there and the
+            # FMUs start their integrators from them): Jacobi sweeps (read all, then set all) until
+            # the inputs settle (one sweep per FMU of a feedthrough chain)
+            self._settle(units, t0)
             for u in units:
                 st = u.slave._functions["fmi2ExitInitializationMode"](u.c)
                 u.check(st, "fmi2ExitInitializationMode", t0)
-            # consistent values at t0: Jacobi sweeps (read all, then set all) until the inputs
-            # settle (one sweep per FMU in a feedthrough chain; an algebraic loop may not settle)
-            prev = None
-            for _ in range(len(units) + 2):
-                for u in units:
-                    self._read(u, t0)
-                vals = self._coupled()
-                if prev is not None and all(abs(a - b) <= 1e-13 * (1 + abs(a)) for a, b in zip(vals, prev)):
-                    break
-                prev = vals
-                self._set_coupled(vals, t0)
+            # again after exitInitializationMode: an FMU may compute its outputs only there
+            self._settle(units, t0)
             for u in units:
                 self._read(u, t0)
             rec.add(self._sample(t0))
