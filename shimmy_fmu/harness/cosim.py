@@ -662,12 +662,15 @@ class _Master:
             rec.add(self._sample(t0))
             alg = exp.algorithm
             order = [self.units[x] for x in self.plan["order"]]
+            loop0, cpu0 = time.perf_counter(), time.process_time()
             if alg == "jacobi":
                 steps, t = self._run_jacobi(units, t0, h, n, every, rec, prog)
             elif alg == "gauss-seidel":
                 steps, t = self._run_gs(order, t0, h, n, every, rec, prog)
             else:
                 steps, t = self._run_iterative(units, t0, t_end, h, n, every, rec, prog, residuals, fmi2FMUstate)
+            self._loop_s = time.perf_counter() - loop0
+            self._loop_cpu_s = time.process_time() - cpu0
         except _Stop as exc:
             stopped = exc.message
             t = exc.t
@@ -693,7 +696,8 @@ class _Master:
                 warns.append(f"FMU '{u.name}': {u.n_warn} call(s) returned fmi2Warning, {u.n_warn_log} warning "
                              f"message(s) logged" + (f"; last: {msgs[-1][3]}" if msgs else ""))
         extra: dict[str, Any] = {"algorithm": exp.algorithm, "step": h, "order": self.plan["order"],
-                                 "fmu_warnings": n_fmu_warn}
+                                 "fmu_warnings": n_fmu_warn, "loop_s": getattr(self, "_loop_s", None),
+                                 "loop_cpu_s": getattr(self, "_loop_cpu_s", None)}
         if exp.algorithm == "iterative":
             its = [r[1] for r in residuals]
             extra["residuals"] = residuals
