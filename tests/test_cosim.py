@@ -259,3 +259,26 @@ def test_csv_is_streamed_and_a_killed_run_leaves_usable_data(probe, tmp_path):
     assert np.allclose(data[:, 0], k * 1e-3, rtol=0, atol=1e-12)
     # the recurrence is exact up to a few ulps per step: n steps, |y| <= 1 -> atol n * 1e-15
     assert np.allclose(data[:, 1], 1 - np.exp(-data[:, 0] / 100.0), rtol=0, atol=len(data) * 1e-15)
+
+
+@needs_cc
+def test_adaptive_macro_steps_follow_the_coupling_residual(probe):
+    """Adaptive iterative coupling on the probe loop: the step shrinks where the coupled inputs change
+    fast (the start, a.y jumping from 1 towards b.y) and grows later, within [min_step, max_step];
+    every accepted step is the implicit fixed point of that step's size (closed form of
+    test_iterative_coupling_reaches_the_implicit_fixed_point with e = exp(-h_k/tau)), to 1e-10."""
+    d = probe_scenario(probe, probe, [["a.y", "b.u"], ["b.y", "a.u"]], start_a={"x0": 1.0}, algorithm="iterative",
+                       adaptive={"tolerance": 0.05, "min_step": 1e-3, "max_step": 0.05}, t_end=1.0, step=0.01,
+                       tolerance=1e-12, abs_tolerance=1e-14, max_iterations=60)
+    d["record"] = ["a.y", "b.y"]
+    r = _run(d, base_dir=probe.parent)
+    assert r.status == "ok", r.warnings
+    hs = np.diff(r.time)
+    assert r.time[-1] == pytest.approx(1.0, abs=1e-12)
+    assert hs.min() == pytest.approx(1e-3) and hs.max() == pytest.approx(0.05) and hs[0] < hs[-1]
+    xa, xb = r["a.y"], r["b.y"]
+    for k, h in enumerate(hs):
+        e = math.exp(-h / 0.1)
+        a1 = (e * xa[k] + (1 - e) * e * xb[k]) / (1 - (1 - e) ** 2)
+        assert xa[k + 1] == pytest.approx(a1, abs=1e-10) and xb[k + 1] == pytest.approx(e * xb[k] + (1 - e) * a1,
+                                                                                        abs=1e-10)

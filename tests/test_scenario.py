@@ -203,7 +203,6 @@ def test_cli_prints_every_problem_one_line_each_and_exits_2(tmp_path, cache):
     d = towed()
     d["connections"].append(["car.psi", "tyre.vx"])   # fed twice + units
     d["connections"].append(["tyre.Fy", "car.l"])     # causality + units
-    import tomllib  # noqa: F401  (the file is written by hand below: TOML of the dict)
     f = tmp_path / "bad.toml"
     f.write_text(_toml(d))
     s = load_scenario(f, cache_dir=cache)

@@ -160,3 +160,31 @@ def test_unsafe_or_unsupported_archives_are_refused(tmp_path, cache):
         with pytest.raises(ScenarioError, match=text):
             load_scenario(p, cache_dir=cache)
     assert not (tmp_path.parent / "evil.fmu").exists()
+
+
+@needs_cc
+def test_cli_exports_and_runs_an_ssp(probes, tmp_path, cache):
+    """``shimmy-fmu cosim S.toml --export-ssp F.ssp`` then ``shimmy-fmu cosim F.ssp --out DIR --json``."""
+    import json
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    shutil.copy(probes["mm"], tmp_path / "a.fmu")
+    shutil.copy(probes["m"], tmp_path / "b.fmu")
+    (tmp_path / "s.toml").write_text(
+        'connections = [["a.y", "b.u"], ["b.y", "a.u"]]\nrecord = ["a.y", "b.y"]\n'
+        '[experiment]\nt_end = 0.3\nstep = 0.01\nalgorithm = "jacobi"\n'
+        '[fmus.a]\npath = "a.fmu"\nstart = { x0 = 1000.0 }\n[fmus.b]\npath = "b.fmu"\nstart = { tau = 0.05 }\n')
+    env = dict(os.environ, SHIMMY_FMU_CACHE=str(cache))
+    cmd = [sys.executable, "-m", "shimmy_fmu.cli", "cosim"]
+    r = subprocess.run(cmd + [str(tmp_path / "s.toml"), "--export-ssp", str(tmp_path / "f.ssp")], capture_output=True,
+                       text=True, env=env)
+    assert r.returncode == 0 and (tmp_path / "f.ssp").is_file(), r.stderr
+    r = subprocess.run(cmd + [str(tmp_path / "f.ssp"), "--out", str(tmp_path / "o"), "--json"], capture_output=True,
+                       text=True, env=env)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["steps"] == 30 and out["status"] == "warning"      # the mm -> m conversion is said
+    assert any("converted from 'mm' to 'm'" in w for w in out["warnings"])
