@@ -237,7 +237,7 @@ def test_csv_is_streamed_and_a_killed_run_leaves_usable_data(probe, tmp_path):
         '[fmus.a]\npath = "probe.fmu"\nstart = { u = 1.0, tau = 100.0 }\n')
     out = tmp_path / "o"
     p = subprocess.Popen([sys.executable, "-m", "shimmy_fmu.cli", "cosim", str(tmp_path / "long.toml"), "--out",
-                          str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                          str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path)
     csv = out / "results.csv"
     deadline = time.monotonic() + 60
     try:

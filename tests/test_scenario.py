@@ -193,10 +193,13 @@ def test_example_scenarios_validate(cache):
 
 
 # -- CLI -----------------------------------------------------------------------------------------
-def _cli(args, cache, cwd=None):
+def _cli(args, cache):
+    # cwd away from the repository root: there `python -m` would import the source tree's
+    # shimmy_fmu/, which lacks the package-dir mapped sub-packages of the installed one
     env = dict(os.environ, SHIMMY_FMU_CACHE=str(cache))
+    cache.mkdir(parents=True, exist_ok=True)
     return subprocess.run([sys.executable, "-m", "shimmy_fmu.cli", *args], capture_output=True, text=True, env=env,
-                          cwd=cwd)
+                          cwd=cache)
 
 
 def test_cli_prints_every_problem_one_line_each_and_exits_2(tmp_path, cache):
@@ -241,10 +244,10 @@ def test_cli_runs_a_scenario_with_json(tmp_path, cache):
     assert data.shape == (201, 4)
 
 
-def test_boundary_json_into_a_closed_pipe_is_quiet():
+def test_boundary_json_into_a_closed_pipe_is_quiet(tmp_path):
     """``shimmy-fmu boundary ... --json | head -1``: no BrokenPipeError traceback."""
     cmd = (f"{sys.executable} -m shimmy_fmu.cli boundary creep-tyre --vary l --range 0.1:0.5 --json | head -c 1")
-    r = subprocess.run(["bash", "-c", cmd], capture_output=True, text=True)
+    r = subprocess.run(["bash", "-c", cmd], capture_output=True, text=True, cwd=tmp_path)
     assert r.stdout == "{" and "BrokenPipe" not in r.stderr and "Traceback" not in r.stderr, r.stderr
 
 

@@ -180,10 +180,10 @@ def test_cli_exports_and_runs_an_ssp(probes, tmp_path, cache):
     env = dict(os.environ, SHIMMY_FMU_CACHE=str(cache))
     cmd = [sys.executable, "-m", "shimmy_fmu.cli", "cosim"]
     r = subprocess.run(cmd + [str(tmp_path / "s.toml"), "--export-ssp", str(tmp_path / "f.ssp")], capture_output=True,
-                       text=True, env=env)
+                       text=True, env=env, cwd=tmp_path)
     assert r.returncode == 0 and (tmp_path / "f.ssp").is_file(), r.stderr
     r = subprocess.run(cmd + [str(tmp_path / "f.ssp"), "--out", str(tmp_path / "o"), "--json"], capture_output=True,
-                       text=True, env=env)
+                       text=True, env=env, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["steps"] == 30 and out["status"] == "warning"      # the mm -> m conversion is said

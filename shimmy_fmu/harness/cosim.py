@@ -808,6 +808,11 @@ class _Master:
 
         def save(t):
             for u in units:
+                # a fresh state each macro step (the previous one freed): not every FMU reuses the
+                # memory of a state handed back to fmi2GetFMUstate as the standard allows
+                if states[u.name]:
+                    u.slave._functions["fmi2FreeFMUstate"](u.c, ctypes.byref(states[u.name]))
+                    states[u.name] = fmi2FMUstate()
                 st = u.slave._functions["fmi2GetFMUstate"](u.c, ctypes.byref(states[u.name]))
                 u.check(st, "fmi2GetFMUstate", t)
 
