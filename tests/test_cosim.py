@@ -187,7 +187,9 @@ def test_coarse_coupling_is_flagged_for_jacobi_at_1ms_not_gauss_seidel_at_01ms(c
     too coarse (omega h ~ 0.2 rad of loop delay); Gauss–Seidel at 0.1 ms (phase error
     (omega h)^2/2 ~ 2e-4 rad) must not, and its estimated dominant frequency is the eigenvalue's
     imaginary part within 3 % (FFT of 0.3 s: bins of 21 rad/s, refined by parabolic
-    interpolation)."""
+    interpolation).  The harness knows this pair (analytic_omega, from linear_stability); the
+    estimate from the response alone must reach the same verdicts."""
+    from shimmy_fmu.harness.cosim import analytic_omega, coarse_step_problem
     from shimmy_fmu.analysis import linear_stability
 
     lam = linear_stability("creep-tyre", {"l": 0.21}).eigenvalues[0]
@@ -200,7 +202,14 @@ def test_coarse_coupling_is_flagged_for_jacobi_at_1ms_not_gauss_seidel_at_01ms(c
     assert len(w) == 1 and "use step <=" in w[0]
     gs = _run(towed("gauss-seidel", 1e-4, 0.3, l=0.21, psi0=0.002), cache)
     assert not gs.extra.get("coarse_step") and not [x for x in gs.warnings if "coarse" in x]
-    assert gs.extra["omega"] == pytest.approx(abs(lam.imag), rel=0.03)
+    s_gs = load_scenario(towed("gauss-seidel", 1e-4, 0.3, l=0.21), cache_dir=cache)
+    assert analytic_omega(s_gs) == pytest.approx(abs(lam.imag), rel=1e-12)
+    assert gs.extra["omega_estimated"] == pytest.approx(abs(lam.imag), rel=0.03)
+    s_j = load_scenario(towed("jacobi", 1e-3, 0.3, l=0.21), cache_dir=cache)
+    validate_scenario(s_j)
+    validate_scenario(s_gs)
+    assert coarse_step_problem(s_j, jac.extra["omega_estimated"], "estimated") is not None
+    assert coarse_step_problem(s_gs, gs.extra["omega_estimated"], "estimated") is None
 
 
 # -- FMU messages and status -----------------------------------------------------------------------

@@ -436,6 +436,8 @@ class _Master:
         self.log: list = []
         self.units: dict[str, _Unit] = {}
         self.warnings: list[str] = []
+        self.coarse_said = False
+        self.omega_analytic = None
 
     # -- set-up -------------------------------------------------------------------------------
     def _setup(self):
@@ -718,15 +720,20 @@ class _Master:
         # the coarse-coupling check from the recorded response (loops between FMUs only)
         if self.plan.get("fmu_loop") and len(tt) >= 16 and stopped is None:
             cols = [values[nm] for nm in self.rec_names]
-            omega = exp.omega or dominant_omega(tt, np.column_stack(cols)) if cols else exp.omega
+            analytic = exp.omega or self.omega_analytic
+            est = dominant_omega(tt, np.column_stack(cols)) if cols else None
+            if est:
+                extra["omega_estimated"] = float(est)
+            omega = analytic or est
             if omega:
                 extra["omega"] = float(omega)
                 hh = extra.get("step_max", h)
                 extra["coupling_phase"] = coupling_phase(exp.algorithm, omega, hh, inputs=exp.inputs,
                                                          backward_feedthrough=bool(self.plan.get("backward_feedthrough")))
-                p = coarse_step_problem(s, omega, "analytic" if exp.omega else "estimated from the response", hh)
+                p = coarse_step_problem(s, omega, "analytic" if analytic else "estimated from the response", hh)
                 if p is not None:
-                    warns.append(str(p))
+                    if not self.coarse_said:
+                        warns.append(str(p))
                     extra["coarse_step"] = True
         if stopped is not None:
             status = "error"
@@ -928,6 +935,41 @@ def _plot(r: CosimResult, names: list[str], path: Path, title: str) -> None:
     plt.close(fig)
 
 
+_TOWED = {("car", v, "tyre", v) for v in ("vx", "y", "vy", "yaw", "yaw_rate")} | \
+    {("tyre", "Fy", "car", "Fy"), ("tyre", "Mz", "car", "Mz")}
+
+
+def analytic_omega(scenario: Scenario) -> float | None:
+    """The shimmy frequency [rad/s] from the linearised in-process model, where the scenario is
+    ours: the creep tyre's tyre FMU on the caster vehicle with the seven towed-wheel connections
+    (then the pair is the creep-tyre model of Stepan 1998 Sec. 4 and its rightmost eigenvalues
+    give omega).  None otherwise."""
+    fm = {f.model: (n, f) for n, f in scenario.fmus.items() if f.model}
+    if len(scenario.fmus) != 2 or set(fm) != {"caster-vehicle", "creep-tyre"} or fm["creep-tyre"][1].kind != "tyre":
+        return None
+    car, tyre = fm["caster-vehicle"][0], fm["creep-tyre"][0]
+    have = {(c.src_fmu, c.src_var, c.dst_fmu, c.dst_var) for c in scenario.connections}
+    want = {(car if a == "car" else tyre, x, car if b == "car" else tyre, y) for a, x, b, y in _TOWED}
+    if have != want:
+        return None
+    try:
+        from shimmy_fmu.analysis import linear_stability
+        from shimmy_fmu.equations import get_model
+
+        names = set(get_model("creep-tyre").parameters)
+        vals: dict[str, float] = {}
+        for n in (car, tyre):
+            f = scenario.fmus[n]
+            for d in (f.params, f.start):
+                vals.update({k: float(v) for k, v in d.items() if k in names and isinstance(v, (int, float))})
+        lam = linear_stability("creep-tyre", vals).eigenvalues
+        lam = sorted(lam, key=lambda z: -z.real)
+        w = abs(lam[0].imag)
+        return float(w) if w > 0 else None
+    except Exception:  # noqa: BLE001 - no analytic value: the response is used instead
+        return None
+
+
 def run_scenario(scenario: Scenario, out_dir: str | os.PathLike | None = None, progress: bool = False) -> CosimResult:
     """Validate and run a scenario.
 
@@ -949,20 +991,14 @@ def run_scenario(scenario: Scenario, out_dir: str | os.PathLike | None = None, p
         raise ScenarioError(probs, str(scenario.source) if scenario.source else scenario.name)
     m = _Master(scenario, Path(out_dir) if out_dir is not None else None, progress)
     m.warnings = [str(p) for p in probs]
-    if scenario.experiment.omega and scenario._info["plan"].get("fmu_loop"):
-        p = coarse_step_problem(scenario, scenario.experiment.omega, "analytic")
-        if p is not None:
+    omega = scenario.experiment.omega or analytic_omega(scenario)
+    if omega and scenario._info["plan"].get("fmu_loop"):
+        m.omega_analytic = omega
+        p = coarse_step_problem(scenario, omega, "analytic")
+        if p is not None:  # said before the run; the check after it would only repeat it
             m.warnings.append(str(p))
-            scenario.experiment = _no_double(scenario.experiment)
+            m.coarse_said = True
     return m.run()
-
-
-def _no_double(exp):
-    # the analytic warning is given before the run; the post-run check would repeat it
-    import copy
-    e = copy.copy(exp)
-    e.coarse_phase = math.inf
-    return e
 
 
 def cosimulate(fmus: Mapping[str, str | Path], connections: Sequence[tuple[str, str]], *, t_end: float,
