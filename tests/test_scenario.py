@@ -182,14 +182,22 @@ def test_overrides_set_start_values_and_unknown_names_fail(cache):
         load_scenario(towed(), overrides={"truck.l": 1.0})
 
 
-def test_example_scenarios_validate(cache):
-    """Every scenario in examples/scenarios/ loads and validates without errors."""
+def test_example_scenarios_validate_and_run(cache):
+    """Every scenario in examples/scenarios/ loads and validates without errors, and runs (cut to
+    20 ms) to its end."""
+    import tomllib
+
     files = sorted((ROOT / "examples" / "scenarios").glob("*.toml"))
     assert len(files) >= 3
     for f in files:
         s = load_scenario(f, cache_dir=cache)
         errs = [p for p in validate_scenario(s) if p.severity == "error"]
         assert not errs, (f.name, errs)
+        d = tomllib.loads(f.read_text())
+        d["experiment"]["t_end"] = 0.02
+        d["experiment"].pop("output_interval", None)
+        r = run_scenario(load_scenario(d, base_dir=f.parent, cache_dir=cache))
+        assert r.status in ("ok", "warning") and r.time[-1] == pytest.approx(0.02), (f.name, r.message)
 
 
 # -- CLI -----------------------------------------------------------------------------------------
