@@ -113,18 +113,18 @@ def test_exported_ssp_runs_in_libcosim_and_agrees_with_jacobi(probes, tmp_path):
 
 def test_towed_wheel_ssp_runs_in_libcosim(tmp_path, cache):
     """The towed wheel (creep tyre on caster, both our FMUs) exported to SSP runs in libcosim with the
-    start values of the .ssv (l = 0.21, psi(0) = 0.002), and its first 60 communication points at
-    h = 1 ms agree with the harness's Jacobi run to 1e-9 relative (measured: 2e-15).  Not over any
-    run: the two hosts part once an ulp-level difference of one FMU step (seen with identical
-    inputs) meets a non-smooth point of the creep tyre FMU, which turns it into a jump of ~1e-9
-    (here at step 99; see the h10 note); a coupling difference would show from the first steps."""
-    s = load_scenario(towed("jacobi", 1e-3, 0.1, l=0.21, psi0=0.002), cache_dir=cache)
+    start values of the .ssv (l = 0.21, psi(0) = 0.002) and agrees with the harness's Jacobi run at
+    the same step (1 ms, 300 steps, through the growth that Jacobi's delay causes and into tyre
+    saturation) to 1e-9 relative.  Both hosts leave the stop time undefined: our FMUs plan their
+    internal steps towards a declared stop time, which alone moves their numbers at the 1e-8
+    (integrator tolerance) level."""
+    s = load_scenario(towed("jacobi", 1e-3, 0.3, l=0.21, psi0=0.002), cache_dir=cache)
     r = run_scenario(s)
     path = export_ssp(s, tmp_path / "towed.ssp")["ssp"]
-    lc = _libcosim(path, 1e-3, 60, ["car.psi", "car.Omega", "tyre.Fy"])
+    lc = _libcosim(path, 1e-3, 300, ["car.psi", "car.Omega", "tyre.Fy"])
     for j, k in enumerate(("car.psi", "car.Omega", "tyre.Fy")):
         scale = np.max(np.abs(r[k]))
-        assert np.max(np.abs(lc[:, j] - r[k][1:61])) <= 1e-9 * scale, k
+        assert np.max(np.abs(lc[:, j] - r[k][1:])) <= 1e-9 * scale, k
 
 
 def _zip(path, members: dict):

@@ -647,7 +647,10 @@ class _Master:
             rec = _Recorder(self.rec_names, csv_path)
             units = list(self.units.values())
             for u in units:
-                u.slave.setupExperiment(startTime=t0, stopTime=t_end)
+                # no stop time: an FMU may plan its internal steps towards it (ours do), which makes
+                # its numbers depend on t_end at the integrator's tolerance; libcosim and plain
+                # fmpy loops pass none, and the master never steps past t_end anyway
+                u.slave.setupExperiment(startTime=t0)
                 u.slave.enterInitializationMode()
                 u.set_start(u.info.start, t0)
             # consistent values at t0, in initialization mode (inputs are settable there and the
