@@ -142,18 +142,30 @@ def test_gauss_seidel_reproduces_the_in_process_towed_wheel(cache):
     assert errs[5e-5] < 1e-4
 
 
-def test_iterative_midpoint_is_closer_than_gauss_seidel(cache):
+def test_iterative_midpoint_is_second_order_gauss_seidel_first(cache):
     """Iterative coupling with midpoint inputs cancels the held-input error to first order: against
-    the monolithic simulation (as above) its error at h = 2e-4 is below Gauss–Seidel's at the same
-    step, every macro step converges, and it takes at least two iterations (one to evaluate, one
-    to confirm)."""
-    T = 0.05
+    the monolithic simulation (as above; FMU tolerances 1e-12 so that the coupling error is what
+    is measured) its error falls 4x per halving of h (observed order >= 1.6), Gauss–Seidel's 2x
+    (order 1 +- 0.3), over the first 6 ms.  Only there: after the tyre's first non-smooth
+    transition of its contact law both are first order (an event inside a macro step is missed
+    by O(h) by any input-holding scheme; measured, not asserted).  Every macro step converges."""
+    T = 0.006
     ref = _monolithic(0.21, 0.01, T)
-    gs = _run(towed("gauss-seidel", 2e-4, T, l=0.21), cache)
-    it = _run(towed("iterative", 2e-4, T, l=0.21, inputs="midpoint", tolerance=1e-10, abs_tolerance=1e-12), cache)
-    assert it.extra["not_converged"] == 0 and it.extra["iterations_max"] <= 20
-    assert min(x for _, x, _ in it.extra["residuals"]) >= 2
-    assert _err(it, ref) < 0.5 * _err(gs, ref), (_err(it, ref), _err(gs, ref))
+    tight = {"rtol": 1e-12, "atol": 1e-14}
+    e = {}
+    for alg, kw in (("gauss-seidel", {}), ("iterative", {"inputs": "midpoint", "tolerance": 1e-10,
+                                                         "abs_tolerance": 1e-12})):
+        for h in (2e-4, 1e-4):
+            d = towed(alg, h, T, l=0.21, tyre_start=tight, **kw)
+            d["fmus"]["car"]["start"].update(tight)
+            r = _run(d, cache)
+            if alg == "iterative":
+                assert r.extra["not_converged"] == 0 and min(x for _, x, _ in r.extra["residuals"]) >= 2
+            e[alg, h] = _err(r, ref)
+    o_gs = math.log2(e["gauss-seidel", 2e-4] / e["gauss-seidel", 1e-4])
+    o_it = math.log2(e["iterative", 2e-4] / e["iterative", 1e-4])
+    assert abs(o_gs - 1) < 0.3 and o_it > 1.6, e
+    assert e["iterative", 1e-4] < 0.1 * e["gauss-seidel", 1e-4], e
 
 
 def test_jacobi_does_not_depend_on_the_fmu_order(cache):
