@@ -282,3 +282,18 @@ def _toml(d: dict) -> str:
         lines.append(f"[fmus.{name}]")
         lines += [f"{kk} = {val(x)}" for kk, x in spec.items()]
     return "\n".join(lines) + "\n"
+
+
+def test_a_declaration_parameter_that_is_no_fmu_variable_goes_to_the_build(cache):
+    """The tyre FMU of creep-tyre has no variable 'l' (the caster length belongs to the vehicle), but
+    the declaration has that parameter: a start value for it is passed to build_fmu (and recorded
+    in the build's parameters), not reported as an unknown variable."""
+    import json
+
+    s = load_scenario(towed(), overrides={"tyre.l": 0.3}, cache_dir=cache)
+    probs = validate_scenario(s)
+    assert not [p for p in probs if p.severity == "error"], probs
+    info = s._info["fmus"]["tyre"]
+    assert "l" not in info.vars and "l" not in info.start
+    built = json.loads((info.path.parent / "build.json").read_text())
+    assert built["parameters"]["l"] == 0.3
