@@ -303,3 +303,19 @@ def test_adaptive_macro_steps_follow_the_coupling_residual(probe):
         a1 = (e * xa[k] + (1 - e) * e * xb[k]) / (1 - (1 - e) ** 2)
         assert xa[k + 1] == pytest.approx(a1, abs=1e-10) and xb[k + 1] == pytest.approx(e * xb[k] + (1 - e) * a1,
                                                                                         abs=1e-10)
+
+
+def test_progress_bar_shows_only_after_its_delay(capsys):
+    """The bar is silent during its delay (short runs print nothing) and then writes one
+    carriage-returned line on stderr with the fraction of the run done."""
+    from shimmy_fmu.harness.cosim import _Progress
+
+    p = _Progress(True, 0.0, 2.0, after=3600.0)
+    p.update(1.0)
+    p.close()
+    assert capsys.readouterr().err == ""
+    p = _Progress(True, 0.0, 2.0, after=0.0)
+    p.update(1.0)
+    p.close()
+    err = capsys.readouterr().err
+    assert err.startswith("\rcosim [") and " 50.0%" in err and err.endswith("\n")
