@@ -45,7 +45,7 @@ def build_probe(out: Path, identifier: str = "probe", unit_y: str = "m", can_sta
     <Unit name="m/s"><BaseUnit m="1" s="-1"/></Unit>
     <Unit name="s"><BaseUnit s="1"/></Unit>
   </UnitDefinitions>
-  <LogCategories><Category name="logStatusWarning"/><Category name="logStatusError"/></LogCategories>
+  <LogCategories><Category name="logStatusWarning"/><Category name="logStatusDiscard"/><Category name="logStatusError"/></LogCategories>
   <ModelVariables>
     <ScalarVariable name="u" valueReference="0" causality="input" variability="continuous"><Real unit="m" start="0"/></ScalarVariable>
     <ScalarVariable name="y" valueReference="1" causality="output" variability="continuous" initial="calculated"><Real unit="{unit_y}"/></ScalarVariable>
@@ -56,6 +56,7 @@ def build_probe(out: Path, identifier: str = "probe", unit_y: str = "m", can_sta
     <ScalarVariable name="warn_at" valueReference="6" causality="parameter" variability="fixed" initial="exact"><Real unit="s" start="-1"/></ScalarVariable>
     <ScalarVariable name="fail_at" valueReference="7" causality="parameter" variability="fixed" initial="exact"><Real unit="s" start="-1"/></ScalarVariable>
     <ScalarVariable name="count" valueReference="8" causality="output" variability="discrete" initial="calculated"><Integer/></ScalarVariable>
+    <ScalarVariable name="discard_at" valueReference="9" causality="parameter" variability="fixed" initial="exact"><Real unit="s" start="-1"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs><Unknown index="2" dependencies=""/><Unknown index="3" dependencies="1"/><Unknown index="9" dependencies=""/></Outputs>

@@ -228,7 +228,7 @@ def test_coarse_coupling_is_flagged_for_jacobi_at_1ms_not_gauss_seidel_at_01ms(c
 @needs_cc
 def test_fmu_messages_are_formatted_warnings_counted_errors_stop(probe):
     """probe logs printf-style messages with arguments (probe.c): a warning at warn_at (and returns
-    fmi2Warning), an error at fail_at (fmi2Error).  The log holds the formatted text, a warning
+    fmi2Warning), an error at fail_at (fmi2Error), a discard at discard_at (fmi2Discard).  The log holds the formatted text, a warning
     raises the status to "warning", the error stops the run naming FMU, call and time and keeps
     the samples up to there."""
     conn = [["a.y", "b.u"], ["b.y", "a.u"]]
@@ -244,6 +244,20 @@ def test_fmu_messages_are_formatted_warnings_counted_errors_stop(probe):
     assert "FMU 'b': fmi2DoStep returned fmi2Error at t=0.24" in r.message
     assert "step 25 from t = 0.2400" in r.message and "%" not in r.message
     assert r.time[-1] == pytest.approx(0.24) and len(r.time) == 25 and np.all(np.isfinite(r["a.y"]))
+    d = probe_scenario(probe, probe, conn, start_a={"x0": 1.0, "discard_at": 0.145})
+    r = _run(d, base_dir=probe.parent)
+    assert r.status == "error" and "FMU 'a': fmi2DoStep returned fmi2Discard at t=0.14" in r.message
+    assert "step 15 from t = 0.1400 discarded (discard_at = 0.145)" in r.message and len(r.time) == 15
+
+
+@needs_cc
+def test_output_interval_samples_every_kth_step(probe):
+    """output_interval = 5 steps: the samples are every fifth of the full run's, at t = 5 k h."""
+    conn = [["a.y", "b.u"], ["b.y", "a.u"]]
+    full = _run(probe_scenario(probe, probe, conn, start_a={"x0": 1.0}), base_dir=probe.parent)
+    every = _run(probe_scenario(probe, probe, conn, start_a={"x0": 1.0}, output_interval=0.05), base_dir=probe.parent)
+    assert np.allclose(every.time, full.time[::5], rtol=0, atol=1e-15)
+    assert np.array_equal(every["a.y"], full["a.y"][::5]) and every.steps == full.steps == 30
 
 
 # -- CSV streaming -------------------------------------------------------------------------------

@@ -6,14 +6,15 @@
    parameters: tau, gain, x0, warn_at, fail_at (a doStep reaching t >= warn_at logs a printf-style
    warning with its arguments and returns fmi2Warning; t >= fail_at logs an error and returns
    fmi2Error; negative values disable them).  Value references: 0 u, 1 y, 2 z, 3 tau, 4 gain,
-   5 x0, 6 warn_at, 7 fail_at, 8 count (Integer).  get/setFMUstate copy the instance struct. */
+   5 x0, 6 warn_at, 7 fail_at, 8 count (Integer), 9 discard_at (Real; stored in r[8]: a doStep
+   reaching it logs and returns fmi2Discard).  get/setFMUstate copy the instance struct. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 #include "fmi2Functions.h"
 
 typedef struct {
-  double r[8];
+  double r[9];
   int count;
   int warned;
 } data_t;
@@ -38,7 +39,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
   if (!i) return NULL;
   i->cb = *cb;
   strncpy(i->name, name ? name : "probe", sizeof(i->name) - 1);
-  i->d.r[3] = 0.1; i->d.r[4] = 1.0; i->d.r[5] = 0.0; i->d.r[6] = -1.0; i->d.r[7] = -1.0;
+  i->d.r[3] = 0.1; i->d.r[4] = 1.0; i->d.r[5] = 0.0; i->d.r[6] = -1.0; i->d.r[7] = -1.0; i->d.r[8] = -1.0;
   return i;
 }
 void fmi2FreeInstance(fmi2Component c) { free(c); }
@@ -56,8 +57,8 @@ fmi2Status fmi2Reset(fmi2Component c) { return fmi2OK; }
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
   inst_t *i = c;
   for (size_t k = 0; k < n; k++) {
-    if (vr[k] > 7) { LOG(i, fmi2Error, "logStatusError", "fmi2GetReal: no Real with value reference %u", vr[k]); return fmi2Error; }
-    v[k] = i->d.r[vr[k]];
+    if (vr[k] == 8 || vr[k] > 9) { LOG(i, fmi2Error, "logStatusError", "fmi2GetReal: no Real with value reference %u", vr[k]); return fmi2Error; }
+    v[k] = i->d.r[vr[k] == 9 ? 8 : vr[k]];
   }
   return fmi2OK;
 }
@@ -74,8 +75,8 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
   inst_t *i = c;
   for (size_t k = 0; k < n; k++) {
-    if (vr[k] == 1 || vr[k] == 2 || vr[k] > 7) { LOG(i, fmi2Error, "logStatusError", "fmi2SetReal: value reference %u is not settable", vr[k]); return fmi2Error; }
-    i->d.r[vr[k]] = v[k];
+    if (vr[k] == 1 || vr[k] == 2 || vr[k] == 8 || vr[k] > 9) { LOG(i, fmi2Error, "logStatusError", "fmi2SetReal: value reference %u is not settable", vr[k]); return fmi2Error; }
+    i->d.r[vr[k] == 9 ? 8 : vr[k]] = v[k];
   }
   i->d.r[2] = i->d.r[4] * i->d.r[0];
   return fmi2OK;
@@ -104,6 +105,10 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean nsp) 
   if (r[7] >= 0 && t + h >= r[7]) {
     LOG(i, fmi2Error, "logStatusError", "step %d from t = %.4f: state x = %.6g passed the limit set by fail_at = %g", i->d.count + 1, t, r[1], r[7]);
     return fmi2Error;
+  }
+  if (r[8] >= 0 && t + h >= r[8]) {
+    LOG(i, fmi2Discard, "logStatusDiscard", "step %d from t = %.4f discarded (discard_at = %g)", i->d.count + 1, t, r[8]);
+    return fmi2Discard;
   }
   r[1] = r[0] + (r[1] - r[0]) * exp(-h / r[3]);
   r[2] = r[4] * r[0];
