@@ -142,18 +142,30 @@ def test_gauss_seidel_reproduces_the_in_process_towed_wheel(cache):
     assert errs[5e-5] < 1e-4
 
 
-def test_iterative_midpoint_is_closer_than_gauss_seidel(cache):
+def test_iterative_midpoint_is_second_order_gauss_seidel_first(cache):
     """Iterative coupling with midpoint inputs cancels the held-input error to first order: against
-    the monolithic simulation (as above) its error at h = 2e-4 is below Gauss–Seidel's at the same
-    step, every macro step converges, and it takes at least two iterations (one to evaluate, one
-    to confirm)."""
-    T = 0.05
+    the monolithic simulation (as above; FMU tolerances 1e-12 so that the coupling error is what
+    is measured) its error falls 4x per halving of h (observed order >= 1.6), Gauss–Seidel's 2x
+    (order 1 +- 0.3), over the first 6 ms.  Only there: after the tyre's first non-smooth
+    transition of its contact law both are first order (an event inside a macro step is missed
+    by O(h) by any input-holding scheme; measured, not asserted).  Every macro step converges."""
+    T = 0.006
     ref = _monolithic(0.21, 0.01, T)
-    gs = _run(towed("gauss-seidel", 2e-4, T, l=0.21), cache)
-    it = _run(towed("iterative", 2e-4, T, l=0.21, inputs="midpoint", tolerance=1e-10, abs_tolerance=1e-12), cache)
-    assert it.extra["not_converged"] == 0 and it.extra["iterations_max"] <= 20
-    assert min(x for _, x, _ in it.extra["residuals"]) >= 2
-    assert _err(it, ref) < 0.5 * _err(gs, ref), (_err(it, ref), _err(gs, ref))
+    tight = {"rtol": 1e-12, "atol": 1e-14}
+    e = {}
+    for alg, kw in (("gauss-seidel", {}), ("iterative", {"inputs": "midpoint", "tolerance": 1e-10,
+                                                         "abs_tolerance": 1e-12})):
+        for h in (2e-4, 1e-4):
+            d = towed(alg, h, T, l=0.21, tyre_start=tight, **kw)
+            d["fmus"]["car"]["start"].update(tight)
+            r = _run(d, cache)
+            if alg == "iterative":
+                assert r.extra["not_converged"] == 0 and min(x for _, x, _ in r.extra["residuals"]) >= 2
+            e[alg, h] = _err(r, ref)
+    o_gs = math.log2(e["gauss-seidel", 2e-4] / e["gauss-seidel", 1e-4])
+    o_it = math.log2(e["iterative", 2e-4] / e["iterative", 1e-4])
+    assert abs(o_gs - 1) < 0.3 and o_it > 1.6, e
+    assert e["iterative", 1e-4] < 0.1 * e["gauss-seidel", 1e-4], e
 
 
 def test_jacobi_does_not_depend_on_the_fmu_order(cache):
@@ -187,7 +199,9 @@ def test_coarse_coupling_is_flagged_for_jacobi_at_1ms_not_gauss_seidel_at_01ms(c
     too coarse (omega h ~ 0.2 rad of loop delay); Gauss–Seidel at 0.1 ms (phase error
     (omega h)^2/2 ~ 2e-4 rad) must not, and its estimated dominant frequency is the eigenvalue's
     imaginary part within 3 % (FFT of 0.3 s: bins of 21 rad/s, refined by parabolic
-    interpolation)."""
+    interpolation).  The harness knows this pair (analytic_omega, from linear_stability); the
+    estimate from the response alone must reach the same verdicts."""
+    from shimmy_fmu.harness.cosim import analytic_omega, coarse_step_problem
     from shimmy_fmu.analysis import linear_stability
 
     lam = linear_stability("creep-tyre", {"l": 0.21}).eigenvalues[0]
@@ -200,14 +214,21 @@ def test_coarse_coupling_is_flagged_for_jacobi_at_1ms_not_gauss_seidel_at_01ms(c
     assert len(w) == 1 and "use step <=" in w[0]
     gs = _run(towed("gauss-seidel", 1e-4, 0.3, l=0.21, psi0=0.002), cache)
     assert not gs.extra.get("coarse_step") and not [x for x in gs.warnings if "coarse" in x]
-    assert gs.extra["omega"] == pytest.approx(abs(lam.imag), rel=0.03)
+    s_gs = load_scenario(towed("gauss-seidel", 1e-4, 0.3, l=0.21), cache_dir=cache)
+    assert analytic_omega(s_gs) == pytest.approx(abs(lam.imag), rel=1e-12)
+    assert gs.extra["omega_estimated"] == pytest.approx(abs(lam.imag), rel=0.03)
+    s_j = load_scenario(towed("jacobi", 1e-3, 0.3, l=0.21), cache_dir=cache)
+    validate_scenario(s_j)
+    validate_scenario(s_gs)
+    assert coarse_step_problem(s_j, jac.extra["omega_estimated"], "estimated") is not None
+    assert coarse_step_problem(s_gs, gs.extra["omega_estimated"], "estimated") is None
 
 
 # -- FMU messages and status -----------------------------------------------------------------------
 @needs_cc
 def test_fmu_messages_are_formatted_warnings_counted_errors_stop(probe):
     """probe logs printf-style messages with arguments (probe.c): a warning at warn_at (and returns
-    fmi2Warning), an error at fail_at (fmi2Error).  The log holds the formatted text, a warning
+    fmi2Warning), an error at fail_at (fmi2Error), a discard at discard_at (fmi2Discard).  The log holds the formatted text, a warning
     raises the status to "warning", the error stops the run naming FMU, call and time and keeps
     the samples up to there."""
     conn = [["a.y", "b.u"], ["b.y", "a.u"]]
@@ -223,6 +244,20 @@ def test_fmu_messages_are_formatted_warnings_counted_errors_stop(probe):
     assert "FMU 'b': fmi2DoStep returned fmi2Error at t=0.24" in r.message
     assert "step 25 from t = 0.2400" in r.message and "%" not in r.message
     assert r.time[-1] == pytest.approx(0.24) and len(r.time) == 25 and np.all(np.isfinite(r["a.y"]))
+    d = probe_scenario(probe, probe, conn, start_a={"x0": 1.0, "discard_at": 0.145})
+    r = _run(d, base_dir=probe.parent)
+    assert r.status == "error" and "FMU 'a': fmi2DoStep returned fmi2Discard at t=0.14" in r.message
+    assert "step 15 from t = 0.1400 discarded (discard_at = 0.145)" in r.message and len(r.time) == 15
+
+
+@needs_cc
+def test_output_interval_samples_every_kth_step(probe):
+    """output_interval = 5 steps: the samples are every fifth of the full run's, at t = 5 k h."""
+    conn = [["a.y", "b.u"], ["b.y", "a.u"]]
+    full = _run(probe_scenario(probe, probe, conn, start_a={"x0": 1.0}), base_dir=probe.parent)
+    every = _run(probe_scenario(probe, probe, conn, start_a={"x0": 1.0}, output_interval=0.05), base_dir=probe.parent)
+    assert np.allclose(every.time, full.time[::5], rtol=0, atol=1e-15)
+    assert np.array_equal(every["a.y"], full["a.y"][::5]) and every.steps == full.steps == 30
 
 
 # -- CSV streaming -------------------------------------------------------------------------------
@@ -237,7 +272,7 @@ def test_csv_is_streamed_and_a_killed_run_leaves_usable_data(probe, tmp_path):
         '[fmus.a]\npath = "probe.fmu"\nstart = { u = 1.0, tau = 100.0 }\n')
     out = tmp_path / "o"
     p = subprocess.Popen([sys.executable, "-m", "shimmy_fmu.cli", "cosim", str(tmp_path / "long.toml"), "--out",
-                          str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                          str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path)
     csv = out / "results.csv"
     deadline = time.monotonic() + 60
     try:
@@ -259,3 +294,42 @@ def test_csv_is_streamed_and_a_killed_run_leaves_usable_data(probe, tmp_path):
     assert np.allclose(data[:, 0], k * 1e-3, rtol=0, atol=1e-12)
     # the recurrence is exact up to a few ulps per step: n steps, |y| <= 1 -> atol n * 1e-15
     assert np.allclose(data[:, 1], 1 - np.exp(-data[:, 0] / 100.0), rtol=0, atol=len(data) * 1e-15)
+
+
+@needs_cc
+def test_adaptive_macro_steps_follow_the_coupling_residual(probe):
+    """Adaptive iterative coupling on the probe loop: the step shrinks where the coupled inputs change
+    fast (the start, a.y jumping from 1 towards b.y) and grows later, within [min_step, max_step];
+    every accepted step is the implicit fixed point of that step's size (closed form of
+    test_iterative_coupling_reaches_the_implicit_fixed_point with e = exp(-h_k/tau)), to 1e-10."""
+    d = probe_scenario(probe, probe, [["a.y", "b.u"], ["b.y", "a.u"]], start_a={"x0": 1.0}, algorithm="iterative",
+                       adaptive={"tolerance": 0.05, "min_step": 1e-3, "max_step": 0.05}, t_end=1.0, step=0.01,
+                       tolerance=1e-12, abs_tolerance=1e-14, max_iterations=60)
+    d["record"] = ["a.y", "b.y"]
+    r = _run(d, base_dir=probe.parent)
+    assert r.status == "ok", r.warnings
+    hs = np.diff(r.time)
+    assert r.time[-1] == pytest.approx(1.0, abs=1e-12)
+    assert hs.min() == pytest.approx(1e-3) and hs.max() == pytest.approx(0.05) and hs[0] < hs[-1]
+    xa, xb = r["a.y"], r["b.y"]
+    for k, h in enumerate(hs):
+        e = math.exp(-h / 0.1)
+        a1 = (e * xa[k] + (1 - e) * e * xb[k]) / (1 - (1 - e) ** 2)
+        assert xa[k + 1] == pytest.approx(a1, abs=1e-10) and xb[k + 1] == pytest.approx(e * xb[k] + (1 - e) * a1,
+                                                                                        abs=1e-10)
+
+
+def test_progress_bar_shows_only_after_its_delay(capsys):
+    """The bar is silent during its delay (short runs print nothing) and then writes one
+    carriage-returned line on stderr with the fraction of the run done."""
+    from shimmy_fmu.harness.cosim import _Progress
+
+    p = _Progress(True, 0.0, 2.0, after=3600.0)
+    p.update(1.0)
+    p.close()
+    assert capsys.readouterr().err == ""
+    p = _Progress(True, 0.0, 2.0, after=0.0)
+    p.update(1.0)
+    p.close()
+    err = capsys.readouterr().err
+    assert err.startswith("\rcosim [") and " 50.0%" in err and err.endswith("\n")
