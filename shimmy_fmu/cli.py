@@ -424,6 +424,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     from shimmy_fmu.cli_cosim import add_cosim_parser  # co-simulation scenarios (own module)
     add_cosim_parser(sub)
+    from shimmy_fmu.cli_verdict import add_verdict_parser  # shimmy verdict of a scenario (own module)
+    add_verdict_parser(sub)
     return ap
 
 
