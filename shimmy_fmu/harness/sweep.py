@@ -1,0 +1,150 @@
+r"""Parameter sweeps of co-simulations, serial or on Dask (``dask.distributed``): one task per run.
+
+    from shimmy_fmu.harness.sweep import sweep
+    rates = sweep("examples/scenarios/creep_tyre_on_caster.toml", "car.l", [0.18, 0.2, 0.22], 1e-4,
+                  workers=2)                    # a LocalCluster of 2 processes; or scheduler="tcp://..."
+
+Each run is a task; its inputs travel with it: the scenario as parsed TOML data and the bytes of
+every FMU the scenario names by ``path`` (so workers on other machines need no shared folder),
+written by the worker into a temporary folder of its own.  FMUs the scenario builds from
+``model`` are built on the worker (into its FMU cache, :func:`~.scenario.build_cached`; builds are
+atomic, so workers on one machine share them).  Results are gathered in the order of the values
+and are the numbers a serial run gives (the runs are deterministic; tests compare them exactly).
+
+Dask rather than multiprocessing: the same code runs on the machine's cores (a ``LocalCluster`` of
+processes, the default — pythonfmu FMUs hold the GIL, so threads would not run in parallel) and on
+an existing cluster given by its scheduler address.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+import tomllib
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from shimmy_fmu.errors import ParameterError
+
+from .verdict import RunRate, run_rate
+
+
+def scenario_payload(scenario: str | os.PathLike, allowed_dirs: Sequence[str | os.PathLike] = ()) -> dict:
+    """The scenario file as data plus the bytes of the FMU files it names (what a task carries).
+
+    FMU paths are resolved and checked exactly as :func:`~.scenario.load_scenario` does (inside the
+    scenario's folder or an allowed folder), by loading the scenario first.
+
+    Raises:
+        ScenarioError: the scenario does not load.
+    """
+    from .scenario import load_scenario
+
+    src = Path(scenario)
+    s = load_scenario(src, allowed_dirs=list(allowed_dirs))
+    data = tomllib.loads(src.read_text(encoding="utf-8"))
+    files = {}
+    for name, spec in s.fmus.items():
+        if spec.path is not None:
+            files[name] = Path(spec.path).read_bytes()
+            data["fmus"][name]["path"] = f"fmus/{name}.fmu"
+    return {"data": data, "files": files, "name": src.stem}
+
+
+_WORKER_DIRS: dict[str, str] = {}
+
+
+def _worker_dir(payload: dict) -> str:
+    """The folder (one per payload and process) where a worker keeps the payload's FMU files."""
+    h = hashlib.sha256()
+    for name in sorted(payload["files"]):
+        h.update(name.encode())
+        h.update(hashlib.sha256(payload["files"][name]).digest())
+    key = h.hexdigest()
+    d = _WORKER_DIRS.get(key)
+    if d is None or not os.path.isdir(d):
+        d = tempfile.mkdtemp(prefix="shimmy_sweep_")
+        os.makedirs(os.path.join(d, "fmus"))
+        for name, blob in payload["files"].items():
+            if "/" in name or "\\" in name or name.startswith("."):
+                raise ParameterError(f"FMU instance name '{name}' cannot name a file")
+            with open(os.path.join(d, "fmus", f"{name}.fmu"), "wb") as f:
+                f.write(blob)
+        _WORKER_DIRS[key] = d
+    return d
+
+
+def run_task(payload: dict, vary: str, value: float, step: float, signal: str | None = None) -> dict:
+    """One run of a sweep (what a Dask task executes): :func:`~.verdict.run_rate` as a dict."""
+    d = _worker_dir(payload)
+    r = run_rate(payload["data"], vary, value, step, signal=signal, base_dir=d)
+    return asdict(r)
+
+
+class _Cluster:
+    """A Dask client on an existing scheduler or on a LocalCluster of processes (closed by close())."""
+
+    def __init__(self, scheduler: str | None = None, workers: int | None = None):
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError as exc:   # pragma: no cover - dask is a dependency
+            raise ParameterError(f"Dask is not installed ({exc}); pip install 'dask[distributed]'") from None
+        self.cluster = None
+        if scheduler:
+            self.client = Client(scheduler)
+        else:
+            n = workers or os.cpu_count() or 1
+            self.cluster = LocalCluster(n_workers=int(n), threads_per_worker=1, processes=True,
+                                        dashboard_address=None)
+            self.client = Client(self.cluster)
+
+    def map(self, payload: dict, vary: str, values: Sequence[float], step: float, signal) -> list[RunRate]:
+        fut = self.client.scatter(payload, broadcast=True)
+        futures = [self.client.submit(run_task, fut, vary, float(v), float(step), signal, pure=False)
+                   for v in values]
+        return [RunRate(**d) for d in self.client.gather(futures)]   # in the order of the values
+
+    def close(self) -> None:
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+def sweep(scenario: str | os.PathLike, vary: str, values: Sequence[float], step: float, *,
+          scheduler: str | None = None, workers: int | None = None, serial: bool = False, signal: str | None = None,
+          allowed_dirs: Sequence[str | os.PathLike] = ()) -> list[RunRate]:
+    """Growth rates of the scenario at each of ``values`` of ``vary`` (one co-simulation each).
+
+    Args:
+        scenario: a scenario file (.toml).
+        vary: "fmu.name"; values: its values; step: macro step [s].
+        scheduler: address of an existing Dask scheduler; workers: size of a LocalCluster (default:
+            the machine's cores); serial: run in this process instead.
+        signal: the fitted variable (default: the first recorded).
+
+    Returns:
+        One :class:`~.verdict.RunRate` per value, in order.
+    """
+    payload = scenario_payload(scenario, allowed_dirs)
+    if serial:
+        return [RunRate(**run_task(payload, vary, v, step, signal)) for v in values]
+    c = _Cluster(scheduler, workers)
+    try:
+        return c.map(payload, vary, values, step, signal)
+    finally:
+        c.close()
+
+
+def dask_evaluator(scenario: str | os.PathLike, vary: str, *, scheduler: str | None = None,
+                   workers: int | None = None, signal: str | None = None, allowed_dirs: Sequence = ()):
+    """An ``evaluate(values, step)`` for :func:`~.verdict.shimmy_verdict` running each value as a
+    Dask task (the two ends of the bracket run in parallel; the secant steps are sequential by
+    nature).  Returns ``(evaluate, close)``."""
+    payload = scenario_payload(scenario, allowed_dirs)
+    c = _Cluster(scheduler, workers)
+
+    def evaluate(values, step):
+        return c.map(payload, vary, list(values), step, signal)
+    return evaluate, c.close
