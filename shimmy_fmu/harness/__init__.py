@@ -15,6 +15,9 @@ validated against the FMUs' model descriptions and run::
 from .cosim import CosimResult, cosimulate, coupling_phase, dominant_omega, run_scenario
 from .scenario import (Problem, Scenario, ScenarioError, load_scenario, register_model, validate_scenario)
 from .vehicle import caster_vehicle_model
+from .vehicles import register_vehicles
+
+register_vehicles()   # kingpin-vehicle, nose-gear, car-caravan (issue 10 sec. 5)
 
 __all__ = ["load_scenario", "validate_scenario", "run_scenario", "CosimResult", "ScenarioError", "Problem",
            "Scenario", "register_model", "cosimulate", "coupling_phase", "dominant_omega", "caster_vehicle_model"]

@@ -1,0 +1,186 @@
+r"""Vehicles a user couples our tyre FMUs to (issue 10 sec. 5), as declarations built with ``build_fmu``
+(kind ``generic``) and registered for scenarios (``model = "kingpin-vehicle"`` etc.).  Their
+scenarios, a C-source version of the king-pin vehicle and the example scripts are in
+``examples/vehicles/``.  Every vehicle takes the tyre loads of one wheel (``Fy`` along the wheel's
+lateral axis e_y(ψ) = (−sin ψ, cos ψ), ``Mz`` about +z, ISO axes) and gives its carrier's planar
+kinematics (``vx, y, vy, yaw, yaw_rate`` of the wheel centre), the tyre FMUs' inputs.
+
+(a) ``kingpin-vehicle``: towing vehicle with a laterally compliant king pin
+-----------------------------------------------------------------------------
+The vehicle frame moves along ξ at the speed v(t) = v0 + a_x t (state ``v``, v' = a_x; v0 is the
+start value ``v_0`` of the FMU, as every state's ``<name>_0``).  The king
+pin A sits on it at lateral position y_A, held by a spring k and a damper d; m is the mass that moves
+with the pin (pin, fork, caster: the caster's mass is lumped at A, so its centre of mass is on the
+king-pin axis and the pin's acceleration exerts no moment on the caster).  The caster of length l
+and yaw inertia I_A about A trails to the wheel centre C = A − l e_x(ψ).  The tyre loads act at C:
+
+    m ÿ_A = −k y_A − d ẏ_A + Fy cos ψ          (ground-y component of Fy e_y; the ξ component is
+                                               carried by the towing frame)
+    I_A ψ̈ = −l Fy + Mz                        (moment of Fy e_y at −l e_x about A, plus Mz)
+
+and the wheel centre moves with  vx = v + lΩ sin ψ,  y = y_A − l sin ψ,  vy = ẏ_A − lΩ cos ψ,
+yaw = ψ, yaw_rate = Ω.  With k → ∞ it is the harness's ``caster-vehicle`` (rigid king pin); with
+no tyre loads the pin is a damped oscillator of ω0 = √(k/m), ζ = d/(2√(km)) (tests).
+
+(b) ``nose-gear``: aircraft nose landing gear
+-----------------------------------------------
+The same kinematics with the strut's **lateral compliance** (k_y, c_y, moving mass m_s at the
+axle's strut end: the caster wheel of trail e hangs from it) and its **torsional compliance**: the
+wheel fork turns by ψ against the steering collar through a torsional spring k_ψ and a damper c_ψ
+(the shimmy damper), inertia I_z of fork and wheel about the strut axis:
+
+    m_s ÿ = −k_y y_s − c_y ẏ_s + Fy cos ψ,      I_z ψ̈ = −k_ψ ψ − c_ψ Ω − e Fy + Mz
+
+and the fuselage speed of the take-off run v(t) = v0 + a_x t (state ``v``).  Without tyre loads the
+two are uncoupled damped oscillators (√(k_y/m_s), √(k_ψ/I_z): tests).  With k_ψ = c_ψ = 0 and a
+stiff strut it is the towed wheel of Stépán 1998 (free castering wheel), whose delay-tyre chart
+(V = v/(2aα), L = e/a) the demo shows beside the co-simulated verdict.
+
+(c) ``car-caravan``: car with caravan (trailer yaw and lateral dynamics)
+------------------------------------------------------------------------
+Linearised single-track model at constant forward speed U (small angles, lateral positions y
+and yaw angles ψ in ground axes).  Car: mass m_c, yaw inertia J_c, front/rear axles at a_f ahead
+and b_r behind its centre of gravity with linear cornering stiffnesses C_f, C_r (slip angles
+ψ_c − (ẏ_c + a_f ψ̇_c)/U and ψ_c − (ẏ_c − b_r ψ̇_c)/U).  Hitch H at h behind the car's CG:
+y_H = y_c − h ψ_c.  Caravan: mass m_t, yaw inertia J_t about its CG at b behind the hitch
+(y_t = y_H − b ψ_t), one axle at l_t behind the hitch whose tyre is the external tyre FMU
+(wheel centre y = y_H − l_t ψ_t, vy its rate, yaw ψ_t, vx = U).  With the hitch force F_H (on the
+caravan; −F_H on the car) and the tyre force Fy, moment Mz:
+
+    m_t ÿ_t = F_H + Fy,                       J_t ψ̈_t = b F_H − (l_t − b) Fy + Mz
+    m_c ÿ_c = F_f + F_r − F_H,                J_c ψ̈_c = a_f F_f − b_r F_r + h F_H
+
+Eliminating F_H = m_t ÿ_t − Fy with ÿ_t = ÿ_c − h ψ̈_c − b ψ̈_t gives M q̈ = f for q = (y_c, ψ_c, ψ_t):
+
+    M = [[m_c + m_t, −h m_t, −b m_t], [−h m_t, J_c + h² m_t, h b m_t], [−b m_t, h b m_t, J_t + b² m_t]]
+    f = (F_f + F_r + Fy,  a_f F_f − b_r F_r − h Fy,  −l_t Fy + Mz)
+
+M is the kinetic-energy matrix of T = ½m_c ẏ_c² + ½J_c ψ̇_c² + ½m_t ẏ_t² + ½J_t ψ̇_t², so without
+tyre forces (C_f = C_r = 0, Fy = Mz = 0) T and the lateral momentum m_c ẏ_c + m_t ẏ_t are conserved
+(tests).  The trailer tyres of both sides are one equivalent tyre on the axle centre line.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from shimmy_fmu.equations import Model, ModelBuilder
+
+
+def _tyre_inputs(b):
+    Fy = b.input("Fy", unit="N", description="lateral tyre force on the wheel (wheel axes, ISO y left)")
+    Mz = b.input("Mz", unit="N.m", description="aligning moment of the tyre on the wheel about +z")
+    return Fy, Mz
+
+
+def kingpin_vehicle_model(m: float = 2.0, k: float = 2.0e4, d: float = 20.0, I_A: float = 0.2, l: float = 0.21,
+                          v0: float = 10.0, a_x: float = 0.0) -> Model:
+    """(a) The towing vehicle with a laterally compliant king pin (module docstring)."""
+    b = ModelBuilder("kingpin-vehicle", "Towing vehicle with a laterally compliant king pin (mass, spring, "
+                     "damper) at constant or varying speed; tyre loads as inputs", doc=__doc__)
+    M = b.parameter("m", unit="kg", default=m, min=0, min_inclusive=False, description="mass moving with the king pin")
+    K = b.parameter("k", unit="N/m", default=k, min=0, description="lateral stiffness of the king pin")
+    D = b.parameter("d", unit="N.s/m", default=d, min=0, description="lateral damping of the king pin")
+    I = b.parameter("I_A", unit="kg.m2", default=I_A, min=0, min_inclusive=False,
+                    description="yaw inertia of caster and wheel about the king pin")
+    L = b.parameter("l", unit="m", default=l, min=0, min_inclusive=False, description="caster length")
+    A = b.parameter("a_x", unit="m/s2", default=a_x, description="towing acceleration")
+    Fy, Mz = _tyre_inputs(b)
+    yA = b.state("y_A", unit="m", description="lateral king-pin displacement")
+    wA = b.state("w_A", unit="m/s", description="lateral king-pin velocity")
+    psi = b.state("psi", unit="rad", description="caster angle")
+    Om = b.state("Omega", unit="rad/s", description="caster angular velocity")
+    v = b.state("v", unit="m/s", description="towing speed", start=v0)
+    b.mode("towed", {yA: wA, wA: (-K * yA - D * wA + Fy * ca.cos(psi)) / M, psi: Om, Om: (-L * Fy + Mz) / I, v: A})
+    b.output("vx", v + L * Om * ca.sin(psi), unit="m/s", description="wheel-centre velocity, ground x")
+    b.output("y", yA - L * ca.sin(psi), unit="m", description="wheel-centre lateral position, ground y")
+    b.output("vy", wA - L * Om * ca.cos(psi), unit="m/s", description="wheel-centre velocity, ground y")
+    b.output("yaw", psi, unit="rad", description="wheel heading")
+    b.output("yaw_rate", Om, unit="rad/s", description="wheel yaw rate")
+    return b.build()
+
+
+def nose_gear_model(m_s: float = 30.0, k_y: float = 3.0e6, c_y: float = 300.0, k_psi: float = 0.0,
+                    c_psi: float = 0.0, I_z: float = 0.5, e: float = 0.15, v0: float = 0.3, a_x: float = 0.25) -> Model:
+    """(b) The nose landing gear (module docstring).  Defaults: a stiff strut and a free castering
+    wheel (k_ψ = c_ψ = 0) of trail e = 0.15 m, I_z = 0.5 kg m², on the delay tyre of a = 0.05 m
+    (L = 3), accelerating from 0.3 m/s at 0.25 m/s² through the shimmy band below V = 0.2098
+    (0.641 m/s) — a small-scale model of a take-off run."""
+    b = ModelBuilder("nose-gear", "Aircraft nose landing gear: strut lateral and torsional compliance, "
+                     "fuselage speed profile of a take-off run; tyre loads as inputs", doc=__doc__)
+    M = b.parameter("m_s", unit="kg", default=m_s, min=0, min_inclusive=False,
+                    description="mass moving laterally with the strut end")
+    K = b.parameter("k_y", unit="N/m", default=k_y, min=0, description="lateral stiffness of the strut")
+    C = b.parameter("c_y", unit="N.s/m", default=c_y, min=0, description="lateral damping of the strut")
+    Kp = b.parameter("k_psi", unit="N.m/rad", default=k_psi, min=0,
+                     description="torsional stiffness of the strut between steering collar and fork")
+    Cp = b.parameter("c_psi", unit="N.m.s/rad", default=c_psi, min=0, description="torsional (shimmy) damping")
+    I = b.parameter("I_z", unit="kg.m2", default=I_z, min=0, min_inclusive=False,
+                    description="yaw inertia of fork and wheel about the strut axis")
+    E = b.parameter("e", unit="m", default=e, min=0, min_inclusive=False, description="trail (caster length)")
+    A = b.parameter("a_x", unit="m/s2", default=a_x, description="acceleration of the take-off run")
+    Fy, Mz = _tyre_inputs(b)
+    ys = b.state("y_s", unit="m", description="lateral deflection of the strut end")
+    ws = b.state("w_s", unit="m/s", description="lateral velocity of the strut end")
+    psi = b.state("psi", unit="rad", description="fork (wheel) angle about the strut axis")
+    Om = b.state("Omega", unit="rad/s", description="fork angular velocity")
+    v = b.state("v", unit="m/s", description="ground speed of the fuselage", start=v0)
+    b.mode("rolling", {ys: ws, ws: (-K * ys - C * ws + Fy * ca.cos(psi)) / M, psi: Om,
+                       Om: (-Kp * psi - Cp * Om - E * Fy + Mz) / I, v: A})
+    b.output("vx", v + E * Om * ca.sin(psi), unit="m/s", description="wheel-centre velocity, ground x")
+    b.output("y", ys - E * ca.sin(psi), unit="m", description="wheel-centre lateral position, ground y")
+    b.output("vy", ws - E * Om * ca.cos(psi), unit="m/s", description="wheel-centre velocity, ground y")
+    b.output("yaw", psi, unit="rad", description="wheel heading")
+    b.output("yaw_rate", Om, unit="rad/s", description="wheel yaw rate")
+    return b.build()
+
+
+def car_caravan_model(m_c: float = 1500.0, J_c: float = 2500.0, a_f: float = 1.2, b_r: float = 1.5,
+                      C_f: float = 8.0e4, C_r: float = 9.0e4, h: float = 2.5, m_t: float = 1200.0,
+                      J_t: float = 2000.0, b: float = 3.5, l_t: float = 3.8, U: float = 25.0) -> Model:
+    """(c) The car with caravan (module docstring)."""
+    mb = ModelBuilder("car-caravan", "Car with caravan, linear single-track model at constant speed; the caravan "
+                      "axle's tyre loads as inputs", doc=__doc__)
+    P = {}
+    for name, val, unit, desc in [("m_c", m_c, "kg", "car mass"), ("J_c", J_c, "kg.m2", "car yaw inertia"),
+                                  ("a_f", a_f, "m", "car CG to front axle"), ("b_r", b_r, "m", "car CG to rear axle"),
+                                  ("C_f", C_f, "N/rad", "front axle cornering stiffness"),
+                                  ("C_r", C_r, "N/rad", "rear axle cornering stiffness"),
+                                  ("h", h, "m", "car CG to hitch (behind)"), ("m_t", m_t, "kg", "caravan mass"),
+                                  ("J_t", J_t, "kg.m2", "caravan yaw inertia about its CG"),
+                                  ("b", b, "m", "hitch to caravan CG (behind)"),
+                                  ("l_t", l_t, "m", "hitch to caravan axle (behind)"),
+                                  ("U", U, "m/s", "forward speed")]:
+        P[name] = mb.parameter(name, unit=unit, default=val, description=desc, min=0,
+                               min_inclusive=name not in ("m_c", "J_c", "m_t", "J_t", "U"))
+    Fy, Mz = _tyre_inputs(mb)
+    yc = mb.state("y_c", unit="m", description="car CG lateral position")
+    vc = mb.state("v_c", unit="m/s", description="car CG lateral velocity")
+    pc = mb.state("psi_c", unit="rad", description="car yaw angle")
+    rc = mb.state("r_c", unit="rad/s", description="car yaw rate")
+    pt = mb.state("psi_t", unit="rad", description="caravan yaw angle")
+    rt = mb.state("r_t", unit="rad/s", description="caravan yaw rate")
+    mc, Jc, af, br, Cf, Cr, hh, mt, Jt, bb, lt, UU = (P[k] for k in ("m_c", "J_c", "a_f", "b_r", "C_f", "C_r", "h",
+                                                                       "m_t", "J_t", "b", "l_t", "U"))
+    Ff = Cf * (pc - (vc + af * rc) / UU)
+    Fr = Cr * (pc - (vc - br * rc) / UU)
+    Mm = ca.vertcat(ca.horzcat(mc + mt, -hh * mt, -bb * mt), ca.horzcat(-hh * mt, Jc + hh ** 2 * mt, hh * bb * mt),
+                    ca.horzcat(-bb * mt, hh * bb * mt, Jt + bb ** 2 * mt))
+    f = ca.vertcat(Ff + Fr + Fy, af * Ff - br * Fr - hh * Fy, -lt * Fy + Mz)
+    acc = ca.solve(Mm, f)
+    mb.mode("driving", {yc: vc, vc: acc[0], pc: rc, rc: acc[1], pt: rt, rt: acc[2]})
+    mb.output("vx", UU, unit="m/s", description="caravan axle centre velocity, ground x")
+    mb.output("y", yc - hh * pc - lt * pt, unit="m", description="caravan axle centre lateral position")
+    mb.output("vy", vc - hh * rc - lt * rt, unit="m/s", description="caravan axle centre lateral velocity")
+    mb.output("yaw", pt, unit="rad", description="caravan yaw angle (wheel heading)")
+    mb.output("yaw_rate", rt, unit="rad/s", description="caravan yaw rate")
+    return mb.build()
+
+
+def register_vehicles() -> None:
+    """Make ``model = "kingpin-vehicle" | "nose-gear" | "car-caravan"`` buildable in scenarios."""
+    from .scenario import register_model
+
+    register_model("kingpin-vehicle", kingpin_vehicle_model)
+    register_model("nose-gear", nose_gear_model)
+    register_model("car-caravan", car_caravan_model)
