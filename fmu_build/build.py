@@ -73,6 +73,8 @@ class BuildResult:
         compiler: the compiler command used (None in the fallback).
         notes: human-readable remarks (fallbacks, runtime requirements).
         guid, build_tag: identity of this build (the tag names the bundled code uniquely).
+        parameters: the FMU's parameters with their start values (only those the FMU has: a tyre
+            FMU lists the tyre's, not the caster's l, v, I_A).
     """
 
     fmu: Path
@@ -213,7 +215,9 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
         import warnings
 
         warnings.warn(f"{mid}: {note}", RuntimeWarning, stacklevel=2)
-    return BuildResult(dest, m.name, kind, mid, compiled, used_cc, notes, spec["guid"], tag, dict(values))
+    # the parameters the FMU has (a tyre FMU has only the tyre's: not the caster's l, v, I_A)
+    exposed = {k: values[k] for k in pd.parameters if k in values}
+    return BuildResult(dest, m.name, kind, mid, compiled, used_cc, notes, spec["guid"], tag, exposed)
 
 
 def _install_status_shim(fmu: Path, spec: dict, cc: str, workdir: Path, notes: list[str]) -> None:

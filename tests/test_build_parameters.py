@@ -1,0 +1,21 @@
+"""`build --kind tyre` lists only the parameters the tyre FMU has (issue 10: it listed l, v, I_A)."""
+
+import json
+import subprocess
+import sys
+
+from fmpy import read_model_description
+
+
+def test_tyre_build_lists_only_the_fmus_parameters(tmp_path):
+    """The parameters reported by the build are exactly the Real parameters of the FMU's model
+    description (read by fmpy, an independent reader), minus the integrator/resolution settings."""
+    r = subprocess.run([sys.executable, "-m", "shimmy_fmu.cli", "build", "delay-tyre", "--kind", "tyre",
+                        "--out", str(tmp_path), "--json"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    md = read_model_description(d["fmu"])
+    fmu_params = {v.name for v in md.modelVariables if v.causality == "parameter" and v.type == "Real"}
+    assert set(d["parameters"]) == {"a", "c"}
+    assert set(d["parameters"]) <= fmu_params
+    assert not {"l", "v", "I_A"} & fmu_params
