@@ -132,3 +132,7 @@ def test_demo_writes_outputs(capsys, tmp_path):
     # the paper's double-Hopf point P (V = 0.1319, Sec. 5) is among the listed points
     pts = json.loads((tmp_path / "delay_tyre_codim2.json").read_text())["points"]
     assert any(abs(p["V"] - 0.1319) < 5e-4 for p in pts)
+    # the co-simulated landing gear (issue 10 sec. 8): take-off CSV, verdict, figure beside the chart
+    for name in ("take_off/results.csv", "take_off/summary.json", "verdict.json", "landing_gear.png"):
+        assert (tmp_path / "landing_gear" / name).exists(), name
+    assert json.loads((tmp_path / "landing_gear" / "verdict.json").read_text())["onset"] is not None

@@ -147,5 +147,7 @@ def run_demo(out: Path, quick: bool = False) -> list[Path]:
     for name, section in SECTIONS:
         if name in model_names():
             files += section(out, say, quick)
+    from .landing_gear import landing_gear_section  # co-simulated nose gear through the shimmy band
+    files += landing_gear_section(out, say, quick)
     say("")
     return files + [summary]
