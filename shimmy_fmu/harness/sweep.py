@@ -101,7 +101,10 @@ class _Cluster:
             self.client = Client(self.cluster)
 
     def map(self, payload: dict, vary: str, values: Sequence[float], step: float, signal) -> list[RunRate]:
-        fut = self.client.scatter(payload, broadcast=True)
+        # scatter once per payload (a list: a dict would be scattered key by key, under its keys)
+        if getattr(self, "_payload", None) is not payload:
+            self._payload, self._fut = payload, self.client.scatter([payload], broadcast=True)[0]
+        fut = self._fut
         futures = [self.client.submit(run_task, fut, vary, float(v), float(step), signal, pure=False)
                    for v in values]
         return [RunRate(**d) for d in self.client.gather(futures)]   # in the order of the values
