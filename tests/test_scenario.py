@@ -182,28 +182,38 @@ def test_overrides_set_start_values_and_unknown_names_fail(cache):
         load_scenario(towed(), overrides={"truck.l": 1.0})
 
 
-def test_example_scenarios_validate(cache):
-    """Every scenario in examples/scenarios/ loads and validates without errors."""
+def test_example_scenarios_validate_and_run(cache):
+    """Every scenario in examples/scenarios/ loads and validates without errors, and runs (cut to
+    20 ms) to its end."""
+    import tomllib
+
     files = sorted((ROOT / "examples" / "scenarios").glob("*.toml"))
     assert len(files) >= 3
     for f in files:
         s = load_scenario(f, cache_dir=cache)
         errs = [p for p in validate_scenario(s) if p.severity == "error"]
         assert not errs, (f.name, errs)
+        d = tomllib.loads(f.read_text())
+        d["experiment"]["t_end"] = 0.02
+        d["experiment"].pop("output_interval", None)
+        r = run_scenario(load_scenario(d, base_dir=f.parent, cache_dir=cache))
+        assert r.status in ("ok", "warning") and r.time[-1] == pytest.approx(0.02), (f.name, r.message)
 
 
 # -- CLI -----------------------------------------------------------------------------------------
-def _cli(args, cache, cwd=None):
+def _cli(args, cache):
+    # cwd away from the repository root: there `python -m` would import the source tree's
+    # shimmy_fmu/, which lacks the package-dir mapped sub-packages of the installed one
     env = dict(os.environ, SHIMMY_FMU_CACHE=str(cache))
+    cache.mkdir(parents=True, exist_ok=True)
     return subprocess.run([sys.executable, "-m", "shimmy_fmu.cli", *args], capture_output=True, text=True, env=env,
-                          cwd=cwd)
+                          cwd=cache)
 
 
 def test_cli_prints_every_problem_one_line_each_and_exits_2(tmp_path, cache):
     d = towed()
     d["connections"].append(["car.psi", "tyre.vx"])   # fed twice + units
     d["connections"].append(["tyre.Fy", "car.l"])     # causality + units
-    import tomllib  # noqa: F401  (the file is written by hand below: TOML of the dict)
     f = tmp_path / "bad.toml"
     f.write_text(_toml(d))
     s = load_scenario(f, cache_dir=cache)
@@ -242,10 +252,10 @@ def test_cli_runs_a_scenario_with_json(tmp_path, cache):
     assert data.shape == (201, 4)
 
 
-def test_boundary_json_into_a_closed_pipe_is_quiet():
+def test_boundary_json_into_a_closed_pipe_is_quiet(tmp_path):
     """``shimmy-fmu boundary ... --json | head -1``: no BrokenPipeError traceback."""
     cmd = (f"{sys.executable} -m shimmy_fmu.cli boundary creep-tyre --vary l --range 0.1:0.5 --json | head -c 1")
-    r = subprocess.run(["bash", "-c", cmd], capture_output=True, text=True)
+    r = subprocess.run(["bash", "-c", cmd], capture_output=True, text=True, cwd=tmp_path)
     assert r.stdout == "{" and "BrokenPipe" not in r.stderr and "Traceback" not in r.stderr, r.stderr
 
 
@@ -272,3 +282,18 @@ def _toml(d: dict) -> str:
         lines.append(f"[fmus.{name}]")
         lines += [f"{kk} = {val(x)}" for kk, x in spec.items()]
     return "\n".join(lines) + "\n"
+
+
+def test_a_declaration_parameter_that_is_no_fmu_variable_goes_to_the_build(cache):
+    """The tyre FMU of creep-tyre has no variable 'l' (the caster length belongs to the vehicle), but
+    the declaration has that parameter: a start value for it is passed to build_fmu (and recorded
+    in the build's parameters), not reported as an unknown variable."""
+    import json
+
+    s = load_scenario(towed(), overrides={"tyre.l": 0.3}, cache_dir=cache)
+    probs = validate_scenario(s)
+    assert not [p for p in probs if p.severity == "error"], probs
+    info = s._info["fmus"]["tyre"]
+    assert "l" not in info.vars and "l" not in info.start
+    built = json.loads((info.path.parent / "build.json").read_text())
+    assert built["parameters"]["l"] == 0.3
