@@ -277,3 +277,28 @@ def test_fmu_issue_case_runs_for_every_resolution(tmp_path):
         ds = 2 * A / n
         scale = 2 * A * A * PSI0 * C_TREAD   # |F| of a tyre at the angle PSI0 (order of the largest |Fy|)
         assert abs(Fy - C_TREAD * ref[0]) < 3 * ((OMEGA * ds / v) ** 2 / 12 + (OMEGA * h) ** 2 / 8) * scale + 1e-9
+
+
+@pytest.mark.parametrize("h", [1e-4, 1e-3, 1e-2])
+def test_host_giving_yaw_without_its_rate_stays_bounded_and_first_order(h):
+    """The issue's host that sets yaw = 1e-3 sin(30 t) but leaves yaw_rate at 0: the FMU holds the
+    yaw over each step and follows the new yaw at the next communication point with a turn on the
+    spot (the stop/resume corners of the memory).  The memory stays within its arrays without
+    thinning, and the forces converge to the exact contact line of the smooth motion at first
+    order: the held yaw lags by up to ωh ψ0, so the laid path is off by up to ωh of the
+    deformation: tolerance 3·((ωΔs/v)²/12 + ωh) relative."""
+    v = 0.641
+
+    def motion(t):
+        return np.array([v, 0.0, 0.0, PSI0 * math.sin(OMEGA * t), 0.0])
+
+    T = max(min(4.0, 20000 * h), 5 * A / v)
+    samples = [round(T * f / h) * h for f in (0.5, 1.0)]
+    for n in (16, 128):
+        got, eng = _run(motion, h, T, n, samples)
+        ref = np.array([_exact(lambda t: (v * t, 0 * t), lambda t: PSI0 * np.sin(OMEGA * t), lambda t: 1, ts,
+                               3 * A / v) for ts in got[:, 0]])
+        err = np.max(np.abs(got[:, 1] - ref[:, 0])) / np.max(np.abs(ref[:, 0]))
+        ds = 2 * A / n
+        assert err < 3 * ((OMEGA * ds / v) ** 2 / 12 + OMEGA * h), (n, err)
+        assert eng.mem.n_thinned == 0 and eng.mem.n_points < eng.mem.capacity

@@ -597,9 +597,21 @@ class ContactMemory:
         A *run* is the stop/resume points laid since the last regular point; its first point is
         kept, and a later point of a run that has rolled less than Δs since its first point
         replaces the run's newest point instead of being appended (the tread laid in between is
-        shorter than the resolution Δs).  So a wheel that stops and starts at every
+        shorter than the resolution Δs) — unless that newest point is a corner (more than 1e-3 Δs
+        off the chord from the point before it to the new one), which is kept.  So a wheel that stops and starts at every
         communication step keeps a bounded number of points instead of two per step."""
-        if self._run_n >= 2 and self._run_s < self.ds and self._h - self._o > 2:
+        h = self._h
+        replace = False
+        if self._run_n >= 2 and self._run_s < self.ds and h - self._o > 2:
+            # ... unless the run's newest point is a corner (off the chord from the point before it
+            # to the new one by more than 1e-3 Δs): a turn on the spot sits there (n13b's evidence:
+            # replacing it smeared a 0.01 rad turn over Δs, 3e-3 of the force)
+            px, py = self._px, self._py
+            dx, dy = px[h - 1] - px[h - 2], py[h - 1] - py[h - 2]
+            ex, ey = x1 - px[h - 2], y1 - py[h - 2]
+            cr = dx * ey - dy * ex
+            replace = cr * cr <= (1e-3 * self.ds) ** 2 * (ex * ex + ey * ey)
+        if replace:
             self._h -= 1            # replace the run's newest point (its prefix-sum row is rewritten)
             self._cache_key = -1
             self._khint = min(self._khint, self._h - 2)
