@@ -302,3 +302,37 @@ def test_host_giving_yaw_without_its_rate_stays_bounded_and_first_order(h):
         ds = 2 * A / n
         assert err < 3 * ((OMEGA * ds / v) ** 2 / 12 + OMEGA * h), (n, err)
         assert eng.mem.n_thinned == 0 and eng.mem.n_points < eng.mem.capacity
+
+
+def test_caster_turned_round_cosimulation_matches_the_monolithic_caster():
+    """The issue's second failure: the delay-tyre tyre FMU on the caster vehicle once the caster has
+    turned round.  From ψ0 = 3 rad (the wheel rolls backwards: the memory turns round) the caster
+    swings back through π/2 to straight running (v = 0.3 m/s, L = 3).  Two methods: the
+    co-simulation (tyre FMU + caster FMU, Gauss–Seidel at 1 ms) and the monolithic in-process
+    TowedCaster (RK4 at 0.1 ms, the same memory: Ω' = M_contact/I_A, the delay-tyre declaration with
+    d = 0).  Gauss–Seidel with feedthrough is first order in the step (issue 10: +2.3 %/ms on the
+    onset); measured 0.009 rad at 1 ms over the swing of 3 rad: tolerance 0.025 rad."""
+    from shimmy_fmu.harness import load_scenario, run_scenario
+    from shimmy_fmu.runtime.contact_memory import TowedCaster
+
+    a, l, c, I, v, T = 0.05, 0.15, 2e5, 0.5, 0.3, 2.0
+    data = {"connections": [[f"car.{k}", f"tyre.{k}"] for k in ("vx", "y", "vy", "yaw", "yaw_rate")]
+            + [["tyre.Fy", "car.Fy"], ["tyre.Mz", "car.Mz"]],
+            "record": ["car.psi", "tyre.Fy"],
+            "experiment": {"t_end": T, "step": 1e-3, "algorithm": "gauss-seidel"},
+            "fmus": {"car": {"model": "caster-vehicle", "kind": "generic", "params": {"I_A": I},
+                             "start": {"l": l, "v": v, "psi_0": 3.0}},
+                     "tyre": {"model": "delay-tyre", "kind": "tyre", "params": {"a": a, "c": c}}}}
+    r = run_scenario(load_scenario(data))
+    assert r.status == "ok", r.message
+    sim = TowedCaster(a, l, c, lambda psi, Om, M, vv: M / I, psi=3.0, history="undeformed")
+    ref = [3.0]
+    for k in range(int(round(T / 1e-4))):
+        sim.step(1e-4, v)
+        if (k + 1) % 10 == 0:
+            ref.append(sim.y[0])
+    ref = np.array(ref)
+    assert len(ref) == len(r.time)
+    assert np.max(np.abs(r["car.psi"] - ref)) < 0.025
+    assert ref[-1] < 1.3 and sim.memory.n_reversals >= 1       # it did swing back through pi/2
+    assert np.all(np.isfinite(r["tyre.Fy"]))
