@@ -145,23 +145,65 @@ def _freq_factor(d: Mapping[str, Any]) -> float:
 # -- linear stability -----------------------------------------------------------------------------------
 
 def linear_stability(model: Model, params=None, *, inputs=None, options=None) -> StabilityResult:
-    """Rightmost characteristic roots of the straight running (ψ ≡ 0).
+    """Rightmost characteristic roots of the straight running (ψ ≡ 0), certified complete.
+
+    The roots are Newton-polished on the exact D(λ) and confirmed by an independent count
+    (argument principle on a vertical line Re λ = c, :mod:`.dde_roots`): ``status`` is "ok" only
+    when the number of roots right of c and the number in the right half-plane counted that way
+    equal the numbers in the list; otherwise it says "incomplete: ..." and what is missing.
 
     Args:
         model: a DDE model with ``extras['linear_dde']``.
         params: parameter overrides by name (physical or aliases).
         inputs: ignored (the linear DDE has no inputs).
-        options: ``n_roots`` (10), ``N`` (fixed collocation degree; adaptive if absent),
-            ``tol`` (Re λ above this counts as unstable, 1e-10).
+        options: ``n_roots`` (10): at least this many rightmost roots (conjugates counted
+            separately; a pair is never split, and every found root right of the count line is
+            listed); ``N_max`` (256): largest pseudospectral degree of the fallback seeds;
+            ``tol`` (Re λ above this counts as unstable in the list, 1e-10).
 
     Returns:
-        StabilityResult with dimensionless ``eigenvalues`` (unit 1/T) and ``extra`` holding
-        ``time_unit``, ``time_scale``, ``residuals`` |D(λ)|, ``omega_over_alpha``, ``N``,
-        ``eigenvalues_per_second`` and ``unstable_count_formula`` (Stépán's count, m2 > 0).
+        StabilityResult with dimensionless ``eigenvalues`` (unit 1/T); ``unstable_count`` is the
+        argument-principle count of the right half-plane (the list's when that count fails,
+        e.g. with a root on the imaginary axis).  ``extra`` holds ``time_unit``, ``time_scale``,
+        ``residuals`` |D(λ)|, ``errors`` |D/D′|, ``omega_over_alpha``, ``eigenvalues_per_second``,
+        ``certified``, ``count_line`` c, ``count_right_of_line``, ``unstable_count_formula``
+        (the count at c = 0, Stépán's Thm 2.19), ``seeds``.
 
     Raises:
-        ParameterError: bad parameters.
+        ParameterError: bad parameters or options.
     """
+    from . import dde_roots
+
+    options = dict(options or {})
+    try:
+        n_roots = int(options.get("n_roots", 10))
+    except (TypeError, ValueError):
+        raise ParameterError(f"option n_roots = {options.get('n_roots')!r} must be an integer >= 1") from None
+    if n_roots < 1:
+        raise ParameterError(f"option n_roots = {n_roots} must be an integer >= 1")
+    pr = _Problem(model, params)
+    dde, raw = pr.dde()
+    cs = dde_roots.certified_spectrum(dde, n_roots, N_max=int(options.get("N_max", 256)))
+    tol = float(options.get("tol", 1e-10))
+    n_list = int(np.sum(cs.roots.real > tol))
+    n_un = int(cs.count_unstable) if cs.count_unstable is not None else n_list
+    T = float(raw.get("time_scale", 1.0))
+    extra = {"time_unit": TIME_UNIT, "time_scale": T, "residuals": cs.residuals, "errors": cs.errors,
+             "omega_over_alpha": np.abs(cs.roots.imag) * _freq_factor(raw),
+             "eigenvalues_per_second": cs.roots / T, "certified": cs.certified, "count_line": cs.cut,
+             "count_right_of_line": cs.count_right_of_cut, "seeds": cs.seeds}
+    if cs.count_unstable is not None:
+        extra["unstable_count_formula"] = int(cs.count_unstable)
+    return StabilityResult(model.name, pr.report(), cs.roots, n_un, n_un == 0, {"psi": 0.0},
+                           method=("characteristic roots by Newton on the exact D(lambda) from " + cs.seeds +
+                                   " seeds, certified by the argument principle on Re lambda = "
+                                   f"{cs.cut:.6g} and on the imaginary axis"),
+                           status=cs.status, extra=extra)
+
+
+def _linear_stability_adaptive_ps(model: Model, params=None, *, inputs=None, options=None) -> StabilityResult:
+    """The previous implementation (adaptive pseudospectral collocation + Newton polish, no
+    completeness certificate), kept for the benchmarks' side-by-side comparison only."""
     options = dict(options or {})
     pr = _Problem(model, params)
     dde, raw = pr.dde()
