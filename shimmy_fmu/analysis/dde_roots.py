@@ -194,11 +194,23 @@ def _newton(ev, lam0, maxit: int = 10, blind: int = 5):
 # -- seeds ------------------------------------------------------------------------------------------
 
 def quasi_polynomial(dde: dl.LinearDDE):
-    """(p0, p1, J) with λ^J D(λ) = p0(λ) + p1(λ) e^{−λτ} (numpy poly coefficients, highest first),
-    or None when a point delay differs from ``tau`` (module docstring)."""
-    tau = dde.tau
-    if any(abs(t - tau) > 1e-14 * max(1.0, tau) and t != 0 for _, t in dde.delays) or tau <= 0:
+    """(p0, p1, J, τ) with λ^J D(λ) = p0(λ) + p1(λ) e^{−λτ} (numpy poly coefficients, highest
+    first), or None when the DDE has more than one delay (module docstring).  Without a kernel
+    term, J = 0 and τ is the one discrete delay."""
+    mem = dde.tau > 0 and bool(np.any(dde.kernel))
+    pos = sorted({t for b, t in dde.delays if t > 0 and b != 0})
+    if mem:
+        tau = dde.tau
+        if any(abs(t - tau) > 1e-14 * max(1.0, tau) for t in pos):
+            return None
+    elif len(pos) == 1:
+        tau = pos[0]
+    else:
         return None
+    if not mem:
+        p0 = np.array([dde.m2, dde.m1, dde.m0 - sum(b for b, t in dde.delays if t == 0)])
+        p1 = np.array([-sum(b for b, t in dde.delays if t > 0)])
+        return _trim(p0), p1, 0, tau
     K = dde.kernel
     J = len(K)
     # A_j, B_j as coefficient vectors in u = 1/λ, index = power of u (0..J)
@@ -225,9 +237,9 @@ def quasi_polynomial(dde: dl.LinearDDE):
     for b, t in dde.delays:
         if t == 0:
             p0[J] -= b
-        else:
+        elif b:
             p1[J] -= b
-    return _trim(p0[::-1]), _trim(p1[::-1]), J
+    return _trim(p0[::-1]), _trim(p1[::-1]), J, tau
 
 
 def _trim(p):
@@ -240,8 +252,7 @@ def chain_seeds(dde: dl.LinearDDE, jmax: int, iters: int = 3) -> np.ndarray | No
     qp = quasi_polynomial(dde)
     if qp is None:
         return None
-    p0, p1, _ = qp
-    tau = dde.tau
+    p0, p1, J, tau = qp
     seeds = []
     if len(p0) > 1:
         seeds.append(np.roots(p0))
@@ -264,7 +275,7 @@ def chain_seeds(dde: dl.LinearDDE, jmax: int, iters: int = 3) -> np.ndarray | No
     # a real seed stays real under Newton: also start just above the axis (complex roots nearby)
     re = np.abs(s.imag) < 1e-9 * (1 + np.abs(s))
     s = np.concatenate([s, s[re] + 0.05j * (1 + np.abs(s[re]))])
-    return s[np.abs(s) * tau > 1e-6]    # λ = 0 is a spurious J-fold zero of λ^J D
+    return s[np.abs(s) * tau > 1e-6] if J else s    # λ = 0 is a spurious J-fold zero of λ^J D
 
 
 def real_seeds(ev, lo: float, hi: float, M: int = 64) -> np.ndarray:

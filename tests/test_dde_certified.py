@@ -1,0 +1,178 @@
+"""Certified rightmost roots of linear DDEs (:mod:`shimmy_fmu.analysis.dde_roots`).
+
+References, none of them the code under test:
+* Lambert W (scipy.special.lambertw): x′ = −x(t − τ) has exactly the roots λ = W_k(−τ)/τ,
+  k ∈ Z (λτ e^{λτ} = −τ), the whole spectrum in closed form.
+* A high-resolution pseudospectral discretisation of the infinitesimal generator (Breda, Maset,
+  Vermiglio; ``dde_linear.ps_matrix``, a different algorithm: eigenvalues of a collocation
+  matrix, no Newton, no counting) at a degree N whose trusted disc |λ|τ <= 1.4N − 8 covers the
+  compared region twice over; its eigenvalues converge spectrally (methods.md: N = 30 gives
+  ~1e-13 for ωτ ~ 10), so 1e-6 is a safe matching tolerance for the raw eigenvalues.
+* mpmath.findroot at 30 digits on the closed-form D of the delay tyre (``known_answers.tyre_D``
+  written out from the paper's characteristic function), for the root the old path dropped.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import pytest
+
+from shimmy_fmu.analysis import dde_linear as dl
+from shimmy_fmu.analysis import dde_roots as dr
+from shimmy_fmu.analysis import linear_stability
+
+from known_answers import tyre_D, tyre_linear_dde
+
+
+def _reference(dde, radius):
+    """Raw pseudospectral eigenvalues (upper half-plane included twice) inside |λ| <= radius."""
+    N = int(math.ceil((2 * radius * dde.tau_max + 8) / 1.4))
+    N = max(N, 40)
+    ev = np.linalg.eigvals(dl.ps_matrix(dde, N))
+    ev = ev[np.isfinite(ev)]
+    return ev[np.abs(ev) <= radius]
+
+
+def _assert_complete(dde, cs, n):
+    """Every reference root right of the count line is in the list (and vice versa)."""
+    assert cs.certified, cs.status
+    assert cs.status == "ok"
+    assert len(cs.roots) >= n
+    radius = max(1.5 * float(np.max(np.abs(cs.roots))), 8.0 / dde.tau_max)
+    ref = _reference(dde, radius)
+    # ignore reference roots within 1e-6 of the line (none should be there: the line is put in a gap)
+    right = ref[ref.real > cs.cut + 1e-6]
+    assert not np.any(np.abs(ref.real - cs.cut) <= 1e-6)
+    for z in right:
+        assert np.min(np.abs(cs.roots - z)) < 1e-6 * (1 + abs(z)), (z, cs.roots)
+    listed = cs.roots[cs.roots.real > cs.cut]
+    assert len(listed) == len(right)
+    # Newton-polished: the error estimate |D/D'| is at rounding level
+    assert np.all(cs.errors <= 1e-12 * (1 + np.abs(cs.roots)))
+    # the unstable count equals the reference's
+    assert cs.unstable_count == int(np.sum(ref.real > 1e-9))
+
+
+def test_old_bug_delay_tyre_sixth_root():
+    """V = 0.1, L = 3: the old adaptive path returned 5 roots with status "ok" for n_roots = 6 and
+    12; the sixth root −3.64 ± 16.38i (mpmath, 30 digits) must now be listed, with status ok."""
+    mp = pytest.importorskip("mpmath")
+    mp.mp.dps = 30
+    V, L = mp.mpf("0.1"), mp.mpf(3)
+    k = (L - 1) / (L * L + mp.mpf(1) / 3)
+
+    def D(z):
+        e = mp.exp(-z)
+        return V ** 2 * z ** 2 + 1 - k * ((L - 1) * (1 - e) / z - 2 * e / z + 2 * (1 - e) / z ** 2)
+
+    sixth = complex(mp.findroot(D, mp.mpc(-3.64, 16.38)))
+    assert abs(sixth - (-3.6417 + 16.3829j)) < 1e-3
+    for n in (6, 12):
+        r = linear_stability("delay-tyre", {"V": 0.1, "L": 3}, options={"n_roots": n})
+        assert r.status == "ok"
+        assert len(r.eigenvalues) >= n
+        # roots are per unit of T, the same scale as the mpmath D (tau = 1)
+        assert np.min(np.abs(r.eigenvalues - sixth)) < 1e-12 * abs(sixth)
+        assert np.min(np.abs(r.eigenvalues - sixth.conjugate())) < 1e-12 * abs(sixth)
+        assert r.extra["certified"] is True
+        assert np.all(np.abs(tyre_D(r.eigenvalues, 0.1, 3.0)) < 1e-12 * (1 + np.abs(r.eigenvalues) ** 2))
+
+
+@pytest.mark.parametrize("tau", [0.3, 1.0, math.pi / 2 - 0.05, math.pi / 2 + 0.05, 3.0])
+def test_discrete_delay_lambert_w(tau):
+    """x′ = −x(t − τ): the 8 rightmost roots are the 8 rightmost W_k(−τ)/τ (all of them: the
+    branches k = −6..6 contain every root right of the 13th); rounding-level agreement (1e-13
+    relative: both are evaluated in double precision)."""
+    from scipy.special import lambertw
+
+    d = dl.LinearDDE(0.0, 1.0, 0.0, 0.0, [0.0], delays=((-1.0, tau),))
+    cs = dr.certified_spectrum(d, 8)
+    assert cs.status == "ok"
+    ref = np.array([complex(lambertw(-tau, k)) / tau for k in range(-6, 7)])
+    ref = ref[np.lexsort((-ref.imag, -ref.real))]
+    assert len(cs.roots) >= 8
+    for z in cs.roots:
+        assert np.min(np.abs(ref - z)) < 1e-13 * (1 + abs(z))
+    for z in ref[:8]:
+        assert np.min(np.abs(cs.roots - z)) < 1e-13 * (1 + abs(z))
+    assert cs.unstable_count == int(np.sum(ref.real > 0))
+    assert cs.unstable_count == (0 if tau < math.pi / 2 else 2)
+
+
+def test_count_right_lambert_w():
+    """The argument-principle count N(c) against the closed-form spectrum W_k(−τ)/τ for a range
+    of lines (exact integers; lines chosen away from every root's real part)."""
+    from scipy.special import lambertw
+
+    tau = 1.3
+    d = dl.LinearDDE(0.0, 1.0, 0.0, 0.0, [0.0], delays=((-1.0, tau),))
+    ref = np.array([complex(lambertw(-tau, k)) / tau for k in range(-40, 41)])
+    for c in (0.5, 0.1, -0.7, -1.9, -3.0):
+        if np.min(np.abs(ref.real - c)) < 1e-3:
+            continue
+        assert dr.count_right(d, c) == int(np.sum(ref.real > c))
+
+
+def _random_tyre_points(n, seed):
+    rng = np.random.default_rng(seed)
+    V = rng.uniform(0.02, 1.0, n)
+    L = rng.uniform(0.0, 10.0, n)
+    kap = np.where(rng.random(n) < 0.5, 0.0, rng.uniform(0.0, 0.6, n))
+    return list(zip(V, L, kap))
+
+
+N_RANDOM = int(os.environ.get("SHIMMY_CERTIFIED_POINTS", "150"))
+
+
+@pytest.mark.parametrize("chunk", range(2))
+def test_no_root_missing_random_delay_tyre(chunk):
+    """A few hundred random (V, L, κ) points of the delay tyre (V in [0.02, 1], L in [0, 10],
+    κ = 0 or in [0, 0.6]; 2 × SHIMMY_CERTIFIED_POINTS, default 150 each; set it to e.g. 2000 for
+    the long version): the certified list equals the high-resolution pseudospectral reference
+    right of the count line, no root missing, the unstable counts agree."""
+    for V, L, kap in _random_tyre_points(N_RANDOM, 100 + chunk):
+        d = tyre_linear_dde(V, L, kap)
+        cs = dr.certified_spectrum(d, 6)
+        _assert_complete(d, cs, 6)
+
+
+def test_generic_dde_without_quasi_polynomial_structure():
+    """Two different delays (the kernel on [−1, 0] and a point delay at 0.7) have no single
+    quasi-polynomial form: the seeds come from the pseudospectral matrix; still certified and
+    complete against the reference."""
+    rng = np.random.default_rng(7)
+    for _ in range(12):
+        d = dl.LinearDDE(rng.uniform(0.05, 1), rng.uniform(0, 0.3), rng.uniform(0.5, 3), 1.0,
+                         rng.uniform(-1, 1, 3), delays=((rng.uniform(-1, 1), 0.7),))
+        cs = dr.certified_spectrum(d, 6)
+        assert cs.seeds.startswith("pseudospectral")
+        _assert_complete(d, cs, 6)
+
+
+def test_no_memory_term_is_the_whole_finite_spectrum():
+    """L = 1 (k = 0): D = V²λ² + 1, the roots ±i/V are the whole spectrum; asking for 6 gives both
+    and "ok" (there are no more), the roots on the axis are reported, not counted unstable."""
+    r = linear_stability("delay-tyre", {"V": 0.3, "L": 1.0}, options={"n_roots": 6})
+    assert r.status == "ok"
+    assert len(r.eigenvalues) == 2
+    assert np.allclose(sorted(r.eigenvalues.imag), [-1 / 0.3, 1 / 0.3], rtol=1e-14)
+    assert r.unstable_count == 0
+
+
+def test_incomplete_is_reported_not_silent():
+    """With no pseudospectral fallback (N_max below the first degree) and only one chain seed the
+    list cannot be completed: the result says "incomplete" and how many are missing."""
+    d = tyre_linear_dde(0.1, 3.0)
+    cs = dr.certified_spectrum(d, 6, N_max=1, jmax=0)
+    assert not cs.certified
+    assert cs.status.startswith("incomplete")
+
+
+def test_bad_n_roots():
+    from shimmy_fmu.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="n_roots"):
+        linear_stability("delay-tyre", {"V": 0.1, "L": 3}, options={"n_roots": 0})
