@@ -149,11 +149,14 @@ def cmd_models(args) -> int:
 
 def cmd_stability(args) -> int:
     from shimmy_fmu.analysis import linear_stability
-    r = linear_stability(_model(args.model), _assignments(args.p, "parameter"))
+    opts = {"n_roots": args.n_roots} if args.n_roots is not None else {}
+    r = linear_stability(_model(args.model), _assignments(args.p, "parameter"), options=opts)
     d = r.to_dict()
-    ev = "\n".join(f"  {z.real:+.10g} {z.imag:+.10g}i" for z in r.eigenvalues[: args.n_eig])
+    n_show = args.n_eig if args.n_roots is None else max(args.n_eig, len(r.eigenvalues))
+    ev = "\n".join(f"  {z.real:+.10g} {z.imag:+.10g}i" for z in r.eigenvalues[:n_show])
     text = (f"model {r.model}: {'stable' if r.stable else 'UNSTABLE'} ({r.unstable_count} unstable)\n"
-            f"parameters: {_fmt_params(r.parameters)}\nrightmost eigenvalues ({r.method}):\n{ev}")
+            f"parameters: {_fmt_params(r.parameters)}\nrightmost eigenvalues ({r.method}):\n{ev}"
+            + ("" if r.status == "ok" else f"\n  {r.status}"))
     _emit(args, d, text)
     return 0
 
@@ -175,6 +178,9 @@ def cmd_hopf(args) -> int:
     from shimmy_fmu.analysis import hopf_normal_form
     r = hopf_normal_form(_model(args.model), args.vary, _number(args.near, "--near"),
                          _assignments(args.p, "parameter"))
+    from shimmy_fmu.analysis.results import jsonable
+    d = r.to_dict()
+    d["extra"] = jsonable(dict(r.extra))     # the Python result's extra block, as one object
     w_a = f" (omega/alpha = {r.extra['omega_over_alpha']:.8g})" if "omega_over_alpha" in r.extra else ""
     if r.cycle_side == "undetermined":
         cycle = "  degenerate (Re c1 = 0): the cubic normal form gives neither the cycle's side nor its amplitude\n"
@@ -185,7 +191,7 @@ def cmd_hopf(args) -> int:
             f"  l1 = {r.l1:.6g} ({r.criticality}); c1 = {r.c1.real:.6g} {r.c1.imag:+.6g}i; "
             f"d lambda/d {r.parameter} = {r.dlambda.real:.6g} {r.dlambda.imag:+.6g}i\n"
             + cycle + f"  normalisation: {r.normalisation}" + ("" if r.status == "ok" else f"\n  {r.status}"))
-    _emit(args, r.to_dict(), text)
+    _emit(args, d, text)
     return 0
 
 
@@ -346,6 +352,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("stability", help="linear stability of straight running")
     common(p)
     p.add_argument("--n-eig", type=_count(1), default=8, help="eigenvalues to print (text output)")
+    p.add_argument("--n-roots", type=_count(1), default=None, metavar="N",
+                   help="at least the N rightmost roots (conjugates counted separately), complete; "
+                        "status ok only when certified (DDE models; an ODE lists all eigenvalues)")
     p.set_defaults(func=cmd_stability)
 
     p = sub.add_parser("boundary", help="stability crossings along one parameter")

@@ -176,3 +176,49 @@ def test_bad_n_roots():
 
     with pytest.raises(ParameterError, match="n_roots"):
         linear_stability("delay-tyre", {"V": 0.1, "L": 3}, options={"n_roots": 0})
+
+
+def test_cli_stability_n_roots_contract(capsys):
+    """``stability MODEL --n-roots N --json``: at least N rightmost roots, conjugates separately,
+    status ok with certified true (the list is the Lambert-free mpmath-checked case above: the
+    sixth root −3.6417 ± 16.3829i of V = 0.1, L = 3 must be there)."""
+    import json
+
+    from shimmy_fmu.cli import main
+
+    for n in (6, 12):
+        assert main(["stability", "delay-tyre", "-p", "V=0.1", "-p", "L=3", "--n-roots", str(n), "--json"]) == 0
+        d = json.loads(capsys.readouterr().out)
+        assert d["status"] == "ok" and d["certified"] is True
+        ev = np.array([complex(a, b) for a, b in d["eigenvalues"]])
+        assert len(ev) >= n
+        assert np.min(np.abs(ev - (-3.6417 + 16.3829j))) < 1e-4
+        assert np.min(np.abs(ev - (-3.6417 - 16.3829j))) < 1e-4
+        assert d["unstable_count"] == 0
+
+
+def test_cli_stability_n_roots_bad_value(capsys):
+    from shimmy_fmu.cli import main
+
+    with pytest.raises(SystemExit) as exc:       # argparse's type check: exit 2, one line
+        main(["stability", "delay-tyre", "--n-roots", "0"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("shimmy-fmu: error:") and "--n-roots" in err and len(err.strip().splitlines()) == 1
+
+
+def test_cli_hopf_json_has_extra_block(capsys):
+    """``hopf --json`` carries the Python result's ``extra`` as one object (same keys, same
+    values as ``HopfResult.extra`` through jsonable)."""
+    import json
+
+    from shimmy_fmu.analysis import hopf_normal_form
+    from shimmy_fmu.analysis.results import jsonable
+    from shimmy_fmu.cli import main
+
+    assert main(["hopf", "delay-tyre", "--vary", "V", "--near", "0.13", "-p", "L=3", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    r = hopf_normal_form("delay-tyre", "V", 0.13, {"L": 3})
+    assert "extra" in d and set(d["extra"]) == set(r.extra)
+    assert d["extra"]["omega_over_alpha"] == pytest.approx(r.extra["omega_over_alpha"], rel=1e-12)
+    assert json.loads(json.dumps(jsonable(r.extra)))["dimensionless"] == d["extra"]["dimensionless"]

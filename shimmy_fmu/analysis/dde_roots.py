@@ -603,7 +603,7 @@ def _certified(dde, n_roots, extra_seeds, N_max, jmax):
                   f"has {listed} ({cnt - listed:+d} missing) after seeds up to N = {N_max}; give N_max larger")
     elif listed < n_roots:
         status = (f"incomplete: only {listed} roots right of Re lambda = {cut:.6g} were found and certified, "
-                  f"{n_roots} requested; give n_roots smaller")
+                  f"{n_roots} requested; give N_max larger or n_roots smaller")
     else:
         status = (f"incomplete: the list has {n_un_list} roots with Re lambda > 0, the argument principle counts "
                   f"{c0}; give N_max larger")
