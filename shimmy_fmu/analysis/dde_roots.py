@@ -608,3 +608,342 @@ def _certified(dde, n_roots, extra_seeds, N_max, jmax):
         status = (f"incomplete: the list has {n_un_list} roots with Re lambda > 0, the argument principle counts "
                   f"{c0}; give N_max larger")
     return CertifiedSpectrum(out[0], out[1], out[2], float(cut), cnt, c0, bool(certified), status, how, history)
+
+
+# -- many DDEs at once ------------------------------------------------------------------------------
+
+class _BatchEval:
+    """D(λ), D′(λ) for many kernel-only DDEs: ``lam`` (n,) with point indices ``pid`` (n,)."""
+
+    def __init__(self, m2, m1, m0, tau, K):
+        self.m2, self.m1, self.m0, self.tau, self.K = m2, m1, m0, tau, K
+        self.J = K.shape[1]
+        self.r = 0.5 if self.J <= 3 else 1.0
+        th = tau[:, None] * (_GL16_X[None, :] - 1) / 2                      # (P, 16)
+        g = np.zeros_like(th)
+        for j in range(self.J - 1, -1, -1):
+            g = g * th + K[:, j:j + 1]
+        self.wg = g * tau[:, None] * _GL16_W[None, :] / 2
+        self.th = th
+
+    def __call__(self, lam, pid):
+        m2, m1, m0, tau, K = self.m2[pid], self.m1[pid], self.m0[pid], self.tau[pid], self.K[pid]
+        out = m2 * lam * lam + m1 * lam + m0
+        dout = 2 * m2 * lam + m1
+        e = np.exp(-lam * tau)
+        inv = 1.0 / lam
+        m = (1 - e) * inv
+        acc = K[:, 0] * m
+        dacc = np.zeros_like(lam)
+        J = self.J
+        for j in range(1, J + 1):
+            m = -((-tau) ** j) * e * inv - j * inv * m
+            if j < J:
+                acc = acc + K[:, j] * m
+            dacc = dacc + K[:, j - 1] * m
+        small = np.abs(lam) * tau < self.r
+        if small.any():
+            ps = pid[small]
+            E = np.exp(lam[small][:, None] * self.th[ps])
+            acc[small] = np.sum(E * self.wg[ps], axis=1)
+            dacc[small] = np.sum(E * self.wg[ps] * self.th[ps], axis=1)
+        return out - acc, dout - dacc
+
+
+def _poly_roots_batch(a):
+    """Roots of the polynomials in the rows of ``a`` (P, d+1), a[:, 0] != 0: companion eigenvalues."""
+    d = a.shape[1] - 1
+    C = np.zeros((a.shape[0], d, d))
+    C[:, 0, :] = -a[:, 1:] / a[:, :1]
+    C[:, np.arange(1, d), np.arange(d - 1)] = 1.0
+    return np.linalg.eigvals(C)
+
+
+def _horner(a, lam):
+    v = np.broadcast_to(a[:, :1], lam.shape).astype(complex)
+    for k in range(1, a.shape[1]):
+        v = v * lam + a[:, k:k + 1]
+    return v
+
+
+def _compact(s):
+    """Rows of ``s`` with the finite entries first, cut to the longest row of finite entries."""
+    bad = ~np.isfinite(s)
+    o = np.argsort(bad, axis=1, kind="stable")
+    s = np.take_along_axis(s, o, axis=1)
+    k = int(np.max(np.sum(~bad, axis=1), initial=0))
+    return s[:, :max(k, 1)]
+
+
+def certified_spectra(ddes, n_roots: int = 6, *, chunk: int = 1000) -> list[CertifiedSpectrum]:
+    """:func:`certified_spectrum` for many DDEs, vectorised over the points.
+
+    Points of one structure (m2 > 0, a nonzero kernel on [−τ, 0], no point delays) go through the
+    same method as :func:`certified_spectrum` in lockstep (chain and real-axis seeds, Newton, the
+    line Re λ = c in the widest gap, the argument-principle counts on that line and on the
+    imaginary axis); any point that is not certified there (or has another structure) is done
+    again by :func:`certified_spectrum` itself, so the results are certified exactly as there.
+
+    Args:
+        ddes: a sequence of :class:`~.dde_linear.LinearDDE`.
+        n_roots: as for :func:`certified_spectrum`.
+        chunk: points processed together (memory ~ chunk × 100 complex numbers per array).
+
+    Returns:
+        One :class:`CertifiedSpectrum` per DDE, in order.
+    """
+    ddes = list(ddes)
+    out: list = [None] * len(ddes)
+    J = max((len(d.kernel) for d in ddes), default=0)
+    fit = [i for i, d in enumerate(ddes) if d.m2 > 0 and not d.delays and d.tau > 0 and np.any(d.kernel)]
+    if fit and J:
+        with np.errstate(all="ignore"):
+            for c0 in range(0, len(fit), chunk):       # bounded memory: P·S complex per array
+                part = fit[c0:c0 + chunk]
+                for i, r in zip(part, _batch(ddes, part, J, max(1, int(n_roots)))):
+                    out[i] = r
+    for i, d in enumerate(ddes):
+        if out[i] is None:
+            out[i] = certified_spectrum(d, n_roots)
+    return out
+
+
+def _batch(ddes, idx, J, n):
+    P = len(idx)
+    m2 = np.array([ddes[i].m2 for i in idx])
+    m1 = np.array([ddes[i].m1 for i in idx])
+    m0 = np.array([ddes[i].m0 for i in idx])
+    tau = np.array([ddes[i].tau for i in idx])
+    K = np.zeros((P, J))
+    for r, i in enumerate(idx):
+        K[r, :len(ddes[i].kernel)] = ddes[i].kernel
+    ev = _BatchEval(m2, m1, m0, tau, K)
+    # quasi-polynomial coefficients (module docstring), u = 1/λ powers 0..J
+    A = np.zeros((P, J + 1))
+    B = np.zeros((P, J + 1))
+    A[:, 1], B[:, 1] = 1.0, -1.0
+    SA = K[:, :1] * A
+    SB = K[:, :1] * B
+    for j in range(1, J):
+        A = -j * np.roll(A, 1, axis=1)
+        B = -j * np.roll(B, 1, axis=1)
+        B[:, 1] -= (-tau) ** j
+        SA = SA + K[:, j:j + 1] * A
+        SB = SB + K[:, j:j + 1] * B
+    p0 = np.zeros((P, J + 3))            # index = power of λ
+    p1 = np.zeros((P, J + 3))
+    for p in range(J + 1):
+        p0[:, J - p] -= SA[:, p]
+        p1[:, J - p] -= SB[:, p]
+    p0[:, J + 2] += m2
+    p0[:, J + 1] += m1
+    p0[:, J] += m0
+    p0 = p0[:, ::-1]
+    p1 = p1[:, ::-1][:, 2:]              # degree <= J (λ^J u^1 is the highest power, J − 1)
+    seeds = [_poly_roots_batch(p0), _poly_roots_batch(np.c_[p0[:, :2], p0[:, 2:] + p1])]
+    # bound of |λ| for unstable roots, per point (dde_linear.freq_bound)
+    B0, _, _ = dl._kernel_bounds(K, tau, np.zeros(P))
+    rho = (np.abs(m1) + np.sqrt(m1 ** 2 + 4 * m2 * (np.abs(m0) + B0))) / (2 * m2)
+    jp = np.minimum(200, np.ceil(rho * tau / (2 * np.pi))) + n // 2 + 3          # chains per point
+    jmax = int(np.max(jp))
+    jj = np.arange(jmax + 1)[None, :]
+    lam = (2j * np.pi * jj + 1j * np.pi - 1.0) / tau[:, None] + 0 * m2[:, None]
+    for it in range(3):
+        lam = (-np.log(-_horner(p0, lam) / _horner(p1, lam)) + 2j * np.pi * jj) / tau[:, None]
+        if it != 1:
+            seeds.append(np.where(jj <= jp[:, None], lam, np.nan))
+    s = np.concatenate(seeds, axis=1)
+    s = np.where(np.abs(s) * tau[:, None] > 1e-6, s, np.nan)
+    s = np.where(s.imag < 0, s.conj(), s)
+    re_ = np.abs(s.imag) < 1e-9 * (1 + np.abs(s))
+    s = np.concatenate([s, np.where(re_, s + 0.05j * (1 + np.abs(s)), np.nan)], axis=1)
+    # real-axis seeds from a little left of the n-th seed to the bound
+    sr = np.sort(np.where(np.isfinite(s.real), s.real, -np.inf), axis=1)[:, ::-1]
+    lo = np.minimum(sr[:, min(n, sr.shape[1]) - 1] - 2.0 / tau, -1.0 / tau)
+    # and down to the chains j <= n/2 + 1 (the n rightmost roots lie right of about there)
+    ch = np.where(np.isfinite(lam.real[:, :n // 2 + 2]), lam.real[:, :n // 2 + 2], np.inf)
+    lo = np.minimum(lo, np.min(ch, axis=1) - 1.0 / tau)
+    lo = np.where(np.isfinite(lo), lo, -20.0 / tau)
+    hi = rho * 1.01 + 1e-3
+    M = 64
+    x = lo[:, None] + (hi - lo)[:, None] * np.linspace(0, 1, M)[None, :]
+    pidx = np.repeat(np.arange(P), M)
+    Dx = ev(x.ravel() + 0j, pidx)[0].real.reshape(P, M)
+    sg = np.sign(Dx)
+    chg = sg[:, :-1] * sg[:, 1:] <= 0
+    ax = np.abs(Dx)
+    mins = (ax[:, 1:-1] < ax[:, :-2]) & (ax[:, 1:-1] < ax[:, 2:])
+    h = (hi - lo)[:, None] / (M - 1)
+    rs = np.concatenate([np.where(chg, 0.5 * (x[:, :-1] + x[:, 1:]), np.nan) + 0j,
+                         np.where(mins, x[:, 1:-1], np.nan) + 0j,
+                         np.where(mins, x[:, 1:-1] + 1j * h, np.nan)], axis=1)
+    s = _compact(np.concatenate([s, _compact(rs)], axis=1))
+    S = s.shape[1]
+    # Newton, all points and seeds at once
+    pid = np.repeat(np.arange(P), S)
+    lamf = s.ravel().copy()
+    for _ in range(5):
+        d, dd = ev(lamf, pid)
+        st = d / dd
+        lamf = np.where(np.isfinite(st), lamf - st, lamf)
+    conv = np.zeros(lamf.shape, dtype=bool)
+    active = np.nonzero(np.isfinite(lamf))[0]
+    for _ in range(5):
+        if not len(active):
+            break
+        d, dd = ev(lamf[active], pid[active])
+        st = d / dd
+        bad = ~np.isfinite(st)
+        st[bad] = 0
+        lamf[active] -= st
+        done = (np.abs(st) <= 1e-11 * (1 + np.abs(lamf[active]))) & ~bad
+        conv[active[done]] = True
+        active = active[~done & ~bad]
+    d, dd = ev(lamf, pid)
+    st = d / dd
+    lamf = np.where(conv & np.isfinite(st), lamf - st, lamf)
+    d, dd = ev(lamf, pid)
+    err = np.abs(d / dd)
+    res = np.abs(d)
+    ok = conv & np.isfinite(err) & (err <= 1e-10 * (1 + np.abs(lamf)))
+    lamf = np.where(ok, lamf, np.nan)
+    lamf = np.where(np.abs(lamf.imag) <= 1e-12 * (1 + np.abs(lamf)), lamf.real + 0j, lamf)
+    lamf = np.where(lamf.imag < 0, lamf.conj(), lamf)
+    L2 = lamf.reshape(P, S)
+    R2 = res.reshape(P, S)
+    E2 = err.reshape(P, S)
+    # sort by real part, then drop a root equal to one of the 8 before it (duplicates from several
+    # seeds agree to ~1e-15, so they are neighbours in this order; a missed duplicate would make
+    # the list longer than the count and send the point to the one-point path)
+    key = np.where(np.isfinite(L2), -L2.real, np.inf)
+    o = np.argsort(key, axis=1, kind="stable")
+    L2 = np.take_along_axis(L2, o, axis=1)
+    R2 = np.take_along_axis(R2, o, axis=1)
+    E2 = np.take_along_axis(E2, o, axis=1)
+    fin = np.isfinite(L2)
+    dup = np.zeros(L2.shape, dtype=bool)
+    tol = 1e-8 * (1 + np.abs(L2))
+    for q in range(1, min(9, S)):
+        dq = np.abs(L2[:, q:] - L2[:, :-q]) <= tol[:, q:]
+        dup[:, q:] |= dq & fin[:, :-q] & ~dup[:, :-q]
+    valid = fin & ~dup
+    key = np.where(valid, -np.round(L2.real, 12), np.inf)
+    o = np.argsort(key, axis=1, kind="stable")
+    L2 = np.take_along_axis(L2, o, axis=1)
+    R2 = np.take_along_axis(R2, o, axis=1)
+    E2 = np.take_along_axis(E2, o, axis=1)
+    valid = np.take_along_axis(valid, o, axis=1)
+    w = np.where(valid, np.where(L2.imag > 0, 2, 1), 0)
+    cum = np.cumsum(w, axis=1)
+    has_n = cum[:, -1] >= n
+    i_n = np.argmax(cum >= n, axis=1)
+    re = np.where(valid, L2.real, -np.inf)
+    # the widest relative gap after the n-th root among the next four
+    gaps = np.full((P, 4), -np.inf)
+    for q in range(4):
+        i = i_n + q
+        inb = i + 1 < S
+        i1 = np.minimum(i + 1, S - 1)
+        i0 = np.minimum(i, S - 1)
+        a_ = re[np.arange(P), i0]
+        b_ = re[np.arange(P), i1]
+        g = (a_ - b_) / (1 + np.abs(a_))
+        gaps[:, q] = np.where(inb & np.isfinite(b_) & np.isfinite(a_) & (a_ - b_ > 1e-9 * (1 + np.abs(a_))), g,
+                              -np.inf)
+    qb = np.argmax(gaps, axis=1)
+    good = has_n & np.isfinite(gaps[np.arange(P), qb])
+    ib = np.minimum(i_n + qb, S - 2)
+    cut = 0.5 * (re[np.arange(P), ib] + re[np.arange(P), np.minimum(ib + 1, S - 1)])
+    cut = np.where(good, cut, -1.0)
+    good &= np.abs(cut) > 1e-12
+    listed = cum[np.arange(P), ib]
+    unst = np.sum(np.where(valid & (L2.real > 0), w, 0), axis=1)
+    cnt = _count_lines_batch(ev, m2, m1, m0, tau, K, np.r_[cut, np.zeros(P)], np.r_[np.arange(P), np.arange(P)])
+    c_cut, c_0 = cnt[:P], cnt[P:]
+    cert = good & (c_cut == listed) & (c_0 >= 0)
+    cert &= np.where(cut < 0, c_0 == unst, True)
+    results = []
+    for p in range(P):
+        if not cert[p]:
+            results.append(None)
+            continue
+        k = ib[p] + 1
+        lam_p, res_p, err_p = _full(L2[p, :k], R2[p, :k], E2[p, :k])
+        results.append(CertifiedSpectrum(lam_p, res_p, err_p, float(cut[p]), int(c_cut[p]), int(c_0[p]), True,
+                                         "ok", "quasi-polynomial chains (vectorised over points)",
+                                         [{"seeds": "batch", "found": int(valid[p].sum()), "cut": float(cut[p]),
+                                           "count": int(c_cut[p]), "listed": int(listed[p]),
+                                           "count_unstable": int(c_0[p])}]))
+    return results
+
+
+def _count_lines_batch(ev, m2, m1, m0, tau, K, cs, lp, max_rounds: int = 40):
+    """N(c) (m2 > 0) for the lines Re λ = cs[l] of the points lp[l]; −1 where a count failed."""
+    nl = len(cs)
+    m2l, m1l, m0l, taul, Kl = m2[lp], m1[lp], m0[lp], tau[lp], np.abs(K[lp])
+    J = K.shape[1]
+    X, Wt = (_GL_X, _GL_W) if np.all(np.abs(cs) * taul <= 20) else (_GL80_X, _GL80_W)
+    s = taul[:, None] * (X[None, :] + 1) / 2
+    wq = taul[:, None] * Wt[None, :] / 2 * np.exp(-cs[:, None] * s)
+    mom = np.stack([np.sum(s ** p * wq, axis=1) for p in range(J + 2)], axis=1)
+    bq = np.sum(Kl * mom[:, :J], axis=1) * (1 + 1e-9)
+    b2 = np.sum(Kl * mom[:, 2:J + 2], axis=1) * (1 + 1e-9) + 2 * m2l
+    W = (np.abs(m1l) + np.sqrt(m1l ** 2 + 4 * m2l * (np.abs(m0l) + bq))) / (2 * m2l)
+    W = np.maximum(W, np.abs(m1l) / (2 * m2l))
+    sq = np.sqrt((m1l ** 2 - 4 * m2l * m0l) + 0j)
+    r1 = (-m1l + sq) / (2 * m2l)
+    r2 = (-m1l - sq) / (2 * m2l)
+    W = W * (1 + 1e-9) + 1e-9 + np.maximum(np.abs(r1.imag), np.abs(r2.imag))
+    zt = cs + 1j * W
+    Dt = ev(zt, lp)[0]
+    Pt = m2l * zt * zt + m1l * zt + m0l
+    tail = (np.pi / 2 - np.angle(zt - r1)) + (np.pi / 2 - np.angle(zt - r2)) - np.angle(Dt / Pt)
+    Ml = np.clip(3 * W * taul + 12, 24, 4096).astype(int)
+    lid = np.repeat(np.arange(nl), Ml)
+    starts = np.cumsum(Ml) - Ml
+    k = np.arange(lid.size) - starts[lid]
+    om = W[lid] * k / (Ml[lid] - 1)
+    D, dD = ev(cs[lid] + 1j * om, lp[lid])
+    first = k == 0
+    D = np.where(first, D.real + 0j, D)
+    failed = np.zeros(nl, dtype=bool)
+    failed[lid[first & ((np.abs(D) == 0) | ~np.isfinite(D))]] = True
+    for _ in range(max_rounds):
+        same = lid[1:] == lid[:-1]
+        h = np.diff(om)
+        a = np.abs(D)
+        da = np.abs(dD)
+        b2e = b2[lid]
+        hr = 2 * a / (da + np.sqrt(da * da + 2 * b2e * a))
+        hmax = np.maximum(hr[:-1], hr[1:])
+        bad = same & ~failed[lid[:-1]] & ~(h < hmax * (1 - 1e-12))
+        if not bad.any():
+            break
+        bi = np.nonzero(bad)[0]
+        tiny = h[bi] < 1e-13 * np.maximum(1.0, W[lid[bi]])
+        if tiny.any():
+            failed[lid[bi[tiny]]] = True
+            bi = bi[~tiny]
+            if not len(bi):
+                continue
+        npc = np.clip(np.ceil(h[bi] / np.maximum(hmax[bi], 1e-300) * 1.1), 2, 64).astype(int)
+        rep = np.repeat(bi, npc - 1)
+        f0 = np.repeat(np.cumsum(npc - 1) - (npc - 1), npc - 1)
+        frac = (np.arange(rep.size) - f0 + 1) / np.repeat(npc, npc - 1)
+        new_om = om[rep] + frac * h[rep]
+        new_lid = lid[rep]
+        Dm, dDm = ev(cs[new_lid] + 1j * new_om, lp[new_lid])
+        om = np.insert(om, rep + 1, new_om)
+        lid = np.insert(lid, rep + 1, new_lid)
+        D = np.insert(D, rep + 1, Dm)
+        dD = np.insert(dD, rep + 1, dDm)
+        if om.size > 2_000_000:
+            break
+    else:
+        failed[:] = True
+    same = lid[1:] == lid[:-1]
+    ang = np.angle(D[1:] / D[:-1])
+    total = np.bincount(lid[:-1][same], weights=ang[same], minlength=nl) + tail
+    nval = 1 - total / np.pi
+    nr = np.round(nval).astype(int)
+    return np.where(~failed & (np.abs(nval - nr) < 1e-6), nr, -1)
