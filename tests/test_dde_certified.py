@@ -133,10 +133,26 @@ def test_no_root_missing_random_delay_tyre(chunk):
     κ = 0 or in [0, 0.6]; 2 × SHIMMY_CERTIFIED_POINTS, default 150 each; set it to e.g. 2000 for
     the long version): the certified list equals the high-resolution pseudospectral reference
     right of the count line, no root missing, the unstable counts agree."""
-    for V, L, kap in _random_tyre_points(N_RANDOM, 100 + chunk):
-        d = tyre_linear_dde(V, L, kap)
+    pts = _random_tyre_points(N_RANDOM, 100 + chunk)
+    ddes = [tyre_linear_dde(V, L, kap) for V, L, kap in pts]
+    batch = dr.certified_spectra(ddes, 6)
+    for d, b in zip(ddes, batch):
         cs = dr.certified_spectrum(d, 6)
         _assert_complete(d, cs, 6)
+        _assert_complete(d, b, 6)          # the vectorised path: certified and complete as well
+
+
+def test_batch_mixed_structures_in_order():
+    """certified_spectra on a mixed list (kernel-only, a point delay, no memory term) returns one
+    certified result per DDE in order, each equal to the one-point result (1e-12)."""
+    ddes = [tyre_linear_dde(0.1, 3.0), dl.LinearDDE(0.0, 1.0, 0.0, 0.0, [0.0], delays=((-1.0, 1.0),)),
+            tyre_linear_dde(0.3, 1.0), tyre_linear_dde(0.02, 5.0, 0.2)]
+    for d, b in zip(ddes, dr.certified_spectra(ddes, 6)):
+        one = dr.certified_spectrum(d, 6)
+        assert b.status == one.status == "ok"
+        assert b.unstable_count == one.unstable_count
+        for z in one.roots:
+            assert np.min(np.abs(b.roots - z)) < 1e-12 * (1 + abs(z))
 
 
 def test_generic_dde_without_quasi_polynomial_structure():

@@ -252,10 +252,12 @@ def _stack(ddes):
 
 
 def _counts(ddes, method: str):
-    """Unstable counts of a list of LinearDDEs by 'counting' or 'spectrum'."""
+    """Unstable counts of a list of LinearDDEs by 'counting' or 'spectrum' (certified roots)."""
+    from . import dde_roots
+
     if method == "counting" and all(d.m2 > 0 for d in ddes):
         return dl.count_unstable(*_stack(ddes))[0]
-    return np.array([int(np.sum(dl.spectrum(d, n_roots=6).roots.real > 1e-10)) for d in ddes])
+    return np.array([cs.unstable_count for cs in dde_roots.certified_spectra(ddes, 6)])
 
 
 # -- Newton on the boundary -------------------------------------------------------------------------------
@@ -548,7 +550,8 @@ def stability_chart(model: Model, x, y, params=None, *, method=None, options=Non
             fixed.pop(model.aliases[nm].determines, None)
     return StabilityChart(model.name, xn, xs, yn, ys, counts, fixed,
                           method=("Stépán's root-counting formula (Thm 2.19), vectorised" if method == "counting"
-                                  else "pseudospectral roots + Newton polish at every grid point"),
+                                  else "certified characteristic roots (Newton + argument principle) at every "
+                                       "grid point, vectorised"),
                           curves=curves,
                           extra={"curve_method": curve_method, "time_unit": TIME_UNIT,
                                  "coefficients": "closed form, verified against the model" if kap is not None
@@ -613,12 +616,16 @@ def _grid_counts(pr, xn, yn, xs, ys, method, kap):
                                 "use method='spectrum'")
         c, m = dl.count_unstable(*co)
         return c.reshape(shape), m.reshape(shape)
+    from . import dde_roots
+
     m2, m1, m0, tau, K, db, dt = co
-    c = np.empty(len(m2), dtype=int)
-    for i in range(len(m2)):
-        d = dl.LinearDDE(m2[i], m1[i], m0[i], tau[i], K[i], tuple(zip(db[i], dt[i])))
-        c[i] = int(np.sum(dl.spectrum(d, n_roots=6).roots.real > 1e-10))
-    return c.reshape(shape), np.full(shape, np.inf)
+    ddes = [dl.LinearDDE(m2[i], m1[i], m0[i], tau[i], K[i], tuple((b, t) for b, t in zip(db[i], dt[i]) if b))
+            for i in range(len(m2))]
+    res = dde_roots.certified_spectra(ddes, 6)
+    c = np.array([r.unstable_count for r in res], dtype=int)
+    # margin: distance of the rightmost root from the axis (0 where a count was not certified)
+    m = np.array([abs(float(r.roots[0].real)) if (r.certified and len(r.roots)) else 0.0 for r in res])
+    return c.reshape(shape), m.reshape(shape)
 
 
 def tyre_lobe(j: int, n: int = 4000):
