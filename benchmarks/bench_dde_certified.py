@@ -78,6 +78,16 @@ def main(sample: int = 200, chart_n: int = 400) -> dict:
         t_raw.append(time.perf_counter() - w0)
         new_res.append(cs)
         old_res.append(sp)
+    reps = 3
+    tb = []
+    for _ in range(reps):                               # vectorised over the 200 points
+        w0 = time.perf_counter()
+        batch = dr.certified_spectra(ddes, 6)
+        tb.append((time.perf_counter() - w0) / sample)
+    t_batch = min(tb)
+    ok_b = sum(b.status == "ok" for b in batch)
+    same_b = sum(all(np.min(np.abs(b.roots - z)) < 1e-12 * (1 + abs(z)) for z in cs.roots)
+                 for b, cs in zip(batch, new_res))
     ok = sum(cs.status == "ok" for cs in new_res)
     short = sum(len(sp.roots) < 6 for sp in old_res)
     missed = 0
@@ -92,15 +102,21 @@ def main(sample: int = 200, chart_n: int = 400) -> dict:
     print(f"  previous adaptive pseudospectral + polish, wall:      {_stats(t_old)}")
     print(f"  previous adaptive, CPU time:                          {_stats(c_old)}")
     print(f"  previous cheapest (fixed N = rho/2 + 10, no polish):  {_stats(t_raw)}")
+    print(f"  certified, vectorised over the {sample} points:        {t_batch * 1e3:7.3f} ms/point (best of {reps}; "
+          f"status ok {ok_b}/{sample}, equal to the one-point roots at {same_b}/{sample})")
     r_med = np.median(t_old) / np.median(t_new)
     r_tot = np.sum(t_old) / np.sum(t_new)
     r_raw = np.median(t_raw) / np.median(t_new)
     print(f"  speed-up vs previous adaptive: median {r_med:.1f} x, total {r_tot:.1f} x; "
           f"vs cheapest previous (uncertified) median {r_raw:.1f} x")
+    print(f"  vectorised vs previous adaptive: median-based {np.median(t_old) / t_batch:.1f} x, total "
+          f"{np.mean(t_old) / t_batch:.1f} x; vs cheapest previous {np.median(t_raw) / t_batch:.1f} x (median), "
+          f"{np.mean(t_raw) / t_batch:.1f} x (mean)")
     scale = 46.8e-3 / np.median(t_old)
     print(f"  this machine vs the issue's (previous path, 46.8 ms median there): x{1 / scale:.2f}; "
           f"certified median on the issue's machine ~ {np.median(t_new) * scale * 1e3:.2f} ms, i.e. "
-          f"{34.8e-3 / (np.median(t_new) * scale):.1f} x DDE-BIFTOOL m = 16 (34.8 ms/point, issue's figure)")
+          f"{34.8e-3 / (np.median(t_new) * scale):.1f} x DDE-BIFTOOL m = 16 (34.8 ms/point, issue's figure); "
+          f"vectorised ~ {t_batch * scale * 1e3:.3f} ms/point, {34.8e-3 / (t_batch * scale):.0f} x")
     print(f"  certified status ok: {ok}/{sample}; max Newton error |D/D'|/(1+|lambda|) {err:.1e}")
     print(f"  previous path returned < 6 roots at {short}/{sample} points and missed one of the certified 6 "
           f"at {missed}/{sample}")
@@ -124,6 +140,17 @@ def main(sample: int = 200, chart_n: int = 400) -> dict:
         dde.stability_chart(model, ("V", 0.02, 1.0, chart_n), ("L", 0.0, 10.0, chart_n), options={"curves": False})
         tc = time.perf_counter() - w0
         print(f"  chart {chart_n} x {chart_n} (counting, Stepan's formula vectorised; unchanged): {tc:.2f} s")
+        ns = 100
+        w0 = time.perf_counter()
+        chs = dde.stability_chart(model, ("V", 0.02, 1.0, ns), ("L", 0.0, 10.0, ns), method="spectrum",
+                                  options={"curves": False})
+        ts = time.perf_counter() - w0
+        chc = dde.stability_chart(model, ("V", 0.02, 1.0, ns), ("L", 0.0, 10.0, ns), options={"curves": False})
+        agree = int(np.sum(chs.unstable_count == chc.unstable_count))
+        print(f"  chart {ns} x {ns} by certified spectra (method='spectrum'): {ts:.2f} s ({ts / ns ** 2 * 1e3:.3f} "
+              f"ms/point; {chart_n} x {chart_n} extrapolated {ts / ns ** 2 * chart_n ** 2:.0f} s; previous spectrum "
+              f"path extrapolated from the sample {np.mean(t_old) * chart_n ** 2:.0f} s); counts equal to Stepan's "
+              f"at {agree}/{ns * ns}")
     return {"median_new": float(np.median(t_new)), "median_old": float(np.median(t_old)), "ok": ok}
 
 

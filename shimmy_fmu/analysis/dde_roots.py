@@ -626,25 +626,39 @@ class _BatchEval:
         self.wg = g * tau[:, None] * _GL16_W[None, :] / 2
         self.th = th
 
-    def __call__(self, lam, pid):
-        m2, m1, m0, tau, K = self.m2[pid], self.m1[pid], self.m0[pid], self.tau[pid], self.K[pid]
-        out = m2 * lam * lam + m1 * lam + m0
+    def __call__(self, lam, pid=None):
+        """``lam`` (n,) with point indices ``pid`` (n,), or ``lam`` (P, S) row by row (pid None)."""
+        if pid is None:
+            m2, m1, m0, tau = (a[:, None] for a in (self.m2, self.m1, self.m0, self.tau))
+            Kc = [self.K[:, j:j + 1] for j in range(self.J)]
+        else:
+            m2, m1, m0, tau = self.m2[pid], self.m1[pid], self.m0[pid], self.tau[pid]
+            Kc = [self.K[pid, j] for j in range(self.J)]
+        out = (m2 * lam + m1) * lam + m0
         dout = 2 * m2 * lam + m1
         e = np.exp(-lam * tau)
         inv = 1.0 / lam
         m = (1 - e) * inv
-        acc = K[:, 0] * m
-        dacc = np.zeros_like(lam)
+        acc = Kc[0] * m
+        dacc = 0
         J = self.J
+        mt = -1.0
         for j in range(1, J + 1):
-            m = -((-tau) ** j) * e * inv - j * inv * m
+            mt = mt * (-tau)                            # −(−τ)^j
+            m = (mt * e - j * m) * inv
             if j < J:
-                acc = acc + K[:, j] * m
-            dacc = dacc + K[:, j - 1] * m
+                acc = acc + Kc[j] * m
+            dacc = dacc + Kc[j - 1] * m
         small = np.abs(lam) * tau < self.r
         if small.any():
-            ps = pid[small]
+            if pid is None:
+                rows = np.nonzero(small)[0]
+                ps = rows
+            else:
+                ps = pid[small]
             E = np.exp(lam[small][:, None] * self.th[ps])
+            acc = np.array(acc, dtype=complex)
+            dacc = np.array(dacc + 0 * lam, dtype=complex)
             acc[small] = np.sum(E * self.wg[ps], axis=1)
             dacc[small] = np.sum(E * self.wg[ps] * self.th[ps], axis=1)
         return out - acc, dout - dacc
@@ -767,8 +781,7 @@ def _batch(ddes, idx, J, n):
     hi = rho * 1.01 + 1e-3
     M = 64
     x = lo[:, None] + (hi - lo)[:, None] * np.linspace(0, 1, M)[None, :]
-    pidx = np.repeat(np.arange(P), M)
-    Dx = ev(x.ravel() + 0j, pidx)[0].real.reshape(P, M)
+    Dx = ev(x + 0j)[0].real
     sg = np.sign(Dx)
     chg = sg[:, :-1] * sg[:, 1:] <= 0
     ax = np.abs(Dx)
@@ -781,11 +794,12 @@ def _batch(ddes, idx, J, n):
     S = s.shape[1]
     # Newton, all points and seeds at once
     pid = np.repeat(np.arange(P), S)
-    lamf = s.ravel().copy()
+    lam2 = s.copy()
     for _ in range(5):
-        d, dd = ev(lamf, pid)
+        d, dd = ev(lam2)
         st = d / dd
-        lamf = np.where(np.isfinite(st), lamf - st, lamf)
+        lam2 = np.where(np.isfinite(st), lam2 - st, lam2)
+    lamf = lam2.ravel()
     conv = np.zeros(lamf.shape, dtype=bool)
     active = np.nonzero(np.isfinite(lamf))[0]
     for _ in range(5):
@@ -799,10 +813,11 @@ def _batch(ddes, idx, J, n):
         done = (np.abs(st) <= 1e-11 * (1 + np.abs(lamf[active]))) & ~bad
         conv[active[done]] = True
         active = active[~done & ~bad]
-    d, dd = ev(lamf, pid)
-    st = d / dd
+    d, dd = ev(lamf.reshape(P, S))
+    st = (d / dd).ravel()
     lamf = np.where(conv & np.isfinite(st), lamf - st, lamf)
-    d, dd = ev(lamf, pid)
+    d, dd = ev(lamf.reshape(P, S))
+    d, dd = d.ravel(), dd.ravel()
     err = np.abs(d / dd)
     res = np.abs(d)
     ok = conv & np.isfinite(err) & (err <= 1e-10 * (1 + np.abs(lamf)))
@@ -898,7 +913,7 @@ def _count_lines_batch(ev, m2, m1, m0, tau, K, cs, lp, max_rounds: int = 40):
     Dt = ev(zt, lp)[0]
     Pt = m2l * zt * zt + m1l * zt + m0l
     tail = (np.pi / 2 - np.angle(zt - r1)) + (np.pi / 2 - np.angle(zt - r2)) - np.angle(Dt / Pt)
-    Ml = np.clip(3 * W * taul + 12, 24, 4096).astype(int)
+    Ml = np.clip(0.5 * W * taul + 12, 24, 4096).astype(int)
     lid = np.repeat(np.arange(nl), Ml)
     starts = np.cumsum(Ml) - Ml
     k = np.arange(lid.size) - starts[lid]
