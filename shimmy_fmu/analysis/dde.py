@@ -127,12 +127,7 @@ class _Problem:
             return (self.D(lam, {**over, name: mu + h}) - self.D(lam, over)) / h
 
 
-def _to_dde(d: Mapping[str, Any], name: str) -> dl.LinearDDE:
-    missing = [k for k in ("m2", "m1", "m0", "tau", "kernel") if k not in d]
-    if missing:
-        raise ParameterError(f"model {name}: extras['linear_dde'] returned no {', '.join(missing)}")
-    return dl.LinearDDE(float(d["m2"]), float(d["m1"]), float(d["m0"]), float(d["tau"]),
-                        np.asarray(d["kernel"], dtype=float), tuple(d.get("delays", ())))
+_to_dde = dl.from_dict      # the one conversion of a model's extras['linear_dde'] dict (name kept)
 
 
 def _freq_factor(d: Mapping[str, Any]) -> float:

@@ -282,9 +282,9 @@ def characteristic(lin: Mapping[str, Any], lam: complex) -> tuple[complex, compl
     Returns:
         (D(λ), dD/dλ).
     """
-    from .dde import _to_dde
+    from .dde_linear import from_dict
 
-    dde = _to_dde(lin, "linear_dde")
+    dde = from_dict(lin, "linear_dde")
     return complex(dde.D(lam)), complex(dde.dD(lam))
 
 

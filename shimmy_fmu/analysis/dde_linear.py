@@ -141,6 +141,16 @@ class LinearDDE:
         return _kernel_bounds(self.kernel[None, :], np.array([self.tau]), bd)
 
 
+def from_dict(d, name: str) -> LinearDDE:
+    """The :class:`LinearDDE` of a model's ``extras["linear_dde"](values)`` dict (``m2, m1, m0,
+    tau, kernel``, optionally ``delays``); ``name`` (the model) is for the error message."""
+    missing = [k for k in ("m2", "m1", "m0", "tau", "kernel") if k not in d]
+    if missing:
+        raise ParameterError(f"model {name}: extras['linear_dde'] returned no {', '.join(missing)}")
+    return LinearDDE(float(d["m2"]), float(d["m1"]), float(d["m0"]), float(d["tau"]),
+                     np.asarray(d["kernel"], dtype=float), tuple(d.get("delays", ())))
+
+
 def moments(lam, tau: float, jmax: int) -> np.ndarray:
     """M_j(λ) = ∫_{−τ}^0 θ^j e^{λθ} dθ for j = 0..jmax, shape (jmax+1,) + λ.shape."""
     lam = np.asarray(lam, dtype=complex)

@@ -29,7 +29,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from shimmy_fmu.equations import Model, get_model
-from shimmy_fmu.analysis.simulate import fast_function
+from shimmy_fmu.analysis.fastfn import fast_function
 from shimmy_fmu.errors import ParameterError
 from shimmy_fmu.runtime.contact_memory import DEFAULT_N, TowedCaster, default_step, wheel_centre
 
