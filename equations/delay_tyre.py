@@ -146,6 +146,85 @@ def linear_dde(values: Mapping[str, float]) -> dict[str, object]:
             "L": L, "V": V, "kappa": kap}
 
 
+# -- closed forms for stability charts (optional extras of the generic DDE backend) -----------------
+#
+# The generic backend (shimmy_fmu.analysis.dde) charts any DDE model through extras["linear_dde"];
+# when a model also declares extras["dde_chart"] (below) and a chart is in its (x, y) = (V, L)
+# with kappa fixed, the backend uses these closed forms instead (after checking the coefficients
+# against linear_dde at sample points): vectorised coefficients over the grid, the explicit
+# kappa = 0 D-subdivision lobes, and the damped boundary equation E(omega, L) = 0.
+#
+# D-subdivision of the (V, L) plane (kappa = 0, Figure 5).  With F = (L−1)A + B,
+# A(iω) = (1 − e^{−iω})/(iω), B(iω) = −2e^{−iω}/(iω) + 2(1 − e^{−iω})/(iω)²:
+#     Re A = sin ω/ω,  Im A = −(1 − cos ω)/ω,  Re B = 2 sin ω/ω − 2(1 − cos ω)/ω²,
+#     Im B = 2 cos ω/ω − 2 sin ω/ω².
+# Im D(iω) = −k(L) Im F = 0 gives either k = 0, i.e. L = 1 (there D = V²λ² + 1: roots ±i/V for
+# every V), or Im F = 0, linear in L:  L(ω) = 1 + 2(ω cos ω − sin ω)/(ω(1 − cos ω)), and then
+# Re D = 0 gives V(ω)² = (1 − k(L) Re F)/ω², Re F = (L+1) sin ω/ω − 2(1 − cos ω)/ω².  Each ω in
+# (2π(j−1), 2πj) gives one point of lobe j; L → ∞ as ω → 2πj, where V → 1/(2πj) (Eqs. 19–20).
+# With damping (kappa > 0) Im D = κVω − k Im F = 0 gives V = k Im F/(κω), and Re D = 0 becomes
+#     E(ω, L) = 1 − (k Im F/κ)² + k Im F·(2L/(L²+1/3))/ω − k Re F = 0.
+
+def chart_coefficients(V, L, kappa):
+    """(m2, m1, m0, tau, kernel) of :func:`linear_dde` as arrays over V, L (vectorised), kernel
+    shape (..., 2)."""
+    V = np.asarray(V, dtype=float)
+    L = np.asarray(L, dtype=float)
+    k = (L - 1) / (L * L + 1 / 3)
+    m0 = 1 + kappa * V * 2 * L / (L * L + 1 / 3)
+    return V * V, kappa * V, m0, np.ones_like(V), np.stack([k * (L - 1), -2 * k], axis=-1)
+
+
+def chart_lobe(j: int, n: int = 4000):
+    """Lobe j >= 1 of the κ = 0 D-subdivision: arrays (omega, L, V²) for ω in (2π(j−1), 2πj)
+    (comment above); points with V² <= 0 are not on the boundary."""
+    s = np.linspace(0.0, 1.0, n + 2)[1:-1]
+    u = (1 - np.cos(np.pi * s)) / 2          # dense near both ends, where L -> infinity
+    w = 2 * np.pi * (j - 1) + 2 * np.pi * u
+    L = 1 + 2 * (w * np.cos(w) - np.sin(w)) / (w * (1 - np.cos(w)))
+    k = (L - 1) / (L * L + 1 / 3)
+    ReF = (L + 1) * np.sin(w) / w - 2 * (1 - np.cos(w)) / w ** 2
+    V2 = (1 - k * ReF) / w ** 2
+    return w, L, V2
+
+
+def chart_lobes_for(V_min: float) -> range:
+    """The lobes j that can reach V >= V_min (lobe j lies above its asymptote V = 1/(2πj), two more
+    for margin)."""
+    return range(1, int(math.ceil(1 / (2 * math.pi * V_min))) + 3)
+
+
+def chart_border_lines(V_range, L_range):
+    """κ = 0 boundary lines other than the lobes: L = 1 (k = 0), roots ±i/V: list of (V, L, ω)."""
+    if not (L_range[0] <= 1 <= L_range[1]):
+        return []
+    V = np.linspace(V_range[0], V_range[1], 200)
+    return [(V, np.ones_like(V), 1 / V)]
+
+
+def chart_damped_E(w, L, kappa):
+    """κ > 0: Re D(iω) after eliminating V with Im D = 0, and that V: returns (E, V)."""
+    k = (L - 1) / (L * L + 1 / 3)
+    cL = 2 * L / (L * L + 1 / 3)
+    s, c = np.sin(w), np.cos(w)
+    ReF = (L + 1) * s / w - 2 * (1 - c) / w ** 2
+    ImF = -(L - 1) * (1 - c) / w + 2 * c / w - 2 * s / w ** 2
+    V = k * ImF / (kappa * w)
+    E = 1 - (V * w) ** 2 + kappa * V * cL - k * ReF
+    return E, V
+
+
+DDE_CHART = {
+    "x": "V", "y": "L", "fixed": "kappa",
+    "coefficients": chart_coefficients,
+    "lobe": chart_lobe,
+    "lobes_for": chart_lobes_for,
+    "border_lines": chart_border_lines,
+    "damped_E": chart_damped_E,
+    "omega_over_alpha": lambda omega, V, L: omega * V,        # 1/(αT) = V
+}
+
+
 def cubic_functional(theta, psi0, psi_th, dpsi_th, L):
     """Q₃(θ): the cubic part of the dimensionless deformation q/a at x = a + 2aθ (module docstring).
 
@@ -294,5 +373,6 @@ def build() -> Model:
         "geometry": geo,
         "geometry_dx_dtau": dx,
         "contact_torque_exact": contact_torque_exact,
+        "dde_chart": DDE_CHART,
     })
     return b.build()

@@ -198,3 +198,61 @@ def test_criticality_along_curves_option(model):
         assert len(c["criticality"]) == len(c["x"]) and set(c["criticality"]) <= allowed
     border = [c for c in ch.curves if c["lobe"] == 0]
     assert border and set(border[0]["criticality"]) == {"degenerate"}
+
+
+def _without_chart_extras(model):
+    """The same declaration without its optional closed forms (extras['dde_chart'])."""
+    import copy
+
+    m = copy.copy(model)
+    m.extras = {k: v for k, v in model.extras.items() if k != "dde_chart"}
+    return m
+
+
+@pytest.mark.parametrize("kappa", [0.0, 0.05])
+def test_chart_same_with_and_without_closed_form_extras(model, kappa):
+    """The generic backend uses the declaration's optional closed forms (extras['dde_chart']) when
+    present; without them (the model's linear_dde at every grid point, boundaries traced by
+    continuation) the chart is the same: identical unstable counts on the grid, and every traced
+    boundary point lies on the closed-form boundary (|D(iω)| of the paper's D <= 1e-9 at the
+    traced (V, L, ω), i.e. on a curve of the explicit D-subdivision)."""
+    from known_answers import tyre_D
+
+    bare = _without_chart_extras(model)
+    x, y = ("V", 0.1, 0.3, 12), ("L", 0.5, 4.0, 12)
+    opts = {"seed_grid": 40, "n_L": 200}      # 40: the thin lobe-2 sliver V in [0.129, 0.133] needs a seed column
+    with_cf = dde.stability_chart(model, x, y, {"kappa": kappa}, options=opts)
+    without = dde.stability_chart(bare, x, y, {"kappa": kappa}, options=opts)
+    assert with_cf.extra["coefficients"].startswith("closed form")
+    assert without.extra["coefficients"].startswith("model.extras['linear_dde']")
+    assert without.extra["curve_method"].startswith("pseudo-arclength")
+    assert np.array_equal(with_cf.unstable_count, without.unstable_count)
+    assert with_cf.curves and without.curves
+    for c in without.curves:
+        V, L, w = (np.asarray(c[k]) for k in ("x", "y", "omega"))
+        assert np.max(np.abs(tyre_D(1j * w, V, L, kappa))) < 1e-9
+    # and the same boundaries: every closed-form curve vertex lies within 0.005 (window-scaled) of
+    # a traced polyline (densified 16 times; the tracer's steps are <= 0.03 of the window, so a
+    # chord is within ~0.03²·curvature of the curve), except within one step (0.03) of the
+    # window's edges, where a traced piece may stop short
+    lo, span = np.array([0.1, 0.5]), np.array([0.2, 3.5])
+    f = np.linspace(0, 1, 16, endpoint=False)
+    P = []
+    for c in without.curves:
+        q = (np.c_[c["x"], c["y"]] - lo) / span
+        P.append(np.vstack([(q[:-1, None, :] + f[None, :, None] * np.diff(q, axis=0)[:, None, :]).reshape(-1, 2),
+                            q[-1:]]))
+    P = np.vstack(P)
+    for c in with_cf.curves:
+        Q = (np.c_[c["x"], c["y"]] - lo) / span
+        Q = Q[np.all((Q > 0.03) & (Q < 0.97), axis=1)]
+        if not len(Q):
+            continue
+        d = np.min(np.hypot(Q[:, None, 0] - P[None, :, 0], Q[:, None, 1] - P[None, :, 1]), axis=1)
+        assert np.max(d) < 0.005
+    # the count path itself, through the declaration without extras: equal counts too
+    sp = dde.stability_chart(bare, ("V", 0.1, 0.3, 5), ("L", 0.5, 4.0, 5), {"kappa": kappa}, method="spectrum",
+                             options={"curves": False})
+    assert np.array_equal(sp.unstable_count, dde.stability_chart(model, ("V", 0.1, 0.3, 5), ("L", 0.5, 4.0, 5),
+                                                                 {"kappa": kappa},
+                                                                 options={"curves": False}).unstable_count)

@@ -54,9 +54,15 @@ Newton-corrected on D(iω) = 0 in (y, ω) at fixed x).  A lobe that fits between
 can be missed there: refine ``seed_grid``.  Parameter derivatives are central differences of the
 declared coefficients; the residual is always the exact D, so every point is as accurate as D.
 
-The (V, L) paths use the delay tyre's closed-form coefficients (vectorised) only after checking
-them against ``extras["linear_dde"]`` at five points of the chart (to 1e-11); otherwise the
-coefficients are evaluated through the declaration at every grid point (slower).
+The explicit paths above use closed forms a model may declare as ``extras["dde_chart"]`` (the
+delay tyre does: :data:`shimmy_fmu.equations.delay_tyre.DDE_CHART`, with the derivation): ``x``,
+``y``, ``fixed`` (parameter names), ``coefficients(x, y, fixed)`` (vectorised), ``lobe(j, n)``,
+``lobes_for(x_min)``, ``border_lines(x_range, y_range)``, ``damped_E(omega, y, fixed)`` and
+``omega_over_alpha(omega, x, y)``.  They are used only for a chart in that (x, y) with ``fixed``
+constant, after checking ``coefficients`` against ``extras["linear_dde"]`` at five points of the
+chart (to 1e-11); otherwise, or with ``options["closed_form"] = False``, the generic path
+evaluates the declaration at every grid point and traces the boundaries by continuation (same
+counts, same curves, slower).
 
 Unstable-root counts on a chart: ``method="counting"`` (default; Stépán's formula, vectorised) or
 ``method="spectrum"`` (pseudospectral roots at every point, Newton-polished).
@@ -455,19 +461,37 @@ def _axis(ax) -> tuple[str, float, float, int]:
     return str(ax[0]), float(ax[1]), float(ax[2]), int(ax[3]) if len(ax) > 3 else 2
 
 
+class _ClosedForm:
+    """A model's optional ``extras["dde_chart"]`` closed forms for a chart in its (x, y) with the
+    ``fixed`` parameter constant (value ``kap``); ``swap`` when the chart's x is the model's y."""
+
+    def __init__(self, ext: Mapping[str, Any], kap: float, xname: str):
+        self.ext, self.kap = ext, float(kap)
+        self.swap = xname != ext["x"]
+
+    def coefficients(self, a, b):
+        """Coefficient arrays at the model's (x, y) = (a, b)."""
+        return self.ext["coefficients"](a, b, self.kap)
+
+
+def _chart_extras(model_name: str = "delay-tyre") -> Mapping[str, Any]:
+    from shimmy_fmu.equations import get_model
+
+    return get_model(model_name).extras["dde_chart"]
+
+
 def _tyre_closed_form(V, L, kappa):
-    """Coefficients of the delay tyre's D in (V, L, κ) (module docstring), vectorised."""
-    V = np.asarray(V, dtype=float)
-    L = np.asarray(L, dtype=float)
-    k = (L - 1) / (L * L + 1 / 3)
-    m0 = 1 + kappa * V * 2 * L / (L * L + 1 / 3)
-    return V * V, kappa * V, m0, np.ones_like(V), np.stack([k * (L - 1), -2 * k], axis=-1)
+    """Coefficients of the delay tyre's D in (V, L, κ), vectorised (the model's
+    ``extras["dde_chart"]["coefficients"]``; kept for the benchmarks and tests)."""
+    return _chart_extras()["coefficients"](V, L, kappa)
 
 
-def _tyre_structure(pr: _Problem, xname: str, yname: str, xs, ys):
-    """If the chart is in the delay tyre's (V, L) and the model's coefficients are the closed form
-    at sample points (with κ constant), return κ; else None."""
-    if {xname, yname} != {"V", "L"} or "kappa" not in pr.model.aliases:
+def _tyre_structure(pr: _Problem, xname: str, yname: str, xs, ys) -> _ClosedForm | None:
+    """If the model declares ``extras["dde_chart"]``, the chart is in its (x, y), its ``fixed``
+    parameter is constant over the chart and the closed-form coefficients equal
+    ``extras["linear_dde"]`` at five sample points (to 1e-11), the closed forms; else None."""
+    ext = pr.model.extras.get("dde_chart")
+    if ext is None or {xname, yname} != {ext["x"], ext["y"]}:
         return None
     pts = [(xs[0], ys[0]), (xs[-1], ys[-1]), (xs[0], ys[-1]), (xs[-1], ys[0]),
            (xs[len(xs) // 2], ys[len(ys) // 3])]
@@ -475,18 +499,18 @@ def _tyre_structure(pr: _Problem, xname: str, yname: str, xs, ys):
     for xv, yv in pts:
         over = {xname: xv, yname: yv}
         vals = pr.values(over)
-        al = pr.model.alias_values(vals)
+        al = {**vals, **pr.model.alias_values(vals)}
         raw = pr._fn(vals)
         if kap is None:
-            kap = al["kappa"]
-        if abs(al["kappa"] - kap) > 1e-12 * max(1, abs(kap)):
+            kap = al[ext["fixed"]]
+        if abs(al[ext["fixed"]] - kap) > 1e-12 * max(1, abs(kap)):
             return None
-        m2, m1, m0, tau, K = _tyre_closed_form(al["V"], al["L"], kap)
+        m2, m1, m0, tau, K = ext["coefficients"](al[ext["x"]], al[ext["y"]], kap)
         got = np.r_[raw["m2"], raw["m1"], raw["m0"], raw["tau"], np.asarray(raw["kernel"], float)]
         ref = np.r_[m2, m1, m0, tau, K]
-        if got.shape != ref.shape or not np.allclose(got, ref, rtol=1e-11, atol=1e-13):
+        if raw.get("delays") or got.shape != ref.shape or not np.allclose(got, ref, rtol=1e-11, atol=1e-13):
             return None
-    return float(kap)
+    return _ClosedForm(ext, kap, xname)
 
 
 def stability_chart(model: Model, x, y, params=None, *, method=None, options=None) -> StabilityChart:
@@ -519,17 +543,17 @@ def stability_chart(model: Model, x, y, params=None, *, method=None, options=Non
     pr = _Problem(model, params, (xn, yn))
     xs = np.linspace(xlo, xhi, nx)
     ys = np.linspace(ylo, yhi, ny)
-    kap = _tyre_structure(pr, xn, yn, xs, ys)
-    counts, margin = _grid_counts(pr, xn, yn, xs, ys, method, kap)
+    cf = _tyre_structure(pr, xn, yn, xs, ys) if options.get("closed_form", True) else None
+    counts, margin = _grid_counts(pr, xn, yn, xs, ys, method, cf)
     curves: list[dict] = []
     curve_method = "none"
     if options.get("curves", True):
         force_trace = options.get("curve_method") == "trace"
-        if kap is not None and kap == 0.0 and not force_trace:
-            curves = _tyre_curves(xn, yn, (xlo, xhi), (ylo, yhi), int(options.get("n_omega", 4000)))
+        if cf is not None and cf.kap == 0.0 and not force_trace:
+            curves = _tyre_curves(xn, yn, (xlo, xhi), (ylo, yhi), int(options.get("n_omega", 4000)), cf)
             curve_method = "explicit D-subdivision: L(omega) from Im D = 0, V(omega) from Re D = 0"
-        elif kap is not None and not force_trace:
-            curves = _tyre_damped_curves(xn, yn, (xlo, xhi), (ylo, yhi), kap, options)
+        elif cf is not None and not force_trace:
+            curves = _tyre_damped_curves(xn, yn, (xlo, xhi), (ylo, yhi), cf, options)
             curve_method = ("D-subdivision with damping: V = k Im F/(kappa omega) from Im D = 0, zero contour "
                             "of Re D in a dense (omega, L) scan, Newton-polished in L")
         else:
@@ -549,7 +573,7 @@ def stability_chart(model: Model, x, y, params=None, *, method=None, options=Non
                                        "grid point, vectorised"),
                           curves=curves,
                           extra={"curve_method": curve_method, "time_unit": TIME_UNIT,
-                                 "coefficients": "closed form, verified against the model" if kap is not None
+                                 "coefficients": "closed form (extras['dde_chart']), verified against the model" if cf is not None
                                  else "model.extras['linear_dde'] at every grid point",
                                  "near_boundary": int(np.sum(margin < 1e-9))})
 
@@ -589,21 +613,20 @@ def hopf_normal_form(model: Model, vary: str, near: float, params=None, *, optio
     return r
 
 
-def _grid_coeffs(pr: _Problem, xn, yn, xs, ys, kap):
+def _grid_coeffs(pr: _Problem, xn, yn, xs, ys, cf):
     """Stacked coefficient arrays over the grid (row-major, y outer)."""
     X, Y = np.meshgrid(xs, ys)
-    if kap is not None:
-        V = X if xn == "V" else Y
-        L = Y if yn == "L" else X
-        m2, m1, m0, tau, K = _tyre_closed_form(V.ravel(), L.ravel(), kap)
+    if cf is not None:
+        a, b = (Y, X) if cf.swap else (X, Y)
+        m2, m1, m0, tau, K = cf.coefficients(a.ravel(), b.ravel())
         P = len(m2)
         return m2, m1, m0, tau, K, np.zeros((P, 0)), np.zeros((P, 0))
     ddes = [pr.dde({xn: xv, yn: yv})[0] for xv, yv in zip(X.ravel(), Y.ravel())]
     return _stack(ddes)
 
 
-def _grid_counts(pr, xn, yn, xs, ys, method, kap):
-    co = _grid_coeffs(pr, xn, yn, xs, ys, kap)
+def _grid_counts(pr, xn, yn, xs, ys, method, cf):
+    co = _grid_coeffs(pr, xn, yn, xs, ys, cf)
     shape = (len(ys), len(xs))
     if method == "counting":
         if np.any(co[0] <= 0):
@@ -625,33 +648,27 @@ def _grid_counts(pr, xn, yn, xs, ys, method, kap):
 
 def tyre_lobe(j: int, n: int = 4000):
     """Lobe j >= 1 of the delay tyre's κ = 0 D-subdivision: arrays (omega, L, V²) for ω in
-    (2π(j−1), 2πj) (module docstring); points with V² <= 0 are not on the boundary."""
-    s = np.linspace(0.0, 1.0, n + 2)[1:-1]
-    u = (1 - np.cos(np.pi * s)) / 2          # dense near both ends, where L -> infinity
-    w = 2 * np.pi * (j - 1) + 2 * np.pi * u
-    L = 1 + 2 * (w * np.cos(w) - np.sin(w)) / (w * (1 - np.cos(w)))
-    k = (L - 1) / (L * L + 1 / 3)
-    ReF = (L + 1) * np.sin(w) / w - 2 * (1 - np.cos(w)) / w ** 2
-    V2 = (1 - k * ReF) / w ** 2
-    return w, L, V2
+    (2π(j−1), 2πj); points with V² <= 0 are not on the boundary (the model's
+    ``extras["dde_chart"]["lobe"]``, :func:`shimmy_fmu.equations.delay_tyre.chart_lobe`)."""
+    return _chart_extras()["lobe"](j, n)
 
 
-def _tyre_curves(xn, yn, xr, yr, n):
-    Vr = xr if xn == "V" else yr
-    Lr = yr if yn == "L" else xr
+def _tyre_curves(xn, yn, xr, yr, n, cf: _ClosedForm):
+    """κ = 0 (``fixed`` = 0): the explicit D-subdivision lobes and border lines of the closed forms."""
+    ext = cf.ext
+    Vr, Lr = (yr, xr) if cf.swap else (xr, yr)
     curves = []
 
     def emit(V, L, w, kind, lobe):
-        cx, cy = (V, L) if xn == "V" else (L, V)
+        cx, cy = (L, V) if cf.swap else (V, L)
         curves.append({"x": list(map(float, cx)), "y": list(map(float, cy)), "omega": list(map(float, w)),
-                       "omega_over_alpha": list(map(float, w * V)), "kind": kind, "lobe": lobe})
+                       "omega_over_alpha": list(map(float, ext["omega_over_alpha"](w, V, L))), "kind": kind,
+                       "lobe": lobe})
 
-    if Lr[0] <= 1 <= Lr[1]:
-        V = np.linspace(Vr[0], Vr[1], 200)
-        emit(V, np.ones_like(V), 1 / V, "hopf", 0)
-    jmax = int(math.ceil(1 / (2 * math.pi * Vr[0]))) + 2
-    for j in range(1, jmax + 1):
-        w, L, V2 = tyre_lobe(j, n)
+    for V, L, w in ext["border_lines"](Vr, Lr):
+        emit(V, L, w, "hopf", 0)
+    for j in ext["lobes_for"](Vr[0]):
+        w, L, V2 = ext["lobe"](j, n)
         V = np.sqrt(np.where(V2 > 0, V2, np.nan))
         inside = (V2 > 0) & (V >= Vr[0]) & (V <= Vr[1]) & (L >= Lr[0]) & (L <= Lr[1])
         # contiguous runs inside the window
@@ -665,26 +682,20 @@ def _tyre_curves(xn, yn, xr, yr, n):
     return curves
 
 
-def _tyre_E(w, L, kap):
-    """Re D(iω) after eliminating V with Im D = 0 (κ > 0), and that V: returns (E, V)."""
-    k = (L - 1) / (L * L + 1 / 3)
-    cL = 2 * L / (L * L + 1 / 3)
-    s, c = np.sin(w), np.cos(w)
-    ReF = (L + 1) * s / w - 2 * (1 - c) / w ** 2
-    ImF = -(L - 1) * (1 - c) / w + 2 * c / w - 2 * s / w ** 2
-    V = k * ImF / (kap * w)
-    E = 1 - (V * w) ** 2 + kap * V * cL - k * ReF
-    return E, V
+def _tyre_E(w, L, cf: _ClosedForm):
+    """Re D(iω) after eliminating the x parameter with Im D = 0 (``fixed`` > 0), and that x:
+    the model's ``extras["dde_chart"]["damped_E"]``; returns (E, V)."""
+    return cf.ext["damped_E"](w, L, cf.kap)
 
 
-def _polish_E(w, L, kap):
+def _polish_E(w, L, cf: _ClosedForm):
     """Newton along the gradient of E(ω, L) (also where the contour turns in L or in ω)."""
     for _ in range(6):
         hL = 1e-7 * np.maximum(1, np.abs(L))
         hw = 1e-7 * np.maximum(1, np.abs(w))
-        e0, _ = _tyre_E(w, L, kap)
-        gL = (_tyre_E(w, L + hL, kap)[0] - _tyre_E(w, L - hL, kap)[0]) / (2 * hL)
-        gw = (_tyre_E(w + hw, L, kap)[0] - _tyre_E(w - hw, L, kap)[0]) / (2 * hw)
+        e0, _ = _tyre_E(w, L, cf)
+        gL = (_tyre_E(w, L + hL, cf)[0] - _tyre_E(w, L - hL, cf)[0]) / (2 * hL)
+        gw = (_tyre_E(w + hw, L, cf)[0] - _tyre_E(w - hw, L, cf)[0]) / (2 * hw)
         g2 = gL * gL + gw * gw
         with np.errstate(divide="ignore", invalid="ignore"):
             f = np.nan_to_num(np.where(g2 > 0, e0 / g2, 0.0))
@@ -693,53 +704,52 @@ def _polish_E(w, L, kap):
     return w, L
 
 
-def _tyre_damped_curves(xn, yn, xr, yr, kap, options):
+def _tyre_damped_curves(xn, yn, xr, yr, cf, options):
     """κ > 0: Im D = κVω − k Im F = 0 gives V = k Im F/(κω) explicitly; the boundary is the zero
     contour of E(ω, L) = Re D(iω; V(ω, L), L) on a dense (ω, L) grid, polished by Newton in L."""
     import contourpy
 
-    Vr = xr if xn == "V" else yr
-    Lr = yr if yn == "L" else xr
+    Vr, Lr = (yr, xr) if cf.swap else (xr, yr)
     nL = int(options.get("n_L", 600))
     dw = float(options.get("d_omega", 0.025))
     Lg = np.linspace(Lr[0], Lr[1], nL)
     # every boundary frequency is below the root-modulus bound at the smallest V
-    m2, m1, m0, tau, K = _tyre_closed_form(np.full_like(Lg, Vr[0]), Lg, kap)
+    m2, m1, m0, tau, K = cf.coefficients(np.full_like(Lg, Vr[0]), Lg)
     B0, _, _ = dl._kernel_bounds(K, tau, np.zeros(len(Lg)))
     C = np.abs(m0) + B0
     wmax = float(np.max((np.abs(m1) + np.sqrt(m1 ** 2 + 4 * m2 * C)) / (2 * m2)))
     wg = np.arange(dw, wmax + 2 * dw, dw)
     W, LL = np.meshgrid(wg, Lg)
-    E, V = _tyre_E(W, LL, kap)
+    E, V = _tyre_E(W, LL, cf)
     gen = contourpy.contour_generator(x=wg, y=Lg, z=E)
     seeds = []
     span = np.array([Vr[1] - Vr[0], Lr[1] - Lr[0]])
     for line in gen.lines(0.0):
         if len(line) < 2:
             continue
-        w, L = _polish_E(line[:, 0].copy(), line[:, 1].copy(), kap)
+        w, L = _polish_E(line[:, 0].copy(), line[:, 1].copy(), cf)
         # V = k Im F/(κω) can be very sensitive to (ω, L) at small κ: insert (ω, L) midpoints,
         # polished, until consecutive points are close in the (V, L) window as well
         for _ in range(8):
-            Vv = _tyre_E(w, L, kap)[1]
+            Vv = _tyre_E(w, L, cf)[1]
             inwin = (Vv >= Vr[0] - span[0]) & (Vv <= Vr[1] + span[0])
             gap = np.hypot(np.diff(Vv) / span[0], np.diff(L) / span[1])
             need = (gap > 0.004) & (inwin[:-1] | inwin[1:])
             if not np.any(need):
                 break
             k = np.nonzero(need)[0]
-            wm, Lm = _polish_E(0.5 * (w[k] + w[k + 1]), 0.5 * (L[k] + L[k + 1]), kap)
+            wm, Lm = _polish_E(0.5 * (w[k] + w[k + 1]), 0.5 * (L[k] + L[k + 1]), cf)
             w = np.insert(w, k + 1, wm)
             L = np.insert(L, k + 1, Lm)
-        E1, Vv = _tyre_E(w, L, kap)
+        E1, Vv = _tyre_E(w, L, cf)
         E1 = E1 / (1 + np.abs(Vv * w) ** 2)
         ok = (np.abs(E1) < 1e-9) & (Vv >= Vr[0]) & (Vv <= Vr[1]) & (L >= Lr[0]) & (L <= Lr[1])
         seeds.append(np.c_[Vv[ok], L[ok], w[ok]])
     seeds = np.vstack(seeds) if seeds else np.zeros((0, 3))
     # the contour points are exact boundary points but may be sparse where V is sensitive; trace
     # each boundary through them by pseudo-arclength continuation in (V, L, ω)
-    swap = xn != "V"
-    ev = _TyreEval(xn, yn, kap)
+    swap = cf.swap
+    ev = _TyreEval(xn, yn, cf)
     xr_, yr_ = (Lr, Vr) if swap else (Vr, Lr)
     used = np.zeros(len(seeds), dtype=bool)
     order = np.argsort(-seeds[:, 2]) if len(seeds) else []
@@ -760,7 +770,8 @@ def _tyre_damped_curves(xn, yn, xr, yr, kap, options):
             if len(seg) < 2:
                 continue
             curves.append({"x": pts[seg, 0].tolist(), "y": pts[seg, 1].tolist(), "omega": pts[seg, 2].tolist(),
-                           "omega_over_alpha": (pts[seg, 2] * V_[seg]).tolist(), "kind": "hopf",
+                           "omega_over_alpha": cf.ext["omega_over_alpha"](pts[seg, 2], V_[seg], L_[seg]).tolist(),
+                           "kind": "hopf",
                            "lobe": len(curves) + 1})
     return curves
 
@@ -806,15 +817,16 @@ class _PrEval:
 
 
 class _TyreEval:
-    """The same from the delay tyre's closed-form coefficients (verified against the model)."""
+    """The same from a model's closed-form coefficients (``extras["dde_chart"]``, verified against
+    the model)."""
 
-    def __init__(self, xn: str, yn: str, kap: float):
-        self.swap = xn != "V"
-        self.kap = kap
+    def __init__(self, xn: str, yn: str, cf: _ClosedForm):
+        self.swap = cf.swap
+        self.cf = cf
 
     def _dde(self, x, y):
-        V, L = (y, x) if self.swap else (x, y)
-        m2, m1, m0, tau, K = _tyre_closed_form(V, L, self.kap)
+        a, b = (y, x) if self.swap else (x, y)
+        m2, m1, m0, tau, K = self.cf.coefficients(a, b)
         return dl.LinearDDE(float(m2), float(m1), float(m0), float(tau), K)
 
     def F(self, z):
@@ -909,8 +921,8 @@ def _trace_curves(pr, xn, yn, xr, yr, options):
     ng = int(options.get("seed_grid", 60))
     xs = np.linspace(xr[0], xr[1], ng)
     ys = np.linspace(yr[0], yr[1], ng)
-    kap = _tyre_structure(pr, xn, yn, xs, ys)
-    c, _ = _grid_counts(pr, xn, yn, xs, ys, "counting", kap)
+    cf = _tyre_structure(pr, xn, yn, xs, ys) if options.get("closed_form", True) else None
+    c, _ = _grid_counts(pr, xn, yn, xs, ys, "counting", cf)
     covered = np.zeros((ng - 1, ng), dtype=bool)
     curves = []
     max_steps = int(options.get("max_steps", 4000))
