@@ -82,6 +82,7 @@ from shimmy_fmu.equations import Model
 from shimmy_fmu.errors import AnalysisError, ParameterError
 
 from . import dde_linear as dl
+from . import dde_roots
 from .results import BoundaryResult, Codim2Point, Crossing, StabilityChart, StabilityResult
 
 TIME_UNIT = "T (the model's time_scale, T = 2a/v for delay-tyre); eigenvalues and omega are per unit T"
@@ -173,8 +174,6 @@ def linear_stability(model: Model, params=None, *, inputs=None, options=None) ->
     Raises:
         ParameterError: bad parameters or options.
     """
-    from . import dde_roots
-
     options = dict(options or {})
     try:
         n_roots = int(options.get("n_roots", 10))
@@ -230,6 +229,12 @@ def _linear_stability_adaptive_ps(model: Model, params=None, *, inputs=None, opt
                            status=status, extra=extra)
 
 
+def _rightmost(d: dl.LinearDDE, n: int):
+    """At least the n rightmost roots (certified when possible; :mod:`.dde_roots`), as starts for
+    the Newton solvers of crossings."""
+    return dde_roots.certified_spectrum(d, n)
+
+
 def _delay_arrays(ddes):
     nd = max((len(d.delays) for d in ddes), default=0)
     b = np.zeros((len(ddes), nd))
@@ -254,8 +259,6 @@ def _stack(ddes):
 
 def _counts(ddes, method: str):
     """Unstable counts of a list of LinearDDEs by 'counting' or 'spectrum' (certified roots)."""
-    from . import dde_roots
-
     if method == "counting" and all(d.m2 > 0 for d in ddes):
         return dl.count_unstable(*_stack(ddes))[0]
     return np.array([cs.unstable_count for cs in dde_roots.certified_spectra(ddes, 6)])
@@ -350,7 +353,7 @@ def locate_hopf(model: Model, vary: str, near: float, params=None, omega_guess: 
         best = newton_from(guesses)
     else:
         dde0, raw = pr.dde({vary: near})
-        sp = dl.spectrum(dde0, n_roots=8)
+        sp = _rightmost(dde0, 8)
         up = [z for z in sp.roots if z.imag > 1e-9]
         guesses = [z.imag for z in sorted(up, key=lambda z: abs(z.real))][:5]
         best = newton_from(guesses)
@@ -406,8 +409,8 @@ def stability_boundaries(model: Model, vary: str, lo: float, hi: float, params=N
 
 def _refine_bracket(pr: _Problem, name: str, a: float, b: float, da: dl.LinearDDE, db: dl.LinearDDE,
                     depth: int = 0) -> list[Crossing]:
-    sa = dl.spectrum(da, n_roots=8).roots
-    sb = dl.spectrum(db, n_roots=8).roots
+    sa = _rightmost(da, 8).roots
+    sb = _rightmost(db, 8).roots
     out = []
     for z in sa:
         if z.imag < -1e-12:
@@ -634,8 +637,6 @@ def _grid_counts(pr, xn, yn, xs, ys, method, cf):
                                 "use method='spectrum'")
         c, m = dl.count_unstable(*co)
         return c.reshape(shape), m.reshape(shape)
-    from . import dde_roots
-
     m2, m1, m0, tau, K, db, dt = co
     ddes = [dl.LinearDDE(m2[i], m1[i], m0[i], tau[i], K[i], tuple((b, t) for b, t in zip(db[i], dt[i]) if b))
             for i in range(len(m2))]
@@ -955,8 +956,8 @@ def _trace_curves(pr, xn, yn, xr, yr, options):
 
 
 def _bracket_seeds(pr, xn, yn, xv, ya, yb, da, db):
-    sa = dl.spectrum(da, n_roots=8).roots
-    sb = dl.spectrum(db, n_roots=8).roots
+    sa = _rightmost(da, 8).roots
+    sb = _rightmost(db, 8).roots
     seeds = []
     for z in sa:
         if z.imag <= 1e-9:
