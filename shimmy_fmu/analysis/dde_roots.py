@@ -263,12 +263,13 @@ def chain_seeds(dde: dl.LinearDDE, jmax: int, iters: int = 3) -> np.ndarray | No
         j = np.arange(0, jmax + 1)
         lam = (2j * np.pi * j + 1j * np.pi - 1.0) / tau
         with np.errstate(all="ignore"):
-            for _ in range(iters):
+            for it in range(iters):
                 r = -np.polyval(p0, lam) / np.polyval(p1, lam)
                 lam = (-np.log(r) + 2j * np.pi * j) / tau
-                # every iterate is a seed: for small j the map need not contract and an early
-                # iterate can be nearer a root than the last
-                seeds.append(lam[np.isfinite(lam)])
+                # the first and the last iterates are seeds: for small j the map need not
+                # contract and an early iterate can be nearer a root than the last
+                if it == 0 or it == iters - 1:
+                    seeds.append(lam[np.isfinite(lam)])
     s = np.concatenate(seeds) if seeds else np.zeros(0, complex)
     s = s[np.isfinite(s)]
     s = np.where(s.imag < 0, s.conj(), s)
@@ -345,10 +346,10 @@ def _line_setup(dde: dl.LinearDDE, c: float, ev):
         P = [m1, m0]
     W = W * (1 + 1e-9) + 1e-9 + float(np.max(np.abs(proots.imag)))
     zt = c + 1j * W
-    Dt, _ = ev(np.array([zt]))
-    Pt = np.polyval(P, zt)
-    tail = float(np.sum(np.pi / 2 - np.angle(zt - proots))) - float(np.angle(Dt[0] / Pt))
-    return W, tail, b2
+    # the tail's change of argument without its last term −Arg(D/P)(c + iW): the head's last
+    # sample is c + iW, and count_lines adds that term from it
+    tail = float(np.sum(np.pi / 2 - np.angle(zt - proots)))
+    return W, tail, b2, P
 
 
 def count_lines(dde: dl.LinearDDE, cs, *, ev=None, max_rounds: int = 40, max_points: int = 100000):
@@ -360,8 +361,8 @@ def count_lines(dde: dl.LinearDDE, cs, *, ev=None, max_rounds: int = 40, max_poi
     setups = [_line_setup(dde, float(c), ev) for c in cs]
     oms, Ds, dDs, alive = [], [], [], []
     sizes = []
-    for (W, _, _), c in zip(setups, cs):
-        M = int(min(max(24, 3 * W * dde.tau_max + 12), 4096))
+    for (W, _, _, _), c in zip(setups, cs):
+        M = int(min(max(24, 0.5 * W * dde.tau_max + 12), 4096))
         oms.append(np.linspace(0.0, W, M))
         sizes.append(M)
     z = np.concatenate([c + 1j * om for c, om in zip(cs, oms)])
@@ -434,7 +435,9 @@ def count_lines(dde: dl.LinearDDE, cs, *, ev=None, max_rounds: int = 40, max_poi
             out.append(None)
             continue
         D = Ds[k]
-        total = float(np.sum(np.angle(D[1:] / D[:-1]))) + setups[k][1]
+        zt = cs[k] + 1j * oms[k][-1]
+        total = (float(np.sum(np.angle(D[1:] / D[:-1]))) + setups[k][1]
+                 - float(np.angle(D[-1] / np.polyval(setups[k][3], zt))))
         n = order / 2 - total / np.pi
         nr = int(round(n))
         out.append(nr if abs(n - nr) < 1e-6 else None)
@@ -513,8 +516,9 @@ def _certified(dde, n_roots, extra_seeds, N_max, jmax):
     ev = _Eval(dde)
     history = []
     pool = np.zeros(0, complex)
+    rho = dde.freq_bound()
     if jmax is None:
-        jmax = int(min(200, math.ceil(dde.freq_bound() * dde.tau_max / (2 * math.pi)))) + n_roots // 2 + 3
+        jmax = int(min(200, math.ceil(rho * dde.tau_max / (2 * math.pi)))) + n_roots // 2 + 3
     s = chain_seeds(dde, jmax)
     if extra_seeds is not None:
         es = np.asarray(extra_seeds, complex).ravel()
@@ -537,7 +541,7 @@ def _certified(dde, n_roots, extra_seeds, N_max, jmax):
         srt = np.sort(s.real)[::-1]
         lo = float(srt[min(n_roots, len(srt)) - 1]) - 2.0 / dde.tau_max if len(srt) else -20.0 / dde.tau_max
         real_lo = min(lo, -1.0 / dde.tau_max)
-        s = np.concatenate([s, real_seeds(ev, real_lo, dde.freq_bound() * 1.01 + 1e-3)])
+        s = np.concatenate([s, real_seeds(ev, real_lo, rho * 1.01 + 1e-3)])
     else:
         real_lo = -np.inf
     c0 = None
