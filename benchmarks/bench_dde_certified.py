@@ -79,12 +79,13 @@ def main(sample: int = 200, chart_n: int = 400) -> dict:
         new_res.append(cs)
         old_res.append(sp)
     reps = 3
-    tb = []
+    tb, cb = [], []
     for _ in range(reps):                               # vectorised over the 200 points
-        w0 = time.perf_counter()
+        w0, p0 = time.perf_counter(), time.process_time()
         batch = dr.certified_spectra(ddes, 6)
         tb.append((time.perf_counter() - w0) / sample)
-    t_batch = min(tb)
+        cb.append((time.process_time() - p0) / sample)
+    t_batch, c_batch = min(tb), min(cb)
     ok_b = sum(b.status == "ok" for b in batch)
     same_b = sum(all(np.min(np.abs(b.roots - z)) < 1e-12 * (1 + abs(z)) for z in cs.roots)
                  for b, cs in zip(batch, new_res))
@@ -102,7 +103,8 @@ def main(sample: int = 200, chart_n: int = 400) -> dict:
     print(f"  previous adaptive pseudospectral + polish, wall:      {_stats(t_old)}")
     print(f"  previous adaptive, CPU time:                          {_stats(c_old)}")
     print(f"  previous cheapest (fixed N = rho/2 + 10, no polish):  {_stats(t_raw)}")
-    print(f"  certified, vectorised over the {sample} points:        {t_batch * 1e3:7.3f} ms/point (best of {reps}; "
+    print(f"  certified, vectorised over the {sample} points:        {t_batch * 1e3:7.3f} ms/point wall, "
+          f"{c_batch * 1e3:7.3f} ms/point CPU (best of {reps}; "
           f"status ok {ok_b}/{sample}, equal to the one-point roots at {same_b}/{sample})")
     r_med = np.median(t_old) / np.median(t_new)
     r_tot = np.sum(t_old) / np.sum(t_new)
@@ -112,11 +114,14 @@ def main(sample: int = 200, chart_n: int = 400) -> dict:
     print(f"  vectorised vs previous adaptive: median-based {np.median(t_old) / t_batch:.1f} x, total "
           f"{np.mean(t_old) / t_batch:.1f} x; vs cheapest previous {np.median(t_raw) / t_batch:.1f} x (median), "
           f"{np.mean(t_raw) / t_batch:.1f} x (mean)")
-    scale = 46.8e-3 / np.median(t_old)
-    print(f"  this machine vs the issue's (previous path, 46.8 ms median there): x{1 / scale:.2f}; "
-          f"certified median on the issue's machine ~ {np.median(t_new) * scale * 1e3:.2f} ms, i.e. "
-          f"{34.8e-3 / (np.median(t_new) * scale):.1f} x DDE-BIFTOOL m = 16 (34.8 ms/point, issue's figure); "
-          f"vectorised ~ {t_batch * scale * 1e3:.3f} ms/point, {34.8e-3 / (t_batch * scale):.0f} x")
+    # the machine is shared: scale by CPU time (wall time includes waiting for the CPU)
+    scale = 46.8e-3 / np.median(c_old)
+    print(f"  this machine vs the issue's (previous path's CPU median vs its 46.8 ms there): x{1 / scale:.2f}; "
+          f"on the issue's machine the certified median would be ~ {np.median(c_new) * scale * 1e3:.2f} ms, i.e. "
+          f"{34.8e-3 / (np.median(c_new) * scale):.1f} x DDE-BIFTOOL m = 16 (34.8 ms/point, issue's figure); "
+          f"vectorised ~ {c_batch * scale * 1e3:.3f} ms/point, {34.8e-3 / (c_batch * scale):.0f} x")
+    print(f"  CPU-time ratios: one-point certified vs previous adaptive median {np.median(c_old) / np.median(c_new):.1f} x; "
+          f"vectorised vs previous adaptive median {np.median(c_old) / c_batch:.1f} x")
     print(f"  certified status ok: {ok}/{sample}; max Newton error |D/D'|/(1+|lambda|) {err:.1e}")
     print(f"  previous path returned < 6 roots at {short}/{sample} points and missed one of the certified 6 "
           f"at {missed}/{sample}")

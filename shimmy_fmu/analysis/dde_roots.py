@@ -881,13 +881,25 @@ def _batch(ddes, idx, J, n):
     c_cut, c_0 = cnt[:P], cnt[P:]
     cert = good & (c_cut == listed) & (c_0 >= 0)
     cert &= np.where(cut < 0, c_0 == unst, True)
+    # every root right of the cut, conjugates after their upper root (as _full orders them), all
+    # points at once, then split per point
+    keep = (np.arange(S)[None, :] <= ib[:, None]) & valid & cert[:, None]
+    wk = np.where(keep, w, 0)
+    flat_l = np.repeat(L2.ravel(), wk.ravel())
+    flat_r = np.repeat(R2.ravel(), wk.ravel())
+    flat_e = np.repeat(E2.ravel(), wk.ravel())
+    second = np.zeros(flat_l.size, dtype=bool)
+    second[1:] = (flat_l[1:] == flat_l[:-1]) & (flat_l[1:].imag > 0)
+    second[1:] &= ~second[:-1]
+    flat_l = np.where(second, flat_l.conj(), flat_l)
+    bounds = np.cumsum(wk.sum(axis=1))[:-1]
+    Ls, Rs, Es = np.split(flat_l, bounds), np.split(flat_r, bounds), np.split(flat_e, bounds)
     results = []
     for p in range(P):
         if not cert[p]:
             results.append(None)
             continue
-        k = ib[p] + 1
-        lam_p, res_p, err_p = _full(L2[p, :k], R2[p, :k], E2[p, :k])
+        lam_p, res_p, err_p = Ls[p], Rs[p], Es[p]
         results.append(CertifiedSpectrum(lam_p, res_p, err_p, float(cut[p]), int(c_cut[p]), int(c_0[p]), True,
                                          "ok", "quasi-polynomial chains (vectorised over points)",
                                          [{"seeds": "batch", "found": int(valid[p].sum()), "cut": float(cut[p]),
@@ -945,7 +957,7 @@ def _count_lines_batch(ev, m2, m1, m0, tau, K, cs, lp, max_rounds: int = 40):
             bi = bi[~tiny]
             if not len(bi):
                 continue
-        npc = np.clip(np.ceil(h[bi] / np.maximum(hmax[bi], 1e-300) * 1.1), 2, 64).astype(int)
+        npc = np.clip(np.ceil(h[bi] / np.maximum(hmax[bi], 1e-300) * 1.5), 2, 64).astype(int)
         rep = np.repeat(bi, npc - 1)
         f0 = np.repeat(np.cumsum(npc - 1) - (npc - 1), npc - 1)
         frac = (np.arange(rep.size) - f0 + 1) / np.repeat(npc, npc - 1)
