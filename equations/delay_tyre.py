@@ -62,6 +62,10 @@ With x = a + 2aθ, l − x = a(L − 1 − 2θ), dx = 2a dθ:
 ∫(l − x)² dx = 2a(l² + a²/3) gives the ψ on the left and the memory term gives k(L)∫…; the
 characteristic function is D(λ) = V²λ² + κVλ + 1 + κV·2L/(L²+1/3) − k ∫(L−1−2θ)e^{λθ}dθ.
 ``extras["linear_dde"](values)`` returns it as coefficients (see :func:`linear_dde`).
+``extras["dde_chart"]`` (:data:`DDE_CHART`) holds the closed forms a stability chart in (V, L)
+uses: vectorised coefficients, the κ = 0 D-subdivision lobes L(ω), V(ω) and the L = 1 border,
+and the damped boundary equation E(ω, L) = 0 (derivation above :func:`chart_coefficients`); the
+generic analysis backend works without them (same chart, slower).
 
 *Cubic part* (derived here; the paper's f, g are garbled in our copy).  Work in x-space, where the
 torque weight (l − x) is exact.  For fixed x put s₀ = a − x, u₀ = ψ(t − s₀/v), w = ψ(t) − u₀.

@@ -14,39 +14,25 @@ tyre).  The mathematics (characteristic function, pseudospectral spectrum, Stép
 ``extra["time_unit"]``); every result also carries ``omega_over_alpha`` and the time scale T so that
 physical values are λ/T.
 
-For the delay tyre (Stépán 1998, Eq. 17 linear part with tread damping)::
+Spectra (:func:`linear_stability`): the rightmost roots, Newton-polished on the exact D and
+certified complete by an argument-principle count (:mod:`.dde_roots`).
 
-    D(λ) = V²λ² + κVλ + 1 + κV·2L/(L²+1/3) − k(L)[(L−1)(1−e^{−λ})/λ − 2e^{−λ}/λ + 2(1−e^{−λ})/λ²],
-    k(L) = (L − 1)/(L² + 1/3).
-
-D-subdivision of the (V, L) plane (κ = 0, Figure 5)
---------------------------------------------------
-With F = (L−1)A + B, A(iω) = (1 − e^{−iω})/(iω), B(iω) = −2e^{−iω}/(iω) + 2(1 − e^{−iω})/(iω)²::
-
-    Re A = sin ω/ω,  Im A = −(1 − cos ω)/ω,
-    Re B = 2 sin ω/ω − 2(1 − cos ω)/ω²,  Im B = 2 cos ω/ω − 2 sin ω/ω²,
-
-Im D(iω) = −k(L) Im F = 0 gives either k = 0, i.e. **L = 1** (there D = V²λ² + 1: roots ±i/V for
-every V, ω/α = 1), or Im F = 0, which is *linear in L*::
-
-    L(ω) = 1 + 2(ω cos ω − sin ω) / (ω (1 − cos ω)),
-
-and then Re D = 0 gives **V(ω)² = (1 − k(L) Re F)/ω²**, Re F = (L+1) sin ω/ω − 2(1 − cos ω)/ω².
-Each ω in (2π(j−1), 2πj) gives one point of lobe j; L → ∞ as ω → 2πj, where V → 1/(2πj)
-(the asymptotes of Eqs. 19–20).  Every lobe with points in the window is traced.
-
-With tread damping (κ > 0, Figure 6; model of the declaration: force per length
-d·(v sin ψ + (l − x)ψ̇), κ = dα/c) Im D = κVω − k(L) Im F no longer separates, but it is still
-explicit in V: **V = k(L) Im F(ω; L)/(κω)**, and Re D = 0 becomes one scalar equation
-
-    E(ω, L) = 1 − (k Im F/κ)² + k Im F · (2L/(L²+1/3))/ω − k Re F = 0.
-
-Its zero contour on a dense (ω, L) grid gives exact boundary points (polished by Newton along
-∇E); because V = k Im F/(κω) is very sensitive to (ω, L) at small κ, these points only seed a
-pseudo-arclength continuation of {(V, L, ω): D(iω; V, L) = 0} (two real equations, three
-unknowns; step control on the correction and on the turning of the tangent; a closed lobe ends
-when the trace returns to its seed with the same tangent).  Every lobe, open or closed, is
-traced once.
+Charts with closed forms (optional model extras)
+-------------------------------------------------
+A model may declare ``extras["dde_chart"]`` (the delay tyre does:
+:data:`shimmy_fmu.equations.delay_tyre.DDE_CHART`, where the derivation is): ``x``, ``y``,
+``fixed`` (parameter names), ``coefficients(x, y, fixed)`` (vectorised), ``lobe(j, n)``,
+``lobes_for(x_min)``, ``border_lines(x_range, y_range)``, ``damped_E(omega, y, fixed)`` and
+``omega_over_alpha(omega, x, y)``.  For a chart in that (x, y) with ``fixed`` constant, after
+checking ``coefficients`` against ``extras["linear_dde"]`` at five points of the chart (to 1e-11),
+the backend uses the vectorised coefficients on the grid and, for the boundaries, either the
+explicit lobes (``fixed`` = 0: each ω gives a point (x(ω), y(ω)) of a lobe) or, ``fixed`` > 0, the
+zero contour of ``damped_E`` on a dense (ω, y) grid (exact boundary points, polished by Newton
+along ∇E), which only seeds a pseudo-arclength continuation of {(x, y, ω): D(iω; x, y) = 0} (two
+real equations, three unknowns; step control on the correction and on the turning of the
+tangent; a closed lobe ends when the trace returns to its seed with the same tangent).  Otherwise,
+or with ``options["closed_form"] = False``, the generic path below (same counts, same curves,
+slower).
 
 General path (any other pair of parameters): the same continuation, seeded where the unstable
 count changes between neighbouring points of a ``seed_grid`` × ``seed_grid`` grid (the seed is
@@ -54,18 +40,8 @@ Newton-corrected on D(iω) = 0 in (y, ω) at fixed x).  A lobe that fits between
 can be missed there: refine ``seed_grid``.  Parameter derivatives are central differences of the
 declared coefficients; the residual is always the exact D, so every point is as accurate as D.
 
-The explicit paths above use closed forms a model may declare as ``extras["dde_chart"]`` (the
-delay tyre does: :data:`shimmy_fmu.equations.delay_tyre.DDE_CHART`, with the derivation): ``x``,
-``y``, ``fixed`` (parameter names), ``coefficients(x, y, fixed)`` (vectorised), ``lobe(j, n)``,
-``lobes_for(x_min)``, ``border_lines(x_range, y_range)``, ``damped_E(omega, y, fixed)`` and
-``omega_over_alpha(omega, x, y)``.  They are used only for a chart in that (x, y) with ``fixed``
-constant, after checking ``coefficients`` against ``extras["linear_dde"]`` at five points of the
-chart (to 1e-11); otherwise, or with ``options["closed_form"] = False``, the generic path
-evaluates the declaration at every grid point and traces the boundaries by continuation (same
-counts, same curves, slower).
-
 Unstable-root counts on a chart: ``method="counting"`` (default; Stépán's formula, vectorised) or
-``method="spectrum"`` (pseudospectral roots at every point, Newton-polished).
+``method="spectrum"`` (certified roots at every point, vectorised over the points).
 
 Double-Hopf points: intersections of two boundary curves (or two non-adjacent pieces of one) with
 different frequencies, refined by Newton on D(iω1; x, y) = D(iω2; x, y) = 0 (four real unknowns).
@@ -528,7 +504,8 @@ def stability_chart(model: Model, x, y, params=None, *, method=None, options=Non
             for the explicit (V, L) D-subdivision; ``n_L`` (600), ``d_omega`` (0.025) for the
             damped (ω, L) scan; ``curve_method="trace"`` forces the general tracer, whose
             ``seed_grid`` (60) sets the seed grid; ``criticality`` (0): if n > 0, the Hopf normal
-            form at n points per curve gives each curve a ``criticality`` list (slow: ~0.1 s/point).
+            form at n points per curve gives each curve a ``criticality`` list (slow: ~0.1 s/point);
+            ``closed_form`` (True): use the model's ``extras["dde_chart"]`` when it applies.
 
     Returns:
         StabilityChart: ``unstable_count[i, j]`` at ``y_values[i]``, ``x_values[j]``; ``curves`` a
