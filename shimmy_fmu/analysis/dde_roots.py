@@ -480,17 +480,16 @@ def _full(lam, res, err):
 
 
 def _choose_cut(roots: np.ndarray, n: int):
-    """A line Re λ = c with at least n listed roots right of it, in the widest gap of the next few."""
-    re = np.unique(np.round(roots.real, 12))[::-1]           # distinct real parts, descending
-    # index of the real part of the n-th root
-    rn = roots[min(n, len(roots)) - 1].real
-    k = int(np.searchsorted(-re, -rn + 1e-9 * (1 + abs(rn)), side="right"))
+    """A line Re λ = c with at least n listed roots right of it, in the widest gap of the next few
+    (plain Python: the arrays are short)."""
+    re = sorted({round(float(x), 12) for x in roots.real}, reverse=True)      # distinct, descending
+    rn = float(roots[min(n, len(roots)) - 1].real)
+    k = sum(1 for x in re if x >= rn - 1e-9 * (1 + abs(rn)))
     k = max(k, 1)
     if k >= len(re):
-        return float(re[-1]) - 1.0
-    cands = range(k, min(k + 4, len(re)))
-    best = max(cands, key=lambda i: (re[i - 1] - re[i]) / (1 + abs(re[i - 1])))
-    return float(0.5 * (re[best - 1] + re[best]))
+        return re[-1] - 1.0
+    best = max(range(k, min(k + 4, len(re))), key=lambda i: (re[i - 1] - re[i]) / (1 + abs(re[i - 1])))
+    return 0.5 * (re[best - 1] + re[best])
 
 
 def certified_spectrum(dde: dl.LinearDDE, n_roots: int = 6, *, extra_seeds=None, N_max: int = 256,
