@@ -61,7 +61,7 @@ def main(sample: int = 200, chart_n: int = 400) -> dict:
     dr.certified_spectrum(ddes[0], 6)
     dl.spectrum(ddes[0], n_roots=6)                      # warm-up
 
-    t_new, c_new, t_old, c_old, t_raw = [], [], [], [], []
+    t_new, c_new, t_old, c_old, t_raw, c_raw = [], [], [], [], [], []
     new_res, old_res = [], []
     for d in ddes:                                      # interleaved: same load for both
         w0, p0 = time.perf_counter(), time.process_time()
@@ -72,10 +72,11 @@ def main(sample: int = 200, chart_n: int = 400) -> dict:
         sp = dl.spectrum(d, n_roots=6)
         t_old.append(time.perf_counter() - w0)
         c_old.append(time.process_time() - p0)
-        w0 = time.perf_counter()
+        w0, p0 = time.perf_counter(), time.process_time()
         N = int(np.ceil(d.freq_bound() / 2)) + 10
         np.linalg.eigvals(dl.ps_matrix(d, N))
         t_raw.append(time.perf_counter() - w0)
+        c_raw.append(time.process_time() - p0)
         new_res.append(cs)
         old_res.append(sp)
     reps = 3
@@ -103,6 +104,7 @@ def main(sample: int = 200, chart_n: int = 400) -> dict:
     print(f"  previous adaptive pseudospectral + polish, wall:      {_stats(t_old)}")
     print(f"  previous adaptive, CPU time:                          {_stats(c_old)}")
     print(f"  previous cheapest (fixed N = rho/2 + 10, no polish):  {_stats(t_raw)}")
+    print(f"  previous cheapest, CPU time:                          {_stats(c_raw)}")
     print(f"  certified, vectorised over the {sample} points:        {t_batch * 1e3:7.3f} ms/point wall, "
           f"{c_batch * 1e3:7.3f} ms/point CPU (best of {reps}; "
           f"status ok {ok_b}/{sample}, equal to the one-point roots at {same_b}/{sample})")
@@ -121,7 +123,9 @@ def main(sample: int = 200, chart_n: int = 400) -> dict:
           f"{34.8e-3 / (np.median(c_new) * scale):.1f} x DDE-BIFTOOL m = 16 (34.8 ms/point, issue's figure); "
           f"vectorised ~ {c_batch * scale * 1e3:.3f} ms/point, {34.8e-3 / (c_batch * scale):.0f} x")
     print(f"  CPU-time ratios: one-point certified vs previous adaptive median {np.median(c_old) / np.median(c_new):.1f} x; "
-          f"vectorised vs previous adaptive median {np.median(c_old) / c_batch:.1f} x")
+          f"vectorised vs previous adaptive median {np.median(c_old) / c_batch:.1f} x; vectorised vs cheapest "
+          f"previous (uncertified, unpolished) median {np.median(c_raw) / c_batch:.1f} x, mean "
+          f"{np.mean(c_raw) / c_batch:.1f} x")
     print(f"  certified status ok: {ok}/{sample}; max Newton error |D/D'|/(1+|lambda|) {err:.1e}")
     print(f"  previous path returned < 6 roots at {short}/{sample} points and missed one of the certified 6 "
           f"at {missed}/{sample}")
