@@ -238,3 +238,24 @@ def test_cli_hopf_json_has_extra_block(capsys):
     assert "extra" in d and set(d["extra"]) == set(r.extra)
     assert d["extra"]["omega_over_alpha"] == pytest.approx(r.extra["omega_over_alpha"], rel=1e-12)
     assert json.loads(json.dumps(jsonable(r.extra)))["dimensionless"] == d["extra"]["dimensionless"]
+
+
+@pytest.mark.parametrize("c", [3.0, 0.0, -5.0, -30.0, -90.0])
+def test_line_bounds_of_the_count(c):
+    """The bounds the count relies on (module docstring of dde_roots): B_Q = Σ|k_j|∫_0^τ s^j e^{−cs}ds
+    equals scipy.integrate.quad's value (to 1e-8, it carries a 1e-9 safety margin) and is above
+    |D(λ) − P(λ)| on the line Re λ = c (sampled); B_2 bounds |D″| there (finite differences)."""
+    from scipy.integrate import quad
+
+    d = tyre_linear_dde(0.1, 3.0, 0.2)
+    bq, b1, b2 = dr._bounds(d, c)
+    K = np.abs(d.kernel)
+    ref = sum(K[j] * quad(lambda s: s ** j * math.exp(-c * s), 0, 1, epsabs=0, epsrel=1e-13)[0] for j in range(2))
+    assert ref <= bq <= ref * (1 + 1e-8)
+    lam = c + 1j * np.linspace(0, 200, 4001)
+    D = d.D(lam)
+    P = d.m2 * lam ** 2 + d.m1 * lam + d.m0
+    assert np.all(np.abs(D - P) <= bq)
+    h = 1e-3
+    D2 = (d.D(lam + h) - 2 * D + d.D(lam - h)) / h ** 2
+    assert np.all(np.abs(D2) <= b2 * (1 + 1e-6) + 1e-6 * np.abs(D) / h ** 2 * 1e-10)

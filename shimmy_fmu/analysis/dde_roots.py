@@ -307,15 +307,17 @@ _GL80_X, _GL80_W = np.polynomial.legendre.leggauss(80)
 def _bounds(dde: dl.LinearDDE, c: float):
     """(B_Q, B_1, B_2): bounds of |Q|, |Q′| and |D″| on the line Re λ = c (module docstring).
 
-    ∫_0^τ s^p e^{−cs} ds by Gauss–Legendre: 24 nodes for |c|τ <= 20 (relative error below
-    (|c|τ/2)^48/48! < 1e-13), else 80; a relative margin of 1e-9 covers that and rounding."""
+    ∫_0^τ s^p e^{−cs} ds by Gauss–Legendre, 24 nodes on each of ⌈|c|τ/20⌉ panels (on a panel of
+    |c|h <= 20 the relative error is below (|c|h/2)^48/48! < 1e-13 of that panel's integral of a
+    positive integrand); a relative margin of 1e-9 covers that and rounding."""
     K = np.abs(dde.kernel)
     J = len(K)
     bq = b1 = b2 = 0.0
     if dde.tau > 0 and K.any():
-        X, Wt = (_GL_X, _GL_W) if abs(c) * dde.tau <= 20 else (_GL80_X, _GL80_W)
-        s = dde.tau * (X + 1) / 2
-        w = dde.tau * Wt / 2 * np.exp(-c * s)
+        npan = max(1, int(math.ceil(abs(c) * dde.tau / 20)))
+        h = dde.tau / npan
+        s = (h * (np.arange(npan)[:, None] + (_GL_X[None, :] + 1) / 2)).ravel()
+        w = np.tile(h * _GL_W / 2, npan) * np.exp(-c * s)
         mom = (s[None, :] ** np.arange(J + 2)[:, None]) @ w          # ∫ s^p e^{−cs}, p = 0..J+1
         bq = float(K @ mom[:J]) * (1 + 1e-9)
         b1 = float(K @ mom[1:J + 1]) * (1 + 1e-9)
@@ -912,7 +914,10 @@ def _count_lines_batch(ev, m2, m1, m0, tau, K, cs, lp, max_rounds: int = 40):
     nl = len(cs)
     m2l, m1l, m0l, taul, Kl = m2[lp], m1[lp], m0[lp], tau[lp], np.abs(K[lp])
     J = K.shape[1]
+    # 80 Gauss–Legendre nodes are exact to ~1e-13 for |c|τ <= 60 ((|c|τ/2)^160/160!); lines beyond
+    # fail here and their points go to the one-point path (panels, :func:`_bounds`)
     X, Wt = (_GL_X, _GL_W) if np.all(np.abs(cs) * taul <= 20) else (_GL80_X, _GL80_W)
+    too_far = np.abs(cs) * taul > 60
     s = taul[:, None] * (X[None, :] + 1) / 2
     wq = taul[:, None] * Wt[None, :] / 2 * np.exp(-cs[:, None] * s)
     mom = np.stack([np.sum(s ** p * wq, axis=1) for p in range(J + 2)], axis=1)
@@ -936,7 +941,7 @@ def _count_lines_batch(ev, m2, m1, m0, tau, K, cs, lp, max_rounds: int = 40):
     D, dD = ev(cs[lid] + 1j * om, lp[lid])
     first = k == 0
     D = np.where(first, D.real + 0j, D)
-    failed = np.zeros(nl, dtype=bool)
+    failed = too_far.copy()
     failed[lid[first & ((np.abs(D) == 0) | ~np.isfinite(D))]] = True
     for _ in range(max_rounds):
         same = lid[1:] == lid[:-1]
