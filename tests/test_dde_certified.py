@@ -256,6 +256,8 @@ def test_line_bounds_of_the_count(c):
     D = d.D(lam)
     P = d.m2 * lam ** 2 + d.m1 * lam + d.m0
     assert np.all(np.abs(D - P) <= bq)
+    # second difference with h = 1e-3: truncation ~h^2/12 |D^(4)|, rounding ~4 eps |D|/h^2
+    # (|D| <= B_Q + |P|): both far below the 1e-4 B_2 + 1e-8 (1 + |P|) + 1e-9 B_Q allowed
     h = 1e-3
     D2 = (d.D(lam + h) - 2 * D + d.D(lam - h)) / h ** 2
-    assert np.all(np.abs(D2) <= b2 * (1 + 1e-6) + 1e-6 * np.abs(D) / h ** 2 * 1e-10)
+    assert np.all(np.abs(D2) <= b2 * (1 + 1e-4) + 1e-8 * (1 + np.abs(P)) + 1e-9 * bq)
