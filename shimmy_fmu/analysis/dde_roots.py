@@ -10,10 +10,12 @@ Method
    kernel coefficients; from M_j = A_j(1/λ) + e^{−λτ} B_j(1/λ), A_0 = 1/λ, B_0 = −1/λ,
    A_j = −(j/λ) A_{j−1}, B_j = −(−τ)^j/λ − (j/λ) B_{j−1}).  Seeds are the zeros of p0 and of
    p0 + p1 (e^{−λτ} ≈ 0 or ≈ 1) and the **root chains** λ = (−Log(−p0(λ)/p1(λ)) + 2πij)/τ,
-   j = 0, 1, …, iterated a few times (the fixed point is a root; for large |λ| the map contracts).
-   Otherwise, or when the count below disagrees with the list, the seeds are the eigenvalues of
-   the pseudospectral discretisation of the generator (:func:`.dde_linear.ps_matrix`), N doubled
-   up to ``N_max``.
+   j = 0, 1, …, iterated a few times (the fixed point is a root; for large |λ| the map contracts);
+   real roots are seeded by the sign changes and the local minima of |D| on a grid of the real
+   axis (extended down to the count line when that lies further left).  Otherwise, or when the
+   count below disagrees with the list, the seeds are the eigenvalues of the pseudospectral
+   discretisation of the generator (:func:`.dde_linear.ps_matrix`), N doubled up to ``N_max``.
+   :func:`certified_spectra` runs the same steps for many DDEs at once (arrays over the points).
 2. **Newton** on the closed-form D (vectorised over the seeds, upper half-plane only; conjugates
    added), to |step| <= 4e-16 (1 + |λ|); duplicates removed.
 3. **Count** (argument principle on the half-plane Re λ > c; Stépán 1989, Thm 2.19 is the case
