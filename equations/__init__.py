@@ -21,6 +21,7 @@ _REGISTRY: dict[str, str] = {
     "creep-tyre": "shimmy_fmu.equations.creep_tyre",
     "delay-tyre": "shimmy_fmu.equations.delay_tyre",
     "delay-tyre-mol": "shimmy_fmu.equations.delay_tyre_mol",
+    "delay-tyre-eq17": "shimmy_fmu.equations.delay_tyre_eq17",
 }
 
 
