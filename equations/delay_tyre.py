@@ -246,7 +246,8 @@ def contact_torque_exact(values: Mapping[str, float], psi_lag: Callable, psi_dot
 
 
 def build() -> Model:
-    b = ModelBuilder("delay-tyre", "Memory (delay) tyre: rigid carcass, whole contact line sticking, sigma = 0 "
+    b = ModelBuilder("delay-tyre", "Memory (delay) tyre, exact moving contact window: rigid carcass, whole "
+                     "contact line sticking, sigma = 0 "
                      "(Stépán 1998, Sec. 5)", doc=__doc__, kind="dde")
     a = b.parameter("a", unit="m", default=0.05, min=0, min_inclusive=False, ref="Sec. 5, Fig. 1",
                     description="half length of the contact line")

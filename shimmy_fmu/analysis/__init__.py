@@ -76,7 +76,9 @@ def hopf_normal_form(model: Model | str, vary: str, near: float, params: Mapping
     """The Hopf point of ``vary`` nearest ``near`` with its first Lyapunov coefficient."""
     m = _model(model)
     _check_param(m, vary)
-    return _backend(m, "hopf_normal_form")(m, vary, float(near), params, options=dict(options or {}))
+    r = _backend(m, "hopf_normal_form")(m, vary, float(near), params, options=dict(options or {}))
+    r.extra.setdefault("model_description", m.description)   # which model the result describes
+    return r
 
 
 def codim2_points(model: Model | str, x: tuple, y: tuple, params: Mapping[str, float] | None = None, *,
