@@ -181,7 +181,15 @@ def nonlinear_dde(values: Mapping[str, float]) -> dict[str, object]:
         xth[2]) -> [2]``, ``state_names`` ("psi", "psi_prime"), ``time_scale`` T [s], ``alpha``.
     """
     dl = dimensionless(values)
-    V, L, kap, k = dl["V"], dl["L"], dl["kappa"], dl["k"]
+    f, g = _dde_functions(dl["V"], dl["L"], dl["kappa"])
+    return {"n": 2, "delays": [], "tau": 1.0, "f": f, "g": g, "state_names": ("psi", "psi_prime"),
+            "time_scale": dl["T"], "alpha": dl["alpha"]}
+
+
+def _dde_functions(V, L, kap, P=None):
+    """f and g of :func:`nonlinear_dde` at the groups (V, L, κ): floats, or the entries of the symbol
+    ``P`` (then f and g take P as their last input; see :func:`nonlinear_dde_parametric`)."""
+    k = (L - 1) / (L * L + 1 / 3)
     N2 = L * L + 1 / 3
     x0 = ca.SX.sym("x0", 2)
     xd = ca.SX.sym("xd", 0)
@@ -190,13 +198,26 @@ def nonlinear_dde(values: Mapping[str, float]) -> dict[str, object]:
     xth = ca.SX.sym("xth", 2)
     psi, om = x0[0], x0[1]
     acc = (-kap * V * om - kap * V * (2 * L / N2) * ca.sin(psi) - psi + k * integ[0] - integ[1] / N2) / (V * V)
-    f = ca.Function("delay_tyre_f", [x0, xd, integ], [ca.vertcat(om, acc)], ["x0", "xd", "I"], ["xdot"])
     wgt = L - 1 - 2 * th
-    g = ca.Function("delay_tyre_g", [th, x0, xth],
-                    [ca.vertcat(wgt * xth[0], wgt * cubic_functional(th, psi, xth[0], xth[1], L))],
-                    ["theta", "x0", "xth"], ["g"])
-    return {"n": 2, "delays": [], "tau": 1.0, "f": f, "g": g, "state_names": ("psi", "psi_prime"),
-            "time_scale": dl["T"], "alpha": dl["alpha"]}
+    extra = [] if P is None else [P]
+    f = ca.Function("delay_tyre_f", [x0, xd, integ] + extra, [ca.vertcat(om, acc)])
+    g = ca.Function("delay_tyre_g", [th, x0, xth] + extra,
+                    [ca.vertcat(wgt * xth[0], wgt * cubic_functional(th, psi, xth[0], xth[1], L))])
+    return f, g
+
+
+def nonlinear_dde_parametric() -> dict[str, object]:
+    """:func:`nonlinear_dde` with the groups P = (V, L, κ) as a last input of f and g (built once; for
+    analyses that evaluate the DDE at many parameter values, e.g. l1 along a Hopf branch).
+
+    Returns:
+        dict ``n``, ``delays``, ``tau`` as :func:`nonlinear_dde`, ``f``: (x0, xd, I, P) -> x′,
+        ``g``: (theta, x0, xth, P) -> [2], ``groups``: values -> P (numpy array).
+    """
+    P = ca.SX.sym("P", 3)
+    f, g = _dde_functions(P[0], P[1], P[2], P)
+    return {"n": 2, "delays": [], "tau": 1.0, "f": f, "g": g,
+            "groups": lambda values: np.array([dimensionless(values)[k] for k in ("V", "L", "kappa")])}
 
 
 def _geometry_functions() -> tuple[ca.Function, ca.Function]:
@@ -291,6 +312,7 @@ def build() -> Model:
         "linear_dde": linear_dde,
         "dimensionless": dimensionless,
         "nonlinear_dde": nonlinear_dde,
+        "nonlinear_dde_parametric": nonlinear_dde_parametric,
         "cubic_functional": cubic_functional,
         "geometry": geo,
         "geometry_dx_dtau": dx,

@@ -64,7 +64,8 @@ window): −κVψ′ − κV(2L/(L² + 1/3)) sin ψ.  Parameters, aliases (L, V,
 
 Extras: ``linear_dde`` (the exact model's), ``nonlinear_dde`` (this DDE in first-order form, the
 integrands of f and g explicit), ``cubic_integrand`` (θ, ψ, y, y′, L) -> the integrand of f + g,
-``fixed_window_integrand`` (the untruncated A B C), ``dimensionless``, ``window`` = "fixed".
+``fixed_window_integrand`` (the untruncated A B C), ``nonlinear_dde_parametric`` (f, g with the groups
+(V, L, κ) as an input, built once), ``dimensionless``, ``window`` = "fixed".
 """
 
 from __future__ import annotations
@@ -72,6 +73,7 @@ from __future__ import annotations
 from typing import Mapping
 
 import casadi as ca
+import numpy as np
 
 from .core import Model, ModelBuilder
 from .delay_tyre import build as build_exact, dimensionless, linear_dde
@@ -122,7 +124,15 @@ def nonlinear_dde(values: Mapping[str, float]) -> dict[str, object]:
         ``state_names``, ``time_scale``, ``alpha``).
     """
     dl = dimensionless(values)
-    V, L, kap, k = dl["V"], dl["L"], dl["kappa"], dl["k"]
+    f, g = _dde_functions(dl["V"], dl["L"], dl["kappa"])
+    return {"n": 2, "delays": [], "tau": 1.0, "f": f, "g": g, "state_names": ("psi", "psi_prime"),
+            "time_scale": dl["T"], "alpha": dl["alpha"]}
+
+
+def _dde_functions(V, L, kap, P=None):
+    """f and g of :func:`nonlinear_dde` at the groups (V, L, κ): floats or the entries of the symbol P
+    (then f and g take P as their last input)."""
+    k = (L - 1) / (L * L + 1 / 3)
     N2 = L * L + 1 / 3
     x0 = ca.SX.sym("x0", 2)
     xd = ca.SX.sym("xd", 0)
@@ -132,12 +142,19 @@ def nonlinear_dde(values: Mapping[str, float]) -> dict[str, object]:
     psi, om = x0[0], x0[1]
     acc = (-kap * V * om - kap * V * (2 * L / N2) * ca.sin(psi) - psi + 7.0 / 6.0 * psi ** 3
            + k * (integ[0] + integ[1])) / (V * V)
-    f = ca.Function("delay_tyre_eq17_f", [x0, xd, integ], [ca.vertcat(om, acc)], ["x0", "xd", "I"], ["xdot"])
-    g = ca.Function("delay_tyre_eq17_g", [th, x0, xth],
-                    [ca.vertcat((L - 1 - 2 * th) * xth[0], cubic_integrand(th, psi, xth[0], xth[1], L))],
-                    ["theta", "x0", "xth"], ["g"])
-    return {"n": 2, "delays": [], "tau": 1.0, "f": f, "g": g, "state_names": ("psi", "psi_prime"),
-            "time_scale": dl["T"], "alpha": dl["alpha"]}
+    extra = [] if P is None else [P]
+    f = ca.Function("delay_tyre_eq17_f", [x0, xd, integ] + extra, [ca.vertcat(om, acc)])
+    g = ca.Function("delay_tyre_eq17_g", [th, x0, xth] + extra,
+                    [ca.vertcat((L - 1 - 2 * th) * xth[0], cubic_integrand(th, psi, xth[0], xth[1], L))])
+    return f, g
+
+
+def nonlinear_dde_parametric() -> dict[str, object]:
+    """:func:`nonlinear_dde` with the groups P = (V, L, κ) as a last input of f and g (built once)."""
+    P = ca.SX.sym("P", 3)
+    f, g = _dde_functions(P[0], P[1], P[2], P)
+    return {"n": 2, "delays": [], "tau": 1.0, "f": f, "g": g,
+            "groups": lambda values: np.array([dimensionless(values)[k] for k in ("V", "L", "kappa")])}
 
 
 def build() -> Model:
@@ -166,6 +183,7 @@ def build() -> Model:
         "linear_dde": linear_dde,
         "dimensionless": dimensionless,
         "nonlinear_dde": nonlinear_dde,
+        "nonlinear_dde_parametric": nonlinear_dde_parametric,
         "cubic_integrand": cubic_integrand,
         "fixed_window_integrand": fixed_window_integrand,
         "window": "fixed",

@@ -416,6 +416,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="FILE.txt|FILE.md|FILE.json", default=None)
     p.set_defaults(func=cmd_report)
 
+    from shimmy_fmu.cli_branch import add_parser as add_branch
+    add_branch(sub, common, _count)
+
     p = sub.add_parser("demo", help="the main job: charts, Hopf results and a summary into --out")
     p.add_argument("--out", default="out", metavar="DIR")
     p.add_argument("--quick", action="store_true", help="coarse grids (a fast check of the pipeline)")

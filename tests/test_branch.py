@@ -1,0 +1,214 @@
+"""Hopf-branch continuation in two parameters (shimmy_fmu.analysis.branch).
+
+Oracles: the delay tyre's D-subdivision in closed form (issue 12; the derivation is in
+tests/known_answers.py and shimmy_fmu/analysis/dde.py): on Im D(iω) = 0 with κ = 0,
+
+    L(ω) = 1 + 2(ω cos ω − sin ω)/(ω(1 − cos ω)),
+    V(ω)² = (1 − k(L) Re F)/ω²,  Re F = (L + 1) sin ω/ω − 2(1 − cos ω)/ω²,  k = (L − 1)/(L² + 1/3),
+
+and as L → ∞ the lobes tend to V = 1/(2jπ), ω = 2jπ (Eqs. 19–20); the point-wise Hopf normal form
+(an independent code path: Newton per point plus dde_hopf.first_lyapunov on the discretised
+functional) for l1; the chart's double-Hopf point P found from curve intersections
+(codim2_points) for the double-Hopf detection; the rigid wheel's Eq. (3) l_cr = R√(3m_w/(2m_c))
+(v-independent) and the creep tyre's damped Routh–Hurwitz margin A v² + B v + C (its module
+docstring, Eq. 10 with κ > 0) for the ODE models.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from shimmy_fmu.analysis import codim2_points, hopf_normal_form
+from shimmy_fmu.analysis.branch import dde_lyapunov, hopf_branch
+from shimmy_fmu.analysis.dde_hopf import first_lyapunov
+from shimmy_fmu.equations import get_model
+
+from known_answers import rigid_wheel_l_cr, tyre_k
+
+
+def _L_of(w):
+    return 1 + 2 * (w * np.cos(w) - np.sin(w)) / (w * (1 - np.cos(w)))
+
+
+def _V_of(w, L):
+    reF = (L + 1) * np.sin(w) / w - 2 * (1 - np.cos(w)) / w ** 2
+    return np.sqrt((1 - tyre_k(L) * reF) / w ** 2)
+
+
+@pytest.fixture(scope="module")
+def lobe1():
+    return hopf_branch("delay-tyre", {"V": 0.2185, "L": 2.0}, "L", 10.0)
+
+
+def test_first_lobe_follows_the_d_subdivision(lobe1):
+    """Every point of the first lobe, L = 2 … 10, lies on the closed-form curve: L(ω) to 1e-9 and V(ω)
+    to 1e-11 (the corrector's 1e-12 tolerance, amplified by dL/dω ≈ 10); ends exactly at L = 10;
+    ω in (0, 2π) all along."""
+    b = lobe1
+    assert b.status == "ok" and len(b.points) >= 10
+    L, V, w = b.column("L"), b.column("V"), b.column("omega")
+    assert L[0] == pytest.approx(2.0, abs=1e-12) and L[-1] == 10.0
+    assert np.all((w > 0) & (w < 2 * math.pi))
+    assert np.max(np.abs(_L_of(w) - L)) < 1e-9
+    assert np.max(np.abs(_V_of(w, L) - V)) < 1e-11
+    assert all(p["criticality"] == "subcritical" for p in b.points)
+
+
+def test_first_lobe_asymptote(lobe1):
+    """The branch's limit as L → ∞ is V = 1/(2π), ω = 2π (Eq. 20, j = 1); computed at L = 1e13, where
+    the offset is O(L^{-1/2}): 1e-7 tolerance."""
+    asy = [s for s in lobe1.special_points if s["kind"] == "asymptote"]
+    assert len(asy) == 1
+    assert asy[0]["V"] == pytest.approx(1 / (2 * math.pi), abs=1e-7)
+    assert asy[0]["omega"] == pytest.approx(2 * math.pi, abs=1e-5)
+
+
+def test_l1_along_the_branch_equals_the_pointwise_normal_form(lobe1):
+    """l1 at five points of the branch against hopf_normal_form at that L (a separate Newton for the
+    Hopf point and the slow discretised-functional formula): 1e-9 (both converge to 1e-12 in the
+    Hopf point; l1 is smooth in it)."""
+    pts = lobe1.points
+    for p in [pts[0], pts[len(pts) // 4], pts[len(pts) // 2], pts[3 * len(pts) // 4], pts[-1]]:
+        h = hopf_normal_form("delay-tyre", "V", p["V"], {"L": p["L"]}, options={"omega_guess": None})
+        assert h.value == pytest.approx(p["V"], abs=1e-10)
+        assert p["l1"] == pytest.approx(h.l1, abs=1e-9)
+
+
+@pytest.mark.parametrize("model", ["delay-tyre", "delay-tyre-eq17"])
+def test_fast_lyapunov_equals_first_lyapunov(model):
+    """The structure-exploiting l1 (chain rule through f and g) equals the discretised-functional one
+    of dde_hopf.first_lyapunov (same nodes) to rounding, 1e-12, at a damped point off the chart
+    (κ = 0.05, so the sin ψ damping term counts)."""
+    m = get_model(model)
+    h = hopf_normal_form(m, "V", 0.2, {"L": 2.5, "kappa": 0.05})
+    sysd = m.extras["nonlinear_dde"](m.resolve({"L": 2.5, "kappa": 0.05, "V": h.value}))
+    ref = first_lyapunov(sysd, h.omega)
+    got = dde_lyapunov(sysd, h.omega)
+    assert got["l1"] == pytest.approx(ref.l1, abs=1e-12)
+    assert abs(got["c1"] - ref.c1) < 1e-11
+
+
+def test_double_hopf_point_P_is_detected():
+    """Along the lobe through P (ω ≈ 3.81 per T) the branch finds the crossing with the other lobe at the
+    chart's double-Hopf point P (codim2_points, curve intersections + its own Newton): V, L to 1e-9,
+    the two frequencies ω/α ≈ 0.503 and 1.084 (the paper: about α/2 and somewhat above α)."""
+    b = hopf_branch("delay-tyre", {"V": 0.1319, "L": 0.28, "omega": 3.81}, "L", 0.34)
+    dh = [s for s in b.special_points if s["kind"] == "double_hopf"]
+    assert len(dh) == 1
+    pts = codim2_points("delay-tyre", ("V", 0.02, 0.4), ("L", 0.2, 10.0))
+    P = min(pts, key=lambda p: abs(p.values["V"] - 0.1319))
+    assert dh[0]["V"] == pytest.approx(P.values["V"], abs=1e-9)
+    assert dh[0]["L"] == pytest.approx(P.values["L"], abs=1e-9)
+    assert sorted([dh[0]["omega"], dh[0]["omega2"]]) == pytest.approx(sorted([P.omega1, P.omega2]), abs=1e-8)
+    assert round(dh[0]["omega_over_alpha"], 3) == 0.503 and round(dh[0]["omega_over_alpha_2"], 3) == 1.084
+
+
+def test_fold_of_the_first_lobe_below_L2():
+    """Going down from L = 2 the first lobe turns in V (dV/ds = 0) before L = 1: at the fold the closed
+    form has dV/dω = 0 along (L(ω), V(ω)), located here independently by a fine grid plus bisection
+    on the closed-form derivative (1e-7)."""
+    b = hopf_branch("delay-tyre", {"V": 0.2185, "L": 2.0}, "L", 1.02)
+    folds = [s for s in b.special_points if s["kind"] == "fold" and s["parameter"] == "V"]
+    assert len(folds) == 1
+
+    def dV(w, h=1e-6):
+        return (_V_of(w + h, _L_of(w + h)) - _V_of(w - h, _L_of(w - h))) / (2 * h)
+    ws = np.linspace(4.45, 4.9, 3001)     # the lobe between L = 1.02 (ω ≈ 4.51) and L = 2 (ω ≈ 4.91)
+    i = int(np.where(np.diff(np.sign(dV(ws))))[0][0])
+    a, c = ws[i], ws[i + 1]
+    for _ in range(60):
+        mid = 0.5 * (a + c)
+        a, c = (mid, c) if np.sign(dV(mid)) == np.sign(dV(a)) else (a, mid)
+    assert folds[0]["omega"] == pytest.approx(0.5 * (a + c), abs=1e-6)
+    assert folds[0]["V"] == pytest.approx(_V_of(a, _L_of(a)), abs=1e-9)
+
+
+def test_eq17_branch_is_supercritical_where_the_exact_is_subcritical():
+    """Same linear part, same branch (V, ω at equal L to 1e-12); l1 < 0 on Eq. (17) all along L = 2 … 3,
+    with DDE-BIFTOOL's l1 = −0.766 (three digits) at L = 3."""
+    b17 = hopf_branch("delay-tyre-eq17", {"V": 0.2185, "L": 2.0}, "L", 3.0)
+    assert b17.model == "delay-tyre-eq17" and "Eq. (17)" in b17.description
+    assert all(p["criticality"] == "supercritical" for p in b17.points)
+    assert abs(b17.points[-1]["l1"] + 0.766) < 5e-4
+    bx = hopf_branch("delay-tyre", {"V": 0.2185, "L": 2.0}, "L", 3.0)
+    assert bx.points[-1]["V"] == pytest.approx(b17.points[-1]["V"], abs=1e-12)
+
+
+def test_rigid_wheel_branch_is_eq3():
+    """Rigid wheel, undamped: the Hopf curve in (v, l) is l = l_cr = R√(3m_w/(2m_c)) for every v
+    (Eq. 3), 1e-10; l1 at the ends equals the point-wise ODE normal form (1e-8)."""
+    b = hopf_branch("rigid-wheel", {"l": 0.16, "v": 1.0}, "v", 3.0)
+    assert b.status == "ok"
+    lcr = rigid_wheel_l_cr(0.1, 3.0, 2.0)
+    assert np.max(np.abs(b.column("l") - lcr)) < 1e-10
+    for p in (b.points[0], b.points[-1]):
+        h = hopf_normal_form("rigid-wheel", "l", p["l"], {"v": p["v"]})
+        assert p["l1"] == pytest.approx(h.l1, rel=1e-8)
+        assert p["omega"] == pytest.approx(h.omega, rel=1e-10)
+
+
+def _creep_margin(vals):
+    """a2 a1 − a3 a0 of the creep tyre's characteristic polynomial (module docstring, Eq. 10 with κ)."""
+    m = get_model("creep-tyre")
+    J = m.jacobian_function()
+    A = np.array(J(m.x_vector(), m.u_vector(), m.p_vector(vals)))
+    c = np.poly(A)          # λ³ + c1 λ² + c2 λ + c3 (monic: a3 = 1)
+    return (c[1] * c[2] - c[3]) / (abs(c[1] * c[2]) + abs(c[3]))    # relative to its terms
+
+
+def test_creep_tyre_damped_branch_and_its_fold():
+    """Creep tyre with κ = 800 N s/m²: the Hopf curve in (v, l) is the zero set of the Routh–Hurwitz
+    margin, unstable between the two speed roots v1 < v2 at fixed l (module docstring).  Every branch
+    point has margin 0 (relative to its two terms, 1e-10: the polynomial's coefficients from
+    eigenvalues carry ~1e-14 relative rounding, the branch 1e-12) and the branch from v1 at l = 0.15 turns in l (a fold) at the
+    nose, where v1 = v2: there the margin's v-derivative vanishes too (checked to 1e-5 relative)."""
+    m = get_model("creep-tyre")
+    over = {"kappa": 800.0}
+    # v1 at l = 0.15 from the closed form, via the margin's sign change
+    vs = np.geomspace(0.05, 200.0, 400)
+    marg = np.array([_creep_margin(m.resolve({**over, "l": 0.15, "v": v})) for v in vs])
+    v1 = vs[int(np.where(np.diff(np.sign(marg)))[0][0])]
+    b = hopf_branch("creep-tyre", {"v": v1, "l": 0.15}, "v", 150.0, over)
+    for p in b.points:
+        vals = m.resolve({**over, "l": p["l"], "v": p["v"]})
+        assert abs(_creep_margin(vals)) < 1e-10
+    folds = [s for s in b.special_points if s["kind"] == "fold" and s["parameter"] == "l"]
+    assert len(folds) == 1
+    vals = m.resolve({**over, "l": folds[0]["l"], "v": folds[0]["v"]})
+    h = 1e-4 * vals["v"]
+    d = (_creep_margin({**vals, "v": vals["v"] + h}) - _creep_margin({**vals, "v": vals["v"] - h})) / (2 * h)
+    d_ref = abs(_creep_margin({**vals, "v": 2 * vals["v"]}) - _creep_margin(vals)) / vals["v"]
+    assert abs(d) < 1e-4 * d_ref
+
+
+def test_cli_branch_json(capsys):
+    """The contract: `shimmy-fmu branch MODEL --hopf --from V=..,L=.. --vary L --to Z --json` gives points
+    with the parameter names as keys, omega, l1, criticality; special_points with kind; model."""
+    from shimmy_fmu.cli import main
+
+    assert main(["branch", "delay-tyre", "--hopf", "--from", "V=0.2185,L=2", "--vary", "L", "--to", "3",
+                 "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["model"] == "delay-tyre"
+    assert {"V", "L", "omega", "l1", "criticality"} <= set(d["points"][0])
+    assert d["points"][-1]["L"] == 3.0
+    assert all("kind" in s for s in d["special_points"])
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["branch", "delay-tyre", "--hopf", "--from", "V=0.2", "--vary", "L", "--to", "3"], "--from"),
+    (["branch", "delay-tyre", "--hopf", "--from", "V=0.2,L=2", "--vary", "kappa", "--to", "3"], "kappa"),
+    (["branch", "delay-tyre", "--from", "V=0.2,L=2", "--vary", "L", "--to", "3"], "--hopf"),
+    (["branch", "delay-tyre", "--hopf", "--from", "V=0.2,L=2", "--vary", "L", "--to", "-3"], "L"),
+])
+def test_cli_branch_bad_input(capsys, argv, words):
+    """Bad input: exit status 2, one line naming the thing."""
+    from shimmy_fmu.cli import main
+
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("shimmy-fmu: error:") and "\n" not in err and words in err
