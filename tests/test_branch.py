@@ -182,7 +182,7 @@ def test_creep_tyre_damped_branch_and_its_fold():
     h = 1e-4 * vals["v"]
     d = (_creep_margin({**vals, "v": vals["v"] + h}) - _creep_margin({**vals, "v": vals["v"] - h})) / (2 * h)
     d_ref = abs(_creep_margin({**vals, "v": 2 * vals["v"]}) - _creep_margin(vals)) / vals["v"]
-    assert abs(d) < 1e-4 * d_ref
+    assert abs(d) < 1e-5 * d_ref
 
 
 def test_cli_branch_json(capsys):

@@ -12,8 +12,8 @@ Jacobian [∂D/∂p1, ∂D/∂p2, i ∂D/∂λ] (oriented along the previous one
 parameter moves towards ``to``); predictor z + Δs t; corrector Newton on (D = 0, t·(z − z_pred) = 0)
 to |step| ≤ ``tol`` (1e-12, relative).  ∂D/∂λ is exact (closed-form kernel moments for a DDE,
 det·tr((iωI − J)⁻¹) for an ODE).  ∂D/∂p is exact in the coefficients of D (D is linear in m2, m1,
-m0, the kernel and the delay gains), times the coefficients' sensitivities to p by central
-differences of the declaration (step 1e-6 relative; it only enters Newton's Jacobian and the
+m0, the kernel and the delay gains), times the coefficients' sensitivities to p by one-sided
+differences of the declaration (step 1e-7 relative; they only enter Newton's Jacobian and the
 tangent, never the residual).  Step control: Δs grows ×1.5 after ≤ 5 (chord) Newton iterations, halves on
 failure or when the tangent turns by more than ``max_turn_deg``.  The last point lands on
 p2 = ``to`` exactly (a natural-parameter corrector).
@@ -315,17 +315,18 @@ class _DDEChar:
         lam = 1j * z[2]
         basis = self._basis(dd, lam)
         J = np.zeros(3, complex)
+        c0 = self._cvec(dd)
         for i in range(2):
-            h = 1e-6 * max(abs(z[i]), 1e-3)
-            zp, zm = list(z[:2]), list(z[:2])
+            # one-sided difference of the coefficients (relative error ~1e-7: it enters only Newton's
+            # Jacobian and the tangent, never the residual, so the points keep the 1e-12 tolerance)
+            h = 1e-7 * max(abs(z[i]), 1e-3)
+            zp = list(z[:2])
             zp[i] += h
-            zm[i] -= h
             try:
-                cp, cm = self._cvec(self.coeffs(*zp)[0]), self._cvec(self.coeffs(*zm)[0])
-                J[i] = basis @ (cp - cm) / (2 * h)
+                J[i] = basis @ (self._cvec(self.coeffs(*zp)[0]) - c0) / h
             except ParameterError:
-                cp, c0 = self._cvec(self.coeffs(*zp)[0]), self._cvec(dd)
-                J[i] = basis @ (cp - c0) / h
+                zp[i] -= 2 * h
+                J[i] = basis @ (c0 - self._cvec(self.coeffs(*zp)[0])) / h
         J[2] = 1j * complex(dd.dD(lam))
         return complex(dd.D(lam)), J
 
@@ -809,17 +810,25 @@ def _fixed_p2_point(ch, p1, p2, w, maxit=200):
     """Newton in (p1, ω) on D(iω; p1, p2) = 0 at fixed p2 (nearly singular at an asymptote: many
     iterations allowed)."""
     x = np.array([p1, w], float)
+    A, prev = None, math.inf
     for _ in range(maxit):
         try:
-            Fv, J = ch.FJ([x[0], p2, x[1]])
+            if A is None:      # chord iterations: a fresh Jacobian only when they stop contracting
+                Fv, J = ch.FJ([x[0], p2, x[1]])
+                A = np.array([[J[0].real, J[2].real], [J[0].imag, J[2].imag]])
+            else:
+                Fv = ch.F([x[0], p2, x[1]])
         except (ParameterError, AnalysisError, np.linalg.LinAlgError):
             return None
-        A = np.array([[J[0].real, J[2].real], [J[0].imag, J[2].imag]])
         try:
             step = np.linalg.solve(A, -np.array([Fv.real, Fv.imag]))
         except np.linalg.LinAlgError:
             return None
         x = x + step
+        size = np.max(np.abs(step))
+        if size > 0.3 * prev:
+            A = None
+        prev = size
         # the root is nearly double there (linear convergence, steps ~ rounding): stop on the residual
         if abs(Fv) < 1e-14 or np.max(np.abs(step) / np.maximum(np.abs(x), 1e-3)) < 1e-13:
             return np.array([x[0], p2, x[1]])
