@@ -21,6 +21,7 @@ from shimmy_fmu.analysis import hopf_normal_form, stability_boundaries, stabilit
 from shimmy_fmu.analysis.results import jsonable
 from shimmy_fmu.equations import get_model
 
+from .eq17_report import eq17_section
 from .plots import plot_chart
 
 
@@ -128,6 +129,7 @@ SECTIONS: list[tuple[str, Callable[..., list[Path]]]] = [
     ("rigid-wheel", rigid_wheel_section),
     ("creep-tyre", creep_tyre_section),
     ("delay-tyre", delay_tyre_section),
+    ("delay-tyre-eq17", eq17_section),
 ]
 
 
