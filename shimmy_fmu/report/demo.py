@@ -23,6 +23,7 @@ from shimmy_fmu.equations import get_model
 
 from .eq17_report import eq17_section
 from .plots import plot_chart
+from .torus_plots import torus_section
 
 
 def _units(model) -> dict[str, str]:
@@ -130,6 +131,7 @@ SECTIONS: list[tuple[str, Callable[..., list[Path]]]] = [
     ("creep-tyre", creep_tyre_section),
     ("delay-tyre", delay_tyre_section),
     ("delay-tyre-eq17", eq17_section),
+    ("delay-tyre", torus_section),
 ]
 
 
