@@ -127,3 +127,17 @@ def test_cli_hopf_eq17_json(capsys):
     assert d["model"] == "delay-tyre-eq17" and "fixed" in d["model_description"]
     assert abs(d["l1"] + 0.731) < 5e-4 and d["criticality"] == "supercritical"
     assert "q[psi] = 1" in d["normalisation"]
+
+
+def test_eq17_pseudospectral_ode_reproduces_the_dde_hopf_point():
+    """Second method for Eq. (17): the PS-method ODE (delay-tyre-eq17-ps, N = 24, the generic ODE backend:
+    eigenvalues and Kuznetsov's l1 with ‖q‖ = 1, rescaled to q_ψ = 1 by 1/|q_ψ|²) against the DDE route
+    (D(iω) = 0 and the characteristic-matrix formula): V_c to 1e-10, l1 to 1e-8 (spectral convergence:
+    N = 16 already agrees to 1e-10)."""
+    from shimmy_fmu.equations.delay_tyre_eq17_ps import build
+
+    dde = hopf_normal_form("delay-tyre-eq17", "V", 0.215, {"L": 2.0})
+    ode = hopf_normal_form(build(24), "V", 0.2185, {"L": 2.0})
+    assert ode.value == pytest.approx(dde.value, abs=1e-10)
+    assert ode.l1 / abs(ode.extra["q"][0]) ** 2 == pytest.approx(dde.l1, abs=1e-8)
+    assert ode.criticality == "supercritical"

@@ -1,0 +1,141 @@
+r"""Periodic orbits of the delay tyres through their ODE discretisations, refined until converged.
+
+The DDE models have no collocation of their own here; their orbits are those of the ODE models that
+discretise them spectrally — ``delay-tyre-mol`` (the exact PDE (12)–(13) on n Chebyshev points in x)
+for ``delay-tyre``, ``delay-tyre-eq17-ps`` (the DDE (17) on N Chebyshev points of the history) for
+``delay-tyre-eq17`` — continued by :func:`shimmy_fmu.analysis.orbits.continue_orbits` (collocation,
+pseudo-arclength, Floquet multipliers, folds).  :func:`delay_orbit_branch` runs the continuation for
+an increasing list of grid sizes and compares successive branches at common parameter values
+(cubic splines of period and amplitude over the varied parameter, on the part of the branch away
+from the Hopf point where the amplitude is a smooth function of it): ``converged`` when both change
+by less than ``tol`` (default 1e-6, relative).  It also compares the first orbits with the DDE
+normal form's amplitude law ψ_amp ≈ amplitude_coefficient · √|μ − μ_c| (a convention-free check of
+l1: two formulations, two methods).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from shimmy_fmu.errors import ParameterError
+
+from .results import jsonable
+
+_DISCRETISATIONS = {"delay-tyre": ("shimmy_fmu.equations.delay_tyre_mol", "n"),
+                    "delay-tyre-eq17": ("shimmy_fmu.equations.delay_tyre_eq17_ps", "N")}
+
+
+@dataclass
+class DelayOrbitBranch:
+    """Result of :func:`delay_orbit_branch`.
+
+    Attributes:
+        model: the DDE model; ``discretisation`` the ODE model used; ``sizes`` the grid sizes run.
+        branches: the :class:`~shimmy_fmu.analysis.orbits.OrbitBranch` per size (last = finest).
+        changes: per refinement, the largest relative change of period and amplitude at common values.
+        converged: the last change below ``tol``.  hopf: the DDE normal form at the start.
+        amplitude_law: first orbits of the finest branch against the normal form (value, amplitude,
+            predicted).  folds: folds of the finest branch.  status: "ok" or what to change.
+    """
+
+    model: str
+    discretisation: str
+    sizes: list[int]
+    branches: list[Any]
+    changes: list[dict]
+    converged: bool
+    hopf: dict
+    amplitude_law: list[dict]
+    folds: list[dict]
+    status: str = "ok"
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        fin = self.branches[-1]
+        return jsonable({"model": self.model, "discretisation": self.discretisation, "sizes": self.sizes,
+                         "changes": self.changes, "converged": self.converged, "hopf": self.hopf,
+                         "amplitude_law": self.amplitude_law, "folds": self.folds,
+                         "orbits": fin.to_dict()["orbits"], "status": self.status, **self.extra})
+
+
+def _compare(b0, b1, vary):
+    from scipy.interpolate import CubicSpline
+
+    def curves(b):
+        mu = np.array(b.values, float)
+        order = np.argsort(mu)
+        mu = mu[order]
+        keep = np.concatenate([[True], np.diff(mu) > 0])
+        return mu[keep], b.periods()[order][keep], b.amplitudes()[order][keep]
+
+    m0, T0, A0 = curves(b0)
+    m1, T1, A1 = curves(b1)
+    lo, hi = max(m0[0], m1[0]), min(m0[-1], m1[-1])
+    if len(m0) < 4 or len(m1) < 4 or not hi > lo:
+        return None
+    # away from onset (the first quarter of the common range), where A(μ) is smooth
+    mus = np.linspace(lo + 0.25 * (hi - lo), hi, 7)
+    dT = np.max(np.abs(CubicSpline(m1, T1)(mus) - CubicSpline(m0, T0)(mus)) / np.abs(CubicSpline(m1, T1)(mus)))
+    dA = np.max(np.abs(CubicSpline(m1, A1)(mus) - CubicSpline(m0, A0)(mus)) / np.abs(CubicSpline(m1, A1)(mus)))
+    return {"period": float(dT), "amplitude": float(dA), "at": [float(mus[0]), float(mus[-1])]}
+
+
+def delay_orbit_branch(model: str, vary: str, start: float, stop: float,
+                       params: Mapping[str, float] | None = None, *, sizes: Sequence[int] = (16, 24, 32),
+                       tol: float = 1e-6, options: Mapping[str, Any] | None = None) -> DelayOrbitBranch:
+    """Branch of periodic orbits from the Hopf point of ``vary`` near ``start`` of a delay-tyre model.
+
+    Args:
+        model: "delay-tyre" (through ``delay-tyre-mol``) or "delay-tyre-eq17" (through
+            ``delay-tyre-eq17-ps``).
+        vary, start, stop, params: as :func:`shimmy_fmu.analysis.orbits.continue_orbits`.
+        sizes: the grid sizes, increasing (n of the MOL, N of the PS model).
+        tol: relative change of period and amplitude below which the branch counts as converged.
+        options: passed to ``continue_orbits`` (e.g. ``max_points``, ``intervals``, ``start_step``).
+
+    Returns:
+        :class:`DelayOrbitBranch`.
+
+    Raises:
+        ParameterError: unknown model or bad sizes.
+    """
+    import importlib
+
+    from shimmy_fmu.analysis import hopf_normal_form
+    from .orbits import continue_orbits
+
+    if model not in _DISCRETISATIONS:
+        raise ParameterError(f"model '{model}' has no ODE discretisation here; use one of {', '.join(_DISCRETISATIONS)}")
+    sizes = [int(s) for s in sizes]
+    if not sizes or any(b <= a for a, b in zip(sizes, sizes[1:])):
+        raise ParameterError(f"sizes {sizes} must be a non-empty increasing list of grid sizes")
+    modname, _ = _DISCRETISATIONS[model]
+    build = importlib.import_module(modname).build
+    h = hopf_normal_form(model, vary, start, params)
+    branches, changes = [], []
+    for n in sizes:
+        m = build(n)
+        br = continue_orbits(m, vary, h.value, stop, params, options=dict(options or {}))
+        if branches:
+            ch = _compare(branches[-1], br, vary)
+            changes.append({"from": sizes[len(branches) - 1], "to": n, **(ch or {"period": None, "amplitude": None})})
+        branches.append(br)
+    last = changes[-1] if changes else None
+    converged = bool(last and last["period"] is not None and max(last["period"], last["amplitude"]) < tol)
+    fin = branches[-1]
+    law = []
+    for v, o in list(zip(fin.values, fin.orbits))[:3]:
+        law.append({"value": float(v), "amplitude": float(o.amplitude),
+                    "predicted": float(h.amplitude_coefficient * np.sqrt(abs(v - h.value)))})
+    status = "ok" if converged else (f"not converged to {tol:g}: last refinement changed period/amplitude by "
+                                     f"{last and last['period']}/{last and last['amplitude']}; add a larger size")
+    return DelayOrbitBranch(model, fin.model, sizes, branches, changes, converged,
+                            {"value": h.value, "l1": h.l1, "criticality": h.criticality,
+                             "amplitude_coefficient": h.amplitude_coefficient, "cycle_side": h.cycle_side},
+                            law, list(fin.folds), status)
+
+
+__all__ = ["DelayOrbitBranch", "delay_orbit_branch"]
