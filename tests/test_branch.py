@@ -212,3 +212,15 @@ def test_cli_branch_bad_input(capsys, argv, words):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("shimmy-fmu: error:") and "\n" not in err and words in err
+
+
+def test_rigid_wheel_damped_branch_is_the_routh_hurwitz_curve():
+    """Rigid wheel with torsional damping d_psi = 0.05 N m s/rad (d_p = 0): the Hopf curve in (v, l) is
+    m_c l² v/6 + d_psi l − m_w R² v/4 = 0 (the Routh–Hurwitz closed form in equations/rigid_wheel.py,
+    also used by tests/test_examples.py); every point within 1e-10 relative to the terms."""
+    b = hopf_branch("rigid-wheel", {"l": 0.09, "v": 1.0}, "v", 5.0, {"d_psi": 0.05})
+    assert b.status == "ok" and b.points[-1]["v"] == 5.0
+    for p in b.points:
+        l, v = p["l"], p["v"]
+        terms = (2.0 * l * l * v / 6, 0.05 * l, 3.0 * 0.01 * v / 4)
+        assert abs(terms[0] + terms[1] - terms[2]) < 1e-10 * sum(terms)
