@@ -6,7 +6,7 @@ for ``delay-tyre``, ``delay-tyre-eq17-ps`` (the DDE (17) on N Chebyshev points o
 ``delay-tyre-eq17`` — continued by :func:`shimmy_fmu.analysis.orbits.continue_orbits` (collocation,
 pseudo-arclength, Floquet multipliers, folds).  :func:`delay_orbit_branch` runs the continuation for
 an increasing list of grid sizes and compares successive branches at common parameter values
-(cubic splines of period and amplitude over the varied parameter, on the part of the branch away
+(cubic splines of period and amplitude of ψ (:func:`psi_amplitude`) over the varied parameter, on the part of the branch away
 from the Hopf point where the amplitude is a smooth function of it): ``converged`` when both change
 by less than ``tol`` (default 1e-6, relative).  It also compares the first orbits with the DDE
 normal form's amplitude law ψ_amp ≈ amplitude_coefficient · √|μ − μ_c| (a convention-free check of
@@ -61,6 +61,17 @@ class DelayOrbitBranch:
                          "orbits": fin.to_dict()["orbits"], "status": self.status, **self.extra})
 
 
+def psi_amplitude(orbit) -> float:
+    """max |ψ| over the orbit: the largest dense sample refined by the parabola through it and its two
+    neighbours (the dense grid alone is only O(h²) accurate; this is O(h³) and below 1e-7 here)."""
+    _, X = orbit.sample()
+    x = np.abs(np.asarray(X[0], float))
+    i = int(np.argmax(x))
+    a, b, c = x[(i - 1) % len(x)], x[i], x[(i + 1) % len(x)]
+    den = a - 2 * b + c
+    return float(b - (a - c) ** 2 / (8 * den)) if den < 0 else float(b)
+
+
 def _compare(b0, b1, vary):
     from scipy.interpolate import CubicSpline
 
@@ -69,7 +80,8 @@ def _compare(b0, b1, vary):
         order = np.argsort(mu)
         mu = mu[order]
         keep = np.concatenate([[True], np.diff(mu) > 0])
-        return mu[keep], b.periods()[order][keep], b.amplitudes()[order][keep]
+        amp = np.array([psi_amplitude(o) for o in b.orbits])
+        return mu[keep], b.periods()[order][keep], amp[order][keep]
 
     m0, T0, A0 = curves(b0)
     m1, T1, A1 = curves(b1)
@@ -128,7 +140,7 @@ def delay_orbit_branch(model: str, vary: str, start: float, stop: float,
     fin = branches[-1]
     law = []
     for v, o in list(zip(fin.values, fin.orbits))[:3]:
-        law.append({"value": float(v), "amplitude": float(o.amplitude),
+        law.append({"value": float(v), "amplitude": psi_amplitude(o),
                     "predicted": float(h.amplitude_coefficient * np.sqrt(abs(v - h.value)))})
     status = "ok" if converged else (f"not converged to {tol:g}: last refinement changed period/amplitude by "
                                      f"{last and last['period']}/{last and last['amplitude']}; add a larger size")
@@ -138,4 +150,4 @@ def delay_orbit_branch(model: str, vary: str, start: float, stop: float,
                             law, list(fin.folds), status)
 
 
-__all__ = ["DelayOrbitBranch", "delay_orbit_branch"]
+__all__ = ["DelayOrbitBranch", "delay_orbit_branch", "psi_amplitude"]
