@@ -556,8 +556,9 @@ def hopf_branch(model: Model | str, start: Mapping[str, float], vary: str, to: f
         model: any model (ODE or DDE), by object or name.
         start: the two parameters with a point near the Hopf curve, e.g. ``{"V": 0.2185, "L": 2}``;
             ``vary`` must be one of them (the other is the free one).  Give ``"omega"`` too (the
-            unit of the result's omega) to select a lobe; otherwise the frequency nearest a local
-            minimum of |D(iω)| that converges is taken.
+            unit of the result's omega) to select a lobe; otherwise Newton starts from the local
+            minima of |D(iω)| (smallest first) and takes the first point within 5 % of ``start``'s
+            free parameter, else the nearest converged one.
         vary: the parameter driven from its start value to ``to``.
         to: the end value of ``vary``.
         params: the other parameters, fixed.
@@ -616,6 +617,8 @@ def hopf_branch(model: Model | str, start: Mapping[str, float], vary: str, to: f
             d = abs(z[0] - p1) / scale[0]
             if best is None or d < best[0]:
                 best = (d, z)
+            if d < 0.05:      # candidates come smallest |D(iω)| first: a close one is the one
+                break
     if best is None:
         raise AnalysisError(f"no Hopf point found near {free}={p1:g} at {vary}={p2:g} for model {m.name} (Newton on "
                             f"D(i omega) = 0 in ({free}, omega) did not converge); start closer to the boundary or "

@@ -5,12 +5,13 @@ discretise them spectrally — ``delay-tyre-mol`` (the exact PDE (12)–(13) on 
 for ``delay-tyre``, ``delay-tyre-eq17-ps`` (the DDE (17) on N Chebyshev points of the history) for
 ``delay-tyre-eq17`` — continued by :func:`shimmy_fmu.analysis.orbits.continue_orbits` (collocation,
 pseudo-arclength, Floquet multipliers, folds).  :func:`delay_orbit_branch` runs the continuation for
-an increasing list of grid sizes and compares successive branches at common parameter values
-(cubic splines of period and amplitude of ψ (:func:`psi_amplitude`) over the varied parameter, on the part of the branch away
-from the Hopf point where the amplitude is a smooth function of it): ``converged`` when both change
-by less than ``tol`` (default 1e-6, relative).  It also compares the first orbits with the DDE
-normal form's amplitude law ψ_amp ≈ amplitude_coefficient · √|μ − μ_c| (a convention-free check of
-l1: two formulations, two methods).
+an increasing list of grid sizes and compares successive branches at common ψ amplitudes (cubic
+splines of the period and of the varied parameter over the amplitude :func:`psi_amplitude`, which
+are smooth there, unlike the amplitude over the parameter near onset; see :func:`_compare`):
+``converged`` when period and amplitude change by less than ``tol`` (default 1e-6, relative).  It
+also compares the first orbits with the DDE normal form's amplitude law
+ψ_amp ≈ amplitude_coefficient · √|μ − μ_c| (a convention-free check of l1: two formulations, two
+methods).
 """
 
 from __future__ import annotations
@@ -73,26 +74,30 @@ def psi_amplitude(orbit) -> float:
 
 
 def _compare(b0, b1, vary):
+    """Largest relative changes of period and ψ amplitude between two branches at common values.
+
+    Compared at common amplitudes, where V(A) and T(A) are smooth (V − V_c ∝ A² near onset; a spline
+    of A(V) is not, A ∝ √(V − V_c)): the period change at fixed A, and the amplitude change at fixed
+    V as |ΔV(A)| / |dV/dA| (first order)."""
     from scipy.interpolate import CubicSpline
 
     def curves(b):
-        mu = np.array(b.values, float)
-        order = np.argsort(mu)
-        mu = mu[order]
-        keep = np.concatenate([[True], np.diff(mu) > 0])
-        amp = np.array([psi_amplitude(o) for o in b.orbits])
-        return mu[keep], b.periods()[order][keep], amp[order][keep]
+        A = np.array([psi_amplitude(o) for o in b.orbits])
+        order = np.argsort(A)
+        A = A[order]
+        keep = np.concatenate([[True], np.diff(A) > 0])
+        return A[keep], np.array(b.values, float)[order][keep], b.periods()[order][keep]
 
-    m0, T0, A0 = curves(b0)
-    m1, T1, A1 = curves(b1)
-    lo, hi = max(m0[0], m1[0]), min(m0[-1], m1[-1])
-    if len(m0) < 4 or len(m1) < 4 or not hi > lo:
+    A0, m0, T0 = curves(b0)
+    A1, m1, T1 = curves(b1)
+    lo, hi = max(A0[0], A1[0]), min(A0[-1], A1[-1])
+    if len(A0) < 4 or len(A1) < 4 or not hi > lo:
         return None
-    # away from onset (the first quarter of the common range), where A(μ) is smooth
-    mus = np.linspace(lo + 0.25 * (hi - lo), hi, 7)
-    dT = np.max(np.abs(CubicSpline(m1, T1)(mus) - CubicSpline(m0, T0)(mus)) / np.abs(CubicSpline(m1, T1)(mus)))
-    dA = np.max(np.abs(CubicSpline(m1, A1)(mus) - CubicSpline(m0, A0)(mus)) / np.abs(CubicSpline(m1, A1)(mus)))
-    return {"period": float(dT), "amplitude": float(dA), "at": [float(mus[0]), float(mus[-1])]}
+    As = np.linspace(lo, hi, 9)
+    s0, s1 = CubicSpline(A0, m0), CubicSpline(A1, m1)
+    dT = np.max(np.abs(CubicSpline(A1, T1)(As) - CubicSpline(A0, T0)(As)) / np.abs(CubicSpline(A1, T1)(As)))
+    dA = np.max(np.abs(s1(As) - s0(As)) / np.maximum(np.abs(s1(As, 1)), 1e-300) / As)
+    return {"period": float(dT), "amplitude": float(dA), "amplitude_range": [float(lo), float(hi)]}
 
 
 def delay_orbit_branch(model: str, vary: str, start: float, stop: float,
