@@ -21,7 +21,9 @@ from shimmy_fmu.analysis import hopf_normal_form, stability_boundaries, stabilit
 from shimmy_fmu.analysis.results import jsonable
 from shimmy_fmu.equations import get_model
 
+from .eq17_report import eq17_section
 from .plots import plot_chart
+from .torus_plots import torus_section
 
 
 def _units(model) -> dict[str, str]:
@@ -128,6 +130,8 @@ SECTIONS: list[tuple[str, Callable[..., list[Path]]]] = [
     ("rigid-wheel", rigid_wheel_section),
     ("creep-tyre", creep_tyre_section),
     ("delay-tyre", delay_tyre_section),
+    ("delay-tyre-eq17", eq17_section),
+    ("delay-tyre", torus_section),
 ]
 
 
