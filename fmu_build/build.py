@@ -561,9 +561,9 @@ inside the Python of the host.
   must provide numpy{casadi}.
 * Non-Python hosts (C programs, the FMU Compliance Checker, Simulink, ...): the status shim
   (binaries/linux64/{mid}.so) loads the shared libpython recorded at build ({libpython}) when the
-  host has no Python, and puts {python} first on the process's PATH (pythonfmu's embedded
-  interpreter takes its prefix, and so its site-packages, from the python3 it finds first on
-  PATH).  So on the build machine a plain host works.  Elsewhere set SHIMMY_FMU_LIBPYTHON to the
+  host has no Python, and puts {python} first on the process's PATH while the first
+  fmi2Instantiate starts pythonfmu's embedded interpreter (it takes its prefix, and so its
+  site-packages, from the python3 it finds first on PATH; the host's PATH is restored after).  So on the build machine a plain host works.  Elsewhere set SHIMMY_FMU_LIBPYTHON to the
   shared libpython of a Python environment holding numpy and SHIMMY_FMU_PYTHON to its python3;
   when the library is missing, fmi2Instantiate logs what to install or set and returns NULL.
   The older recipe works too: preload that libpython and put the environment's bin first on PATH:

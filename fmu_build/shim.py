@@ -29,8 +29,9 @@ libpython).  It adds (issue 13):
 * ``fmi2GetReal`` never returns a non-finite value with ``fmi2OK`` (``fmi2Error``: the model diverged);
 * a host without Python in its process: the shim loads the shared libpython recorded at build
   (``$SHIMMY_FMU_LIBPYTHON`` overrides) with ``RTLD_GLOBAL`` and puts the build's ``python3``
-  (``$SHIMMY_FMU_PYTHON``) first on ``PATH`` before pythonfmu's wrapper starts its interpreter; a
-  missing library gives a message saying what to install or set.
+  (``$SHIMMY_FMU_PYTHON``) first on ``PATH`` while the first ``fmi2Instantiate`` of pythonfmu's
+  wrapper starts its interpreter, then gives the host its ``PATH`` back; a missing library gives a
+  message saying what to install or set.
 
 And, as before:
 

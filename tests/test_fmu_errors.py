@@ -516,6 +516,20 @@ def test_c_host_in_a_plain_environment_runs_the_fmu(fmus, c_host):
     assert len(rows) == 50 and rows == [ln for ln in recipe.stdout.splitlines() if ln.startswith("out ")]
 
 
+def test_c_host_gets_its_path_back(fmus, c_host, tmp_path):
+    """The shim changes the host's PATH only while pythonfmu starts its interpreter: a plain C host
+    (``env -i PATH=/usr/bin:/bin``) sees the same PATH before and after a successful fmi2Instantiate."""
+    exe = tmp_path / "path_check"
+    subprocess.run([find_compiler(), "-O2", "-o", str(exe), str(HOST_C.parent / "path_check.c"), "-ldl"], check=True,
+                   capture_output=True)
+    md = read_model_description(str(fmus["creep"].fmu))
+    d = extract(str(fmus["creep"].fmu))
+    r = subprocess.run([str(exe), d, md.coSimulation.modelIdentifier, md.guid], capture_output=True, text=True,
+                       env={"PATH": "/usr/bin:/bin"}, timeout=300)
+    assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
+    assert "PATH before /usr/bin:/bin" in r.stdout and "instance ok; PATH after /usr/bin:/bin" in r.stdout, r.stdout
+
+
 def test_c_host_without_the_build_python_gets_the_remedy(fmus, c_host):
     """When the libpython the shim would load is missing (here: $SHIMMY_FMU_LIBPYTHON names a file
     that does not exist), fmi2Instantiate logs what to install or set and returns NULL; the host ends

@@ -152,6 +152,22 @@ static const char* var_name(fmi2ValueReference vr) {
    its prefix from the python3 first on PATH; the shim puts the directory of the build's Python
    (PYTHON_EXE, or $SHIMMY_FMU_PYTHON) first on PATH of this process before that, when the host's
    PATH would find another python3 first. */
+static char* host_path_ = NULL;   /* the host's PATH while the build's Python is first on it */
+static int path_changed_ = 0;
+
+/* after pythonfmu started its interpreter (the first fmi2Instantiate): give the host its PATH back */
+static void restore_host_path(void) {
+  if (!path_changed_) return;
+  path_changed_ = 0;
+  if (host_path_) {
+    setenv("PATH", host_path_, 1);
+    free(host_path_);
+    host_path_ = NULL;
+  } else {
+    unsetenv("PATH");
+  }
+}
+
 static int python_in_process(void) {
   return dlsym(RTLD_DEFAULT, "Py_IsInitialized") != NULL;
 }
@@ -199,6 +215,8 @@ static int load_python(char* err, size_t n, int* loaded) {
       char* np = (char*)malloc(m);
       if (np) {
         snprintf(np, m, "%.*s%s%s", (int)d, exe, path && *path ? ":" : "", path ? path : "");
+        host_path_ = path ? strdup(path) : NULL;
+        path_changed_ = 1;
         setenv("PATH", np, 1);
         free(np);
       }
@@ -373,6 +391,9 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
   s->defer = called_by_libcosim(caller);
   s->st = SG_INSTANTIATED;
   s->inner = F.Instantiate(name, type, guid, resources, cb, visible, loggingOn);
+  pthread_mutex_lock(&lock_);
+  restore_host_path();   /* the interpreter has its prefix now */
+  pthread_mutex_unlock(&lock_);
   if (!s->inner) {
     free(s->name);
     free(s);
