@@ -24,8 +24,9 @@ the contact memory) and the process's resident memory are printed after 10^3 and
 
 Then the native C runtime (``build_fmu(..., runtime="native")``, issue 13 §1): the same loops for the
 native FMU of each model/kind that has a native component, as ratios against an *empty native C FMU*
-(built in the same run: copies values, returns fmi2OK) with as many inputs/outputs, and the
-pythonfmu FMU's absolute µs beside.  Targets: creep tyre <= 3x, delay tyre <= 10x, rigid wheel <= 10x.
+(built in the same run: copies values, returns fmi2OK) with as many inputs/outputs, measured
+alternately with the FMU, best of 3 (a native doStep costs a few µs, of the order of the noise of
+a shared machine), and the pythonfmu FMU's absolute µs beside.  Targets: creep tyre <= 3x, delay tyre <= 10x, rigid wheel <= 10x.
 
 Run: python benchmarks/bench_fmu.py [--quick]        (FMUs go to a temporary directory)
 """
@@ -317,7 +318,7 @@ def native_section(out: Path, h: float, n: int, specs, pythonfmu_us: dict) -> li
     print(f"{'FMU':26s} {'us/doStep':>10s} {'ratio':>7s} {'pythonfmu':>10s} {'us/(set+step+get)':>18s} {'ratio':>7s} "
           f"{'pythonfmu':>10s}")
     rows = []
-    empties = {}
+    empties, e_us = {}, {}
     for name, r, start, inputs in specs[:5]:
         model, kind = name.split()[0], ("tyre" if name.endswith(" tyre") else "towed-wheel")
         try:
@@ -328,18 +329,23 @@ def native_section(out: Path, h: float, n: int, specs, pythonfmu_us: dict) -> li
         sl = Slave(nat.fmu, start)
         key = (len(sl.ins), len(sl.outs))
         if key not in empties:
-            e = Slave(build_empty_native(out, *key))
-            time_loop(e, 200, h, False)
-            empties[key] = (time_loop(e, n, h, False), time_loop(e, n, h, True))
-        e_step, e_full = empties[key]
+            empties[key] = Slave(build_empty_native(out, *key))
+        e = empties[key]
+        time_loop(e, 200, h, False)
         time_loop(sl, 200, h, False)
-        us_step = time_loop(sl, n, h, False)
-        us_full = time_loop(sl, n, h, True, inputs)
+        # a few µs per call: best of 3, the FMU and its empty twin measured alternately (shared machines)
+        us_step = us_full = e_step = e_full = math.inf
+        for _ in range(3):
+            e_step = min(e_step, time_loop(e, n, h, False))
+            us_step = min(us_step, time_loop(sl, n, h, False))
+            e_full = min(e_full, time_loop(e, n, h, True))
+            us_full = min(us_full, time_loop(sl, n, h, True, inputs))
+        e_us[key] = (e_step, e_full)
         py_step, py_full = pythonfmu_us[name]
         rows.append((name, us_step, us_step / e_step, py_step, us_full, us_full / e_full, py_full))
         print(f"{name:26s} {us_step:10.2f} {us_step / e_step:7.1f} {py_step:10.1f} {us_full:18.2f} "
               f"{us_full / e_full:7.1f} {py_full:10.1f}")
-    for key, (a, b) in empties.items():
+    for key, (a, b) in e_us.items():
         print(f"{'empty native %d in/%d out' % key:26s} {a:10.2f} {1.0:7.1f} {'':>10s} {b:18.2f} {1.0:7.1f}")
     print("targets (issue 13 section 1, per 1 ms doStep): creep tyre <= 3x, delay tyre <= 10x, rigid wheel <= 10x")
     return rows
