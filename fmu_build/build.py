@@ -163,8 +163,8 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
     if stepper == "c" and compiler is None:
         raise ParameterError("stepper 'c' needs a C compiler (compiler=None was given): use stepper='python' or "
                              "'auto'")
-    if not (rtol > 0 and atol > 0):
-        raise ParameterError(f"rtol={rtol!r} and atol={atol!r} must be > 0")
+    if not (0 < rtol < 1 and 0 < atol <= 1):
+        raise ParameterError(f"rtol={rtol!r} must be in (0, 1) and atol={atol!r} in (0, 1]")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     tag = uuid.uuid4().hex[:12]
@@ -508,10 +508,11 @@ def _spec(m: Model, pd: PortDefinition, values: dict, fn_spec: dict, tag: str, m
         return _finish_spec(m, pd, values, fn_spec, tag, mid, compiled, cc, rtol, atol, variables, u_list, u_default)
     add("rtol", "Real", "parameter", "fixed", "relative tolerance of the FMU's internal Dormand-Prince 5(4) "
         "integrator (the same code as the in-process simulation)", "param", unit="1", initial="exact",
-        start=float(rtol), min=0.0, check_min=0.0, check_max=1.0, min_inclusive=False, max_inclusive=False)
+        start=float(rtol), min=0.0, max=1.0, check_min=0.0, check_max=1.0, min_inclusive=False, max_inclusive=False)
+    # atol <= 1: a tolerance of one unit of the state (1 rad, 1 m, 1 rad/s) is no error control at all
     add("atol", "Real", "parameter", "fixed", "absolute tolerance of the internal integrator (in the units "
-        "of each state)", "param", unit="1", initial="exact", start=float(atol), min=0.0, check_min=0.0,
-        check_max=float("inf"), min_inclusive=False)
+        "of each state)", "param", unit="1", initial="exact", start=float(atol), min=0.0, max=1.0, check_min=0.0,
+        check_max=1.0, min_inclusive=False)
     return _finish_spec(m, pd, values, fn_spec, tag, mid, compiled, cc, rtol, atol, variables, u_list, u_default)
 
 
@@ -559,7 +560,11 @@ def _finish_spec(m, pd, values, fn_spec, tag, mid, compiled, cc, rtol, atol, var
         "u_names": u_list, "u_default": u_default,
         "modes": modes, "default_mode": m.default_mode if m.default_mode in modes else list(modes)[0],
         "mode_codes": pd.mode_codes, "speed_parameter": pd.speed_parameter, "input_limits": input_limits,
-        "rtol": float(rtol), "atol": float(atol), "max_events_per_step": 1000, "extra": pd.extra.get("spec", {}),
+        "rtol": float(rtol), "atol": float(atol), "max_events_per_step": 1000,
+        # bounded work per doStep (issue 13: fmi2Error within about a second): internal steps of the
+        # Python engines (measured on the 2-core build machine under load: up to ~200 us per step of the
+        # rigid wheel, i.e. ~1 s), and of the compiled stepper (fmu_cstep.py, ~3 us per step)
+        "max_internal_steps": 5000, "max_steps_per_step": 200_000, "extra": pd.extra.get("spec", {}),
         "contact": pd.extra.get("contact"),
     }
 
@@ -571,29 +576,41 @@ The FMU is a pythonfmu FMU: binaries/linux64/{mid}.so embeds no Python interpret
 inside the Python of the host.
 * Python hosts (fmpy, libcosimpy, ...): the FMU runs in the host's interpreter; that environment
   must provide numpy{casadi}.
-* Non-Python hosts (C programs, the FMU Compliance Checker, Simulink, ...): preload the shared
-  libpython of the Python environment that should run the FMU (it must hold numpy) and put that
-  environment's bin directory first on PATH -- pythonfmu's embedded interpreter takes its prefix,
-  and so its site-packages, from the python3 it finds first on PATH (another python3 there, e.g.
-  /usr/bin's, gives "No module named ..." at fmi2Instantiate; PYTHONPATH does not change that):
+* Non-Python hosts (C programs, the FMU Compliance Checker, Simulink, ...): the status shim
+  (binaries/linux64/{mid}.so) loads the shared libpython recorded at build ({libpython}) when the
+  host has no Python, and puts {python} first on the process's PATH (pythonfmu's embedded
+  interpreter takes its prefix, and so its site-packages, from the python3 it finds first on
+  PATH).  So on the build machine a plain host works.  Elsewhere set SHIMMY_FMU_LIBPYTHON to the
+  shared libpython of a Python environment holding numpy and SHIMMY_FMU_PYTHON to its python3;
+  when the library is missing, fmi2Instantiate logs what to install or set and returns NULL.
+  The older recipe works too: preload that libpython and put the environment's bin first on PATH:
     PY=/path/to/env/bin/python3
     export LD_PRELOAD=$($PY -c "import sysconfig,os;print(os.path.join(sysconfig.get_config_var('LIBDIR'),sysconfig.get_config_var('INSTSONAME')))")
     export PATH=$(dirname $PY):$PATH
-  (needsExecutionTool="true").  Without the preload fmi2Instantiate logs "undefined symbol:
-  _Py_NoneStruct" with this remedy and returns NULL.  Free every instance before exit(): an
+  (needsExecutionTool="true").  Free every instance before exit(): an
   atexit handler of the host registered before the first fmi2Instantiate that frees an instance
   crashes inside pythonfmu (so does its wrapper alone if registered before loading the binary).
-  Value reference 0x7FFFFFF0 is reserved (fmi2Error).
+  Value references 0x7FFFFFF0 and 0x7FFFFFF1 are reserved (fmi2Error).
 * All code of this FMU is in resources/{pkg}/ (a package name unique to this build), so several
   FMUs and several builds run side by side in one process, whatever shimmy_fmu the host imported.
 * Right-hand sides: {rhs}.
 * Inputs are held constant over each communication step; internal sub-steps make any
   communication step size correct: {stepping}.  The tolerance passed to fmi2SetupExperiment is
   not used (set the parameters rtol/atol), so every importer runs the same integration.
-* fmi2GetFMUstate/SetFMUstate/SerializeFMUstate save all hidden state (integrator, mode, time{mem}).
+* fmi2GetFMUstate/SetFMUstate/SerializeFMUstate save all hidden state (integrator, mode, time{mem},
+  the FMI state).  Serialized states are plain data in a versioned format (magic "SHIMMYS1",
+  version, runtime, model identifier, build tag = the GUID's hex digits, payload length, FNV-1a
+  checksum, then numbers; never pickle): empty, garbage, truncated or altered bytes and states of
+  another FMU or build give fmi2Error at fmi2DeSerializeFMUstate / fmi2SetFMUstate, naming the
+  field, and the instance is unchanged.
 * Errors.  pythonfmu 0.7.0 alone cannot return fmi2Error; builds with a C compiler put a small C
   status shim in front of its wrapper (binaries/linux64/{mid}.so; the wrapper is
-  {mid}_pythonfmu.so beside it).  With it: an out-of-bounds parameter gives fmi2Error at
+  {mid}_pythonfmu.so beside it).  With it: the FMI 2.0 co-simulation state machine is enforced (a
+  call not allowed in the current state, setting an output, a calculated parameter, a fixed
+  parameter after initialisation or a variable of another type, a NaN or infinite communication
+  point or step: fmi2Error naming the call and the state, nothing changed); every parameter has an
+  upper bound (max); each fmi2DoStep is capped in internal steps and answers fmi2Error saying what
+  diverged; no output is NaN or infinite with fmi2OK; an out-of-bounds parameter gives fmi2Error at
   fmi2ExitInitializationMode with a logged message (category logStatusError) naming parameter,
   value and bounds, and every later fmi2DoStep gives fmi2Error; fmi2SetReal with a NaN or
   infinite value gives fmi2Error naming the variable and takes no value of that call; a value
@@ -622,8 +639,12 @@ def _doc_text(m: Model, pd: PortDefinition, spec: dict, compiled: bool, cc: str 
             dep = " depends on: " + (", ".join(v["dependencies"]) or "no input")
         lines.append(f"  vr {v['vr']:3d} {v['causality']:9s} {v['type']:7s} {v['name']}{unit}{start}: "
                      f"{v['description']}{dep}")
+    from .shim import build_python
+
+    libpython, python = build_python()
     lines += ["", host_note if host_note is not None else _HOST_NOTE.format(
         mid=spec["model_identifier"], pkg=f"shimmy_rt_{spec['build_tag']}",
+        libpython=libpython or "none: this Python has no shared libpython", python=python or "(none)",
         casadi="" if compiled else " and casadi (this build had no C compiler)",
         rhs=(f"CasADi-generated C compiled at build time with {cc}, loaded with ctypes" if compiled else
              "CasADi serialisations (no C compiler at build time): casadi is needed at run time"),

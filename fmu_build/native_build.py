@@ -57,7 +57,8 @@ LINUX_FLAGS = ("-fPIC", "-shared", "-Wl,-Bsymbolic")
 WIN64_CC = "x86_64-w64-mingw32-gcc"
 WIN64_FLAGS = ("-shared", "-static-libgcc")
 
-#: internal integration steps allowed per fmi2DoStep (bounded work: fmi2Error beyond, well within a second)
+#: internal integration steps allowed per fmi2DoStep when the spec names no cap (bounded work: fmi2Error
+#: beyond, well within a second); see :func:`max_internal_steps`
 MAX_STEPS_PER_STEP = 100_000
 
 _CAUSALITY = {"parameter": "p", "calculatedParameter": "c", "input": "i", "output": "o", "local": "l",
@@ -182,7 +183,7 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
         docdir = root / "documentation"
         docdir.mkdir()
         note = _HOST_NOTE.format(
-            mid=mid, win=f" and binaries/win64/{mid}.dll" if want_win else "", max_steps=f"{MAX_STEPS_PER_STEP}",
+            mid=mid, win=f" and binaries/win64/{mid}.dll" if want_win else "", max_steps=f"{max_internal_steps(spec)}",
             stepping=("the same C Dormand-Prince 5(4) (shimmy_fmu/runtime/dopri_c.py) with the same compiler "
                       "flags" if pd.engine == "ode" else "a C port of the pythonfmu runtime's stepping"))
         (docdir / "index.html").write_text(_b._documentation(m, pd, spec, True, cc, note), encoding="utf-8")
@@ -212,6 +213,15 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
                     z.write(p, p.relative_to(root).as_posix())
         tmp_fmu.replace(dest)
     return _b.BuildResult(dest, m.name, kind, mid, True, cc, notes, spec["guid"], tag, dict(values))
+
+
+def max_internal_steps(spec: dict) -> int:
+    """The cap on internal steps per fmi2DoStep: the pythonfmu FMU's for the same engine (so both runtimes
+    refuse the same steps): the compiled stepper's ``max_steps_per_step`` for single-mode ODE models,
+    the Python engines' ``max_internal_steps`` (integrator steps, RK4 sub-steps, memory commits) for the
+    others; :data:`MAX_STEPS_PER_STEP` if the spec has none."""
+    key = "max_steps_per_step" if spec["engine"] == "ode" else "max_internal_steps"
+    return int(spec.get(key, MAX_STEPS_PER_STEP))
 
 
 def compile_command(cc: str, out: Path, sources: list[Path], include: Path, win64: bool = False) -> list[str]:
@@ -298,7 +308,7 @@ def model_header(spec: dict, functions: dict) -> str:
     d(f"#define SC_KIND {_c_str(spec['kind'])}")
     d(f"#define SC_GUID {_c_str('{' + spec['guid'] + '}')}")
     d(f"#define SC_BUILD_TAG {_c_str(spec['guid'].replace('-', '').lower())}")
-    d(f"#define SC_MAX_STEPS_PER_STEP {int(spec.get('max_steps_per_step', MAX_STEPS_PER_STEP))}L")
+    d(f"#define SC_MAX_STEPS_PER_STEP {max_internal_steps(spec)}L")
     d(f"#define SC_MAX_EVENTS_PER_STEP {int(spec.get('max_events_per_step', 1000))}")
     d(f"#define SC_RTOL {_c_num(spec['rtol'])}")
     d(f"#define SC_ATOL {_c_num(spec['atol'])}")

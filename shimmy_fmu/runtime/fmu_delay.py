@@ -46,6 +46,15 @@ def _report_thinning(engine, mem, n_before: int) -> None:
         engine.n_events += 1
 
 
+def _check_work(spec: dict, n: int, what: str) -> None:
+    """Bounded work per doStep (issue 13): refuse a step that needs more than
+    ``spec["max_internal_steps"]`` internal steps, naming the cause, instead of hanging the host."""
+    cap = int(spec.get("max_internal_steps", 5000))
+    if n > cap:
+        raise EngineError(f"the step needs {n:.3g} {what}, more than the {cap} allowed per communication step: "
+                          f"use a smaller communication step or less extreme parameters/inputs")
+
+
 class DelayTowedEngine:
     """The towed caster with the contact-line memory (one FMU instance)."""
 
@@ -129,6 +138,8 @@ class DelayTowedEngine:
     def advance(self, t_end: float) -> None:
         h = t_end - self.t
         n = max(1, int(math.ceil(h / self.dt_max - 1e-9)))
+        _check_work(self.spec, n, f"RK4 sub-steps of at most dt_max = {self.dt_max:.3g} s over the communication "
+                    f"step of {h:.3g} s")
         dt = h / n
         sim = self.sim
         n_thin = sim.memory.n_thinned
@@ -214,7 +225,14 @@ class DelayTyreEngine:
         a = mem.a
         n_thin = mem.n_thinned
         # rolled distance of the leading edge is at most (|v| + a|r|) h; sub-steps roll <= ds
-        n = max(1, int(math.ceil((math.hypot(vx, vy) + a * abs(r)) * h / mem.ds)))
+        roll = (math.hypot(vx, vy) + a * abs(r)) * h / mem.ds
+        if not math.isfinite(roll):
+            raise EngineError(f"the inputs vx = {vx!r}, vy = {vy!r}, yaw_rate = {r!r} roll the contact line a "
+                              f"non-finite distance in one step")
+        n = max(1, int(math.ceil(roll)))
+        _check_work(self.spec, n, f"memory commits (the leading edge rolls (|v| + a|yaw_rate|) h = "
+                    f"{roll * mem.ds:.3g} m at most one point spacing {mem.ds:.3g} m each; vx = {vx:g}, vy = {vy:g}, "
+                    f"yaw_rate = {r:g})")
         for i in range(1, n + 1):
             s = h * i / n
             mem.commit(X0 + vx * s, Y0 + vy * s, th0 + r * s)
