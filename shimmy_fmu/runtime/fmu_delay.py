@@ -33,15 +33,6 @@ def _p(spec, p, name):
     return float(p[spec["p_names"].index(name)])
 
 
-def _check_work(spec: dict, n: int, what: str) -> None:
-    """Bounded work per doStep (issue 13): refuse a step that needs more than
-    ``spec["max_internal_steps"]`` internal steps, naming the cause, instead of hanging the host."""
-    cap = int(spec.get("max_internal_steps", 5000))
-    if n > cap:
-        raise EngineError(f"the step needs {n:.3g} {what}, more than the {cap} allowed per communication step: "
-                          f"use a smaller communication step or less extreme parameters/inputs")
-
-
 def _report_thinning(engine, mem, n_before: int) -> None:
     """Log a thinning of the contact-line memory (its window filled the arrays: a motion the
     resolution cannot follow, e.g. sustained turning on the spot back and forth).  The FMU's
@@ -53,6 +44,15 @@ def _report_thinning(engine, mem, n_before: int) -> None:
         if len(engine.event_log) > 64:
             del engine.event_log[:-64]
         engine.n_events += 1
+
+
+def _check_work(spec: dict, n: int, what: str) -> None:
+    """Bounded work per doStep (issue 13): refuse a step that needs more than
+    ``spec["max_internal_steps"]`` internal steps, naming the cause, instead of hanging the host."""
+    cap = int(spec.get("max_internal_steps", 5000))
+    if n > cap:
+        raise EngineError(f"the step needs {n:.3g} {what}, more than the {cap} allowed per communication step: "
+                          f"use a smaller communication step or less extreme parameters/inputs")
 
 
 class DelayTowedEngine:
