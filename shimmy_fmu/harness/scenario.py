@@ -44,6 +44,8 @@ from typing import Any, Callable, Mapping
 
 from shimmy_fmu.errors import ParameterError
 
+from .vehicle import caster_vehicle_model
+
 ALGORITHMS = ("jacobi", "gauss-seidel", "iterative")
 _TOP_KEYS = {"name", "description", "fmus", "connections", "record", "plot", "experiment", "perturbation", "output"}
 _FMU_KEYS = {"path", "model", "kind", "params", "start", "stepper", "description"}
@@ -65,12 +67,7 @@ def register_model(name: str, factory: Callable[[], Any]) -> None:
     HARNESS_MODELS[name] = factory
 
 
-def _caster():
-    from .vehicle import caster_vehicle_model
-    return caster_vehicle_model()
-
-
-register_model("caster-vehicle", _caster)
+register_model("caster-vehicle", caster_vehicle_model)
 
 
 @dataclass(frozen=True)
@@ -649,8 +646,18 @@ def build_cached(model: str, kind: str, params: Mapping[str, float], stepper: st
     from shimmy_fmu.fmu_build import build_fmu
 
     cache = Path(cache_dir or default_cache_dir()).resolve()
+    code = _source_hash()
+    if model in HARNESS_MODELS:  # a declaration outside the hashed packages: hash its module too
+        import inspect
+        try:
+            src = inspect.getsourcefile(HARNESS_MODELS[model])
+            mod = inspect.getmodule(HARNESS_MODELS[model])
+            files = {src} | ({inspect.getsourcefile(mod)} if mod is not None else set())
+            code += hashlib.sha256(b"".join(Path(f).read_bytes() for f in sorted(x for x in files if x))).hexdigest()[:16]
+        except (TypeError, OSError):
+            pass
     key = json.dumps({"model": model, "kind": kind, "params": {k: float(v) for k, v in sorted(params.items())},
-                      "stepper": stepper, "code": _source_hash()}, sort_keys=True)
+                      "stepper": stepper, "code": code}, sort_keys=True)
     digest = hashlib.sha256(key.encode()).hexdigest()[:20]
     dest_dir = cache / f"{model}-{kind}-{digest}"
     if dest_dir.is_dir():
