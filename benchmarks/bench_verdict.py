@@ -20,8 +20,6 @@ SCEN = ROOT / "examples" / "scenarios" / "creep_tyre_on_caster.toml"
 
 
 def main(quick: bool = False) -> dict:
-    from dask.distributed import Client, LocalCluster
-
     from shimmy_fmu.harness.sweep import _Cluster, scenario_payload, sweep
     from shimmy_fmu.harness.verdict import shimmy_verdict
 

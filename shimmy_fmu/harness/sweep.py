@@ -24,7 +24,7 @@ import tempfile
 import tomllib
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Sequence
 
 from shimmy_fmu.errors import ParameterError
 

@@ -686,9 +686,7 @@ class ContactMemory:
         o, h = self._o, self._h
         px, py = self._vx[o:h].copy(), self._vy[o:h].copy()
         xs = (px - cx) * c + (py - cy) * s
-        qs = -(px - cx) * s + (py - cy) * c
         inside = np.flatnonzero(xs > -a)
-        pts = []
         if len(inside) == 0:
             k = len(xs)            # every point behind the trailing edge: only the live segment
         else:
@@ -696,10 +694,10 @@ class ContactMemory:
         if k > 0:
             # crossing of the trailing edge between k - 1 and k (or the last point and the leading edge)
             if k < len(xs):
-                x0, q0, x1, q1 = xs[k - 1], qs[k - 1], xs[k], qs[k]
+                x0, x1 = xs[k - 1], xs[k]
                 P1 = (px[k], py[k])
             else:
-                x0, q0, x1, q1 = xs[k - 1], qs[k - 1], a, 0.0
+                x0, x1 = xs[k - 1], a
                 P1 = (Lx, Ly)
             f = (-a - x0) / (x1 - x0) if x1 != x0 else 1.0
             cross = (px[k - 1] + f * (P1[0] - px[k - 1]), py[k - 1] + f * (P1[1] - py[k - 1]))
