@@ -172,8 +172,9 @@ def linear_stability(model: Model, params=None, *, inputs=None, options=None) ->
         extra["unstable_count_formula"] = int(cs.count_unstable)
     return StabilityResult(model.name, pr.report(), cs.roots, n_un, n_un == 0, {"psi": 0.0},
                            method=("characteristic roots by Newton on the exact D(lambda) from " + cs.seeds +
-                                   " seeds, certified by the argument principle on Re lambda = "
-                                   f"{cs.cut:.6g} and on the imaginary axis"),
+                                   " seeds, counted by the argument principle on Re lambda = "
+                                   f"{cs.cut:.6g}" + (" and on the imaginary axis" if cs.count_unstable is not None
+                                                      else " (a root on the imaginary axis: no count there)")),
                            status=cs.status, extra=extra)
 
 
