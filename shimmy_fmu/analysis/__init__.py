@@ -90,5 +90,13 @@ def codim2_points(model: Model | str, x: tuple, y: tuple, params: Mapping[str, f
     return _backend(m, "codim2_points")(m, x, y, params, options=dict(options or {}))
 
 
-__all__ = ["linear_stability", "stability_boundaries", "stability_chart", "hopf_normal_form", "codim2_points",
+def hopf_branch(model: Model | str, start: Mapping[str, float], vary: str, to: float,
+                params: Mapping[str, float] | None = None, *, options: Mapping[str, Any] | None = None):
+    """The branch of Hopf points through ``start`` in two parameters, ``vary`` driven to ``to``, with l1
+    and special points (:func:`shimmy_fmu.analysis.branch.hopf_branch`; every model kind)."""
+    from .branch import hopf_branch as _hopf_branch   # lazy: CasADi tensors are built only when used
+    return _hopf_branch(_model(model), start, vary, to, params, options=options)
+
+
+__all__ = ["hopf_branch", "linear_stability", "stability_boundaries", "stability_chart", "hopf_normal_form", "codim2_points",
            "StabilityResult", "Crossing", "BoundaryResult", "StabilityChart", "HopfResult", "Codim2Point"]
