@@ -84,7 +84,8 @@ the same numbers as the shipped binaries.
   output, a fixed parameter after initialisation, a value reference that does not exist or a
   variable of another type, or a NaN/infinite value, is fmi2Error and takes no value of that call.
 * Parameters are checked against their bounds at fmi2ExitInitializationMode (fmi2Error, a logged
-  message naming parameter, value and bounds; the FMU stays in initialization mode).
+  message naming parameter, value and bounds; the FMU is then in the Error state: fmi2Reset, or
+  fmi2SetFMUstate of a state saved before).
 * fmi2DoStep: the communication point must be the FMU's time, the step finite and > 0; the
   integration takes at most {max_steps} internal steps per communication step and has a step-size
   floor; a step that fails (the message says what diverged) or would give a non-finite output is

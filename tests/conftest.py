@@ -4,7 +4,8 @@
   sys.path, where ``shimmy_fmu/`` lacks the ``equations`` and ``fmu_build`` sub-packages (they are
   mapped in by setuptools ``package-dir``), so the root is taken off the path here.
 * Headless matplotlib.
-* ``fmus``: every FMU of the FMU tests, built once per session (tests/fmu_common.py).
+* ``fmus``: every FMU of the FMU tests, built once per session (tests/fmu_common.py); ``native_fmus``:
+  the same with ``runtime="native"``.
 """
 
 import os
@@ -22,3 +23,11 @@ def fmus(tmp_path_factory):
     from fmu_common import build_all
 
     return build_all(tmp_path_factory.mktemp("fmus"))
+
+
+@pytest.fixture(scope="session")
+def native_fmus(tmp_path_factory):
+    """The native C runtime's FMUs of the same models, kinds and parameters (tests/fmu_common.py)."""
+    from fmu_common import build_all_native
+
+    return build_all_native(tmp_path_factory.mktemp("native_fmus"))

@@ -26,6 +26,20 @@ def build_all(out):
     }
 
 
+def build_all_native(out):
+    """The native C runtime's FMUs of the models and kinds of :func:`build_all` (the conftest fixture
+    ``native_fmus``)."""
+    from shimmy_fmu.fmu_build import build_fmu
+
+    return {
+        "rigid": build_fmu("rigid-wheel", RIGID_P, out_dir=out / "rigid", runtime="native"),
+        "creep": build_fmu("creep-tyre", CREEP_P, out_dir=out / "creep", runtime="native"),
+        "creep_tyre": build_fmu("creep-tyre", CREEP_P, kind="tyre", out_dir=out / "creep_tyre", runtime="native"),
+        "delay": build_fmu("delay-tyre", DELAY_P, out_dir=out / "delay", runtime="native"),
+        "delay_tyre": build_fmu("delay-tyre", DELAY_P, kind="tyre", out_dir=out / "delay_tyre", runtime="native"),
+    }
+
+
 class Loop:
     """fmpy FMU2Slave with a message-collecting logger."""
 

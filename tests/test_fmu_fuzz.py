@@ -28,6 +28,7 @@ HERE = Path(__file__).resolve().parent
 #: Adding a runtime (e.g. the native C FMUs) is one line here.
 RUNTIMES = {
     "pythonfmu": lambda request: [r.fmu for r in request.getfixturevalue("fmus").values()],
+    "native": lambda request: [r.fmu for r in request.getfixturevalue("native_fmus").values()],
 }
 
 CASES = int(os.environ.get("SHIMMY_FUZZ_CASES", "4"))

@@ -35,7 +35,7 @@ from shimmy_fmu.fmu_build import build_fmu, find_compiler
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from fmu_common import CREEP_P, DELAY_P, RIGID_P  # noqa: E402  (fixture ``fmus``: conftest.py)
+from fmu_common import CREEP_P  # noqa: E402  (fixtures ``fmus``, ``native_fmus``: conftest.py)
 
 CHILD = HERE / "native_child.py"
 CHECK_HOST = HERE / "c_host" / "fmi2_check_host.c"
@@ -72,19 +72,16 @@ def _vehicle():
 
 
 @pytest.fixture(scope="module")
-def native(tmp_path_factory):
-    """The native FMUs of the suite's models and kinds (and a pythonfmu build of the generic one)."""
+def native(native_fmus, tmp_path_factory):
+    """The native FMUs of the suite's models and kinds (session fixture ``native_fmus``), a native and a
+    pythonfmu build of a generic declaration, and a second native build of the creep-tyre towed wheel."""
     out = tmp_path_factory.mktemp("native")
     veh = _vehicle()
     return {
-        "creep": build_fmu("creep-tyre", CREEP_P, out_dir=out / "creep", runtime="native"),
-        "creep_tyre": build_fmu("creep-tyre", CREEP_P, kind="tyre", out_dir=out / "creep_tyre", runtime="native"),
+        **native_fmus,
         "generic": build_fmu(veh, kind="generic", out_dir=out / "generic", runtime="native"),
         "generic_py": build_fmu(veh, kind="generic", out_dir=out / "generic_py"),
-        "delay": build_fmu("delay-tyre", DELAY_P, out_dir=out / "delay", runtime="native"),
-        "delay_tyre": build_fmu("delay-tyre", DELAY_P, kind="tyre", out_dir=out / "delay_tyre", runtime="native"),
         "creep_second": build_fmu("creep-tyre", CREEP_P, out_dir=out / "creep_second", runtime="native"),
-        "rigid": build_fmu("rigid-wheel", RIGID_P, out_dir=out / "rigid", runtime="native"),
     }
 
 
@@ -238,10 +235,10 @@ def test_native_and_pythonfmu_give_the_same_error_answers(native, fmus, key):
 
 
 def test_parameter_bounds_at_exit_initialization(native, tmp_path):
-    """a = −0.05 m is outside the declared (0, inf) of the half contact length: fmi2Error at
-    fmi2ExitInitializationMode naming parameter, value and bounds; the instance stays in
-    initialization mode, so the next fmi2DoStep is refused, and with a = 0.05 the exit succeeds and
-    the run equals an untouched instance (bit for bit)."""
+    """a = −0.05 m is outside the declared interval of the half contact length: fmi2Error at
+    fmi2ExitInitializationMode naming parameter, value and bounds; the instance is then in the Error
+    state (FMI 2.0.4 §2.1.3, §4.2.4): fmi2DoStep and fmi2SetReal are refused, fmi2Reset is allowed and,
+    with a = 0.05 set afresh, the exit succeeds and the run equals an untouched instance (bit for bit)."""
     code = f"""
 import sys, json
 sys.path.insert(0, {str(HERE)!r})
@@ -249,8 +246,10 @@ from native_child import Inst
 I = Inst({str(native['creep'].fmu)!r}, 'a'); T = Inst({str(native['creep'].fmu)!r}, 'b')
 I.s.setupExperiment(startTime=0.0); I.s.enterInitializationMode()
 I.set({{'a': -0.05, 'psi_0': 0.01}})
-st = [I.call(I.s.exitInitializationMode)[0], I.call(I.s.doStep, 0.0, 1e-3)[0]]
-I.set({{'a': 0.05}})
+st = [I.call(I.s.exitInitializationMode)[0], I.call(I.s.doStep, 0.0, 1e-3)[0],
+      I.call(I.s.setReal, [I.vr['a']], [0.05])[0], I.call(I.s.reset)[0]]
+I.s.setupExperiment(startTime=0.0); I.s.enterInitializationMode()
+I.set({{'a': 0.05, 'psi_0': 0.01}})
 st.append(I.call(I.s.exitInitializationMode)[0])
 T.start({{'psi_0': 0.01}})
 ya, yb = [], []
@@ -261,8 +260,15 @@ print(json.dumps({{'st': st, 'equal': ya == yb, 'log': [m for s, m in I.log if s
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr[-2000:]
     out = json.loads(r.stdout.strip().splitlines()[-1])
-    assert out["st"] == [3, 3, 0] and out["equal"]
-    assert any("parameter 'a' = -0.05 is outside (0, inf) (model creep-tyre)" in m for m in out["log"])
+    assert out["st"] == [3, 3, 3, 0, 0] and out["equal"]
+    from shimmy_fmu.equations import get_model
+
+    a = get_model("creep-tyre").parameters["a"]   # the declared interval, written as the messages write it
+    lo = f"{a.min:g}" if math.isfinite(a.min) else "-inf"
+    hi = f"{a.max:g}" if math.isfinite(a.max) else "inf"
+    interval = ("[" if a.min_inclusive and math.isfinite(a.min) else "(") + f"{lo}, {hi}" + (
+        "]" if a.max_inclusive and math.isfinite(a.max) else ")")
+    assert any(f"parameter 'a' = -0.05 is outside {interval} (model creep-tyre)" in m for m in out["log"]), out["log"]
 
 
 # -- bounded work, finite outputs -----------------------------------------------------------------------------

@@ -12,7 +12,8 @@
  *    initialisation, another type: fmi2Error), non-existent value references, non-finite values:
  *    fmi2Error, and no value of that call is taken (each call is checked whole before it acts);
  *  - parameter bounds of the declaration, checked at fmi2ExitInitializationMode (every problem
- *    logged, naming parameter, value and bounds; the instance stays in initialization mode);
+ *    logged, naming parameter, value and bounds; the instance is then in the Error state, from which
+ *    fmi2Reset or fmi2SetFMUstate recover);
  *  - fmi2DoStep: the communication point must be the FMU's time (to 1e-12 relative, the pythonfmu
  *    runtime's rule), the step finite and > 0, inputs that drive bounded parameters inside their
  *    bounds; the component's work is bounded (SC_MAX_STEPS_PER_STEP internal steps and a step-size
@@ -41,6 +42,10 @@
 #include "sc_model.h"
 
 #define MSG_LEN 2048
+/* after a failed fmi2ExitInitializationMode the FMU is in the Error state (FMI 2.0.4 sec. 2.1.3 and the
+   state machine of sec. 4.2.4, as the pythonfmu runtime) */
+#define ERR_INIT "the FMU is now in the Error state: fmi2Reset and set admissible start values, or restore a state " \
+                 "saved before (fmi2SetFMUstate)"
 #define INSTANCE_MAGIC 0x53484d594e415431ULL /* "SHMYNAT1" */
 #define FMUSTATE_MAGIC 0x53484d5953544131ULL /* "SHMYSTA1" */
 #define HEADER_SIZE 128
@@ -459,23 +464,26 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
       bad = 1;
     }
   }
-  if (bad)
-    return ERR(c, "fmi2ExitInitializationMode: the FMU cannot be initialised (see the messages above); it stays "
-               "in initialization mode: set admissible values and call fmi2ExitInitializationMode again");
+  if (bad) {
+    c->s.st = SG_ERROR;
+    return ERR(c, "fmi2ExitInitializationMode: the FMU cannot be initialised (see the messages above); %s", ERR_INIT);
+  }
   n = sc_instance_size(c->params);
   blk = calloc(1, n ? n : 1);
   scr = calloc(1, n ? n : 1);
   if (!blk || !scr) {
     free(blk);
     free(scr);
-    return ERR(c, "fmi2ExitInitializationMode: out of memory (%u bytes for the instance)", (unsigned)n);
+    c->s.st = SG_ERROR;
+    return ERR(c, "fmi2ExitInitializationMode: out of memory (%u bytes for the instance); %s", (unsigned)n, ERR_INIT);
   }
   m[0] = 0;
   if (sc_configure(blk, c->params, c->inputs, c->s.t0, m, sizeof m)) {
     free(blk);
     free(scr);
-    return ERR(c, "fmi2ExitInitializationMode: the FMU cannot be initialised: %s (model %s); it stays in "
-               "initialization mode", m, SC_MODEL_NAME);
+    c->s.st = SG_ERROR;
+    return ERR(c, "fmi2ExitInitializationMode: the FMU cannot be initialised: %s (model %s); %s", m, SC_MODEL_NAME,
+               ERR_INIT);
   }
   sc_set_stop_time(blk, c->s.has_stop ? c->s.t_stop : INFINITY);
   sc_set_inputs(blk, c->inputs);
@@ -484,7 +492,8 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
     free(blk);
     free(scr);
     c->out_dirty = 1;
-    return fmi2Error;
+    c->s.st = SG_ERROR;
+    return ERR(c, "fmi2ExitInitializationMode: %s", ERR_INIT);
   }
   drop_block(c);
   c->block = blk;
