@@ -436,6 +436,8 @@ class _Master:
         self.log: list = []
         self.units: dict[str, _Unit] = {}
         self.warnings: list[str] = []
+        self.coarse_said = False
+        self.omega_analytic = None
 
     # -- set-up -------------------------------------------------------------------------------
     def _setup(self):
@@ -608,6 +610,17 @@ class _Master:
         for u in self.units.values():
             self._write(u, t)
 
+    def _settle(self, units, t0: float) -> None:
+        prev = None
+        for _ in range(len(units) + 2):
+            for u in units:
+                self._read(u, t0)
+            vals = self._coupled()
+            if prev is not None and all(abs(a - b) <= 1e-13 * (1 + abs(a)) for a, b in zip(vals, prev)):
+                break
+            prev = vals
+            self._set_coupled(vals, t0)
+
     # -- the run ------------------------------------------------------------------------------
     def run(self) -> CosimResult:
         from fmpy.fmi2 import fmi2FMUstate
@@ -634,34 +647,35 @@ class _Master:
             rec = _Recorder(self.rec_names, csv_path)
             units = list(self.units.values())
             for u in units:
-                u.slave.setupExperiment(startTime=t0, stopTime=t_end)
+                # no stop time: an FMU may plan its internal steps towards it (ours do), which makes
+                # its numbers depend on t_end at the integrator's tolerance; libcosim and plain
+                # fmpy loops pass none, and the master never steps past t_end anyway
+                u.slave.setupExperiment(startTime=t0)
                 u.slave.enterInitializationMode()
                 u.set_start(u.info.start, t0)
+            # consistent values at t0, in initialization mode (inputs are settable there and the
+            # FMUs start their integrators from them): Jacobi sweeps (read all, then set all) until
+            # the inputs settle (one sweep per FMU of a feedthrough chain)
+            self._settle(units, t0)
             for u in units:
                 st = u.slave._functions["fmi2ExitInitializationMode"](u.c)
                 u.check(st, "fmi2ExitInitializationMode", t0)
-            # consistent values at t0: Jacobi sweeps (read all, then set all) until the inputs
-            # settle (one sweep per FMU in a feedthrough chain; an algebraic loop may not settle)
-            prev = None
-            for _ in range(len(units) + 2):
-                for u in units:
-                    self._read(u, t0)
-                vals = self._coupled()
-                if prev is not None and all(abs(a - b) <= 1e-13 * (1 + abs(a)) for a, b in zip(vals, prev)):
-                    break
-                prev = vals
-                self._set_coupled(vals, t0)
+            # again after exitInitializationMode: an FMU may compute its outputs only there
+            self._settle(units, t0)
             for u in units:
                 self._read(u, t0)
             rec.add(self._sample(t0))
             alg = exp.algorithm
             order = [self.units[x] for x in self.plan["order"]]
+            loop0, cpu0 = time.perf_counter(), time.process_time()
             if alg == "jacobi":
                 steps, t = self._run_jacobi(units, t0, h, n, every, rec, prog)
             elif alg == "gauss-seidel":
                 steps, t = self._run_gs(order, t0, h, n, every, rec, prog)
             else:
                 steps, t = self._run_iterative(units, t0, t_end, h, n, every, rec, prog, residuals, fmi2FMUstate)
+            self._loop_s = time.perf_counter() - loop0
+            self._loop_cpu_s = time.process_time() - cpu0
         except _Stop as exc:
             stopped = exc.message
             t = exc.t
@@ -687,7 +701,8 @@ class _Master:
                 warns.append(f"FMU '{u.name}': {u.n_warn} call(s) returned fmi2Warning, {u.n_warn_log} warning "
                              f"message(s) logged" + (f"; last: {msgs[-1][3]}" if msgs else ""))
         extra: dict[str, Any] = {"algorithm": exp.algorithm, "step": h, "order": self.plan["order"],
-                                 "fmu_warnings": n_fmu_warn}
+                                 "fmu_warnings": n_fmu_warn, "loop_s": getattr(self, "_loop_s", None),
+                                 "loop_cpu_s": getattr(self, "_loop_cpu_s", None)}
         if exp.algorithm == "iterative":
             its = [r[1] for r in residuals]
             extra["residuals"] = residuals
@@ -708,15 +723,20 @@ class _Master:
         # the coarse-coupling check from the recorded response (loops between FMUs only)
         if self.plan.get("fmu_loop") and len(tt) >= 16 and stopped is None:
             cols = [values[nm] for nm in self.rec_names]
-            omega = exp.omega or dominant_omega(tt, np.column_stack(cols)) if cols else exp.omega
+            analytic = exp.omega or self.omega_analytic
+            est = dominant_omega(tt, np.column_stack(cols)) if cols else None
+            if est:
+                extra["omega_estimated"] = float(est)
+            omega = analytic or est
             if omega:
                 extra["omega"] = float(omega)
                 hh = extra.get("step_max", h)
                 extra["coupling_phase"] = coupling_phase(exp.algorithm, omega, hh, inputs=exp.inputs,
                                                          backward_feedthrough=bool(self.plan.get("backward_feedthrough")))
-                p = coarse_step_problem(s, omega, "analytic" if exp.omega else "estimated from the response", hh)
+                p = coarse_step_problem(s, omega, "analytic" if analytic else "estimated from the response", hh)
                 if p is not None:
-                    warns.append(str(p))
+                    if not self.coarse_said:
+                        warns.append(str(p))
                     extra["coarse_step"] = True
         if stopped is not None:
             status = "error"
@@ -798,6 +818,11 @@ class _Master:
 
         def save(t):
             for u in units:
+                # a fresh state each macro step (the previous one freed): not every FMU reuses the
+                # memory of a state handed back to fmi2GetFMUstate as the standard allows
+                if states[u.name]:
+                    u.slave._functions["fmi2FreeFMUstate"](u.c, ctypes.byref(states[u.name]))
+                    states[u.name] = fmi2FMUstate()
                 st = u.slave._functions["fmi2GetFMUstate"](u.c, ctypes.byref(states[u.name]))
                 u.check(st, "fmi2GetFMUstate", t)
 
@@ -913,6 +938,41 @@ def _plot(r: CosimResult, names: list[str], path: Path, title: str) -> None:
     plt.close(fig)
 
 
+_TOWED = {("car", v, "tyre", v) for v in ("vx", "y", "vy", "yaw", "yaw_rate")} | \
+    {("tyre", "Fy", "car", "Fy"), ("tyre", "Mz", "car", "Mz")}
+
+
+def analytic_omega(scenario: Scenario) -> float | None:
+    """The shimmy frequency [rad/s] from the linearised in-process model, where the scenario is
+    ours: the creep tyre's tyre FMU on the caster vehicle with the seven towed-wheel connections
+    (then the pair is the creep-tyre model of Stepan 1998 Sec. 4 and its rightmost eigenvalues
+    give omega).  None otherwise."""
+    fm = {f.model: (n, f) for n, f in scenario.fmus.items() if f.model}
+    if len(scenario.fmus) != 2 or set(fm) != {"caster-vehicle", "creep-tyre"} or fm["creep-tyre"][1].kind != "tyre":
+        return None
+    car, tyre = fm["caster-vehicle"][0], fm["creep-tyre"][0]
+    have = {(c.src_fmu, c.src_var, c.dst_fmu, c.dst_var) for c in scenario.connections}
+    want = {(car if a == "car" else tyre, x, car if b == "car" else tyre, y) for a, x, b, y in _TOWED}
+    if have != want:
+        return None
+    try:
+        from shimmy_fmu.analysis import linear_stability
+        from shimmy_fmu.equations import get_model
+
+        names = set(get_model("creep-tyre").parameters)
+        vals: dict[str, float] = {}
+        for n in (car, tyre):
+            f = scenario.fmus[n]
+            for d in (f.params, f.start):
+                vals.update({k: float(v) for k, v in d.items() if k in names and isinstance(v, (int, float))})
+        lam = linear_stability("creep-tyre", vals).eigenvalues
+        lam = sorted(lam, key=lambda z: -z.real)
+        w = abs(lam[0].imag)
+        return float(w) if w > 0 else None
+    except Exception:  # noqa: BLE001 - no analytic value: the response is used instead
+        return None
+
+
 def run_scenario(scenario: Scenario, out_dir: str | os.PathLike | None = None, progress: bool = False) -> CosimResult:
     """Validate and run a scenario.
 
@@ -934,20 +994,14 @@ def run_scenario(scenario: Scenario, out_dir: str | os.PathLike | None = None, p
         raise ScenarioError(probs, str(scenario.source) if scenario.source else scenario.name)
     m = _Master(scenario, Path(out_dir) if out_dir is not None else None, progress)
     m.warnings = [str(p) for p in probs]
-    if scenario.experiment.omega and scenario._info["plan"].get("fmu_loop"):
-        p = coarse_step_problem(scenario, scenario.experiment.omega, "analytic")
-        if p is not None:
+    omega = scenario.experiment.omega or analytic_omega(scenario)
+    if omega and scenario._info["plan"].get("fmu_loop"):
+        m.omega_analytic = omega
+        p = coarse_step_problem(scenario, omega, "analytic")
+        if p is not None:  # said before the run; the check after it would only repeat it
             m.warnings.append(str(p))
-            scenario.experiment = _no_double(scenario.experiment)
+            m.coarse_said = True
     return m.run()
-
-
-def _no_double(exp):
-    # the analytic warning is given before the run; the post-run check would repeat it
-    import copy
-    e = copy.copy(exp)
-    e.coarse_phase = math.inf
-    return e
 
 
 def cosimulate(fmus: Mapping[str, str | Path], connections: Sequence[tuple[str, str]], *, t_end: float,
