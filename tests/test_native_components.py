@@ -153,7 +153,7 @@ def _exact_Fy(t, X_of, psi_of, rolling_of, a=A, c=C, samples=40001):
 
 @pytest.mark.parametrize("n", [16, 128])
 @pytest.mark.parametrize("h", [1e-5, 1e-4, 1e-3, 1e-2])
-def test_delay_tyre_small_steps_never_fail_and_match_exact_geometry(libs, n, h, request):
+def test_delay_tyre_small_steps_never_fail_and_match_exact_geometry(libs, n, h):
     """Issue 10 sec. 6: the pythonfmu tyre failed with IndexError at h = 1e-4, vx = 0.641 m/s,
     yaw = 1e-3 sin(30 t) (the host's pose correction every step lays a stop and a restart point, so the
     window outgrows the arrays).  The C memory thins instead (to about the nominal spacing): no step
@@ -161,15 +161,9 @@ def test_delay_tyre_small_steps_never_fail_and_match_exact_geometry(libs, n, h, 
     spot (0.01 rad) in the middle (its corner lies mid-contact at the end).  Tolerance: the memory's
     chord error (k ds)^2/12 (k = 30/0.641 1/m the wave number of the laid path, ds = 2a/n;
     contact_memory.py's estimate), doubled, relative to the scale 2 c a^2 (1e-3 + 0.01) of Fy (a
-    constant angle psi gives 2 c a^2 tan psi).  Measured: at most 7.6e-5 of the scale (n = 128, h =
-    1e-2), 6e-6 where the window was thinned."""
-    if n == 128 and h <= 1e-4:
-        # the memory's stop/resume budget (contact_memory.py _append_kink, helper v10's fix) replaces
-        # the restart point after the turn by later pose-correction points within ds, smearing the
-        # 5e-4 m corner over up to ds: 3.2e-3 (h = 1e-5) and 8.9e-4 (h = 1e-4) of the scale; with a
-        # corner test in the replacement rule 3e-7 (reported to v10, notes n13b-to-v10.md, 21:12)
-        request.applymarker(pytest.mark.xfail(strict=True, reason="stop/resume budget smears a turn-on-the-spot "
-                                              "corner over ds (contact_memory._append_kink); see notes"))
+    constant angle psi gives 2 c a^2 tan psi).  Measured with the memory of helper v10's commit
+    26bb135 (stop/resume corners kept): at most 3e-5 (n = 16) and 7.6e-5 (n = 128, h = 1e-2) of the
+    scale; without the corner rule n = 128, h = 1e-5 was 3.2e-3 (the turn smeared over ds)."""
     amp, w, v = 1e-3, 30.0, 0.641
     t_stop, t_go = 0.15, 0.18    # standstill in between; yaw turns by 0.01 rad on the spot
 

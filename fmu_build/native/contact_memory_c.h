@@ -17,7 +17,7 @@
  *  - the moments cache of ContactMemory._moments is not kept: it only avoids recomputing the same
  *    12 differences, which give the same values;
  *  - the Python code's IndexError (issue 10 sec. 6) is fixed in both the same way (helper v10's
- *    fix, commit 6e6f741, mirrored here line for line: stop/resume points budgeted to two per ds, a
+ *    fix, commits 6e6f741 and 26bb135, mirrored here line for line: stop/resume points budgeted to two per ds (corners kept), a
  *    full window thinned, backward rolling turning the memory round, heading changes modulo 2 pi,
  *    rolling resumes after 1e-3 ds forward); the window never outgrows the arrays;
  *  - Python's x ** 2 is pow(x, 2.0) here, numpy elementwise expressions are the same scalar formulas;
@@ -552,9 +552,20 @@ static inline void cm_append_safe(cm_mem *m, double x1, double y1) {
   cm_append(m, x1, y1);
 }
 
-/* _append_kink: a stop/resume point, at most two per ds of rolled distance */
+/* _append_kink: a stop/resume point, at most two per ds of rolled distance (corners kept) */
 static inline void cm_append_kink(cm_mem *m, double x1, double y1) {
-  if (m->run_n >= 2 && m->run_s < m->ds && m->h - m->o > 2) {
+  long h = m->h;
+  int replace = 0;
+  if (m->run_n >= 2 && m->run_s < m->ds && h - m->o > 2) {
+    /* ... unless the run's newest point is a corner (off the chord from the point before it to the new
+       one by more than 1e-3 ds): a turn on the spot sits there */
+    const double *px = CM_CPX(m), *py = CM_CPY(m);
+    double dx = px[h - 1] - px[h - 2], dy = py[h - 1] - py[h - 2];
+    double ex = x1 - px[h - 2], ey = y1 - py[h - 2];
+    double cr = dx * ey - dy * ex;
+    replace = cr * cr <= pow(1e-3 * m->ds, 2.0) * (ex * ex + ey * ey);
+  }
+  if (replace) {
     m->h -= 1; /* replace the run's newest point (its prefix-sum row is rewritten) */
     if (m->h - 2 < m->khint) m->khint = m->h - 2;
   } else if (m->run_n == 0 || m->run_s >= m->ds) {
