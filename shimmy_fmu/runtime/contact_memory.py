@@ -597,9 +597,21 @@ class ContactMemory:
         A *run* is the stop/resume points laid since the last regular point; its first point is
         kept, and a later point of a run that has rolled less than Δs since its first point
         replaces the run's newest point instead of being appended (the tread laid in between is
-        shorter than the resolution Δs).  So a wheel that stops and starts at every
+        shorter than the resolution Δs) — unless that newest point is a corner (more than 1e-3 Δs
+        off the chord from the point before it to the new one), which is kept.  So a wheel that stops and starts at every
         communication step keeps a bounded number of points instead of two per step."""
-        if self._run_n >= 2 and self._run_s < self.ds and self._h - self._o > 2:
+        h = self._h
+        replace = False
+        if self._run_n >= 2 and self._run_s < self.ds and h - self._o > 2:
+            # ... unless the run's newest point is a corner (off the chord from the point before it
+            # to the new one by more than 1e-3 Δs): a turn on the spot sits there (n13b's evidence:
+            # replacing it smeared a 0.01 rad turn over Δs, 3e-3 of the force)
+            px, py = self._px, self._py
+            dx, dy = px[h - 1] - px[h - 2], py[h - 1] - py[h - 2]
+            ex, ey = x1 - px[h - 2], y1 - py[h - 2]
+            cr = dx * ey - dy * ex
+            replace = cr * cr <= (1e-3 * self.ds) ** 2 * (ex * ex + ey * ey)
+        if replace:
             self._h -= 1            # replace the run's newest point (its prefix-sum row is rewritten)
             self._cache_key = -1
             self._khint = min(self._khint, self._h - 2)
@@ -674,9 +686,7 @@ class ContactMemory:
         o, h = self._o, self._h
         px, py = self._vx[o:h].copy(), self._vy[o:h].copy()
         xs = (px - cx) * c + (py - cy) * s
-        qs = -(px - cx) * s + (py - cy) * c
         inside = np.flatnonzero(xs > -a)
-        pts = []
         if len(inside) == 0:
             k = len(xs)            # every point behind the trailing edge: only the live segment
         else:
@@ -684,10 +694,10 @@ class ContactMemory:
         if k > 0:
             # crossing of the trailing edge between k - 1 and k (or the last point and the leading edge)
             if k < len(xs):
-                x0, q0, x1, q1 = xs[k - 1], qs[k - 1], xs[k], qs[k]
+                x0, x1 = xs[k - 1], xs[k]
                 P1 = (px[k], py[k])
             else:
-                x0, q0, x1, q1 = xs[k - 1], qs[k - 1], a, 0.0
+                x0, x1 = xs[k - 1], a
                 P1 = (Lx, Ly)
             f = (-a - x0) / (x1 - x0) if x1 != x0 else 1.0
             cross = (px[k - 1] + f * (P1[0] - px[k - 1]), py[k - 1] + f * (P1[1] - py[k - 1]))
