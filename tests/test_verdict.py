@@ -82,8 +82,13 @@ def _delay_first_boundary(L):
 
 def test_creep_tyre_on_caster_onset_is_a_plus_sigma():
     """Paper Eq. (10): l_cr = a + σ = 0.2 m within 0.1 % (module docstring); two macro steps
-    (0.1 and 0.05 ms) agree to 0.01 %; the in-process analysis reports the same boundary."""
-    v = shimmy_verdict(SCEN / "creep_tyre_on_caster.toml", "car.l", 0.15, 0.3)
+    (0.2 and 0.1 ms) agree to 0.01 %; the in-process analysis reports the same boundary."""
+    import tomllib
+
+    data = tomllib.loads((SCEN / "creep_tyre_on_caster.toml").read_text())
+    # the Python Dormand-Prince for the caster: see test_compiled_stepper_without_stop_time_matches_python
+    data["fmus"]["car"]["stepper"] = "python"
+    v = shimmy_verdict(data, "car.l", 0.15, 0.3, steps=[2e-4, 1e-4], base_dir=SCEN)
     d = v.to_dict()
     assert v.status in ("ok", "warning"), v.message
     assert d["onset"] == pytest.approx(0.2, rel=1e-3), d
@@ -157,3 +162,23 @@ def test_sweep_on_two_worker_local_cluster_equals_serial():
     assert [r.value for r in dist] == vals
     assert [(r.rate, r.rate_error, r.status) for r in dist] == [(r.rate, r.rate_error, r.status) for r in serial]
     assert serial[1].rate > 0 > serial[0].rate
+
+
+@pytest.mark.xfail(strict=True, reason="known bug (22:00, reported to h10/lead): the compiled stepper of the generic "
+                   "FMU (fmu_cstep/dopri_c) gives a different coupled result when the host passes no stop time "
+                   "to setupExperiment (the harness since h10 77dca6f)")
+def test_compiled_stepper_without_stop_time_matches_python():
+    """The same co-simulation (delay tyre on the caster, Gauss–Seidel at 1 ms, v = 0.68 m/s) with the
+    caster FMU built with the compiled and with the Python Dormand–Prince (both rtol 1e-8): the
+    growth rates must agree to their fit errors.  Measured: −0.0550 (c) against −0.2681 (python;
+    also what the compiled stepper gives when a stop time is passed)."""
+    from shimmy_fmu.harness import load_scenario, run_scenario
+
+    rates = []
+    for stepper in ("c", "python"):
+        s = load_scenario(SCEN / "delay_tyre_on_caster.toml", {"car.v": 0.68})
+        s.experiment.step = 1e-3
+        s.fmus["car"].stepper = stepper
+        r = run_scenario(s)
+        rates.append(growth_rate(r.time, r["car.psi"]))
+    assert abs(rates[0].rate - rates[1].rate) < 5 * (rates[0].rate_error + rates[1].rate_error), rates

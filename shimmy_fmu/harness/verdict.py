@@ -7,13 +7,13 @@ and refines it, and reports the onset with its uncertainty, at two macro steps.
 
 Growth rate
 -----------
-Near a Hopf point the response to a small perturbation is y(t) ≈ A e^{σt} cos(ωt + φ) once the
-faster modes have decayed.  The half-cycle amplitudes a_k = |y(t_k) − y(t_{k+1})|/2 between
-consecutive extrema (each refined by a parabola through its three samples) then follow
-a_k = A cosh-factor·e^{σ t̄_k} with t̄_k the mid time (the factor is the same for every k, and an
-offset of y cancels in the difference), so σ is the slope of the least-squares line through
-(t̄_k, ln a_k), and its standard error is the fit error (:func:`growth_rate`).  The first quarter of
-the run is skipped (transient of the other modes).
+Near a Hopf point the response to a small perturbation is y(t) ≈ A e^{σt} cos(ωt + φ) + d(t) once
+the faster modes have decayed (d: an offset or a slow drift of a real mode).  With the extrema
+y_k at t_k (each refined by a parabola through its three samples), the amplitudes
+a_k = |y_k − (y_{k−1} + y_{k+1})/2| cancel an offset and a linear drift and equal
+A e^{σ t_k}(1 + cosh(σT/2)) (T the period: the same factor for every k), so σ is the slope of the
+least-squares line through (t_k, ln a_k), and its standard error is the fit error
+(:func:`growth_rate`).  The first quarter of the run is skipped (transient of the other modes).
 
 Onset
 -----
@@ -114,8 +114,11 @@ def growth_rate(t: Sequence[float], y: Sequence[float], *, skip: float = 0.25, m
         return GrowthRate(math.nan, math.nan, None, max(len(te) - 1, 0),
                           f"only {len(te)} extrema after the first {skip:.0%} of the run: too few oscillations "
                           f"for a growth rate; run longer (t_end) or perturb the wheel")
-    amp = 0.5 * np.abs(np.diff(ye))
-    tm = 0.5 * (te[:-1] + te[1:])
+    # three consecutive extrema: y_k − (y_{k−1} + y_{k+1})/2 cancels an offset and a linear drift
+    # (a slow real mode excited with the oscillation); for A e^{σt} cos(ωt) it is A_k (1 + cosh(σT/2)),
+    # a constant factor times the envelope at t_k, so the slope of its logarithm is σ
+    amp = np.abs(ye[1:-1] - 0.5 * (ye[:-2] + ye[2:]))
+    tm = te[1:-1]
     ok = amp > 0
     amp, tm = amp[ok], tm[ok]
     if len(amp) < min_cycles:
