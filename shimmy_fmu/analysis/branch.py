@@ -43,6 +43,7 @@ Special points (``special_points``; each is located, not just bracketed):
 
 from __future__ import annotations
 
+import cmath
 import math
 import time
 from functools import lru_cache
@@ -193,14 +194,24 @@ class LyapunovEvaluator:
             nodes = np.vstack([np.tile(v[:, None], (1, nq)), v[:, None] * np.exp(lam * th)[None, :]]) if k else None
             return np.concatenate([v, xd]), nodes
 
+        if k:   # the quadrature weights folded in once; contractions as matrix-vector products
+            nz = 2 * n
+            Jw = (Jg * w).reshape(k, nz * nq)
+            Hw = (Hg * w).reshape(k, nz * nz * nq)
+            Tw = (Tg * w).reshape(k, nz * nz * nz * nq)
+
         def DI(h):
-            return np.einsum("kin,in,n->k", Jg, h[1], w) if k else np.zeros(0, complex)
+            return Jw @ h[1].reshape(-1) if k else np.zeros(0, complex)
 
         def gB(h1, h2):
-            return np.einsum("kijn,in,jn,n->k", Hg, h1[1], h2[1], w) if k else np.zeros(0, complex)
+            if not k:
+                return np.zeros(0, complex)
+            return Hw @ (h1[1][:, None, :] * h2[1][None, :, :]).reshape(-1)
 
         def gC(h1, h2, h3):
-            return np.einsum("kijln,in,jn,ln,n->k", Tg, h1[1], h2[1], h3[1], w) if k else np.zeros(0, complex)
+            if not k:
+                return np.zeros(0, complex)
+            return Tw @ (h1[1][:, None, None, :] * h2[1][None, :, None, :] * h3[1][None, None, :, :]).reshape(-1)
 
         def u_of(h):
             return np.concatenate([h[0], DI(h)])
@@ -301,13 +312,40 @@ class _DDEChar:
     @staticmethod
     def _basis(dd, lam):
         """∂D/∂(m2, m1, m0, kernel_j, b_i) at λ (D is linear in them)."""
-        M = dl.moments(complex(lam), dd.tau, len(dd.kernel) - 1)
+        M = _DDEChar._moments(complex(lam), dd.tau, len(dd.kernel) - 1)
         return np.concatenate([[lam * lam, lam, 1.0], -np.asarray(M, complex),
                                [-np.exp(-lam * t) for _, t in dd.delays]])
 
+    @staticmethod
+    def _moments(lam: complex, tau: float, jmax: int) -> list[complex]:
+        """M_j(λ) = ∫_{−τ}^0 θ^j e^{λθ} dθ, j = 0..jmax, by the recurrence M_j = (0^j − (−τ)^j e^{−λτ} −
+        j M_{j−1})/λ (integration by parts; scalar, stable for |λτ| ≥ 1, the Hopf frequencies here);
+        :func:`~shimmy_fmu.analysis.dde_linear.moments` below that (series, no cancellation)."""
+        if abs(lam * tau) < 1.0:
+            return [complex(x) for x in dl.moments(complex(lam), tau, jmax)]
+        e = cmath.exp(-lam * tau)
+        out = [(1 - e) / lam]
+        for j in range(1, jmax + 1):
+            out.append((-((-tau) ** j) * e - j * out[-1]) / lam)
+        return out
+
+    def _D(self, dd, lam, deriv=False):
+        """D(λ) (and D′(λ)) of the coefficients, the closed form of LinearDDE.D/dD, scalar and fast."""
+        k = dd.kernel
+        M = self._moments(lam, dd.tau, len(k) - (0 if deriv else 1))
+        D = dd.m2 * lam * lam + dd.m1 * lam + dd.m0 - sum(float(k[j]) * M[j] for j in range(len(k)))
+        for b, t in dd.delays:
+            D -= b * cmath.exp(-lam * t)
+        if not deriv:
+            return D
+        dD = 2 * dd.m2 * lam + dd.m1 - sum(float(k[j]) * M[j + 1] for j in range(len(k)))
+        for b, t in dd.delays:
+            dD += b * t * cmath.exp(-lam * t)
+        return D, dD
+
     def F(self, z):
         dd, _ = self.coeffs(z[0], z[1])
-        return complex(dd.D(1j * z[2]))
+        return self._D(dd, 1j * z[2])
 
     def FJ(self, z):
         """(D, [∂D/∂p1, ∂D/∂p2, ∂D/∂ω])."""
@@ -327,8 +365,9 @@ class _DDEChar:
             except ParameterError:
                 zp[i] -= 2 * h
                 J[i] = basis @ (c0 - self._cvec(self.coeffs(*zp)[0])) / h
-        J[2] = 1j * complex(dd.dD(lam))
-        return complex(dd.D(lam)), J
+        Dv, dD = self._D(dd, lam, deriv=True)
+        J[2] = 1j * dD
+        return Dv, J
 
     def info(self, z):
         _, d = self.coeffs(z[0], z[1])
