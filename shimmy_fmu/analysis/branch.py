@@ -389,22 +389,20 @@ class _DDEChar:
         return r["l1"], r["c1"]
 
     def other_counts(self, Z, normals, offset):
-        """Unstable counts at points offset from the branch along its normal (both sides)."""
-        out = []
-        for sgn in (1.0, -1.0):
-            dds = []
-            for z, nv in zip(Z, normals):
-                dds.append(self.coeffs(z[0] + sgn * offset * nv[0], z[1] + sgn * offset * nv[1])[0])
-            nd = max((len(d.delays) for d in dds), default=0)
-            b = np.zeros((len(dds), nd))
-            t = np.zeros((len(dds), nd))
-            for i, d in enumerate(dds):
-                for j, (bb, tt) in enumerate(d.delays):
-                    b[i, j], t[i, j] = bb, tt
-            cnt, _ = dl.count_unstable([d.m2 for d in dds], [d.m1 for d in dds], [d.m0 for d in dds],
-                                       [d.tau for d in dds], np.array([d.kernel for d in dds]), b, t)
-            out.append(np.asarray(cnt, int))
-        return np.minimum(out[0], out[1])   # the stable side of the curve: the other roots only
+        """Unstable counts at points offset from the branch along its normal, both sides in one call
+        of Stépán's count; the smaller of the two is the count of the other roots."""
+        dds = [self.coeffs(z[0] + sgn * offset * nv[0], z[1] + sgn * offset * nv[1])[0]
+               for sgn in (1.0, -1.0) for z, nv in zip(Z, normals)]
+        nd = max((len(d.delays) for d in dds), default=0)
+        b = np.zeros((len(dds), nd))
+        t = np.zeros((len(dds), nd))
+        for i, d in enumerate(dds):
+            for j, (bb, tt) in enumerate(d.delays):
+                b[i, j], t[i, j] = bb, tt
+        cnt, _ = dl.count_unstable([d.m2 for d in dds], [d.m1 for d in dds], [d.m0 for d in dds],
+                                   [d.tau for d in dds], np.array([d.kernel for d in dds]), b, t)
+        cnt = np.asarray(cnt, int)
+        return np.minimum(cnt[:len(Z)], cnt[len(Z):])   # the stable side of the curve: the other roots only
 
     def second_frequency(self, z):
         """Frequencies of other near-roots on the axis at z: local minima of |D(iω)| away from ω."""
