@@ -189,4 +189,9 @@ def build() -> Model:
         "window": "fixed",
         "base_model": "delay-tyre",
     })
+    # the exact model's closed-form chart extras (branch d11) are valid here: same linear part (the
+    # backend checks them against linear_dde before use)
+    from . import delay_tyre as _exact
+    if hasattr(_exact, "DDE_CHART"):
+        b.extras["dde_chart"] = _exact.DDE_CHART
     return b.build()
