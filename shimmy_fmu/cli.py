@@ -307,14 +307,8 @@ def cmd_build(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from shimmy_fmu.analysis.symbolic import symbolic_stability_report
-    model = _model(args.model)
-    r = symbolic_stability_report(model, _assignments(args.p, "parameter"), solve_for=args.solve)
-    if args.out:
-        out = _out_path(args.out, (".txt", ".md", ".json"))
-        _write(out, json.dumps(r.to_dict(), indent=2) if out.suffix == ".json" else r.to_text() + "\n")
-    _emit(args, r.to_dict(), r.to_text())
-    return 0
+    from shimmy_fmu.report.stability_report import run_report_command
+    return run_report_command(args, _model(args.model), _assignments(args.p, "parameter"), _emit)
 
 
 def cmd_demo(args) -> int:
@@ -409,11 +403,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR")
     p.set_defaults(func=cmd_build)
 
-    p = sub.add_parser("report", help="symbolic stability report: closed-form Jacobian, characteristic "
-                                      "polynomial, Routh-Hurwitz conditions (ODE models)")
+    p = sub.add_parser("report", help="stability report (HTML, Markdown, JSON): equations, closed-form "
+                                      "boundaries, chart, Hopf points, orbits, simulations (every model)")
     common(p)
     p.add_argument("--solve", metavar="NAME", default=None, help="solve the stability boundary for NAME")
-    p.add_argument("--out", metavar="FILE.txt|FILE.md|FILE.json", default=None)
+    p.add_argument("--out", metavar="DIR", default=None,
+                   help="write DIR/index.html, report.md, report.json and figures (default: print the Markdown)")
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("demo", help="the main job: charts, Hopf results and a summary into --out")

@@ -76,3 +76,20 @@ def plot_chart(chart: StabilityChart, path, *, units: Mapping[str, str] | None =
     fig.tight_layout(rect=(0, 0.03, 1, 1))
     fig.savefig(path, dpi=130)
     plt.close(fig)
+
+
+def plot_time_series(runs, path, *, ylabel: str, title: str | None = None) -> None:
+    """Draw time series ``runs = [(label, t, y), ...]`` one above the other (shared time axis)."""
+    plt = _mpl()
+    fig, axes = plt.subplots(len(runs), 1, figsize=(7.5, 1.9 * len(runs) + 0.8), sharex=True, squeeze=False)
+    for ax, (label, t, y) in zip(axes[:, 0], runs):
+        ax.plot(t, y, "-", color="navy", lw=0.9)
+        ax.set_ylabel(ylabel)
+        ax.set_title(label, fontsize=9, loc="left")
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("t [s]")
+    if title:
+        fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

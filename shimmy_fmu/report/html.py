@@ -1,0 +1,113 @@
+"""The HTML page of a stability report: one self-contained file, formulas as MathML.
+
+Formulas are SymPy's presentation MathML, which Chromium (since 109), Firefox and Safari draw natively
+(MathML Core): nothing is vendored, no script runs, no font or style sheet is fetched; the CSS is
+inline and the figures are PNG files beside the page (relative links).  This was chosen over KaTeX
+because it needs no JavaScript and no fonts, so the page cannot fail to load them offline.
+"""
+
+from __future__ import annotations
+
+import html
+import re
+
+_CSS = """
+:root { --ink:#1d2733; --muted:#5b6675; --rule:#d9dee5; --accent:#1f4e79; --bg:#ffffff; --panel:#f5f7fa; }
+* { box-sizing: border-box; }
+body { margin:0; font: 15px/1.55 "DejaVu Sans", "Segoe UI", Helvetica, Arial, sans-serif; color:var(--ink);
+       background:var(--bg); }
+header { background:var(--accent); color:#fff; padding:22px 40px 18px; }
+header h1 { margin:0 0 4px; font-size:24px; font-weight:600; letter-spacing:.2px; }
+header p { margin:0; opacity:.9; }
+.layout { display:flex; align-items:flex-start; }
+nav { position:sticky; top:0; width:250px; flex:none; padding:18px 16px 18px 28px; font-size:13.5px;
+      border-right:1px solid var(--rule); min-height:100vh; background:var(--panel); }
+nav b { display:block; margin-bottom:6px; color:var(--muted); text-transform:uppercase; font-size:11.5px;
+        letter-spacing:.6px; }
+nav a { display:block; color:var(--accent); text-decoration:none; padding:3px 0; }
+nav a:hover { text-decoration:underline; }
+nav .bad { color:#a3262a; }
+main { padding:10px 44px 40px; max-width:1050px; min-width:0; }
+section { border-bottom:1px solid var(--rule); padding:6px 0 14px; }
+h2 { font-size:19px; color:var(--accent); margin:22px 0 8px; font-weight:600; }
+h2 .ref { font-size:13px; color:var(--muted); font-weight:400; margin-left:8px; }
+.eq { display:flex; align-items:center; gap:16px; margin:10px 0; padding:8px 14px; background:var(--panel);
+      border-left:3px solid var(--accent); overflow-x:auto; }
+.eq math { font-size:17px; flex:1 1 auto; }
+.eq .tag { flex:none; color:var(--muted); font-size:12.5px; white-space:nowrap; }
+mtable.mat { border-left:1.5px solid var(--ink); border-right:1.5px solid var(--ink); padding:2px 6px; }
+mtable.mat mtd { padding:4px 8px; }
+table { border-collapse:collapse; margin:10px 0 14px; font-size:13.5px; width:100%; }
+caption { caption-side:top; text-align:left; color:var(--muted); font-size:12.5px; padding-bottom:4px; }
+th, td { border-bottom:1px solid var(--rule); padding:5px 8px; text-align:left; vertical-align:top; }
+th { background:var(--panel); font-weight:600; }
+figure { margin:12px 0; }
+figure img { max-width:100%; border:1px solid var(--rule); }
+figcaption { color:var(--muted); font-size:13px; margin-top:4px; }
+.note { margin:10px 0; padding:8px 12px; border-radius:3px; font-size:14px; }
+.note.info { background:#eef4fb; border-left:3px solid #4a7ab5; }
+.note.warn { background:#fff6e5; border-left:3px solid #d08a00; }
+.note.error { background:#fdecec; border-left:3px solid #a3262a; }
+footer { padding:14px 44px 30px 294px; color:var(--muted); font-size:12.5px; }
+footer code { background:var(--panel); padding:1px 4px; }
+"""
+
+
+def _mathml(expr) -> str:
+    """Presentation MathML of a SymPy object, with the named entities Chromium may lack replaced."""
+    from sympy.printing.mathml import mathml
+    out = mathml(expr, printer="presentation")
+    out = out.replace("&dd;", "d").replace("&ExponentialE;", "e").replace("&ImaginaryI;", "i")
+    out = out.replace("&InvisibleTimes;", "&#x2062;").replace("&#x2062;", "")
+    # fences do not stretch without an OpenType MATH font: draw a matrix's brackets with CSS borders
+    out = out.replace("<mo>[</mo><mtable>", '<mtable class="mat">').replace("</mtable><mo>]</mo>", "</mtable>")
+    return re.sub(r"&([A-Za-z]+);", lambda m: html.unescape(m.group(0)), out)
+
+
+def _eq(d: dict) -> str:
+    lhs = d["lhs_mathml"] or _mathml(d["lhs"])
+    rel = {"=": "=", "⇔": "&#x21D4;"}.get(d["rel"], html.escape(d["rel"]))
+    tag = " · ".join(html.escape(x) for x in (d["label"], d["ref"]) if x)
+    return (f'<div class="eq"><math display="block"><mrow>{lhs}<mo>{rel}</mo>{_mathml(d["rhs"])}</mrow></math>'
+            + (f'<span class="tag">{tag}</span>' if tag else "") + "</div>")
+
+
+def _block(b) -> str:
+    d = b.data
+    if b.kind == "p":
+        return f"<p>{html.escape(d['text'])}</p>"
+    if b.kind == "note":
+        return f'<div class="note {d["level"]}">{html.escape(d["text"])}</div>'
+    if b.kind == "eq":
+        return _eq(d)
+    if b.kind == "table":
+        cap = f"<caption>{html.escape(d['caption'])}</caption>" if d["caption"] else ""
+        head = "".join(f"<th>{html.escape(str(h))}</th>" for h in d["headers"])
+        rows = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in r) + "</tr>" for r in d["rows"])
+        return f"<table>{cap}<thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>"
+    if b.kind == "figure":
+        return (f'<figure><img src="{html.escape(d["path"])}" alt="{html.escape(d["caption"])}">'
+                f'<figcaption>{html.escape(d["caption"])}</figcaption></figure>')
+    return f"<pre>{html.escape(str(d))}</pre>"
+
+
+def to_html(rep) -> str:
+    """The page of a :class:`~shimmy_fmu.report.stability_report.StabilityReport`."""
+    nav = "".join(f'<a href="#{s.id}"{" class=bad" if s.status != "ok" else ""}>{html.escape(s.title)}</a>'
+                  for s in rep.sections) + '<a href="#reproducibility">Reproducibility</a>'
+    body = []
+    for s in rep.sections:
+        ref = f'<span class="ref">{html.escape(s.ref)}</span>' if s.ref else ""
+        body.append(f'<section id="{s.id}"><h2>{html.escape(s.title)}{ref}</h2>'
+                    + "".join(_block(b) for b in s.blocks) + "</section>")
+    params = ", ".join(f"{html.escape(k)} = {v:.8g}" for k, v in rep.parameters.items())
+    vers = ", ".join(f"{html.escape(k)} {html.escape(v)}" for k, v in rep.versions.items())
+    foot = (f'<footer id="reproducibility"><b>Reproducibility.</b> Command: <code>{html.escape(rep.command)}</code><br>'
+            f"Parameters: {params}<br>Versions: {vers}<br>Computed in {rep.runtime_s:.1f} s. "
+            f"Closed forms and numbers: report.json; Markdown twin: report.md.</footer>")
+    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+            f"<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\"><title>{html.escape(rep.title)}"
+            f"</title><style>{_CSS}</style></head><body><header><h1>{html.escape(rep.title)}</h1>"
+            f"<p>{html.escape(rep.description)}. After G. Stépán (1998), Delay, nonlinear oscillations and shimmying "
+            f"wheels.</p></header><div class=\"layout\"><nav><b>Contents</b>{nav}</nav><main>"
+            + "".join(body) + f"</main></div>{foot}</body></html>\n")
