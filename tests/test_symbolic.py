@@ -5,8 +5,6 @@ J λ³ + c2 λ² + (s l² + d_p l v) λ + s l v): l_cr = R sqrt(3 m_w/(2 m_c)) w
 torsional damping only, m_c l² v/6 + d_psi l − m_w R² v/4 = 0.  Comparison is exact (SymPy
 simplification of the difference to 0), not numerical."""
 
-import json
-
 import sympy as sp
 
 from shimmy_fmu.analysis.symbolic import symbolic_stability_report
@@ -39,9 +37,10 @@ def test_characteristic_polynomial_matches_hand_derivation():
     assert all(sp.simplify(a - e) == 0 for a, e in zip(r.charpoly, expected))
 
 
-def test_report_cli(capsys, tmp_path):
-    assert main(["report", "rigid-wheel", "-p", "d_p=0", "-p", "d_psi=0", "--solve", "l", "--json",
-                 "--out", str(tmp_path / "r.md")]) == 0
-    d = json.loads(capsys.readouterr().out)
-    assert d["boundary"] and "m_w" in d["boundary"][0]
-    assert "Routh-Hurwitz" in (tmp_path / "r.md").read_text()
+def test_report_cli_prints_markdown_with_the_solved_boundary(capsys):
+    """Without --out the report prints its Markdown; --solve l with the dampers at 0 gives Eq. (3)
+    (the same closed form as above, as LaTeX)."""
+    assert main(["report", "rigid-wheel", "-p", "d_p=0", "-p", "d_psi=0", "--solve", "l"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("# Stability report: rigid-wheel") and "Routh" in out
+    assert r"l_{b} = \frac{\sqrt{6} R \sqrt{m_{w}}}{2 \sqrt{m_{c}}}" in out

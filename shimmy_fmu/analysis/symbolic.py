@@ -497,12 +497,12 @@ def delay_tyre_characteristic(model: Model, values: Mapping[str, float] | None =
     u = [Msym if n == "M_contact" else sp.Integer(0) for n in list(model.inputs) + list(model.functionals)]
     f = casadi_to_sympy(model.rhs_function(), [list(X), u, [phys[n] for n in model.parameters]])[0]
     at0 = {X[0]: 0, X[1]: 0, Msym: 0}
-    D_phys = sp.simplify(lam**2 - sp.diff(f[1], X[1]).subs(at0) * lam - sp.diff(f[1], X[0]).subs(at0)
+    D_phys = sp.factor(lam**2 - sp.diff(f[1], X[1]).subs(at0) * lam - sp.diff(f[1], X[0]).subs(at0)
                          - sp.diff(f[1], Msym).subs(at0) * Mh)
     Lam, L, V, kap, al = sp.symbols("Lambda L V kappa alpha", positive=True)
     Dd = D_phys.subs(lam, Lam * v / (2 * a)).subs(I_A, 2 * a * c * (l**2 + a**2 / 3) / al**2)
     Dd = Dd.subs(d, kap * c / al).subs(v, 2 * a * al * V).subs(l, L * a)
-    D = sp.simplify(sp.expand(Dd / al**2))
+    D = sp.factor(sp.cancel(sp.expand(Dd / al**2)))
     # numeric check against the declaration's own linear DDE (17): m2 Λ² + m1 Λ + m0 − ∫ kernel e^{Λθ}
     vals = model.resolve(values or {})
     lin = model.extras["linear_dde"](vals)
@@ -519,16 +519,22 @@ def delay_tyre_characteristic(model: Model, values: Mapping[str, float] | None =
     Lr, Vr = sp.symbols("L V", real=True)
     Diw = sp.expand_complex(D0.subs({L: Lr, V: Vr}).subs(Lam, sp.I * w))
     re, im = sp.re(Diw), sp.im(Diw)
-    sols = sp.solve(sp.numer(sp.together(sp.simplify(im))), Lr)
-    L_w = [s for s in sols if sp.simplify(s - 1) != 0]
-    if len(L_w) != 1:
-        raise AnalysisError(f"Im D(i omega) = 0 gave {len(sols)} branches {sols}; expected L = 1 and one L(omega)")
-    L_w = sp.simplify(L_w[0])
-    V2 = sp.solve(sp.numer(sp.together(re.subs(Lr, L_w))), Vr**2)
-    if not V2:
-        V2s = sp.solve(sp.numer(sp.together(re.subs(Lr, L_w))), Vr)
-        V2 = [V2s[-1] ** 2]
-    V2 = sp.simplify(V2[0])
+    # Im D(iω) is a polynomial in L with the factor L − 1 (k(L) = 0); the other factor is linear in L
+    P = sp.Poly(sp.expand(sp.numer(sp.together(im))), Lr)
+    quo, rem = sp.div(P, sp.Poly(Lr - 1, Lr))
+    if not (rem.is_zero and quo.degree() == 1):
+        raise AnalysisError(f"Im D(i omega) = 0 is not (L - 1) times a linear factor in L (degree {P.degree()}); "
+                            f"the closed-form D-subdivision assumes the delay tyre's D(lambda)")
+    c1_, c0_ = quo.all_coeffs()
+    L_w = sp.simplify(sp.trigsimp(-c0_ / c1_))
+    # Re D(iω) = 0 at L = L(ω) is linear in V²
+    V2sym = sp.Symbol("V2")
+    reV = sp.expand(sp.numer(sp.together(re.subs(Lr, L_w).subs(Vr, sp.sqrt(V2sym)))))
+    PV = sp.Poly(reV, V2sym)
+    if PV.degree() != 1:
+        raise AnalysisError(f"Re D(i omega) = 0 is not linear in V^2 (degree {PV.degree()})")
+    a1_, a0_ = PV.all_coeffs()
+    V2 = sp.simplify(-a0_ / a1_)
     V_w = sp.sqrt(V2)
     paper = 1 + 2 * (w * sp.cos(w) - sp.sin(w)) / (w * (1 - sp.cos(w)))
     diff = sp.simplify(L_w - paper)

@@ -142,7 +142,7 @@ def _num(expr, values: Mapping[str, float]) -> float | None:
         sub = {s: float(values[str(s)]) for s in expr.free_symbols if str(s) in values}
         z = complex(sp.N(expr.xreplace(sub)))
         return float(z.real) if abs(z.imag) <= 1e-12 * max(1.0, abs(z)) else None
-    except (TypeError, ValueError, KeyError):
+    except (TypeError, ValueError, KeyError, AttributeError):   # a condition, not a number
         return None
 
 
@@ -166,8 +166,10 @@ class View:
 class _Ctx:
     """What the section builders share: model, parameters, output folder, the document so far."""
 
-    def __init__(self, model: Model, params: Mapping[str, float], out: Path | None, view: View, solve_for):
+    def __init__(self, model: Model, params: Mapping[str, float], out: Path | None, view: View, solve_for,
+                 quick: bool = False):
         self.model, self.params, self.out, self.view, self.solve_for = model, dict(params), out, view, solve_for
+        self.quick = quick
         self.values = model.resolve(params)
         self.sections: list[Section] = []
         self.closed: list[ClosedForm] = []
@@ -203,11 +205,13 @@ class _Ctx:
 def _guarded(ctx: _Ctx, id: str, title: str, ref: str, build: Callable[[Section], None]) -> Section:
     """Run one section builder; a failure becomes the section's status and a visible note."""
     sec = ctx.section(id, title, ref)
+    t0 = time.time()
     try:
         build(sec)
     except Exception as exc:  # an analysis that fails at this point is reported, the report goes on
         sec.status = f"{type(exc).__name__}: {exc}"
         sec.note(f"This analysis failed at the report's parameters: {type(exc).__name__}: {exc}", "error")
+    ctx.numeric.setdefault("section_runtime_s", {})[id] = round(time.time() - t0, 2)
     return sec
 
 
@@ -344,10 +348,12 @@ def _chart_section(ctx: _Ctx, sec: Section) -> None:
     from shimmy_fmu.analysis import stability_chart
     from shimmy_fmu.report.plots import plot_chart
     x, y = _view_axes(ctx)
+    if ctx.quick:
+        x, y = (*x[:3], min(x[3], 12)), (*y[:3], min(y[3], 12))
     params = {**ctx.view.chart_params, **ctx.params}
     for ax in (x, y):          # an axis replaces a given value of the same parameter
         params.pop(ax[0], None)
-    opts = {"criticality": 4} if ctx.model.kind == "dde" else {}
+    opts = {"criticality": 0 if ctx.quick else 3} if ctx.model.kind == "dde" else {}
     chart = stability_chart(ctx.model, x, y, params, options=opts)
     d = chart.to_dict()
     ctx.numeric["chart"] = d
@@ -391,7 +397,8 @@ def _hopf_section(ctx: _Ctx, sec: Section) -> None:
           f"({bnd.method}); at each Hopf crossing the first Lyapunov coefficient l1 of the cubic normal form.")
     rows, hopfs = [], []
     eq17 = "delay-tyre-eq17" in model_names() and ctx.model.name == "delay-tyre"
-    for c in bnd.crossings:
+    limit = 2 if ctx.quick else MAX_HOPF_ROWS
+    for c in bnd.crossings[:limit]:
         if c.kind != "hopf":
             rows.append([f"{c.value:.8g}", "0 (real root)", "—", "—", c.direction, "—", "—"])
             continue
@@ -417,6 +424,8 @@ def _hopf_section(ctx: _Ctx, sec: Section) -> None:
     heads = [vary, "ω", "l1", "criticality", f"as {vary} grows", "amplitude law (cycle side)", "status"]
     if eq17:
         heads.append("l1, fixed window Eq. (17) (delay-tyre-eq17)")
+    if len(bnd.crossings) > limit:
+        sec.note(f"{len(bnd.crossings)} crossings; the first {limit} are analysed", "info")
     if rows:
         sec.table(heads, rows, caption="Hopf points (ω in rad/s of the model's time unit)")
     else:
@@ -441,7 +450,7 @@ def _orbit_section(ctx: _Ctx, sec: Section) -> None:
     vary = h.parameter
     opts = dict(ctx.model.extras.get("orbit_options", {}))
     opts.setdefault("max_points", ctx.view.orbit_points)
-    opts["max_points"] = min(opts["max_points"], ctx.view.orbit_points)
+    opts["max_points"] = min(opts["max_points"], 3 if ctx.quick else ctx.view.orbit_points)
     params = {k: v for k, v in ctx.params.items() if k != vary}
     br = continue_orbits(ctx.model, vary, h.value, None, params, options=opts)
     d = br.to_dict()
@@ -489,9 +498,11 @@ def _simulation_section(ctx: _Ctx, sec: Section) -> None:
     h = ctx.crossings[0]
     vary, mu = h.parameter, h.value
     span = 2 * math.pi / max(h.omega, 1e-9)
-    t_end = ctx.view.t_sim or 30 * span
+    t_end = ctx.view.t_sim or 20 * span
     if ctx.model.kind == "dde":      # the DDE's ω is in units of 1/T
-        t_end = ctx.view.t_sim or 30 * span * ctx.values.get("a", 1.0) * 2 / ctx.values.get("v", 1.0)
+        t_end = ctx.view.t_sim or 15 * span * ctx.values.get("a", 1.0) * 2 / ctx.values.get("v", 1.0)
+    if ctx.quick:
+        t_end *= 0.2
     states = ctx.model.state_names()
     first = "psi" if "psi" in states else states[0]
     delta = 0.05 * abs(mu) if mu != 0 else 0.05
@@ -617,7 +628,12 @@ def _delay_sections(ctx: _Ctx) -> None:
     """Characteristic function from the declaration, D-subdivision in closed form, criterion (20)."""
     from shimmy_fmu.analysis.symbolic import delay_tyre_characteristic
     sp = _sp()
-    dc = delay_tyre_characteristic(ctx.model, ctx.values)
+    try:
+        dc = delay_tyre_characteristic(ctx.model, ctx.values)
+    except Exception as exc:  # the symbolic derivation failed: say so, the numeric sections go on
+        _guarded(ctx, "linearisation", "Linearisation and characteristic function", "Eqs. (11)–(17)",
+                 lambda sec: (_ for _ in ()).throw(exc))
+        return
     S = dc.symbols
 
     def lin(sec: Section) -> None:
@@ -705,6 +721,9 @@ def _delay_window_note(ctx: _Ctx, sec: Section) -> None:
              + "The simulations use the exact contact-line memory (moving window).", "info")
 
 
+#: Hopf points analysed per report (the first crossings of the varied parameter)
+MAX_HOPF_ROWS = 5
+
 #: per-model presentation; models without an entry get the generic treatment
 VIEWS: dict[str, View] = {
     "rigid-wheel": View(x=("v", 0.1, 10.0, 60), y=("l", 0.01, 0.3, 60), chart_params={"d_psi": 0.1},
@@ -714,7 +733,7 @@ VIEWS: dict[str, View] = {
                        chart_title="creep-tyre: straight rolling, kappa = 200 N s/m2", chart_ref="Sec. 4, Fig. 2",
                        vary="l", vary_range=(0.05, 0.5), closed_forms=_creep_closed_forms, t_sim=0.5,
                        orbit_points=15),
-    "delay-tyre": View(x=("V", 0.02, 1.0, 80), y=("L", 0.0, 10.0, 80), chart_title="delay-tyre: stability chart "
+    "delay-tyre": View(x=("V", 0.02, 1.0, 60), y=("L", 0.0, 10.0, 60), chart_title="delay-tyre: stability chart "
                        "and vibration frequencies", chart_ref="Fig. 5", vary="L", vary_range=(0.0, 10.0)),
     "delay-tyre-mol": View(x=("V", 0.05, 1.0, 16), y=("L", 0.0, 6.0, 16), chart_title="delay-tyre-mol: stability "
                            "chart (eigenvalues of the method-of-lines ODE)", chart_ref="Fig. 5", vary="L",
@@ -736,7 +755,7 @@ def _versions() -> dict[str, str]:
 
 def stability_report(model: Model | str, params: Mapping[str, float] | None = None, *,
                      solve_for: str | None = None, out: str | Path | None = None,
-                     command: str | None = None, view: View | None = None) -> StabilityReport:
+                     command: str | None = None, view: View | None = None, quick: bool = False) -> StabilityReport:
     """Build the stability report of a model (see the module doc).
 
     Args:
@@ -746,6 +765,8 @@ def stability_report(model: Model | str, params: Mapping[str, float] | None = No
         out: folder for the figures (PNG); without it no figure is drawn.
         command: the command line to print in the footer.
         view: override the presentation (chart window, continuation parameter).
+        quick: coarse chart, two Hopf points, three orbits, short simulations (tests, ``demo --quick``);
+            the closed forms are the same.
 
     Returns:
         The :class:`StabilityReport`; write it with :func:`write_report`.
@@ -766,7 +787,7 @@ def stability_report(model: Model | str, params: Mapping[str, float] | None = No
     outp = Path(out) if out is not None else None
     if outp is not None:
         outp.mkdir(parents=True, exist_ok=True)
-    ctx = _Ctx(m, params, outp, view or VIEWS.get(m.name, View()), solve_for)
+    ctx = _Ctx(m, params, outp, view or VIEWS.get(m.name, View()), solve_for, quick)
     _guarded(ctx, "model", "Model and equations of motion", _ref(m.description), lambda s: _model_section(ctx, s))
     _guarded(ctx, "parameters", "Parameters", "", lambda s: _parameter_section(ctx, s))
     if m.kind == "ode":
