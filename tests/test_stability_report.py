@@ -199,3 +199,116 @@ def test_unwritable_out_is_one_line_exit_2(tmp_path, capsys):
     assert main(["report", "rigid-wheel", "--out", str(f)]) == 2
     err = capsys.readouterr().err.strip()
     assert "--out" in err and "\n" not in err
+
+
+# ---------------------------------------------------------------------------------------------
+# the pages in a real browser: Debian's chromium, headless, driven over the DevTools protocol
+def _chromium():
+    import shutil
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+class _Page:
+    """A headless chromium with one page, driven over the Chrome DevTools protocol (websocket-client:
+    a small pure-Python client; the protocol is the browser's own, so no driver binary is needed)."""
+
+    def __init__(self, exe, tmp):
+        import subprocess
+        import time
+        import urllib.request
+        import websocket
+        self.proc = subprocess.Popen(
+            [exe, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+             "--disable-background-networking", "--disable-component-update", "--disable-sync",
+             f"--user-data-dir={tmp}", "--remote-debugging-port=0", "--remote-allow-origins=*",
+             "--window-size=1280,1600", "about:blank"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        port_file = tmp / "DevToolsActivePort"
+        for _ in range(300):
+            if port_file.exists() and port_file.read_text().strip():
+                break
+            time.sleep(0.1)
+        port = int(port_file.read_text().split()[0])
+        targets = json.loads(urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=10).read())
+        page = next(t for t in targets if t["type"] == "page")
+        self.ws = websocket.create_connection(page["webSocketDebuggerUrl"], timeout=30, suppress_origin=True)
+        self.n, self.events = 0, []
+
+    def call(self, method, **params):
+        self.n += 1
+        self.ws.send(json.dumps({"id": self.n, "method": method, "params": params}))
+        while True:
+            msg = json.loads(self.ws.recv())
+            if msg.get("id") == self.n:
+                if "error" in msg:
+                    raise RuntimeError(f"{method}: {msg['error']}")
+                return msg.get("result", {})
+            self.events.append(msg)
+
+    def wait_for(self, method):
+        while not any(e.get("method") == method for e in self.events):
+            self.events.append(json.loads(self.ws.recv()))
+
+    def close(self):
+        try:
+            self.ws.close()
+        finally:
+            self.proc.terminate()
+            self.proc.wait(timeout=20)
+
+
+_PROBE = r"""JSON.stringify({
+  mathml: typeof MathMLElement !== 'undefined',
+  maths: [...document.querySelectorAll('math')].map(m => { const r = m.getBoundingClientRect();
+                                                           return [r.width, r.height]; }),
+  fracs: [...document.querySelectorAll('mfrac')].slice(0, 20).map(f => {
+      const a = f.children[0].getBoundingClientRect(), b = f.children[1].getBoundingClientRect();
+      return b.top >= a.bottom - 1; }),
+  text: document.body.innerText,
+  imgs: [...document.images].map(i => [i.getAttribute('src'), i.complete, i.naturalWidth]),
+  links: [...document.querySelectorAll('a[href^="#"]')].map(a => [a.getAttribute('href'),
+      !!document.getElementById(a.getAttribute('href').slice(1))])
+})"""
+
+
+def test_pages_in_headless_chromium(reports, tmp_path):
+    """Each page loads from disk with no console error and no request other than its own files; every
+    formula is laid out as MathML (nonzero boxes, numerators above denominators, no TeX source in the
+    text), every image loads, every internal link has its target, and the screenshot is not blank."""
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("chromium is not installed (Debian: apt-get install -y chromium; .ci/run installs it)")
+    pytest.importorskip("websocket", reason="websocket-client (the test extra) is not installed")
+    import base64
+    import io
+    from matplotlib import image
+    for name, (d, _) in reports.items():
+        prof = tmp_path / f"profile-{name}"
+        prof.mkdir()
+        page = _Page(exe, prof)
+        try:
+            for dom in ("Page", "Network", "Runtime", "Log"):
+                page.call(f"{dom}.enable")
+            url = (d / "index.html").resolve().as_uri()
+            page.call("Page.navigate", url=url)
+            page.wait_for("Page.loadEventFired")
+            probe = json.loads(page.call("Runtime.evaluate", expression=_PROBE, returnByValue=True)["result"]["value"])
+            shot = base64.b64decode(page.call("Page.captureScreenshot", format="png")["data"])
+            events = list(page.events)
+        finally:
+            page.close()
+        requests = [e["params"]["request"]["url"] for e in events if e.get("method") == "Network.requestWillBeSent"]
+        assert requests and all(u.startswith(d.resolve().as_uri()) for u in requests), (name, requests)
+        errors = [e for e in events if e.get("method") == "Runtime.exceptionThrown"
+                  or (e.get("method") == "Runtime.consoleAPICalled" and e["params"]["type"] == "error")
+                  or (e.get("method") == "Log.entryAdded" and e["params"]["entry"]["level"] == "error")
+                  or e.get("method") == "Network.loadingFailed"]
+        assert not errors, (name, errors)
+        assert probe["mathml"], "this chromium has no MathML support"
+        assert len(probe["maths"]) >= 5 and all(w > 0 and h > 0 for w, h in probe["maths"]), name
+        assert probe["fracs"] and all(probe["fracs"]), name
+        assert "\\frac" not in probe["text"] and "\\left" not in probe["text"] and "$$" not in probe["text"]
+        assert probe["imgs"] and all(ok and w > 0 for _, ok, w in probe["imgs"]), (name, probe["imgs"])
+        assert probe["links"] and all(ok for _, ok in probe["links"]), (name, probe["links"])
+        px = image.imread(io.BytesIO(shot))[..., :3]
+        assert px.std() > 0.05 and (px.mean(axis=2) < 0.9).mean() > 0.02, f"{name}: blank screenshot"
