@@ -7,6 +7,8 @@ Writes into the output folder, each file as soon as it is computed:
 * ``rigid_wheel_hopf.json``: the Hopf point at the critical caster length (Eq. 3) without damping,
   with its first Lyapunov coefficient (subcritical, as the paper says);
 * further sections for every other model that is installed (see :data:`SECTIONS`);
+* ``reports/<model>/index.html`` (+ ``report.md``, ``report.json``, figures): the stability reports of
+  the rigid wheel, the creep tyre and the delay tyre (:mod:`.stability_report`);
 * ``summary.txt``: a short text summary of everything above.
 """
 
@@ -22,6 +24,7 @@ from shimmy_fmu.analysis.results import jsonable
 from shimmy_fmu.equations import get_model
 
 from .plots import plot_chart
+from .stability_report import demo_section as stability_reports_section
 
 
 def _units(model) -> dict[str, str]:
@@ -128,6 +131,7 @@ SECTIONS: list[tuple[str, Callable[..., list[Path]]]] = [
     ("rigid-wheel", rigid_wheel_section),
     ("creep-tyre", creep_tyre_section),
     ("delay-tyre", delay_tyre_section),
+    ("rigid-wheel", stability_reports_section),   # the three HTML/Markdown/JSON stability reports
 ]
 
 

@@ -908,3 +908,20 @@ def run_report_command(args, model: Model, params: Mapping[str, float], emit) ->
     else:
         emit(args, rep.to_dict(), to_markdown(rep))
     return 0
+
+
+#: the models whose reports ``shimmy-fmu demo`` writes (into out/reports/<model>/)
+DEMO_MODELS = ("rigid-wheel", "creep-tyre", "delay-tyre")
+
+
+def demo_section(out: Path, say: Callable[[str], None], quick: bool = False) -> list[Path]:
+    """``shimmy-fmu demo``: the stability report of each of :data:`DEMO_MODELS` into ``out/reports/<model>/``."""
+    files: list[Path] = []
+    for name in DEMO_MODELS:
+        d = Path(out) / "reports" / name
+        rep = stability_report(name, out=d, quick=quick, command=f"shimmy-fmu report {name} --out {d}")
+        files += write_report(rep, d)
+        failed = [s.title for s in rep.sections if s.status != "ok"]
+        say(f"report {name}: {d / 'index.html'} ({len(rep.closed_forms)} closed forms, {rep.runtime_s:.0f} s"
+            + (f"; failed sections: {', '.join(failed)}" if failed else "") + ")")
+    return files
