@@ -132,3 +132,6 @@ def test_demo_writes_outputs(capsys, tmp_path):
     # the paper's double-Hopf point P (V = 0.1319, Sec. 5) is among the listed points
     pts = json.loads((tmp_path / "delay_tyre_codim2.json").read_text())["points"]
     assert any(abs(p["V"] - 0.1319) < 5e-4 for p in pts)
+    for model in ("rigid-wheel", "creep-tyre", "delay-tyre"):      # the stability reports (HTML, MD, JSON)
+        for f in ("index.html", "report.md", "report.json"):
+            assert (tmp_path / "reports" / model / f).exists(), (model, f)
