@@ -20,7 +20,6 @@ import json
 import math
 import random
 
-import numpy as np
 import pytest
 import sympy as sp
 

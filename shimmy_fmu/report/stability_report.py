@@ -631,8 +631,11 @@ def _delay_sections(ctx: _Ctx) -> None:
     try:
         dc = delay_tyre_characteristic(ctx.model, ctx.values)
     except Exception as exc:  # the symbolic derivation failed: say so, the numeric sections go on
-        _guarded(ctx, "linearisation", "Linearisation and characteristic function", "Eqs. (11)–(17)",
-                 lambda sec: (_ for _ in ()).throw(exc))
+        err = exc
+
+        def fail(sec: Section) -> None:
+            raise err
+        _guarded(ctx, "linearisation", "Linearisation and characteristic function", "Eqs. (11)–(17)", fail)
         return
     S = dc.symbols
 
