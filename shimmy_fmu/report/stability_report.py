@@ -617,7 +617,15 @@ def _creep_closed_forms(ctx: _Ctx, sec: Section) -> None:
         if all(x is not None for x in vv):
             sec.p(f"At the report's parameters: v₁ = {vv[0]:.6g} m/s, v₂ = {vv[1]:.6g} m/s.")
         else:
-            sec.p("At the report's parameters B² < 4AC or B > 0: no unstable speed band (stable at every speed).")
+            sec.p("At the report's parameters the band formulas give no real positive v₁ < v₂ (B² < 4AC, B > 0, or "
+                  "κ = 0, where A = 0 and Eq. (10) decides at every speed).")
+        kap_c = ctx.view.chart_params.get("kappa")
+        if kap_c and "kappa" not in ctx.params:   # the chart's damping, for comparison with the chart
+            at = {**ctx.all_values(), "kappa": kap_c}
+            v12 = [_num(v1, at), _num(v2, at)]
+            sec.p(f"With the chart's κ = {kap_c:g} N s/m² (other parameters as reported): " + (
+                f"v₁ = {v12[0]:.6g} m/s, v₂ = {v12[1]:.6g} m/s." if all(x is not None and x > 0 for x in v12)
+                else "no unstable speed band at this caster length."))
     caveat = m.extras.get("hopf_caveat")
     txt = caveat({**ctx.values, "kappa": max(ctx.values.get("kappa", 0.0), 1.0)}) if caveat else None
     if txt:
