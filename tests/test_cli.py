@@ -136,3 +136,6 @@ def test_demo_writes_outputs(capsys, tmp_path):
     for name in ("take_off/results.csv", "take_off/summary.json", "verdict.json", "landing_gear.png"):
         assert (tmp_path / "landing_gear" / name).exists(), name
     assert json.loads((tmp_path / "landing_gear" / "verdict.json").read_text())["onset"] is not None
+    for model in ("rigid-wheel", "creep-tyre", "delay-tyre"):      # the stability reports (HTML, MD, JSON)
+        for f in ("index.html", "report.md", "report.json"):
+            assert (tmp_path / "reports" / model / f).exists(), (model, f)
