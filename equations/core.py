@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Any, Callable, Mapping
 
@@ -515,11 +515,16 @@ class Model:
                                     f"(model {self.name})")
                     continue
                 values[a.determines] = float(a.to_physical(values, overrides[a.name]))
+        by_alias = {a.determines for a in self.aliases.values() if a.name in overrides}
         for n, p in self.parameters.items():
-            if not p.admits(values[n]):
-                src = "" if n in overrides else " (determined by an alias)" if any(
-                    a.determines == n and a.name in overrides for a in self.aliases.values()) else " (default)"
-                problems.append(f"parameter '{n}' = {_fmt(values[n])}{src} is outside {p.interval()} "
+            # A parameter an alias determines is checked against its lower bound only: upper bounds
+            # are the physical range a user or an FMU host may give, while a dimensionless point is a
+            # point of the dimensionless problem whatever physical values stand for it (the paper's
+            # Eqs. (19)-(20) are the limit L -> inf; the analysis evaluates the model there).
+            q = replace(p, max=math.inf) if n in by_alias and n not in overrides else p
+            if not q.admits(values[n]):
+                src = "" if n in overrides else " (determined by an alias)" if n in by_alias else " (default)"
+                problems.append(f"parameter '{n}' = {_fmt(values[n])}{src} is outside {q.interval()} "
                                 f"(model {self.name})")
         if problems:
             raise ParameterError("; ".join(problems))
