@@ -286,8 +286,9 @@ def _toml(d: dict) -> str:
 
 def test_a_declaration_parameter_that_is_no_fmu_variable_goes_to_the_build(cache):
     """The tyre FMU of creep-tyre has no variable 'l' (the caster length belongs to the vehicle), but
-    the declaration has that parameter: a start value for it is passed to build_fmu (and recorded
-    in the build's parameters), not reported as an unknown variable."""
+    the declaration has that parameter: a start value for it is passed to build_fmu, not reported
+    as an unknown variable.  The build's ``parameters`` list only what the FMU has (issue 10: a tyre
+    FMU listed the caster's l, v, I_A), so 'l' is not among them."""
     import json
 
     s = load_scenario(towed(), overrides={"tyre.l": 0.3}, cache_dir=cache)
@@ -296,4 +297,4 @@ def test_a_declaration_parameter_that_is_no_fmu_variable_goes_to_the_build(cache
     info = s._info["fmus"]["tyre"]
     assert "l" not in info.vars and "l" not in info.start
     built = json.loads((info.path.parent / "build.json").read_text())
-    assert built["parameters"]["l"] == 0.3
+    assert built["parameters"] and not {"l", "v", "I_A"} & set(built["parameters"])

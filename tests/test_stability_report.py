@@ -78,7 +78,8 @@ def test_rigid_wheel_eq3_against_numeric_eigenvalues(reports):
 
 def test_creep_tyre_eq10_and_speed_band_against_numeric_boundary(reports):
     """l_cr = a + σ (Eq. 10) against the numeric boundary at random (a, σ, I_A, v) (1e-6 relative: the
-    bisection tolerance); v₁, v₂ of the damped band against the crossings of v (κ = 200, defaults)."""
+    bisection tolerance); v₁, v₂ of the damped band against the crossings of v (κ = 200, l = 0.18 m: a band, about
+    3 to 174 m/s, inside the declared speed range (0, 500] m/s; at l = 0.12 m v₂ is 766 m/s)."""
     data = reports["creep-tyre"][1]
     expr, S = _form(data, "l_cr")
     assert sp.simplify(expr - (S["a"] + S["sigma"])) == 0
@@ -91,13 +92,13 @@ def test_creep_tyre_eq10_and_speed_band_against_numeric_boundary(reports):
         b = stability_boundaries(model, "l", 0.3 * l_cr, 3 * l_cr, p)
         hopf = [c.value for c in b.crossings if c.kind == "hopf"]
         assert len(hopf) == 1 and hopf[0] == pytest.approx(l_cr, rel=1e-6)
-    vals = dict(model.resolve({"kappa": 200.0, "l": 0.12}))
+    vals = dict(model.resolve({"kappa": 200.0, "l": 0.18}))
     v1e, S1 = _form(data, "v_1")
     v2e, S2 = _form(data, "v_2")
     v1 = float(v1e.subs({S1[k]: vals[k] for k in S1}))
     v2 = float(v2e.subs({S2[k]: vals[k] for k in S2}))
     assert 0 < v1 < v2
-    b = stability_boundaries(model, "v", 0.2 * v1, 2 * v2, {"kappa": 200.0, "l": 0.12})
+    b = stability_boundaries(model, "v", 0.2 * v1, 2 * v2, {"kappa": 200.0, "l": 0.18})
     found = sorted(c.value for c in b.crossings if c.kind == "hopf")
     assert found == pytest.approx([v1, v2], rel=1e-6)
 
