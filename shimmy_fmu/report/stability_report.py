@@ -515,16 +515,16 @@ def _simulation_section(ctx: _Ctx, sec: Section) -> None:
         runs.append((side, val, np.asarray(r.t), y, r.status))
     rows = []
     for side, val, t, y, status in runs:
-        n4 = max(len(y) // 4, 1)
-        a0, a1 = float(np.max(np.abs(y[:n4]))), float(np.max(np.abs(y[-n4:])))
+        n4 = max(len(y) // 4, 1)    # skip the first quarter: the start excites fast decaying modes too
+        a0, a1 = float(np.max(np.abs(y[n4:2 * n4]))), float(np.max(np.abs(y[-n4:])))
         trend = "grows" if a1 > 1.2 * a0 else "decays" if a1 < 0.8 * a0 else "stays"
         rows.append([f"{vary} = {val:.6g} ({side})", f"{a0:.3g}", f"{a1:.3g}", trend, status])
     sec.p(f"Simulation of the nonlinear model from {first}(0) = 0.01 for {t_end:.3g} s at {vary} = "
           f"{mu:.6g} ∓ 5 % (the first Hopf boundary of the table).")
-    sec.table(["point", f"max |{first}|, first quarter", f"max |{first}|, last quarter", "amplitude", "status"],
+    sec.table(["point", f"max |{first}|, second quarter", f"max |{first}|, last quarter", "amplitude", "status"],
               rows)
     ctx.numeric["simulation"] = [{"vary": vary, "value": val, "side": side, "t_end": t_end,
-                                  "max_first_quarter": float(r[1]), "max_last_quarter": float(r[2])}
+                                  "max_second_quarter": float(r[1]), "max_last_quarter": float(r[2])}
                                  for (side, val, *_), r in zip(runs, [(0, float(x[1]), float(x[2])) for x in rows])]
     path = ctx.figure_path("simulation")
     if path is not None:
@@ -739,7 +739,7 @@ MAX_HOPF_ROWS = 5
 VIEWS: dict[str, View] = {
     "rigid-wheel": View(x=("v", 0.1, 10.0, 60), y=("l", 0.01, 0.3, 60), chart_params={"d_psi": 0.1},
                         chart_title="rigid-wheel: straight rolling, d_psi = 0.1 N m s/rad", chart_ref="Fig. 2",
-                        vary="l", vary_range=(0.01, 0.5), closed_forms=_rigid_closed_forms, t_sim=3.0),
+                        vary="l", vary_range=(0.01, 0.5), closed_forms=_rigid_closed_forms, t_sim=15.0),
     "creep-tyre": View(x=("v", 0.1, 15.0, 60), y=("l", 0.05, 0.3, 60), chart_params={"kappa": 200.0},
                        chart_title="creep-tyre: straight rolling, kappa = 200 N s/m2", chart_ref="Sec. 4, Fig. 2",
                        vary="l", vary_range=(0.05, 0.5), closed_forms=_creep_closed_forms, t_sim=0.5,
@@ -864,7 +864,8 @@ def to_markdown(rep: StabilityReport) -> str:
             elif b.kind == "table":
                 if d["caption"]:
                     lines += [f"*{d['caption']}*", ""]
-                lines += ["| " + " | ".join(d["headers"]) + " |", "|" + "---|" * len(d["headers"])]
+                lines += ["| " + " | ".join(str(h).replace("|", "\\|") for h in d["headers"]) + " |",
+                          "|" + "---|" * len(d["headers"])]
                 lines += ["| " + " | ".join(str(c).replace("|", "\\|") for c in row) + " |" for row in d["rows"]]
                 lines += [""]
             elif b.kind == "figure":
