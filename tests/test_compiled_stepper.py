@@ -300,3 +300,69 @@ def test_an_unusable_cache_falls_back_or_recompiles(tmp_path, monkeypatch):
     assert b.extra["stepper"] == "c" and dopri_c.compile_count() == n0 + 1 and lib.stat().st_size > 0
     assert float(b.states["x"][-1]) == float(out[1])
     dopri_c.forget_loaded()
+
+
+# -- (d) no stop time: results do not depend on whether the host declares one ------------------------
+def _caster_host_loop(fmu, stop_time, n: int, h: float, k_psi: float, k_y: float) -> np.ndarray:
+    """fmpy loop over the caster-vehicle FMU with 'tyre' loads fed back from its outputs at every
+    communication point (Mz = −k_psi·yaw, Fy = −k_y·y), so the inputs change at every point and the
+    engine restarts there each time.  ``stop_time`` None: setupExperiment without one (t_stop = ∞)."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="host")
+    s.instantiate()
+    if stop_time is None:
+        s.setupExperiment(startTime=0.0)
+    else:
+        s.setupExperiment(startTime=0.0, stopTime=stop_time)
+    s.enterInitializationMode()
+    s.setReal([vr["Omega_0"]], [0.3])
+    s.exitInitializationMode()
+    rows = []
+    for k in range(n):
+        yaw, om, y = s.getReal([vr["yaw"], vr["yaw_rate"], vr["y"]])
+        rows.append((yaw, om))
+        s.setReal([vr["Mz"], vr["Fy"]], [-k_psi * yaw, -k_y * y])
+        s.doStep(k * h, h)
+    rows.append(tuple(s.getReal([vr["yaw"], vr["yaw_rate"]])))
+    s.terminate()
+    s.freeInstance()
+    return np.array(rows)
+
+
+@needs_cc
+@pytest.mark.parametrize("stepper,runtime", [("c", "pythonfmu"), ("python", "pythonfmu"), ("c", "native")])
+def test_caster_fmu_without_stop_time_matches_the_zero_order_hold_closed_form(tmp_path, stepper, runtime):
+    """The caster vehicle (ψ' = Ω, Ω' = (−l·Fy + Mz)/I_A) under loads held over each 1 ms
+    communication step: over a step the inputs are constant, so Ω' = a is constant and the exact
+    solution is ψ₊ = ψ + Ω·h + a·h²/2, Ω₊ = Ω + a·h — a closed-form recursion (independent of the
+    integrator), with a from the fed-back loads (Mz = −k·ψ, Fy = −k_y·y, y = −l·sin ψ).
+    Dormand–Prince 5(4) and its 4th-order dense output are exact on quadratics, so the FMU must
+    reproduce the recursion to rounding, with and without a stop time, and the two runs must agree
+    likewise: tolerance 1e-13 on |Ω| <= 0.3 (~2000 ulps; rounding accumulated over 2000 steps is a
+    few ulps × √2000; measured 9e-16 for all three FMUs).
+    Before the step cap (integrator.H_MAX) the error estimate, exactly 0 up to rounding here, let the
+    step grow tenfold per communication point to ~1e164 s with no stop time; the compiled stepper
+    then returned ψ wrong by ~50 % (the dense output's θ = Δt/h underflows)."""
+    from shimmy_fmu.harness.vehicle import caster_vehicle_model
+
+    I_A, l, v = 0.5, 0.15, 0.68
+    r = build_fmu(caster_vehicle_model(I_A=I_A, l=l, v=v), kind="generic", out_dir=tmp_path, stepper=stepper,
+                  runtime=runtime)
+    n, h, k_psi, k_y = 2000, 1e-3, 50.0, 400.0
+    psi, om = 0.0, 0.3
+    want = [(psi, om)]
+    for _ in range(n):
+        a = (-l * (-k_y * (-l * math.sin(psi))) + (-k_psi * psi)) / I_A
+        psi, om = psi + om * h + 0.5 * a * h * h, om + a * h
+        want.append((psi, om))
+    want = np.array(want)
+    free = _caster_host_loop(r.fmu, None, n, h, k_psi, k_y)
+    stop = _caster_host_loop(r.fmu, n * h, n, h, k_psi, k_y)
+    assert np.max(np.abs(stop - want)) < 1e-13
+    assert np.max(np.abs(free - want)) < 1e-13
+    assert np.max(np.abs(free - stop)) < 1e-13

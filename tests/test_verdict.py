@@ -86,8 +86,6 @@ def test_creep_tyre_on_caster_onset_is_a_plus_sigma():
     import tomllib
 
     data = tomllib.loads((SCEN / "creep_tyre_on_caster.toml").read_text())
-    # the Python Dormand-Prince for the caster: see test_compiled_stepper_without_stop_time_matches_python
-    data["fmus"]["car"]["stepper"] = "python"
     v = shimmy_verdict(data, "car.l", 0.15, 0.3, steps=[2e-4, 1e-4], base_dir=SCEN)
     d = v.to_dict()
     assert v.status in ("ok", "warning"), v.message
@@ -164,14 +162,13 @@ def test_sweep_on_two_worker_local_cluster_equals_serial():
     assert serial[1].rate > 0 > serial[0].rate
 
 
-@pytest.mark.xfail(strict=True, reason="known bug (22:00, reported to h10/lead): the compiled stepper of the generic "
-                   "FMU (fmu_cstep/dopri_c) gives a different coupled result when the host passes no stop time "
-                   "to setupExperiment (the harness since h10 77dca6f)")
 def test_compiled_stepper_without_stop_time_matches_python():
     """The same co-simulation (delay tyre on the caster, Gauss–Seidel at 1 ms, v = 0.68 m/s) with the
-    caster FMU built with the compiled and with the Python Dormand–Prince (both rtol 1e-8): the
-    growth rates must agree to their fit errors.  Measured: −0.0550 (c) against −0.2681 (python;
-    also what the compiled stepper gives when a stop time is passed)."""
+    caster FMU built with the compiled and with the Python Dormand–Prince (both rtol 1e-8), the host
+    passing no stop time: the growth rates must agree to their fit errors (two implementations of
+    the same scheme, same step cap integrator.H_MAX).  Before the cap: −0.0550 (c) against −0.2681
+    (python; also what the compiled stepper gave when a stop time was passed), the compiled
+    stepper's step having grown to ~1e164 s without a stop time."""
     from shimmy_fmu.harness import load_scenario, run_scenario
 
     rates = []

@@ -85,7 +85,7 @@ from shimmy_fmu.runtime.hybrid_rules import (CONTACT_DEFAULTS, SlidingContact, c
                                              is_chattering, singular_event, slip_event, state_by_name,
                                              stick_event)
 from shimmy_fmu.runtime import dopri_c
-from shimmy_fmu.runtime.integrator import DormandPrince, Event, IntegrationError
+from shimmy_fmu.runtime.integrator import H_MAX, DormandPrince, Event, IntegrationError
 
 from .results import SimulationResult
 
@@ -149,7 +149,7 @@ _OPTION_DEFAULTS: dict[str, Any] = {
     "slip_tol": CONTACT_DEFAULTS["slip_tol"], "singular_tol": CONTACT_DEFAULTS["singular_tol"],
     "chatter_count": CONTACT_DEFAULTS["chatter_count"], "chatter_dt": CONTACT_DEFAULTS["chatter_dt"],
     "max_events": 100_000,
-    "event_tol": 1e-12, "event_samples": True, "h_max": math.inf, "t0": 0.0,
+    "event_tol": 1e-12, "event_samples": True, "h_max": H_MAX, "t0": 0.0,
     "stepper": "auto",
 }
 
@@ -423,8 +423,9 @@ class HybridSimulator:
         if self.input_functions:
             return (f"input(s) {', '.join(self.input_functions)} are functions of time; the compiled stepper "
                     f"takes constant inputs")
-        if math.isfinite(self.opts["h_max"]):
-            return "option h_max is set; the compiled stepper has no step-size cap"
+        if self.opts["h_max"] != H_MAX:
+            return (f"option h_max = {self.opts['h_max']!r} is set; the compiled stepper's step-size cap is fixed "
+                    f"at {H_MAX!r} s (the FMUs')")
         return None
 
     def run_compiled(self, t0: float, x0: np.ndarray, mode: str, t_end: float, stepper: dopri_c.CDormandPrince,
@@ -611,10 +612,11 @@ def simulate(model: Model | str, params: Mapping[str, float] | None = None, *, i
             ``slip_tol`` (m/s, default min(1e3·rtol, 1e-4)·v), ``singular_tol`` (1e-2), ``chatter_count``
             (20), ``chatter_dt``
             (1e-6 s), ``max_events`` (100000), ``max_steps`` (2e6), ``event_tol`` (1e-12 s),
-            ``event_samples`` (True: sample both sides of each event), ``h_max``, ``t0`` (0),
+            ``event_samples`` (True: sample both sides of each event), ``h_max`` (largest step,
+            default the FMUs' ``runtime.integrator.H_MAX`` = 1 s), ``t0`` (0),
             ``stepper`` (``"auto"``: the compiled Dormand–Prince — the FMUs' integrator — when the run
             is eligible (one mode without switching events, no rolling/sliding rules, constant inputs,
-            no ``h_max``) and a C compiler is found, else the Python one; ``"c"``: the compiled one or
+            the default ``h_max``) and a C compiler is found, else the Python one; ``"c"``: the compiled one or
             a ParameterError naming why not; ``"python"``).
 
     Returns:

@@ -74,6 +74,13 @@ _P = np.array([
     [0.0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423],
 ])
 ORDER = 5
+#: the largest step (s) of the FMUs' integrators (this one in the FMU engine and simulate, and the compiled
+#: :mod:`.dopri_c`): a property of the problem class (shimmy, vehicle and tyre dynamics: accurate steps at the
+#: tolerances used are far below 1 s), not of the stop time.  Without a cap the step grows by up to 10x per
+#: accepted step wherever the local error estimate vanishes (frozen inputs make a caster's angle a polynomial
+#: in t, which Dormand-Prince integrates exactly) until the trial state overflows and the dense output's
+#: theta = (t - t_old)/h underflows: an FMU with no stop time (t_limit = inf) then returned wrong states.
+H_MAX = 1.0
 
 
 @dataclass(frozen=True)
@@ -162,7 +169,7 @@ class DormandPrince:
         t0, x0: initial time and state (copied).
         rtol, atol: relative and absolute tolerances (``atol`` scalar or per component).
         h0: first step (default: Hairer's starting-step heuristic).
-        h_max: largest step.
+        h_max: largest step (default :data:`H_MAX`, the compiled stepper's).
         max_steps: accepted + rejected steps allowed per call of :meth:`advance_to` (guards runaways).
         events: sequence of :class:`Event`.
         event_tol: length of the final event bracket in time (s).
@@ -172,7 +179,7 @@ class DormandPrince:
     """
 
     def __init__(self, f: Callable[[float, np.ndarray], np.ndarray], t0: float, x0, *, rtol: float = 1e-8,
-                 atol=1e-10, h0: float | None = None, h_max: float = math.inf, max_steps: int = 1_000_000,
+                 atol=1e-10, h0: float | None = None, h_max: float = H_MAX, max_steps: int = 1_000_000,
                  events: Sequence[Event] = (), event_tol: float = 1e-12):
         if not (rtol > 0 and np.all(np.asarray(atol) > 0)):
             raise ValueError(f"tolerances rtol={rtol!r}, atol={atol!r} must be > 0")
@@ -312,7 +319,8 @@ class DormandPrince:
             h = t_limit - t
             clipped = True
         rejected = False
-        h_min = 16 * np.spacing(max(abs(t), abs(t_limit) if math.isfinite(t_limit) else abs(t), 1e-300))
+        # the underflow threshold from t alone: not from t_limit, so that it is the same with or without a stop time
+        h_min = 16 * np.spacing(max(abs(t), 1e-300))
         while True:
             if h <= h_min:
                 raise IntegrationError(
@@ -444,4 +452,4 @@ def integrate(f: Callable[[float, np.ndarray], np.ndarray], t_span: tuple[float,
             "x_final": solver.x.copy(), "n_steps": solver.n_steps, "n_fevals": solver.n_fevals}
 
 
-__all__ = ["DormandPrince", "Event", "EventHit", "IntegrationError", "integrate", "locate_root", "ORDER"]
+__all__ = ["DormandPrince", "Event", "EventHit", "IntegrationError", "integrate", "locate_root", "ORDER", "H_MAX"]
