@@ -9,7 +9,8 @@ Method (Dormand & Prince 1980; Hairer, Nørsett & Wanner, *Solving ODEs I*, Sec.
   evaluations per accepted step), local extrapolation (the 5th-order solution is propagated);
 * error norm ``sqrt(mean((err_i / (atol + rtol max(|x_i|, |x_new,i|)))^2))``; a step is accepted
   when the norm is <= 1, the next step is ``h · min(10, max(0.2, 0.9 norm^(-1/5)))`` (no growth
-  right after a rejection);
+  right after a rejection), capped at ``h_max`` (default :data:`H_MAX`, the compiled stepper's
+  fixed cap), so that the step never depends on whether a stop time bounds it;
 * the free 4th-order continuous extension (Shampine's coefficients, as in Hairer's DOPRI5 and
   scipy's RK45) gives ``x(t_old + θh)`` for θ ∈ [0, 1] from the stages of the last step, at no
   extra function evaluation;
