@@ -15,16 +15,11 @@ from typing import Any
 from shimmy_fmu.errors import ParameterError
 
 
-def _from(text: str, number) -> dict[str, float]:
-    out: dict[str, float] = {}
-    for item in text.split(","):
-        name, sep, value = item.partition("=")
-        name = name.strip()
-        if not sep or not name:
-            raise ParameterError(f"--from '{text}' is not P1=X,P2=Y (e.g. --from V=0.2185,L=2)")
-        if name in out:
-            raise ParameterError(f"--from '{text}' gives '{name}' twice")
-        out[name] = number(value, f"--from value of '{name}'")
+def _from(text: str) -> dict[str, float]:
+    """--from P1=X,P2=Y[,omega=W]: the shared NAME=VALUE parser of the CLI, then the branch's rule."""
+    from shimmy_fmu.cli import _assignments
+
+    out = _assignments(text.split(","), "--from")
     if len(out) not in (2, 3) or (len(out) == 3 and "omega" not in out):
         raise ParameterError(f"--from '{text}' must give the two parameters of the branch (and optionally "
                              f"omega), e.g. --from V=0.2185,L=2")
@@ -39,7 +34,7 @@ def cmd_branch(args) -> int:
     if not args.hopf:
         raise ParameterError("give --hopf (the only kind of branch so far: Hopf points in two parameters)")
     out = cli._out_path(args.out, (".json", ".png")) if args.out else None
-    start = _from(args.start, cli._number)
+    start = _from(args.start)
     to = cli._number(args.to, "--to")
     opts: dict[str, Any] = {}
     if args.max_points is not None:
