@@ -312,3 +312,15 @@ def test_pages_in_headless_chromium(reports, tmp_path):
         assert probe["links"] and all(ok for _, ok in probe["links"]), (name, probe["links"])
         px = image.imread(io.BytesIO(shot))[..., :3]
         assert px.std() > 0.05 and (px.mean(axis=2) < 0.9).mean() > 0.02, f"{name}: blank screenshot"
+
+
+def test_mathml_keeps_the_case_of_function_names():
+    """SymPy's presentation printer lower-cases applied function names, which turned the report's
+    L(ω) into l(ω), the caster length: the report's printer keeps the declared name (and its
+    subscript)."""
+    from shimmy_fmu.report.html import _mathml
+
+    w = sp.Symbol("omega")
+    assert "<mi>L</mi>" in _mathml(sp.Function("L")(w))
+    assert "<msub><mi>D</mi><mi>phys</mi></msub>" in _mathml(sp.Function("D_phys")(w))
+    assert "<mi>sin</mi>" in _mathml(sp.sin(w))

@@ -55,8 +55,22 @@ footer code { background:var(--panel); padding:1px 4px; }
 
 def _mathml(expr) -> str:
     """Presentation MathML of a SymPy object, with the named entities Chromium may lack replaced."""
-    from sympy.printing.mathml import mathml
-    out = mathml(expr, printer="presentation")
+    import sympy as sp
+    from sympy.core.function import AppliedUndef
+    from sympy.printing.mathml import MathMLPresentationPrinter
+
+    class _Printer(MathMLPresentationPrinter):
+        def _print_Function(self, e):
+            if not isinstance(e, AppliedUndef):
+                return super()._print_Function(e)
+            # SymPy lower-cases the names of applied functions (L(ω) would show as l(ω), the caster
+            # length): print the name as the symbol it is (D_phys -> D with subscript phys)
+            mrow = self.dom.createElement("mrow")
+            mrow.appendChild(self._print(sp.Symbol(e.func.__name__)))
+            mrow.appendChild(self._paren_comma_separated(*e.args))
+            return mrow
+
+    out = _Printer().doprint(expr)
     out = out.replace("&dd;", "d").replace("&ExponentialE;", "e").replace("&ImaginaryI;", "i")
     out = out.replace("&InvisibleTimes;", "&#x2062;").replace("&#x2062;", "")
     # fences do not stretch without an OpenType MATH font: draw a matrix's brackets with CSS borders
