@@ -437,9 +437,10 @@ def _hopf_section(ctx: _Ctx, sec: Section) -> None:
 
 def _orbit_section(ctx: _Ctx, sec: Section) -> None:
     if ctx.model.kind != "ode":
-        sec.note(f"Continuation of periodic orbits exists for ODE models only (orthogonal collocation); model "
-                 f"{ctx.model.name} is of kind {ctx.model.kind}. The method-of-lines model delay-tyre-mol "
-                 f"carries the same physics as an ODE.", "info")
+        sec.note(f"Model {ctx.model.name} is of kind {ctx.model.kind}: its periodic orbits are continued through "
+                 f"its spectral (method-of-lines) ODE, refined in the number of Chebyshev points until period and "
+                 f"amplitude settle (shimmy_fmu.analysis.dde_orbits.delay_orbit_branch; several minutes, so not "
+                 f"part of this report: python examples/delay_tyre_orbits.py).", "info")
         ctx.numeric["orbits"] = None
         return
     if not ctx.crossings:
