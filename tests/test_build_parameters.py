@@ -11,7 +11,8 @@ def test_tyre_build_lists_only_the_fmus_parameters(tmp_path):
     """The parameters reported by the build are exactly the Real parameters of the FMU's model
     description (read by fmpy, an independent reader), minus the integrator/resolution settings."""
     r = subprocess.run([sys.executable, "-m", "shimmy_fmu.cli", "build", "delay-tyre", "--kind", "tyre",
-                        "--out", str(tmp_path), "--json"], capture_output=True, text=True, timeout=300)
+                        "--out", str(tmp_path), "--json"], capture_output=True, text=True, timeout=300,
+                       cwd=tmp_path)  # not the checkout: its shimmy_fmu/ folder would shadow the installed package
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     md = read_model_description(d["fmu"])

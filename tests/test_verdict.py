@@ -134,14 +134,15 @@ def test_cli_verdict_json_and_bad_input(tmp_path):
     reason); bad input is one line and exit 2."""
     exe = [sys.executable, "-m", "shimmy_fmu.cli", "verdict"]
     r = subprocess.run(exe + [str(SCEN / "creep_tyre_on_caster.toml"), "--vary", "car.l", "--range", "0.22:0.3",
-                              "--steps", "2e-4", "--json"], capture_output=True, text=True, timeout=300)
+                              "--steps", "2e-4", "--json"], capture_output=True, text=True, timeout=300,
+                       cwd=tmp_path)  # not the checkout: its shimmy_fmu/ folder would shadow the installed package
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     assert d["onset"] is None and "no sign change" in d["reason"] and len(d["growth"]) == 2
     for bad in (["--range", "0.3:0.1"], ["--range", "x"], ["--steps", "-1"]):
         args = [str(SCEN / "creep_tyre_on_caster.toml"), "--vary", "car.l", "--range", "0.1:0.3"]
         args = args[:3] + bad if bad[0] == "--range" else args + bad
-        r = subprocess.run(exe + args, capture_output=True, text=True, timeout=120)
+        r = subprocess.run(exe + args, capture_output=True, text=True, timeout=120, cwd=tmp_path)
         assert r.returncode == 2 and r.stderr.startswith("shimmy-fmu: error:") and len(r.stderr.splitlines()) == 1, \
             (bad, r.stderr)
 
