@@ -176,12 +176,12 @@ def test_car_caravan_satisfies_the_newton_euler_equations_with_the_hitch_force(t
 
 
 def test_nose_gear_take_off_run_shimmies_in_the_band_only():
-    """examples/vehicles/nose_gear.toml: the envelope grows where Re λ > 0 and decays where Re λ < 0
+    """shimmy_fmu/harness/scenarios/nose_gear.toml (the demo's scenario): the envelope grows where Re λ > 0 and decays where Re λ < 0
     (module docstring), λ the rightmost root of D at the window's mean V, L = e/a = 3."""
     from shimmy_fmu.harness import load_scenario, run_scenario
     from shimmy_fmu.harness.verdict import growth_rate
 
-    r = run_scenario(load_scenario(ROOT / "examples" / "vehicles" / "nose_gear.toml"))
+    r = run_scenario(load_scenario(ROOT / "shimmy_fmu" / "harness" / "scenarios" / "nose_gear.toml"))
     assert r.status in ("ok", "warning"), r.message
     t, y, v = r.time, r["gear.psi"], r["gear.v"]
     a, e, c, I = 0.05, 0.15, 2.0e5, 0.5
@@ -207,10 +207,12 @@ def test_c_variable_table_matches_the_c_source():
     assert re.findall(r'"([^"]+)"', names) == [v[0] for v in kingpin_c.VARIABLES]
 
 
-@pytest.mark.parametrize("name", ["kingpin_vehicle.toml", "nose_gear.toml", "car_caravan.toml"])
-def test_vehicle_scenarios_validate(name):
-    """Every vehicle scenario of examples/vehicles/ passes the harness's validation (no errors)."""
+@pytest.mark.parametrize("path", ["examples/vehicles/kingpin_vehicle.toml", "shimmy_fmu/harness/scenarios/nose_gear.toml",
+                                  "examples/vehicles/car_caravan.toml"])
+def test_vehicle_scenarios_validate(path):
+    """Every vehicle scenario (examples/vehicles/, and the demo's nose gear, package data) passes the
+    harness's validation (no errors)."""
     from shimmy_fmu.harness import load_scenario, validate_scenario
 
-    probs = validate_scenario(load_scenario(ROOT / "examples" / "vehicles" / name))
+    probs = validate_scenario(load_scenario(ROOT / path))
     assert not [p for p in probs if p.severity == "error"], probs

@@ -1,7 +1,7 @@
 r"""Demo section: the nose landing gear's take-off run through the shimmy band, co-simulated (issue 10 sec. 8).
 
 Builds the FMUs (the ``nose-gear`` vehicle of :mod:`shimmy_fmu.harness.vehicles` and the delay-tyre
-tyre FMU), runs ``examples/vehicles/nose_gear.toml`` (CSV, PNG, summary.json in
+tyre FMU), runs ``shimmy_fmu/harness/scenarios/nose_gear.toml`` (CSV, PNG, summary.json in
 ``landing_gear/take_off/``), finds the shimmy verdict of the same gear at constant speed along the
 speed (``landing_gear/verdict.json``) and draws it beside the analytic stability chart of the
 same wheel (the delay-tyre towed wheel of Stépán 1998 Sec. 5 in (V, L), L = e/a):
@@ -15,7 +15,8 @@ import math
 from pathlib import Path
 from typing import Callable
 
-_SCENARIO = Path(__file__).resolve().parents[2] / "examples" / "vehicles" / "nose_gear.toml"
+# package data (pyproject), so that `pip install .` then `shimmy-fmu demo` finds it (it lived in examples/)
+_SCENARIO = Path(__file__).resolve().parents[1] / "harness" / "scenarios" / "nose_gear.toml"
 
 
 def landing_gear_section(out: Path, say: Callable[[str], None], quick: bool = False) -> list[Path]:
@@ -29,7 +30,7 @@ def landing_gear_section(out: Path, say: Callable[[str], None], quick: bool = Fa
     from .plots import _mpl
 
     if not _SCENARIO.is_file():
-        say(f"landing gear: scenario {_SCENARIO} not found (run the demo from a source checkout); skipped")
+        say(f"landing gear: scenario {_SCENARIO} not found (the package is incomplete: reinstall it); skipped")
         return []
     d = out / "landing_gear"
     d.mkdir(parents=True, exist_ok=True)
