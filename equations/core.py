@@ -254,6 +254,20 @@ class ModelBuilder:
         self._aliases[name] = Alias(name, unit, description, determines, to_physical, from_physical,
                                     float(min), float(max), min_inclusive, max_inclusive, ref)
 
+    def parameters_of(self, base: "Model") -> dict[str, Any]:
+        """Declare every parameter and alias of ``base`` here, unchanged (a discretised or truncated
+        form of a model keeps its parameters); returns name -> parameter symbol."""
+        par = {}
+        for p in base.parameters.values():
+            par[p.name] = self.parameter(p.name, unit=p.unit, default=p.default, description=p.description,
+                                         min=p.min, max=p.max, ref=p.ref, min_inclusive=p.min_inclusive,
+                                         max_inclusive=p.max_inclusive)
+        for al in base.aliases.values():
+            self.alias(al.name, unit=al.unit, description=al.description, determines=al.determines,
+                       to_physical=al.to_physical, from_physical=al.from_physical, min=al.min, max=al.max,
+                       min_inclusive=al.min_inclusive, max_inclusive=al.max_inclusive, ref=al.ref)
+        return par
+
     def mode(self, name: str, rhs: Mapping[Any, Any], *, aux: Mapping[str, Any] | None = None,
              switching: Mapping[str, Any] | None = None, description: str = "",
              default: bool | None = None) -> None:

@@ -48,15 +48,7 @@ def build(N: int = DEFAULT_N) -> Model:
     base = build_eq17()
     b = ModelBuilder("delay-tyre-eq17-ps", f"Paper's Eq. (17) (fixed contact window, cubic) as an ODE by the "
                      f"pseudospectral method, N = {N} (Stepan 1998, Sec. 5)", doc=__doc__, kind="ode")
-    par = {}
-    for p in base.parameters.values():
-        par[p.name] = b.parameter(p.name, unit=p.unit, default=p.default, description=p.description, min=p.min,
-                                  max=p.max, ref=p.ref, min_inclusive=p.min_inclusive,
-                                  max_inclusive=p.max_inclusive)
-    for al in base.aliases.values():
-        b.alias(al.name, unit=al.unit, description=al.description, determines=al.determines,
-                to_physical=al.to_physical, from_physical=al.from_physical, min=al.min, max=al.max,
-                min_inclusive=al.min_inclusive, max_inclusive=al.max_inclusive, ref=al.ref)
+    par = b.parameters_of(base)
     a, l, c, I_A, v, d = (par[k] for k in ("a", "l", "c", "I_A", "v", "d"))
     alpha = ca.sqrt(2 * a * c * (l ** 2 + a ** 2 / 3) / I_A)
     T = 2 * a / v

@@ -67,15 +67,7 @@ def build(n: int = DEFAULT_N) -> Model:
     base = build_delay_tyre()
     b = ModelBuilder("delay-tyre-mol", f"Memory tyre as a PDE on the contact line, Chebyshev method of lines "
                      f"(n = {n}) (Stépán 1998, Sec. 5, Eqs. 11-13)", doc=__doc__, kind="ode")
-    par = {}
-    for p in base.parameters.values():
-        par[p.name] = b.parameter(p.name, unit=p.unit, default=p.default, description=p.description, min=p.min,
-                                  max=p.max, ref=p.ref, min_inclusive=p.min_inclusive,
-                                  max_inclusive=p.max_inclusive)
-    for al in base.aliases.values():
-        b.alias(al.name, unit=al.unit, description=al.description, determines=al.determines,
-                to_physical=al.to_physical, from_physical=al.from_physical, min=al.min, max=al.max,
-                min_inclusive=al.min_inclusive, max_inclusive=al.max_inclusive, ref=al.ref)
+    par = b.parameters_of(base)
     a, l, c, I_A, v, d = (par[k] for k in ("a", "l", "c", "I_A", "v", "d"))
     psi = b.state("psi", unit="rad", description="caster angle")
     Omega = b.state("Omega", unit="rad/s", description="caster angular velocity")
