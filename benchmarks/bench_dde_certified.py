@@ -5,7 +5,10 @@ points of the 400 × 400 Figure-5 grid (V in [0.02, 1], L in [0, 10]; the sample
 bench_delay_chart.py) and the rightmost 6 roots:
 
 * the certified path (:func:`shimmy_fmu.analysis.dde_roots.certified_spectrum`: chain seeds,
-  Newton, argument-principle count) per point: min / median / max, wall and CPU time;
+  Newton, argument-principle count; its first pass compiled by Numba, :mod:`._dde_jit`) per
+  point: min / median / max, wall and CPU time;
+* the same method in numpy alone (the compiled pass switched off: what certified_spectrum was
+  before the Numba pass, and what it is without Numba);
 * the previous adaptive path (``dde_linear.spectrum``: pseudospectral, N doubled, Newton polish;
   what ``linear_stability`` used before), the same statistics, and how often it returned fewer
   than 6 roots or missed one of the certified list;
@@ -58,16 +61,27 @@ def main(sample: int = 200, chart_n: int = 400) -> dict:
     Vs, Ls = Vg.ravel()[idx], Lg.ravel()[idx]
     co = dde._tyre_closed_form(Vs, Ls, 0.0)
     ddes = [dl.LinearDDE(co[0][i], co[1][i], co[2][i], co[3][i], co[4][i]) for i in range(sample)]
-    dr.certified_spectrum(ddes[0], 6)
-    dl.spectrum(ddes[0], n_roots=6)                      # warm-up
+    from shimmy_fmu.analysis import _dde_jit
 
-    t_new, c_new, t_old, c_old, t_raw, c_raw = [], [], [], [], [], []
+    w0 = time.perf_counter()
+    dr.certified_spectrum(ddes[0], 6)                   # warm-up (Numba: compile, or load its cache)
+    t_first = time.perf_counter() - w0
+    dl.spectrum(ddes[0], n_roots=6)
+    jit = _dde_jit.AVAILABLE
+
+    t_new, c_new, t_old, c_old, t_raw, c_raw, t_np, c_np = [], [], [], [], [], [], [], []
     new_res, old_res = [], []
-    for d in ddes:                                      # interleaved: same load for both
+    for d in ddes:                                      # interleaved: same load for all
         w0, p0 = time.perf_counter(), time.process_time()
         cs = dr.certified_spectrum(d, 6)
         t_new.append(time.perf_counter() - w0)
         c_new.append(time.process_time() - p0)
+        _dde_jit.AVAILABLE = False
+        w0, p0 = time.perf_counter(), time.process_time()
+        dr.certified_spectrum(d, 6)
+        t_np.append(time.perf_counter() - w0)
+        c_np.append(time.process_time() - p0)
+        _dde_jit.AVAILABLE = jit
         w0, p0 = time.perf_counter(), time.process_time()
         sp = dl.spectrum(d, n_roots=6)
         t_old.append(time.perf_counter() - w0)
@@ -98,9 +112,14 @@ def main(sample: int = 200, chart_n: int = 400) -> dict:
         if any(np.min(np.abs(sp.roots - z)) > 1e-8 * (1 + abs(z)) for z in want):
             missed += 1
     err = max(float(np.max(cs.errors / (1 + np.abs(cs.roots)))) for cs in new_res)
-    print(f"delay-tyre rightmost 6 roots at {sample} random points of the {n} x {n} Figure-5 grid, one core")
+    print(f"delay-tyre rightmost 6 roots at {sample} random points of the {n} x {n} Figure-5 grid, one core, "
+          f"load {os.getloadavg()[0]:.2f}")
+    print(f"  Numba first pass available: {jit}; first call (compile or cache load) {t_first:.2f} s; compiled "
+          f"first pass used at {sum(r.seeds.endswith('(compiled)') for r in new_res)}/{sample} points")
     print(f"  certified (chains + Newton + argument principle), wall: {_stats(t_new)}")
     print(f"  certified, CPU time:                                  {_stats(c_new)}")
+    print(f"  the same method in numpy alone (no Numba), wall:      {_stats(t_np)}")
+    print(f"  numpy alone, CPU time:                                {_stats(c_np)}")
     print(f"  previous adaptive pseudospectral + polish, wall:      {_stats(t_old)}")
     print(f"  previous adaptive, CPU time:                          {_stats(c_old)}")
     print(f"  previous cheapest (fixed N = rho/2 + 10, no polish):  {_stats(t_raw)}")
@@ -126,6 +145,10 @@ def main(sample: int = 200, chart_n: int = 400) -> dict:
           f"vectorised vs previous adaptive median {np.median(c_old) / c_batch:.1f} x; vectorised vs cheapest "
           f"previous (uncertified, unpolished) median {np.median(c_raw) / c_batch:.1f} x, mean "
           f"{np.mean(c_raw) / c_batch:.1f} x")
+    print(f"  target (issue 11 sec. 1): <= 1 ms per point (median {np.median(t_new) * 1e3:.3f} ms, max "
+          f"{np.max(t_new) * 1e3:.3f} ms) and >= 5x the best previous path: vs previous adaptive median "
+          f"{np.median(t_old) / np.median(t_new):.1f} x, vs numpy alone median {np.median(t_np) / np.median(t_new):.1f} x, "
+          f"vs the cheapest previous (uncertified) median {np.median(t_raw) / np.median(t_new):.1f} x")
     print(f"  certified status ok: {ok}/{sample}; max Newton error |D/D'|/(1+|lambda|) {err:.1e}")
     print(f"  previous path returned < 6 roots at {short}/{sample} points and missed one of the certified 6 "
           f"at {missed}/{sample}")

@@ -261,3 +261,28 @@ def test_line_bounds_of_the_count(c):
     h = 1e-3
     D2 = (d.D(lam + h) - 2 * D + d.D(lam - h)) / h ** 2
     assert np.all(np.abs(D2) <= b2 * (1 + 1e-4) + 1e-8 * (1 + np.abs(P)) + 1e-9 * bq)
+
+
+def test_compiled_first_pass_equals_the_python_method(monkeypatch):
+    """The compiled first pass (:mod:`shimmy_fmu.analysis._dde_jit`, Numba) and the Python method
+    (the same algorithm in numpy, run with the compiled pass switched off) at 60 random (V, L, κ)
+    points of the delay tyre: both certified, the same roots to 1e-12 (both Newton-polished to
+    rounding on the same D; 1e-12 allows a few ulps of |λ| ~ 10–100 and the different summation
+    order of D), the same counts right of the line and right of 0.  Completeness of either list is
+    tested against the independent pseudospectral reference above."""
+    pytest.importorskip("numba")
+    from shimmy_fmu.analysis import _dde_jit
+
+    pts = _random_tyre_points(60, 7)
+    ddes = [tyre_linear_dde(V, L, kap) for V, L, kap in pts]
+    fast = [dr.certified_spectrum(d, 6) for d in ddes]
+    assert all(f.seeds.endswith("(compiled)") for f in fast), {f.seeds for f in fast}
+    monkeypatch.setattr(_dde_jit, "AVAILABLE", False)
+    for d, f in zip(ddes, fast):
+        slow = dr.certified_spectrum(d, 6)
+        assert "compiled" not in slow.seeds
+        assert f.status == slow.status == "ok"
+        assert len(f.roots) == len(slow.roots)
+        assert np.all(np.abs(f.roots - slow.roots) <= 1e-12 * (1 + np.abs(slow.roots)))
+        assert f.cut == slow.cut
+        assert (f.count_right_of_cut, f.count_unstable) == (slow.count_right_of_cut, slow.count_unstable)

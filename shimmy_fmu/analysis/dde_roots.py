@@ -45,6 +45,15 @@ Method
 4. **Agreement**: if N(c) equals the number of found roots with Re λ > c the list is complete in
    that half-plane ("certified"); otherwise the seeds are refined (pseudospectral, N doubled) until
    it is, or the result says "incomplete" and how many roots are missing right of which line.
+
+Speed
+-----
+For a quasi-polynomial DDE, steps 1–4 (chain and real-axis seeds, Newton, the cut, both counts,
+the real-axis extension) first run compiled (:mod:`._dde_jit`, Numba; ~0.4 ms per point of the
+delay tyre against ~1.9 ms in numpy: ``benchmarks/bench_dde_certified.py``); whatever that pass
+cannot certify runs again here in Python with every fallback.  The characteristic function is then
+evaluated by :class:`_Lean` (the quasi-polynomial in one Vandermonde product).  The first call in
+a new installation compiles the pass (~10 s, cached beside the module).
 """
 
 from __future__ import annotations
@@ -154,6 +163,82 @@ class _Eval:
         return out, dout
 
 
+class _Lean:
+    """D(λ), D′(λ) of one LinearDDE in the quasi-polynomial form λ^J D = p0(λ) + p1(λ) e^{−λτ}
+    (:func:`quasi_polynomial`): F and F′ from one Vandermonde product with the four coefficient
+    columns (p0, p0′, p1, p1′ − τ p1), then D = F/λ^J, D′ = (F′ − J F/λ)/λ^J.  That is the same
+    arithmetic as the moment recursion of :class:`_Eval` (the same cancellation below |λτ| ~ 1,
+    relative error ~ ε J!/|λτ|^J), in a fifth of the numpy calls; below |λτ| < r the kernel
+    integral (and the point delays) are summed by 16-point Gauss–Legendre quadrature exactly as in
+    :class:`_Eval`.  ``p0``, ``p1`` hold every delay term, so this applies whenever
+    :func:`quasi_polynomial` does."""
+
+    def __init__(self, dde: dl.LinearDDE, qp):
+        p0, p1, J, tau = qp
+        self.dde = dde
+        self.J, self.tau = J, tau
+        n = max(len(p0), len(p1), J + 1)
+        a0 = [float(x) for x in p0[::-1]] + [0.0] * (n - len(p0))       # increasing powers
+        a1 = [float(x) for x in p1[::-1]] + [0.0] * (n - len(p1))
+        d0 = [k * a0[k] for k in range(1, n)] + [0.0]
+        d1 = [k * a1[k] for k in range(1, n)] + [0.0]
+        self.n = n
+        self.C = np.array([a0, d0, a1, [x - tau * y for x, y in zip(d1, a1)]], dtype=complex).T.copy()
+        self.mem = J > 0 and tau > 0 and bool(np.any(dde.kernel))
+        if self.mem:                     # the quadrature of _Eval, for |λτ| < r
+            self.rs = (0.5 if J <= 3 else 1.0) / tau
+            th = tau * (_GL16_X - 1) / 2
+            g = np.zeros_like(th)
+            for k in dde.kernel[::-1]:
+                g = g * th + k
+            self.wg = (g * tau * _GL16_W / 2) + 0j
+            self.th = th
+            self.wgt = self.wg * th
+        self.m2, self.m1, self.m0 = float(dde.m2), float(dde.m1), float(dde.m0)
+        self.delays = dde.delays
+
+    def fast(self, lam):
+        """D, D′ from the quasi-polynomial alone (no quadrature below |λτ| < r): for the first
+        Newton steps, where only the direction matters; the last steps use ``__call__``."""
+        V = np.vander(lam, self.n, increasing=True)
+        c = V @ self.C
+        e = np.exp(-self.tau * lam)
+        F = c[:, 0] + c[:, 2] * e
+        dF = c[:, 1] + c[:, 3] * e
+        if not self.J:
+            return F, dF
+        lj = V[:, self.J]
+        return F / lj, (dF - self.J * F / lam) / lj
+
+    def __call__(self, lam):
+        lam = np.asarray(lam, dtype=complex)
+        V = np.vander(lam, self.n, increasing=True)
+        c = V @ self.C
+        e = np.exp(-self.tau * lam)
+        F = c[:, 0] + c[:, 2] * e
+        dF = c[:, 1] + c[:, 3] * e
+        J = self.J
+        if not J:
+            return F, dF
+        lj = V[:, J]
+        D = F / lj
+        dD = (dF - J * F / lam) / lj
+        if self.mem:
+            small = np.abs(lam) < self.rs
+            if small.any():
+                ls = lam[small]
+                E = np.exp(ls[:, None] * self.th[None, :])
+                Ds = (self.m2 * ls + self.m1) * ls + self.m0 - E @ self.wg
+                dDs = 2 * self.m2 * ls + self.m1 - E @ self.wgt
+                for b, t in self.delays:
+                    eb = b * np.exp(-ls * t)
+                    Ds = Ds - eb
+                    dDs = dDs + t * eb
+                D[small] = Ds
+                dD[small] = dDs
+        return D, dD
+
+
 def _D_dD(dde: dl.LinearDDE, lam: np.ndarray):
     """D(λ) and D′(λ) for a 1-d complex array (see :class:`_Eval`)."""
     with np.errstate(all="ignore"):
@@ -166,8 +251,9 @@ def _newton(ev, lam0, maxit: int = 10, blind: int = 5):
     to rounding); returns (λ, |D|, |D/D′|, converged).  Call inside ``np.errstate(all="ignore")``
     (far-left starts overflow e^{−λτ}; they do not converge and are dropped)."""
     lam = np.array(lam0, dtype=complex, ndmin=1)
+    fast = getattr(ev, "fast", ev)
     for _ in range(blind):
-        d, dd = ev(lam)
+        d, dd = fast(lam)
         step = d / dd
         lam = np.where(np.isfinite(step), lam - step, lam)
     conv = np.zeros(lam.shape, dtype=bool)
@@ -213,23 +299,23 @@ def quasi_polynomial(dde: dl.LinearDDE):
         p0 = np.array([dde.m2, dde.m1, dde.m0 - sum(b for b, t in dde.delays if t == 0)])
         p1 = np.array([-sum(b for b, t in dde.delays if t > 0)])
         return _trim(p0), p1, 0, tau
-    K = dde.kernel
+    K = [float(k) for k in dde.kernel]
     J = len(K)
-    # A_j, B_j as coefficient vectors in u = 1/λ, index = power of u (0..J)
-    A = np.zeros(J + 1)
-    B = np.zeros(J + 1)
+    # A_j, B_j as coefficient lists in u = 1/λ, index = power of u (0..J); plain Python: J is small
+    A = [0.0] * (J + 1)
+    B = [0.0] * (J + 1)
     A[1], B[1] = 1.0, -1.0
-    SA = K[0] * A.copy()
-    SB = K[0] * B.copy()
+    SA = [K[0] * x for x in A]
+    SB = [K[0] * x for x in B]
     for j in range(1, J):
-        A = -j * np.roll(A, 1)
-        B = -j * np.roll(B, 1)
+        A = [0.0] + [-j * x for x in A[:-1]]
+        B = [0.0] + [-j * x for x in B[:-1]]
         B[1] += -((-tau) ** j)
-        SA += K[j] * A
-        SB += K[j] * B
+        SA = [x + K[j] * y for x, y in zip(SA, A)]
+        SB = [x + K[j] * y for x, y in zip(SB, B)]
     # λ^J u^p = λ^{J−p}: coefficient of λ^{J−p}
-    p0 = np.zeros(J + 3)      # index = power of λ
-    p1 = np.zeros(J + 3)
+    p0 = [0.0] * (J + 3)      # index = power of λ
+    p1 = [0.0] * (J + 3)
     for p in range(J + 1):
         p0[J - p] -= SA[p]
         p1[J - p] -= SB[p]
@@ -241,7 +327,25 @@ def quasi_polynomial(dde: dl.LinearDDE):
             p0[J] -= b
         elif b:
             p1[J] -= b
-    return _trim(p0[::-1]), _trim(p1[::-1]), J, tau
+    return _trim(np.array(p0[::-1])), _trim(np.array(p1[::-1])), J, tau
+
+
+def _roots(*polys):
+    """Zeros of the polynomials (highest first, p[0] != 0; constants have none): the eigenvalues
+    of one block-diagonal matrix of their companion matrices (one LAPACK call; np.roots without
+    its checks, a fifth of its cost for two short polynomials)."""
+    polys = [p for p in polys if len(p) > 1]
+    n = sum(len(p) - 1 for p in polys)
+    if not n:
+        return np.zeros(0, complex)
+    C = np.zeros((n, n))
+    o = 0
+    for p in polys:
+        d = len(p) - 1
+        C[o, o:o + d] = -p[1:] / p[0]
+        C[np.arange(o + 1, o + d), np.arange(o, o + d - 1)] = 1.0
+        o += d
+    return np.linalg.eigvals(C).astype(complex)
 
 
 def _trim(p):
@@ -249,25 +353,25 @@ def _trim(p):
     return p[nz[0]:] if len(nz) else p[:0]
 
 
-def chain_seeds(dde: dl.LinearDDE, jmax: int, iters: int = 3) -> np.ndarray | None:
-    """Seeds in the upper half-plane from the quasi-polynomial form (module docstring), or None."""
-    qp = quasi_polynomial(dde)
+def chain_seeds(dde: dl.LinearDDE, jmax: int, iters: int = 3, qp=None) -> np.ndarray | None:
+    """Seeds in the upper half-plane from the quasi-polynomial form (module docstring), or None.
+    ``qp``: :func:`quasi_polynomial` of ``dde`` if already computed."""
+    qp = quasi_polynomial(dde) if qp is None else qp
     if qp is None:
         return None
     p0, p1, J, tau = qp
-    seeds = []
-    if len(p0) > 1:
-        seeds.append(np.roots(p0))
-    s01 = _trim(np.polyadd(p0, p1))
-    if len(s01) > 1:
-        seeds.append(np.roots(s01))
+    seeds = [_roots(p0, _trim(np.polyadd(p0, p1)))]
     if len(p1) and np.any(p1):
         j = np.arange(0, jmax + 1)
         lam = (2j * np.pi * j + 1j * np.pi - 1.0) / tau
+        pw = np.arange(max(len(p0), len(p1)))
+        C = np.zeros((len(pw), 2), complex)            # p0, p1 by increasing power: one product
+        C[:len(p0), 0] = p0[::-1]
+        C[:len(p1), 1] = p1[::-1]
         with np.errstate(all="ignore"):
             for it in range(iters):
-                r = -np.polyval(p0, lam) / np.polyval(p1, lam)
-                lam = (-np.log(r) + 2j * np.pi * j) / tau
+                c = np.vander(lam, len(pw), increasing=True) @ C
+                lam = (-np.log(-c[:, 0] / c[:, 1]) + 2j * np.pi * j) / tau
                 # the first and the last iterates are seeds: for small j the map need not
                 # contract and an early iterate can be nearer a root than the last
                 if it == 0 or it == iters - 1:
@@ -359,90 +463,100 @@ def _line_setup(dde: dl.LinearDDE, c: float, ev):
 def count_lines(dde: dl.LinearDDE, cs, *, ev=None, max_rounds: int = 40, max_points: int = 100000):
     """N(c) for each c in ``cs`` (number of roots with Re λ > c, argument principle on the line;
     module docstring), all lines evaluated together.  Returns a list of counts (None where the
-    count failed: a root on or too near that line)."""
+    count failed: a root on or too near that line).
+
+    The head [0, W] of each line is sampled uniformly, then only the segments that fail the disc
+    test are kept and split (into about h/h_max pieces, at most 64), round after round, so the
+    work per round is proportional to the segments still open; a segment that passes adds the
+    principal value of arg(D_right/D_left) to its line's change of argument."""
     ev = ev or _Eval(dde)
     order = 2 if dde.m2 > 0 else 1
-    setups = [_line_setup(dde, float(c), ev) for c in cs]
-    oms, Ds, dDs, alive = [], [], [], []
-    sizes = []
-    for (W, _, _, _), c in zip(setups, cs):
-        M = int(min(max(24, 0.5 * W * dde.tau_max + 12), 4096))
-        oms.append(np.linspace(0.0, W, M))
-        sizes.append(M)
-    z = np.concatenate([c + 1j * om for c, om in zip(cs, oms)])
-    Dall, dDall = ev(z)
-    pos = np.cumsum([0] + sizes)
-    for k in range(len(cs)):
-        D = Dall[pos[k]:pos[k + 1]].copy()
-        D[0] = D[0].real + 0j            # D is real on the real axis
-        Ds.append(D)
-        dDs.append(dDall[pos[k]:pos[k + 1]])
-        alive.append(bool(abs(D[0]) > 0 and np.all(np.isfinite(D))))
-    n_eval = len(z)
-    done = [not a for a in alive]
+    cs = [float(c) for c in cs]
+    nl = len(cs)
+    setups = [_line_setup(dde, c, ev) for c in cs]
+    Ms = np.array([int(min(max(24, 0.5 * st[0] * dde.tau_max + 12), 4096)) for st in setups])
+    Wl = np.array([st[0] for st in setups])
+    b2 = np.array([st[2] for st in setups])
+    cl = np.array(cs)
+    lid = np.repeat(np.arange(nl), Ms)
+    starts = np.cumsum(Ms) - Ms
+    k = np.arange(lid.size) - starts[lid]
+    om = Wl[lid] * k / (Ms[lid] - 1)
+    D, dD = ev(cl[lid] + 1j * om)
+    D[starts] = D[starts].real + 0j          # D is real on the real axis
+    fin = np.isfinite(D) & np.isfinite(dD)
+    failed = (np.bincount(lid, weights=~fin, minlength=nl) > 0) | (np.abs(D[starts]) == 0)
+    a = np.abs(D)
+    da = np.abs(dD)
+    # the largest step from each sample that keeps |D′| h + B2 h²/2 below |D|
+    hr = 2 * a / (da + np.sqrt(da * da + 2 * b2[lid] * a))
+    last = starts + Ms - 1
+    D_end = D[last]
+    seg = np.ones(lid.size, dtype=bool)
+    seg[last] = False
+    li = np.nonzero(seg)[0]
+    ri = li + 1
+    oml, omr, Dl, Dr, hl, hrr, sl = om[li], om[ri], D[li], D[ri], hr[li], hr[ri], lid[li]
+    total = np.zeros(nl)
+    n_eval = lid.size
+    done = False
     for _ in range(max_rounds):
-        mids, bads = [], []
-        for k in range(len(cs)):
-            if done[k]:
-                mids.append(None)
-                bads.append(None)
-                continue
-            om, D, dD = oms[k], Ds[k], dDs[k]
-            b2 = setups[k][2]
-            h = np.diff(om)
-            a = np.abs(D)
-            da = np.abs(dD)
-            # the largest step from each sample that keeps |D′| h + B2 h²/2 below |D|
-            hr = 2 * a / (da + np.sqrt(da * da + 2 * b2 * a))
-            hmax = np.maximum(hr[:-1], hr[1:])
-            ok = h < hmax * (1 - 1e-12)
-            if ok.all():
-                done[k] = True
-                mids.append(None)
-                bads.append(None)
-                continue
-            bad = np.nonzero(~ok)[0]
-            if np.min(h[bad]) < 1e-13 * max(1.0, om[-1]):
-                alive[k] = False
-                done[k] = True
-                mids.append(None)
-                bads.append(None)
-                continue
-            # split each failing segment into pieces of about the admissible size (at most 64
-            # per round; the next round checks the new samples)
-            npc = np.clip(np.ceil(h[bad] / np.maximum(hmax[bad], 1e-300) * 1.1), 2, 64).astype(int)
-            rep = np.repeat(bad, npc - 1)
-            first = np.repeat(np.cumsum(npc - 1) - (npc - 1), npc - 1)
-            frac = (np.arange(rep.size) - first + 1) / np.repeat(npc, npc - 1)
-            bads.append(rep)
-            mids.append(om[rep] + frac * h[rep])
-        if all(done):
+        h = omr - oml
+        hmax = np.maximum(hl, hrr)
+        ok = h < hmax * (1 - 1e-12)
+        if ok.any():
+            total += np.bincount(sl[ok], weights=np.angle(Dr[ok] / Dl[ok]), minlength=nl)
+        b = np.nonzero(~ok & ~failed[sl])[0]
+        if not len(b):
+            done = True
             break
-        zs = np.concatenate([cs[k] + 1j * m for k, m in enumerate(mids) if m is not None])
-        n_eval += len(zs)
+        tiny = h[b] < 1e-13 * np.maximum(1.0, omr[b])
+        if tiny.any():
+            failed[sl[b[tiny]]] = True
+            b = b[~failed[sl[b]]]
+            if not len(b):
+                done = True
+                break
+        # split each failing segment into pieces of about the admissible size (at most 64 per
+        # round; the next round checks the new segments)
+        npc = np.clip(np.ceil(h[b] / np.maximum(hmax[b], 1e-300) * 1.1), 2, 64).astype(int)
+        nb = len(b)
+        rep = np.repeat(np.arange(nb), npc - 1)
+        noff = np.cumsum(npc - 1) - (npc - 1)
+        frac = (np.arange(rep.size) - noff[rep] + 1) / npc[rep]
+        new_om = oml[b][rep] + frac * h[b][rep]
+        n_eval += rep.size
         if n_eval > max_points:
-            return [None] * len(cs)
-        Dm, dDm = ev(zs)
-        p = 0
-        for k, m in enumerate(mids):
-            if m is None:
-                continue
-            n = len(m)
-            oms[k] = np.insert(oms[k], bads[k] + 1, m)
-            Ds[k] = np.insert(Ds[k], bads[k] + 1, Dm[p:p + n])
-            dDs[k] = np.insert(dDs[k], bads[k] + 1, dDm[p:p + n])
-            p += n
+            return [None] * nl
+        new_sl = sl[b][rep]
+        Dm, dDm = ev(cl[new_sl] + 1j * new_om)
+        am, dam = np.abs(Dm), np.abs(dDm)
+        hm = 2 * am / (dam + np.sqrt(dam * dam + 2 * b2[new_sl] * am))
+        bad_new = ~(np.isfinite(Dm) & np.isfinite(dDm))
+        if bad_new.any():
+            failed[new_sl[bad_new]] = True
+        # the new segments of segment i: (l, m_1), (m_1, m_2), ..., (m_{npc−1}, r), indices into
+        # the pool [lefts, rights, new points]
+        segrep = np.repeat(np.arange(nb), npc)
+        q = np.arange(segrep.size) - (np.cumsum(npc) - npc)[segrep]
+        base = 2 * nb + noff[segrep] + q
+        left = np.where(q == 0, segrep, base - 1)
+        right = np.where(q == npc[segrep] - 1, nb + segrep, base)
+        P_om = np.concatenate([oml[b], omr[b], new_om])
+        P_D = np.concatenate([Dl[b], Dr[b], Dm])
+        P_h = np.concatenate([hl[b], hrr[b], hm])
+        sl = sl[b][segrep]
+        oml, omr, Dl, Dr, hl, hrr = P_om[left], P_om[right], P_D[left], P_D[right], P_h[left], P_h[right]
     out = []
-    for k in range(len(cs)):
-        assert np.all(np.diff(oms[k]) > 0)
-        if not (alive[k] and done[k]):
+    for k in range(nl):
+        if failed[k] or not done:
             out.append(None)
             continue
-        D = Ds[k]
-        zt = cs[k] + 1j * oms[k][-1]
-        total = (float(np.sum(np.angle(D[1:] / D[:-1]))) + setups[k][1]
-                 - float(np.angle(D[-1] / np.polyval(setups[k][3], zt))))
-        n = order / 2 - total / np.pi
+        zt = cs[k] + 1j * Wl[k]
+        P = setups[k][3]
+        Pz = P[0] * zt * zt + P[1] * zt + P[2] if len(P) == 3 else P[0] * zt + P[1]
+        tot = float(total[k]) + setups[k][1] - float(np.angle(D_end[k] / Pz))
+        n = order / 2 - tot / np.pi
         nr = int(round(n))
         out.append(nr if abs(n - nr) < 1e-6 else None)
     return out
@@ -515,14 +629,59 @@ def certified_spectrum(dde: dl.LinearDDE, n_roots: int = 6, *, extra_seeds=None,
         return _certified(dde, max(1, int(n_roots)), extra_seeds, N_max, jmax)
 
 
+def _freq_bound(dde: dl.LinearDDE) -> float:
+    """:meth:`.dde_linear.LinearDDE.freq_bound` in plain Python (the same formula: B0 =
+    Σ|k_j| τ^{j+1}/(j+1), C = |m0| + B0 + Σ|b_i|)."""
+    tau = float(dde.tau)
+    B0 = sum(abs(float(k)) * tau ** (j + 1) / (j + 1) for j, k in enumerate(dde.kernel))
+    C = abs(dde.m0) + B0 + sum(abs(b) for b, _ in dde.delays)
+    if dde.m2 > 0:
+        return (abs(dde.m1) + math.sqrt(dde.m1 ** 2 + 4 * dde.m2 * C)) / (2 * dde.m2)
+    return C / dde.m1
+
+
+def _jit_first_pass(dde, qp, ev, n_roots, extra_seeds, rho, jmax):
+    """The compiled first pass (:mod:`._dde_jit`): a certified result, or None (then the Python
+    method runs from the start)."""
+    from . import _dde_jit
+    p0, p1, J, tau = qp
+    if not _dde_jit.AVAILABLE or not len(p1) or not np.any(p1) or not isinstance(ev, _Lean):
+        return None
+    s01 = _trim(np.polyadd(p0, p1))
+    ps = _roots(p0, s01)
+    if extra_seeds is not None:
+        ps = np.concatenate([ps, np.asarray(extra_seeds, complex).ravel()])
+    try:
+        roots, resid, errs, cut, cnt, c0 = _dde_jit.run(ev, dde, qp, ps, rho, jmax, n_roots)
+    except _dde_jit.CompileError:       # pragma: no cover - Numba cannot compile here: Python from now on
+        _dde_jit.AVAILABLE = False
+        return None
+    if not len(roots) or cnt < 0:
+        return None
+    c0 = None if c0 < 0 else int(c0)
+    listed = int(np.sum(roots.real > cut))
+    if cnt != listed or listed < n_roots:
+        return None
+    hist = [{"seeds": "quasi-polynomial chains", "found": len(roots), "cut": float(cut), "count": int(cnt),
+             "listed": listed, "count_unstable": c0}]
+    res = _finish(roots, resid, errs, float(cut), int(cnt), c0, n_roots, False, N_max=None,
+                  how="quasi-polynomial chains (compiled)", history=hist)
+    return res if res.certified else None
+
+
 def _certified(dde, n_roots, extra_seeds, N_max, jmax):
-    ev = _Eval(dde)
-    history = []
-    pool = np.zeros(0, complex)
-    rho = dde.freq_bound()
+    qp = quasi_polynomial(dde)
+    ev = _Eval(dde) if qp is None else _Lean(dde, qp)
+    rho = _freq_bound(dde)
     if jmax is None:
         jmax = int(min(200, math.ceil(rho * dde.tau_max / (2 * math.pi)))) + n_roots // 2 + 3
-    s = chain_seeds(dde, jmax)
+    if qp is not None:
+        fast = _jit_first_pass(dde, qp, ev, n_roots, extra_seeds, rho, jmax)
+        if fast is not None:
+            return fast
+    history = []
+    pool = np.zeros(0, complex)
+    s = None if qp is None else chain_seeds(dde, jmax, qp=qp)
     if extra_seeds is not None:
         es = np.asarray(extra_seeds, complex).ravel()
         es = np.where(es.imag < 0, es.conj(), es)
@@ -586,6 +745,13 @@ def _certified(dde, n_roots, extra_seeds, N_max, jmax):
             break
         s = _ps_seeds(dde, N)
         how = f"pseudospectral N = {N}"
+    return _finish(roots, resid, errs, cut, cnt, c0, n_roots, finite, N_max=N_max, how=how, history=history)
+
+
+def _finish(roots, resid, errs, cut, cnt, c0, n_roots, finite, *, N_max, how, history):
+    """The :class:`CertifiedSpectrum` of a list, its cut and counts: certified when the count
+    right of the cut equals the list there (and covers ``n_roots``) and the count right of 0
+    equals the list's unstable roots; else a status naming what is missing."""
     listed = int(np.sum(roots.real > cut)) if len(roots) else 0
     keep = roots.real > cut
     if np.sum(keep) < n_roots:

@@ -1,0 +1,508 @@
+r"""Compiled (Numba) first pass of :func:`.dde_roots.certified_spectrum` for one DDE in the
+quasi-polynomial form λ^J D(λ) = p0(λ) + p1(λ) e^{−λτ}.
+
+The same method, step for step, as the Python first pass of ``dde_roots._certified`` (chain and
+real-axis seeds, Newton, deduplication, the line in the widest gap, the argument-principle counts
+on that line and on the imaginary axis with the same disc test and the same bounds): the numpy
+version spends ~90 % of its 1.5–2 ms per point in the per-call cost of small-array numpy
+operations (~1 µs each, ~1,500 of them), which a compiled loop does not have.  Anything the first
+pass cannot certify (count and list disagree, the cut left of the real-axis search, a count that
+fails) is handed back, and the caller runs the full Python method (pseudospectral seeds, shifted
+lines) — so results are certified exactly as there.
+
+Numba (a JIT compiler for numerical Python, the field's standard for tight loops) compiles this
+module on first use and caches the machine code beside it (``cache=True``); without Numba, or if
+compilation fails, :data:`AVAILABLE` is False and the Python path is used.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+try:                                    # optional accelerator: the Python path is complete without it
+    import numba as _nb
+    from numba.core.errors import NumbaError as CompileError
+    AVAILABLE = True
+except Exception:                       # pragma: no cover - depends on the installation
+    _nb = None
+    AVAILABLE = False
+
+    class CompileError(Exception):
+        """Stands for Numba's errors when Numba is absent."""
+
+_GL24_X, _GL24_W = np.polynomial.legendre.leggauss(24)
+
+
+def _njit(f):
+    # error_model="numpy": x/0 gives inf/nan as numpy does (the Python method relies on that: a
+    # diverging Newton start becomes non-finite and is dropped), instead of raising
+    return _nb.njit(cache=True, nogil=True, error_model="numpy")(f) if AVAILABLE else f
+
+
+@_njit
+def _round12(x):
+    """np.round(x, 12) (round half to even at the 12th decimal), as numpy does it."""
+    return np.round(x * 1e12) / 1e12
+
+
+@_njit
+def _sort_desc(a):
+    """A sorted copy of a, largest first (insertion sort: the arrays here are short)."""
+    b = a.copy()
+    for i in range(1, b.shape[0]):
+        v = b[i]
+        k = i - 1
+        while k >= 0 and b[k] < v:
+            b[k + 1] = b[k]
+            k -= 1
+        b[k + 1] = v
+    return b
+
+
+@_njit
+def _cdiv(a, b):
+    """a / b, NaN for b = 0 (numpy's answer; Numba raises ZeroDivisionError for complex b = 0)."""
+    if b == 0:
+        return complex(np.nan, np.nan)
+    return a / b
+
+
+@_njit
+def _ev(lam, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt, exact):
+    """D(λ), D′(λ): the quasi-polynomial (Horner on the four coefficient columns of C), D = F/λ^J,
+    D′ = (F′ − J F/λ)/λ^J; for |λ| < rs (``exact``) the Gauss–Legendre sum of the kernel instead
+    (``dde_roots._Lean``)."""
+    if exact and rs > 0.0 and abs(lam) < rs:
+        acc = 0j
+        dacc = 0j
+        for i in range(th.shape[0]):
+            e = np.exp(lam * th[i])
+            acc += e * wg[i]
+            dacc += e * wgt[i]
+        D = (m2 * lam + m1) * lam + m0 - acc
+        dD = 2.0 * m2 * lam + m1 - dacc
+        for k in range(db.shape[0]):
+            eb = db[k] * np.exp(-lam * dt[k])
+            D -= eb
+            dD += dt[k] * eb
+        return D, dD
+    n = C.shape[0]
+    c0 = 0j
+    c1 = 0j
+    c2 = 0j
+    c3 = 0j
+    for k in range(n - 1, -1, -1):
+        c0 = c0 * lam + C[k, 0]
+        c1 = c1 * lam + C[k, 1]
+        c2 = c2 * lam + C[k, 2]
+        c3 = c3 * lam + C[k, 3]
+    e = np.exp(-tau * lam)
+    F = c0 + c2 * e
+    dF = c1 + c3 * e
+    if J == 0:
+        return F, dF
+    lj = lam ** J
+    return _cdiv(F, lj), _cdiv(dF - J * _cdiv(F, lam), lj)
+
+
+@_njit
+def _newton1(lam, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt):
+    """Newton from one start as ``dde_roots._newton``: 5 quasi-polynomial steps, up to 5 exact
+    ones until |step| <= 1e-11 (1 + |λ|), one more; returns (λ, |D|, |D/D′|, converged)."""
+    for _ in range(5):
+        d, dd = _ev(lam, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt, False)
+        st = _cdiv(d, dd)
+        if np.isfinite(st.real) and np.isfinite(st.imag):
+            lam = lam - st
+    conv = False
+    for _ in range(5):
+        d, dd = _ev(lam, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt, True)
+        st = _cdiv(d, dd)
+        if not (np.isfinite(st.real) and np.isfinite(st.imag)):
+            break
+        lam = lam - st
+        if abs(st) <= 1e-11 * (1.0 + abs(lam)):
+            conv = True
+            break
+    d, dd = _ev(lam, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt, True)
+    st = _cdiv(d, dd)
+    if conv and np.isfinite(st.real) and np.isfinite(st.imag):
+        lam = lam - st
+    d, dd = _ev(lam, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt, True)
+    err = abs(_cdiv(d, dd))
+    fin = np.isfinite(d.real) and np.isfinite(d.imag) and np.isfinite(err)
+    return lam, abs(d), err, conv and fin
+
+
+@_njit
+def _bounds(c, tau, Kabs, db, dt, m2, glx, glw):
+    """(B_Q, B_2) on the line Re λ = c, as ``dde_roots._bounds``."""
+    J = Kabs.shape[0]
+    bq = 0.0
+    b2 = 0.0
+    if tau > 0 and J > 0:
+        npan = max(1, int(math.ceil(abs(c) * tau / 20.0)))
+        h = tau / npan
+        mom = np.zeros(J + 2)
+        for p_ in range(npan):
+            for i in range(glx.shape[0]):
+                s = h * (p_ + (glx[i] + 1.0) / 2.0)
+                w = h * glw[i] / 2.0 * math.exp(-c * s)
+                sp = 1.0
+                for q in range(J + 2):
+                    mom[q] += sp * w
+                    sp *= s
+        for j in range(J):
+            bq += Kabs[j] * mom[j]
+            b2 += Kabs[j] * mom[j + 2]
+        bq *= 1 + 1e-9
+        b2 *= 1 + 1e-9
+    for k in range(db.shape[0]):
+        f = abs(db[k]) * math.exp(-c * dt[k])
+        bq += f
+        b2 += f * dt[k] * dt[k]
+    return bq, b2 + 2 * m2
+
+
+@_njit
+def _count(c, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt, Kabs, taumax, glx, glw):
+    """N(c), the number of roots right of Re λ = c (argument principle, ``dde_roots.count_lines``
+    with the same tail, head sampling and disc test); −1 if the count fails."""
+    bq, b2 = _bounds(c, tau, Kabs, db, dt, m2, glx, glw)
+    if m2 > 0:
+        W = (abs(m1) + math.sqrt(m1 * m1 + 4 * m2 * (abs(m0) + bq))) / (2 * m2)
+        W = max(W, abs(m1) / (2 * m2))
+        sq = np.sqrt(complex(m1 * m1 - 4 * m2 * m0))
+        r1 = (-m1 + sq) / (2 * m2)
+        r2 = (-m1 - sq) / (2 * m2)
+        W = W * (1 + 1e-9) + 1e-9 + max(abs(r1.imag), abs(r2.imag))
+        zt = c + 1j * W
+        tail = (math.pi / 2 - np.angle(zt - r1)) + (math.pi / 2 - np.angle(zt - r2))
+        Pz = (m2 * zt + m1) * zt + m0
+        order = 2.0
+    else:
+        W = (abs(m0) + bq) / m1
+        r1 = complex(-m0 / m1)
+        W = W * (1 + 1e-9) + 1e-9 + abs(r1.imag)
+        zt = c + 1j * W
+        tail = math.pi / 2 - np.angle(zt - r1)
+        Pz = m1 * zt + m0
+        order = 1.0
+    M = int(min(max(24.0, 0.5 * W * taumax + 12), 4096.0))
+    # segments to check: a stack of (ω_l, D_l, h_l, ω_r, D_r, h_r); h = largest admissible step
+    cap = 1 << 16
+    sw = np.empty(cap)
+    sD = np.empty(cap, dtype=np.complex128)
+    sh = np.empty(cap)
+    tw = np.empty(cap)
+    tD = np.empty(cap, dtype=np.complex128)
+    th_ = np.empty(cap)
+    top = 0
+    total = 0.0
+    prev_w = 0.0
+    prev_D = 0j
+    prev_h = 0.0
+    D_end = 0j
+    n_eval = 0
+    for k in range(M):
+        w = W * k / (M - 1)
+        d, dd = _ev(c + 1j * w, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt, True)
+        n_eval += 1
+        if k == 0:
+            d = complex(d.real, 0.0)
+            if d == 0:
+                return -1
+        if not (np.isfinite(d.real) and np.isfinite(d.imag) and np.isfinite(dd.real) and np.isfinite(dd.imag)):
+            return -1
+        a = abs(d)
+        da = abs(dd)
+        hr = 2 * a / (da + math.sqrt(da * da + 2 * b2 * a))
+        if k > 0:
+            if top >= cap:
+                return -1
+            sw[top] = prev_w
+            sD[top] = prev_D
+            sh[top] = prev_h
+            tw[top] = w
+            tD[top] = d
+            th_[top] = hr
+            top += 1
+        prev_w, prev_D, prev_h = w, d, hr
+        D_end = d
+    while top > 0:
+        top -= 1
+        wl, Dl, hl = sw[top], sD[top], sh[top]
+        wr, Dr, hrr = tw[top], tD[top], th_[top]
+        h = wr - wl
+        hmax = max(hl, hrr)
+        if h < hmax * (1 - 1e-12):
+            total += np.angle(_cdiv(Dr, Dl))
+            continue
+        if h < 1e-13 * max(1.0, wr):
+            return -1
+        npc = int(min(max(math.ceil(h / max(hmax, 1e-300) * 1.1), 2.0), 64.0))
+        n_eval += npc - 1
+        if n_eval > 100000 or top + npc >= cap:
+            return -1
+        pw, pD, ph = wl, Dl, hl
+        for q in range(1, npc + 1):
+            if q < npc:
+                w = wl + q / npc * h
+                d, dd = _ev(c + 1j * w, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt, True)
+                if not (np.isfinite(d.real) and np.isfinite(d.imag) and np.isfinite(dd.real)
+                        and np.isfinite(dd.imag)):
+                    return -1
+                a = abs(d)
+                da = abs(dd)
+                hh = 2 * a / (da + math.sqrt(da * da + 2 * b2 * a))
+            else:
+                w, d, hh = wr, Dr, hrr
+            sw[top] = pw
+            sD[top] = pD
+            sh[top] = ph
+            tw[top] = w
+            tD[top] = d
+            th_[top] = hh
+            top += 1
+            pw, pD, ph = w, d, hh
+    tot = total + tail - np.angle(_cdiv(D_end, Pz))
+    nv = order / 2 - tot / math.pi
+    nr = int(round(nv))
+    if abs(nv - nr) < 1e-6:
+        return nr
+    return -1
+
+
+@_njit
+def _real_seeds(lo, hi, G, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt):
+    """Seeds for real roots in [lo, hi] (``dde_roots.real_seeds``): midpoints of the sign changes of
+    D on a G-point grid, the local minima of |D|, and those minima just above the axis."""
+    xg = np.empty(G)
+    Dg = np.empty(G)
+    for i in range(G):
+        xg[i] = lo + (hi - lo) * i / (G - 1)
+        d, dd = _ev(complex(xg[i], 0.0), C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt, True)
+        Dg[i] = d.real
+    hg = xg[1] - xg[0]
+    extra = np.empty(3 * G, dtype=np.complex128)
+    ne = 0
+    for i in range(G - 1):
+        if np.sign(Dg[i]) * np.sign(Dg[i + 1]) <= 0:
+            extra[ne] = 0.5 * (xg[i] + xg[i + 1])
+            ne += 1
+    for i in range(1, G - 1):
+        if abs(Dg[i]) < abs(Dg[i - 1]) and abs(Dg[i]) < abs(Dg[i + 1]):
+            extra[ne] = xg[i]
+            ne += 1
+    for i in range(1, G - 1):
+        if abs(Dg[i]) < abs(Dg[i - 1]) and abs(Dg[i]) < abs(Dg[i + 1]):
+            extra[ne] = xg[i] + 1j * hg
+            ne += 1
+    return extra[:ne]
+
+
+@_njit
+def first_pass(C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt, Kabs, taumax, poly_seeds, rho, jmax,
+               n_roots, has_p1, glx, glw):
+    """Seeds, Newton, the cut and the two counts (``dde_roots._certified``, first attempt).
+
+    Returns (roots, residuals, errors, cut, count_cut, count_0); roots sorted rightmost first with
+    conjugates; counts −1 when they failed; count_0 = −2 when not made (cut = 0)."""
+    TWO_PI = 2 * math.pi
+    # -- seeds (upper half-plane)
+    ns = poly_seeds.shape[0] + (2 * (jmax + 1) if has_p1 else 0)
+    s = np.empty(2 * ns + 256, dtype=np.complex128)
+    m = 0
+    for i in range(poly_seeds.shape[0]):
+        s[m] = poly_seeds[i]
+        m += 1
+    if has_p1:
+        for j in range(jmax + 1):
+            lam = (1j * (TWO_PI * j + math.pi) - 1.0) / tau
+            for it in range(3):
+                c0 = 0j
+                c2 = 0j
+                for k in range(C.shape[0] - 1, -1, -1):
+                    c0 = c0 * lam + C[k, 0]
+                    c2 = c2 * lam + C[k, 2]
+                r = _cdiv(-c0, c2)
+                if r == 0 or not (np.isfinite(r.real) and np.isfinite(r.imag)):
+                    lam = complex(np.nan, np.nan)
+                    break
+                lam = (-np.log(r) + 1j * TWO_PI * j) / tau
+                if it == 0 or it == 2:
+                    s[m] = lam
+                    m += 1
+    k2 = 0
+    for i in range(m):
+        z = s[i]
+        if not (np.isfinite(z.real) and np.isfinite(z.imag)):
+            continue
+        if z.imag < 0:
+            z = z.conjugate()
+        s[k2] = z
+        k2 += 1
+    m = k2
+    mm = m
+    for i in range(mm):                 # a real seed stays real under Newton: also start above the axis
+        z = s[i]
+        if abs(z.imag) < 1e-9 * (1 + abs(z)):
+            s[m] = z + 0.05j * (1 + abs(z))
+            m += 1
+    if J > 0:
+        k2 = 0
+        for i in range(m):
+            if abs(s[i]) * tau > 1e-6:
+                s[k2] = s[i]
+                k2 += 1
+        m = k2
+    # -- real-axis seeds: sign changes and local minima of D on a grid
+    re = _sort_desc(s[:m].real.copy())
+    if m > 0:
+        lo = re[min(n_roots, m) - 1] - 2.0 / taumax
+    else:
+        lo = -20.0 / taumax
+    real_lo = min(lo, -1.0 / taumax)
+    extra = _real_seeds(real_lo, rho * 1.01 + 1e-3, 64, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt)
+    allS = np.empty(m + extra.shape[0], dtype=np.complex128)
+    allS[:m] = s[:m]
+    allS[m:] = extra
+    # the pool of distinct roots (upper half-plane), grown by each round of seeds
+    L = np.empty(allS.shape[0] + 4096, dtype=np.complex128)
+    R = np.empty(L.shape[0])
+    E = np.empty(L.shape[0])
+    nk = 0
+    for _round in range(40):
+        # -- Newton, keep the converged, snap real roots, deduplicate (``dde_roots._collect``)
+        for i in range(allS.shape[0]):
+            lam, res, err, conv = _newton1(allS[i], C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt)
+            if not (conv and err <= 1e-10 * (1 + abs(lam))):
+                continue
+            if abs(lam.imag) <= 1e-12 * (1 + abs(lam)):
+                lam = complex(lam.real, 0.0)
+            if lam.imag < 0:
+                lam = lam.conjugate()
+            tol = 1e-8 * (1 + abs(lam))
+            dup = False
+            for k in range(nk):
+                if abs(lam - L[k]) <= tol:
+                    dup = True
+                    break
+            if dup or nk >= L.shape[0]:
+                continue
+            L[nk] = lam
+            R[nk] = res
+            E[nk] = err
+            nk += 1
+        roots, resid, errs, cut = _sorted_and_cut(L[:nk], R[:nk], E[:nk], n_roots)
+        nf = roots.shape[0]
+        if nf == 0:
+            return roots, resid, errs, 0.0, -1, -2
+        cc = _count(cut, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt, Kabs, taumax, glx, glw)
+        listed = 0
+        for i in range(nf):
+            if roots[i].real > cut:
+                listed += 1
+        if cc >= 0 and (cc != listed or listed < n_roots) and cut < real_lo:
+            # the real axis was searched only down to real_lo: extend it to the cut (as the
+            # Python method does) and go again
+            new_lo = cut - 0.5 / taumax
+            allS = _real_seeds(new_lo, real_lo, 48, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt)
+            real_lo = new_lo
+            continue
+        if cut == 0.0:
+            return roots, resid, errs, cut, cc, -2
+        c0 = _count(0.0, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt, Kabs, taumax, glx, glw)
+        return roots, resid, errs, cut, cc, c0
+    return roots, resid, errs, cut, -1, -2
+
+
+@_njit
+def _sorted_and_cut(L, R, E, n_roots):
+    """Conjugates added, rightmost first, upper before lower (``dde_roots._full``), and the line
+    in the widest gap after the n-th root (``dde_roots._choose_cut``)."""
+    nk = L.shape[0]
+    nf = 0
+    for i in range(nk):
+        nf += 2 if L[i].imag > 0 else 1
+    FL = np.empty(nf, dtype=np.complex128)
+    FR = np.empty(nf)
+    FE = np.empty(nf)
+    q = 0
+    for i in range(nk):
+        FL[q], FR[q], FE[q] = L[i], R[i], E[i]
+        q += 1
+    for i in range(nk):
+        if L[i].imag > 0:
+            FL[q], FR[q], FE[q] = L[i].conjugate(), R[i], E[i]
+            q += 1
+    key1 = np.empty(nf)
+    for i in range(nf):
+        key1[i] = -_round12(FL[i].real)
+    order = np.empty(nf, dtype=np.int64)
+    for i in range(nf):
+        order[i] = i
+    for i in range(1, nf):              # insertion sort on (−Re rounded, −Im); stable as lexsort
+        o = order[i]
+        k = i - 1
+        while k >= 0 and (key1[order[k]] > key1[o] or
+                          (key1[order[k]] == key1[o] and -FL[order[k]].imag > -FL[o].imag)):
+            order[k + 1] = order[k]
+            k -= 1
+        order[k + 1] = o
+    roots = np.empty(nf, dtype=np.complex128)
+    resid = np.empty(nf)
+    errs = np.empty(nf)
+    for i in range(nf):
+        roots[i], resid[i], errs[i] = FL[order[i]], FR[order[i]], FE[order[i]]
+    if nf == 0:
+        return roots, resid, errs, 0.0
+    dist = np.empty(nf)
+    nd = 0
+    for i in range(nf):
+        x = _round12(roots[i].real)
+        new = True
+        for k in range(nd):
+            if dist[k] == x:
+                new = False
+                break
+        if new:
+            dist[nd] = x
+            nd += 1
+    dd_ = _sort_desc(dist[:nd])
+    rn = roots[min(n_roots, nf) - 1].real
+    kk = 0
+    for i in range(nd):
+        if dd_[i] >= rn - 1e-9 * (1 + abs(rn)):
+            kk += 1
+    kk = max(kk, 1)
+    if kk >= nd:
+        cut = dd_[nd - 1] - 1.0
+    else:
+        best = kk
+        bestv = -1e300
+        for i in range(kk, min(kk + 4, nd)):
+            v = (dd_[i - 1] - dd_[i]) / (1 + abs(dd_[i - 1]))
+            if v > bestv:
+                bestv = v
+                best = i
+        cut = 0.5 * (dd_[best - 1] + dd_[best])
+    return roots, resid, errs, cut
+
+
+def run(lean, dde, qp, poly_seeds, rho: float, jmax: int, n_roots: int):
+    """:func:`first_pass` for a ``dde_roots._Lean`` evaluator; returns its tuple."""
+    p0, p1, J, tau = qp
+    if lean.mem:
+        rs, th, wg, wgt = lean.rs, lean.th, lean.wg, lean.wgt
+    else:
+        rs, th, wg, wgt = 0.0, np.zeros(0), np.zeros(0, complex), np.zeros(0, complex)
+    db = np.array([b for b, _ in dde.delays], dtype=float)
+    dt = np.array([t for _, t in dde.delays], dtype=float)
+    Kabs = np.abs(np.asarray(dde.kernel, dtype=float)) if (dde.tau > 0 and np.any(dde.kernel)) else np.zeros(0)
+    has_p1 = bool(len(p1) and np.any(p1))
+    return first_pass(lean.C, int(J), float(tau), float(rs), th, wg, wgt, lean.m2, lean.m1, lean.m0, db, dt,
+                      Kabs, float(dde.tau_max), np.asarray(poly_seeds, complex), float(rho), int(jmax),
+                      int(n_roots), has_p1, _GL24_X, _GL24_W)
