@@ -18,9 +18,11 @@ bench_delay_chart.py) and the rightmost 6 roots:
   machine and this one (46.8 ms median there);
 * ``linear_stability("delay-tyre", ...)`` end to end (declaration + certification) at the
   issue's two quoted points;
-* the 400 × 400 counting chart (unchanged by this work: it uses Stépán's vectorised count).
+* the 400 × 400 counting chart (unchanged by this work: it uses Stépán's vectorised count);
+* the Hopf branch of the first lobe, L = 2 … 10, points per second against the per-L path
+  (``bench_branch.py``), so that issue 11 §6's three figures come from one run.
 
-Usage: python benchmarks/bench_dde_certified.py [--sample 200] [--chart-n 400]
+Usage: python benchmarks/bench_dde_certified.py [--sample 200] [--chart-n 400] [--no-branch]
 """
 
 from __future__ import annotations
@@ -190,5 +192,14 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sample", type=int, default=200)
     ap.add_argument("--chart-n", type=int, default=400)
+    ap.add_argument("--no-branch", action="store_true", help="skip the Hopf-branch figure")
     a = ap.parse_args()
     main(a.sample, a.chart_n)
+    if not a.no_branch:
+        import pathlib
+        import sys
+
+        sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+        import bench_branch
+
+        bench_branch.main()

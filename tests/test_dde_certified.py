@@ -286,3 +286,42 @@ def test_compiled_first_pass_equals_the_python_method(monkeypatch):
         assert np.all(np.abs(f.roots - slow.roots) <= 1e-12 * (1 + np.abs(slow.roots)))
         assert f.cut == slow.cut
         assert (f.count_right_of_cut, f.count_unstable) == (slow.count_right_of_cut, slow.count_unstable)
+
+
+def _random_quasi_polynomial_ddes(n, seed):
+    """Random retarded DDEs of the quasi-polynomial structure: m2 > 0 or first order, a kernel of
+    1–4 coefficients on [−τ, 0] (sometimes zero), sometimes point delays at τ and at 0."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        m2 = 0.0 if rng.random() < 0.25 else rng.uniform(0.01, 2)
+        m1 = rng.uniform(0.05, 1) if m2 == 0 else rng.uniform(-0.2, 1)
+        tau = rng.uniform(0.2, 3)
+        K = rng.uniform(-2, 2, int(rng.integers(1, 5))) * (0 if rng.random() < 0.1 else 1)
+        delays = []
+        if rng.random() < 0.3 or not np.any(K):
+            delays.append((rng.uniform(-1, 1), tau))
+        if rng.random() < 0.2:
+            delays.append((rng.uniform(-1, 1), 0.0))
+        out.append((dl.LinearDDE(m2, m1, rng.uniform(-2, 3), tau, K, tuple(delays)), int(rng.integers(2, 10))))
+    return out
+
+
+def test_compiled_first_pass_on_random_quasi_polynomial_ddes(monkeypatch):
+    """80 random quasi-polynomial DDEs (first and second order, kernels of 1–4 coefficients, point
+    delays at τ and 0, 2–9 roots asked): the compiled pass and the Python method give the same
+    status and roots (1e-10 relative: Newton-polished on the same D, larger |D′| spread than the
+    tyre), and the certified lists are complete against the pseudospectral reference."""
+    pytest.importorskip("numba")
+    from shimmy_fmu.analysis import _dde_jit
+
+    cases = _random_quasi_polynomial_ddes(80, 3)
+    fast = [dr.certified_spectrum(d, n) for d, n in cases]
+    assert sum(f.seeds.endswith("(compiled)") for f in fast) >= 70       # the compiled pass is the usual one
+    monkeypatch.setattr(_dde_jit, "AVAILABLE", False)
+    for (d, n), f in zip(cases, fast):
+        slow = dr.certified_spectrum(d, n)
+        assert f.status == slow.status == "ok"
+        assert len(f.roots) == len(slow.roots)
+        assert np.all(np.abs(f.roots - slow.roots) <= 1e-10 * (1 + np.abs(slow.roots)))
+        _assert_complete(d, f, n)
