@@ -167,7 +167,7 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
                              "'auto'")
     if not (0 < rtol < 1 and 0 < atol <= 1):
         raise ParameterError(f"rtol={rtol!r} must be in (0, 1) and atol={atol!r} in (0, 1]")
-    out = Path(out_dir)
+    out = Path(out_dir).resolve()        # pythonfmu runs in a temporary folder: a relative path would land there
     out.mkdir(parents=True, exist_ok=True)
     tag = uuid.uuid4().hex[:12]
     mid = model_identifier(m.name, kind)

@@ -20,3 +20,18 @@ def test_tyre_build_lists_only_the_fmus_parameters(tmp_path):
     assert set(d["parameters"]) == {"a", "c"}
     assert set(d["parameters"]) <= fmu_params
     assert not {"l", "v", "I_A"} & fmu_params
+
+
+def test_build_with_a_relative_out_dir(tmp_path, monkeypatch):
+    """``build_fmu(..., out_dir="out/fmu")`` (the README's own call) puts the FMU under the current
+    directory, for both runtimes (pythonfmu builds in a temporary folder: a relative path was
+    resolved there and the build failed)."""
+    from shimmy_fmu.fmu_build import build_fmu
+
+    monkeypatch.chdir(tmp_path)
+    for runtime in ("pythonfmu", "native"):
+        r = build_fmu("creep-tyre", {}, kind="tyre", out_dir="out/fmu", runtime=runtime)
+        fmu = tmp_path / "out" / "fmu" / "shimmy_creep_tyre_tyre.fmu"
+        assert fmu.is_file(), (runtime, r)
+        assert read_model_description(str(fmu)).coSimulation.modelIdentifier == "shimmy_creep_tyre_tyre"
+        fmu.unlink()
