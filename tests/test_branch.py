@@ -25,7 +25,7 @@ import pytest
 from shimmy_fmu.analysis import codim2_points, hopf_normal_form
 from shimmy_fmu.analysis.branch import dde_lyapunov, hopf_branch
 from shimmy_fmu.analysis.dde_hopf import first_lyapunov
-from shimmy_fmu.equations import get_model
+from shimmy_fmu.equations import ModelBuilder, get_model
 
 from known_answers import rigid_wheel_l_cr, tyre_k
 
@@ -224,3 +224,89 @@ def test_rigid_wheel_damped_branch_is_the_routh_hurwitz_curve():
         l, v = p["l"], p["v"]
         terms = (2.0 * l * l * v / 6, 0.05 * l, 3.0 * 0.01 * v / 4)
         assert abs(terms[0] + terms[1] - terms[2]) < 1e-10 * sum(terms)
+        # and the frequency on the boundary, omega² = s l²/J (d_p = 0; same docstring), J = m_c l²/3 + m_w R²/4
+        assert p["omega"] == pytest.approx(math.sqrt(2000.0 * l * l / (2.0 * l * l / 3 + 3.0 * 0.01 / 4)), rel=1e-10)
+
+
+# ----------------------------------------------------------------------------------------------
+# generalised Hopf (Bautin) point with a closed-form location
+# ----------------------------------------------------------------------------------------------
+def bautin_family():
+    """x' = s x − ω y + x² + x y + β x³,  y' = ω x + s y + y²,  s = μ − β²,  ω = 2 + β (test model)."""
+    B = ModelBuilder("bautin-test", "planar Hopf family whose l1 changes sign (test model)")
+    mu = B.parameter("mu", unit="1", default=0.0, description="trace parameter")
+    beta = B.parameter("beta", unit="1", default=0.0, min=-1.5, max=1.5, description="cubic coefficient")
+    x = B.state("x", unit="1", description="x")
+    y = B.state("y", unit="1", description="y")
+    s, w = mu - beta**2, 2 + beta
+    B.mode("default", {x: s * x - w * y + x**2 + x * y + beta * x**3, y: w * x + s * y + y**2})
+    return B.build()
+
+
+def _l1_closed(beta):
+    w = 2 + beta
+    return (3 * beta + 1 / w) / (4 * w)
+
+
+BETA_STAR = -1 + math.sqrt(6) / 3        # −0.18350341907227…
+
+
+@pytest.mark.parametrize("start, to", [(-0.8, 0.4), (0.4, -0.8)])
+def test_bautin_point_of_a_closed_form_family(start, to):
+    """Generalised Hopf detection against a closed form (derived by hand, independent of the code).
+
+    Model (:func:`bautin_family`): the linear part [[s, −ω], [ω, s]] has eigenvalues s ± iω, so the Hopf
+    curve is s = 0, i.e. μ = β² with ω = 2 + β (transversal: ∂Re λ/∂μ = 1).  On it the linear part is
+    the canonical rotation, and Guckenheimer–Holmes (3.4.11) for x' = −ωy + f, y' = ωx + g gives
+
+        a = (f_xxx + f_xyy + g_xxy + g_yyy)/16
+            + [f_xy (f_xx + f_yy) − g_xy (g_xx + g_yy) − f_xx g_xx + f_yy g_yy]/(16 ω);
+
+    with f = x² + xy + βx³, g = y² (f_xxx = 6β, f_xx = 2, f_xy = 1, g_yy = 2, the rest 0):
+    a = 3β/8 + 2/(16ω).  Kuznetsov's l1 with ‖q‖ = 1 (the code's normalisation) is 2a/ω (the same
+    convention as the Cartesian normal form's l1 = 2a/ω in tests/test_hopf_ode.py), so
+
+        l1(β) = (3β + 1/ω)/(4ω) = (3β² + 6β + 1)/(4(2 + β)²),
+
+    zero at β* = −1 + √6/3 ≈ −0.183503 (the other root, −1 − √6/3, is off the branch), with
+    μ* = β*², ω* = 1 + √6/3; l1 < 0 (supercritical) for β < β*, > 0 (subcritical) above.  The branch
+    also turns in μ at β = 0 (μ = β² is least there): a fold in μ at (0, 0), ω = 2.
+
+    Tolerances: branch points are corrected to 1e-12 (scaled units, scales ≤ 1 here) and the Bautin
+    locator stops at |l1| < 1e-13, i.e. |Δβ| ≲ 1e-13/|dl1/dβ| ≈ 3e-13 (dl1/dβ ≈ 0.37 at β*): 1e-11 on
+    the location; l1 at the branch points is evaluated from exact CasADi derivatives at points 1e-12
+    off the curve: 1e-11 absolute.  The fold is located on tangents whose parameter derivatives are
+    central differences (h = 1e-6 relative): 1e-8.  Both directions of continuation are run.
+    """
+    b = hopf_branch(bautin_family(), {"mu": start**2, "beta": start}, "beta", to)
+    assert b.status == "ok" and b.points[-1]["beta"] == to
+    beta, mu, w = b.column("beta"), b.column("mu"), b.column("omega")
+    assert np.max(np.abs(mu - beta**2)) < 1e-11 and np.max(np.abs(w - (2 + beta))) < 1e-11
+    # l1 in the code's normalisation against the closed form, at every point (a few dozen)
+    assert np.max(np.abs(b.column("l1") - _l1_closed(beta))) < 1e-11
+    # criticality on either side of β*
+    for p in b.points:
+        if abs(p["beta"] - BETA_STAR) > 1e-6:
+            assert p["criticality"] == ("supercritical" if p["beta"] < BETA_STAR else "subcritical"), p
+    assert {p["criticality"] for p in b.points} >= {"supercritical", "subcritical"}
+    # the Bautin point, located
+    ba = [sp for sp in b.special_points if sp["kind"] == "bautin"]
+    assert len(ba) == 1
+    assert ba[0]["beta"] == pytest.approx(BETA_STAR, abs=1e-11)
+    assert ba[0]["mu"] == pytest.approx(BETA_STAR**2, abs=1e-11)
+    assert ba[0]["omega"] == pytest.approx(1 + math.sqrt(6) / 3, abs=1e-11)
+    assert abs(ba[0]["l1"]) < 1e-12
+    # the fold in μ at β = 0, and no other special point
+    folds = [sp for sp in b.special_points if sp["kind"] == "fold"]
+    assert len(folds) == 1 and folds[0]["parameter"] == "mu"
+    assert folds[0]["beta"] == pytest.approx(0.0, abs=1e-8) and folds[0]["mu"] == pytest.approx(0.0, abs=1e-8)
+    assert len(b.special_points) == 2
+
+
+def test_no_bautin_point_without_an_l1_sign_change():
+    """The same family on β in [0.1, 0.4], where l1(β) > 0 throughout (closed form above): no Bautin point
+    (a detector that always reports one would fail here)."""
+    b = hopf_branch(bautin_family(), {"mu": 0.01, "beta": 0.1}, "beta", 0.4)
+    assert b.status == "ok"
+    assert np.all(_l1_closed(b.column("beta")) > 0)
+    assert not [sp for sp in b.special_points if sp["kind"] == "bautin"]

@@ -30,7 +30,8 @@ Special points (``special_points``; each is located, not just bracketed):
 
 * ``fold``: a turning point of the branch in p1 or in p2 (sign change of that tangent component),
   located by regula falsi on the arclength;
-* ``bautin``: a sign change of l1 (generalised Hopf), located the same way;
+* ``bautin``: a sign change of l1 (generalised Hopf), located the same way (to |l1| < 1e-13 or an
+  arclength bracket of 1e-13; the record's ``l1`` is the value evaluated at the located point);
 * ``double_hopf``: another pair of roots crosses the imaginary axis on the branch (a crossing with
   another lobe), detected as a change of the number of the *other* unstable roots (DDE: Stépán's
   count at points offset from the curve by 1e-7 along its normal; ODE: eigenvalues) and refined by
@@ -793,14 +794,22 @@ def _special_points(ch, cont, Y, T, L1, names, opts, to, direction) -> list[dict
             if T[i][comp] * T[i + 1][comp] < 0:
                 y = locate(i, lambda y, t: t[comp], T[i][comp], T[i + 1][comp])
                 record("fold", y, {"parameter": names[comp]})
-    # Bautin: l1 sign changes
-    if np.all(np.isfinite(L1)):
-        for i in range(len(Y) - 1):
-            if L1[i] * L1[i + 1] < 0:
-                def g(y, t):
-                    return ch.normal_form(y * s)[0]
-                y = locate(i, g, L1[i], L1[i + 1])
-                record("bautin", y, {"l1": 0.0})
+    # Bautin: l1 sign changes (steps with an l1 that failed are skipped, not the whole branch; a
+    # point where l1 is exactly 0 is the Bautin point itself when l1 changes sign across it)
+    def l1_of(y, t=None):
+        return ch.normal_form(y * s)[0]
+    for i in range(len(Y) - 1):
+        a, b = L1[i], L1[i + 1]
+        if not (math.isfinite(a) and math.isfinite(b)):
+            continue
+        if a * b < 0:
+            y = locate(i, l1_of, a, b)
+        elif b == 0 and i + 2 < len(Y) and a * L1[i + 2] < 0:
+            y = Y[i + 1]
+        else:
+            continue
+        # the l1 evaluated at the located point (0 to the locator's tolerance, ~1e-13), not a nominal 0
+        record("bautin", y, {"l1": float(l1_of(y))})
     # double Hopf: other roots crossing the axis
     Z = np.array(Y) * s
     normals = []
