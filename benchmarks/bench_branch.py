@@ -3,7 +3,7 @@ L = 2 … 10, l1 included, against today's per-L path, in one run.
 
 * **branch**: :func:`shimmy_fmu.analysis.branch.hopf_branch` (pseudo-arclength in (V, L, ω), chord
   Newton to 1e-12, l1 at every point by the tensor-once Lyapunov evaluator, special points).
-* **per-L path**: at the same L values, :func:`shimmy_fmu.analysis.dde_hopf.locate_hopf` (Newton on
+* **per-L path**: at the same L values, :func:`shimmy_fmu.analysis.dde.locate_hopf` (Newton on
   D(iω) = 0 from the previous point's V and ω, the most favourable use of it) followed by
   :func:`shimmy_fmu.analysis.dde_hopf.hopf_normal_form` (l1 on the discretised functional), i.e. what a
   user does without continuation.
@@ -22,7 +22,8 @@ import time
 
 def main(quick: bool = False) -> None:
     from shimmy_fmu.analysis.branch import hopf_branch
-    from shimmy_fmu.analysis.dde_hopf import hopf_normal_form, locate_hopf
+    from shimmy_fmu.analysis.dde import locate_hopf
+    from shimmy_fmu.analysis.dde_hopf import hopf_normal_form
     from shimmy_fmu.equations import get_model
 
     tyre = get_model("delay-tyre")
@@ -36,8 +37,9 @@ def main(quick: bool = False) -> None:
     V, w = 0.2185, None
     rows = []
     for L in Ls:
-        V, w = locate_hopf(tyre, "V", V, {"L": float(L)}, omega_guess=w)
-        h = hopf_normal_form(tyre, "V", V, {"L": float(L)}, options={"omega_guess": w})
+        c = locate_hopf(tyre, "V", V, {"L": float(L)}, omega_guess=w)    # w: per unit T
+        V, w = c.value, c.omega
+        h = hopf_normal_form(tyre, "V", V, {"L": float(L)}, options={"omega_guess": c.extra["omega_per_second"]})
         rows.append((h.value, h.l1))
     t_p = time.perf_counter() - t0
     n = len(Ls)

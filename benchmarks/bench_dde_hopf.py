@@ -21,7 +21,8 @@ import time
 
 def main(quick: bool = False) -> None:
     from shimmy_fmu.analysis import hopf_normal_form as generic_hopf
-    from shimmy_fmu.analysis.dde_hopf import hopf_normal_form, locate_hopf
+    from shimmy_fmu.analysis.dde import locate_hopf
+    from shimmy_fmu.analysis.dde_hopf import hopf_normal_form
     from shimmy_fmu.equations import get_model
     from shimmy_fmu.equations.delay_tyre_mol import build as build_mol
 
@@ -39,7 +40,8 @@ def main(quick: bool = False) -> None:
     print(hdr)
     for vary, near, params in cases:
         t0 = time.perf_counter()
-        mu, om = locate_hopf(tyre, vary, near, params)
+        c = locate_hopf(tyre, vary, near, params)
+        mu, om = c.value, c.extra["omega_per_second"]
         t1 = time.perf_counter()
         h = hopf_normal_form(tyre, vary, mu, params, options={"omega_guess": om})
         t2 = time.perf_counter()

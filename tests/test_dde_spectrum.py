@@ -166,6 +166,26 @@ def test_locate_hopf_L1_border(model):
     assert c.kind == "hopf"
 
 
+def test_dde_hopf_locate_hopf_is_a_deprecated_alias(model):
+    """One locator (issue 11 §5): the old dde_hopf.locate_hopf is a thin alias of dde.locate_hopf that
+    warns and returns (value, ω in rad/s), its guess in rad/s.  Known answer as above: at L = 1 the
+    frequency is ω = 1/V per unit T, i.e. ω/α = 1, so ω [rad/s] = α(L = 1) exactly (1e-10 relative)."""
+    from shimmy_fmu.analysis import dde_hopf
+
+    alpha = float(model.extras["linear_dde"](model.resolve({"V": 0.3, "L": 1.0}))["alpha"])
+    T = float(model.extras["linear_dde"](model.resolve({"V": 0.3, "L": 1.2}))["time_scale"])
+    with pytest.warns(DeprecationWarning, match="dde.locate_hopf"):
+        mu, om = dde_hopf.locate_hopf(model, "L", 1.2, {"V": 0.3}, omega_guess=3.0 / T)
+    assert abs(mu - 1.0) < 1e-10
+    assert om == pytest.approx(alpha, rel=1e-10)
+
+
+def test_locate_hopf_bad_option(model):
+    """Bad input: an unknown option is named with the allowed ones."""
+    with pytest.raises(ParameterError, match="'n_starts' is not an option of locate_hopf.*search_width"):
+        dde.locate_hopf(model, "V", 0.2, {"L": 3.0}, options={"n_starts": 3})
+
+
 def _lobe_V_at_L(j, L):
     """Explicit D-subdivision (module docstring of analysis.dde, derived from Im D = 0 and
     Re D = 0): for lobe j the ω with L(ω) = L on each leg, by brentq, then V(ω)."""

@@ -17,6 +17,10 @@ physical values are λ/T.
 Spectra (:func:`linear_stability`): the rightmost roots, Newton-polished on the exact D and
 certified complete by an argument-principle count (:mod:`.dde_roots`).
 
+One Hopf point along one parameter (:func:`locate_hopf`, implemented in :mod:`.dde_locate`): Newton on
+D(iω; μ) = 0, returning a :class:`~shimmy_fmu.analysis.results.Crossing` (the entry point; the
+normal form at the point is :func:`hopf_normal_form`).
+
 Charts with closed forms (optional model extras)
 -------------------------------------------------
 A model may declare ``extras["dde_chart"]`` (the delay tyre does:
@@ -59,65 +63,12 @@ from shimmy_fmu.errors import AnalysisError, ParameterError
 
 from . import dde_linear as dl
 from . import dde_roots
+# the Hopf-point locator and the problem wrapper (own module, so that dde_hopf can use them too);
+# locate_hopf is this backend's public entry point for a single Hopf point
+from .dde_locate import TIME_UNIT, _crossing, _freq_factor, _newton_hopf, _Problem, _rightmost, locate_hopf  # noqa: F401
 from .results import BoundaryResult, Codim2Point, Crossing, StabilityChart, StabilityResult
 
-TIME_UNIT = "T (the model's time_scale, T = 2a/v for delay-tyre); eigenvalues and omega are per unit T"
 
-
-# -- the problem: model + fixed parameters ------------------------------------------------------------
-
-class _Problem:
-    """A DDE model at fixed parameters, evaluating the linear DDE at overrides of some parameters."""
-
-    def __init__(self, model: Model, params: Mapping[str, float] | None, vary: tuple[str, ...] = ()):
-        if "linear_dde" not in model.extras:
-            raise ParameterError(f"model {model.name} (kind {model.kind}) has no extras['linear_dde']; "
-                                 f"a DDE model must declare its linear part")
-        self.model = model
-        self.params = dict(params or {})
-        self.vary = tuple(vary)
-        for v in self.vary:
-            model.line(v, params)   # validates each varied name against the fixed values
-        self._fn = model.extras["linear_dde"]
-
-    def values(self, over: Mapping[str, float] | None = None) -> dict[str, float]:
-        return self.model.resolve({**self.params, **dict(over or {})})
-
-    def raw(self, over: Mapping[str, float] | None = None) -> dict:
-        return self._fn(self.values(over))
-
-    def dde(self, over: Mapping[str, float] | None = None) -> tuple[dl.LinearDDE, dict]:
-        d = self.raw(over)
-        return _to_dde(d, self.model.name), d
-
-    def report(self, over: Mapping[str, float] | None = None) -> dict[str, float]:
-        vals = self.values(over)
-        out = dict(vals)
-        out.update(self.model.alias_values(vals))
-        return out
-
-    def D(self, lam: complex, over: Mapping[str, float]) -> complex:
-        return complex(self.dde(over)[0].D(lam))
-
-    def dD_dpar(self, lam: complex, over: Mapping[str, float], name: str) -> complex:
-        """∂D/∂(name) at fixed λ by central differences of the declared coefficients (one-sided at
-        a bound)."""
-        mu = float(over[name])
-        h = 1e-6 * max(abs(mu), 1e-3)
-        try:
-            return (self.D(lam, {**over, name: mu + h}) - self.D(lam, {**over, name: mu - h})) / (2 * h)
-        except ParameterError:
-            return (self.D(lam, {**over, name: mu + h}) - self.D(lam, over)) / h
-
-
-_to_dde = dl.from_dict      # the one conversion of a model's extras['linear_dde'] dict (name kept)
-
-
-def _freq_factor(d: Mapping[str, Any]) -> float:
-    """ω/α per unit dimensionless ω: 1/(α T)."""
-    T = float(d.get("time_scale", 1.0))
-    a = float(d.get("alpha", 1.0 / T))
-    return 1.0 / (a * T)
 
 
 # -- linear stability -----------------------------------------------------------------------------------
@@ -206,12 +157,6 @@ def _linear_stability_adaptive_ps(model: Model, params=None, *, inputs=None, opt
                            status=status, extra=extra)
 
 
-def _rightmost(d: dl.LinearDDE, n: int):
-    """At least the n rightmost roots (certified when possible; :mod:`.dde_roots`), as starts for
-    the Newton solvers of crossings."""
-    return dde_roots.certified_spectrum(d, n)
-
-
 def _delay_arrays(ddes):
     nd = max((len(d.delays) for d in ddes), default=0)
     b = np.zeros((len(ddes), nd))
@@ -239,116 +184,6 @@ def _counts(ddes, method: str):
     if method == "counting" and all(d.m2 > 0 for d in ddes):
         return dl.count_unstable(*_stack(ddes))[0]
     return np.array([cs.unstable_count for cs in dde_roots.certified_spectra(ddes, 6)])
-
-
-# -- Newton on the boundary -------------------------------------------------------------------------------
-
-def _newton_hopf(pr: _Problem, name: str, mu0: float, omega0: float, base: Mapping[str, float] | None = None,
-                 tol: float = 1e-13, maxit: int = 40):
-    """Solve D(iω; name = μ) = 0 for (ω, μ); returns (ω, μ) or raises AnalysisError."""
-    base = dict(base or {})
-    w, mu = float(omega0), float(mu0)
-    for _ in range(maxit):
-        over = {**base, name: mu}
-        dde, _ = pr.dde(over)
-        lam = 1j * w
-        Dv = complex(dde.D(lam))
-        Dw = 1j * complex(dde.dD(lam))
-        Dm = pr.dD_dpar(lam, over, name)
-        J = np.array([[Dw.real, Dm.real], [Dw.imag, Dm.imag]])
-        try:
-            step = np.linalg.solve(J, [-Dv.real, -Dv.imag])
-        except np.linalg.LinAlgError:
-            break
-        # damp steps that would leave the admissible range
-        for damp in (1.0, 0.5, 0.25, 0.125, 0.0625):
-            try:
-                pr.values({**base, name: mu + damp * step[1]})
-                break
-            except ParameterError:
-                continue
-        w, mu = w + damp * step[0], mu + damp * step[1]
-        if abs(step[0]) <= tol * max(1.0, abs(w)) and abs(step[1]) <= tol * max(1.0, abs(mu)):
-            return w, mu
-    raise AnalysisError(f"Newton on D(i omega; {name}) = 0 did not converge from {name} = {mu0:g}, "
-                        f"omega = {omega0:g}; give 'near' closer to a boundary or an omega_guess")
-
-
-def _crossing(pr: _Problem, name: str, mu: float, w: float, base=None) -> Crossing:
-    base = dict(base or {})
-    over = {**base, name: mu}
-    dde, raw = pr.dde(over)
-    lam = 1j * w
-    dlam = -pr.dD_dpar(lam, over, name) / complex(dde.dD(lam))
-    res = abs(complex(dde.D(lam)))
-    kind = "hopf" if w > 1e-9 else "real"
-    ff = _freq_factor(raw)
-    return Crossing(float(mu), float(abs(w)), kind, "destabilizing" if dlam.real > 0 else "stabilizing",
-                    {"omega_over_alpha": float(abs(w) * ff), "dlambda": dlam, "residual": res,
-                     "time_unit": TIME_UNIT, "time_scale": float(raw.get("time_scale", 1.0)),
-                     "omega_per_second": float(abs(w) / float(raw.get("time_scale", 1.0))),
-                     "parameters": pr.report(over)})
-
-
-def locate_hopf(model: Model, vary: str, near: float, params=None, omega_guess: float | None = None,
-                options=None) -> Crossing:
-    """The Hopf point of ``vary`` nearest ``near``: Newton on D(iω; μ) = 0 in (ω, μ).
-
-    Args:
-        model: a DDE model.
-        vary: the parameter (physical or alias) to vary.
-        near: starting value of ``vary``.
-        params: the other parameters.
-        omega_guess: dimensionless starting frequency; default: the imaginary parts of the
-            rightmost roots at ``near`` are tried, nearest the imaginary axis first, then the local
-            minima of |D(iω)| at ``near``.
-        options: ``tol`` (1e-13, relative Newton step).
-
-    Returns:
-        Crossing with dimensionless ``omega`` and extra ``omega_over_alpha``, ``dlambda`` (dλ/dμ),
-        ``residual`` |D(iω)|, ``parameters``.
-
-    Raises:
-        AnalysisError: if Newton converges from no starting frequency.
-    """
-    options = dict(options or {})
-    pr = _Problem(model, params, (vary,))
-    tol = float(options.get("tol", 1e-13))
-    def newton_from(guesses):
-        best = None
-        for g in guesses:
-            try:
-                w, mu = _newton_hopf(pr, vary, near, g, tol=tol)
-            except (AnalysisError, ParameterError):
-                continue
-            if w > 0 and (best is None or abs(mu - near) < abs(best[1] - near)):
-                best = (w, mu)
-        return best
-
-    if omega_guess is not None:
-        guesses = [float(omega_guess)]
-        best = newton_from(guesses)
-    else:
-        dde0, raw = pr.dde({vary: near})
-        sp = _rightmost(dde0, 8)
-        up = [z for z in sp.roots if z.imag > 1e-9]
-        guesses = [z.imag for z in sorted(up, key=lambda z: abs(z.real))][:5]
-        best = newton_from(guesses)
-        if best is None:
-            # second set of starts: the local minima of |D(i omega)| at mu = near (each nearby
-            # boundary shows as one), omega/alpha in [0.02, 4], smallest |D| first
-            ws = np.geomspace(0.02, 4.0, 400) / _freq_factor(raw)
-            mag = np.abs(dde0.D(1j * ws))
-            idx = [i for i in range(len(ws)) if (i == 0 or mag[i] <= mag[i - 1]) and
-                   (i == len(ws) - 1 or mag[i] <= mag[i + 1])]
-            more = [float(ws[i]) for i in sorted(idx, key=lambda i: mag[i])[:12]]
-            guesses += more
-            best = newton_from(more)
-    if best is None:
-        raise AnalysisError(f"no Hopf point of '{vary}' found near {near:g} for model {model.name} (Newton on "
-                            f"D(i omega) = 0 failed from omega = {', '.join(f'{g:.4g}' for g in guesses)}); "
-                            f"give 'near' closer to a boundary (see 'boundary') or an omega_guess")
-    return _crossing(pr, vary, best[1], best[0])
 
 
 # -- boundaries along one parameter --------------------------------------------------------------------

@@ -44,12 +44,14 @@ c1_phys = c1/T, ω_phys = ω/T, l1 unchanged.  dλ/dμ = −∂_μD/∂_λD with
 (l = a) the memory torque vanishes and the tyre is a conservative oscillator: l1 = 0 there and
 the criticality is reported as "degenerate".  :func:`hopf_along` / :func:`criticality_along`
 evaluate the normal form / criticality at a list of boundary points (to draw sub/supercritical
-along every lobe); :func:`locate_hopf` is the Hopf-point Newton on its own.
+along every lobe).  The Hopf point itself is located by :func:`shimmy_fmu.analysis.dde.locate_hopf`
+(:mod:`.dde_locate`, the one locator; ``dde_hopf.locate_hopf`` is a deprecated alias).
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
@@ -59,6 +61,8 @@ import numpy as np
 from shimmy_fmu.errors import AnalysisError, ParameterError
 
 from .dde_linear import moments
+from .dde_locate import LOCATE_OPTIONS
+from .dde_locate import locate_hopf as _locate_hopf
 from .results import HopfResult, jsonable
 
 NORMALISATION_DDE = ("characteristic matrix: Delta(i omega) q = 0, p Delta(i omega) = 0, p Delta'(i omega) q = 1, "
@@ -326,86 +330,31 @@ class _TyreLine:
         return self.line.lower_bound()
 
 
-def _newton_hopf(line: _TyreLine, mu: float, omega: float, tol: float = 1e-13, maxit: int = 40):
-    """Newton on r(iω, μ) = 0 for (μ, ω) (ω in rad/s).  Returns (μ, ω, |r|) or None."""
-    lo = line.lower_bound()
-    for _ in range(maxit):
-        try:
-            r, dr = line.D(1j * omega, mu)
-            rm = line.dD_dmu(1j * omega, mu, accurate=False)
-        except (ParameterError, ZeroDivisionError, OverflowError):
-            return None
-        rw = 1j * dr
-        Jm = np.array([[rm.real, rw.real], [rm.imag, rw.imag]])
-        try:
-            step = np.linalg.solve(Jm, -np.array([r.real, r.imag]))
-        except np.linalg.LinAlgError:
-            return None
-        if not np.all(np.isfinite(step)):
-            return None
-        # keep μ admissible and ω positive: shorten the step instead of jumping out
-        fac = 1.0
-        while (mu + fac * step[0] <= lo or omega + fac * step[1] <= 0) and fac > 1e-3:
-            fac /= 2
-        mu, omega = mu + fac * step[0], omega + fac * step[1]
-        if abs(step[0]) <= tol * max(1.0, abs(mu)) and abs(step[1]) <= tol * max(1.0, abs(omega)):
-            r = line.D(1j * omega, mu)[0]
-            return mu, omega, abs(r)
-    try:
-        r = line.D(1j * omega, mu)[0]
-    except (ParameterError, ZeroDivisionError, OverflowError):
-        return None
-    return (mu, omega, abs(r)) if abs(r) < 1e-9 else None
+def _locate(model, vary: str, near: float, params, omega_guess_per_second: float | None, options) -> tuple[float, float]:
+    """(μ, ω [rad/s]) of the Hopf point by :func:`shimmy_fmu.analysis.dde_locate.locate_hopf` (the one
+    implementation); a guess in rad/s becomes a dimensionless one with the time scale T at ``near``."""
+    guess = None
+    if omega_guess_per_second is not None:
+        T = float(model.extras["linear_dde"](model.resolve({**dict(params or {}), vary: float(near)}))["time_scale"])
+        guess = float(omega_guess_per_second) * T
+    opts = {k: options[k] for k in LOCATE_OPTIONS if k in options and options[k] is not None}
+    c = _locate_hopf(model, vary, near, params, omega_guess=guess, options=opts)
+    return float(c.value), float(c.extra["omega_per_second"])
 
 
 def locate_hopf(model, vary: str, near: float, params: Mapping[str, float] | None = None, *,
                 omega_guess: float | None = None, options: Mapping[str, Any] | None = None) -> tuple[float, float]:
-    """The Hopf point of ``vary`` nearest ``near`` (D(iω) = 0, ω > 0), by Newton on the exact D.
-
-    Without ``omega_guess`` Newton is started from ``near`` at the local minima of |D(iω)| over
-    ω/α on a grid (``options["omega_over_alpha_grid"]``, default 400 values in [0.02, 4]; at most
-    ``options["max_starts"]`` = 12 starts, smallest |D| first) and the converged point nearest
-    ``near`` is returned; points farther than ``options["search_width"]`` · |near| (default 1)
-    from ``near`` are discarded.
-
-    Args:
-        model: a model with ``extras["linear_dde"]`` (e.g. ``delay-tyre``).
-        vary: parameter or alias name.  near: start value.  params: the other parameters.
-        omega_guess: a guess of the frequency [rad/s] (then one Newton run only).
-        options: see above.
-
-    Returns:
-        (value of ``vary``, ω [rad/s]).
+    """Deprecated alias of :func:`shimmy_fmu.analysis.dde.locate_hopf` (the one Hopf-point locator), kept
+    for old scripts: same point, returned as the tuple (value of ``vary``, ω [rad/s]) and with
+    ``omega_guess`` in rad/s.  Use ``dde.locate_hopf`` (a Crossing: dimensionless ``omega``,
+    ``extra["omega_per_second"]``, dλ/dμ, the residual).
 
     Raises:
         AnalysisError: no Hopf point found from the starts.
     """
-    options = dict(options or {})
-    line = _TyreLine(model, vary, params)
-    alpha = float(line.lin(near)["alpha"])
-    if omega_guess is not None:
-        starts = [float(omega_guess)]
-    else:
-        # start from the local minima of |D(iω)| at μ = near: each nearby boundary shows as one
-        grid = options.get("omega_over_alpha_grid")
-        ws = alpha * np.asarray(grid if grid is not None else np.geomspace(0.02, 4.0, 400), float)
-        mag = np.array([abs(line.D(1j * w, float(near))[0]) for w in ws])
-        idx = [i for i in range(len(ws)) if (i == 0 or mag[i] <= mag[i - 1]) and
-               (i == len(ws) - 1 or mag[i] <= mag[i + 1])]
-        idx.sort(key=lambda i: mag[i])
-        starts = [float(ws[i]) for i in idx[:int(options.get("max_starts", 12))]]
-    width = float(options.get("search_width", 1.0)) * max(abs(float(near)), 1e-12)
-    found = []
-    for w0 in starts:
-        sol = _newton_hopf(line, float(near), w0)
-        if sol is not None and sol[1] > 1e-9 * alpha and abs(sol[0] - near) <= width:
-            found.append(sol)
-    if not found:
-        raise AnalysisError(f"no Hopf point of '{vary}' found near {near:g} for model {model.name} (Newton on "
-                            f"D(i omega) = 0 did not converge); give a value closer to a stability boundary or an "
-                            f"omega_guess")
-    mu, om, _ = min(found, key=lambda s: (abs(s[0] - near), s[1]))
-    return float(mu), float(om)
+    warnings.warn("shimmy_fmu.analysis.dde_hopf.locate_hopf is deprecated; use shimmy_fmu.analysis.dde.locate_hopf "
+                  "(returns a Crossing; omega per unit T, extra['omega_per_second'])", DeprecationWarning, stacklevel=2)
+    return _locate(model, vary, near, params, omega_guess, dict(options or {}))
 
 
 def hopf_normal_form(model, vary: str, near: float, params: Mapping[str, float] | None = None, *,
@@ -419,8 +368,9 @@ def hopf_normal_form(model, vary: str, near: float, params: Mapping[str, float] 
         params: the other parameters by name.
         options: ``omega_guess`` [rad/s] or ``omega_over_alpha_guess`` (select a lobe),
             ``quad_nodes``, ``amplitude_of`` (only "psi"), ``degenerate_tol`` (criticality is
-            "degenerate" when |Re c1| <= degenerate_tol·|c1|, default 1e-9), plus
-            :func:`locate_hopf` options.
+            "degenerate" when |Re c1| <= degenerate_tol·|c1|, default 1e-9), plus the options of
+            :func:`shimmy_fmu.analysis.dde.locate_hopf` (``tol``, ``search_width``, ``max_starts``,
+            ``omega_over_alpha_grid``).
 
     Returns:
         :class:`HopfResult` in the model's time (seconds): ``omega`` [rad/s], ``c1`` [1/s],
@@ -438,7 +388,7 @@ def hopf_normal_form(model, vary: str, near: float, params: Mapping[str, float] 
     guess = options.get("omega_guess")
     if guess is None and options.get("omega_over_alpha_guess") is not None:
         guess = float(options["omega_over_alpha_guess"]) * float(line.lin(near)["alpha"])
-    mu, omega = locate_hopf(model, vary, near, params, omega_guess=guess, options=options)
+    mu, omega = _locate(model, vary, near, params, guess, options)
     return _normal_form_at(line, mu, omega, options)
 
 
