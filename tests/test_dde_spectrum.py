@@ -225,6 +225,68 @@ def test_boundaries_along_V_match_d_subdivision(model):
     assert all(a != b_ for a, b_ in zip(dirs, dirs[1:]))
 
 
+def _V_line(L, a=0.05, c=2e5, I_A=0.5, v=1.0):
+    """The dimensionless speed along the L line at fixed physical speed (the declaration's defaults
+    a, c, I_A, v): V = 1/(αT), T = 2a/v, α = √(2ac(l² + a²/3)/I_A), l = L a (delay_tyre.dimensionless)."""
+    return v / (2 * a * np.sqrt(2 * a * c * ((L * a) ** 2 + a * a / 3) / I_A))
+
+
+def _crossings_along_L_closed_form(L_lo, L_hi):
+    """Independent crossing list of D(iω) = 0 along L at the default speed (κ = 0): the L = 1 border
+    (k(1) = 0, D = V²λ² + 1: ω = 1/V(1)) and the lobes (L(ω), V(ω)) of the D-subdivision where they
+    meet the line, V(ω) = V_line(L(ω)) (a scan over ω between the poles 2jπ, then brentq)."""
+    from scipy.optimize import brentq
+
+    def Lw(w):
+        return 1 + 2 * (w * np.cos(w) - np.sin(w)) / (w * (1 - np.cos(w)))
+
+    def g(w):
+        L = Lw(w)
+        k = (L - 1) / (L * L + 1 / 3)
+        ReF = (L + 1) * np.sin(w) / w - 2 * (1 - np.cos(w)) / w ** 2
+        return (1 - k * ReF) / w ** 2 - _V_line(L) ** 2
+
+    out = [(1.0, 1 / _V_line(1.0))]
+    for j in range(1, 8):       # V_line ≥ 0.0998 on L ≤ 10, lobes j ≥ 3 lie below V = 0.09
+        ws = np.linspace(2 * math.pi * (j - 1) + 1e-4, 2 * math.pi * j - 1e-4, 40001)
+        gv, Lv = g(ws), Lw(ws)
+        for i in np.nonzero(np.sign(gv[:-1]) != np.sign(gv[1:]))[0]:
+            if not (L_lo <= Lv[i] <= L_hi and L_lo <= Lv[i + 1] <= L_hi):
+                continue
+            w = brentq(lambda q: float(g(q)), ws[i], ws[i + 1], xtol=1e-15)
+            if abs(Lw(w) - 1.0) > 1e-6:       # the lobes touch L = 1 only at tan ω = ω (not on this line)
+                out.append((float(Lw(w)), w))
+    return sorted(out)
+
+
+def test_boundaries_along_L_each_crossing_once(model):
+    """Regression (issue 11): along L in [0, 10] at the default speed the L = 1 crossing came 4 times
+    (L = 1 is a grid node where the spectrum has only the two roots of V²λ² + 1, and every root of the
+    other end was matched to them).  Expected list from the closed forms (:func:`_crossings_along_L_closed_form`):
+    L = 1 with ω = 1/V(1) = 1.1547…, and the first lobe's two crossings, L ≈ 4.998 and 7.260 — each
+    once, values and ω to 1e-9 (Newton to 1e-13; brentq to 1e-15 in ω, amplified by dL/dω ≲ 10)."""
+    ref = _crossings_along_L_closed_form(0.0, 10.0)
+    b = dde.stability_boundaries(model, "L", 0.0, 10.0)
+    got = [(c.value, c.omega) for c in b.crossings]
+    assert len(ref) == 3
+    assert len(got) == len(ref), got
+    for (L, w), (Lr, wr) in zip(got, ref):
+        assert abs(L - Lr) < 1e-9 * max(1, Lr)
+        assert abs(w - wr) < 1e-9 * wr
+    assert [c.direction for c in b.crossings] == ["stabilizing", "destabilizing", "stabilizing"]
+
+
+def test_distinct_crossings_keeps_a_double_hopf_pair():
+    """Deduplication: copies (value and ω equal to 1e-9 relative) are merged, but two crossings at the
+    same value with different ω (a double-Hopf point on the line, e.g. P: ω/α ≈ 0.503 and 1.084) stay."""
+    from shimmy_fmu.analysis.results import Crossing
+
+    P = [Crossing(0.3, 3.81, "hopf", "destabilizing"), Crossing(0.3, 8.21, "hopf", "stabilizing"),
+         Crossing(0.3 + 1e-14, 3.81 * (1 + 1e-13), "hopf", "destabilizing"), Crossing(0.1, 2.0, "hopf", "stabilizing")]
+    got = dde._distinct_crossings(P)
+    assert [(c.value, c.omega) for c in got] == [(0.1, 2.0), (0.3, 3.81), (0.3, 8.21)]
+
+
 def test_errors(model):
     """Bad input raises ParameterError naming the problem."""
     with pytest.raises(ParameterError, match="varied and also given"):

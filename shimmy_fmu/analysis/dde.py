@@ -194,9 +194,12 @@ def stability_boundaries(model: Model, vary: str, lo: float, hi: float, params=N
 
     The unstable count (Stépán's formula, or the spectrum for first-order DDEs) on a grid of
     ``options['n_grid']`` (201) values brackets the crossings; in each bracket the crossing root is
-    matched between the spectra at the two ends and refined by Newton on D(iω; μ) = 0 (two real
-    unknowns), or on D(0; μ) = 0 for a real root.  Two crossings inside one grid cell whose count
-    changes cancel are missed: refine with ``n_grid``.
+    matched between the spectra at the two ends (one to one, nearest first) and refined by Newton on
+    D(iω; μ) = 0 (two real unknowns), or on D(0; μ) = 0 for a real root.  Two crossings inside one grid
+    cell whose count changes cancel are missed: refine with ``n_grid``.  Each crossing is reported once
+    (:func:`_distinct_crossings`: a crossing on a grid node, found from both cells, or from several
+    roots of one end, is one crossing); crossings at the same value with different ω (a double-Hopf
+    point) are kept apart.
 
     Returns:
         BoundaryResult with Crossings (``omega`` dimensionless, extra ``omega_over_alpha``).
@@ -212,7 +215,7 @@ def stability_boundaries(model: Model, vary: str, lo: float, hi: float, params=N
         if counts[i] == counts[i + 1]:
             continue
         crossings.extend(_refine_bracket(pr, vary, grid[i], grid[i + 1], ddes[i], ddes[i + 1]))
-    crossings.sort(key=lambda c: c.value)
+    crossings = _distinct_crossings(crossings)
     status = "ok" if crossings else (f"no stability crossing of '{vary}' in [{lo:g}, {hi:g}] (unstable count "
                                      f"{int(counts[0])} throughout); widen the range")
     return BoundaryResult(model.name, vary, (lo, hi), pr.report(), crossings,
@@ -224,11 +227,22 @@ def _refine_bracket(pr: _Problem, name: str, a: float, b: float, da: dl.LinearDD
     sa = _rightmost(da, 8).roots
     sb = _rightmost(db, 8).roots
     out = []
-    for z in sa:
-        if z.imag < -1e-12:
-            continue
-        zb = sb[np.argmin(np.abs(sb - z))]
-        if np.sign(z.real) == np.sign(zb.real):
+    # match the roots of the two ends one to one, nearest pairs first: where one end has fewer roots
+    # (e.g. the delay tyre at L = 1, D = V²λ² + 1, two roots only) several roots of the other end
+    # would otherwise all take the same partner and report the same crossing again and again
+    ua = [z for z in sa if z.imag >= -1e-12]
+    ub = [z for z in sb if z.imag >= -1e-12]
+    pairs = sorted(((abs(z - w), i, j) for i, z in enumerate(ua) for j, w in enumerate(ub)), key=lambda t: t[0])
+    used_a, used_b, matched = set(), set(), []
+    for _, i, j in pairs:
+        if i not in used_a and j not in used_b:
+            used_a.add(i)
+            used_b.add(j)
+            matched.append((ua[i], ub[j]))
+    for z, zb in matched:
+        # a crossing: unstable (Re > 0) at one end only; a root exactly on the axis at an end counts as
+        # not unstable, as in the counts that bracketed the cell
+        if (z.real > 0) == (zb.real > 0):
             continue
         t = z.real / (z.real - zb.real)
         mu0 = a + t * (b - a)
@@ -252,6 +266,20 @@ def _refine_bracket(pr: _Problem, name: str, a: float, b: float, da: dl.LinearDD
         for k in range(4):
             if cs[k] != cs[k + 1]:
                 out.extend(_refine_bracket(pr, name, mids[k], mids[k + 1], dd[k], dd[k + 1], depth + 1))
+    return out
+
+
+def _distinct_crossings(crossings: list[Crossing], rtol: float = 1e-9) -> list[Crossing]:
+    """The crossings sorted by value, each once: two are the same crossing when their values and their
+    frequencies agree to ``rtol`` relative (scale max(1, |·|)).  Newton converges each to ~1e-13, so
+    copies agree to rounding, while distinct crossings differ by far more than 1e-9; crossings at one
+    value with different ω (a double-Hopf point on the line) stay separate."""
+    out: list[Crossing] = []
+    for c in sorted(crossings, key=lambda c: (c.value, c.omega)):
+        if any(abs(c.value - o.value) <= rtol * max(1.0, abs(o.value)) and
+               abs(c.omega - o.omega) <= rtol * max(1.0, abs(o.omega)) for o in out):
+            continue
+        out.append(c)
     return out
 
 
