@@ -160,12 +160,34 @@ def _creep_margin(vals):
     return (c[1] * c[2] - c[3]) / (abs(c[1] * c[2]) + abs(c[3]))    # relative to its terms
 
 
+def _creep_closed_form(l, v, kappa=800.0, I_A=0.2, a=0.05, sigma=0.15, c=3.75e5):
+    """The creep tyre's characteristic polynomial a3 λ³ + a2 λ² + a1 λ + a0 and the margin's v-quadratic
+    A v² + B v + C, by hand from the module docstring of equations/creep_tyre.py (Eq. 10 with κ, the
+    declaration's defaults): k_F = 2c(a+σ)²/σ, k_M = (2ca/σ)(σ(a+σ) + a²/3), K = l k_F + k_M,
+    D_ψ = 2κa²(l + a/3), D_q = 2κa l."""
+    kF = 2 * c * (a + sigma) ** 2 / sigma
+    kM = (2 * c * a / sigma) * (sigma * (a + sigma) + a * a / 3)
+    K, Dp, Dq = l * kF + kM, 2 * kappa * a * a * (l + a / 3), 2 * kappa * a * l
+    poly = (I_A, I_A * v / sigma + Dp + Dq * (l - a), Dp * v / sigma + K * (l - a) + Dq * v, K * v)
+    A = (I_A / sigma) * (Dp / sigma + Dq)
+    B = I_A * K * ((l - a) / sigma - 1) + (Dp + Dq * (l - a)) * (Dp / sigma + Dq)
+    C = (Dp + Dq * (l - a)) * K * (l - a)
+    return poly, (A, B, C)
+
+
 def test_creep_tyre_damped_branch_and_its_fold():
     """Creep tyre with κ = 800 N s/m²: the Hopf curve in (v, l) is the zero set of the Routh–Hurwitz
     margin, unstable between the two speed roots v1 < v2 at fixed l (module docstring).  Every branch
     point has margin 0 (relative to its two terms, 1e-10: the polynomial's coefficients from
     eigenvalues carry ~1e-14 relative rounding, the branch 1e-12) and the branch from v1 at l = 0.15 turns in l (a fold) at the
-    nose, where v1 = v2: there the margin's v-derivative vanishes too (checked to 1e-5 relative)."""
+    nose, where v1 = v2: there the margin's v-derivative vanishes too (checked to 1e-5 relative).
+
+    Against the hand-derived closed form (:func:`_creep_closed_form`): every point has a2 a1 = a3 a0
+    (1e-10 relative to the terms) and ω² = a1/a3 (1e-10 relative); the fold is where the v-quadratic
+    has a double root, B(l)² = 4A(l)C(l) (brentq in l), at v = −B/(2A).  Tolerances: l is stationary at
+    the fold, so its error is second order in the locator's arclength error: 1e-12 relative; v is first
+    order in it and the tangents carry the central-difference parameter derivatives (~1e-10): 1e-8
+    relative."""
     m = get_model("creep-tyre")
     over = {"kappa": 800.0}
     # v1 at l = 0.15 from the closed form, via the margin's sign change
@@ -176,8 +198,24 @@ def test_creep_tyre_damped_branch_and_its_fold():
     for p in b.points:
         vals = m.resolve({**over, "l": p["l"], "v": p["v"]})
         assert abs(_creep_margin(vals)) < 1e-10
+        (a3, a2, a1, a0), _ = _creep_closed_form(p["l"], p["v"])
+        assert abs(a2 * a1 - a3 * a0) < 1e-10 * (abs(a2 * a1) + abs(a3 * a0))
+        assert p["omega"] == pytest.approx(math.sqrt(a1 / a3), rel=1e-10)
     folds = [s for s in b.special_points if s["kind"] == "fold" and s["parameter"] == "l"]
     assert len(folds) == 1
+    from scipy.optimize import brentq
+
+    def disc(l):
+        A, B, C = _creep_closed_form(l, 1.0)[1]
+        return B * B - 4 * A * C
+    ls = np.linspace(0.06, 0.2, 281)
+    dv = np.array([disc(x) for x in ls])
+    i = np.nonzero(np.sign(dv[:-1]) != np.sign(dv[1:]))[0]
+    assert len(i) == 1
+    l_fold = brentq(disc, ls[i[0]], ls[i[0] + 1], xtol=1e-16)
+    A, B, _ = _creep_closed_form(l_fold, 1.0)[1]
+    assert folds[0]["l"] == pytest.approx(l_fold, rel=1e-12)
+    assert folds[0]["v"] == pytest.approx(-B / (2 * A), rel=1e-8)
     vals = m.resolve({**over, "l": folds[0]["l"], "v": folds[0]["v"]})
     h = 1e-4 * vals["v"]
     d = (_creep_margin({**vals, "v": vals["v"] + h}) - _creep_margin({**vals, "v": vals["v"] - h})) / (2 * h)
@@ -197,6 +235,23 @@ def test_cli_branch_json(capsys):
     assert {"V", "L", "omega", "l1", "criticality"} <= set(d["points"][0])
     assert d["points"][-1]["L"] == 3.0
     assert all("kind" in s for s in d["special_points"])
+
+
+def test_cli_branch_json_ode_model(capsys):
+    """The same verb for an ODE model: the damped rigid wheel's branch by the CLI (-p d_psi=0.05), every
+    point on the Routh–Hurwitz curve m_c l² v/6 + d_psi l − m_w R² v/4 = 0 (equations/rigid_wheel.py,
+    as the Python test above, 1e-10 relative to the terms), ending at v = 5."""
+    from shimmy_fmu.cli import main
+
+    assert main(["branch", "rigid-wheel", "--hopf", "--from", "l=0.09,v=1", "--vary", "v", "--to", "5",
+                 "-p", "d_psi=0.05", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["model"] == "rigid-wheel" and d["status"] == "ok"
+    assert d["points"][-1]["v"] == 5.0
+    for p in d["points"]:
+        assert {"l", "v", "omega", "l1", "criticality"} <= set(p)
+        terms = (2.0 * p["l"] ** 2 * p["v"] / 6, 0.05 * p["l"], 3.0 * 0.01 * p["v"] / 4)
+        assert abs(terms[0] + terms[1] - terms[2]) < 1e-10 * sum(terms)
 
 
 @pytest.mark.parametrize("argv, words", [
