@@ -365,3 +365,42 @@ def test_no_bautin_point_without_an_l1_sign_change():
     assert b.status == "ok"
     assert np.all(_l1_closed(b.column("beta")) > 0)
     assert not [sp for sp in b.special_points if sp["kind"] == "bautin"]
+
+
+def _tan_w_eq_w():
+    """The root of tan ω = ω in (2π, 5π/2) (bisection to rounding), ω* = 7.7252518369…"""
+    a, b = 2 * math.pi + 1e-9, 2.5 * math.pi - 1e-9
+    for _ in range(200):
+        m = 0.5 * (a + b)
+        a, b = (m, b) if math.tan(m) - m < 0 else (a, m)
+    return 0.5 * (a + b)
+
+
+@pytest.mark.parametrize("model", ["delay-tyre", "delay-tyre-eq17"])
+def test_second_lobe_bautin_at_the_L1_border(model):
+    """The second lobe crosses the border L = 1, where the memory torque vanishes (k(1) = 0) and l1 = 0
+    (dde_hopf module docstring); l1 changes sign there along the lobe, for the exact window and for
+    Eq. (17).  Closed form of the point: on a lobe Im D(iω) = 0 gives L(ω) = 1 + 2(ω cos ω − sin ω)/
+    (ω(1 − cos ω)), so L = 1 ⟺ tan ω = ω, ω* ∈ (2π, 5π/2), and Re D = 0 with k = 0 gives V = 1/ω*.
+
+    The border L = 1 is itself a curve of Hopf points (D = V²λ² + 1) crossing the lobe there, so the
+    branch is singular at the point and the corrector cannot land on it; the locator stops on the
+    branch ~1e-7 away and takes the secant zero (error O(1e-14) on the chord), noting that it did.
+    Tolerance 1e-9 on L, V, ω (measured ≤ 1e-11).  For the exact window a second Bautin point lies at
+    L ≈ 0.369 (no closed form): there the point-wise normal form (hopf_normal_form: its own Newton and
+    the discretised-functional l1) gives |l1| < 1e-9 (the agreement of the two l1 paths, 1e-9 above)."""
+    w_star = _tan_w_eq_w()
+    b = hopf_branch(model, {"V": 0.137, "L": 7.2596, "omega": 6.96}, "L", 0.3)
+    assert b.status == "ok"
+    ba = [s for s in b.special_points if s["kind"] == "bautin"]
+    at1 = [s for s in ba if abs(s["L"] - 1) < 1e-3]
+    assert len(at1) == 1
+    assert at1[0]["L"] == pytest.approx(1.0, abs=1e-9)
+    assert at1[0]["omega"] == pytest.approx(w_star, abs=1e-9)
+    assert at1[0]["V"] == pytest.approx(1 / w_star, abs=1e-9)
+    others = [s for s in ba if s not in at1]
+    assert len(others) == (1 if model == "delay-tyre" else 0)
+    for s in others:
+        h = hopf_normal_form(model, "V", s["V"], {"L": s["L"]}, options={"omega_guess": None})
+        assert h.value == pytest.approx(s["V"], abs=1e-10)
+        assert abs(h.l1) < 1e-9

@@ -29,9 +29,12 @@ formula with ‖q‖ = 1 (as :mod:`.ode`).
 Special points (``special_points``; each is located, not just bracketed):
 
 * ``fold``: a turning point of the branch in p1 or in p2 (sign change of that tangent component),
-  located by regula falsi on the arclength;
-* ``bautin``: a sign change of l1 (generalised Hopf), located the same way (to |l1| < 1e-13 or an
-  arclength bracket of 1e-13; the record's ``l1`` is the value evaluated at the located point);
+  located by regula falsi inside the step, each iterate predicted by the cubic Hermite interpolant
+  between the current bracket's ends and corrected onto the branch (and kept only if it stays on
+  it); a ``note`` when it stops short of 1e-13, e.g. at a singular point of the branch where another
+  Hopf curve crosses it (as where the delay tyre's lobes meet the L = 1 border, on which l1 = 0);
+* ``bautin``: a sign change of l1 (generalised Hopf), located the same way (to |l1| < 1e-13 or a
+  bracket of 1e-13; the record's ``l1`` is the value evaluated at the located point);
 * ``double_hopf``: another pair of roots crosses the imaginary axis on the branch (a crossing with
   another lobe), detected as a change of the number of the *other* unstable roots (DDE: Stépán's
   count at points offset from the curve by 1e-7 along its normal; ODE: eigenvalues) and refined by
@@ -762,38 +765,79 @@ def _special_points(ch, cont, Y, T, L1, names, opts, to, direction) -> list[dict
         out.append(d)
 
     def locate(i, g, gi0, gi1):
-        """Regula falsi (Illinois) on the arclength of the step Y[i] -> Y[i+1] for g(y) = 0."""
-        y0, t0 = Y[i], T[i]
-        a, b, ga, gb = 0.0, float(np.linalg.norm(Y[i + 1] - Y[i])), gi0, gi1
-        y = Y[i + 1]
-        side = 0
-        for _ in range(30):
-            c = b - gb * (b - a) / (gb - ga)
-            yc, _ = cont.correct(y0 + c * t0, t0)
+        """Regula falsi (Illinois) for g(y) = 0 on the step Y[i] -> Y[i+1].  The predictor of an iterate
+        is the cubic Hermite interpolant (points and unit tangents) between the two current bracket
+        ends, both corrected points of the branch, so it sharpens as the bracket shrinks (error
+        O(bracket⁴)); the corrector works in the hyperplane normal to the interpolant's tangent.  An
+        iterate is accepted only if it stays on the followed branch: its tangent within ~8° of the
+        interpolant's (near a crossing with another curve of D = 0 Newton can land on that one, and
+        at such a singular point the tangent is undefined); else the bracket's midpoint is tried.
+        Returns (y, note): note is None when it converged (|g| < 1e-13 or the bracket ends 1e-13
+        apart in scaled units); else y is the secant zero of g on the chord between the bracket's ends
+        (error O(bracket²)), and the note says so with the bracket's length."""
+        A = [Y[i], T[i], gi0, gi0]     # bracket ends: point, unit tangent (along the branch), g scaled, g
+        B = [Y[i + 1], T[i + 1], gi1, gi1]
+        fwd = T[i]                     # the branch's direction (it turns by < max_turn_deg per step)
+        y, side = Y[i + 1], 0
+        note = "not converged in 60 regula falsi steps"
+
+        def herm(v):
+            ya, yb = A[0], B[0]
+            h = float(np.linalg.norm(yb - ya))
+            d = np.sign(A[1] @ (yb - ya)) or 1.0      # the ends swap in the iteration: tangents along A -> B
+            m0, m1 = d * h * A[1], d * h * B[1]
+            p = ((2 * v - 3) * v * v + 1) * ya + ((v - 2) * v + 1) * v * m0 + (3 - 2 * v) * v * v * yb + (v - 1) * v * v * m1
+            dp = 6 * v * (v - 1) * ya + ((3 * v - 4) * v + 1) * m0 + 6 * v * (1 - v) * yb + (3 * v - 2) * v * m1
+            return p, dp / np.linalg.norm(dp)
+
+        def on_branch(v):
+            yp, tp = herm(v)
+            yc, _ = cont.correct(yp, tp)
             if yc is None:
+                return None, None
+            try:
+                tc = cont.tangent(yc, tp)
+            except (ParameterError, AnalysisError, np.linalg.LinAlgError):
+                return None, None
+            if tc @ tp < 0.99:
+                return None, None
+            return yc, (tc if tc @ fwd >= 0 else -tc)      # g sees the tangent oriented along the branch
+
+        for _ in range(60):
+            v = A[2] / (A[2] - B[2])          # the secant zero, as a fraction of the bracket A -> B
+            yc, tc = on_branch(v)
+            if yc is None:      # off the branch or no convergence (a singular point near): bisect instead
+                v = 0.5
+                yc, tc = on_branch(v)
+            if yc is None:
+                w = A[3] / (A[3] - B[3])       # the unscaled g: the secant zero on the chord
+                y = A[0] + w * (B[0] - A[0])
+                note = (f"secant zero between the two closest iterates on the branch, "
+                        f"{float(np.linalg.norm(B[0] - A[0])):.1e} apart (scaled units): closer in, the corrector "
+                        f"leaves the branch or fails (a singular point of the branch, e.g. where another Hopf "
+                        f"curve crosses it)")
                 break
             y = yc
-            gc = g(yc, cont.tangent(yc, t0))
-            if abs(gc) < 1e-13 or abs(b - a) < 1e-13:
+            gc = g(yc, tc)
+            if abs(gc) < 1e-13 or float(np.linalg.norm(B[0] - A[0])) < 1e-13:
+                note = None
                 break
-            if gc * gb < 0:
-                a, ga = b, gb
-                if side == -1:
-                    gb *= 0.5
+            if gc * B[2] < 0:          # the zero is between the new point and B: B becomes A
+                A, B = B, [yc, tc, gc, gc]
                 side = -1
-            else:
+            else:                       # between A and the new point; A kept twice running: halve its g
+                B = [yc, tc, gc, gc]
                 if side == 1:
-                    ga *= 0.5
+                    A[2] *= 0.5
                 side = 1
-            b, gb = c, gc
-        return y
+        return y, note
 
     # folds in either parameter
     for comp in (0, 1):
         for i in range(len(Y) - 1):
             if T[i][comp] * T[i + 1][comp] < 0:
-                y = locate(i, lambda y, t: t[comp], T[i][comp], T[i + 1][comp])
-                record("fold", y, {"parameter": names[comp]})
+                y, note = locate(i, lambda y, t: t[comp], T[i][comp], T[i + 1][comp])
+                record("fold", y, {"parameter": names[comp], **({"note": note} if note else {})})
     # Bautin: l1 sign changes (steps with an l1 that failed are skipped, not the whole branch; a
     # point where l1 is exactly 0 is the Bautin point itself when l1 changes sign across it)
     def l1_of(y, t=None):
@@ -802,14 +846,15 @@ def _special_points(ch, cont, Y, T, L1, names, opts, to, direction) -> list[dict
         a, b = L1[i], L1[i + 1]
         if not (math.isfinite(a) and math.isfinite(b)):
             continue
+        note = None
         if a * b < 0:
-            y = locate(i, l1_of, a, b)
+            y, note = locate(i, l1_of, a, b)
         elif b == 0 and i + 2 < len(Y) and a * L1[i + 2] < 0:
             y = Y[i + 1]
         else:
             continue
         # the l1 evaluated at the located point (0 to the locator's tolerance, ~1e-13), not a nominal 0
-        record("bautin", y, {"l1": float(l1_of(y))})
+        record("bautin", y, {"l1": float(l1_of(y)), **({"note": note} if note else {})})
     # double Hopf: other roots crossing the axis
     Z = np.array(Y) * s
     normals = []
