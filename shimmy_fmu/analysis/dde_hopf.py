@@ -359,7 +359,12 @@ def locate_hopf(model, vary: str, near: float, params: Mapping[str, float] | Non
 
 def hopf_normal_form(model, vary: str, near: float, params: Mapping[str, float] | None = None, *,
                      options: Mapping[str, Any] | None = None) -> HopfResult:
-    """Hopf point of ``vary`` nearest ``near`` on model ``delay-tyre`` with its normal form.
+    """Hopf point of ``vary`` nearest ``near`` on model ``delay-tyre`` with its normal form, in seconds.
+
+    This is the backend of the one public verb, :func:`shimmy_fmu.analysis.hopf_normal_form`, which
+    reports the same result per unit of the dimensionless time t/T like every other delay-tyre
+    result (its ``extra["per_second"]`` holds this function's ω, c1, dλ/dμ).  Call it directly only
+    when the physical time unit is wanted.
 
     Args:
         model: a DDE model with ``extras["linear_dde"]`` and ``extras["nonlinear_dde"]``.
