@@ -1,5 +1,6 @@
 r"""Compiled (Numba) first pass of :func:`.dde_roots.certified_spectrum` for one DDE in the
-quasi-polynomial form λ^J D(λ) = p0(λ) + p1(λ) e^{−λτ}.
+quasi-polynomial form λ^J D(λ) = p0(λ) + p1(λ) e^{−λτ}: :func:`certify` takes the coefficients
+of the :class:`.dde_linear.LinearDDE` and returns the sorted roots, the cut and both counts.
 
 The same method, step for step, as the Python first pass of ``dde_roots._certified`` (chain and
 real-axis seeds, Newton, deduplication, the line in the widest gap, the argument-principle counts
@@ -492,17 +493,131 @@ def _sorted_and_cut(L, R, E, n_roots):
     return roots, resid, errs, cut
 
 
-def run(lean, dde, qp, poly_seeds, rho: float, jmax: int, n_roots: int):
-    """:func:`first_pass` for a ``dde_roots._Lean`` evaluator; returns its tuple."""
-    p0, p1, J, tau = qp
-    if lean.mem:
-        rs, th, wg, wgt = lean.rs, lean.th, lean.wg, lean.wgt
+_GL16_X, _GL16_W = np.polynomial.legendre.leggauss(16)
+
+
+@_njit
+def _companion_roots(a, b):
+    """Zeros of two polynomials (coefficients by increasing power, trailing zeros allowed): the
+    eigenvalues of one block-diagonal complex matrix of their companions (``dde_roots._roots``)."""
+    da = a.shape[0] - 1
+    while da > 0 and a[da] == 0:
+        da -= 1
+    db_ = b.shape[0] - 1
+    while db_ > 0 and b[db_] == 0:
+        db_ -= 1
+    n = da + db_
+    if n == 0:
+        return np.zeros(0, dtype=np.complex128)
+    M = np.zeros((n, n), dtype=np.complex128)
+    o = 0
+    for p, d in ((a, da), (b, db_)):
+        for k in range(d):
+            M[o, o + k] = -p[d - 1 - k] / p[d]
+        for k in range(1, d):
+            M[o + k, o + k - 1] = 1.0
+        o += d
+    return np.linalg.eigvals(M)
+
+
+@_njit
+def certify(m2, m1, m0, tau, K, db, dt, tau_q, taumax, mem, n_roots, jmax, extra_seeds, glx16, glw16, glx, glw):
+    """The whole first pass from the DDE's coefficients: the quasi-polynomial (``quasi_polynomial``:
+    λ^J D = p0 + p1 e^{−λτ_q}), its coefficient columns and quadrature (``_Lean``), the frequency
+    bound (``_freq_bound``), the polynomial seeds, then :func:`first_pass`.  ``tau_q``: the delay
+    of the quasi-polynomial, ``taumax``: the largest delay (``LinearDDE.tau_max``); ``jmax`` < 0:
+    from the bound.  Returns (roots, residuals, errors, cut, count_cut, count_0), or an empty list with
+    count −3 when the structure has no memory-free delay term to chain on."""
+    J = K.shape[0] if mem else 0
+    n = J + 3
+    p0 = np.zeros(n)                    # increasing powers of λ
+    p1 = np.zeros(n)
+    if mem:
+        A = np.zeros(J + 1)
+        B = np.zeros(J + 1)
+        A[1] = 1.0
+        B[1] = -1.0
+        SA = K[0] * A
+        SB = K[0] * B
+        for j in range(1, J):
+            A2 = np.zeros(J + 1)
+            B2 = np.zeros(J + 1)
+            for q in range(1, J + 1):
+                A2[q] = -j * A[q - 1]
+                B2[q] = -j * B[q - 1]
+            A = A2
+            B = B2
+            B[1] += -((-tau) ** j)
+            SA = SA + K[j] * A
+            SB = SB + K[j] * B
+        for q in range(J + 1):
+            p0[J - q] -= SA[q]
+            p1[J - q] -= SB[q]
+        p0[J + 2] += m2
+        p0[J + 1] += m1
+        p0[J] += m0
+        for k in range(db.shape[0]):
+            if dt[k] == 0:
+                p0[J] -= db[k]
+            elif db[k] != 0:
+                p1[J] -= db[k]
     else:
-        rs, th, wg, wgt = 0.0, np.zeros(0), np.zeros(0, complex), np.zeros(0, complex)
-    db = np.array([b for b, _ in dde.delays], dtype=float)
-    dt = np.array([t for _, t in dde.delays], dtype=float)
-    Kabs = np.abs(np.asarray(dde.kernel, dtype=float)) if (dde.tau > 0 and np.any(dde.kernel)) else np.zeros(0)
-    has_p1 = bool(len(p1) and np.any(p1))
-    return first_pass(lean.C, int(J), float(tau), float(rs), th, wg, wgt, lean.m2, lean.m1, lean.m0, db, dt,
-                      Kabs, float(dde.tau_max), np.asarray(poly_seeds, complex), float(rho), int(jmax),
-                      int(n_roots), has_p1, _GL24_X, _GL24_W)
+        p0[2] = m2
+        p0[1] = m1
+        p0[0] = m0
+        for k in range(db.shape[0]):
+            if dt[k] == 0:
+                p0[0] -= db[k]
+            else:
+                p1[0] -= db[k]
+    has_p1 = False
+    for k in range(n):
+        if p1[k] != 0:
+            has_p1 = True
+    if not has_p1:
+        return np.zeros(0, dtype=np.complex128), np.zeros(0), np.zeros(0), 0.0, -3, -2
+    C = np.zeros((n, 4), dtype=np.complex128)
+    for k in range(n):
+        C[k, 0] = p0[k]
+        C[k, 2] = p1[k]
+        if k > 0:
+            C[k - 1, 1] = k * p0[k]
+            C[k - 1, 3] = k * p1[k]
+    for k in range(n):
+        C[k, 3] -= tau_q * C[k, 2]
+    if mem:
+        rs = (0.5 if J <= 3 else 1.0) / tau
+        th = tau * (glx16 - 1) / 2
+        g = np.zeros(th.shape[0])
+        for j in range(J - 1, -1, -1):
+            g = g * th + K[j]
+        wg = (g * tau * glw16 / 2) + 0j
+        wgt = wg * th
+        Kabs = np.abs(K)
+        B0 = 0.0
+        for j in range(J):
+            B0 += abs(K[j]) * tau ** (j + 1) / (j + 1)
+    else:
+        rs = 0.0
+        th = np.zeros(0)
+        wg = np.zeros(0, dtype=np.complex128)
+        wgt = np.zeros(0, dtype=np.complex128)
+        Kabs = np.zeros(0)
+        B0 = 0.0
+    Bd = 0.0
+    for k in range(db.shape[0]):
+        Bd += abs(db[k])
+    Cb = abs(m0) + B0 + Bd
+    if m2 > 0:
+        rho = (abs(m1) + math.sqrt(m1 * m1 + 4 * m2 * Cb)) / (2 * m2)
+    else:
+        rho = Cb / m1
+    if jmax < 0:
+        jmax = int(min(200.0, math.ceil(rho * taumax / (2 * math.pi)))) + n_roots // 2 + 3
+    s01 = p0 + p1
+    ps0 = _companion_roots(p0, s01)
+    ps = np.empty(ps0.shape[0] + extra_seeds.shape[0], dtype=np.complex128)
+    ps[:ps0.shape[0]] = ps0
+    ps[ps0.shape[0]:] = extra_seeds
+    return first_pass(C, J, tau_q, rs, th, wg, wgt, m2, m1, m0, db, dt, Kabs, taumax, ps, rho, jmax, n_roots,
+                      True, glx, glw)

@@ -48,12 +48,13 @@ Method
 
 Speed
 -----
-For a quasi-polynomial DDE, steps 1–4 (chain and real-axis seeds, Newton, the cut, both counts,
-the real-axis extension) first run compiled (:mod:`._dde_jit`, Numba; ~0.4 ms per point of the
-delay tyre against ~1.9 ms in numpy: ``benchmarks/bench_dde_certified.py``); whatever that pass
-cannot certify runs again here in Python with every fallback.  The characteristic function is then
-evaluated by :class:`_Lean` (the quasi-polynomial in one Vandermonde product).  The first call in
-a new installation compiles the pass (~10 s, cached beside the module).
+For a quasi-polynomial DDE, steps 1–4 (the quasi-polynomial, chain and real-axis seeds, Newton,
+the cut, both counts, the real-axis extension) first run compiled from the coefficients alone
+(:func:`._dde_jit.certify`, Numba; ~0.25 ms per point of the delay tyre against ~1.9 ms in numpy:
+``benchmarks/bench_dde_certified.py``); whatever that pass cannot certify runs again here in
+Python with every fallback, where the characteristic function is evaluated by :class:`_Lean` (the
+quasi-polynomial in one Vandermonde product).  The first call in a new installation compiles the
+pass (~10 s, cached beside the module).
 """
 
 from __future__ import annotations
@@ -640,26 +641,38 @@ def _freq_bound(dde: dl.LinearDDE) -> float:
     return C / dde.m1
 
 
-def _jit_first_pass(dde, qp, ev, n_roots, extra_seeds, rho, jmax):
-    """The compiled first pass (:mod:`._dde_jit`): a certified result, or None (then the Python
-    method runs from the start)."""
+def _jit_certify(dde, n_roots, extra_seeds, jmax):
+    """The compiled first pass from the coefficients alone (:func:`._dde_jit.certify`): a
+    certified result, or None (then the Python method runs)."""
     from . import _dde_jit
-    p0, p1, J, tau = qp
-    if not _dde_jit.AVAILABLE or not len(p1) or not np.any(p1) or not isinstance(ev, _Lean):
+    if not _dde_jit.AVAILABLE:
         return None
-    s01 = _trim(np.polyadd(p0, p1))
-    ps = _roots(p0, s01)
-    if extra_seeds is not None:
-        ps = np.concatenate([ps, np.asarray(extra_seeds, complex).ravel()])
+    # the structure test of quasi_polynomial: one delay besides 0 (the kernel's τ, or one point delay)
+    mem = dde.tau > 0 and bool(np.any(dde.kernel))
+    pos = {t for b, t in dde.delays if t > 0 and b != 0}
+    if mem:
+        tau_q = float(dde.tau)
+        if any(abs(t - tau_q) > 1e-14 * max(1.0, tau_q) for t in pos):
+            return None
+    elif len(pos) == 1:
+        tau_q = pos.pop()
+    else:
+        return None
+    db = np.array([b for b, _ in dde.delays], dtype=float)
+    dt = np.array([t for _, t in dde.delays], dtype=float)
+    es = np.zeros(0, complex) if extra_seeds is None else np.asarray(extra_seeds, complex).ravel()
     try:
-        roots, resid, errs, cut, cnt, c0 = _dde_jit.run(ev, dde, qp, ps, rho, jmax, n_roots)
+        roots, resid, errs, cut, cnt, c0 = _dde_jit.certify(
+            float(dde.m2), float(dde.m1), float(dde.m0), float(dde.tau), dde.kernel, db, dt, tau_q,
+            float(dde.tau_max), mem, int(n_roots), -1 if jmax is None else int(jmax), es,
+            _dde_jit._GL16_X, _dde_jit._GL16_W, _dde_jit._GL24_X, _dde_jit._GL24_W)
     except _dde_jit.CompileError:       # pragma: no cover - Numba cannot compile here: Python from now on
         _dde_jit.AVAILABLE = False
         return None
     if not len(roots) or cnt < 0:
         return None
     c0 = None if c0 < 0 else int(c0)
-    listed = int(np.sum(roots.real > cut))
+    listed = int(np.count_nonzero(roots.real > cut))
     if cnt != listed or listed < n_roots:
         return None
     hist = [{"seeds": "quasi-polynomial chains", "found": len(roots), "cut": float(cut), "count": int(cnt),
@@ -670,15 +683,14 @@ def _jit_first_pass(dde, qp, ev, n_roots, extra_seeds, rho, jmax):
 
 
 def _certified(dde, n_roots, extra_seeds, N_max, jmax):
+    fast = _jit_certify(dde, n_roots, extra_seeds, jmax)
+    if fast is not None:
+        return fast
     qp = quasi_polynomial(dde)
     ev = _Eval(dde) if qp is None else _Lean(dde, qp)
     rho = _freq_bound(dde)
     if jmax is None:
         jmax = int(min(200, math.ceil(rho * dde.tau_max / (2 * math.pi)))) + n_roots // 2 + 3
-    if qp is not None:
-        fast = _jit_first_pass(dde, qp, ev, n_roots, extra_seeds, rho, jmax)
-        if fast is not None:
-            return fast
     history = []
     pool = np.zeros(0, complex)
     s = None if qp is None else chain_seeds(dde, jmax, qp=qp)
