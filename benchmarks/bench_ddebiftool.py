@@ -1,0 +1,428 @@
+"""Benchmark (issue 11 §1, §2): shimmy-fmu against DDE-BIFTOOL, measured side by side in one run.
+
+What it measures (both sides pinned to the same single core, BLAS threads 1, interleaved):
+
+a. **Spectrum per point.**  The rightmost 6 characteristic roots of the linearised delay tyre
+   (κ = 0) at the same 200 random points of the 400 × 400 Figure-5 grid as
+   ``bench_dde_certified.py`` (V in [0.02, 1], L in [0, 10], ``default_rng(1)``).
+
+   * ours: :func:`shimmy_fmu.analysis.dde_roots.certified_spectrum` (``dde, 6``) on
+     ``LinearDDE(*dde._tyre_closed_form(V, L, 0))``: D(λ) = m2 λ² + m1 λ + m0 − ∫_{−τ}^0 g(θ) e^{λθ} dθ,
+     g(θ) = K0 + K1 θ (``dde_linear`` / ``dde_roots._Eval``), here m2 = V², m1 = κV,
+     m0 = 1 + 2κVL/(L² + 1/3), τ = 1, K0 = k(L − 1), K1 = −2k, k = (L − 1)/(L² + 1/3).
+   * DDE-BIFTOOL: the same equation as the first-order system x = (ψ, ψ′),
+     ψ″ = (−m1 ψ′ − m0 ψ + Σ_i W_i g(−τ_i) ψ(t − τ_i)) / m2, the distributed delay replaced by the
+     m = 16 point Gauss–Legendre sum on [0, 1] (16 discrete delays τ_i, weights W_i), with
+     hand-written Jacobians (``sys_deri``); parameters [V, L, κ, τ_1 … τ_16].  Roots by
+     ``p_stabil(funcs, stst_point, method.stability)``, ``method = df_mthod('stst')``: the default
+     Chebyshev discretisation (``dde_stst_eig_cheb``), with one change:
+     ``min_number_of_eigenvalues = 6`` (its default ``minimal_real_part = −1`` drops every root left
+     of Re λ = −1, so without it many points return fewer than 6 roots).  Timed inside Octave
+     (``tic``/``toc`` and ``cputime`` around ``p_stabil`` only).
+
+   Printed: min / median / max / total per point for both, the ratios, and the accuracy of
+   DDE-BIFTOOL's roots against ours, split into the m = 16 quadrature error (the exact roots of the
+   16-delay quasi-polynomial, Newton-polished here from ours) and the error of its eigenvalue solver
+   on that quasi-polynomial.
+
+b. **Hopf branch** along the first lobe, L = 2 … 10 (see ``--no-hopf``):
+
+   * ours: :func:`shimmy_fmu.analysis.branch.hopf_branch` (``get_model("delay-tyre")``,
+     ``{"V": 0.2185, "L": 2.0}``, ``"L"``, ``10.0``), as in ``bench_branch.py`` (l1 included);
+   * DDE-BIFTOOL: the same m = 16 system, a stst branch in V at L = 2 (``SetupStst``), the Hopf
+     point located on it (``SetupHopf``, free parameters V and L) and ``br_contn`` until L = 10
+     (``max_bound``), no stability, no plotting; points per second (without l1: DDE-BIFTOOL's
+     normal form is a separate extension, not run here).
+
+The machine load (``os.getloadavg()``) is printed before and after.
+
+Requirements (not part of the test suite or CI; without them the script says what is missing and
+exits 0):
+
+* GNU Octave on PATH: ``apt-get install octave`` (Debian bookworm: 7.3.0).
+* ``DDEBIFTOOL_DIR`` pointing to a DDE-BIFTOOL checkout (the folder holding ``ddebiftool/`` and
+  ``ddebiftool_utilities/``), from the public repository https://github.com/DDE-BifTool/DDE-Biftool
+  (measured with the files of its ``master`` as stored at commits 76060b1…, with the later
+  per-file revisions 471d1c3, 08818b8, 6c01976, 1657ab1, 72eb124, 3f7ff51, fa0d30d; svn ids up to
+  r374, 2019-09).  DDE-BIFTOOL is not part of this repository and must not be copied into it.
+
+Run: ``DDEBIFTOOL_DIR=/path/to/DDE-Biftool python benchmarks/bench_ddebiftool.py [--sample 200]
+[--no-hopf]``.  Writes only a temporary folder (the Octave driver), removed at the end.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ["OPENBLAS_NUM_THREADS"] = "1"
+os.environ["OMP_NUM_THREADS"] = "1"
+
+import argparse  # noqa: E402
+import shutil  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+M_GL = 16
+
+# -- the Octave side (written to a temporary folder at run time) ---------------------------------
+
+TYRE_DDE_M = r"""function funcs = tyre_dde(W)
+% delay tyre, first-order form x = (psi, psi'); the distributed delay as
+% sum_i W(i) g(-tau_i) psi(t - tau_i); parameters p = [V, L, kappa, tau_1 .. tau_m]
+W = W(:).';
+m = numel(W);
+funcs = set_funcs('sys_rhs', @(x,p) rhs(x,p,W), 'sys_tau', @() 3+(1:m), ...
+                  'sys_deri', @(x,p,nx,np,v) deri(x,p,nx,np,v,W));
+end
+
+function [m2,m1,m0,K0,K1,d] = coef(p)
+% the coefficients of shimmy_fmu's delay tyre (equations/delay_tyre.py, chart_coefficients)
+V = p(1); L = p(2); kap = p(3);
+q = L^2 + 1/3; k = (L-1)/q; dk = (-L^2 + 2*L + 1/3)/q^2;
+m2 = V^2; m1 = kap*V; m0 = 1 + 2*kap*V*L/q;
+K0 = k*(L-1); K1 = -2*k;
+% d.(name) = [d/dV, d/dL, d/dkappa]
+d.m2 = [2*V, 0, 0];
+d.m1 = [kap, 0, V];
+d.m0 = [2*kap*L/q, 2*kap*V*(1/3 - L^2)/q^2, 2*V*L/q];
+d.K0 = [0, dk*(L-1) + k, 0];
+d.K1 = [0, -2*dk, 0];
+end
+
+function y = rhs(x,p,W)
+[m2,m1,m0,K0,K1] = coef(p);
+tau = p(4:end);
+g = K0 - K1*tau;                       % g(theta) = K0 + K1*theta at theta = -tau_i
+y = [x(2,1); (-m1*x(2,1) - m0*x(1,1) + (W.*g)*x(1,2:end).')/m2];
+end
+
+function J = deri(x,p,nx,np,v,W)
+m = numel(W);
+[m2,m1,m0,K0,K1,d] = coef(p);
+tau = p(4:end);
+g = K0 - K1*tau;
+if numel(nx)==1 && isempty(np)
+  if nx==0
+    J = [0, 1; -m0/m2, -m1/m2];
+  else
+    J = [0, 0; W(nx)*g(nx)/m2, 0];
+  end
+elseif numel(nx)==2 && isempty(np)
+  J = zeros(2,2);                      % linear: second derivatives in x vanish
+elseif isempty(nx) && numel(np)==1
+  J = zeros(2,1);
+  for j = 0:m
+    J = J + dA(j, np)*x(:,j+1);
+  end
+elseif numel(nx)==1 && numel(np)==1
+  J = dA(nx, np);
+else
+  error('tyre_dde: derivative nx=%s np=%s not implemented', mat2str(nx), mat2str(np));
+end
+  function A = dA(j, ip)               % d/dp(ip) of the Jacobian wrt x(:,j+1)
+    A = zeros(2,2);
+    if ip <= 3
+      if j==0
+        A(2,1) = -(d.m0(ip)*m2 - m0*d.m2(ip))/m2^2;
+        A(2,2) = -(d.m1(ip)*m2 - m1*d.m2(ip))/m2^2;
+      else
+        dg = d.K0(ip) - d.K1(ip)*tau(j);
+        A(2,1) = W(j)*(dg*m2 - g(j)*d.m2(ip))/m2^2;
+      end
+    elseif j>0 && ip-3==j
+      A(2,1) = -W(j)*K1/m2;
+    end
+  end
+end
+"""
+
+SERVER_M = r"""% shimmy-fmu benchmark driver setup (run in Octave's interactive mode, fed by stdin)
+more off;
+root = getenv('DDEBIFTOOL_DIR');
+addpath(fullfile(root, 'ddebiftool'));
+if exist(fullfile(root, 'ddebiftool_utilities'), 'dir')
+  addpath(fullfile(root, 'ddebiftool_utilities'));
+end
+gl = load('gl.txt');                   % columns: tau_i, W_i on [0, 1]
+bt_tau = gl(:,1).'; bt_W = gl(:,2).';
+bt_funcs = tyre_dde(bt_W);
+bt_method = df_mthod('stst');
+bt_ms = bt_method.stability;
+bt_ms.min_number_of_eigenvalues = 6;
+printf('@@READY %s\n', version()); fflush(stdout);
+"""
+
+SPEC_M = r"""function bt_spec(funcs, tau, ms, V, L, kap, mrp)
+% rightmost roots at (V, L, kappa), timed around p_stabil only; one answer line;
+% mrp: method.stability.minimal_real_part (NaN: keep df_mthod's)
+pt = dde_stst_create('x', [0; 0], 'parameter', [V, L, kap, tau]);
+if ~isnan(mrp)
+  ms.minimal_real_part = mrp;
+end
+c0 = cputime; t0 = tic;
+st = p_stabil(funcs, pt, ms);
+t = toc(t0); c = cputime - c0;
+l = st.l1(:);
+printf('@@R %.17g %.17g %d', t, c, numel(l));
+printf(' %.17g %.17g', [real(l).'; imag(l).']);
+printf('\n'); fflush(stdout);
+end
+"""
+
+HOPF_M = r"""function out = hopf_branch_run(funcs, tau, V0, L0, Lend)
+% stst branch in V at L = L0, the Hopf point near V0 on it, then the Hopf branch in (V, L) to Lend
+ip.V = 1; ip.L = 2;
+par = [V0, L0, 0, tau];
+t0 = tic; c0 = cputime;
+[sbr, suc] = SetupStst(funcs, 'x', [0; 0], 'parameter', par, 'contpar', ip.V, ...
+                       'max_step', [ip.V, 2e-3], 'min_bound', [ip.V, 0.5*V0], ...
+                       'max_bound', [ip.V, 1.5*V0]);
+sbr.method.continuation.plot = 0;
+sbr.method.stability.min_number_of_eigenvalues = 6;
+[sbr] = br_contn(funcs, sbr, 60);
+sbr = br_stabl(funcs, sbr, 0, 0);
+nunst = GetStability(sbr);
+ind = find(diff(nunst) ~= 0, 1, 'first');
+t_stst = toc(t0);
+if isempty(ind)
+  out = sprintf('HERR no Hopf point on the stst branch (%d points)', numel(sbr.point));
+  return
+end
+t1 = tic; c1 = cputime;
+[hbr, suc] = SetupHopf(funcs, sbr, ind + 1, 'contpar', [ip.V, ip.L], 'dir', ip.L, 'step', 0.05, ...
+                       'max_bound', [ip.L, Lend], 'min_bound', [ip.L, L0 - 0.5], ...
+                       'max_step', [ip.L, 0.1]);
+hbr.method.continuation.plot = 0;
+hbr = br_contn(funcs, hbr, 1000);
+t_h = toc(t1); c_h = cputime - c1;
+Vs = arrayfun(@(p) p.parameter(ip.V), hbr.point);
+Ls = arrayfun(@(p) p.parameter(ip.L), hbr.point);
+ws = arrayfun(@(p) p.omega, hbr.point);
+out = sprintf('HOK %.17g %.17g %.17g %d %d', t_stst, t_h, c_h, suc, numel(Vs));
+out = [out, sprintf(' %.17g %.17g %.17g', [Vs; Ls; ws])];
+end
+"""
+
+
+def _stats_ms(t):
+    t = np.asarray(t) * 1e3
+    return (f"min {t.min():8.3f}  median {np.median(t):8.3f}  max {t.max():8.3f} ms  "
+            f"(total {t.sum() / 1e3:7.2f} s)")
+
+
+def _requirements():
+    """(octave executable, DDE-BIFTOOL folder) or None after printing what is missing."""
+    octave = shutil.which("octave-cli") or shutil.which("octave")
+    root = os.environ.get("DDEBIFTOOL_DIR", "")
+    missing = []
+    if octave is None:
+        missing.append("GNU Octave on PATH (Debian: apt-get install octave)")
+    if not root or not os.path.isfile(os.path.join(root, "ddebiftool", "p_stabil.m")):
+        missing.append(f"DDEBIFTOOL_DIR pointing to a DDE-BIFTOOL checkout with ddebiftool/p_stabil.m "
+                       f"(got {root!r}); source: https://github.com/DDE-BifTool/DDE-Biftool")
+    if missing:
+        print("bench_ddebiftool: skipped, it needs " + "; and ".join(missing))
+        return None
+    return octave, root
+
+
+class _Octave:
+    """One persistent Octave process (interactive mode, commands on stdin: Octave reads a script's
+    ``stdin`` in blocks, its command line line by line); one command, one ``@@`` answer line."""
+
+    def __init__(self, octave: str, root: str, workdir: str):
+        env = dict(os.environ, DDEBIFTOOL_DIR=root, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+        self.p = subprocess.Popen([octave, "--norc", "--quiet", "--no-window-system", "--interactive",
+                                   "--no-line-editing"],
+                                  cwd=workdir, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True, env=env)
+        self.banner = self.ask("PS1(''); PS2(''); server")
+        if not self.banner.startswith("READY"):
+            raise RuntimeError(f"Octave driver did not start: {self.banner!r}")
+
+    def _line(self) -> str:
+        while True:
+            s = self.p.stdout.readline()
+            if not s:
+                err = self.p.stderr.read() if self.p.poll() is not None else ""
+                raise RuntimeError(f"Octave driver ended: {err[-2000:]}")
+            if "@@" in s:              # answers; anything else is DDE-BIFTOOL's chatter
+                return s[s.index("@@") + 2:].strip()
+
+    def ask(self, cmd: str) -> str:
+        """Run one command; an Octave error comes back as the answer ``ERR message``."""
+        self.p.stdin.write(f"try, {cmd}, catch bt_e, printf('@@ERR %s\\n', bt_e.message); "
+                           f"fflush(stdout); end\n")
+        self.p.stdin.flush()
+        ans = self._line()
+        if ans.startswith("ERR"):
+            raise RuntimeError(f"Octave: {cmd}: {ans[4:]}")
+        return ans
+
+    def close(self):
+        try:
+            self.p.stdin.write("exit\n")
+            self.p.stdin.flush()
+            self.p.wait(timeout=30)
+        except Exception:  # noqa: BLE001
+            self.p.kill()
+
+
+def _sample(sample: int):
+    """The 200 points of bench_dde_certified.py / bench_delay_chart.py."""
+    n = 400
+    xs = np.linspace(0.02, 1.0, n)
+    ys = np.linspace(0.0, 10.0, n)
+    rng = np.random.default_rng(1)
+    idx = rng.choice(n * n, size=sample, replace=False)
+    Vg, Lg = np.meshgrid(xs, ys)
+    return Vg.ravel()[idx], Lg.ravel()[idx]
+
+
+def _gl(m: int):
+    """Gauss–Legendre nodes and weights on [0, 1]."""
+    x, w = np.polynomial.legendre.leggauss(m)
+    return (x + 1) / 2, w / 2
+
+
+def _polish_quadrature(d, tau, W, lam):
+    """Newton on the m-point quasi-polynomial D_m(λ) = m2λ² + m1λ + m0 − Σ W_i g(−τ_i) e^{−λτ_i}."""
+    g = d.kernel[0] - d.kernel[1] * tau if len(d.kernel) > 1 else d.kernel[0] + 0 * tau
+    c = W * g
+    z = complex(lam)
+    for _ in range(30):
+        e = c * np.exp(-z * tau)
+        f = d.m2 * z * z + d.m1 * z + d.m0 - e.sum()
+        df = 2 * d.m2 * z + d.m1 + (tau * e).sum()
+        dz = f / df
+        z -= dz
+        if abs(dz) < 1e-15 * (1 + abs(z)):
+            break
+    return z
+
+
+def spectrum_part(oc: _Octave, sample: int, tau, W):
+    from shimmy_fmu.analysis import dde
+    from shimmy_fmu.analysis import dde_linear as dl
+    from shimmy_fmu.analysis import dde_roots as dr
+
+    Vs, Ls = _sample(sample)
+    co = dde._tyre_closed_form(Vs, Ls, 0.0)
+    ddes = [dl.LinearDDE(co[0][i], co[1][i], co[2][i], co[3][i], co[4][i]) for i in range(sample)]
+    dr.certified_spectrum(ddes[0], 6)                       # warm-up, both sides
+    oc.ask(f"bt_spec(bt_funcs, bt_tau, bt_ms, {Vs[0]:.17g}, {Ls[0]:.17g}, 0, NaN)")
+    # DDE-BIFTOOL configurations: df_mthod's stability method with min_number_of_eigenvalues = 6,
+    # (1) as it is (minimal_real_part = -1), (2) minimal_real_part one below our 6th root
+    configs = ("default", "tuned")
+    t_us, c_us = [], []
+    t_bt = {c: [] for c in configs}
+    c_bt = {c: [] for c in configs}
+    n_bt = {c: [] for c in configs}
+    err = {c: ([], [], []) for c in configs}               # total, quadrature, solver
+    ok = 0
+    for i, d in enumerate(ddes):                            # interleaved point by point
+        w0, p0 = time.perf_counter(), time.process_time()
+        cs = dr.certified_spectrum(d, 6)
+        t_us.append(time.perf_counter() - w0)
+        c_us.append(time.process_time() - p0)
+        ok += cs.status == "ok"
+        want = cs.roots[:6]
+        zq = [_polish_quadrature(d, tau, W, z) for z in want]
+        for cfg in configs:
+            mrp = "NaN" if cfg == "default" else f"{want[-1].real - 1:.17g}"
+            ans = oc.ask(f"bt_spec(bt_funcs, bt_tau, bt_ms, {Vs[i]:.17g}, {Ls[i]:.17g}, 0, {mrp})").split()
+            t_bt[cfg].append(float(ans[1]))
+            c_bt[cfg].append(float(ans[2]))
+            k = int(ans[3])
+            vals = np.array([float(v) for v in ans[4:4 + 2 * k]]).reshape(-1, 2)
+            lb = vals[:, 0] + 1j * vals[:, 1]
+            # how many of our 6 it found (to 1e-6 relative); errors over those found
+            dist = [np.min(np.abs(lb - z)) / (1 + abs(z)) if len(lb) else np.inf for z in want]
+            found = [j for j, x in enumerate(dist) if x < 1e-6]
+            n_bt[cfg].append(len(found))
+            if found:
+                err[cfg][0].append(max(dist[j] for j in found))
+                err[cfg][2].append(max(np.min(np.abs(lb - zq[j])) / (1 + abs(want[j])) for j in found))
+        err["default"][1].append(max(abs(q - z) / (1 + abs(z)) for q, z in zip(zq, want)))
+    e_quad = np.asarray(err["default"][1])
+    print(f"a. delay-tyre rightmost 6 roots at {sample} random points of the 400 x 400 Figure-5 grid "
+          f"(kappa = 0), interleaved point by point, one core")
+    print(f"  ours (certified_spectrum), wall:         {_stats_ms(t_us)}")
+    print(f"  ours, CPU:                               {_stats_ms(c_us)}")
+    for cfg in configs:
+        what = ("df_mthod('stst') cheb, minimal_real_part -1" if cfg == "default" else
+                "same, minimal_real_part = Re(our 6th root) - 1")
+        print(f"  DDE-BIFTOOL m={M_GL} p_stabil, {what}, min_number_of_eigenvalues 6:")
+        print(f"    wall:                                  {_stats_ms(t_bt[cfg])}")
+        print(f"    CPU:                                   {_stats_ms(c_bt[cfg])}")
+        tb, cb = np.asarray(t_bt[cfg]), np.asarray(c_bt[cfg])
+        print(f"    ratio DDE-BIFTOOL / ours: median {np.median(tb) / np.median(t_us):.1f} x, "
+              f"total {tb.sum() / np.sum(t_us):.1f} x, min {tb.min() / np.min(t_us):.1f} x, "
+              f"max {tb.max() / np.max(t_us):.1f} x (wall); CPU median "
+              f"{np.median(cb) / np.median(c_us):.1f} x, total {cb.sum() / np.sum(c_us):.1f} x")
+        nb = np.asarray(n_bt[cfg])
+        print(f"    found all 6 of ours at {int(np.sum(nb == 6))}/{sample} points (per point "
+              f"{nb.min()} ... {nb.max()}, median {np.median(nb):.0f})")
+        et, es = np.asarray(err[cfg][0]), np.asarray(err[cfg][2])
+        print(f"    error of the roots it found vs ours, |dlambda|/(1+|lambda|), max per point: "
+              f"median {np.median(et):.1e}, max {np.max(et):.1e}; its eigenvalue solver alone (vs the "
+              f"exact roots of the 16-delay quasi-polynomial): median {np.median(es):.1e}, max {np.max(es):.1e}")
+    print(f"  m = {M_GL} quadrature error alone (exact roots of the 16-delay quasi-polynomial, Newton from "
+          f"ours, vs ours; max over the 6): median {np.median(e_quad):.1e}, max {np.max(e_quad):.1e}")
+    print(f"  ours: status ok at {ok}/{sample}")
+    print(f"  400 x 400 chart by per-point spectra, extrapolated from the means: ours "
+          f"{np.mean(t_us) * 160000:.0f} s, DDE-BIFTOOL {np.mean(t_bt['default']) * 160000:.0f} s "
+          f"(default), {np.mean(t_bt['tuned']) * 160000:.0f} s (tuned)")
+    return {"median_ours": float(np.median(t_us)),
+            "median_bt": {c: float(np.median(t_bt[c])) for c in configs}}
+
+
+def main(sample: int = 200, hopf: bool = True) -> int:
+    req = _requirements()
+    if req is None:
+        return 0
+    octave, root = req
+    try:
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})   # Octave inherits it
+        core = sorted(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        core = "not pinned"
+    load0 = os.getloadavg()
+    tau, W = _gl(M_GL)
+    work = tempfile.mkdtemp(prefix="bench_ddebiftool_")
+    try:
+        for name, text in (("tyre_dde.m", TYRE_DDE_M), ("server.m", SERVER_M), ("bt_spec.m", SPEC_M),
+                           ("hopf_branch_run.m", HOPF_M)):
+            with open(os.path.join(work, name), "w") as fh:
+                fh.write(text)
+        np.savetxt(os.path.join(work, "gl.txt"), np.column_stack([tau, W]), fmt="%.17g")
+        oc = _Octave(octave, root, work)
+        try:
+            print(f"shimmy-fmu vs DDE-BIFTOOL ({root}), Octave {oc.banner.split()[1]}, core {core}, "
+                  f"load average {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}")
+            spectrum_part(oc, sample, tau, W)
+            if hopf:
+                hopf_part(oc)
+        finally:
+            oc.close()
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    load1 = os.getloadavg()
+    print(f"load average at the end {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
+    return 0
+
+
+def hopf_part(oc: _Octave):
+    raise NotImplementedError
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sample", type=int, default=200)
+    ap.add_argument("--no-hopf", action="store_true")
+    a = ap.parse_args()
+    sys.exit(main(a.sample, not a.no_hopf))
