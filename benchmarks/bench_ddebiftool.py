@@ -15,24 +15,33 @@ a. **Spectrum per point.**  The rightmost 6 characteristic roots of the linearis
      m = 16 point Gauss–Legendre sum on [0, 1] (16 discrete delays τ_i, weights W_i), with
      hand-written Jacobians (``sys_deri``); parameters [V, L, κ, τ_1 … τ_16].  Roots by
      ``p_stabil(funcs, stst_point, method.stability)``, ``method = df_mthod('stst')``: the default
-     Chebyshev discretisation (``dde_stst_eig_cheb``), with one change:
-     ``min_number_of_eigenvalues = 6`` (its default ``minimal_real_part = −1`` drops every root left
-     of Re λ = −1, so without it many points return fewer than 6 roots).  Timed inside Octave
-     (``tic``/``toc`` and ``cputime`` around ``p_stabil`` only).
+     Chebyshev discretisation (``dde_stst_eig_cheb``) with ``min_number_of_eigenvalues = 6``, in two
+     configurations, both run at every point: "default" keeps ``minimal_real_part = −1`` (roots left
+     of Re λ = −1 are then only the forced minimum, and spurious collocation roots compete with
+     them), "tuned" sets ``minimal_real_part`` to one below the real part of our 6th root (what a
+     user who wants the 6 rightmost roots must know or guess).  Timed inside Octave (``tic``/``toc``
+     and ``cputime`` around ``p_stabil`` only; the point's construction is not timed, nor on our
+     side the LinearDDE's).
 
    Printed: min / median / max / total per point for both, the ratios, and the accuracy of
    DDE-BIFTOOL's roots against ours, split into the m = 16 quadrature error (the exact roots of the
    16-delay quasi-polynomial, Newton-polished here from ours) and the error of its eigenvalue solver
    on that quasi-polynomial.
 
-b. **Hopf branch** along the first lobe, L = 2 … 10 (see ``--no-hopf``):
+b. **Hopf branch** along the first lobe, L = 2 … 10 (``--no-hopf`` skips it), in alternating
+   blocks (5 runs of ours, 1 of DDE-BIFTOOL, twice):
 
    * ours: :func:`shimmy_fmu.analysis.branch.hopf_branch` (``get_model("delay-tyre")``,
-     ``{"V": 0.2185, "L": 2.0}``, ``"L"``, ``10.0``), as in ``bench_branch.py`` (l1 included);
-   * DDE-BIFTOOL: the same m = 16 system, a stst branch in V at L = 2 (``SetupStst``), the Hopf
-     point located on it (``SetupHopf``, free parameters V and L) and ``br_contn`` until L = 10
-     (``max_bound``), no stability, no plotting; points per second (without l1: DDE-BIFTOOL's
-     normal form is a separate extension, not run here).
+     ``{"V": 0.2185, "L": 2.0}``, ``"L"``, ``10.0``), as in ``bench_branch.py`` (l1 included; the
+     continuation alone from its ``extra["timing_s"]``);
+   * DDE-BIFTOOL: the same m = 16 system, the tutorial sequence from the stst point
+     (V, L) = (0.2185, 2): ``p_stabil``, ``p_tohopf``, ``p_correc`` (free V), a second point at
+     L = 2.05, ``df_brnch(funcs, [V, L], 'hopf')`` with ``max_step`` 0.4 in L (our branch's largest
+     step) and ``max_bound`` L = 10, ``br_contn`` without plotting or stability; timed inside
+     Octave, whole (from the stst point) and ``br_contn`` alone.  No l1 (DDE-BIFTOOL's normal form
+     is its separate nmfm extension, not run here).
+   Printed: points, points/s, the ratios, and max |V − V_exact| along each branch, V_exact from the
+   closed-form κ = 0 lobe at each point's L (an independent check of both).
 
 The machine load (``os.getloadavg()``) is printed before and after.
 
@@ -40,14 +49,16 @@ Requirements (not part of the test suite or CI; without them the script says wha
 exits 0):
 
 * GNU Octave on PATH: ``apt-get install octave`` (Debian bookworm: 7.3.0).
-* ``DDEBIFTOOL_DIR`` pointing to a DDE-BIFTOOL checkout (the folder holding ``ddebiftool/`` and
-  ``ddebiftool_utilities/``), from the public repository https://github.com/DDE-BifTool/DDE-Biftool
-  (measured with the files of its ``master`` as stored at commits 76060b1…, with the later
-  per-file revisions 471d1c3, 08818b8, 6c01976, 1657ab1, 72eb124, 3f7ff51, fa0d30d; svn ids up to
-  r374, 2019-09).  DDE-BIFTOOL is not part of this repository and must not be copied into it.
+* ``DDEBIFTOOL_DIR`` pointing to a DDE-BIFTOOL checkout (the folder holding ``ddebiftool/``), from
+  the public repository https://github.com/DDE-BifTool/DDE-Biftool (``git clone`` it; the driver
+  uses only ``ddebiftool/``).  Measured here with its files at their newest revision in the
+  repository's git history as we could read it (commits 76060b1, 471d1c3, 08818b8, 6c01976,
+  1657ab1, 72eb124, 3f7ff51 of github.com/DDE-BifTool/DDE-Biftool; svn ids up to r374,
+  2019-09-14), the 43 files the driver calls.  DDE-BIFTOOL is not part of this repository and
+  must not be copied into it.
 
 Run: ``DDEBIFTOOL_DIR=/path/to/DDE-Biftool python benchmarks/bench_ddebiftool.py [--sample 200]
-[--no-hopf]``.  Writes only a temporary folder (the Octave driver), removed at the end.
+[--no-hopf]`` (``--sample 0`` skips part a).  Writes only a temporary folder (the Octave driver), removed at the end.
 """
 
 from __future__ import annotations
@@ -173,37 +184,35 @@ printf('\n'); fflush(stdout);
 end
 """
 
-HOPF_M = r"""function out = hopf_branch_run(funcs, tau, V0, L0, Lend)
-% stst branch in V at L = L0, the Hopf point near V0 on it, then the Hopf branch in (V, L) to Lend
-ip.V = 1; ip.L = 2;
-par = [V0, L0, 0, tau];
-t0 = tic; c0 = cputime;
-[sbr, suc] = SetupStst(funcs, 'x', [0; 0], 'parameter', par, 'contpar', ip.V, ...
-                       'max_step', [ip.V, 2e-3], 'min_bound', [ip.V, 0.5*V0], ...
-                       'max_bound', [ip.V, 1.5*V0]);
-sbr.method.continuation.plot = 0;
-sbr.method.stability.min_number_of_eigenvalues = 6;
-[sbr] = br_contn(funcs, sbr, 60);
-sbr = br_stabl(funcs, sbr, 0, 0);
-nunst = GetStability(sbr);
-ind = find(diff(nunst) ~= 0, 1, 'first');
-t_stst = toc(t0);
-if isempty(ind)
-  out = sprintf('HERR no Hopf point on the stst branch (%d points)', numel(sbr.point));
-  return
-end
-t1 = tic; c1 = cputime;
-[hbr, suc] = SetupHopf(funcs, sbr, ind + 1, 'contpar', [ip.V, ip.L], 'dir', ip.L, 'step', 0.05, ...
-                       'max_bound', [ip.L, Lend], 'min_bound', [ip.L, L0 - 0.5], ...
-                       'max_step', [ip.L, 0.1]);
-hbr.method.continuation.plot = 0;
-hbr = br_contn(funcs, hbr, 1000);
-t_h = toc(t1); c_h = cputime - c1;
-Vs = arrayfun(@(p) p.parameter(ip.V), hbr.point);
-Ls = arrayfun(@(p) p.parameter(ip.L), hbr.point);
-ws = arrayfun(@(p) p.omega, hbr.point);
-out = sprintf('HOK %.17g %.17g %.17g %d %d', t_stst, t_h, c_h, suc, numel(Vs));
-out = [out, sprintf(' %.17g %.17g %.17g', [Vs; Ls; ws])];
+HOPF_M = r"""function bt_hopf(funcs, tau, V0, L0, Lend, maxstep)
+% Hopf branch in (V, L) from the stst point (V0, L0) to L = Lend, the tutorial way: stability of
+% the stst, p_tohopf, p_correc in V, a second point at L0 + 0.05, br_contn (no plotting, no
+% stability along the branch); one answer line
+iV = 1; iL = 2;
+c0 = cputime; t0 = tic;
+pt = dde_stst_create('x', [0; 0], 'parameter', [V0, L0, 0, tau]);
+pt.stability = p_stabil(funcs, pt, getfield(df_mthod('stst'), 'stability'));
+hopf = p_tohopf(funcs, pt);
+mh = df_mthod('hopf');
+[hopf, suc1] = p_correc(funcs, hopf, iV, [], mh.point);
+br = df_brnch(funcs, [iV, iL], 'hopf');
+br.parameter.min_bound = [br.parameter.min_bound; iL, L0 - 0.5];
+br.parameter.max_bound = [iL, Lend];
+br.parameter.max_step = [iL, maxstep];
+br.method.continuation.plot = 0;
+br.point = hopf;
+hopf.parameter(iL) = L0 + 0.05;
+[hopf, suc2] = p_correc(funcs, hopf, iV, [], mh.point);
+br.point(2) = hopf;
+t1 = tic;
+[br, s, f, r] = br_contn(funcs, br, 1000);
+t_c = toc(t1); t = toc(t0); c = cputime - c0;
+Vs = arrayfun(@(p) p.parameter(iV), br.point);
+Ls = arrayfun(@(p) p.parameter(iL), br.point);
+ws = arrayfun(@(p) p.omega, br.point);
+printf('@@H %.17g %.17g %.17g %d %d %d %d %d %d', t, t_c, c, suc1 && suc2, numel(Vs), s, f, r);
+printf(' %.17g %.17g %.17g', [Vs; Ls; ws]);
+printf('\n'); fflush(stdout);
 end
 """
 
@@ -324,6 +333,7 @@ def spectrum_part(oc: _Octave, sample: int, tau, W):
     n_bt = {c: [] for c in configs}
     err = {c: ([], [], []) for c in configs}               # total, quadrature, solver
     ok = 0
+    quad_bad = []
     for i, d in enumerate(ddes):                            # interleaved point by point
         w0, p0 = time.perf_counter(), time.process_time()
         cs = dr.certified_spectrum(d, 6)
@@ -340,14 +350,19 @@ def spectrum_part(oc: _Octave, sample: int, tau, W):
             k = int(ans[3])
             vals = np.array([float(v) for v in ans[4:4 + 2 * k]]).reshape(-1, 2)
             lb = vals[:, 0] + 1j * vals[:, 1]
-            # how many of our 6 it found (to 1e-6 relative); errors over those found
-            dist = [np.min(np.abs(lb - z)) / (1 + abs(z)) if len(lb) else np.inf for z in want]
-            found = [j for j, x in enumerate(dist) if x < 1e-6]
+            # which of the 6 it found: the m = 16 root (ours polished on its quasi-polynomial) to
+            # 1e-6 relative, so that a root moved by the quadrature still counts as found
+            dist_q = [np.min(np.abs(lb - q)) / (1 + abs(z)) if len(lb) else np.inf for q, z in zip(zq, want)]
+            found = [j for j, x in enumerate(dist_q) if x < 1e-6]
             n_bt[cfg].append(len(found))
             if found:
-                err[cfg][0].append(max(dist[j] for j in found))
-                err[cfg][2].append(max(np.min(np.abs(lb - zq[j])) / (1 + abs(want[j])) for j in found))
-        err["default"][1].append(max(abs(q - z) / (1 + abs(z)) for q, z in zip(zq, want)))
+                err[cfg][0].append(max(np.min(np.abs(lb - want[j])) / (1 + abs(want[j])) for j in found))
+                err[cfg][2].append(max(dist_q[j] for j in found))
+        eq = [abs(q - z) / (1 + abs(z)) for q, z in zip(zq, want)]
+        err["default"][1].append(max(eq))
+        if max(eq) > 1e-8:
+            j = int(np.argmax(eq))
+            quad_bad.append((Vs[i], Ls[i], want[j], max(eq)))
     e_quad = np.asarray(err["default"][1])
     print(f"a. delay-tyre rightmost 6 roots at {sample} random points of the 400 x 400 Figure-5 grid "
           f"(kappa = 0), interleaved point by point, one core")
@@ -365,7 +380,7 @@ def spectrum_part(oc: _Octave, sample: int, tau, W):
               f"max {tb.max() / np.max(t_us):.1f} x (wall); CPU median "
               f"{np.median(cb) / np.median(c_us):.1f} x, total {cb.sum() / np.sum(c_us):.1f} x")
         nb = np.asarray(n_bt[cfg])
-        print(f"    found all 6 of ours at {int(np.sum(nb == 6))}/{sample} points (per point "
+        print(f"    found all 6 (the m = {M_GL} roots nearest ours, to 1e-6) at {int(np.sum(nb == 6))}/{sample} points (per point "
               f"{nb.min()} ... {nb.max()}, median {np.median(nb):.0f})")
         et, es = np.asarray(err[cfg][0]), np.asarray(err[cfg][2])
         print(f"    error of the roots it found vs ours, |dlambda|/(1+|lambda|), max per point: "
@@ -373,6 +388,10 @@ def spectrum_part(oc: _Octave, sample: int, tau, W):
               f"exact roots of the 16-delay quasi-polynomial): median {np.median(es):.1e}, max {np.max(es):.1e}")
     print(f"  m = {M_GL} quadrature error alone (exact roots of the 16-delay quasi-polynomial, Newton from "
           f"ours, vs ours; max over the 6): median {np.median(e_quad):.1e}, max {np.max(e_quad):.1e}")
+    if quad_bad:
+        print(f"    > 1e-8 at {len(quad_bad)}/{sample} points, all with V <= {max(q[0] for q in quad_bad):.4f}: "
+              + "; ".join(f"(V, L) = ({V:.4f}, {L:.3f}) root {z.real:.4f}{z.imag:+.4f}i off by {e:.1e}"
+                          for V, L, z, e in sorted(quad_bad, key=lambda q: -q[3])))
     print(f"  ours: status ok at {ok}/{sample}")
     print(f"  400 x 400 chart by per-point spectra, extrapolated from the means: ours "
           f"{np.mean(t_us) * 160000:.0f} s, DDE-BIFTOOL {np.mean(t_bt['default']) * 160000:.0f} s "
@@ -396,7 +415,7 @@ def main(sample: int = 200, hopf: bool = True) -> int:
     work = tempfile.mkdtemp(prefix="bench_ddebiftool_")
     try:
         for name, text in (("tyre_dde.m", TYRE_DDE_M), ("server.m", SERVER_M), ("bt_spec.m", SPEC_M),
-                           ("hopf_branch_run.m", HOPF_M)):
+                           ("bt_hopf.m", HOPF_M)):
             with open(os.path.join(work, name), "w") as fh:
                 fh.write(text)
         np.savetxt(os.path.join(work, "gl.txt"), np.column_stack([tau, W]), fmt="%.17g")
@@ -404,7 +423,8 @@ def main(sample: int = 200, hopf: bool = True) -> int:
         try:
             print(f"shimmy-fmu vs DDE-BIFTOOL ({root}), Octave {oc.banner.split()[1]}, core {core}, "
                   f"load average {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}")
-            spectrum_part(oc, sample, tau, W)
+            if sample:
+                spectrum_part(oc, sample, tau, W)
             if hopf:
                 hopf_part(oc)
         finally:
@@ -416,8 +436,62 @@ def main(sample: int = 200, hopf: bool = True) -> int:
     return 0
 
 
-def hopf_part(oc: _Octave):
-    raise NotImplementedError
+def _lobe1_V(L: float, w0: float) -> tuple[float, float]:
+    """The exact first-lobe Hopf point (V, ω) at L (κ = 0): Im D(iω) = 0 is
+    L = 1 + 2(ω cos ω − sin ω)/(ω(1 − cos ω)) (independent of V), then
+    V² = (1 − k Re F)/ω² (equations/delay_tyre.py, the D-subdivision comment); ω by Newton from w0."""
+    def Lw(w):
+        return 1 + 2 * (w * np.cos(w) - np.sin(w)) / (w * (1 - np.cos(w)))
+    w = float(w0)
+    for _ in range(60):
+        h = 1e-7 * w
+        dw = (Lw(w) - L) / ((Lw(w + h) - Lw(w - h)) / (2 * h))
+        w -= dw
+        if abs(dw) < 1e-15 * w:
+            break
+    k = (L - 1) / (L * L + 1 / 3)
+    ReF = (L + 1) * np.sin(w) / w - 2 * (1 - np.cos(w)) / w ** 2
+    return float(np.sqrt((1 - k * ReF) / w ** 2)), w
+
+
+def hopf_part(oc: _Octave, rounds: int = 2, reps: int = 5, maxstep: float = 0.4):
+    from shimmy_fmu.analysis.branch import hopf_branch
+    from shimmy_fmu.equations import get_model
+
+    tyre = get_model("delay-tyre")
+    start, L_end = {"V": 0.2185, "L": 2.0}, 10.0
+    hopf_branch(tyre, start, "L", 2.2)                      # warm-up (imports, CasADi builds)
+    oc.ask(f"bt_hopf(bt_funcs, bt_tau, 0.2185, 2.0, 2.3, {maxstep})")
+    ours, ours_c, bt, bt_c = [], [], [], []
+    for _ in range(rounds):                                 # alternate blocks: same load for both
+        for _ in range(reps):
+            w0 = time.perf_counter()
+            b = hopf_branch(tyre, start, "L", L_end)
+            dt = time.perf_counter() - w0
+            ours.append(len(b.points) / dt)
+            ours_c.append(len(b.points) / b.extra["timing_s"]["continuation"])
+        ans = oc.ask(f"bt_hopf(bt_funcs, bt_tau, 0.2185, 2.0, {L_end}, {maxstep})").split()
+        t, t_c, c = (float(x) for x in ans[1:4])
+        ok, npts, s, f, r = (int(x) for x in ans[4:9])
+        trip = np.array([float(x) for x in ans[9:9 + 3 * npts]]).reshape(-1, 3)
+        bt.append(npts / t)
+        bt_c.append(npts / t_c)
+    n_ours = len(b.points)
+    e_ours = max(abs(p["V"] - _lobe1_V(p["L"], p["omega"])[0]) for p in b.points)
+    e_bt = max(abs(V - _lobe1_V(L, w)[0]) for V, L, w in trip)
+    print(f"b. delay-tyre first-lobe Hopf branch, L = 2 ... {L_end:g}, from (V, L) = (0.2185, 2), "
+          f"{rounds} rounds of ({reps} x ours, 1 x DDE-BIFTOOL)")
+    print(f"  ours hopf_branch (l1 at every point, tol 1e-12): {n_ours} points; points/s per run: "
+          f"median {np.median(ours):.1f}, min {min(ours):.1f}, max {max(ours):.1f}; continuation alone "
+          f"(no l1) median {np.median(ours_c):.1f}")
+    print(f"  DDE-BIFTOOL m={M_GL} (p_tohopf, p_correc, br_contn, max_step {maxstep} in L, no l1): "
+          f"{npts} points (succ {s}, fail {f}, rejected {r}, start ok {ok}), points/s per run: "
+          f"{', '.join(f'{x:.2f}' for x in bt)} (whole, from the stst point); br_contn alone "
+          f"{', '.join(f'{x:.2f}' for x in bt_c)}")
+    print(f"  ratio ours / DDE-BIFTOOL points/s: {np.median(ours) / np.median(bt):.0f} x with our l1 "
+          f"included; continuation alone {np.median(ours_c) / np.median(bt_c):.0f} x")
+    print(f"  max |V - V_exact| along the branch (V_exact from the closed-form lobe at each point's L): "
+          f"ours {e_ours:.1e}, DDE-BIFTOOL {e_bt:.1e}")
 
 
 if __name__ == "__main__":
