@@ -26,7 +26,8 @@ a. **Spectrum per point.**  The rightmost 6 characteristic roots of the linearis
    Printed: min / median / max / total per point for both, the ratios, and the accuracy of
    DDE-BIFTOOL's roots against ours, split into the m = 16 quadrature error (the exact roots of the
    16-delay quasi-polynomial, Newton-polished here from ours) and the error of its eigenvalue solver
-   on that quasi-polynomial.
+   on that quasi-polynomial; for reference also our vectorised ``certified_spectra`` over the same
+   points (not interleaved: one batch, best of 3).
 
 b. **Hopf branch** along the first lobe, L = 2 … 10 (``--no-hopf`` skips it), in alternating
    blocks (5 runs of ours, 1 of DDE-BIFTOOL, twice):
@@ -363,6 +364,12 @@ def spectrum_part(oc: _Octave, sample: int, tau, W):
         if max(eq) > 1e-8:
             j = int(np.argmax(eq))
             quad_bad.append((Vs[i], Ls[i], want[j], max(eq)))
+    tb_batch = []
+    for _ in range(3):                                      # our vectorised path, for reference
+        w0 = time.perf_counter()
+        dr.certified_spectra(ddes, 6)
+        tb_batch.append((time.perf_counter() - w0) / sample)
+    t_batch = min(tb_batch)
     e_quad = np.asarray(err["default"][1])
     print(f"a. delay-tyre rightmost 6 roots at {sample} random points of the 400 x 400 Figure-5 grid "
           f"(kappa = 0), interleaved point by point, one core")
@@ -393,6 +400,9 @@ def spectrum_part(oc: _Octave, sample: int, tau, W):
               + "; ".join(f"(V, L) = ({V:.4f}, {L:.3f}) root {z.real:.4f}{z.imag:+.4f}i off by {e:.1e}"
                           for V, L, z, e in sorted(quad_bad, key=lambda q: -q[3])))
     print(f"  ours: status ok at {ok}/{sample}")
+    print(f"  for reference, ours vectorised over the {sample} points (certified_spectra, best of 3, after the "
+          f"above): {t_batch * 1e3:.3f} ms/point; DDE-BIFTOOL median / this: "
+          f"{np.median(t_bt['default']) / t_batch:.0f} x (default), {np.median(t_bt['tuned']) / t_batch:.0f} x (tuned)")
     print(f"  400 x 400 chart by per-point spectra, extrapolated from the means: ours "
           f"{np.mean(t_us) * 160000:.0f} s, DDE-BIFTOOL {np.mean(t_bt['default']) * 160000:.0f} s "
           f"(default), {np.mean(t_bt['tuned']) * 160000:.0f} s (tuned)")
