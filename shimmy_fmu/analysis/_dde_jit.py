@@ -168,6 +168,30 @@ def _bounds(c, tau, Kabs, db, dt, m2, glx, glw):
 
 
 @_njit
+def _sample(c, w, b2, first, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt):
+    """D at c + iω and the largest step from there that keeps |D′| h + B2 h²/2 below |D| (the disc
+    test of ``dde_roots.count_lines``); ok False where D is not finite (or 0 on the real axis)."""
+    d, dd = _ev(c + 1j * w, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt, True)
+    if first:
+        d = complex(d.real, 0.0)        # D is real on the real axis
+        if d == 0:
+            return d, 0.0, False
+    if not (np.isfinite(d.real) and np.isfinite(d.imag) and np.isfinite(dd.real) and np.isfinite(dd.imag)):
+        return d, 0.0, False
+    a = abs(d)
+    da = abs(dd)
+    return d, 2 * a / (da + math.sqrt(da * da + 2 * b2 * a)), True
+
+
+@_njit
+def _push(sw, sD, sh, top, wl, Dl, hl, wr, Dr, hr):
+    """Put the segment (ωl, Dl, hl)–(ωr, Dr, hr) on the stack; returns the new top."""
+    sw[top, 0], sD[top, 0], sh[top, 0] = wl, Dl, hl
+    sw[top, 1], sD[top, 1], sh[top, 1] = wr, Dr, hr
+    return top + 1
+
+
+@_njit
 def _count(c, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt, Kabs, taumax, glx, glw):
     """N(c), the number of roots right of Re λ = c (argument principle, ``dde_roots.count_lines``
     with the same tail, head sampling and disc test); −1 if the count fails."""
@@ -192,50 +216,32 @@ def _count(c, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt, Kabs, taumax, glx,
         Pz = m1 * zt + m0
         order = 1.0
     M = int(min(max(24.0, 0.5 * W * taumax + 12), 4096.0))
-    # segments to check: a stack of (ω_l, D_l, h_l, ω_r, D_r, h_r); h = largest admissible step
+    # segments still to check, a stack: ω, D and admissible step h at the left (column 0) and the
+    # right end (column 1)
     cap = 1 << 16
-    sw = np.empty(cap)
-    sD = np.empty(cap, dtype=np.complex128)
-    sh = np.empty(cap)
-    tw = np.empty(cap)
-    tD = np.empty(cap, dtype=np.complex128)
-    th_ = np.empty(cap)
+    sw = np.empty((cap, 2))
+    sD = np.empty((cap, 2), dtype=np.complex128)
+    sh = np.empty((cap, 2))
     top = 0
     total = 0.0
-    prev_w = 0.0
-    prev_D = 0j
-    prev_h = 0.0
     D_end = 0j
     n_eval = 0
     for k in range(M):
         w = W * k / (M - 1)
-        d, dd = _ev(c + 1j * w, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt, True)
+        d, hr, ok = _sample(c, w, b2, k == 0, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt)
         n_eval += 1
-        if k == 0:
-            d = complex(d.real, 0.0)
-            if d == 0:
-                return -1
-        if not (np.isfinite(d.real) and np.isfinite(d.imag) and np.isfinite(dd.real) and np.isfinite(dd.imag)):
+        if not ok:
             return -1
-        a = abs(d)
-        da = abs(dd)
-        hr = 2 * a / (da + math.sqrt(da * da + 2 * b2 * a))
         if k > 0:
-            if top >= cap:
+            if top >= cap - 1:
                 return -1
-            sw[top] = prev_w
-            sD[top] = prev_D
-            sh[top] = prev_h
-            tw[top] = w
-            tD[top] = d
-            th_[top] = hr
-            top += 1
-        prev_w, prev_D, prev_h = w, d, hr
+            top = _push(sw, sD, sh, top, sw[cap - 1, 0], sD[cap - 1, 0], sh[cap - 1, 0], w, d, hr)
+        sw[cap - 1, 0], sD[cap - 1, 0], sh[cap - 1, 0] = w, d, hr     # the previous sample, kept in the last slot
         D_end = d
     while top > 0:
         top -= 1
-        wl, Dl, hl = sw[top], sD[top], sh[top]
-        wr, Dr, hrr = tw[top], tD[top], th_[top]
+        wl, Dl, hl = sw[top, 0], sD[top, 0], sh[top, 0]
+        wr, Dr, hrr = sw[top, 1], sD[top, 1], sh[top, 1]
         h = wr - wl
         hmax = max(hl, hrr)
         if h < hmax * (1 - 1e-12):
@@ -245,28 +251,18 @@ def _count(c, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt, Kabs, taumax, glx,
             return -1
         npc = int(min(max(math.ceil(h / max(hmax, 1e-300) * 1.1), 2.0), 64.0))
         n_eval += npc - 1
-        if n_eval > 100000 or top + npc >= cap:
+        if n_eval > 100000 or top + npc >= cap - 1:
             return -1
         pw, pD, ph = wl, Dl, hl
         for q in range(1, npc + 1):
             if q < npc:
                 w = wl + q / npc * h
-                d, dd = _ev(c + 1j * w, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt, True)
-                if not (np.isfinite(d.real) and np.isfinite(d.imag) and np.isfinite(dd.real)
-                        and np.isfinite(dd.imag)):
+                d, hh, ok = _sample(c, w, b2, False, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt)
+                if not ok:
                     return -1
-                a = abs(d)
-                da = abs(dd)
-                hh = 2 * a / (da + math.sqrt(da * da + 2 * b2 * a))
             else:
                 w, d, hh = wr, Dr, hrr
-            sw[top] = pw
-            sD[top] = pD
-            sh[top] = ph
-            tw[top] = w
-            tD[top] = d
-            th_[top] = hh
-            top += 1
+            top = _push(sw, sD, sh, top, pw, pD, ph, w, d, hh)
             pw, pD, ph = w, d, hh
     tot = total + tail - np.angle(_cdiv(D_end, Pz))
     nv = order / 2 - tot / math.pi
