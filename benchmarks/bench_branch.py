@@ -10,7 +10,8 @@ L = 2 … 10, l1 included, against today's per-L path, in one run.
 
 Printed: points, wall time, points/s of both, the ratio, and the largest differences in V and l1
 between the two (the agreement of two methods).  The DDE-BIFTOOL reference (0.8 points/s, m = 16,
-Octave) is issue 11's measurement on the same kind of machine; it needs Octave and is not run here.
+Octave) is issue 11's measurement on the same kind of machine; it needs Octave and is not run here
+(``bench_ddebiftool.py`` measures it side by side when Octave and DDE-BIFTOOL are installed).
 Run: ``python benchmarks/bench_branch.py [--quick]``.  Writes nothing.
 """
 
@@ -53,7 +54,7 @@ def main(quick: bool = False) -> None:
     print(f"  per-L locate_hopf + hopf:      {n:4d} points in {t_p:7.3f} s = {n / t_p:7.1f} points/s")
     print(f"  ratio branch / per-L:          {t_p / t_b:7.1f}x")
     print(f"  DDE-BIFTOOL m=16 (issue 11):      0.8 points/s -> branch/DDE-BIFTOOL = {n / t_b / 0.8:.0f}x "
-          f"(not measured here)")
+          f"(not measured here; side by side: benchmarks/bench_ddebiftool.py)")
     print(f"  max |V_branch - V_perL| = {dV:.2e}, max |l1_branch - l1_perL| = {dl1:.2e}")
     print(f"  special points: {[s['kind'] for s in b.special_points]}")
 

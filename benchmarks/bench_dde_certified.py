@@ -141,7 +141,8 @@ def main(sample: int = 200, chart_n: int = 400) -> dict:
     scale = 46.8e-3 / np.median(c_old)
     print(f"  this machine vs the issue's (previous path's CPU median vs its 46.8 ms there): x{1 / scale:.2f}; "
           f"on the issue's machine the certified median would be ~ {np.median(c_new) * scale * 1e3:.2f} ms, i.e. "
-          f"{34.8e-3 / (np.median(c_new) * scale):.1f} x DDE-BIFTOOL m = 16 (34.8 ms/point, issue's figure); "
+          f"{34.8e-3 / (np.median(c_new) * scale):.1f} x DDE-BIFTOOL m = 16 (34.8 ms/point, issue's figure; measured "
+          f"side by side: benchmarks/bench_ddebiftool.py); "
           f"vectorised ~ {c_batch * scale * 1e3:.3f} ms/point, {34.8e-3 / (c_batch * scale):.0f} x")
     print(f"  CPU-time ratios: one-point certified vs previous adaptive median {np.median(c_old) / np.median(c_new):.1f} x; "
           f"vectorised vs previous adaptive median {np.median(c_old) / c_batch:.1f} x; vectorised vs cheapest "
