@@ -7,9 +7,9 @@ real-axis seeds, Newton, deduplication, the line in the widest gap, the argument
 on that line and on the imaginary axis with the same disc test and the same bounds): the numpy
 version spends ~90 % of its 1.5–2 ms per point in the per-call cost of small-array numpy
 operations (~1 µs each, ~1,500 of them), which a compiled loop does not have.  Anything the first
-pass cannot certify (count and list disagree, the cut left of the real-axis search, a count that
-fails) is handed back, and the caller runs the full Python method (pseudospectral seeds, shifted
-lines) — so results are certified exactly as there.
+pass cannot certify (count and list still disagree after the real-axis search is extended to the
+cut, a count that fails) is handed back, and the caller runs the full Python method
+(pseudospectral seeds, shifted lines) — so results are certified exactly as there.
 
 Numba (a JIT compiler for numerical Python, the field's standard for tight loops) compiles this
 module on first use and caches the machine code beside it (``cache=True``); without Numba, or if

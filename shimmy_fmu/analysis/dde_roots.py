@@ -548,9 +548,11 @@ def count_lines(dde: dl.LinearDDE, cs, *, ev=None, max_rounds: int = 40, max_poi
         P_h = np.concatenate([hl[b], hrr[b], hm])
         sl = sl[b][segrep]
         oml, omr, Dl, Dr, hl, hrr = P_om[left], P_om[right], P_D[left], P_D[right], P_h[left], P_h[right]
+    if not done:                # out of rounds: the lines with segments still open have no count
+        failed[np.unique(sl)] = True
     out = []
     for k in range(nl):
-        if failed[k] or not done:
+        if failed[k]:
             out.append(None)
             continue
         zt = cs[k] + 1j * Wl[k]
