@@ -617,3 +617,27 @@ def certify(m2, m1, m0, tau, K, db, dt, tau_q, taumax, mem, n_roots, jmax, extra
     ps[ps0.shape[0]:] = extra_seeds
     return first_pass(C, J, tau_q, rs, th, wg, wgt, m2, m1, m0, db, dt, Kabs, taumax, ps, rho, jmax, n_roots,
                       True, glx, glw)
+
+
+def announce_compilation() -> None:
+    """Say once, through the ``shimmy_fmu`` logger (printed to stderr when logging is not
+    configured), that the pass is about to be compiled, when Numba has no cache of it yet: the
+    first call after installing takes 10–20 s instead of a millisecond."""
+    global _announced
+    if _announced or not AVAILABLE:
+        return
+    _announced = True
+    try:                                # Numba's cache index of certify (an internal path: best effort)
+        index = certify._cache._cache_file._index_path
+    except AttributeError:              # pragma: no cover - another Numba version
+        return
+    import os
+    if not os.path.exists(index):
+        import logging
+        logging.getLogger("shimmy_fmu").warning(
+            "shimmy-fmu: compiling the certified DDE root finder (once after installing, 10-20 s; "
+            "the machine code is cached in %s)", os.path.dirname(index))
+
+
+_announced = False
+
