@@ -54,7 +54,7 @@ the cut, both counts, the real-axis extension) first run compiled from the coeff
 ``benchmarks/bench_dde_certified.py``); whatever that pass cannot certify runs again here in
 Python with every fallback, where the characteristic function is evaluated by :class:`_Lean` (the
 quasi-polynomial in one Vandermonde product).  The first call in a new installation compiles the
-pass (~10 s, cached beside the module).
+pass (10–20 s, once, announced on the ``shimmy_fmu`` logger; cached beside the module).
 """
 
 from __future__ import annotations
