@@ -289,49 +289,48 @@ def _real_seeds(lo, hi, G, C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt):
         if np.sign(Dg[i]) * np.sign(Dg[i + 1]) <= 0:
             extra[ne] = 0.5 * (xg[i] + xg[i + 1])
             ne += 1
+    nmin = 0
     for i in range(1, G - 1):
         if abs(Dg[i]) < abs(Dg[i - 1]) and abs(Dg[i]) < abs(Dg[i + 1]):
-            extra[ne] = xg[i]
-            ne += 1
-    for i in range(1, G - 1):
-        if abs(Dg[i]) < abs(Dg[i - 1]) and abs(Dg[i]) < abs(Dg[i + 1]):
-            extra[ne] = xg[i] + 1j * hg
-            ne += 1
-    return extra[:ne]
+            extra[ne + nmin] = xg[i]
+            nmin += 1
+    for q in range(nmin):               # the same minima, just above the axis
+        extra[ne + nmin + q] = extra[ne + q] + 1j * hg
+    return extra[:ne + 2 * nmin]
 
 
 @_njit
 def first_pass(C, J, tau, rs, th, wg, wgt, m2, m1, m0, db, dt, Kabs, taumax, poly_seeds, rho, jmax,
-               n_roots, has_p1, glx, glw):
+               n_roots, glx, glw):
     """Seeds, Newton, the cut and the two counts (``dde_roots._certified``, first attempt).
 
     Returns (roots, residuals, errors, cut, count_cut, count_0); roots sorted rightmost first with
     conjugates; counts −1 when they failed; count_0 = −2 when not made (cut = 0)."""
     TWO_PI = 2 * math.pi
     # -- seeds (upper half-plane)
-    ns = poly_seeds.shape[0] + (2 * (jmax + 1) if has_p1 else 0)
+    ns = poly_seeds.shape[0] + 2 * (jmax + 1)
     s = np.empty(2 * ns + 256, dtype=np.complex128)
     m = 0
     for i in range(poly_seeds.shape[0]):
         s[m] = poly_seeds[i]
         m += 1
-    if has_p1:
-        for j in range(jmax + 1):
-            lam = (1j * (TWO_PI * j + math.pi) - 1.0) / tau
-            for it in range(3):
-                c0 = 0j
-                c2 = 0j
-                for k in range(C.shape[0] - 1, -1, -1):
-                    c0 = c0 * lam + C[k, 0]
-                    c2 = c2 * lam + C[k, 2]
-                r = _cdiv(-c0, c2)
-                if r == 0 or not (np.isfinite(r.real) and np.isfinite(r.imag)):
-                    lam = complex(np.nan, np.nan)
-                    break
-                lam = (-np.log(r) + 1j * TWO_PI * j) / tau
-                if it == 0 or it == 2:
-                    s[m] = lam
-                    m += 1
+    # the root chains (p1 != 0 here: certify returns before otherwise)
+    for j in range(jmax + 1):
+        lam = (1j * (TWO_PI * j + math.pi) - 1.0) / tau
+        for it in range(3):
+            c0 = 0j
+            c2 = 0j
+            for k in range(C.shape[0] - 1, -1, -1):
+                c0 = c0 * lam + C[k, 0]
+                c2 = c2 * lam + C[k, 2]
+            r = _cdiv(-c0, c2)
+            if r == 0 or not (np.isfinite(r.real) and np.isfinite(r.imag)):
+                lam = complex(np.nan, np.nan)
+                break
+            lam = (-np.log(r) + 1j * TWO_PI * j) / tau
+            if it == 0 or it == 2:
+                s[m] = lam
+                m += 1
     k2 = 0
     for i in range(m):
         z = s[i]
@@ -520,7 +519,7 @@ def _companion_roots(a, b):
 def certify(m2, m1, m0, tau, K, db, dt, tau_q, taumax, mem, n_roots, jmax, extra_seeds, glx16, glw16, glx, glw):
     """The whole first pass from the DDE's coefficients: the quasi-polynomial (``quasi_polynomial``:
     λ^J D = p0 + p1 e^{−λτ_q}), its coefficient columns and quadrature (``_Lean``), the frequency
-    bound (``_freq_bound``), the polynomial seeds, then :func:`first_pass`.  ``tau_q``: the delay
+    bound (``LinearDDE.freq_bound``), the polynomial seeds, then :func:`first_pass`.  ``tau_q``: the delay
     of the quasi-polynomial, ``taumax``: the largest delay (``LinearDDE.tau_max``); ``jmax`` < 0:
     from the bound.  Returns (roots, residuals, errors, cut, count_cut, count_0), or an empty list with
     count −3 when the structure has no memory-free delay term to chain on."""
@@ -616,7 +615,7 @@ def certify(m2, m1, m0, tau, K, db, dt, tau_q, taumax, mem, n_roots, jmax, extra
     ps[:ps0.shape[0]] = ps0
     ps[ps0.shape[0]:] = extra_seeds
     return first_pass(C, J, tau_q, rs, th, wg, wgt, m2, m1, m0, db, dt, Kabs, taumax, ps, rho, jmax, n_roots,
-                      True, glx, glw)
+                      glx, glw)
 
 
 def announce_compilation() -> None:

@@ -213,18 +213,8 @@ class _Lean:
 
     def __call__(self, lam):
         lam = np.asarray(lam, dtype=complex)
-        V = np.vander(lam, self.n, increasing=True)
-        c = V @ self.C
-        e = np.exp(-self.tau * lam)
-        F = c[:, 0] + c[:, 2] * e
-        dF = c[:, 1] + c[:, 3] * e
-        J = self.J
-        if not J:
-            return F, dF
-        lj = V[:, J]
-        D = F / lj
-        dD = (dF - J * F / lam) / lj
-        if self.mem:
+        D, dD = self.fast(lam)
+        if self.mem:                     # (mem implies J > 0)
             small = np.abs(lam) < self.rs
             if small.any():
                 ls = lam[small]
@@ -282,20 +272,29 @@ def _newton(ev, lam0, maxit: int = 10, blind: int = 5):
 
 # -- seeds ------------------------------------------------------------------------------------------
 
+def _qp_structure(dde: dl.LinearDDE):
+    """(mem, τ) when the DDE has one delay besides 0 (the kernel's τ, with any point delays there,
+    or one point delay τ without a kernel; mem: there is a kernel term), else None."""
+    mem = dde.tau > 0 and bool(np.any(dde.kernel))
+    pos = {t for b, t in dde.delays if t > 0 and b != 0}
+    if mem:
+        tau = float(dde.tau)
+        if any(abs(t - tau) > 1e-14 * max(1.0, tau) for t in pos):
+            return None
+        return True, tau
+    if len(pos) == 1:
+        return False, pos.pop()
+    return None
+
+
 def quasi_polynomial(dde: dl.LinearDDE):
     """(p0, p1, J, τ) with λ^J D(λ) = p0(λ) + p1(λ) e^{−λτ} (numpy poly coefficients, highest
     first), or None when the DDE has more than one delay (module docstring).  Without a kernel
     term, J = 0 and τ is the one discrete delay."""
-    mem = dde.tau > 0 and bool(np.any(dde.kernel))
-    pos = sorted({t for b, t in dde.delays if t > 0 and b != 0})
-    if mem:
-        tau = dde.tau
-        if any(abs(t - tau) > 1e-14 * max(1.0, tau) for t in pos):
-            return None
-    elif len(pos) == 1:
-        tau = pos[0]
-    else:
+    st = _qp_structure(dde)
+    if st is None:
         return None
+    mem, tau = st
     if not mem:
         p0 = np.array([dde.m2, dde.m1, dde.m0 - sum(b for b, t in dde.delays if t == 0)])
         p1 = np.array([-sum(b for b, t in dde.delays if t > 0)])
@@ -632,34 +631,16 @@ def certified_spectrum(dde: dl.LinearDDE, n_roots: int = 6, *, extra_seeds=None,
         return _certified(dde, max(1, int(n_roots)), extra_seeds, N_max, jmax)
 
 
-def _freq_bound(dde: dl.LinearDDE) -> float:
-    """:meth:`.dde_linear.LinearDDE.freq_bound` in plain Python (the same formula: B0 =
-    Σ|k_j| τ^{j+1}/(j+1), C = |m0| + B0 + Σ|b_i|)."""
-    tau = float(dde.tau)
-    B0 = sum(abs(float(k)) * tau ** (j + 1) / (j + 1) for j, k in enumerate(dde.kernel))
-    C = abs(dde.m0) + B0 + sum(abs(b) for b, _ in dde.delays)
-    if dde.m2 > 0:
-        return (abs(dde.m1) + math.sqrt(dde.m1 ** 2 + 4 * dde.m2 * C)) / (2 * dde.m2)
-    return C / dde.m1
-
-
 def _jit_certify(dde, n_roots, extra_seeds, jmax):
     """The compiled first pass from the coefficients alone (:func:`._dde_jit.certify`): a
     certified result, or None (then the Python method runs)."""
     from . import _dde_jit
     if not _dde_jit.AVAILABLE:
         return None
-    # the structure test of quasi_polynomial: one delay besides 0 (the kernel's τ, or one point delay)
-    mem = dde.tau > 0 and bool(np.any(dde.kernel))
-    pos = {t for b, t in dde.delays if t > 0 and b != 0}
-    if mem:
-        tau_q = float(dde.tau)
-        if any(abs(t - tau_q) > 1e-14 * max(1.0, tau_q) for t in pos):
-            return None
-    elif len(pos) == 1:
-        tau_q = pos.pop()
-    else:
+    st = _qp_structure(dde)
+    if st is None:
         return None
+    mem, tau_q = st
     db = np.array([b for b, _ in dde.delays], dtype=float)
     dt = np.array([t for _, t in dde.delays], dtype=float)
     es = np.zeros(0, complex) if extra_seeds is None else np.asarray(extra_seeds, complex).ravel()
@@ -691,7 +672,7 @@ def _certified(dde, n_roots, extra_seeds, N_max, jmax):
         return fast
     qp = quasi_polynomial(dde)
     ev = _Eval(dde) if qp is None else _Lean(dde, qp)
-    rho = _freq_bound(dde)
+    rho = dde.freq_bound()
     if jmax is None:
         jmax = int(min(200, math.ceil(rho * dde.tau_max / (2 * math.pi)))) + n_roots // 2 + 3
     history = []
