@@ -5,7 +5,7 @@ L = 2 … 10, l1 included, against today's per-L path, in one run.
   Newton to 1e-12, l1 at every point by the tensor-once Lyapunov evaluator, special points).
 * **per-L path**: at the same L values, :func:`shimmy_fmu.analysis.dde.locate_hopf` (Newton on
   D(iω) = 0 from the previous point's V and ω, the most favourable use of it) followed by
-  :func:`shimmy_fmu.analysis.dde_hopf.hopf_normal_form` (l1 on the discretised functional), i.e. what a
+  :func:`shimmy_fmu.analysis.dde.hopf.hopf_normal_form` (l1 on the discretised functional), i.e. what a
   user does without continuation.
 
 Printed: points, wall time, points/s of both, the ratio, and the largest differences in V and l1
@@ -24,7 +24,7 @@ import time
 def main(quick: bool = False) -> None:
     from shimmy_fmu.analysis.branch import hopf_branch
     from shimmy_fmu.analysis.dde import locate_hopf
-    from shimmy_fmu.analysis.dde_hopf import hopf_normal_form
+    from shimmy_fmu.analysis.dde.hopf import hopf_normal_form
     from shimmy_fmu.equations import get_model
 
     tyre = get_model("delay-tyre")

@@ -4,8 +4,8 @@ Prints, side by side on one core (BLAS threads 1, CPU affinity pinned), for the 
 points of the 400 × 400 Figure-5 grid (V in [0.02, 1], L in [0, 10]; the sample of
 bench_delay_chart.py) and the rightmost 6 roots:
 
-* the certified path (:func:`shimmy_fmu.analysis.dde_roots.certified_spectrum`: chain seeds,
-  Newton, argument-principle count; its first pass compiled by Numba, :mod:`._dde_jit`) per
+* the certified path (:func:`shimmy_fmu.analysis.dde.roots.certified_spectrum`: chain seeds,
+  Newton, argument-principle count; its first pass compiled by Numba, :mod:`shimmy_fmu.analysis.dde._jit`) per
   point: min / median / max, wall and CPU time;
 * the same method in numpy alone (the compiled pass switched off: what certified_spectrum was
   before the Numba pass, and what it is without Numba);
@@ -48,9 +48,9 @@ def main(sample: int = 200, chart_n: int = 400) -> dict:
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     except (AttributeError, OSError):
         pass
-    from shimmy_fmu.analysis import dde
-    from shimmy_fmu.analysis import dde_linear as dl
-    from shimmy_fmu.analysis import dde_roots as dr
+    from shimmy_fmu.analysis.dde import backend as dde
+    from shimmy_fmu.analysis.dde import linear as dl
+    from shimmy_fmu.analysis.dde import roots as dr
     from shimmy_fmu.analysis import linear_stability
     from shimmy_fmu.equations import get_model
 
@@ -63,7 +63,7 @@ def main(sample: int = 200, chart_n: int = 400) -> dict:
     Vs, Ls = Vg.ravel()[idx], Lg.ravel()[idx]
     co = dde._tyre_closed_form(Vs, Ls, 0.0)
     ddes = [dl.LinearDDE(co[0][i], co[1][i], co[2][i], co[3][i], co[4][i]) for i in range(sample)]
-    from shimmy_fmu.analysis import _dde_jit
+    from shimmy_fmu.analysis.dde import _jit as _dde_jit
 
     w0 = time.perf_counter()
     dr.certified_spectrum(ddes[0], 6)                   # warm-up (Numba: compile, or load its cache)

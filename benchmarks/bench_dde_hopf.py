@@ -3,7 +3,7 @@
 
 For several Hopf points of the (V, L) chart it measures, in one run:
 
-* the DDE route (``shimmy_fmu.analysis.dde_hopf``): Newton on the exact characteristic function
+* the DDE route (``shimmy_fmu.analysis.dde.hopf``): Newton on the exact characteristic function
   to locate the point, then the characteristic-matrix formula (exact CasADi derivatives,
   Gauss–Legendre quadrature), timed separately;
 * accuracy of l1 against (a) the same formula with 4× the quadrature nodes and (b) an independent
@@ -22,7 +22,7 @@ import time
 def main(quick: bool = False) -> None:
     from shimmy_fmu.analysis import hopf_normal_form as generic_hopf
     from shimmy_fmu.analysis.dde import locate_hopf
-    from shimmy_fmu.analysis.dde_hopf import hopf_normal_form
+    from shimmy_fmu.analysis.dde.hopf import hopf_normal_form
     from shimmy_fmu.equations import get_model
     from shimmy_fmu.equations.delay_tyre_mol import build as build_mol
 

@@ -25,7 +25,7 @@ import numpy as np  # noqa: E402
 
 
 def tyre(V, L):
-    from shimmy_fmu.analysis import dde_linear as dl
+    from shimmy_fmu.analysis.dde import linear as dl
     k = (L - 1) / (L * L + 1 / 3)
     return dl.LinearDDE(V * V, 0.0, 1.0, 1.0, [k * (L - 1), -2 * k])
 
@@ -51,8 +51,8 @@ def main() -> None:
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     except (AttributeError, OSError):
         pass
-    from shimmy_fmu.analysis import dde
-    from shimmy_fmu.analysis import dde_linear as dl
+    from shimmy_fmu.analysis.dde import backend as dde
+    from shimmy_fmu.analysis.dde import linear as dl
     from shimmy_fmu.equations import get_model
 
     cases = [(0.02, 3.0), (0.05, 0.5), (0.1319, 0.305), (0.3, 2.0), (1.0, 8.0)]

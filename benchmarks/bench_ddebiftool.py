@@ -6,7 +6,7 @@ a. **Spectrum per point.**  The rightmost 6 characteristic roots of the linearis
    (κ = 0) at the same 200 random points of the 400 × 400 Figure-5 grid as
    ``bench_dde_certified.py`` (V in [0.02, 1], L in [0, 10], ``default_rng(1)``).
 
-   * ours: :func:`shimmy_fmu.analysis.dde_roots.certified_spectrum` (``dde, 6``) on
+   * ours: :func:`shimmy_fmu.analysis.dde.roots.certified_spectrum` (``dde, 6``) on
      ``LinearDDE(*dde._tyre_closed_form(V, L, 0))``: D(λ) = m2 λ² + m1 λ + m0 − ∫_{−τ}^0 g(θ) e^{λθ} dθ,
      g(θ) = K0 + K1 θ (``dde_linear`` / ``dde_roots._Eval``), here m2 = V², m1 = κV,
      m0 = 1 + 2κVL/(L² + 1/3), τ = 1, K0 = k(L − 1), K1 = −2k, k = (L − 1)/(L² + 1/3).
@@ -316,9 +316,9 @@ def _polish_quadrature(d, tau, W, lam):
 
 
 def spectrum_part(oc: _Octave, sample: int, tau, W):
-    from shimmy_fmu.analysis import dde
-    from shimmy_fmu.analysis import dde_linear as dl
-    from shimmy_fmu.analysis import dde_roots as dr
+    from shimmy_fmu.analysis.dde import backend as dde
+    from shimmy_fmu.analysis.dde import linear as dl
+    from shimmy_fmu.analysis.dde import roots as dr
 
     Vs, Ls = _sample(sample)
     co = dde._tyre_closed_form(Vs, Ls, 0.0)

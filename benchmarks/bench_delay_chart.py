@@ -28,8 +28,8 @@ def main(n: int = 400, sample: int = 200) -> dict:
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     except (AttributeError, OSError):
         pass
-    from shimmy_fmu.analysis import dde
-    from shimmy_fmu.analysis import dde_linear as dl
+    from shimmy_fmu.analysis.dde import backend as dde
+    from shimmy_fmu.analysis.dde import linear as dl
     from shimmy_fmu.equations import get_model
 
     model = get_model("delay-tyre")

@@ -60,7 +60,7 @@ window): −κVψ′ − κV(2L/(L² + 1/3)) sin ψ.  Parameters, aliases (L, V,
 ``delay-tyre``'s, taken from its declaration.  The memory torque is the functional ``M_eq17``
 [N m] (the fixed-window torque to third order); it is not supplied by the exact contact memory, so
 :func:`shimmy_fmu.analysis.simulate.simulate` does not run this model: simulate it with
-:func:`shimmy_fmu.analysis.dde_orbits.simulate_dde` (pseudospectral method of lines of the DDE).
+:func:`shimmy_fmu.analysis.dde.orbits.simulate_dde` (pseudospectral method of lines of the DDE).
 
 Extras: ``linear_dde`` (the exact model's), ``nonlinear_dde`` (this DDE in first-order form, the
 integrands of f and g explicit), ``cubic_integrand`` (θ, ψ, y, y′, L) -> the integrand of f + g,

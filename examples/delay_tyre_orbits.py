@@ -9,7 +9,7 @@ from __future__ import annotations
 
 
 def main(quick: bool = False) -> dict:
-    from shimmy_fmu.analysis.dde_orbits import delay_orbit_branch
+    from shimmy_fmu.analysis.dde.orbits import delay_orbit_branch
 
     sizes = (12, 16) if quick else (16, 24, 32)
     opts = {"max_points": 4 if quick else 12, "intervals": 20 if quick else 30}

@@ -7,7 +7,8 @@
 See :mod:`.build` for the pipeline and :mod:`.ports` for the FMU kinds and their ports.
 """
 
-from .build import BuildError, BuildResult, build_fmu, find_compiler, model_identifier
+from .build import build_fmu
+from .spec import BuildError, BuildResult, find_compiler, model_identifier
 from .ports import KINDS, port_definition
 
 __all__ = ["build_fmu", "BuildResult", "BuildError", "find_compiler", "model_identifier", "KINDS",

@@ -3,8 +3,8 @@
 The native FMU is built from the same things as the pythonfmu FMU, by the same code:
 
 1. the port definition and the spec (variables, value references, units, bounds, descriptions,
-   start values, model structure: :func:`.build._spec`) and the CasADi-generated C of every function
-   the FMU evaluates (:func:`.build._functions`, which for single-mode ODE models also writes the
+   start values, model structure: :func:`.spec._spec`) and the CasADi-generated C of every function
+   the FMU evaluates (:func:`.spec._functions`, which for single-mode ODE models also writes the
    C Dormand-Prince of :mod:`shimmy_fmu.runtime.dopri_c` -- the pythonfmu FMU's own integrator);
 2. the modelDescription of :func:`shimmy_fmu.runtime.fmu_slave.model_description` (the pythonfmu
    FMU's), with ``needsExecutionTool="false"`` and the ``SourceFiles`` of the C sources;
@@ -39,7 +39,7 @@ from xml.etree.ElementTree import Element, SubElement, tostring
 from shimmy_fmu.equations import Model, get_model
 from shimmy_fmu.errors import ParameterError
 
-from . import build as _b
+from . import spec as _b
 from .ports import port_definition
 
 _HERE = Path(__file__).resolve().parent
@@ -297,7 +297,7 @@ def model_header(spec: dict, functions: dict) -> str:
     """The text of ``sc_model.h`` for a spec (see fmu_build/native/component.h for its contents).
 
     Args:
-        spec: the build spec (:func:`.build._spec`).
+        spec: the build spec (:func:`.spec._spec`).
         functions: name -> casadi.Function of ``spec["functions"]`` (for their work sizes).
     """
     V = spec["variables"]

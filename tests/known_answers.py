@@ -47,9 +47,9 @@ def tyre_D(lam, V, L, kappa=0.0):
 
 
 def tyre_linear_dde(V, L, kappa=0.0):
-    """The same DDE as a :class:`~shimmy_fmu.analysis.dde_linear.LinearDDE` (used as a container of the
+    """The same DDE as a :class:`~shimmy_fmu.analysis.dde.linear.LinearDDE` (used as a container of the
     coefficients written out above, not of the model's own)."""
-    from shimmy_fmu.analysis import dde_linear as dl
+    from shimmy_fmu.analysis.dde import linear as dl
 
     k = tyre_k(L)
     return dl.LinearDDE(V * V, kappa * V, 1 + kappa * V * 2 * L / (L * L + 1 / 3), 1.0, [k * (L - 1), -2 * k])

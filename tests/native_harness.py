@@ -180,7 +180,7 @@ def towed_header(m, f) -> str:
 def generate_model(model: str, kind: str, tmp: Path):
     """The build's spec, generated C sources (CasADi) and sc_model.h (written to ``tmp``), as
     build_native_fmu makes them; returns (spec, list of C sources)."""
-    import shimmy_fmu.fmu_build.build as _b
+    import shimmy_fmu.fmu_build.spec as _b
     from shimmy_fmu.equations import get_model
     from shimmy_fmu.fmu_build.native_build import model_header as native_model_header
     from shimmy_fmu.fmu_build.ports import port_definition

@@ -24,7 +24,7 @@ import pytest
 
 from shimmy_fmu.analysis import codim2_points, hopf_normal_form
 from shimmy_fmu.analysis.branch import dde_lyapunov, hopf_branch
-from shimmy_fmu.analysis.dde_hopf import first_lyapunov
+from shimmy_fmu.analysis.dde.hopf import first_lyapunov
 from shimmy_fmu.equations import ModelBuilder, get_model
 
 from known_answers import rigid_wheel_l_cr, tyre_k

@@ -1,4 +1,4 @@
-"""Certified rightmost roots of linear DDEs (:mod:`shimmy_fmu.analysis.dde_roots`).
+"""Certified rightmost roots of linear DDEs (:mod:`shimmy_fmu.analysis.dde.roots`).
 
 References, none of them the code under test:
 * Lambert W (scipy.special.lambertw): x′ = −x(t − τ) has exactly the roots λ = W_k(−τ)/τ,
@@ -20,8 +20,8 @@ import os
 import numpy as np
 import pytest
 
-from shimmy_fmu.analysis import dde_linear as dl
-from shimmy_fmu.analysis import dde_roots as dr
+from shimmy_fmu.analysis.dde import linear as dl
+from shimmy_fmu.analysis.dde import roots as dr
 from shimmy_fmu.analysis import linear_stability
 
 from known_answers import tyre_D, tyre_linear_dde
@@ -264,14 +264,14 @@ def test_line_bounds_of_the_count(c):
 
 
 def test_compiled_first_pass_equals_the_python_method(monkeypatch):
-    """The compiled first pass (:mod:`shimmy_fmu.analysis._dde_jit`, Numba) and the Python method
+    """The compiled first pass (:mod:`shimmy_fmu.analysis.dde._jit`, Numba) and the Python method
     (the same algorithm in numpy, run with the compiled pass switched off) at 60 random (V, L, κ)
     points of the delay tyre: both certified, the same roots to 1e-12 (both Newton-polished to
     rounding on the same D; 1e-12 allows a few ulps of |λ| ~ 10–100 and the different summation
     order of D), the same counts right of the line and right of 0.  Completeness of either list is
     tested against the independent pseudospectral reference above."""
     pytest.importorskip("numba")
-    from shimmy_fmu.analysis import _dde_jit
+    from shimmy_fmu.analysis.dde import _jit as _dde_jit
 
     pts = _random_tyre_points(60, 7)
     ddes = [tyre_linear_dde(V, L, kap) for V, L, kap in pts]
@@ -313,7 +313,7 @@ def test_compiled_first_pass_on_random_quasi_polynomial_ddes(monkeypatch):
     status and roots (1e-10 relative: Newton-polished on the same D, larger |D′| spread than the
     tyre), and the certified lists are complete against the pseudospectral reference."""
     pytest.importorskip("numba")
-    from shimmy_fmu.analysis import _dde_jit
+    from shimmy_fmu.analysis.dde import _jit as _dde_jit
 
     cases = _random_quasi_polynomial_ddes(80, 3)
     fast = [dr.certified_spectrum(d, n) for d, n in cases]

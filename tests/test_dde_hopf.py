@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from shimmy_fmu.analysis.dde_hopf import (DDESystem, criticality_along, first_lyapunov, hopf_along,
+from shimmy_fmu.analysis.dde.hopf import (DDESystem, criticality_along, first_lyapunov, hopf_along,
                                           hopf_normal_form, kernel_integrals)
 from shimmy_fmu.equations import ModelBuilder, get_model
 from shimmy_fmu.errors import AnalysisError, ParameterError
@@ -338,13 +338,13 @@ def _envelope_rate(t, ps, t_skip):
 
 def test_cycle_amplitude_from_exact_memory_simulation(tyre):
     """The predicted amplitude against the project's simulation with the exact contact-line memory
-    (``shimmy_fmu.analysis.dde_simulate.simulate``, H5c; nothing truncated), at the supercritical
+    (``shimmy_fmu.analysis.dde.simulate.simulate``, H5c; nothing truncated), at the supercritical
     point near V = 0.131 (L = 3), V = V_c + 1e-4.  Two runs from constant histories ψ = 2.5 A* and
     4.5 A* give envelopes on both sides of the cycle; the zero of the fitted rate r(A) = r0 + b A²
     is the simulated amplitude.  Besides the O(δ) normal-form error (−0.6 %, measured with the
     spectral MOL above), the simulation's chord error O(Δs²) shifts its onset: measured −2.4 % with
     n = 128 and −1.65 % with n = 256 memory points.  Asserted with n = 256: within 3 %."""
-    from shimmy_fmu.analysis.dde_simulate import simulate
+    from shimmy_fmu.analysis.dde.simulate import simulate
     h = hopf_normal_form(tyre, "V", 0.13, {"L": 3})
     dV = 1e-4
     pred = h.amplitude_coefficient * math.sqrt(dV)

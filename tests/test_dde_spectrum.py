@@ -18,8 +18,8 @@ import math
 import numpy as np
 import pytest
 
-from shimmy_fmu.analysis import dde
-from shimmy_fmu.analysis import dde_linear as dl
+from shimmy_fmu.analysis.dde import backend as dde
+from shimmy_fmu.analysis.dde import linear as dl
 from shimmy_fmu.equations import get_model
 from shimmy_fmu.errors import AnalysisError, ParameterError
 
@@ -170,7 +170,7 @@ def test_dde_hopf_locate_hopf_is_a_deprecated_alias(model):
     """One locator (issue 11 §5): the old dde_hopf.locate_hopf is a thin alias of dde.locate_hopf that
     warns and returns (value, ω in rad/s), its guess in rad/s.  Known answer as above: at L = 1 the
     frequency is ω = 1/V per unit T, i.e. ω/α = 1, so ω [rad/s] = α(L = 1) exactly (1e-10 relative)."""
-    from shimmy_fmu.analysis import dde_hopf
+    from shimmy_fmu.analysis.dde import hopf as dde_hopf
 
     alpha = float(model.extras["linear_dde"](model.resolve({"V": 0.3, "L": 1.0}))["alpha"])
     T = float(model.extras["linear_dde"](model.resolve({"V": 0.3, "L": 1.2}))["time_scale"])

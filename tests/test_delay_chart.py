@@ -17,8 +17,8 @@ import math
 import numpy as np
 import pytest
 
-from shimmy_fmu.analysis import dde
-from shimmy_fmu.analysis import dde_linear as dl
+from shimmy_fmu.analysis.dde import backend as dde
+from shimmy_fmu.analysis.dde import linear as dl
 from shimmy_fmu.equations import get_model
 
 from known_answers import tyre_D, tyre_linear_dde

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import pytest
 
-from shimmy_fmu.analysis.dde_orbits import delay_orbit_branch
+from shimmy_fmu.analysis.dde.orbits import delay_orbit_branch
 
 
 @pytest.mark.parametrize("model, stable, side", [("delay-tyre", False, "above"), ("delay-tyre-eq17", True, "below")])

@@ -1,4 +1,4 @@
-"""Simulation of the delay tyre with the exact memory (shimmy_fmu.analysis.dde_simulate), issue 5 §6.
+"""Simulation of the delay tyre with the exact memory (shimmy_fmu.analysis.dde.simulate), issue 5 §6.
 
 Reference values come from (a) the closed-form characteristic function of the linear DDE (17),
 derived below, with roots polished by Newton; (b) the method-of-lines model ``delay-tyre-mol``
@@ -18,7 +18,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from shimmy_fmu.analysis.dde_simulate import simulate
+from shimmy_fmu.analysis.dde.simulate import simulate
 from shimmy_fmu.equations.delay_tyre_mol import build as build_mol
 from shimmy_fmu.errors import ParameterError
 
@@ -81,7 +81,7 @@ def test_damped_growth_and_decay_match_the_linear_spectrum(L):
     only through the declaration's M_damping) the rate again matches the rightmost root, here
     taken from delay-tyre's own linear DDE coefficients (``extras["linear_dde"]``) and H5a's
     pseudospectral ``dde_linear.spectrum``.  Tolerance 1 % as in the undamped test."""
-    from shimmy_fmu.analysis.dde_linear import LinearDDE, spectrum
+    from shimmy_fmu.analysis.dde.linear import LinearDDE, spectrum
     from shimmy_fmu.equations import get_model
     V, kap = 0.3, 0.02
     model = get_model("delay-tyre")

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from shimmy_fmu.analysis import hopf_normal_form, linear_stability
-from shimmy_fmu.analysis.dde_ps import simulate_dde
+from shimmy_fmu.analysis.dde.ps import simulate_dde
 from shimmy_fmu.analysis.simulate import simulate
 from shimmy_fmu.equations import get_model
 

@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from shimmy_fmu.analysis.dde_linear import spectrum
+from shimmy_fmu.analysis.dde.linear import spectrum
 from shimmy_fmu.equations import get_model
 from shimmy_fmu.equations.delay_tyre_mol import DEFAULT_N, build, chebyshev
 from shimmy_fmu.errors import ParameterError

@@ -193,7 +193,7 @@ def test_creep_towed_straight_running_along_the_king_pin_velocity(fmus):
 def _delay_turned(fmu, params):
     """Run the delay-tyre towed FMU with (v, w) = (0.8, 0.6) V and the in-process ``dde_simulate`` at
     V, matched as derived in the test docstring; returns (beta, in-process result, FMU result)."""
-    from shimmy_fmu.analysis.dde_simulate import simulate
+    from shimmy_fmu.analysis.dde.simulate import simulate
 
     V = get_model("delay-tyre").resolve(params)["v"]
     v, w = 0.8 * V, 0.6 * V

@@ -174,7 +174,7 @@ def test_creep_tyre_towed_reproduces_simulate(fmus):
 def test_delay_tyre_towed_reproduces_dde_simulate(fmus):
     """delay-tyre towed-wheel FMU (memory inside) vs ``dde_simulate`` to 1e-9: the same RK4 and memory
     code; the communication step is 10 in-process steps, cut into 10 sub-steps by ``dt_max``."""
-    from shimmy_fmu.analysis.dde_simulate import simulate
+    from shimmy_fmu.analysis.dde.simulate import simulate
 
     T = 0.2
     sim = simulate("delay-tyre", DELAY_P, init={"psi": 0.02}, t_end=T)

@@ -87,15 +87,15 @@ def test_switching_function_without_rule_stops_with_status():
 
 
 def test_dde_models_are_delegated(monkeypatch):
-    """kind 'dde' goes to shimmy_fmu.analysis.dde_simulate.simulate with the same arguments."""
+    """kind 'dde' goes to shimmy_fmu.analysis.dde.simulate.simulate with the same arguments."""
     calls = {}
-    fake = types.ModuleType("shimmy_fmu.analysis.dde_simulate")
+    fake = types.ModuleType("shimmy_fmu.analysis.dde.simulate")
 
     def fake_sim(model, params=None, *, init=None, t_end, inputs=None, options=None):
         calls.update(model=model.name, params=params, init=init, t_end=t_end, options=options)
         return "delegated"
     fake.simulate = fake_sim
-    monkeypatch.setitem(sys.modules, "shimmy_fmu.analysis.dde_simulate", fake)
+    monkeypatch.setitem(sys.modules, "shimmy_fmu.analysis.dde.simulate", fake)
     m = _oscillator(kind="dde")
     assert simulate(m, {"w": 3.0}, init={"x": 0.5}, t_end=2.0, options={"dt_out": 0.1}) == "delegated"
     assert calls == {"model": "osc-test", "params": {"w": 3.0}, "init": {"x": 0.5}, "t_end": 2.0,

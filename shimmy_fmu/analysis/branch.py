@@ -18,12 +18,12 @@ tangent, never the residual).  Step control: Δs grows ×1.5 after ≤ 5 (chord)
 failure or when the tangent turns by more than ``max_turn_deg``.  The last point lands on
 p2 = ``to`` exactly (a natural-parameter corrector).
 
-l1 at every point.  DDE: the characteristic-matrix formula of :mod:`.dde_hopf` (same normalisation,
+l1 at every point.  DDE: the characteristic-matrix formula of :mod:`.dde.hopf` (same normalisation,
 q_ψ = 1, p Δ′(iω) q = 1), evaluated by a structure-exploiting path (:func:`dde_lyapunov`): the
 derivatives of R(x_t) = f(x(0), x(−τ_j), ∫g) come from the chain rule through the small CasADi
 functions f and g (their exact second and third directional derivatives, g mapped over the
 Gauss–Legendre nodes), instead of differentiating the discretised functional as a whole.  Same
-numbers as :func:`.dde_hopf.first_lyapunov` to rounding (test), ~30× faster.  ODE: Kuznetsov's
+numbers as :func:`.dde.hopf.first_lyapunov` to rounding (test), ~30× faster.  ODE: Kuznetsov's
 formula with ‖q‖ = 1 (as :mod:`.ode`).
 
 Special points (``special_points``; each is located, not just bracketed):
@@ -60,8 +60,8 @@ import numpy as np
 from shimmy_fmu.equations import Model, get_model
 from shimmy_fmu.errors import AnalysisError, ParameterError
 
-from . import dde_linear as dl
-from .dde_hopf import DDESystem, default_quad_nodes
+from .dde import linear as dl
+from .dde.hopf import DDESystem, default_quad_nodes
 from .results import jsonable
 
 _DEFAULTS = {"ds": 0.02, "ds_min": 1e-9, "ds_max": 0.2, "tol": 1e-12, "max_newton": 20, "max_points": 2000,
@@ -131,7 +131,7 @@ class LyapunovEvaluator:
     input).  The derivative tensors of f (in its inputs) and of g (in (x(0), x(t+θ))) are CasADi
     functions of (z, P), differentiated once; each evaluation is two CasADi calls (g mapped over the
     Gauss–Legendre nodes) and complex numpy algebra for the formula of
-    :func:`shimmy_fmu.analysis.dde_hopf.first_lyapunov` (same normalisation, q[0] = 1,
+    :func:`shimmy_fmu.analysis.dde.hopf.first_lyapunov` (same normalisation, q[0] = 1,
     p Δ′(iω) q = 1, same nodes).
     """
 
@@ -269,7 +269,7 @@ def dde_lyapunov(system: Mapping[str, Any] | DDESystem, omega: float, quad_nodes
     """First Lyapunov coefficient of a DDE at a Hopf point (:class:`LyapunovEvaluator`, one point).
 
     Args:
-        system: a :class:`~shimmy_fmu.analysis.dde_hopf.DDESystem` or its dict (a model's
+        system: a :class:`~shimmy_fmu.analysis.dde.hopf.DDESystem` or its dict (a model's
             ``extras["nonlinear_dde"](values)``).
         omega: the Hopf frequency (iω a root; checked: σ_min(Δ(iω)) ≤ 1e-6 (‖Δ‖ + ω)).
         quad_nodes: Gauss–Legendre nodes (default as first_lyapunov).
@@ -324,7 +324,7 @@ class _DDEChar:
     def _moments(lam: complex, tau: float, jmax: int) -> list[complex]:
         """M_j(λ) = ∫_{−τ}^0 θ^j e^{λθ} dθ, j = 0..jmax, by the recurrence M_j = (0^j − (−τ)^j e^{−λτ} −
         j M_{j−1})/λ (integration by parts; scalar, stable for |λτ| ≥ 1, the Hopf frequencies here);
-        :func:`~shimmy_fmu.analysis.dde_linear.moments` below that (series, no cancellation)."""
+        :func:`~shimmy_fmu.analysis.dde.linear.moments` below that (series, no cancellation)."""
         if abs(lam * tau) < 1.0:
             return [complex(x) for x in dl.moments(complex(lam), tau, jmax)]
         e = cmath.exp(-lam * tau)

@@ -1,7 +1,7 @@
 """Fast evaluation of CasADi SX functions from Python: the SX algorithm translated once into
 straight-line Python on floats (a CasADi call from Python costs ~100 µs; this ~5 µs).
 
-Used by the ODE simulator (:mod:`.simulate`) and the delay-tyre simulator (:mod:`.dde_simulate`);
+Used by the ODE simulator (:mod:`.simulate`) and the delay-tyre simulator (:mod:`.dde.simulate`);
 a module of its own so that neither imports the other for it.
 """
 

@@ -8,7 +8,7 @@ compiled once into a cache), sampled as the FMU engine samples at its communicat
 that such an FMU reproduces the simulation bit for bit; otherwise (modes, events, inputs that are
 functions of time) the numpy-only Python integrator of :mod:`shimmy_fmu.runtime.integrator` (the
 code the hybrid FMUs run), which is the same method.  Models of kind ``"dde"`` are delegated to
-:func:`shimmy_fmu.analysis.dde_simulate.simulate`.
+:func:`shimmy_fmu.analysis.dde.simulate.simulate`.
 
 **Generic ODE.**  One mode (the default or ``options["mode"]``) is integrated.  If that mode has
 switching functions and no transition rule is known for the model, the run stops at the first
@@ -632,7 +632,7 @@ def simulate(model: Model | str, params: Mapping[str, float] | None = None, *, i
     """
     m = _resolve_model(model)
     if m.kind == "dde":
-        from shimmy_fmu.analysis.dde_simulate import simulate as dde_simulate  # lazy: optional backend
+        from shimmy_fmu.analysis.dde.simulate import simulate as dde_simulate  # lazy: optional backend
         return dde_simulate(m, params, init=init, t_end=t_end, inputs=inputs, options=options)
     opts = _options(options)
     values = m.resolve(params)

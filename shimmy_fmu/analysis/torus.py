@@ -3,7 +3,7 @@ r"""Quasi-periodic motion near the double-Hopf point P of the delay tyre (Stép�
 At P (V ≈ 0.1319, Fig. 5) two pairs of roots are on the imaginary axis, at ω/α ≈ 0.503 and 1.084
 (the paper: "one somewhat more than the natural frequency α …, the other at about the half of it").
 Just past P on the side where both pairs are unstable, the exact model (the contact-line memory,
-:mod:`.dde_simulate`) settles on a motion with both frequencies: a 2-torus.  :func:`torus_study`
+:mod:`.dde.simulate`) settles on a motion with both frequencies: a 2-torus.  :func:`torus_study`
 locates P (:func:`shimmy_fmu.analysis.codim2_points`), simulates at P + ``offset`` from a small
 perturbation, and returns the time history, the amplitude spectrum of ψ(t) over the second half
 (Hann window), its peaks, and a Poincaré section (Σ: ψ = 0 upwards; the return map (Ω_k, Ω_{k+1})

@@ -14,6 +14,7 @@ validated against the FMUs' model descriptions and run::
 
 from .cosim import CosimResult, cosimulate, coupling_phase, dominant_omega, run_scenario
 from .scenario import (Problem, Scenario, ScenarioError, load_scenario, register_model, validate_scenario)
+from . import ssp as _ssp  # noqa: F401  (registers the .ssp scenario reader)
 from .vehicle import caster_vehicle_model
 from .vehicles import register_vehicles
 

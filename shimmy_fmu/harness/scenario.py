@@ -69,6 +69,16 @@ def register_model(name: str, factory: Callable[[], Any]) -> None:
 
 register_model("caster-vehicle", caster_vehicle_model)
 
+#: file suffix -> reader ``(path, cache_dir=...) -> (scenario dict, base folder)`` for scenario files
+#: that are not TOML.  :mod:`.ssp` registers ``".ssp"``: the SSP module depends on this one, never
+#: the other way round (no import circle).
+SCENARIO_READERS: dict[str, Callable[..., tuple[dict, Path]]] = {}
+
+
+def register_reader(suffix: str, reader: Callable[..., tuple[dict, Path]]) -> None:
+    """Make :func:`load_scenario` read files ending in ``suffix`` (e.g. ``".ssp"``) with ``reader``."""
+    SCENARIO_READERS[suffix.lower()] = reader
+
 
 @dataclass(frozen=True)
 class Problem:
@@ -229,6 +239,38 @@ class Scenario:
     description: str = ""
     _info: dict | None = field(default=None, repr=False, compare=False)
 
+    def with_values(self, values: Mapping[str, Any]) -> "Scenario":
+        """A copy with start values ``{"fmu.name": value}`` set, as :func:`load_scenario`'s ``overrides``
+        would set them (a build parameter of a built FMU moves to its build when the copy is
+        validated).  The copy is not validated yet (``run_scenario`` does that); this one is unchanged.
+
+        Raises:
+            ScenarioError: a name that is not FMU.NAME of this scenario, or a value that is not a finite
+                number, a bool or a string.
+        """
+        import copy
+
+        probs = []
+        for ref, val in values.items():
+            fmu, _, var = str(ref).partition(".")
+            if not var or fmu not in self.fmus:
+                probs.append(Problem("error", fmu, var, "unknown-fmu" if var else "value",
+                                     f"'{ref}' is not FMU.NAME of this scenario (FMUs: {', '.join(self.fmus)})"))
+            elif not isinstance(val, (bool, int, float, str)) or (_is_number(val) and not math.isfinite(val)):
+                probs.append(Problem("error", fmu, var, "value", f"value {val!r} is not a finite number"))
+        if probs:
+            raise ScenarioError(probs, str(self.source or self.name))
+        new = copy.copy(self)
+        new.fmus = {n: copy.copy(f) for n, f in self.fmus.items()}
+        for n, f in new.fmus.items():
+            f.start, f.params = dict(f.start), dict(f.params)
+        for ref, val in values.items():
+            fmu, _, var = str(ref).partition(".")
+            new.fmus[fmu].start[var] = val
+        new.experiment = copy.copy(self.experiment)
+        new._info = None
+        return new
+
     def fmu_paths(self) -> dict[str, Path]:
         """Instance name -> ``.fmu`` file (building the ``model`` ones first; see validate_scenario)."""
         info = _materialise(self)
@@ -293,10 +335,9 @@ def load_scenario(path_or_dict: str | os.PathLike | Mapping, overrides: Mapping[
         if not source.is_file():
             raise ScenarioError([Problem("error", "", "", "path", f"scenario file '{source}' does not exist")], label)
         bdir = Path(base_dir) if base_dir is not None else source.resolve().parent
-        if source.suffix.lower() == ".ssp":
-            from .ssp import import_ssp
-            data, bdir_ssp = import_ssp(source, cache_dir=cache_dir)
-            bdir = bdir_ssp
+        reader = SCENARIO_READERS.get(source.suffix.lower())
+        if reader is not None:       # e.g. ".ssp" (registered by .ssp, which imports this module)
+            data, bdir = reader(source, cache_dir=cache_dir)
         else:
             try:
                 data = tomllib.loads(source.read_text(encoding="utf-8"))

@@ -28,6 +28,8 @@ from typing import Any
 
 from shimmy_fmu.errors import ParameterError
 
+from .scenario import Problem, ScenarioError, default_cache_dir, register_reader, validate_scenario
+
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
@@ -74,8 +76,6 @@ def export_ssp(scenario, dest: str | os.PathLike) -> dict:
     Raises:
         ScenarioError: the scenario does not validate.
     """
-    from .scenario import ScenarioError, validate_scenario
-
     probs = validate_scenario(scenario)
     if any(p.severity == "error" for p in probs):
         raise ScenarioError(probs, str(scenario.source or scenario.name))
@@ -209,8 +209,6 @@ def import_ssp(path: str | os.PathLike, cache_dir: str | os.PathLike | None = No
     Raises:
         ParameterError: a damaged or unsafe archive, an SSD this importer does not handle (named).
     """
-    from .scenario import ScenarioError, Problem, default_cache_dir
-
     path = Path(path)
     label = str(path)
 
@@ -370,3 +368,6 @@ def import_ssp(path: str | os.PathLike, cache_dir: str | os.PathLike | None = No
     if pert:
         data["perturbation"] = pert
     return data, base
+
+
+register_reader(".ssp", import_ssp)

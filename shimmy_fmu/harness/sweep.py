@@ -31,7 +31,7 @@ from shimmy_fmu.errors import ParameterError
 from .verdict import RunRate, run_rate
 
 
-def scenario_payload(scenario: str | os.PathLike, allowed_dirs: Sequence[str | os.PathLike] = ()) -> dict:
+def scenario_payload(scenario, allowed_dirs: Sequence[str | os.PathLike] = ()) -> dict:
     """The scenario file as data plus the bytes of the FMU files it names (what a task carries).
 
     FMU paths are resolved and checked exactly as :func:`~.scenario.load_scenario` does (inside the
@@ -40,10 +40,16 @@ def scenario_payload(scenario: str | os.PathLike, allowed_dirs: Sequence[str | o
     Raises:
         ScenarioError: the scenario does not load.
     """
-    from .scenario import load_scenario
+    from .scenario import Scenario, load_scenario
 
-    src = Path(scenario)
-    s = load_scenario(src, allowed_dirs=list(allowed_dirs))
+    if isinstance(scenario, Scenario):     # loaded by the caller (the verdict loads once)
+        s = scenario
+        if s.source is None:
+            raise ParameterError("a scenario for Dask tasks must come from a .toml file (its source is sent)")
+        src = Path(s.source)
+    else:
+        src = Path(scenario)
+        s = load_scenario(src, allowed_dirs=list(allowed_dirs))
     data = tomllib.loads(src.read_text(encoding="utf-8"))
     files = {}
     for name, spec in s.fmus.items():
@@ -140,7 +146,7 @@ def sweep(scenario: str | os.PathLike, vary: str, values: Sequence[float], step:
         c.close()
 
 
-def dask_evaluator(scenario: str | os.PathLike, vary: str, *, scheduler: str | None = None,
+def dask_evaluator(scenario, vary: str, *, scheduler: str | None = None,
                    workers: int | None = None, signal: str | None = None, allowed_dirs: Sequence = ()):
     """An ``evaluate(values, step)`` for :func:`~.verdict.shimmy_verdict` running each value as a
     Dask task (the two ends of the bracket run in parallel; the secant steps are sequential by

@@ -158,10 +158,13 @@ def run_rate(scenario: str | os.PathLike | Mapping, vary: str, value: float, ste
     ``signal`` (default: the first recorded variable).  Never raises for a failed run: the
     result's status says what happened (bad scenarios raise :class:`~.scenario.ScenarioError`)."""
     from .cosim import run_scenario
-    from .scenario import load_scenario
+    from .scenario import Scenario, load_scenario
 
-    s = load_scenario(scenario, {vary: float(value)}, base_dir=base_dir, allowed_dirs=allowed_dirs,
-                      cache_dir=cache_dir)
+    if isinstance(scenario, Scenario):     # loaded once by the caller: a copy with the value set
+        s = scenario.with_values({vary: float(value)})
+    else:
+        s = load_scenario(scenario, {vary: float(value)}, base_dir=base_dir, allowed_dirs=allowed_dirs,
+                          cache_dir=cache_dir)
     s.experiment.step = float(step)
     if s.experiment.output_interval is not None and s.experiment.output_interval < step:
         s.experiment.output_interval = None
@@ -336,10 +339,11 @@ def analytic_onset(scenario: str | os.PathLike | Mapping, vary: str, lo: float, 
     knows it: one of our tyre models (``model`` = creep-tyre / delay-tyre, kind tyre) on the
     ``caster-vehicle``, varying a parameter of either.  The analysis parameters are the union of the
     tyre's build parameters and the vehicle's build parameters and start values (the two
-    declarations share the names I_A, l, v).  Returns None when the scenario is not such a pair."""
-    from .scenario import load_scenario
+    declarations share the names I_A, l, v).  Returns None when the scenario is not such a pair.
+    ``scenario`` may be a loaded :class:`~.scenario.Scenario` (not loaded again)."""
+    from .scenario import Scenario, load_scenario
 
-    s = load_scenario(scenario, base_dir=base_dir)
+    s = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, base_dir=base_dir)
     tyres = [f for f in s.fmus.values() if f.model in ("creep-tyre", "delay-tyre") and f.kind == "tyre"]
     cars = [f for f in s.fmus.values() if f.model == "caster-vehicle"]
     if len(tyres) != 1 or len(cars) != 1 or len(s.fmus) != 2:
@@ -382,7 +386,8 @@ def shimmy_verdict(scenario: str | os.PathLike | Mapping, vary: str, lo: float, 
     """The shimmy verdict of ``scenario`` along ``vary`` ("fmu.name") in [lo, hi] (module docstring).
 
     Args:
-        scenario: a scenario file or dict (:func:`~.scenario.load_scenario`).
+        scenario: a scenario file or dict (:func:`~.scenario.load_scenario`), or a loaded
+            :class:`~.scenario.Scenario`; it is loaded and validated once, each run is a copy.
         vary: the parameter, ``"fmu.name"`` (a start value/parameter of the FMU, or a build parameter
             of a built FMU).
         lo, hi: the range, lo < hi.
@@ -400,14 +405,19 @@ def shimmy_verdict(scenario: str | os.PathLike | Mapping, vary: str, lo: float, 
     Raises:
         ParameterError: a bad range, step or parameter name; ScenarioError: a bad scenario.
     """
-    from .scenario import load_scenario
+    from .scenario import Scenario, ScenarioError, load_scenario, validate_scenario
 
     lo, hi = float(lo), float(hi)
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
         raise ParameterError(f"--range {lo:g}:{hi:g} is empty or not finite; give LO:HI with LO < HI")
     if "." not in vary:
         raise ParameterError(f"--vary '{vary}' is not FMU.PARAM")
-    base = load_scenario(scenario, base_dir=base_dir, allowed_dirs=allowed_dirs)
+    # the scenario is loaded and validated once; every run is a copy of it with the value set
+    base = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, base_dir=base_dir,
+                                                                         allowed_dirs=allowed_dirs)
+    problems = validate_scenario(base)
+    if any(p.severity == "error" for p in problems):
+        raise ScenarioError(problems, str(base.source or base.name))
     fmu = vary.split(".", 1)[0]
     if fmu not in base.fmus:
         raise ParameterError(f"--vary '{vary}': the scenario has no FMU '{fmu}' (FMUs: {', '.join(base.fmus)})")
@@ -417,8 +427,7 @@ def shimmy_verdict(scenario: str | os.PathLike | Mapping, vary: str, lo: float, 
         if not (math.isfinite(h) and h > 0):
             raise ParameterError(f"--steps: macro step {h!r} is not a positive number")
     xtol = 1e-4 * (hi - lo) if xtol is None else float(xtol)
-    evaluate = evaluator or serial_evaluator(scenario, vary, signal=signal, base_dir=base_dir,
-                                             allowed_dirs=allowed_dirs)
+    evaluate = evaluator or serial_evaluator(base, vary, signal=signal)
     searches: list[OnsetSearch] = []
     warnings: list[str] = []
     for i, h in enumerate(steps):
@@ -455,7 +464,7 @@ def shimmy_verdict(scenario: str | os.PathLike | Mapping, vary: str, lo: float, 
         conv = {"steps": steps, "onsets": o, "change": o[-1] - o[-2],
                 "relative_change": (o[-1] - o[-2]) / abs(o[-1]) if o[-1] else None,
                 "extrapolated": ext, "extrapolated_uncertainty": ext_u, "assumed_order": 1}
-    ana = analytic_onset(scenario, vary, lo, hi, base_dir=base_dir) if analytic else None
+    ana = analytic_onset(base, vary, lo, hi) if analytic else None
     if ana is not None and ana.get("onset") is not None and fin.onset is not None:
         ana["relative_difference"] = (fin.onset - ana["onset"]) / abs(ana["onset"])
         if conv and conv.get("extrapolated") is not None:

@@ -1,7 +1,7 @@
 r"""The exact contact-line memory of the delay tyre (Stépán 1998, Sec. 5), numpy only.
 
 This module runs inside FMUs: it imports nothing heavier than numpy.  The in-process simulation
-(:mod:`shimmy_fmu.analysis.dde_simulate`) and the FMUs call the same code (:class:`TowedCaster`
+(:mod:`shimmy_fmu.analysis.dde.simulate`) and the FMUs call the same code (:class:`TowedCaster`
 for the towed wheel, :class:`ContactMemory` alone for a tyre force element).
 
 Physics

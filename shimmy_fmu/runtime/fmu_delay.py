@@ -2,7 +2,7 @@ r"""Engines of the delay-tyre FMUs: the exact contact-line memory held inside th
 
 Both engines run the code of :mod:`.contact_memory` (bundled into the FMU under the FMU's
 unique package name), the same code as the in-process simulation
-:func:`shimmy_fmu.analysis.dde_simulate.simulate`:
+:func:`shimmy_fmu.analysis.dde.simulate.simulate`:
 
 * :class:`DelayTowedEngine` (kind ``towed-wheel``) steps :class:`~.contact_memory.TowedCaster` —
   classical RK4 with the memory committed at every accepted sub-step, the declaration's Ω'

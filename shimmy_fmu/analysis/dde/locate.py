@@ -1,14 +1,14 @@
 r"""Locating a Hopf point of a linear DDE model along one parameter (the one implementation).
 
 :func:`locate_hopf` is the public entry point (re-exported by :mod:`.dde` as
-``shimmy_fmu.analysis.dde.locate_hopf``; :func:`shimmy_fmu.analysis.dde_hopf.hopf_normal_form` uses it
+``shimmy_fmu.analysis.dde.locate_hopf``; :func:`shimmy_fmu.analysis.dde.hopf.hopf_normal_form` uses it
 too, and ``dde_hopf.locate_hopf`` is a deprecated alias).  It lives in its own module, below both
-:mod:`.dde` (the backend) and :mod:`.dde_hopf` (normal forms), so that neither imports the other's
+:mod:`.dde` (the backend) and :mod:`.hopf` (normal forms), so that neither imports the other's
 way round (no import cycle).
 
 Problem: a model with ``extras["linear_dde"]`` (see :mod:`.dde`), one parameter μ varied, the others
 fixed.  Find (μ, ω), ω > 0, with D(iω; μ) = 0 (D the exact characteristic function in dimensionless
-time, closed-form kernel integrals: :mod:`.dde_linear`).
+time, closed-form kernel integrals: :mod:`.linear`).
 
 Method: Newton in (ω, μ) on (Re D, Im D) = 0, ∂D/∂λ exact, ∂D/∂μ by central differences of the
 declared coefficients (Jacobian only: the residual is the exact D, so the point is as accurate as D),
@@ -34,9 +34,9 @@ import numpy as np
 from shimmy_fmu.equations import Model
 from shimmy_fmu.errors import AnalysisError, ParameterError
 
-from . import dde_linear as dl
-from . import dde_roots
-from .results import Crossing
+from . import linear as dl
+from . import roots as dde_roots
+from ..results import Crossing
 
 TIME_UNIT = "T (the model's time_scale, T = 2a/v for delay-tyre); eigenvalues and omega are per unit T"
 
@@ -98,7 +98,7 @@ def _freq_factor(d: Mapping[str, Any]) -> float:
 
 
 def _rightmost(d: dl.LinearDDE, n: int):
-    """At least the n rightmost roots (certified when possible; :mod:`.dde_roots`), as starts for
+    """At least the n rightmost roots (certified when possible; :mod:`.roots`), as starts for
     the Newton solvers of crossings."""
     return dde_roots.certified_spectrum(d, n)
 

@@ -8,16 +8,16 @@ kernel, time_scale, alpha`` (optionally ``delays``: list of ``(b, tau_b)``), mea
 in dimensionless time (``time_scale`` = T seconds per unit; ``alpha`` the natural frequency in
 rad/s, so a dimensionless frequency ω is ω/T rad/s and ω/α = ω/(α T), which is ω·V for the delay
 tyre).  The mathematics (characteristic function, pseudospectral spectrum, Stépán's counting) is in
-:mod:`.dde_linear`.
+:mod:`.linear`.
 
 **Units.**  Eigenvalues, ``omega`` of crossings and codim-2 points are *dimensionless* (unit 1/T;
 ``extra["time_unit"]``); every result also carries ``omega_over_alpha`` and the time scale T so that
 physical values are λ/T.
 
 Spectra (:func:`linear_stability`): the rightmost roots, Newton-polished on the exact D and
-certified complete by an argument-principle count (:mod:`.dde_roots`).
+certified complete by an argument-principle count (:mod:`.roots`).
 
-One Hopf point along one parameter (:func:`locate_hopf`, implemented in :mod:`.dde_locate`): Newton on
+One Hopf point along one parameter (:func:`locate_hopf`, implemented in :mod:`.locate`): Newton on
 D(iω; μ) = 0, returning a :class:`~shimmy_fmu.analysis.results.Crossing` (the entry point; the
 normal form at the point is :func:`hopf_normal_form`).
 
@@ -61,12 +61,12 @@ import numpy as np
 from shimmy_fmu.equations import Model
 from shimmy_fmu.errors import AnalysisError, ParameterError
 
-from . import dde_linear as dl
-from . import dde_roots
+from . import linear as dl
+from . import roots as dde_roots
 # the Hopf-point locator and the problem wrapper (own module, so that dde_hopf can use them too);
 # locate_hopf is this backend's public entry point for a single Hopf point
-from .dde_locate import TIME_UNIT, _crossing, _freq_factor, _newton_hopf, _Problem, _rightmost, locate_hopf  # noqa: F401
-from .results import BoundaryResult, Codim2Point, Crossing, StabilityChart, StabilityResult
+from .locate import TIME_UNIT, _crossing, _freq_factor, _newton_hopf, _Problem, _rightmost, locate_hopf  # noqa: F401
+from ..results import BoundaryResult, Codim2Point, Crossing, StabilityChart, StabilityResult
 
 
 
@@ -77,7 +77,7 @@ def linear_stability(model: Model, params=None, *, inputs=None, options=None) ->
     """Rightmost characteristic roots of the straight running (ψ ≡ 0), certified complete.
 
     The roots are Newton-polished on the exact D(λ) and confirmed by an independent count
-    (argument principle on a vertical line Re λ = c, :mod:`.dde_roots`): ``status`` is "ok" only
+    (argument principle on a vertical line Re λ = c, :mod:`.roots`): ``status`` is "ok" only
     when the number of roots right of c and the number in the right half-plane counted that way
     equal the numbers in the list; otherwise it says "incomplete: ..." and what is missing.
 
@@ -423,9 +423,9 @@ def stability_chart(model: Model, x, y, params=None, *, method=None, options=Non
 
 
 def _add_criticality(model, params, xn, yn, curves, n):
-    """``curve["criticality"]``: the DDE Hopf normal form (:mod:`.dde_hopf`) at ``n`` points per
+    """``curve["criticality"]``: the DDE Hopf normal form (:mod:`.hopf`) at ``n`` points per
     curve, assigned to every vertex from the nearest evaluated one ("unknown" where it failed)."""
-    from . import dde_hopf
+    from . import hopf as dde_hopf
 
     for c in curves:
         m = len(c["x"])
@@ -442,9 +442,9 @@ def _add_criticality(model, params, xn, yn, curves, n):
 
 
 def hopf_normal_form(model: Model, vary: str, near: float, params=None, *, options=None):
-    """The DDE Hopf normal form: delegates to :func:`shimmy_fmu.analysis.dde_hopf.hopf_normal_form`
+    """The DDE Hopf normal form: delegates to :func:`shimmy_fmu.analysis.dde.hopf.hopf_normal_form`
     (so that :func:`shimmy_fmu.analysis.hopf_normal_form` dispatches for ``kind == "dde"``)."""
-    from . import dde_hopf
+    from . import hopf as dde_hopf
 
     r = dde_hopf.hopf_normal_form(model, vary, near, params, options=options)
     # Report in this backend's time unit (per unit T, like every eigenvalue and crossing here);

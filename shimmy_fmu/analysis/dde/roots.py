@@ -1,4 +1,4 @@
-r"""Certified rightmost characteristic roots of a linear scalar retarded DDE (:class:`.dde_linear.LinearDDE`).
+r"""Certified rightmost characteristic roots of a linear scalar retarded DDE (:class:`.linear.LinearDDE`).
 
 The list of roots is never silently incomplete: every answer carries an independent count of the
 roots to the right of a vertical line, and is "certified" only when the count and the list agree.
@@ -14,7 +14,7 @@ Method
    real roots are seeded by the sign changes and the local minima of |D| on a grid of the real
    axis (extended down to the count line when that lies further left).  Otherwise, or when the
    count below disagrees with the list, the seeds are the eigenvalues of the pseudospectral
-   discretisation of the generator (:func:`.dde_linear.ps_matrix`), N doubled up to ``N_max``.
+   discretisation of the generator (:func:`.linear.ps_matrix`), N doubled up to ``N_max``.
    :func:`certified_spectra` runs the same steps for many DDEs at once (arrays over the points).
 2. **Newton** on the closed-form D (vectorised over the seeds, upper half-plane only; conjugates
    added), to |step| <= 4e-16 (1 + |λ|); duplicates removed.
@@ -64,7 +64,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import dde_linear as dl
+from . import linear as dl
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(24)
 _GL16_X, _GL16_W = np.polynomial.legendre.leggauss(16)
@@ -634,7 +634,7 @@ def certified_spectrum(dde: dl.LinearDDE, n_roots: int = 6, *, extra_seeds=None,
 def _jit_certify(dde, n_roots, extra_seeds, jmax):
     """The compiled first pass from the coefficients alone (:func:`._dde_jit.certify`): a
     certified result, or None (then the Python method runs)."""
-    from . import _dde_jit
+    from . import _jit as _dde_jit
     if not _dde_jit.AVAILABLE:
         return None
     st = _qp_structure(dde)
@@ -868,7 +868,7 @@ def certified_spectra(ddes, n_roots: int = 6, *, chunk: int = 1000) -> list[Cert
     again by :func:`certified_spectrum` itself, so the results are certified exactly as there.
 
     Args:
-        ddes: a sequence of :class:`~.dde_linear.LinearDDE`.
+        ddes: a sequence of :class:`~.linear.LinearDDE`.
         n_roots: as for :func:`certified_spectrum`.
         chunk: points processed together (memory ~ chunk × 100 complex numbers per array).
 

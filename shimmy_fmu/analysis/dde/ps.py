@@ -1,6 +1,6 @@
 r"""Nonlinear DDEs as ODEs by pseudospectral collocation (the PS-method), and their simulation.
 
-Problem class: the retarded DDE of :class:`shimmy_fmu.analysis.dde_hopf.DDESystem` (a model's
+Problem class: the retarded DDE of :class:`shimmy_fmu.analysis.dde.hopf.DDESystem` (a model's
 ``extras["nonlinear_dde"]``)::
 
     x′(t) = f( x(t), [x(t−τ_j)]_j, ∫_{−tau}^{0} g(θ, x(t), x(t+θ)) dθ ),   x ∈ Rⁿ.
@@ -19,7 +19,7 @@ spurious eigenvalues of D grow like N²): :func:`simulate_dde` integrates it wit
 CasADi) and the exact Jacobian.
 
 Used for models whose nonlinear DDE has no other simulator, e.g. ``delay-tyre-eq17`` (the exact
-``delay-tyre`` is simulated with its contact-line memory, :mod:`.dde_simulate`).
+``delay-tyre`` is simulated with its contact-line memory, :mod:`.simulate`).
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ from shimmy_fmu.equations import Model, get_model
 from shimmy_fmu.equations.spectral import chebyshev
 from shimmy_fmu.errors import AnalysisError, ParameterError
 
-from .results import SimulationResult
+from ..results import SimulationResult
 
 _SIM_OPTIONS = ("N", "dt_out", "rtol", "atol")
 
@@ -86,7 +86,7 @@ def pseudospectral_system(system: Mapping[str, Any], N: int) -> PSSystem:
     """The PS-method ODE of ``system`` (a model's ``extras["nonlinear_dde"](values)`` dict).
 
     Args:
-        system: dict with ``n``, ``f``, ``delays``, ``g``, ``tau`` (see :mod:`.dde_hopf`).
+        system: dict with ``n``, ``f``, ``delays``, ``g``, ``tau`` (see :mod:`.hopf`).
         N: polynomial degree of the history (N + 1 nodes), integer >= 4.
 
     Raises:

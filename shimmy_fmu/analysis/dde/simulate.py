@@ -33,7 +33,7 @@ from shimmy_fmu.analysis.fastfn import fast_function
 from shimmy_fmu.errors import ParameterError
 from shimmy_fmu.runtime.contact_memory import DEFAULT_N, TowedCaster, default_step, wheel_centre
 
-from .results import SimulationResult
+from ..results import SimulationResult
 
 _OPTIONS = ("dt", "dt_out", "n", "history", "speed", "record_every", "capacity")
 _REQUIRED = ("a", "l", "c", "I_A", "v")

@@ -47,7 +47,7 @@ def _steps(text: str | None) -> list[float] | None:
 
 
 def cmd_verdict(args) -> int:
-    from shimmy_fmu.harness import ScenarioError
+    from shimmy_fmu.harness import ScenarioError, load_scenario
     from shimmy_fmu.harness.verdict import shimmy_verdict
 
     src = Path(args.scenario)
@@ -57,12 +57,13 @@ def cmd_verdict(args) -> int:
     steps = _steps(args.steps)
     evaluator, close = None, None
     try:
+        s = load_scenario(src, allowed_dirs=args.allow_dir or [])     # loaded once, passed on
         if args.scheduler or args.workers:
             from shimmy_fmu.harness.sweep import dask_evaluator
-            evaluator, close = dask_evaluator(str(src), args.vary, scheduler=args.scheduler, workers=args.workers,
-                                              signal=args.signal, allowed_dirs=args.allow_dir or [])
-        v = shimmy_verdict(src, args.vary, lo, hi, steps, signal=args.signal, max_runs=args.max_runs,
-                           evaluator=evaluator, allowed_dirs=args.allow_dir or [])
+            evaluator, close = dask_evaluator(s, args.vary, scheduler=args.scheduler, workers=args.workers,
+                                              signal=args.signal)
+        v = shimmy_verdict(s, args.vary, lo, hi, steps, signal=args.signal, max_runs=args.max_runs,
+                           evaluator=evaluator)
     except ScenarioError as exc:
         for line in exc.lines():
             print(line)
@@ -81,7 +82,7 @@ def cmd_verdict(args) -> int:
     return 1 if v.status == "error" else 0
 
 
-def add_verdict_parser(sub) -> None:
+def add_parsers(sub) -> None:
     """Register the ``verdict`` subcommand on the CLI's subparsers."""
     p = sub.add_parser("verdict", help="onset of shimmy along one FMU parameter of a co-simulation scenario")
     p.add_argument("scenario", metavar="SCENARIO.toml")

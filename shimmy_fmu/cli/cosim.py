@@ -89,7 +89,7 @@ def _print(args, data: dict, text: str) -> None:
         print(text)
 
 
-def add_cosim_parser(sub) -> None:
+def add_parsers(sub) -> None:
     """Register the ``cosim`` subcommand on the CLI's subparsers."""
     p = sub.add_parser("cosim", help="run a co-simulation scenario (TOML or SSP); CSV, PNG, summary.json")
     p.add_argument("scenario", metavar="SCENARIO.toml|FILE.ssp")

@@ -23,7 +23,7 @@ import numpy as np
 
 from shimmy_fmu.errors import ParameterError
 
-from .results import jsonable
+from ..results import jsonable
 
 _DISCRETISATIONS = {"delay-tyre": ("shimmy_fmu.equations.delay_tyre_mol", "n"),
                     "delay-tyre-eq17": ("shimmy_fmu.equations.delay_tyre_eq17_ps", "N")}
@@ -122,7 +122,7 @@ def delay_orbit_branch(model: str, vary: str, start: float, stop: float,
     import importlib
 
     from shimmy_fmu.analysis import hopf_normal_form
-    from .orbits import continue_orbits
+    from ..orbits import continue_orbits
 
     if model not in _DISCRETISATIONS:
         raise ParameterError(f"model '{model}' has no ODE discretisation here; use one of {', '.join(_DISCRETISATIONS)}")

@@ -1,6 +1,6 @@
-r"""Compiled (Numba) first pass of :func:`.dde_roots.certified_spectrum` for one DDE in the
+r"""Compiled (Numba) first pass of :func:`.roots.certified_spectrum` for one DDE in the
 quasi-polynomial form λ^J D(λ) = p0(λ) + p1(λ) e^{−λτ}: :func:`certify` takes the coefficients
-of the :class:`.dde_linear.LinearDDE` and returns the sorted roots, the cut and both counts.
+of the :class:`.linear.LinearDDE` and returns the sorted roots, the cut and both counts.
 
 The same method, step for step, as the Python first pass of ``dde_roots._certified`` (chain and
 real-axis seeds, Newton, deduplication, the line in the widest gap, the argument-principle counts

@@ -45,7 +45,7 @@ c1_phys = c1/T, ω_phys = ω/T, l1 unchanged.  dλ/dμ = −∂_μD/∂_λD with
 the criticality is reported as "degenerate".  :func:`hopf_along` / :func:`criticality_along`
 evaluate the normal form / criticality at a list of boundary points (to draw sub/supercritical
 along every lobe).  The Hopf point itself is located by :func:`shimmy_fmu.analysis.dde.locate_hopf`
-(:mod:`.dde_locate`, the one locator; ``dde_hopf.locate_hopf`` is a deprecated alias).
+(:mod:`.locate`, the one locator; ``dde_hopf.locate_hopf`` is a deprecated alias).
 """
 
 from __future__ import annotations
@@ -60,10 +60,10 @@ import numpy as np
 
 from shimmy_fmu.errors import AnalysisError, ParameterError
 
-from .dde_linear import moments
-from .dde_locate import LOCATE_OPTIONS
-from .dde_locate import locate_hopf as _locate_hopf
-from .results import HopfResult, jsonable
+from .linear import moments
+from .locate import LOCATE_OPTIONS
+from .locate import locate_hopf as _locate_hopf
+from ..results import HopfResult, jsonable
 
 NORMALISATION_DDE = ("characteristic matrix: Delta(i omega) q = 0, p Delta(i omega) = 0, p Delta'(i omega) q = 1, "
                      "q[psi] = 1 (phi(theta) = q e^{i omega theta}); h20 = Delta(2 i omega)^-1 B(phi,phi), "
@@ -270,13 +270,13 @@ def first_lyapunov(system: DDESystem | Mapping[str, Any], omega: float, *,
 # ----------------------------------------------------------------------------------------------
 def kernel_integrals(lam: complex, tau: float, jmax: int) -> np.ndarray:
     """J_j(λ) = ∫_{−tau}^{0} θ^j e^{λθ} dθ for j = 0..jmax (closed form; the DDE backend's
-    :func:`shimmy_fmu.analysis.dde_linear.moments`)."""
+    :func:`shimmy_fmu.analysis.dde.linear.moments`)."""
     return np.asarray(moments(complex(lam), float(tau), int(jmax)), dtype=complex)
 
 
 def characteristic(lin: Mapping[str, Any], lam: complex) -> tuple[complex, complex]:
     """D(λ) and D′(λ) of m2ψ″ + m1ψ′ + m0ψ = ∫_{−tau}^0 Σ_j kernel[j] θ^j ψ(t+θ) dθ − Σ b ψ(t−τ_b)
-    (exact; the DDE backend's :class:`~shimmy_fmu.analysis.dde_linear.LinearDDE`, discrete delays
+    (exact; the DDE backend's :class:`~shimmy_fmu.analysis.dde.linear.LinearDDE`, discrete delays
     included).
 
     Args:
@@ -286,7 +286,7 @@ def characteristic(lin: Mapping[str, Any], lam: complex) -> tuple[complex, compl
     Returns:
         (D(λ), dD/dλ).
     """
-    from .dde_linear import from_dict
+    from .linear import from_dict
 
     dde = from_dict(lin, "linear_dde")
     return complex(dde.D(lam)), complex(dde.dD(lam))
@@ -331,7 +331,7 @@ class _TyreLine:
 
 
 def _locate(model, vary: str, near: float, params, omega_guess_per_second: float | None, options) -> tuple[float, float]:
-    """(μ, ω [rad/s]) of the Hopf point by :func:`shimmy_fmu.analysis.dde_locate.locate_hopf` (the one
+    """(μ, ω [rad/s]) of the Hopf point by :func:`shimmy_fmu.analysis.dde.locate.locate_hopf` (the one
     implementation); a guess in rad/s becomes a dimensionless one with the time scale T at ``near``."""
     guess = None
     if omega_guess_per_second is not None:
@@ -352,7 +352,7 @@ def locate_hopf(model, vary: str, near: float, params: Mapping[str, float] | Non
     Raises:
         AnalysisError: no Hopf point found from the starts.
     """
-    warnings.warn("shimmy_fmu.analysis.dde_hopf.locate_hopf is deprecated; use shimmy_fmu.analysis.dde.locate_hopf "
+    warnings.warn("shimmy_fmu.analysis.dde.hopf.locate_hopf is deprecated; use shimmy_fmu.analysis.dde.locate_hopf "
                   "(returns a Crossing; omega per unit T, extra['omega_per_second'])", DeprecationWarning, stacklevel=2)
     return _locate(model, vary, near, params, omega_guess, dict(options or {}))
 

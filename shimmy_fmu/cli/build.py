@@ -1,0 +1,30 @@
+"""``shimmy-fmu build``: a model declaration as an FMI 2.0 co-simulation FMU (:func:`shimmy_fmu.fmu_build.build_fmu`)."""
+
+from __future__ import annotations
+
+from . import common as C
+
+
+def cmd_build(args) -> int:
+    from shimmy_fmu.fmu_build import build_fmu
+    r = build_fmu(C.model(args.model), C.assignments(args.p, "parameter"), kind=args.kind, out_dir=args.out,
+                  runtime=args.runtime)
+    d = r.to_dict()
+    C.emit(args, d, str(d["fmu"]))
+    return 0
+
+
+def add_parsers(sub) -> None:
+    """Register this module's subcommands on the CLI's subparsers."""
+    p = sub.add_parser("build", help="build an FMI 2.0 co-simulation FMU")
+    C.add_common(p)
+    # no argparse choices: the kinds and which model has which are fmu_build.ports' (checked by build_fmu
+    # before anything is written)
+    p.add_argument("--kind", default="towed-wheel", metavar="KIND",
+                   help="towed-wheel (default; every model), tyre (creep-tyre, delay-tyre) or generic (any "
+                        "single-mode ODE declaration without functionals)")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--runtime", default="pythonfmu", choices=("pythonfmu", "native"),
+                   help="pythonfmu (default; the reference implementation, runs in a Python host) or native "
+                        "(one C library, no Python: any FMI host, sources/ and win64 binaries)")
+    p.set_defaults(func=cmd_build)

@@ -1,0 +1,126 @@
+"""The Hopf sections: Hopf points along the view's parameter with l1 and criticality, the branch of
+periodic orbits, and the double-Hopf points of DDE models."""
+
+from __future__ import annotations
+
+from shimmy_fmu.equations import get_model, model_names
+
+from .chart import view_axes
+from .context import Context
+from .document import Section
+
+
+def varied(ctx: Context) -> tuple[str, float, float]:
+    v = ctx.view
+    if v.vary and v.vary_range:
+        return v.vary, v.vary_range[0], v.vary_range[1]
+    name = view_axes(ctx)[1]
+    return name[0], name[1], name[2]
+
+
+#: Hopf points analysed per report (the first crossings of the varied parameter)
+MAX_HOPF_ROWS = 5
+
+
+def hopf_section(ctx: Context, sec: Section) -> None:
+    from shimmy_fmu.analysis import hopf_normal_form, stability_boundaries
+    vary, lo, hi = varied(ctx)
+    params = {k: v for k, v in ctx.params.items() if k != vary}
+    bnd = stability_boundaries(ctx.model, vary, lo, hi, params)
+    ctx.numeric["boundary"] = bnd.to_dict()
+    sec.p(f"Stability crossings of {vary} ∈ [{lo:g}, {hi:g}] at the report's other parameters "
+          f"({bnd.method}); at each Hopf crossing the first Lyapunov coefficient l1 of the cubic normal form.")
+    rows, hopfs = [], []
+    eq17 = "delay-tyre-eq17" in model_names() and ctx.model.name == "delay-tyre"
+    limit = 2 if ctx.quick else MAX_HOPF_ROWS
+    for c in bnd.crossings[:limit]:
+        if c.kind != "hopf":
+            rows.append([f"{c.value:.8g}", "0 (real root)", "—", "—", c.direction, "—", "—"])
+            continue
+        try:
+            h = hopf_normal_form(ctx.model, vary, c.value, params)
+        except Exception as exc:  # one failing point is shown as such
+            rows.append([f"{c.value:.8g}", f"{c.omega:.6g}", "failed", str(exc)[:80], c.direction, "", ""])
+            continue
+        hopfs.append(h.to_dict())
+        law = ("—" if h.cycle_side == "undetermined" else
+               f"A({h.amplitude_of}) ≈ {h.amplitude_coefficient:.4g}·√|{vary} − {h.value:.6g}|, {h.cycle_side}")
+        w_a = h.extra.get("omega_over_alpha")
+        row = [f"{h.value:.8g}", f"{h.omega:.6g}" + (f" (ω/α = {w_a:.5g})" if w_a else ""), f"{h.l1:.4g}",
+               h.criticality, c.direction, law, "ok" if h.status == "ok" else h.status]
+        if eq17:
+            try:
+                h17 = hopf_normal_form(get_model("delay-tyre-eq17"), vary, c.value, params)
+                row.append(f"{h17.l1:.4g} ({h17.criticality})")
+            except Exception as exc:  # shown, not hidden
+                row.append(f"failed: {exc}"[:60])
+        rows.append(row)
+        ctx.crossings.append(h)
+    heads = [vary, "ω", "l1", "criticality", f"as {vary} grows", "amplitude law (cycle side)", "status"]
+    if eq17:
+        heads.append("l1, fixed window Eq. (17) (delay-tyre-eq17)")
+    if len(bnd.crossings) > limit:
+        sec.note(f"{len(bnd.crossings)} crossings; the first {limit} are analysed", "info")
+    if rows:
+        sec.table(heads, rows, caption="Hopf points (ω in rad/s of the model's time unit)")
+    else:
+        sec.note(f"no stability crossing of {vary} in [{lo:g}, {hi:g}]", "info")
+    if hopfs:
+        sec.p(f"Normalisation: {hopfs[0]['normalisation']}")
+    ctx.numeric["hopf"] = hopfs
+
+
+def orbit_section(ctx: Context, sec: Section) -> None:
+    if ctx.model.kind != "ode":
+        sec.note(f"Model {ctx.model.name} is of kind {ctx.model.kind}: its periodic orbits are continued through "
+                 f"its spectral (method-of-lines) ODE, refined in the number of Chebyshev points until period and "
+                 f"amplitude settle (shimmy_fmu.analysis.dde.orbits.delay_orbit_branch; several minutes, so not "
+                 f"part of this report: python examples/delay_tyre_orbits.py).", "info")
+        ctx.numeric["orbits"] = None
+        return
+    if not ctx.crossings:
+        sec.note("no Hopf point to start from (see the Hopf section)", "info")
+        return
+    from shimmy_fmu.analysis.orbits import continue_orbits
+    h = ctx.crossings[0]
+    vary = h.parameter
+    opts = dict(ctx.model.extras.get("orbit_options", {}))
+    opts.setdefault("max_points", ctx.view.orbit_points)
+    opts["max_points"] = min(opts["max_points"], 3 if ctx.quick else ctx.view.orbit_points)
+    params = {k: v for k, v in ctx.params.items() if k != vary}
+    br = continue_orbits(ctx.model, vary, h.value, None, params, options=opts)
+    d = br.to_dict()
+    ctx.numeric["orbits"] = {k: d[k] for k in d if k != "orbits"} | {
+        "amplitudes": list(map(float, br.amplitudes())), "periods": list(map(float, br.periods()))}
+    sec.p(f"Branch of periodic orbits from the Hopf point {vary} = {h.value:.6g} (collocation, pseudo-arclength "
+          f"continuation, Floquet multipliers): {len(d['orbits'])} orbits; {d['status']}")
+    path = ctx.figure_path("orbits")
+    if path is not None and len(d["orbits"]):
+        from shimmy_fmu.report.orbit_plots import plot_orbit_branch
+        plot_orbit_branch(br, path, title=f"{ctx.model.name}: periodic orbits from the Hopf point")
+        ctx.files.append(path.name)
+        sec.figure(path.name, "Amplitude of the periodic orbits against the continuation parameter "
+                   "(solid: stable, dashed: unstable; markers: folds, period doublings, limits).")
+
+
+def codim2_section(ctx: Context, sec: Section) -> None:
+    from shimmy_fmu.analysis import codim2_points
+    x, y = view_axes(ctx)
+    pts = codim2_points(ctx.model, x[:3], y[:3], {k: v for k, v in ctx.params.items() if k not in (x[0], y[0])})
+    ctx.numeric["codim2"] = [p.to_dict() for p in pts]
+    sec.p(f"Double-Hopf points (two boundary curves cross: two pairs of roots on the imaginary axis) in "
+          f"{x[0]} ∈ [{x[1]:g}, {x[2]:g}], {y[0]} ∈ [{y[1]:g}, {y[2]:g}], Newton-refined.")
+    check = ctx.numeric.get("_codim2_check")
+    rows = []
+    for p in pts:
+        row = [f"{p.values[x[0]]:.6g}", f"{p.values[y[0]]:.6g}", f"{p.omega1:.6g}", f"{p.omega2:.6g}",
+               f"{p.extra.get('omega1_over_alpha', float('nan')):.5g}",
+               f"{p.extra.get('omega2_over_alpha', float('nan')):.5g}"]
+        if check:
+            row.append(check(p))
+        rows.append(row)
+    heads = [x[0], y[0], "ω1", "ω2", "ω1/α", "ω2/α"] + (["closed-form check"] if check else [])
+    if rows:
+        sec.table(heads, rows)
+    else:
+        sec.note("no double-Hopf point in the window", "info")
