@@ -82,10 +82,11 @@ def _worker_dir(payload: dict) -> str:
     return d
 
 
-def run_task(payload: dict, vary: str, value: float, step: float, signal: str | None = None) -> dict:
+def run_task(payload: dict, vary: str, value: float, step: float, signal: str | None = None,
+             amplitude: float = 1.0) -> dict:
     """One run of a sweep (what a Dask task executes): :func:`~.verdict.run_rate` as a dict."""
     d = _worker_dir(payload)
-    r = run_rate(payload["data"], vary, value, step, signal=signal, base_dir=d)
+    r = run_rate(payload["data"], vary, value, step, signal=signal, base_dir=d, amplitude=amplitude)
     return asdict(r)
 
 
@@ -107,13 +108,20 @@ class _Cluster:
             self.client = Client(self.cluster)
 
     def map(self, payload: dict, vary: str, values: Sequence[float], step: float, signal) -> list[RunRate]:
+        return self.map_points(payload, vary, [(v, step, 1.0) for v in values], signal)
+
+    def map_points(self, payload: dict, vary: str, points, signal) -> list[RunRate]:
+        """One task per (value, step, amplitude), all submitted at once; results in order.  The
+        slowest tasks (smallest steps) are submitted first so that the workers finish together."""
         # scatter once per payload (a list: a dict would be scattered key by key, under its keys)
         if getattr(self, "_payload", None) is not payload:
             self._payload, self._fut = payload, self.client.scatter([payload], broadcast=True)[0]
         fut = self._fut
-        futures = [self.client.submit(run_task, fut, vary, float(v), float(step), signal, pure=False)
-                   for v in values]
-        return [RunRate(**d) for d in self.client.gather(futures)]   # in the order of the values
+        order = sorted(range(len(points)), key=lambda i: points[i][1])
+        futures = {i: self.client.submit(run_task, fut, vary, float(points[i][0]), float(points[i][1]), signal,
+                                         float(points[i][2]), pure=False) for i in order}
+        done = dict(zip(order, self.client.gather([futures[i] for i in order])))
+        return [RunRate(**done[i]) for i in range(len(points))]   # in the order of the points
 
     def close(self) -> None:
         self.client.close()
@@ -148,12 +156,27 @@ def sweep(scenario: str | os.PathLike, vary: str, values: Sequence[float], step:
 
 def dask_evaluator(scenario, vary: str, *, scheduler: str | None = None,
                    workers: int | None = None, signal: str | None = None, allowed_dirs: Sequence = ()):
-    """An ``evaluate(values, step)`` for :func:`~.verdict.shimmy_verdict` running each value as a
-    Dask task (the two ends of the bracket run in parallel; the secant steps are sequential by
-    nature).  Returns ``(evaluate, close)``."""
+    """An :class:`~.verdict.Evaluator` for :func:`~.verdict.shimmy_verdict` running each point as
+    a Dask task; its ``workers`` (the cluster's, or ``workers``) is the k of the verdict's
+    k-section: k points per round and macro step, every macro step's points of a round submitted
+    together.  Returns ``(evaluate, close)``."""
+    from .verdict import Evaluator
+
+    if workers is not None and int(workers) < 1:
+        raise ParameterError(f"--workers {workers}: need at least 1 worker process")
     payload = scenario_payload(scenario, allowed_dirs)
     c = _Cluster(scheduler, workers)
+    n = workers
+    if n is None:
+        try:
+            n = len(c.client.scheduler_info().get("workers", {})) or 1
+        except Exception:  # noqa: BLE001 - an unknown cluster size: two points per round
+            n = 2
 
-    def evaluate(values, step):
-        return c.map(payload, vary, list(values), step, signal)
-    return evaluate, c.close
+    class _Dask(Evaluator):
+        def __call__(self, points):
+            return c.map_points(payload, vary, list(points), signal)
+
+    ev = _Dask()
+    ev.workers = int(n)
+    return ev, c.close

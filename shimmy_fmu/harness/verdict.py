@@ -1,9 +1,10 @@
-r"""The shimmy verdict of a co-simulation scenario: from which parameter value the wheel shimmies.
+r"""The shimmy verdict of a co-simulation scenario: from which parameter value the wheel shimmies,
+with an error budget that says how far off it can be.
 
 :func:`shimmy_verdict` runs a scenario (:mod:`.scenario`) at values of one FMU parameter, measures
 the **growth rate** of the oscillation of a recorded signal (default: the first recorded
-variable, e.g. the caster angle), brackets the sign change of the growth rate in the given range
-and refines it, and reports the onset with its uncertainty, at two macro steps.
+variable, e.g. the caster angle), brackets the sign change of the growth rate in the given range,
+refines it, and reports the onset as ``value ± total`` with the parts of ``total`` named.
 
 Growth rate
 -----------
@@ -15,26 +16,52 @@ A e^{σ t_k}(1 + cosh(σT/2)) (T the period: the same factor for every k), so σ
 least-squares line through (t_k, ln a_k), and its standard error is the fit error
 (:func:`growth_rate`).  The first quarter of the run is skipped (transient of the other modes).
 
-Onset
------
-The growth rates at LO and HI must differ in sign (else ``onset`` is None with the reason).  The
-bracket is refined by the secant (regula falsi with the Illinois safeguard: a point is kept at
-most twice, then its rate is halved) until the rate at the new point is within twice its fit error
-of zero, the bracket is narrower than ``xtol`` or ``max_runs`` runs were made.  The onset is the
-zero of the line through the last bracket; its uncertainty combines (root sum of squares) the fit
-errors propagated through that line and the interpolation error (the distance between the linear
-and the quadratic zero through the last three points).
+Onset at one macro step
+-----------------------
+The growth rates at LO and HI must differ in sign (else there is no verdict: ``reason``).  The
+bracket is refined in rounds of k points (k = the evaluator's workers; k = 1 is regula falsi with
+the Illinois safeguard, k ≥ 2 puts the regula-falsi point and k − 1 points around it, spaced by a
+fraction of the bracket, so one round shrinks the bracket to that spacing) until a point's rate is
+within twice its fit error of zero, the bracket is narrower than ``xtol`` or ``max_runs`` runs were
+made.  The onset is the zero of the line through the last bracket.
 
-Step convergence: the search is repeated at the second macro step (by default h/2, starting from a
-narrow bracket around the first onset); the verdict reports both onsets and their difference; a
-one-step coupling delay (Jacobi, or Gauss–Seidel with direct feedthrough) is first order in h, so
-the difference estimates the error of the finer one, and ``step_convergence["extrapolated"]`` is
-the Richardson value (h1 o(h2) − h2 o(h1))/(h1 − h2) for that first-order error (its uncertainty
-propagates the fit errors only; the O(h²) remainder is not known from two steps).  Measured on the
-delay tyre (Gauss–Seidel, L = 3): +2.26 % at 1 ms, +1.16 % at 0.5 ms, extrapolated +0.06 %.
+Error budget (every part in ``budget``; ``total`` is their root sum of squares)
+-------------------------------------------------------------------------------
+* **fit**: the growth-rate fit errors of the two bracket ends propagated through that line.
+* **refinement**: the distance between the linear zero and the zero of the parabola through the
+  three runs nearest to it (the bracket's interpolation error; half the bracket if the search
+  stopped before refining).
+* **step** (the coupling step's error; it dominates at coarse steps): the search always runs at two
+  macro steps h and h/2.  A communication step adds an error C h^p to the onset, with p the
+  order of the coupling (:func:`coupling_order`: 1 for Jacobi, for Gauss–Seidel when an FMU has
+  direct feedthrough from a connected input to a connected output — the delay tyre — and for
+  iterative coupling holding end values; 2 otherwise), so the Richardson value
+  o* = (2^p o(h/2) − o(h))/(2^p − 1) is reported beside the raw onset o(h/2), and the estimated
+  error of the raw onset is o(h/2) − o* = (o(h/2) − o(h))/(2^p − 1).  The budget states
+  F_s |o(h/2) − o*| with the factor of safety F_s = 3 that Roache recommends for an estimate from
+  two resolutions with an assumed order (P. J. Roache, "Perspective: a method for uniform
+  reporting of grid refinement studies", J. Fluids Eng. 116 (1994) 405–413, the grid convergence
+  index).
+* **amplitude**: the verdict is about the linear (small-amplitude) stability; the run nearest the
+  coarse onset is repeated with the initial perturbation halved (the scenario's ``[perturbation]``
+  amplitude and every start value ``X_0`` of an angle or angular rate X, unit rad or rad/s, except
+  the varied parameter).  The change of the growth rate over the local slope is the onset's
+  change; it enters the budget when it exceeds twice its own fit noise (``significant``), and is
+  listed either way.
 
-A run whose coupling is flagged too coarse by the master (:mod:`.cosim`, the ``[coarse-step]``
-warning) gives **no verdict**: the result's status is "error" and it names the step to use.
+The reported ``onset`` is the raw one at the finer step, ``onset ± uncertainty`` the stated
+interval; ``step_convergence["extrapolated"]`` is o*.
+
+Status
+------
+``ok`` only when every check ran and passed: both macro steps gave an onset, the amplitude check
+ran, the estimated step error |o(h/2) − o*| is within ``step_tolerance`` (default 0.1 %) of the
+onset, and no run warned.  A skipped or failed check makes it ``warning`` with the reason in
+``warnings``; **coarse coupling** (the step error above ``step_tolerance``) is measured, not
+guessed from ω·h: the warning names the step h/2 · (tolerance·|o| / error)^{1/p} that would reach
+the tolerance.  The master's own ω·h coarse-step warnings of the runs are replaced by this
+measurement (they are kept in ``run_warnings_replaced``).  ``error``: no verdict (no sign change,
+a run failed): ``onset`` is None and ``reason`` says why.
 
 Comparison with the analysis: where the scenario couples one of our tyres (``creep-tyre`` or
 ``delay-tyre``, built from ``model``) to the ``caster-vehicle`` and varies a parameter the analysis
@@ -146,17 +173,47 @@ class RunRate:
     rate: float
     rate_error: float
     omega: float | None
-    status: str               # "ok", "coarse-step" (the master's warning), "error" (the run failed or no fit)
+    status: str               # "ok" or "error" (the run failed or no fit)
     message: str = ""
     warnings: list[str] = field(default_factory=list)
     wall_s: float = 0.0
+    amplitude: float = 1.0    # scale of the initial perturbation (1: the scenario's)
 
 
-def run_rate(scenario: str | os.PathLike | Mapping, vary: str, value: float, step: float, *,
-             signal: str | None = None, base_dir=None, allowed_dirs=None, cache_dir=None) -> RunRate:
-    """Run ``scenario`` with ``vary`` = ``value`` at macro step ``step`` and fit the growth rate of
-    ``signal`` (default: the first recorded variable).  Never raises for a failed run: the
-    result's status says what happened (bad scenarios raise :class:`~.scenario.ScenarioError`)."""
+def _is_angle_unit(u: str | None) -> bool:
+    return u in ("rad", "rad/s")
+
+
+def scale_perturbation(s, factor: float, vary: str | None = None):
+    """Scale the scenario's initial perturbation by ``factor`` in place: the ``[perturbation]``
+    amplitude and every start value ``X_0`` of an FMU whose variable X has unit rad or rad/s (an
+    initial angle or angular rate), except ``vary``.  Returns the names scaled."""
+    from .scenario import _materialise
+
+    done = []
+    if s.perturbation is not None:
+        s.perturbation.amplitude *= factor
+        done.append(s.perturbation.input)
+    info = _materialise(s)["fmus"]
+    for name, f in s.fmus.items():
+        fi = info.get(name)
+        for k, val in list(f.start.items()):
+            if not k.endswith("_0") or f"{name}.{k}" == vary or isinstance(val, bool) or \
+                    not isinstance(val, (int, float)) or val == 0:
+                continue
+            var = fi.vars.get(k[:-2]) if fi is not None else None
+            if var is not None and _is_angle_unit(fi.unit_of(var)):
+                f.start[k] = val * factor
+                done.append(f"{name}.{k}")
+    return done
+
+
+def run_rate(scenario, vary: str, value: float, step: float, *, signal: str | None = None, base_dir=None,
+             allowed_dirs=None, cache_dir=None, amplitude: float = 1.0) -> RunRate:
+    """Run ``scenario`` with ``vary`` = ``value`` at macro step ``step`` (initial perturbation scaled
+    by ``amplitude``, :func:`scale_perturbation`) and fit the growth rate of ``signal`` (default:
+    the first recorded variable).  Never raises for a failed run: the result's status says what
+    happened (bad scenarios raise :class:`~.scenario.ScenarioError`)."""
     from .cosim import run_scenario
     from .scenario import Scenario, load_scenario
 
@@ -168,35 +225,220 @@ def run_rate(scenario: str | os.PathLike | Mapping, vary: str, value: float, ste
     s.experiment.step = float(step)
     if s.experiment.output_interval is not None and s.experiment.output_interval < step:
         s.experiment.output_interval = None
+    if amplitude != 1.0:
+        import copy
+        if s.perturbation is not None:
+            s.perturbation = copy.copy(s.perturbation)
+        scale_perturbation(s, amplitude, vary)
+        s._info = None
     sig = signal or (s.record[0] if s.record else None)
     if sig is None:
         raise ParameterError("the scenario records no variable; give `record` in the scenario or --signal FMU.VAR")
     r = run_scenario(s)
     if r.status == "error":
-        return RunRate(value, step, math.nan, math.nan, None, "error", r.message, list(r.warnings), r.wall_s)
-    if r.extra.get("coarse_step"):
-        msg = next((w for w in r.warnings if "[coarse-step]" in w), "coupling too coarse")
-        return RunRate(value, step, math.nan, math.nan, r.extra.get("omega"), "coarse-step", msg,
-                       list(r.warnings), r.wall_s)
+        return RunRate(value, step, math.nan, math.nan, None, "error", r.message, list(r.warnings), r.wall_s, amplitude)
     g = growth_rate(r.time, r[sig])
     if g.status != "ok":
         return RunRate(value, step, math.nan, math.nan, g.omega, "error", f"{sig}: {g.status}", list(r.warnings),
-                       r.wall_s)
-    return RunRate(value, step, g.rate, g.rate_error, g.omega, "ok", "", list(r.warnings), r.wall_s)
+                       r.wall_s, amplitude)
+    return RunRate(value, step, g.rate, g.rate_error, g.omega, "ok", "", list(r.warnings), r.wall_s, amplitude)
 
 
-# -- the verdict --------------------------------------------------------------------------------------
+# -- the search at one macro step ---------------------------------------------------------------------
 
 
 @dataclass
 class OnsetSearch:
-    """The onset found at one macro step (or why there is none)."""
+    """The onset found at one macro step (or why there is none).
+
+    Attributes:
+        fit, refinement: the parts of its uncertainty (module docstring); uncertainty: their RSS.
+        slope: d(rate)/d(parameter) of the last bracket [1/(s unit)].
+    """
 
     step: float
     onset: float | None
     uncertainty: float | None
     runs: list[RunRate]
     reason: str = ""
+    fit: float | None = None
+    refinement: float | None = None
+    slope: float | None = None
+    rounds: int = 0
+
+
+def _zero_of_line(a: RunRate, b: RunRate) -> float:
+    return a.value - a.rate * (b.value - a.value) / (b.rate - a.rate)
+
+
+class _Search:
+    """Bracket and refine the sign change of the growth rate in [lo, hi] at one macro step, in
+    rounds of ``k`` points (:meth:`propose` the points, :meth:`accept` their runs)."""
+
+    def __init__(self, lo: float, hi: float, step: float, *, k: int = 1, xtol: float, max_runs: int,
+                 initial: Sequence[RunRate] = ()):
+        self.lo, self.hi, self.step, self.k = lo, hi, step, max(1, int(k))
+        self.xtol, self.max_runs = xtol, max_runs
+        self.runs: list[RunRate] = list(initial)
+        self.a = self.b = None
+        self.fa = self.fb = 0.0
+        self.kept = [0, 0]
+        self.done = False
+        self.reason = ""
+        self.refined = False
+        self.rounds = 0
+
+    def _have(self, x):
+        return next((r for r in self.runs if r.value == x), None)
+
+    def propose(self) -> list[float]:
+        if self.done:
+            return []
+        if self.a is None:
+            need = [v for v in (self.lo, self.hi) if self._have(v) is None]
+            if self.k > 2:   # the first round can already look inside
+                need += list(np.linspace(self.lo, self.hi, self.k)[1:-1])
+            if not need:
+                self.accept([])
+                return self.propose()
+            return need
+        a, b, fa, fb = self.a, self.b, self.fa, self.fb
+        w = b.value - a.value
+        x = a.value - fa * w / (fb - fa)
+        x = min(max(x, a.value + 0.02 * w), b.value - 0.02 * w)
+        pts = [x]
+        if self.k > 1:
+            # k - 1 more points around the regula-falsi point, toward the bracket's middle first
+            d = 0.04 * w
+            sgn = 1.0 if x < a.value + 0.5 * w else -1.0
+            j = 1
+            while len(pts) < self.k:
+                for s_ in (sgn, -sgn):
+                    y = x + s_ * d * ((j + 1) // 2 if len(pts) > 1 else 1)
+                    if a.value < y < b.value and len(pts) < self.k and all(abs(y - p) > 1e-12 * w for p in pts):
+                        pts.append(y)
+                j += 1
+                if j > 4 * self.k:
+                    break
+        room = self.max_runs - len(self.runs)
+        return pts[:max(room, 1)]
+
+    def accept(self, runs: Sequence[RunRate]) -> None:
+        self.runs.extend(runs)
+        self.rounds += 1
+        if self.a is None:
+            a, b = self._have(self.lo), self._have(self.hi)
+            for r in (a, b):
+                if r.status != "ok":
+                    return self._fail(f"the run at {r.value:g} (step {self.step:g} s) gave no growth rate: {r.message}")
+            if a.rate == 0 or b.rate == 0 or (a.rate > 0) == (b.rate > 0):
+                return self._fail(f"no sign change of the growth rate in [{self.lo:g}, {self.hi:g}] at step "
+                                  f"{self.step:g} s: {a.rate:+.4g} ± {a.rate_error:.2g} 1/s at {self.lo:g}, "
+                                  f"{b.rate:+.4g} ± {b.rate_error:.2g} 1/s at {self.hi:g}; widen the range")
+            self.a, self.b, self.fa, self.fb = a, b, a.rate, b.rate
+            inner = [r for r in runs if r.value not in (self.lo, self.hi)]
+        else:
+            inner = list(runs)
+        close = False
+        for r in sorted(inner, key=lambda r: r.value):
+            if r.status != "ok":
+                return self._fail(f"the run at {r.value:g} (step {self.step:g} s) gave no growth rate: {r.message}")
+            if not (self.a.value < r.value < self.b.value):
+                continue
+            self.refined = True
+            close |= abs(r.rate) <= 2 * r.rate_error
+            if (r.rate > 0) == (self.a.rate > 0):
+                self.a, self.fa = r, r.rate
+                self.kept[1] += 1
+                self.kept[0] = 0
+                if self.kept[1] >= 2:
+                    self.fb *= 0.5
+            else:
+                self.b, self.fb = r, r.rate
+                self.kept[0] += 1
+                self.kept[1] = 0
+                if self.kept[0] >= 2:
+                    self.fa *= 0.5
+        if close or len(self.runs) >= self.max_runs or abs(self.b.value - self.a.value) <= self.xtol:
+            self.done = True
+
+    def _fail(self, reason: str) -> None:
+        self.done, self.reason, self.a = True, reason, None
+
+    def result(self) -> OnsetSearch:
+        if self.a is None:
+            return OnsetSearch(self.step, None, None, self.runs, self.reason or "the search did not start",
+                               rounds=self.rounds)
+        a, b = self.a, self.b
+        x0 = _zero_of_line(a, b)
+        slope = (b.rate - a.rate) / (b.value - a.value)
+        wa = (b.value - x0) / (b.value - a.value)
+        fit = math.hypot(wa * a.rate_error, (1 - wa) * b.rate_error) / abs(slope)
+        interp = 0.0
+        ok = sorted((r for r in self.runs if r.status == "ok"), key=lambda r: abs(r.value - x0))[:3]
+        if len(ok) == 3:
+            xs = np.array([r.value for r in ok])
+            ys = np.array([r.rate for r in ok])
+            if len(set(xs)) == 3:
+                roots = np.roots(np.polyfit(xs - x0, ys, 2))
+                roots = roots[np.isreal(roots)].real
+                if len(roots):
+                    interp = min(float(np.min(np.abs(roots))), abs(b.value - a.value))
+        if not self.refined and abs(b.value - a.value) > self.xtol:
+            interp = max(interp, 0.5 * abs(b.value - a.value))
+        return OnsetSearch(self.step, float(x0), float(math.hypot(fit, interp)), self.runs, fit=float(fit),
+                           refinement=float(interp), slope=float(slope), rounds=self.rounds)
+
+
+def find_onset(evaluate, lo: float, hi: float, step: float, *, xtol: float, max_runs: int = 10,
+               initial: Sequence[RunRate] = (), k: int | None = None) -> OnsetSearch:
+    """Bracket and refine the sign change of the growth rate in [lo, hi] at one macro step.
+
+    Args:
+        evaluate: an :class:`Evaluator` (``evaluate([(value, step, amplitude), ...]) -> [RunRate]``).
+        lo, hi: the range; xtol: stop when the bracket is narrower; max_runs: runs at most.
+        initial: runs already made at this step (reused); k: points per round (default: the
+            evaluator's ``workers``).
+
+    Returns:
+        :class:`OnsetSearch` (``onset`` None and ``reason`` when there is no sign change or a run failed).
+    """
+    srch = _Search(lo, hi, step, k=k or getattr(evaluate, "workers", 1), xtol=xtol, max_runs=max_runs,
+                   initial=initial)
+    while True:
+        pts = srch.propose()
+        if not pts:
+            break
+        srch.accept(evaluate([(float(x), step, 1.0) for x in pts]))
+    return srch.result()
+
+
+# -- evaluators ---------------------------------------------------------------------------------------
+
+
+class Evaluator:
+    """Runs ``[(value, step, amplitude), ...]`` and returns their :class:`RunRate` in order.
+    ``workers``: how many run at once (the k of the k-section); serial: 1."""
+
+    workers = 1
+
+    def __call__(self, points):  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+class serial_evaluator(Evaluator):
+    """Each point run in this process, in order."""
+
+    def __init__(self, scenario, vary: str, *, signal=None, base_dir=None, allowed_dirs=None):
+        self.scenario, self.vary, self.signal = scenario, vary, signal
+        self.base_dir, self.allowed_dirs = base_dir, allowed_dirs
+
+    def __call__(self, points):
+        return [run_rate(self.scenario, self.vary, v, h, signal=self.signal, base_dir=self.base_dir,
+                         allowed_dirs=self.allowed_dirs, amplitude=amp) for v, h, amp in points]
+
+
+# -- the verdict --------------------------------------------------------------------------------------
 
 
 @dataclass
@@ -204,15 +446,19 @@ class Verdict:
     """The shimmy verdict (JSON contract of issue 10 sec. 9 in :meth:`to_dict`).
 
     Attributes:
-        status: "ok", "warning" (a verdict, with warnings) or "error" (no verdict: ``message``).
+        status: "ok" (every check ran and passed), "warning" (a verdict; ``warnings`` say which
+            check failed or was skipped) or "error" (no verdict: ``message``/``reason``).
         message: one sentence; with the remedy where there is one.
         parameter: the varied "fmu.name"; range: (lo, hi).
-        onset: the onset at the finest step (None: no sign change, ``reason`` says why).
-        uncertainty: its uncertainty (fit and interpolation; see the module docstring).
+        onset: the raw onset at the finer step (None: no verdict, ``reason`` says why).
+        uncertainty: the total of ``budget`` (module docstring): onset ± uncertainty is the interval.
+        budget: {"fit", "refinement", "step", "amplitude", "total", ...} in the parameter's unit.
         searches: one :class:`OnsetSearch` per macro step.
-        step_convergence: steps, onsets, their difference and relative difference.
+        step_convergence: steps, onsets, change, order, extrapolated onset, step error.
+        amplitude_check: the run at half the initial perturbation (None if it did not run).
         analytic: the in-process boundary of the same wheel (None if the analysis does not know it).
         warnings: every warning of the runs (deduplicated) and of the verdict.
+        checks: check name -> "passed" | "failed: ..." | "skipped: ...".
     """
 
     status: str
@@ -226,6 +472,12 @@ class Verdict:
     analytic: dict | None
     warnings: list[str]
     reason: str = ""
+    budget: dict | None = None
+    amplitude_check: dict | None = None
+    checks: dict = field(default_factory=dict)
+    wall_s: float = 0.0
+    rounds: int = 0
+    workers: int = 1
 
     @property
     def growth(self) -> list[list[float]]:
@@ -235,103 +487,290 @@ class Verdict:
         rs = sorted((r for r in self.searches[-1].runs if r.status == "ok"), key=lambda r: r.value)
         return [[r.value, r.rate, r.rate_error] for r in rs]
 
+    @property
+    def interval(self) -> tuple[float, float] | None:
+        if self.onset is None or self.uncertainty is None:
+            return None
+        return (self.onset - self.uncertainty, self.onset + self.uncertainty)
+
     def to_dict(self) -> dict:
-        """{"onset", "uncertainty", "parameter", "growth", "step_convergence", "warnings", ...}."""
-        d = {"onset": self.onset, "uncertainty": self.uncertainty, "parameter": self.parameter,
-             "growth": self.growth, "step_convergence": self.step_convergence, "warnings": list(self.warnings),
-             "status": self.status, "message": self.message, "range": list(self.range)}
+        """{"onset", "uncertainty", "budget", "parameter", "growth", "step_convergence", "warnings", ...}."""
+        d = {"onset": self.onset, "uncertainty": self.uncertainty, "interval": self.interval,
+             "budget": self.budget, "parameter": self.parameter, "growth": self.growth,
+             "step_convergence": self.step_convergence, "amplitude_check": self.amplitude_check,
+             "checks": dict(self.checks), "warnings": list(self.warnings), "status": self.status,
+             "message": self.message, "range": list(self.range), "wall_s": self.wall_s, "rounds": self.rounds,
+             "workers": self.workers}
         if self.onset is None:
             d["reason"] = self.reason or self.message
         d["analytic"] = self.analytic
-        d["runs"] = [{"step": s.step, "onset": s.onset, "uncertainty": s.uncertainty,
+        d["runs"] = [{"step": s.step, "onset": s.onset, "uncertainty": s.uncertainty, "fit": s.fit,
+                      "refinement": s.refinement,
                       "growth": [[r.value, r.rate, r.rate_error, r.status] for r in s.runs]} for s in self.searches]
         return d
 
 
-Evaluator = Callable[[list[float], float], list[RunRate]]
+def coupling_order(scenario) -> int:
+    """The order p of the coupling error of the onset, o(h) = o* + C h^p (module docstring): 1 for
+    Jacobi, Gauss–Seidel with backward direct feedthrough and iterative coupling with end values;
+    2 for Gauss–Seidel without it and the iterative midpoint variant.  Needs a validated scenario."""
+    exp = scenario.experiment
+    plan = (scenario._info or {}).get("plan", {})
+    if exp.algorithm == "jacobi":
+        return 1
+    if exp.algorithm == "gauss-seidel":
+        return 1 if plan.get("backward_feedthrough") or _loop_feedthrough(scenario) else 2
+    return 1 if exp.inputs == "end" else 2
 
 
-def _zero_of_line(a: RunRate, b: RunRate) -> float:
-    return a.value - a.rate * (b.value - a.value) / (b.rate - a.rate)
+def _loop_feedthrough(scenario) -> bool:
+    """Whether an FMU has a connected output depending directly on a connected input (the delay
+    tyre: its force depends on the current pose).  Gauss–Seidel then hands the FMU stepping first
+    an input held from the previous communication point that the second FMU's output already
+    reflects, a one-step lag that does not cancel: first order in h (measured on the delay tyre:
+    +2.26 % at 1 ms, +1.16 % at 0.5 ms)."""
+    fi = (scenario._info or {}).get("fmus", {})
+    for c in scenario.connections:           # c.src is a connected output of c.src_fmu
+        f = fi.get(c.src_fmu)
+        if f is None:
+            continue
+        deps = f.feedthrough.get(c.src_var)
+        ins = {d.dst_var for d in scenario.connections if d.dst_fmu == c.src_fmu}
+        if ins and (deps is None or deps & ins):
+            return True
+    return False
 
 
-def find_onset(evaluate: Evaluator, lo: float, hi: float, step: float, *, xtol: float, max_runs: int = 10,
-               initial: Sequence[RunRate] = ()) -> OnsetSearch:
-    """Bracket and refine the sign change of the growth rate in [lo, hi] at one macro step.
+#: Roache's factor of safety for an error estimate from two resolutions with an assumed order
+SAFETY = 3.0
+
+
+def _dedup(out: list[str], items) -> None:
+    for w in items:
+        if w not in out:
+            out.append(w)
+
+
+def shimmy_verdict(scenario, vary: str, lo: float, hi: float, steps: Sequence[float] | None = None, *,
+                   signal: str | None = None, xtol: float | None = None, max_runs: int = 10,
+                   evaluator: Evaluator | None = None, analytic: bool = True, base_dir=None, allowed_dirs=None,
+                   step_tolerance: float = 1e-3, amplitude_check: bool = True) -> Verdict:
+    """The shimmy verdict of ``scenario`` along ``vary`` ("fmu.name") in [lo, hi] (module docstring).
 
     Args:
-        evaluate: ``evaluate(values, step) -> [RunRate, ...]`` (serial or on Dask, see :mod:`.sweep`).
-        lo, hi: the range; xtol: stop when the bracket is narrower.
-        max_runs: runs at most (the two ends included).
-        initial: runs already made at this step (reused).
+        scenario: a scenario file or dict (:func:`~.scenario.load_scenario`), or a loaded
+            :class:`~.scenario.Scenario`; it is loaded and validated once, each run is a copy.
+        vary: the parameter, ``"fmu.name"``: a parameter or start value of the FMU (or a build
+            parameter of a built FMU); never an input driven by a connection.
+        lo, hi: the range, lo < hi.
+        steps: macro steps, at least two (default: the scenario's step h and h/2; one step h means
+            h and h/2); the onset reported is the last one's, the step error from the last two.
+        signal: the recorded variable whose oscillation is fitted (default: the first recorded).
+        xtol: bracket width to stop at (default 1e-4 of the range).
+        max_runs: runs per step at most.
+        evaluator: how runs are made (default serial; :func:`shimmy_fmu.harness.sweep.dask_evaluator`
+            runs its ``workers`` points at once, and then the macro steps are searched side by side).
+        analytic: compare with the in-process boundary where the analysis knows the wheel.
+        step_tolerance: the estimated step error (fraction of the onset) above which the verdict
+            warns that the coupling is too coarse, naming the step that would reach it.
+        amplitude_check: repeat the run nearest the onset at half the perturbation.
 
     Returns:
-        :class:`OnsetSearch` (``onset`` None and ``reason`` when there is no sign change or a run failed).
+        :class:`Verdict`.
+
+    Raises:
+        ParameterError: a bad range, step, tolerance or parameter name (the varied name must be a
+            parameter or start value of the FMU, not a connected input); ScenarioError: a bad scenario.
     """
-    runs = list(initial)
-    have = {r.value: r for r in runs}
-    need = [v for v in (lo, hi) if v not in have]
-    for r in evaluate(need, step) if need else []:
-        runs.append(r)
-        have[r.value] = r
-    a, b = have[lo], have[hi]
-    for r in (a, b):
-        if r.status != "ok":
-            return OnsetSearch(step, None, None, runs, f"the run at {r.value:g} gave no growth rate: {r.message}")
-    if a.rate == 0 or b.rate == 0 or (a.rate > 0) == (b.rate > 0):
-        return OnsetSearch(step, None, None, runs,
-                           f"no sign change of the growth rate in [{lo:g}, {hi:g}]: {a.rate:+.4g} ± {a.rate_error:.2g} "
-                           f"1/s at {lo:g}, {b.rate:+.4g} ± {b.rate_error:.2g} 1/s at {hi:g}; widen the range")
-    kept = [0, 0]        # Illinois: how often each end was kept
-    fa, fb = a.rate, b.rate
-    last = None
-    while len(runs) < max_runs and abs(b.value - a.value) > xtol:
-        x = a.value - fa * (b.value - a.value) / (fb - fa)
-        w = b.value - a.value
-        x = min(max(x, a.value + 0.02 * w), b.value - 0.02 * w)
-        r = evaluate([x], step)[0]
-        runs.append(r)
-        if r.status != "ok":
-            return OnsetSearch(step, None, None, runs, f"the run at {x:g} gave no growth rate: {r.message}")
-        last = r
-        if abs(r.rate) <= 2 * r.rate_error:
-            # as close as the fit can tell: keep the bracket around it
-            if (r.rate > 0) == (a.rate > 0):
-                a, fa = r, r.rate
-            else:
-                b, fb = r, r.rate
-            break
-        if (r.rate > 0) == (a.rate > 0):
-            a, fa = r, r.rate
-            kept[1] += 1
-            kept[0] = 0
-            if kept[1] >= 2:
-                fb *= 0.5
+    import time
+
+    from .scenario import Scenario, ScenarioError, load_scenario, validate_scenario
+
+    t_wall = time.monotonic()
+    lo, hi = float(lo), float(hi)
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise ParameterError(f"--range {lo:g}:{hi:g} is empty or not finite; give LO:HI with LO < HI")
+    if "." not in vary:
+        raise ParameterError(f"--vary '{vary}' is not FMU.PARAM")
+    if not (math.isfinite(step_tolerance) and 0 < step_tolerance < 1):
+        raise ParameterError(f"step tolerance {step_tolerance!r} is not a fraction in (0, 1)")
+    base = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, base_dir=base_dir,
+                                                                         allowed_dirs=allowed_dirs)
+    fmu, _, pname = vary.partition(".")
+    if fmu not in base.fmus:
+        raise ParameterError(f"--vary '{vary}': the scenario has no FMU '{fmu}' (FMUs: {', '.join(base.fmus)})")
+    problems = validate_scenario(base)
+    if any(p.severity == "error" for p in problems):
+        raise ScenarioError(problems, str(base.source or base.name))
+    _check_vary(base, vary)
+    h0 = base.experiment.step
+    steps = [h0, h0 / 2] if steps is None else [float(h) for h in steps]
+    for h in steps:
+        if not (math.isfinite(h) and h > 0):
+            raise ParameterError(f"--steps: macro step {h!r} is not a positive number")
+    if len(steps) == 1:
+        steps = [steps[0], steps[0] / 2]
+    if len(set(steps)) != len(steps):
+        raise ParameterError(f"--steps {','.join(f'{h:g}' for h in steps)}: the macro steps must differ")
+    xtol = 1e-4 * (hi - lo) if xtol is None else float(xtol)
+    evaluate = evaluator or serial_evaluator(base, vary, signal=signal)
+    k = max(1, int(getattr(evaluate, "workers", 1)))
+    p = coupling_order(base)
+    searches = _search_steps(evaluate, k, lo, hi, steps, xtol, max_runs)
+    amp = None
+    warnings: list[str] = []
+    replaced: list[str] = []
+    for srch in searches:
+        for r in srch.runs:
+            _dedup(replaced, [w for w in r.warnings if "[coarse-step]" in w])
+            _dedup(warnings, [w for w in r.warnings if "[coarse-step]" not in w])
+    checks: dict[str, str] = {}
+    fin = searches[-1]
+    ana = analytic_onset(base, vary, lo, hi) if analytic else None
+
+    def finish(status, msg, onset=None, unc=None, conv=None, budget=None, reason=""):
+        v = Verdict(status, msg, vary, (lo, hi), onset, unc, searches, conv, ana, warnings, reason, budget, amp,
+                    checks, time.monotonic() - t_wall, sum(s_.rounds for s_ in searches), k)
+        return v
+
+    bad = [s_ for s_ in searches if s_.onset is None]
+    if fin.onset is None:
+        checks["onset"] = f"failed: {fin.reason}"
+        return finish("error", f"no verdict: {fin.reason}", reason=fin.reason)
+    # amplitude: repeat the run nearest the coarse onset with half the perturbation
+    src = searches[0] if searches[0].onset is not None else fin
+    if amplitude_check:
+        near = min((r for r in src.runs if r.status == "ok"), key=lambda r: abs(r.value - src.onset))
+        r2 = evaluate([(near.value, near.step, 0.5)])[0]
+        _dedup(warnings, [w for w in r2.warnings if "[coarse-step]" not in w])
+        if r2.status == "ok" and src.slope:
+            shift = -(r2.rate - near.rate) / src.slope
+            noise = math.hypot(r2.rate_error, near.rate_error) / abs(src.slope)
+            sig = abs(shift) > 2 * noise
+            amp = {"value": near.value, "step": near.step, "rates": [near.rate, r2.rate],
+                   "rate_errors": [near.rate_error, r2.rate_error], "amplitudes": [1.0, 0.5],
+                   "onset_shift": shift, "noise": noise, "significant": bool(sig)}
+            checks["amplitude"] = "passed"
+            if sig:
+                warnings.append(f"the onset moves by {shift:+.3g} when the initial perturbation is halved (at "
+                                f"{vary} = {near.value:.6g}): the response is not yet linear; the shift is in the "
+                                f"budget; a smaller perturbation gives the linear onset")
         else:
-            b, fb = r, r.rate
-            kept[0] += 1
-            kept[1] = 0
-            if kept[0] >= 2:
-                fa *= 0.5
-    x0 = _zero_of_line(a, b)
-    slope = (b.rate - a.rate) / (b.value - a.value)
-    wa = (b.value - x0) / (b.value - a.value)
-    fit = math.hypot(wa * a.rate_error, (1 - wa) * b.rate_error) / abs(slope)
-    interp = 0.0
-    ok = sorted((r for r in runs if r.status == "ok"), key=lambda r: abs(r.value - x0))[:3]
-    if len(ok) == 3:
-        xs = np.array([r.value for r in ok])
-        ys = np.array([r.rate for r in ok])
-        if len(set(xs)) == 3:
-            c2 = np.polyfit(xs - x0, ys, 2)
-            roots = np.roots(c2)
-            roots = roots[np.isreal(roots)].real
-            if len(roots):
-                interp = float(np.min(np.abs(roots)))
-                interp = min(interp, abs(b.value - a.value))
-    if last is None and abs(b.value - a.value) > xtol:
-        interp = max(interp, 0.5 * abs(b.value - a.value))
-    return OnsetSearch(step, float(x0), float(math.hypot(fit, interp)), runs)
+            checks["amplitude"] = f"failed: the run at half the perturbation gave no growth rate: {r2.message}"
+            warnings.append(f"amplitude check failed: {r2.message}")
+    else:
+        checks["amplitude"] = "skipped: amplitude_check=False"
+        warnings.append("the amplitude check was skipped (amplitude_check=False): the budget has no amplitude part")
+    conv = None
+    step_err = None
+    if len(bad) == 0:
+        o = [s_.onset for s_ in searches]
+        h1, h2 = steps[-2], steps[-1]
+        rr = (h1 / h2) ** p
+        ext = (rr * o[-1] - o[-2]) / (rr - 1)
+        u1, u2 = searches[-2].uncertainty or 0.0, searches[-1].uncertainty or 0.0
+        ext_u = math.hypot(rr * u2, u1) / abs(rr - 1)
+        est = o[-1] - ext
+        step_err = SAFETY * abs(est)
+        conv = {"steps": steps, "onsets": o, "change": o[-1] - o[-2],
+                "relative_change": (o[-1] - o[-2]) / abs(o[-1]) if o[-1] else None,
+                "assumed_order": p, "extrapolated": ext, "extrapolated_uncertainty": ext_u,
+                "estimated_error": est, "relative_estimated_error": est / abs(o[-1]) if o[-1] else None,
+                "safety_factor": SAFETY, "step_tolerance": step_tolerance}
+        checks["step"] = "passed"
+        if o[-1] and abs(est) > step_tolerance * abs(o[-1]):
+            need = h2 * (step_tolerance * abs(o[-1]) / abs(est)) ** (1.0 / p)
+            conv["suggested_step"] = need
+            checks["step"] = f"failed: step error {est / abs(o[-1]):+.2%} > {step_tolerance:.2%}"
+            warnings.append(f"coupling too coarse for this onset: at macro step {h2:g} s the onset is off by about "
+                            f"{est:+.3g} ({est / abs(o[-1]):+.2%}, from the steps {h1:g} and {h2:g} s, order {p}), "
+                            f"more than {step_tolerance:.2%}; use step <= {need:.2g} s (or take the extrapolated "
+                            f"onset {ext:.6g})")
+    else:
+        checks["step"] = f"failed: no onset at step {bad[0].step:g} s ({bad[0].reason})"
+        warnings.append(f"the step check did not run: {bad[0].reason}; the budget has no step part, so the interval "
+                        "is too small")
+    ampv = abs(amp["onset_shift"]) if amp and amp["significant"] else 0.0
+    budget = {"fit": fin.fit, "refinement": fin.refinement, "step": step_err, "amplitude": ampv,
+              "amplitude_measured": amp["onset_shift"] if amp else None}
+    total = math.sqrt(sum(x * x for x in (fin.fit, fin.refinement, step_err or 0.0, ampv)))
+    budget["total"] = total
+    if replaced:
+        budget["run_warnings_replaced"] = replaced
+    if ana is not None and ana.get("onset") is not None:
+        ana["relative_difference"] = (fin.onset - ana["onset"]) / abs(ana["onset"])
+        ana["inside_interval"] = abs(fin.onset - ana["onset"]) <= total
+        if conv:
+            ana["relative_difference_extrapolated"] = (conv["extrapolated"] - ana["onset"]) / abs(ana["onset"])
+    status = "warning" if warnings or any(not c.startswith("passed") for c in checks.values()) else "ok"
+    parts = ", ".join(f"{n} {budget[n]:.2g}" for n in ("fit", "refinement", "step", "amplitude")
+                      if budget[n] is not None)
+    msg = (f"onset of shimmy at {vary} = {fin.onset:.6g} ± {total:.2g} ({parts}; macro step {fin.step:g} s)")
+    if conv:
+        msg += (f"; at step {steps[-2]:g} s: {conv['onsets'][-2]:.6g}; extrapolated to step 0 (order {p}): "
+                f"{conv['extrapolated']:.6g}")
+    if ana and ana.get("onset") is not None:
+        msg += f"; analysis ({ana['model']}): {ana['onset']:.6g}"
+    return finish(status, msg, fin.onset, total, conv, budget)
+
+
+def _check_vary(s, vary: str) -> None:
+    """The varied name must be a parameter or start value of its FMU (a build parameter of a built
+    FMU too), never an input a connection drives (ParameterError)."""
+    fmu, _, name = vary.partition(".")
+    for c in s.connections:
+        if c.dst_fmu == fmu and c.dst_var == name:
+            raise ParameterError(f"--vary '{vary}' is an input driven by the connection {c.src} -> {c.dst}: its "
+                                 "value comes from that output, so varying it changes nothing; vary a parameter")
+    info = (s._info or {}).get("fmus", {}).get(fmu)
+    if info is None:
+        return
+    v = info.vars.get(name)
+    if v is None:
+        f = s.fmus[fmu]
+        if f.model is not None:
+            from .scenario import _declaration
+            decl = _declaration(f.model)
+            if name in decl.parameters or name in getattr(decl, "aliases", {}):
+                return
+        params = [n for n, x in info.vars.items() if x.causality == "parameter"]
+        raise ParameterError(f"--vary '{vary}': FMU '{fmu}' has no variable or parameter '{name}' (its parameters: "
+                             f"{', '.join(params) or 'none'})")
+    if v.causality not in ("parameter", "input") or v.variability == "constant":
+        raise ParameterError(f"--vary '{vary}' is {v.variability} {v.causality}; only a parameter (or an "
+                             "unconnected input) can be varied")
+
+
+def _search_steps(evaluate, k, lo, hi, steps, xtol, max_runs) -> list[OnsetSearch]:
+    """The onset searches at every macro step.  Serial (k = 1): one step after the other, each finer
+    one starting from a narrow bracket around the coarser onset.  Parallel (k ≥ 2): every step's
+    search over the whole range side by side, all their points of a round submitted at once."""
+    if k == 1:
+        out: list[OnsetSearch] = []
+        for i, h in enumerate(steps):
+            if i == 0 or out[-1].onset is None:
+                srch = find_onset(evaluate, lo, hi, h, xtol=xtol, max_runs=max_runs, k=1)
+            else:
+                prev = out[-1]
+                w = max(4 * (prev.uncertainty or 0.0), 0.02 * (hi - lo))
+                a, b = max(lo, prev.onset - w), min(hi, prev.onset + w)
+                srch = find_onset(evaluate, a, b, h, xtol=xtol, max_runs=max_runs, k=1)
+                if srch.onset is None and (a, b) != (lo, hi):
+                    srch = find_onset(evaluate, lo, hi, h, xtol=xtol, max_runs=max_runs, initial=srch.runs, k=1)
+            out.append(srch)
+        return out
+    ss = [_Search(lo, hi, h, k=k, xtol=xtol, max_runs=max_runs) for h in steps]
+    while True:
+        props = [(i, x) for i, s_ in enumerate(ss) for x in s_.propose()]
+        if not props:
+            break
+        res = evaluate([(float(x), ss[i].step, 1.0) for i, x in props])
+        for i, s_ in enumerate(ss):
+            got = [r for (j, _), r in zip(props, res) if j == i]
+            if got or not s_.done:
+                if got:
+                    s_.accept(got)
+    return [s_.result() for s_ in ss]
 
 
 def analytic_onset(scenario: str | os.PathLike | Mapping, vary: str, lo: float, hi: float, *, base_dir=None) -> dict | None:
@@ -371,116 +810,3 @@ def analytic_onset(scenario: str | os.PathLike | Mapping, vary: str, lo: float, 
             "direction": [c.direction for c in b.crossings], "status": b.status}
 
 
-def serial_evaluator(scenario, vary: str, *, signal=None, base_dir=None, allowed_dirs=None) -> Evaluator:
-    """``evaluate(values, step)`` running each value in this process, in order."""
-    def evaluate(values, step):
-        return [run_rate(scenario, vary, v, step, signal=signal, base_dir=base_dir, allowed_dirs=allowed_dirs)
-                for v in values]
-    return evaluate
-
-
-def shimmy_verdict(scenario: str | os.PathLike | Mapping, vary: str, lo: float, hi: float,
-                   steps: Sequence[float] | None = None, *, signal: str | None = None, xtol: float | None = None,
-                   max_runs: int = 10, evaluator: Evaluator | None = None, analytic: bool = True,
-                   base_dir=None, allowed_dirs=None) -> Verdict:
-    """The shimmy verdict of ``scenario`` along ``vary`` ("fmu.name") in [lo, hi] (module docstring).
-
-    Args:
-        scenario: a scenario file or dict (:func:`~.scenario.load_scenario`), or a loaded
-            :class:`~.scenario.Scenario`; it is loaded and validated once, each run is a copy.
-        vary: the parameter, ``"fmu.name"`` (a start value/parameter of the FMU, or a build parameter
-            of a built FMU).
-        lo, hi: the range, lo < hi.
-        steps: macro steps (default: the scenario's step and half of it); the onset reported is the
-            last one's.
-        signal: the recorded variable whose oscillation is fitted (default: the first recorded).
-        xtol: bracket width to stop at (default 1e-4 of the range).
-        max_runs: runs per step at most.
-        evaluator: how runs are made (default serial; :func:`shimmy_fmu.harness.sweep.dask_evaluator`).
-        analytic: compare with the in-process boundary where the analysis knows the wheel.
-
-    Returns:
-        :class:`Verdict`.
-
-    Raises:
-        ParameterError: a bad range, step or parameter name; ScenarioError: a bad scenario.
-    """
-    from .scenario import Scenario, ScenarioError, load_scenario, validate_scenario
-
-    lo, hi = float(lo), float(hi)
-    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-        raise ParameterError(f"--range {lo:g}:{hi:g} is empty or not finite; give LO:HI with LO < HI")
-    if "." not in vary:
-        raise ParameterError(f"--vary '{vary}' is not FMU.PARAM")
-    # the scenario is loaded and validated once; every run is a copy of it with the value set
-    base = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, base_dir=base_dir,
-                                                                         allowed_dirs=allowed_dirs)
-    problems = validate_scenario(base)
-    if any(p.severity == "error" for p in problems):
-        raise ScenarioError(problems, str(base.source or base.name))
-    fmu = vary.split(".", 1)[0]
-    if fmu not in base.fmus:
-        raise ParameterError(f"--vary '{vary}': the scenario has no FMU '{fmu}' (FMUs: {', '.join(base.fmus)})")
-    h0 = base.experiment.step
-    steps = [h0, h0 / 2] if steps is None else [float(h) for h in steps]
-    for h in steps:
-        if not (math.isfinite(h) and h > 0):
-            raise ParameterError(f"--steps: macro step {h!r} is not a positive number")
-    xtol = 1e-4 * (hi - lo) if xtol is None else float(xtol)
-    evaluate = evaluator or serial_evaluator(base, vary, signal=signal)
-    searches: list[OnsetSearch] = []
-    warnings: list[str] = []
-    for i, h in enumerate(steps):
-        if i == 0 or searches[-1].onset is None:
-            srch = find_onset(evaluate, lo, hi, h, xtol=xtol, max_runs=max_runs)
-        else:
-            # start the finer step from a narrow bracket around the coarser onset
-            prev = searches[-1]
-            w = max(4 * (prev.uncertainty or 0.0), 0.02 * (hi - lo))
-            a, b = max(lo, prev.onset - w), min(hi, prev.onset + w)
-            srch = find_onset(evaluate, a, b, h, xtol=xtol, max_runs=max_runs)
-            if srch.onset is None and (a, b) != (lo, hi):
-                srch = find_onset(evaluate, lo, hi, h, xtol=xtol, max_runs=max_runs, initial=srch.runs)
-        searches.append(srch)
-        for r in srch.runs:
-            for w_ in r.warnings:
-                if w_ not in warnings:
-                    warnings.append(w_)
-        coarse = [r for r in srch.runs if r.status == "coarse-step"]
-        if coarse:
-            msg = (f"no verdict: the coupling at step {h:g} s is too coarse for the dynamics ({coarse[0].message}); "
-                   f"the growth rate it gives is the co-simulation's, not the wheel's")
-            return Verdict("error", msg, vary, (lo, hi), None, None, searches, None, None, warnings, msg)
-    fin = searches[-1]
-    conv = None
-    if len(searches) >= 2 and all(s_.onset is not None for s_ in searches):
-        o = [s_.onset for s_ in searches]
-        h1, h2 = steps[-2], steps[-1]
-        # Richardson for a first-order coupling error (a one-step loop delay: Jacobi, or
-        # Gauss-Seidel with direct feedthrough): o(h) = o* + C h  =>  o* = (h1 o2 - h2 o1)/(h1 - h2)
-        ext = (h1 * o[-1] - h2 * o[-2]) / (h1 - h2) if h1 != h2 else None
-        u1, u2 = searches[-2].uncertainty or 0.0, searches[-1].uncertainty or 0.0
-        ext_u = math.hypot(h1 * u2, h2 * u1) / abs(h1 - h2) if ext is not None else None
-        conv = {"steps": steps, "onsets": o, "change": o[-1] - o[-2],
-                "relative_change": (o[-1] - o[-2]) / abs(o[-1]) if o[-1] else None,
-                "extrapolated": ext, "extrapolated_uncertainty": ext_u, "assumed_order": 1}
-    ana = analytic_onset(base, vary, lo, hi) if analytic else None
-    if ana is not None and ana.get("onset") is not None and fin.onset is not None:
-        ana["relative_difference"] = (fin.onset - ana["onset"]) / abs(ana["onset"])
-        if conv and conv.get("extrapolated") is not None:
-            ana["relative_difference_extrapolated"] = (conv["extrapolated"] - ana["onset"]) / abs(ana["onset"])
-    if fin.onset is None:
-        return Verdict("ok" if "no sign change" in fin.reason else "error", fin.reason, vary, (lo, hi), None, None,
-                       searches, conv, ana, warnings, fin.reason)
-    status = "warning" if warnings else "ok"
-    msg = f"onset of shimmy at {vary} = {fin.onset:.6g} ± {fin.uncertainty:.2g} (macro step {fin.step:g} s)"
-    if conv:
-        msg += (f"; at step {steps[-2]:g} s: {conv['onsets'][-2]:.6g} (change {conv['relative_change']:+.2%}; "
-                f"extrapolated to step 0 for a first-order coupling error: {conv['extrapolated']:.6g})")
-        if abs(conv["change"]) > 3 * max(fin.uncertainty, 1e-300):
-            warnings.append(f"the onset moves by {conv['change']:+.3g} between the macro steps {steps[-2]:g} and "
-                            f"{steps[-1]:g} s, more than its uncertainty: halve the step again for a converged onset")
-            status = "warning"
-    if ana and ana.get("onset") is not None:
-        msg += f"; analysis ({ana['model']}): {ana['onset']:.6g}"
-    return Verdict(status, msg, vary, (lo, hi), fin.onset, fin.uncertainty, searches, conv, ana, warnings)
