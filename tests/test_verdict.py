@@ -80,53 +80,124 @@ def _delay_first_boundary(L):
     return V, w
 
 
-def test_creep_tyre_on_caster_onset_is_a_plus_sigma():
-    """Paper Eq. (10): l_cr = a + σ = 0.2 m within 0.1 % (module docstring); two macro steps
-    (0.2 and 0.1 ms) agree to 0.01 %; the in-process analysis reports the same boundary."""
-    import tomllib
-
-    data = tomllib.loads((SCEN / "creep_tyre_on_caster.toml").read_text())
-    v = shimmy_verdict(data, "car.l", 0.15, 0.3, steps=[2e-4, 1e-4], base_dir=SCEN)
-    d = v.to_dict()
-    assert v.status in ("ok", "warning"), v.message
-    assert d["onset"] == pytest.approx(0.2, rel=1e-3), d
-    assert d["uncertainty"] < 2e-4
-    assert abs(d["step_convergence"]["relative_change"]) < 1e-4
-    assert d["analytic"]["onset"] == pytest.approx(0.2, rel=1e-9)
-    rates = dict((round(x, 6), r) for x, r, e in d["growth"])
-    assert all(set(g) <= set(d) for g in [("onset", "uncertainty", "parameter", "growth", "step_convergence",
-                                           "warnings")])
-    assert d["parameter"] == "car.l" and len(rates) >= 3
-    json.dumps(d)   # the contract is JSON
+_TOWED = [["car.vx", "tyre.vx"], ["car.y", "tyre.y"], ["car.vy", "tyre.vy"], ["car.yaw", "tyre.yaw"],
+          ["car.yaw_rate", "tyre.yaw_rate"], ["tyre.Fy", "car.Fy"], ["tyre.Mz", "car.Mz"]]
 
 
-def test_delay_tyre_on_caster_onset_is_the_d_subdivision_boundary():
-    """L = 3: the first boundary V from the D-subdivision closed form (module docstring), in
-    physical units v = 2aαV with α² = 2ac(l² + a²/3)/I_A; the Richardson value of the verdict at
-    1 and 0.5 ms within 0.5 %; the finer onset within 1.2 × the first-order error estimate."""
-    a, l, c, I_A = 0.05, 0.15, 2.0e5, 0.5
+def _delay_v_cr(a=0.05, l=0.15, c=2.0e5, I_A=0.5):
+    """The first D-subdivision boundary in physical units, v = 2aαV, α² = 2ac(l² + a²/3)/I_A."""
     V, _ = _delay_first_boundary(l / a)
-    assert V == pytest.approx(0.2098, abs=1e-4)   # the value issue 10 quotes
-    alpha = math.sqrt(2 * a * c * (l * l + a * a / 3) / I_A)
-    v_cr = 2 * a * alpha * V
-    v = shimmy_verdict(SCEN / "delay_tyre_on_caster.toml", "car.v", 0.58, 0.7, steps=[1e-3, 5e-4])
+    return 2 * a * math.sqrt(2 * a * c * (l * l + a * a / 3) / I_A) * V
+
+
+def _check_budget(v, truth, what):
+    """The known-answer contract of issue 17 item 1: the truth inside onset ± uncertainty; the
+    interval at most 10x the actual error of the onset; the Richardson value within 0.1 %."""
     d = v.to_dict()
-    assert d["onset"] is not None, d
+    assert d["onset"] is not None, (what, d["reason"])
+    err = abs(d["onset"] - truth)
+    assert err <= d["uncertainty"], (what, d["onset"], truth, d["budget"])
+    assert d["uncertainty"] <= 10 * err, (what, d["uncertainty"], err, d["budget"])
     ext = d["step_convergence"]["extrapolated"]
-    assert ext == pytest.approx(v_cr, rel=5e-3), (ext, v_cr, d["step_convergence"])
-    # first order: the finer onset is off by about as much as it moved from the coarser one
-    err = d["onset"] - v_cr
-    assert abs(err) < 1.5 * abs(d["step_convergence"]["change"]) + 5e-3 * v_cr
+    assert abs(ext - truth) <= 1e-3 * abs(truth), (what, ext, truth)
+    b = d["budget"]
+    assert set(b) >= {"fit", "refinement", "step", "amplitude", "total"}
+    assert b["total"] == pytest.approx(math.sqrt(sum(b[k] ** 2 for k in ("fit", "refinement", "step", "amplitude"))))
+    assert d["amplitude_check"] is not None and d["checks"]["amplitude"] == "passed"
+    json.dumps(d)   # the contract is JSON
+    return d
+
+
+def test_creep_tyre_on_caster_error_budget_holds_the_known_onset():
+    """Stépán 1998 Eq. (10): l_cr = a + σ = 0.2 m for the creep tyre on the caster, whatever the
+    speed.  Gauss–Seidel at 1 and 0.5 ms (coarse, so that the coupling step dominates the budget):
+    measured error of the 0.5 ms onset 2.2e-5 m, stated 1.3e-4 (the factor of safety 3 times the
+    first-order estimate 4.2e-5), Richardson value −1e-4 relative: the contract of _check_budget.
+    The step error (2e-4 relative) is inside the default tolerance 0.1 %: status ok, no warning."""
+    v = shimmy_verdict(SCEN / "creep_tyre_on_caster.toml", "car.l", 0.15, 0.3, steps=[1e-3, 5e-4])
+    d = _check_budget(v, 0.2, "creep")
+    assert v.status == "ok" and not v.warnings, (v.status, v.warnings)
+    assert d["analytic"]["onset"] == pytest.approx(0.2, rel=1e-9)
+    assert d["analytic"]["inside_interval"]
+    assert d["step_convergence"]["assumed_order"] == 1   # the creep tyre's damping forces feed through
+    assert all(c == "passed" for c in d["checks"].values())
+
+
+def test_delay_tyre_on_caster_error_budget_holds_the_d_subdivision_onset():
+    """L = 3: the first boundary V = 0.2098 from the D-subdivision closed form (module docstring),
+    v_cr = 0.641087 m/s.  Gauss–Seidel at 1 and 0.5 ms: the tyre feeds through (order 1); the
+    raw 0.5 ms onset is +1.16 % off (issue 17); the stated interval must hold it and be at most 10x
+    that; the Richardson value within 0.1 % (measured +0.058 %).  The step error exceeds 0.1 %:
+    the measured coarse-coupling warning names a step, status warning."""
+    v_cr = _delay_v_cr()
+    assert v_cr == pytest.approx(0.641087, abs=2e-6)
+    v = shimmy_verdict(SCEN / "delay_tyre_on_caster.toml", "car.v", 0.55, 0.75, steps=[1e-3, 5e-4])
+    d = _check_budget(v, v_cr, "delay")
+    assert d["step_convergence"]["assumed_order"] == 1
+    assert v.status == "warning" and d["checks"]["step"].startswith("failed")
+    w = [x for x in v.warnings if "coupling too coarse" in x]
+    assert w and "use step <=" in w[0]
+    # the step it names reaches the tolerance by the first-order law: e(h) = e(h/2) * h / (h/2)
+    hs = d["step_convergence"]["suggested_step"]
+    e2 = abs(d["step_convergence"]["estimated_error"])
+    assert e2 * hs / 5e-4 == pytest.approx(1e-3 * d["onset"], rel=1e-9)
     assert d["analytic"]["onset"] == pytest.approx(v_cr, rel=1e-6)
 
 
+@pytest.fixture(scope="module")
+def c_caster(tmp_path_factory):
+    """The hand-written C vehicle (examples/vehicles/kingpin_vehicle.c) compiled with a rigid king
+    pin: a vehicle FMU we did not generate from a declaration."""
+    sys.path.insert(0, str(ROOT / "examples" / "vehicles"))
+    import kingpin_c
+    if kingpin_c.find_cc() is None:
+        pytest.skip("no C compiler")
+    return kingpin_c.build_kingpin_c(tmp_path_factory.mktemp("ccaster"), rigid=True)
+
+
+def test_c_vehicle_fmu_error_budget_with_creep_and_delay_tyres(c_caster):
+    """The C caster (its own RK4 integrator, its own modelDescription) with our creep tyre (truth:
+    Eq. 10, 0.2 m) and with our delay tyre (truth: the D-subdivision v_cr), both at 1 and 0.5 ms:
+    the contract of _check_budget for each; the analysis comparison is not made (the verdict
+    does not know a C FMU), so the truths come from the closed forms here."""
+    base = {"connections": _TOWED, "record": ["car.psi"]}
+    creep = dict(base, experiment={"t_end": 0.3, "step": 1e-3, "algorithm": "gauss-seidel"},
+                 fmus={"car": {"path": str(c_caster), "start": {"l": 0.21, "psi_0": 0.01, "v_0": 10.0, "I_A": 0.2}},
+                       "tyre": {"model": "creep-tyre", "kind": "tyre", "params": {"a": 0.05, "sigma": 0.15}}})
+    v = shimmy_verdict(creep, "car.l", 0.15, 0.3, steps=[1e-3, 5e-4])
+    assert v.analytic is None
+    _check_budget(v, 0.2, "C + creep")
+    delay = dict(base, experiment={"t_end": 2.0, "step": 1e-3, "algorithm": "gauss-seidel"},
+                 fmus={"car": {"path": str(c_caster), "start": {"l": 0.15, "v_0": 0.6, "Omega_0": 0.3, "I_A": 0.5}},
+                       "tyre": {"model": "delay-tyre", "kind": "tyre", "params": {"a": 0.05, "c": 2.0e5}}})
+    v = shimmy_verdict(delay, "car.v_0", 0.55, 0.75, steps=[1e-3, 5e-4])
+    _check_budget(v, _delay_v_cr(), "C + delay")
+
+
 def test_jacobi_too_coarse_gives_no_verdict():
-    """Jacobi at 1 ms (the issue's wrong-verdict case): the master's coarse-step warning makes the
-    verdict refuse, naming the step, instead of reporting an onset."""
+    """Jacobi at 1 ms and 0.5 ms on the creep tyre (a one-step delay at ωh ≈ 0.2): the growth rate
+    is positive over the whole range at both steps (the coupling, not the wheel, is unstable;
+    the true onset 0.2 m is inside the range), so there is no verdict, and the reason says that
+    the growth rates move with the step."""
     v = shimmy_verdict(SCEN / "jacobi_coarse_step.toml", "car.l", 0.15, 0.3, steps=[1e-3])
     assert v.status == "error" and v.onset is None
-    assert "too coarse" in v.message
+    assert "coupling step decides" in v.reason
     assert v.to_dict()["onset"] is None and v.to_dict()["reason"]
+
+
+def test_skipped_check_is_a_warning():
+    """Issue 17 item 2: a verdict whose amplitude check is skipped is not "ok"."""
+    v = shimmy_verdict(SCEN / "creep_tyre_on_caster.toml", "car.l", 0.15, 0.3, steps=[1e-3, 5e-4],
+                       amplitude_check=False)
+    assert v.onset is not None and v.status == "warning"
+    assert v.checks["amplitude"].startswith("skipped") and any("amplitude check was skipped" in w for w in v.warnings)
+
+
+def test_vary_on_a_connected_input_is_refused():
+    """--vary on an input a connection drives changes nothing: refused naming the connection."""
+    from shimmy_fmu.errors import ParameterError
+    with pytest.raises(ParameterError, match="driven by the connection tyre.Fy -> car.Fy"):
+        shimmy_verdict(SCEN / "creep_tyre_on_caster.toml", "car.Fy", 0.0, 1.0)
 
 
 def test_cli_verdict_json_and_bad_input(tmp_path):

@@ -59,7 +59,7 @@ _UNITS = {"N": dict(kg=1, m=1, s=-2), "N.m": dict(kg=1, m=2, s=-2), "m": dict(m=
           "N.s/m": dict(kg=1, s=-1), "kg.m2": dict(kg=1, m=2), "m/s2": dict(m=1, s=-2), "s": dict(s=1)}
 
 
-def model_description(guid: str) -> str:
+def model_description(guid: str, model_id: str = MODEL_ID) -> str:
     """modelDescription.xml (FMI 2.0 co-simulation) generated from :data:`VARIABLES`."""
     units = "".join(f'    <Unit name="{u}"><BaseUnit {" ".join(f"{k}={chr(34)}{v}{chr(34)}" for k, v in e.items())}/></Unit>\n'
                     for u, e in _UNITS.items())
@@ -79,7 +79,7 @@ def model_description(guid: str) -> str:
 <fmiModelDescription fmiVersion="2.0" modelName="kingpin-vehicle (C)" guid="{guid}"
   description="Towing vehicle with a laterally compliant king pin, hand-written C (shimmy-fmu examples/vehicles)"
   generationTool="shimmy-fmu examples/vehicles/kingpin_c.py" numberOfEventIndicators="0" variableNamingConvention="flat">
-  <CoSimulation modelIdentifier="{MODEL_ID}" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true"
+  <CoSimulation modelIdentifier="{model_id}" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true"
     canSerializeFMUstate="true" providesDirectionalDerivative="false" canInterpolateInputs="false"
     maxOutputDerivativeOrder="0">
     <SourceFiles><File name="kingpin_vehicle.c"/></SourceFiles>
@@ -112,8 +112,12 @@ def find_cc() -> str | None:
     return None
 
 
-def build_kingpin_c(out_dir: str | os.PathLike) -> Path:
+def build_kingpin_c(out_dir: str | os.PathLike, rigid: bool = False) -> Path:
     """Compile the C vehicle and package it as ``out_dir/kingpin_vehicle_c.fmu``.
+
+    ``rigid=True`` compiles it with ``-DRIGID_KINGPIN`` (the king pin held: y_A' = w_A' = 0, the
+    caster of Stépán 1998 Sec. 4, whose onset with the creep tyre is l_cr = a + σ, Eq. 10) as
+    ``caster_vehicle_c.fmu`` (model identifier ``caster_vehicle_c``).
 
     Raises:
         RuntimeError: no C compiler, or the compilation failed (its output in the message).
@@ -126,20 +130,21 @@ def build_kingpin_c(out_dir: str | os.PathLike) -> Path:
     out = Path(out_dir).resolve()
     out.mkdir(parents=True, exist_ok=True)
     guid = "{" + str(uuid.uuid4()) + "}"
+    mid = "caster_vehicle_c" if rigid else MODEL_ID
     src = HERE / "kingpin_vehicle.c"
     inc = Path(fmpy.__file__).parent / "c-code"
     with tempfile.TemporaryDirectory() as tmp:
-        so = Path(tmp) / f"{MODEL_ID}.so"
+        so = Path(tmp) / f"{mid}.so"
         cmd = [cc, "-shared", "-fPIC", "-O2", "-std=c99", "-Wall", f"-I{inc}", f'-DGUID="{guid}"', str(src),
-               "-o", str(so), "-lm"]
+               "-o", str(so), "-lm"] + (["-DRIGID_KINGPIN"] if rigid else [])
         r = subprocess.run(cmd, capture_output=True, text=True)
         if r.returncode != 0:
             raise RuntimeError(f"compiling {src.name} failed: {' '.join(cmd)}\n{r.stdout}{r.stderr}")
-        dest = out / f"{MODEL_ID}.fmu"
-        part = out / f".{MODEL_ID}.{os.getpid()}.part"
+        dest = out / f"{mid}.fmu"
+        part = out / f".{mid}.{os.getpid()}.part"
         with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
-            z.writestr("modelDescription.xml", model_description(guid))
-            z.write(so, f"binaries/linux64/{MODEL_ID}.so")
+            z.writestr("modelDescription.xml", model_description(guid, mid))
+            z.write(so, f"binaries/linux64/{mid}.so")
             z.write(src, "sources/kingpin_vehicle.c")
         os.replace(part, dest)
     return dest

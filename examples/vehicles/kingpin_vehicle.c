@@ -66,8 +66,15 @@ static fmi2Status refuse(inst *s, const char *fn) {
 
 static void rhs(const double *r, const double *x, double *dx) {
     double Fy = r[VR_FY], Mz = r[VR_MZ];
+#ifdef RIGID_KINGPIN
+    /* the rigid king pin (k -> infinity): the pin stays where it starts (y_A_0 = w_A_0 = 0), the
+       caster of Stepan 1998 Sec. 4; built by kingpin_c.build_kingpin_c(rigid=True) */
+    dx[0] = 0.0;
+    dx[1] = 0.0;
+#else
     dx[0] = x[1];
     dx[1] = (-r[VR_K] * x[0] - r[VR_D] * x[1] + Fy * cos(x[2])) / r[VR_M];
+#endif
     dx[2] = x[3];
     dx[3] = (-r[VR_L] * Fy + Mz) / r[VR_IA];
     dx[4] = r[VR_AX];

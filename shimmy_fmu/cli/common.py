@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 from pathlib import Path
 from typing import Sequence
 
@@ -16,7 +17,13 @@ from shimmy_fmu.errors import ParameterError
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse with the CLI's error rule: one line on stderr, exit status 2."""
+    """argparse with the CLI's error rule: one line on stderr, exit status 2.  A value that starts
+    with a negative number (``--range -10:10``, ``--near -0.5``, ``-1e-3``) is a value, not an option
+    (argparse's own rule knows only plain negative numbers like ``-10``)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?([:,].*)?$")
 
     def error(self, message: str):  # one line, exit 2 (argparse prints usage too)
         self.exit(2, f"shimmy-fmu: error: {message} (see '{self.prog} --help')\n")

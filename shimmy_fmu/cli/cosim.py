@@ -6,17 +6,22 @@
 
 Exit status: 0 the run finished ("ok" or "warning"), 1 an FMU stopped the run ("error"), 2 bad
 input (a file, a value, a path, or a scenario that fails validation: every problem printed on
-stderr, one line each).
+stderr, one line each; with ``--json`` one JSON object on stderr).  Bad input writes nothing into
+``--out``.  A run writes into a staging folder ``DIR/.partial-<pid>`` and then replaces the
+previous run's files in DIR with its own (``results.csv``, ``summary.json``, the PNG; a file the
+new run does not write, e.g. the PNG of a run that stopped at once, is removed, never left stale).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
+import shutil
 import sys
 from pathlib import Path
 
-from shimmy_fmu.errors import ParameterError
+from shimmy_fmu.errors import ParameterError, ShimmyError
 
 
 def _value(text: str, what: str):
@@ -48,15 +53,17 @@ def _sets(items) -> dict:
 def cmd_cosim(args) -> int:
     from shimmy_fmu.harness import ScenarioError, load_scenario, run_scenario, validate_scenario
 
-    src = Path(args.scenario)
-    if not src.is_file():
-        raise ParameterError(f"scenario file '{src}' does not exist")
-    if src.suffix.lower() not in (".toml", ".ssp"):
-        raise ParameterError(f"scenario '{src}' must be a .toml scenario or an .ssp file")
-    if args.export_ssp is None and args.out is None:
-        raise ParameterError("give --out DIR for the results (or --export-ssp FILE.ssp)")
     try:
-        s = load_scenario(src, overrides=_sets(args.set), allowed_dirs=args.allow_dir or [])
+        src = Path(args.scenario)
+        if not src.is_file():
+            raise ParameterError(f"scenario file '{src}' does not exist")
+        if src.suffix.lower() not in (".toml", ".ssp"):
+            raise ParameterError(f"scenario '{src}' must be a .toml scenario or an .ssp file")
+        if args.export_ssp is None and args.out is None:
+            raise ParameterError("give --out DIR for the results (or --export-ssp FILE.ssp)")
+        if args.out is not None and Path(args.out).exists() and not Path(args.out).is_dir():
+            raise ParameterError(f"--out '{args.out}' exists and is not a folder")
+        s = load_scenario(src, overrides=_sets(args.set))
         if args.export_ssp is not None:
             from shimmy_fmu.harness.ssp import export_ssp
             dest = Path(args.export_ssp)
@@ -69,17 +76,53 @@ def cmd_cosim(args) -> int:
         problems = validate_scenario(s)
         if any(p.severity == "error" for p in problems):
             raise ScenarioError(problems, str(src))
-        r = run_scenario(s, out_dir=Path(args.out), progress=args.progress or sys.stderr.isatty())
     except ScenarioError as exc:
-        for line in exc.lines():
-            print(line, file=sys.stderr)
-        return 2
-    d = {"status": r.status, "message": r.message, "warnings": r.warnings, "csv": r.csv, "steps": r.steps,
-         "wall_s": r.wall_s, "summary": str(Path(args.out) / s.output["summary"]), "plot": r.extra.get("plot")}
-    text = (f"{r.status}: {r.message} ({r.steps} steps, {r.wall_s:.2f} s)\n  csv: {r.csv}\n  summary: {d['summary']}"
-            + (f"\n  plot: {d['plot']}" if d["plot"] else "") + "".join(f"\n  {w}" for w in r.warnings))
+        return _fail(args, exc.lines(), [p.to_dict() for p in exc.problems])
+    except ShimmyError as exc:
+        return _fail(args, [f"shimmy-fmu: error: {exc}".replace("\n", " ")])
+    out = Path(args.out)
+    stage = out / f".partial-{os.getpid()}"
+    shutil.rmtree(stage, ignore_errors=True)
+    try:
+        r = run_scenario(s, out_dir=stage, progress=args.progress or sys.stderr.isatty())
+        names = [s.output[k] for k in ("csv", "plot", "summary")]
+        for nm in names:              # the previous run's files go, whether or not this run rewrites them
+            old = out / nm
+            if old.is_file() or old.is_symlink():
+                old.unlink()
+        summ = stage / s.output["summary"]
+        if summ.is_file():            # it names the files where they end up
+            d0 = json.loads(summ.read_text())
+            for k in ("csv", "plot"):
+                if isinstance(d0.get(k), str):
+                    d0[k] = d0[k].replace(str(stage), str(out))
+            summ.write_text(json.dumps(d0, indent=2, default=float))
+        for nm in names:
+            new = stage / nm
+            if new.is_file():
+                (out / nm).parent.mkdir(parents=True, exist_ok=True)
+                os.replace(new, out / nm)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    csv = str(out / s.output["csv"]) if r.csv else None
+    plot = str(out / s.output["plot"]) if r.extra.get("plot") else None
+    d = {"status": r.status, "message": r.message, "warnings": r.warnings, "csv": csv, "steps": r.steps,
+         "wall_s": r.wall_s, "summary": str(out / s.output["summary"]), "plot": plot}
+    text = (f"{r.status}: {r.message} ({r.steps} steps, {r.wall_s:.2f} s)\n  csv: {csv}\n  summary: {d['summary']}"
+            + (f"\n  plot: {plot}" if plot else "") + "".join(f"\n  {w}" for w in r.warnings))
     _print(args, d, text)
     return 1 if r.status == "error" else 0
+
+
+def _fail(args, lines: list[str], problems: list[dict] | None = None) -> int:
+    """Bad input: one line per problem on stderr, or one JSON object with ``--json``; status 2."""
+    if args.json:
+        print(json.dumps({"status": "bad-input", "errors": [ln.removeprefix("shimmy-fmu: ") for ln in lines],
+                          "problems": problems or []}), file=sys.stderr)
+    else:
+        for ln in lines:
+            print(ln, file=sys.stderr)
+    return 2
 
 
 def _print(args, data: dict, text: str) -> None:
@@ -96,9 +139,9 @@ def add_parsers(sub) -> None:
     p.add_argument("--out", metavar="DIR", default=None, help="folder for results.csv, summary.json and the PNG")
     p.add_argument("--set", action="append", metavar="FMU.NAME=VALUE",
                    help="parameter or start value (repeatable; overrides the scenario)")
-    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.add_argument("--json", action="store_true", help="machine-readable output (errors: JSON on stderr)")
     p.add_argument("--progress", action="store_true", help="progress bar on stderr even when it is not a terminal")
     p.add_argument("--export-ssp", metavar="FILE.ssp", default=None, help="write the scenario as SSP 1.0 and stop")
     p.add_argument("--allow-dir", action="append", metavar="DIR",
-                   help="a folder FMU paths may point into besides the scenario's own (repeatable)")
+                   help="accepted and ignored: a scenario may name any FMU path (kept so old command lines run)")
     p.set_defaults(func=cmd_cosim)

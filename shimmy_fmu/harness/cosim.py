@@ -701,6 +701,7 @@ class _Master:
                 warns.append(f"FMU '{u.name}': {u.n_warn} call(s) returned fmi2Warning, {u.n_warn_log} warning "
                              f"message(s) logged" + (f"; last: {msgs[-1][3]}" if msgs else ""))
         extra: dict[str, Any] = {"algorithm": exp.algorithm, "step": h, "order": self.plan["order"],
+                                 "units": list(self.plan.get("units", [])),
                                  "fmu_warnings": n_fmu_warn, "loop_s": getattr(self, "_loop_s", None),
                                  "loop_cpu_s": getattr(self, "_loop_cpu_s", None)}
         if exp.algorithm == "iterative":

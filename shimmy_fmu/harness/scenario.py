@@ -220,7 +220,7 @@ class Scenario:
         connections, experiment, record (None: every Real output), plot (variables of the PNG),
         perturbation, output (file names inside the output folder: csv, plot, summary).
         cache_dir: where FMUs given by ``model`` are built (default: ``$SHIMMY_FMU_CACHE`` or
-            ``~/.cache/shimmy-fmu/fmus``); allowed_dirs: roots FMU paths must lie in.
+            ``~/.cache/shimmy-fmu/fmus``); allowed_dirs: kept for compatibility (unused).
     """
 
     name: str
@@ -316,7 +316,8 @@ def load_scenario(path_or_dict: str | os.PathLike | Mapping, overrides: Mapping[
             working directory for a dict).
         cache_dir: folder for FMUs built from ``model`` (default ``$SHIMMY_FMU_CACHE`` or
             ``~/.cache/shimmy-fmu/fmus``).
-        allowed_dirs: extra folders FMU paths may point into (besides ``base_dir``).
+        allowed_dirs: accepted and ignored (kept for compatibility): a scenario may name any FMU
+            path; only the FMUs of an SSP archive are confined to its unpack folder.
 
     Returns:
         The :class:`Scenario` (FMUs are not built or read yet: :func:`validate_scenario` does that).
@@ -325,6 +326,7 @@ def load_scenario(path_or_dict: str | os.PathLike | Mapping, overrides: Mapping[
         ScenarioError: every problem of form found (one :class:`Problem` each).
     """
     source = None
+    confined = False
     if isinstance(path_or_dict, Mapping):
         data = dict(path_or_dict)
         label = "scenario"
@@ -336,6 +338,7 @@ def load_scenario(path_or_dict: str | os.PathLike | Mapping, overrides: Mapping[
             raise ScenarioError([Problem("error", "", "", "path", f"scenario file '{source}' does not exist")], label)
         bdir = Path(base_dir) if base_dir is not None else source.resolve().parent
         reader = SCENARIO_READERS.get(source.suffix.lower())
+        confined = reader is not None   # FMUs out of an archive stay inside its unpack folder
         if reader is not None:       # e.g. ".ssp" (registered by .ssp, which imports this module)
             data, bdir = reader(source, cache_dir=cache_dir)
         else:
@@ -351,7 +354,7 @@ def load_scenario(path_or_dict: str | os.PathLike | Mapping, overrides: Mapping[
     for k in data:
         if k not in _TOP_KEYS:
             err("", "", "key", f"unknown key '{k}' (allowed: {', '.join(sorted(_TOP_KEYS))})")
-    roots = [bdir] + [Path(d) for d in (allowed_dirs or [])]
+    roots = [bdir]
     # -- fmus
     fmus: dict[str, FmuSpec] = {}
     raw_fmus = data.get("fmus")
@@ -376,14 +379,18 @@ def load_scenario(path_or_dict: str | os.PathLike | Mapping, overrides: Mapping[
             if not isinstance(spec["path"], str):
                 err(name, "", "path", f"path must be a string, got {spec['path']!r}")
             else:
+                # a scenario names the user's FMUs wherever they live (relative to the scenario
+                # file or absolute); only the members of an archive (SSP) are confined to its
+                # unpack folder
                 p = Path(spec["path"]).expanduser()
                 p = p if p.is_absolute() else bdir / p
-                if not _inside(p, roots):
-                    err(name, "", "path", f"path '{spec['path']}' lies outside the scenario's folder {bdir} (and "
-                                          "the allowed folders); move the FMU there or allow its folder "
-                                          "(allowed_dirs / --allow-dir)")
+                if confined and not _inside(p, roots):
+                    err(name, "", "path", f"path '{spec['path']}' leaves the archive's unpack folder {bdir}; an "
+                                          "archive's FMUs must be members of it")
                 elif not p.is_file():
-                    err(name, "", "path", f"FMU file '{p}' does not exist")
+                    err(name, "", "path", f"FMU file '{p}' does not exist" + (
+                        f" (a relative path is taken from the scenario's folder {bdir})"
+                        if not Path(spec["path"]).expanduser().is_absolute() else ""))
                 fs.path = p
         if has_m:
             if not isinstance(spec["model"], str):
@@ -805,32 +812,47 @@ _BASE_KEYS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 def unit_conversion(info_src: FmuInfo, unit_src: str | None, info_dst: FmuInfo, unit_dst: str | None):
     """How a value in ``unit_src`` (as the source FMU defines it) is written in ``unit_dst``.
 
-    Each unit's ``BaseUnit`` gives ``value_SI = factor * value + offset`` and the exponents of the
-    SI base units (FMI 2.0.4 sec. 2.2.2).  Returns ``("same", 1, 0)``, ``("convert", a, b)`` with
-    ``dst = a * src + b``, ``("incompatible", exps_src, exps_dst)`` or ``("unknown", None, None)``
-    when one side has no unit or no BaseUnit to compare.
+    The rules, in this order (``UNIT_RULES`` names them):
+
+    1. **base-units**: both units are defined with a ``BaseUnit`` (FMI 2.0.4 sec. 2.2.2:
+       ``value_SI = factor * value + offset`` and the exponents of the SI base units): equal
+       definitions are the same unit, equal exponents are converted (mm -> m, deg -> rad),
+       different exponents are incompatible (m -> m/s: an error).
+    2. **same-name**: otherwise units with the same name are the same unit (an FMU may declare
+       ``rad`` without a BaseUnit, or not list it in UnitDefinitions at all: legal FMI 2.0).
+    3. **undeclared**: different names and at least one without a BaseUnit: they cannot be compared;
+       the value is passed unchanged (a warning says so); also when one side has no unit.
+
+    Returns ``(kind, a, b, rule)``: kind "same" (a = 1, b = 0), "convert" (``dst = a * src + b``),
+    "incompatible" (a, b the exponent dicts) or "unknown" (not comparable: passed unchanged).
     """
     if not unit_src or not unit_dst:
-        return ("unknown", None, None)
+        return ("unknown", None, None, "undeclared")
     us, ud = info_src.units.get(unit_src), info_dst.units.get(unit_dst)
     bs = getattr(us, "baseUnit", None) if us is not None else None
     bd = getattr(ud, "baseUnit", None) if ud is not None else None
     if bs is None or bd is None:
         if unit_src == unit_dst:
-            return ("same", 1.0, 0.0)
-        if us is not None and ud is not None and unit_src in ("1",) and unit_dst in ("1",):
-            return ("same", 1.0, 0.0)
-        return ("unknown", None, None)
+            return ("same", 1.0, 0.0, "same-name")
+        return ("unknown", None, None, "undeclared")
     es = {k: int(getattr(bs, k, 0) or 0) for k in _BASE_KEYS}
     ed = {k: int(getattr(bd, k, 0) or 0) for k in _BASE_KEYS}
     if es != ed:
-        return ("incompatible", es, ed)
+        return ("incompatible", es, ed, "base-units")
     fs, os_ = float(bs.factor or 1.0), float(bs.offset or 0.0)
     fd, od = float(bd.factor or 1.0), float(bd.offset or 0.0)
     a, b = fs / fd, (os_ - od) / fd
     if a == 1.0 and b == 0.0:
-        return ("same", 1.0, 0.0)
-    return ("convert", a, b)
+        return ("same", 1.0, 0.0, "base-units")
+    return ("convert", a, b, "base-units")
+
+
+#: the unit rules of :func:`unit_conversion`, as the validation's messages and the run's
+#: ``extra["units"]`` name them
+UNIT_RULES = {"base-units": "both units declare a BaseUnit: compared by their definitions",
+              "same-name": "the same unit name: the same unit (at least one side declares no BaseUnit)",
+              "undeclared": "different names, at least one without a BaseUnit (or no unit): not comparable, "
+                            "passed unchanged"}
 
 
 def _a(word: str) -> str:
@@ -887,6 +909,7 @@ def validate_scenario(scenario: Scenario) -> list[Problem]:
         return v
 
     conv: dict[int, tuple[float, float]] = {}
+    unit_plan: list[dict] = []
     fed: dict[str, list[str]] = {}
     for ci, c in enumerate(scenario.connections):
         what = f"connection {c.src} -> {c.dst}"
@@ -917,17 +940,21 @@ def validate_scenario(scenario: Scenario) -> list[Problem]:
             add("error", c.dst_fmu, c.dst_var, "type", f"{what}: String connections are not supported")
         if ts == "Real" and td == "Real":
             us, ud = fi[c.src_fmu].unit_of(vs), fi[c.dst_fmu].unit_of(vd)
-            kind, a, b = unit_conversion(fi[c.src_fmu], us, fi[c.dst_fmu], ud)
+            kind, a, b, rule = unit_conversion(fi[c.src_fmu], us, fi[c.dst_fmu], ud)
+            unit_plan.append({"connection": f"{c.src} -> {c.dst}", "from": us, "to": ud, "rule": rule,
+                              "kind": kind, "factor": a if kind in ("same", "convert") else None,
+                              "offset": b if kind in ("same", "convert") else None})
             if kind == "incompatible":
                 add("error", c.dst_fmu, c.dst_var, "units", f"{what}: unit '{us}' ({_fmt_exps(a)}) cannot be "
-                    f"converted to '{ud}' ({_fmt_exps(b)})")
+                    f"converted to '{ud}' ({_fmt_exps(b)}) (rule base-units: both declare a BaseUnit and the "
+                    "exponents differ)")
             elif kind == "convert":
                 conv[ci] = (a, b)
                 add("warning", c.dst_fmu, c.dst_var, "units", f"{what}: converted from '{us}' to '{ud}' "
-                    f"(value * {a:.12g}{f' + {b:.12g}' if b else ''})")
+                    f"(value * {a:.12g}{f' + {b:.12g}' if b else ''}; rule base-units: both declare a BaseUnit)")
             elif kind == "unknown" and us and ud and us != ud:
-                add("warning", c.dst_fmu, c.dst_var, "units", f"{what}: units '{us}' and '{ud}' differ and have no "
-                    "BaseUnit definitions to convert them; the value is passed unchanged")
+                add("warning", c.dst_fmu, c.dst_var, "units", f"{what}: units '{us}' and '{ud}' differ and not both "
+                    "have a BaseUnit to compare them; the value is passed unchanged (rule undeclared)")
     for dst, srcs in fed.items():
         if len(srcs) > 1:
             f, v = dst.split(".", 1)
@@ -1003,7 +1030,7 @@ def validate_scenario(scenario: Scenario) -> list[Problem]:
             add("error", name, "", "capability", f"adaptive steps need canHandleVariableCommunicationStepSize, which "
                 f"FMU '{name}' does not have; remove experiment.adaptive")
     # the coupling graph: algebraic loops and Gauss–Seidel order
-    plan = {"conversions": conv, "order": list(scenario.fmus), "loops": [], "fmu_loop": False,
+    plan = {"conversions": conv, "units": unit_plan, "order": list(scenario.fmus), "loops": [], "fmu_loop": False,
             "backward_feedthrough": False}
     if not any(p.severity == "error" for p in probs):
         _plan_graph(scenario, fi, plan, add)

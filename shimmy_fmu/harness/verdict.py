@@ -635,8 +635,18 @@ def shimmy_verdict(scenario, vary: str, lo: float, hi: float, steps: Sequence[fl
 
     bad = [s_ for s_ in searches if s_.onset is None]
     if fin.onset is None:
-        checks["onset"] = f"failed: {fin.reason}"
-        return finish("error", f"no verdict: {fin.reason}", reason=fin.reason)
+        reason = fin.reason
+        ends = [{r.value: r for r in s_.runs if r.status == "ok"} for s_ in searches]
+        moved = [(x, ends[0][x], ends[-1][x]) for x in (lo, hi) if x in ends[0] and x in ends[-1]]
+        big = [(x, a, b) for x, a, b in moved
+               if abs(a.rate - b.rate) > 3 * math.hypot(a.rate_error, b.rate_error) + 0.05 * abs(b.rate)]
+        if big:
+            x, a, b = big[0]
+            reason += (f"; the growth rate at {x:g} moves from {a.rate:+.4g} to {b.rate:+.4g} 1/s between the macro "
+                       f"steps {a.step:g} and {b.step:g} s: the coupling step decides the answer here, try smaller "
+                       "steps (--steps)")
+        checks["onset"] = f"failed: {reason}"
+        return finish("error", f"no verdict: {reason}", reason=reason)
     # amplitude: repeat the run nearest the coarse onset with half the perturbation
     src = searches[0] if searches[0].onset is not None else fin
     if amplitude_check:
