@@ -200,22 +200,97 @@ def test_vary_on_a_connected_input_is_refused():
         shimmy_verdict(SCEN / "creep_tyre_on_caster.toml", "car.Fy", 0.0, 1.0)
 
 
-def test_cli_verdict_json_and_bad_input(tmp_path):
-    """`shimmy-fmu verdict ... --json` prints the contract (no sign change: onset null with a
-    reason); bad input is one line and exit 2."""
-    exe = [sys.executable, "-m", "shimmy_fmu.cli", "verdict"]
-    r = subprocess.run(exe + [str(SCEN / "creep_tyre_on_caster.toml"), "--vary", "car.l", "--range", "0.22:0.3",
-                              "--steps", "2e-4", "--json"], capture_output=True, text=True, timeout=300,
-                       cwd=tmp_path)  # not the checkout: its shimmy_fmu/ folder would shadow the installed package
-    assert r.returncode == 0, r.stderr
+def _cli(args, tmp_path, timeout=300):
+    # not the checkout: its shimmy_fmu/ folder would shadow the installed package
+    return subprocess.run([sys.executable, "-m", "shimmy_fmu.cli"] + args, capture_output=True, text=True,
+                          timeout=timeout, cwd=tmp_path)
+
+
+def test_cli_verdict_exit_status_and_json(tmp_path):
+    """Exit status (issue 17 item 2): 0 ok; 1 a verdict with a warning (the delay tyre at 1/0.5 ms:
+    the measured step error is above 0.1 %); 3 no verdict (no sign change: onset null with a
+    reason).  The JSON carries the budget and the checks."""
+    creep = str(SCEN / "creep_tyre_on_caster.toml")
+    r = _cli(["verdict", creep, "--vary", "car.l", "--range", "0.15:0.3", "--steps", "1e-3,5e-4", "--json"], tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    d = json.loads(r.stdout)
+    assert d["status"] == "ok" and d["interval"][0] <= 0.2 <= d["interval"][1] and d["budget"]["step"] > 0
+    r = _cli(["verdict", str(SCEN / "delay_tyre_on_caster.toml"), "--vary", "car.v", "--range", "0.55:0.75",
+              "--steps", "1e-3,5e-4"], tmp_path)
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert r.stdout.startswith("warning: onset of shimmy at car.v") and "coupling too coarse" in r.stdout
+    r = _cli(["verdict", creep, "--vary", "car.l", "--range", "0.22:0.3", "--steps", "1e-3", "--json"], tmp_path)
+    assert r.returncode == 3, r.stdout + r.stderr
     d = json.loads(r.stdout)
     assert d["onset"] is None and "no sign change" in d["reason"] and len(d["growth"]) == 2
-    for bad in (["--range", "0.3:0.1"], ["--range", "x"], ["--steps", "-1"]):
-        args = [str(SCEN / "creep_tyre_on_caster.toml"), "--vary", "car.l", "--range", "0.1:0.3"]
-        args = args[:3] + bad if bad[0] == "--range" else args + bad
-        r = subprocess.run(exe + args, capture_output=True, text=True, timeout=120, cwd=tmp_path)
-        assert r.returncode == 2 and r.stderr.startswith("shimmy-fmu: error:") and len(r.stderr.splitlines()) == 1, \
-            (bad, r.stderr)
+
+
+@pytest.mark.parametrize("bad, what", [
+    (["--range", "0.3:0.1"], "--range '0.3:0.1'"),
+    (["--range", "x"], "--range 'x'"),
+    (["--steps", "-1"], "--steps '-1'"),
+    (["--workers", "0"], "--workers 0"),
+    (["--vary", "car.Fy"], "--vary 'car.Fy' is an input driven by the connection tyre.Fy -> car.Fy"),
+    (["--vary", "car.nope"], "--vary 'car.nope': FMU 'car' has no variable or parameter 'nope'"),
+    (["--vary", "bus.l"], "--vary 'bus.l': the scenario has no FMU 'bus'"),
+    (["--range", "-10:10", "--vary", "car.Fy"], "--vary 'car.Fy'"),   # -10:10 parsed as the range
+])
+@pytest.mark.parametrize("as_json", [False, True])
+def test_cli_verdict_bad_input_is_one_line_on_stderr(tmp_path, bad, what, as_json):
+    """Issue 17 item 7: every bad input is one line on stderr naming the thing, exit 2, nothing on
+    stdout; with --json the error is one JSON object on stderr."""
+    args = ["verdict", str(SCEN / "creep_tyre_on_caster.toml"), "--vary", "car.l", "--range", "0.15:0.3"]
+    for k in range(0, len(bad), 2):
+        if bad[k] in args:
+            args[args.index(bad[k]) + 1] = bad[k + 1]
+        else:
+            args += bad[k:k + 2]
+    r = _cli(args + (["--json"] if as_json else []), tmp_path, timeout=120)
+    assert r.returncode == 2 and r.stdout == "", (bad, r.stdout, r.stderr)
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+    if as_json:
+        d = json.loads(r.stderr)
+        assert d["status"] == "bad-input" and what in d["errors"][0]
+    else:
+        assert r.stderr.startswith("shimmy-fmu: error:") and what in r.stderr, r.stderr
+
+
+def test_cli_cosim_failed_run_leaves_nothing_stale(tmp_path):
+    """Issue 17 item 7: a bad input writes nothing into --out (the folder is left as it was); a run
+    replaces the previous run's files, and a file it does not write (the PNG of a run with fewer
+    than two samples) is removed, not left from the earlier run."""
+    out = tmp_path / "out"
+    creep = str(SCEN / "creep_tyre_on_caster.toml")
+    r = _cli(["cosim", creep, "--out", str(out)], tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert {p.name for p in out.iterdir()} == {"results.csv", "summary.json", "time_histories.png"}
+    before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    r = _cli(["cosim", creep, "--out", str(out), "--set", "car.nope=1", "--json"], tmp_path)
+    assert r.returncode == 2 and r.stdout == "" and json.loads(r.stderr)["status"] == "bad-input"
+    assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before
+    # a run that an FMU stops at its first step (the C probe with fail_at: fmi2Error) keeps no
+    # samples and draws no PNG: the old PNG must not stay beside the new summary
+    from cosim_common import build_probe, compiler
+    if compiler() is None:
+        pytest.skip("no C compiler for the probe FMU")
+    probe = build_probe(tmp_path / "fmus", "probe_stale")
+    scen = tmp_path / "fails.toml"
+    scen.write_text(f'''connections = [["a.y", "b.u"], ["b.y", "a.u"]]
+[experiment]
+t_end = 0.3
+step = 0.01
+[fmus.a]
+path = "{probe}"
+start = {{ x0 = 1.0 }}
+[fmus.b]
+path = "{probe}"
+start = {{ fail_at = 0.005 }}
+''')
+    r = _cli(["cosim", str(scen), "--out", str(out)], tmp_path)
+    assert r.returncode == 1 and r.stdout.startswith("error:"), r.stdout + r.stderr
+    assert not (out / "time_histories.png").exists() and (out / "summary.json").exists()
+    assert json.loads((out / "summary.json").read_text())["status"] == "error"
+    assert not [p for p in out.iterdir() if p.name.startswith(".partial")]
 
 
 def test_sweep_on_two_worker_local_cluster_equals_serial():
