@@ -23,7 +23,8 @@ bracket is refined in rounds of k points (k = the evaluator's workers; k = 1 is 
 the Illinois safeguard, k ≥ 2 puts the regula-falsi point and k − 1 points around it, spaced by a
 fraction of the bracket, so one round shrinks the bracket to that spacing) until a point's rate is
 within twice its fit error of zero, the bracket is narrower than ``xtol`` or ``max_runs`` runs were
-made.  The onset is the zero of the line through the last bracket.
+made, or (after one refinement) the refinement error below is no larger than the fit error.
+The onset is the zero of the line through the last bracket.
 
 Error budget (every part in ``budget``; ``total`` is their root sum of squares)
 -------------------------------------------------------------------------------
@@ -265,6 +266,7 @@ class OnsetSearch:
     refinement: float | None = None
     slope: float | None = None
     rounds: int = 0
+    extra_runs: list = field(default_factory=list)
 
 
 def _zero_of_line(a: RunRate, b: RunRate) -> float:
@@ -308,15 +310,32 @@ class _Search:
         x = min(max(x, a.value + 0.02 * w), b.value - 0.02 * w)
         pts = [x]
         if self.k > 1:
-            # k - 1 more points around the regula-falsi point, toward the bracket's middle first
-            d = 0.04 * w
-            sgn = 1.0 if x < a.value + 0.5 * w else -1.0
+            # a second estimate: the zero of the parabola through the three runs nearest to the
+            # regula-falsi point (inverse quadratic interpolation) once there are three; before
+            # that a point a quarter of the way from x toward the nearer end.  The zero usually
+            # lies between the two, so one round brackets it tightly; further points (k > 2) go
+            # evenly around them.
+            ok = sorted((r for r in self.runs if r.status == "ok"), key=lambda r: abs(r.value - x))[:3]
+            y = None
+            if len(ok) == 3 and len({r.rate for r in ok}) == 3:
+                (x0, f0), (x1, f1), (x2, f2) = [(r.value, r.rate) for r in ok]
+                y = (x0 * f1 * f2 / ((f0 - f1) * (f0 - f2)) + x1 * f0 * f2 / ((f1 - f0) * (f1 - f2))
+                     + x2 * f0 * f1 / ((f2 - f0) * (f2 - f1)))
+                if not (a.value < y < b.value):
+                    y = None
+            if y is None:
+                near = a.value if x - a.value < b.value - x else b.value
+                y = x + (near - x) / 4
+            if abs(y - x) < 1e-3 * w:
+                y = x + (1e-3 * w if x < a.value + 0.5 * w else -1e-3 * w)
+            pts.append(y)
+            lo_, hi_ = min(x, y), max(x, y)
+            d = hi_ - lo_
             j = 1
-            while len(pts) < self.k:
-                for s_ in (sgn, -sgn):
-                    y = x + s_ * d * ((j + 1) // 2 if len(pts) > 1 else 1)
-                    if a.value < y < b.value and len(pts) < self.k and all(abs(y - p) > 1e-12 * w for p in pts):
-                        pts.append(y)
+            while len(pts) < self.k:       # k > 2: beyond the two, alternately outwards
+                for z in (lo_ - j * d, hi_ + j * d):
+                    if a.value < z < b.value and len(pts) < self.k:
+                        pts.append(z)
                 j += 1
                 if j > 4 * self.k:
                     break
@@ -361,6 +380,12 @@ class _Search:
                     self.fa *= 0.5
         if close or len(self.runs) >= self.max_runs or abs(self.b.value - self.a.value) <= self.xtol:
             self.done = True
+        elif self.refined:
+            # converged when the bracket's interpolation error is within the fit error (more
+            # runs would not move the onset by more than the fit can tell)
+            r = self.result()
+            if r.refinement is not None and r.fit is not None and r.refinement <= r.fit:
+                self.done = True
 
     def _fail(self, reason: str) -> None:
         self.done, self.reason, self.a = True, reason, None
@@ -391,7 +416,7 @@ class _Search:
 
 
 def find_onset(evaluate, lo: float, hi: float, step: float, *, xtol: float, max_runs: int = 10,
-               initial: Sequence[RunRate] = (), k: int | None = None) -> OnsetSearch:
+               initial: Sequence[RunRate] = (), k: int | None = None, piggyback: Sequence = ()) -> OnsetSearch:
     """Bracket and refine the sign change of the growth rate in [lo, hi] at one macro step.
 
     Args:
@@ -399,18 +424,29 @@ def find_onset(evaluate, lo: float, hi: float, step: float, *, xtol: float, max_
         lo, hi: the range; xtol: stop when the bracket is narrower; max_runs: runs at most.
         initial: runs already made at this step (reused); k: points per round (default: the
             evaluator's ``workers``).
+        piggyback: other points (value, step, amplitude) submitted with the first round (they run
+            side by side with it); their runs are in the result's ``extra_runs``.
 
     Returns:
         :class:`OnsetSearch` (``onset`` None and ``reason`` when there is no sign change or a run failed).
     """
     srch = _Search(lo, hi, step, k=k or getattr(evaluate, "workers", 1), xtol=xtol, max_runs=max_runs,
                    initial=initial)
+    extra = list(piggyback)
+    got: list[RunRate] = []
     while True:
         pts = srch.propose()
         if not pts:
             break
-        srch.accept(evaluate([(float(x), step, 1.0) for x in pts]))
-    return srch.result()
+        res = evaluate([(float(x), step, 1.0) for x in pts] + extra)
+        if extra:
+            got, res, extra = res[len(pts):], res[:len(pts)], []
+        srch.accept(res)
+    if extra:
+        got = evaluate(extra)
+    out = srch.result()
+    out.extra_runs = got
+    return out
 
 
 # -- evaluators ---------------------------------------------------------------------------------------
@@ -616,7 +652,7 @@ def shimmy_verdict(scenario, vary: str, lo: float, hi: float, steps: Sequence[fl
     evaluate = evaluator or serial_evaluator(base, vary, signal=signal)
     k = max(1, int(getattr(evaluate, "workers", 1)))
     p = coupling_order(base)
-    searches = _search_steps(evaluate, k, lo, hi, steps, xtol, max_runs)
+    searches, amp_run = _search_steps(evaluate, k, lo, hi, steps, xtol, max_runs, amplitude_check)
     amp = None
     warnings: list[str] = []
     replaced: list[str] = []
@@ -648,10 +684,9 @@ def shimmy_verdict(scenario, vary: str, lo: float, hi: float, steps: Sequence[fl
         checks["onset"] = f"failed: {reason}"
         return finish("error", f"no verdict: {reason}", reason=reason)
     # amplitude: repeat the run nearest the coarse onset with half the perturbation
-    src = searches[0] if searches[0].onset is not None else fin
-    if amplitude_check:
-        near = min((r for r in src.runs if r.status == "ok"), key=lambda r: abs(r.value - src.onset))
-        r2 = evaluate([(near.value, near.step, 0.5)])[0]
+    src = searches[0]
+    if amplitude_check and amp_run is not None and amp_run[1] is not None:
+        near, r2 = amp_run
         _dedup(warnings, [w for w in r2.warnings if "[coarse-step]" not in w])
         if r2.status == "ok" and src.slope:
             shift = -(r2.rate - near.rate) / src.slope
@@ -668,6 +703,9 @@ def shimmy_verdict(scenario, vary: str, lo: float, hi: float, steps: Sequence[fl
         else:
             checks["amplitude"] = f"failed: the run at half the perturbation gave no growth rate: {r2.message}"
             warnings.append(f"amplitude check failed: {r2.message}")
+    elif amplitude_check:
+        checks["amplitude"] = "failed: no onset at the first step to check the amplitude at"
+        warnings.append("the amplitude check did not run (no onset at the first step)")
     else:
         checks["amplitude"] = "skipped: amplitude_check=False"
         warnings.append("the amplitude check was skipped (amplitude_check=False): the budget has no amplitude part")
@@ -751,36 +789,40 @@ def _check_vary(s, vary: str) -> None:
                              "unconnected input) can be varied")
 
 
-def _search_steps(evaluate, k, lo, hi, steps, xtol, max_runs) -> list[OnsetSearch]:
-    """The onset searches at every macro step.  Serial (k = 1): one step after the other, each finer
-    one starting from a narrow bracket around the coarser onset.  Parallel (k ≥ 2): every step's
-    search over the whole range side by side, all their points of a round submitted at once."""
-    if k == 1:
-        out: list[OnsetSearch] = []
-        for i, h in enumerate(steps):
-            if i == 0 or out[-1].onset is None:
-                srch = find_onset(evaluate, lo, hi, h, xtol=xtol, max_runs=max_runs, k=1)
-            else:
-                prev = out[-1]
-                w = max(4 * (prev.uncertainty or 0.0), 0.02 * (hi - lo))
-                a, b = max(lo, prev.onset - w), min(hi, prev.onset + w)
-                srch = find_onset(evaluate, a, b, h, xtol=xtol, max_runs=max_runs, k=1)
-                if srch.onset is None and (a, b) != (lo, hi):
-                    srch = find_onset(evaluate, lo, hi, h, xtol=xtol, max_runs=max_runs, initial=srch.runs, k=1)
-            out.append(srch)
-        return out
-    ss = [_Search(lo, hi, h, k=k, xtol=xtol, max_runs=max_runs) for h in steps]
-    while True:
-        props = [(i, x) for i, s_ in enumerate(ss) for x in s_.propose()]
-        if not props:
-            break
-        res = evaluate([(float(x), ss[i].step, 1.0) for i, x in props])
-        for i, s_ in enumerate(ss):
-            got = [r for (j, _), r in zip(props, res) if j == i]
-            if got or not s_.done:
-                if got:
-                    s_.accept(got)
-    return [s_.result() for s_ in ss]
+def _search_steps(evaluate, k, lo, hi, steps, xtol, max_runs, amp_check: bool):
+    """The onset searches at every macro step, one step after the other (each finer one starting
+    from a narrow bracket around the coarser onset), each in rounds of k points.  The amplitude
+    check (the run nearest the first onset at half the perturbation) is submitted with the second
+    step's first round, so it runs beside it on a parallel evaluator.  Returns (searches, amp run
+    or None).  (Searching the steps side by side over the whole range was measured slower: the
+    finer step then cannot start from the coarser onset.)"""
+    out: list[OnsetSearch] = []
+    amp_run = None
+    amp_pt = None
+    for i, h in enumerate(steps):
+        pig = []
+        if i == 1 and amp_check and out[0].onset is not None:
+            near = min((r for r in out[0].runs if r.status == "ok"), key=lambda r: abs(r.value - out[0].onset))
+            amp_pt = near
+            pig = [(near.value, near.step, 0.5)]
+        if i == 0 or out[-1].onset is None:
+            srch = find_onset(evaluate, lo, hi, h, xtol=xtol, max_runs=max_runs, k=k, piggyback=pig)
+        else:
+            prev = out[-1]
+            w = max(4 * (prev.uncertainty or 0.0), 0.02 * (hi - lo))
+            a, b = max(lo, prev.onset - w), min(hi, prev.onset + w)
+            srch = find_onset(evaluate, a, b, h, xtol=xtol, max_runs=max_runs, k=k, piggyback=pig)
+            if srch.onset is None and (a, b) != (lo, hi):
+                first = srch.extra_runs
+                srch = find_onset(evaluate, lo, hi, h, xtol=xtol, max_runs=max_runs, initial=srch.runs, k=k)
+                srch.extra_runs = first
+        if pig:
+            amp_run = (amp_pt, srch.extra_runs[0] if srch.extra_runs else None)
+        out.append(srch)
+    if amp_check and amp_run is None and out[0].onset is not None:
+        near = min((r for r in out[0].runs if r.status == "ok"), key=lambda r: abs(r.value - out[0].onset))
+        amp_run = (near, evaluate([(near.value, near.step, 0.5)])[0])
+    return out, amp_run
 
 
 def analytic_onset(scenario: str | os.PathLike | Mapping, vary: str, lo: float, hi: float, *, base_dir=None) -> dict | None:
