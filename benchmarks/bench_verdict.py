@@ -1,57 +1,64 @@
-"""Verdict wall time and sweep throughput, serial vs a two-worker Dask LocalCluster (issue 10 sec. 7).
+"""Verdict wall time, serial vs a two-worker Dask LocalCluster (issue 17 item 5), side by side in one run.
 
-Measured side by side in one run:
-* the wall time of ``shimmy_verdict`` on examples/scenarios/creep_tyre_on_caster.toml (car.l in
-  0.15:0.3, two macro steps 1e-4 and 5e-5) and the number of co-simulation runs it made;
-* a sweep of N runs (creep tyre on the caster at 2e-4 s) serial in this process, and on a
-  LocalCluster of two worker processes (cluster start-up timed separately), with the ratio.
+The verdict of the delay tyre on the caster (examples/scenarios/delay_tyre_on_caster.toml, car.v in
+0.55:0.75) at the macro steps 2.5e-4 and 1.25e-4 s: a single run takes about 2.5 s at the coarser
+step and 5 s at the finer one on the reference machine (printed below), i.e. a verdict whose runs
+take >= 2 s.  Serial: regula falsi, one run at a time in this process.  Dask: k-section with k = 2
+points per round (regula falsi and inverse quadratic interpolation), each point and the amplitude
+run a task, on a LocalCluster of two worker processes (its start-up and the workers' first FMU
+load are timed separately and not included).  Prints both wall times, the speed-up, the runs and
+rounds of each, and whether the onsets agree within the stated uncertainty; note the machine load
+(``uptime``) beside the figure: the speed-up needs two idle cores.
 
-Run: python benchmarks/bench_verdict.py [--quick]
+Run: python benchmarks/bench_verdict.py [--quick]   (--quick: steps 1e-3, 5e-4; runs of ~0.6 s)
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SCEN = ROOT / "examples" / "scenarios" / "creep_tyre_on_caster.toml"
+SCEN = ROOT / "examples" / "scenarios" / "delay_tyre_on_caster.toml"
 
 
 def main(quick: bool = False) -> dict:
-    from shimmy_fmu.harness.sweep import _Cluster, scenario_payload, sweep
-    from shimmy_fmu.harness.verdict import shimmy_verdict
+    from shimmy_fmu.harness import load_scenario
+    from shimmy_fmu.harness.sweep import dask_evaluator
+    from shimmy_fmu.harness.verdict import run_rate, shimmy_verdict
 
-    out = {}
+    steps = [1e-3, 5e-4] if quick else [2.5e-4, 1.25e-4]
+    s = load_scenario(SCEN)
     t = time.perf_counter()
-    v = shimmy_verdict(SCEN, "car.l", 0.15, 0.3, steps=[2e-4] if quick else None)
-    out["verdict_s"] = time.perf_counter() - t
-    nruns = sum(len(s.runs) for s in v.searches)
-    print(f"verdict: onset {v.onset:.6g} ± {v.uncertainty:.2g} (l_cr = a + sigma = 0.2), {nruns} runs, "
-          f"{out['verdict_s']:.1f} s wall ({out['verdict_s'] / nruns:.2f} s per run)")
-    n = 4 if quick else 8
-    vals = [0.16 + 0.01 * i for i in range(n)]
-    sweep(SCEN, "car.l", vals[:1], 2e-4, serial=True)   # warm the FMU cache
+    one = run_rate(s, "car.v", 0.65, steps[0])      # also builds/warms the FMU cache
+    t_one = time.perf_counter() - t
+    print(f"one run at step {steps[0]:g} s: {t_one:.2f} s (status {one.status})")
+    print(f"load: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f} (1/5/15 min), "
+          f"{os.cpu_count()} cores")
     t = time.perf_counter()
-    a = sweep(SCEN, "car.l", vals, 2e-4, serial=True)
+    a = shimmy_verdict(s, "car.v", 0.55, 0.75, steps=steps)
     ts = time.perf_counter() - t
     t = time.perf_counter()
-    c = _Cluster(workers=2)
+    ev, close = dask_evaluator(s, "car.v", workers=2)
     tc = time.perf_counter() - t
     try:
-        payload = scenario_payload(SCEN)
-        c.map(payload, "car.l", vals[:2], 2e-4, None)    # workers import and load the FMUs once
+        ev([(0.6, steps[0], 1.0), (0.7, steps[0], 1.0)][: 2])   # each worker loads the FMUs once
         t = time.perf_counter()
-        b = c.map(payload, "car.l", vals, 2e-4, None)
+        b = shimmy_verdict(s, "car.v", 0.55, 0.75, steps=steps, evaluator=ev)
         td = time.perf_counter() - t
     finally:
-        c.close()
-    same = all(x.rate == y.rate for x, y in zip(a, b))
-    print(f"sweep of {n} runs: serial {ts:.2f} s ({n / ts:.2f} runs/s); two-worker LocalCluster {td:.2f} s "
-          f"({n / td:.2f} runs/s; start-up {tc:.1f} s not included): speed-up {ts / td:.2f}x; results identical: {same}")
-    out.update(serial_s=ts, dask_s=td, startup_s=tc, speedup=ts / td, identical=same)
-    return out
+        close()
+    runs = [sum(len(x.runs) for x in v.searches) + 1 for v in (a, b)]
+    agree = abs(a.onset - b.onset) <= max(a.uncertainty, b.uncertainty)
+    print(f"serial:  onset {a.onset:.6g} ± {a.uncertainty:.2g}, {runs[0]} runs in {a.rounds} rounds, {ts:.1f} s")
+    print(f"Dask x2: onset {b.onset:.6g} ± {b.uncertainty:.2g}, {runs[1]} runs in {b.rounds} rounds, {td:.1f} s "
+          f"(cluster start-up {tc:.1f} s not included)")
+    print(f"speed-up {ts / td:.2f}x; onsets agree within the stated uncertainty: {agree} "
+          f"(difference {abs(a.onset - b.onset):.2g})")
+    print(f"load after: {os.getloadavg()[0]:.2f}")
+    return {"one_run_s": t_one, "serial_s": ts, "dask_s": td, "speedup": ts / td, "agree": agree}
 
 
 if __name__ == "__main__":

@@ -326,3 +326,57 @@ def test_compiled_stepper_without_stop_time_matches_python():
         r = run_scenario(s)
         rates.append(growth_rate(r.time, r["car.psi"]))
     assert abs(rates[0].rate - rates[1].rate) < 5 * (rates[0].rate_error + rates[1].rate_error), rates
+
+
+class _Synthetic:
+    """An evaluator with a known growth rate σ(x) = 30 (0.2 − x) + 100 (0.2 − x)² (curved like the
+    creep tyre's, zero at x = 0.2 exactly) and a fit error of 1e-3 1/s, the step and amplitude
+    ignored: the search's arithmetic without co-simulations."""
+
+    def __init__(self, k):
+        self.workers = k
+        self.calls = 0
+
+    def __call__(self, points):
+        from shimmy_fmu.harness.verdict import RunRate
+        self.calls += 1
+        return [RunRate(x, h, 30 * (0.2 - x) + 100 * (0.2 - x) ** 2, 1e-3, 190.0, "ok", amplitude=a)
+                for x, h, a in points]
+
+
+@pytest.mark.parametrize("k", [1, 2, 3])
+def test_k_section_finds_the_known_zero(k):
+    """Rounds of k points (issue 17 item 5): the onset of σ(x) (zero at 0.2) within its stated
+    fit + refinement uncertainty for k = 1, 2, 3; with k ≥ 2 in fewer rounds than regula falsi
+    alone (the point of running k at once)."""
+    from shimmy_fmu.harness.verdict import find_onset
+    serial = find_onset(_Synthetic(1), 0.15, 0.3, 1e-3, xtol=1.5e-5)
+    ev = _Synthetic(k)
+    s = find_onset(ev, 0.15, 0.3, 1e-3, xtol=1.5e-5)
+    assert abs(s.onset - 0.2) <= s.uncertainty + 1e-12, (s.onset, s.uncertainty)
+    assert s.uncertainty < 1e-4   # 1e-3 / slope 30 = 3.3e-5 per point
+    assert ev.calls == s.rounds
+    if k > 1:
+        assert s.rounds < serial.rounds, (s.rounds, serial.rounds)
+        assert len({r.value for r in s.runs}) == len(s.runs)   # no point run twice
+
+
+def test_verdict_on_dask_equals_serial_within_uncertainty():
+    """The verdict on a two-worker LocalCluster (k = 2 points per round, the tasks carrying the
+    scenario and FMU files) against the serial one: the same onset within the stated uncertainty
+    (the searches visit different points, so not bit for bit), fewer rounds."""
+    pytest.importorskip("dask.distributed")
+    from shimmy_fmu.harness import load_scenario
+    from shimmy_fmu.harness.sweep import dask_evaluator
+
+    s = load_scenario(SCEN / "creep_tyre_on_caster.toml")
+    a = shimmy_verdict(s, "car.l", 0.15, 0.3, steps=[1e-3, 5e-4])
+    ev, close = dask_evaluator(s, "car.l", workers=2)
+    try:
+        b = shimmy_verdict(s, "car.l", 0.15, 0.3, steps=[1e-3, 5e-4], evaluator=ev)
+    finally:
+        close()
+    assert b.workers == 2 and a.workers == 1
+    assert abs(a.onset - b.onset) <= min(a.uncertainty, b.uncertainty)
+    assert b.interval[0] <= 0.2 <= b.interval[1] and b.status == "ok"
+    assert b.rounds < a.rounds
