@@ -216,3 +216,83 @@ def test_vehicle_scenarios_validate(path):
 
     probs = validate_scenario(load_scenario(ROOT / path))
     assert not [p for p in probs if p.severity == "error"], probs
+
+
+# -- (c) car-caravan: published parameters, a linear analysis, the co-simulated verdict ------------
+_CARAVAN_TYRE = {"a": 0.1, "sigma": 0.5, "c": 111111.111111}
+
+
+def test_creep_tyre_linear_coefficients_match_the_declaration():
+    """k_F = 2c(2a + a²/σ + σ), k_M = 2ca³/(3σ) + 2ca(σ + a) (derived in vehicles.py, (c), from the
+    creep-tyre docstring's F_y, M_z and the sliding-zone length d ≈ 2(σ + a) q0/q_m) against the
+    declaration's own F_y(q0)/q0 and M_z(q0)/q0 at q0 = 1e-9 (second-order terms 1e-9/q_sl
+    relative: tolerance 1e-6)."""
+    import casadi as ca
+    from shimmy_fmu.equations import get_model
+    from shimmy_fmu.harness.vehicles import creep_tyre_linear
+
+    m = get_model("creep-tyre")
+    cr = m.modes["creep"]
+    S = {n: p.symbol for n, p in m.parameters.items()}
+    S.update({n: s_.symbol for n, s_ in m.states.items()})
+    f = ca.Function("f", list(S.values()), [cr.aux["F_y"], cr.aux["M_z"]])
+    vals = {n: p.default for n, p in m.parameters.items()}
+    vals.update(a=0.1, sigma=0.5, c=111111.111111, N=18966.0, mu_d=0.9, psi=0.0, Omega=0.0, q0=1e-9)
+    F, M = (float(x) / 1e-9 for x in f(*[vals[n] for n in S]))
+    kF, kM = creep_tyre_linear(0.1, 0.5, 111111.111111)
+    assert F == pytest.approx(kF, rel=1e-6) and M == pytest.approx(kM, rel=1e-6)
+    assert kF * 0.5 == pytest.approx(8.0e4, rel=1e-9)     # the published trailer cornering stiffness
+
+
+def test_car_caravan_linear_analysis_matches_the_declaration_jacobian():
+    """Two formulations of the same linear system: car_caravan_linear (numpy, hand-written) against
+    the Jacobian of the car-caravan declaration (CasADi) closed with the linear tyre — equal to
+    rounding at three speeds; and the critical speed is where the snaking pair crosses (its real
+    part changes sign there, the frequency ≈ 3 rad/s, 0.48 Hz)."""
+    import casadi as ca
+    from shimmy_fmu.harness.vehicles import (car_caravan_critical_speed, car_caravan_linear, car_caravan_model,
+                                             car_caravan_snaking, creep_tyre_linear)
+
+    m = car_caravan_model()
+    md = m.modes["driving"]
+    order = ["y_c", "v_c", "psi_c", "r_c", "psi_t", "r_t"]
+    x = ca.vertcat(*[m.states[n].symbol for n in order])
+    rhs = ca.vertcat(*[md.rhs[md.states.index(n)] for n in order])
+    kF, kM = creep_tyre_linear(**_CARAVAN_TYRE)
+    q0 = ca.SX.sym("q0")
+    Fy, Mz = m.inputs["Fy"].symbol, m.inputs["Mz"].symbol
+    U = m.parameters["U"].symbol
+    for speed in (12.0, 20.6, 30.0):
+        closed = ca.substitute(rhs, ca.vertcat(Fy, Mz), ca.vertcat(kF * q0, -kM * q0))
+        vy_w = m.states["v_c"].symbol - m.parameters["h"].symbol * m.states["r_c"].symbol \
+            - m.parameters["l_t"].symbol * m.states["r_t"].symbol
+        q_dot = -(vy_w - U * m.states["psi_t"].symbol) - _CARAVAN_TYRE["a"] * m.states["r_t"].symbol \
+            - U / _CARAVAN_TYRE["sigma"] * q0
+        full = ca.vertcat(closed, q_dot)
+        xs = ca.vertcat(x, q0)
+        J = ca.Function("J", [xs] + [p.symbol for p in m.parameters.values()], [ca.jacobian(full, xs)])
+        pv = {n: p.default for n, p in m.parameters.items()}
+        pv["U"] = speed
+        A = np.array(J(np.zeros(7), *pv.values()))
+        assert np.allclose(A, car_caravan_linear(speed, _CARAVAN_TYRE), rtol=1e-12, atol=1e-9)
+    u, w = car_caravan_critical_speed(5.0, 40.0, _CARAVAN_TYRE)
+    assert car_caravan_snaking(u - 0.5, _CARAVAN_TYRE).real < 0 < car_caravan_snaking(u + 0.5, _CARAVAN_TYRE).real
+    assert 2.5 < w < 3.5 and 15 < u < 30, (u, w)
+
+
+def test_car_caravan_verdict_is_the_linear_critical_speed():
+    """The co-simulated verdict (examples/vehicles/car_caravan.toml: the car–caravan FMU with the
+    creep-tyre FMU on the trailer axle, Gauss–Seidel at 10 and 5 ms, car.U in 17:24) against the
+    in-process linear analysis U_cr = 20.622 m/s: the analysis inside the stated interval, the
+    onset within 0.5 % (measured −0.04 %, extrapolated +0.05 %), the interval at most 10x the
+    actual error (measured 6.8x)."""
+    from shimmy_fmu.harness.vehicles import car_caravan_critical_speed
+    from shimmy_fmu.harness.verdict import shimmy_verdict
+
+    u, _ = car_caravan_critical_speed(5.0, 40.0, _CARAVAN_TYRE)
+    v = shimmy_verdict(ROOT / "examples" / "vehicles" / "car_caravan.toml", "car.U", 17.0, 24.0, steps=[1e-2, 5e-3])
+    assert v.onset is not None, v.reason
+    err = abs(v.onset - u)
+    assert err <= v.uncertainty <= 10 * err, (v.onset, u, v.budget)
+    assert err <= 5e-3 * u
+    assert abs(v.step_convergence["extrapolated"] - u) <= 5e-3 * u

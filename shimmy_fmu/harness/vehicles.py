@@ -58,6 +58,36 @@ Eliminating F_H = m_t ÿ_t − Fy with ÿ_t = ÿ_c − h ψ̈_c − b ψ̈_t giv
 M is the kinetic-energy matrix of T = ½m_c ẏ_c² + ½J_c ψ̇_c² + ½m_t ẏ_t² + ½J_t ψ̇_t², so without
 tyre forces (C_f = C_r = 0, Fy = Mz = 0) T and the lateral momentum m_c ẏ_c + m_t ẏ_t are conserved
 (tests).  The trailer tyres of both sides are one equivalent tyre on the axle centre line.
+
+**Parameters** (the defaults; every one from one published source): the car–trailer example of
+B. P. Minaker, *Fundamentals of Vehicle Dynamics and Modelling* (Wiley, 2019), as shipped with his
+EoM.jl (github.com/BPMinaker/EoM.jl, ``input_ex_truck_trailer.jl`` and the example script
+``truck_trailer.jl`` that sets the trailer geometry): car mass m_c = 16975/9.81 = 1730.4 kg, yaw
+inertia J_c = 3508 kg m², CG to front axle a_f = 1.289 m, to rear axle b_r = 2.885 − 1.289 =
+1.596 m, axle cornering stiffnesses C_f = C_r = 80 000 N/rad, hitch h = 2.7 m behind the car's CG;
+trailer mass m_t = 2000 kg, yaw inertia J_t = 3000 kg m², hitch to trailer CG b = 2.9 m, trailer
+CG to axle 0.1 m (l_t = 3.0 m), trailer axle cornering stiffness 80 000 N/rad.  The trailer's
+tyre is the external tyre FMU: ``examples/vehicles/car_caravan.toml`` gives the creep tyre the
+same cornering stiffness (below) with a relaxation length of 0.5 m.
+
+**Linear analysis** (:func:`car_caravan_linear`, written from these equations with numpy, not
+from the declaration or the FMU): with the creep tyre of half contact length a, relaxation length
+σ and foundation stiffness c on the trailer axle, linearised about straight running at speed U
+(wheel-frame lateral velocity V_y = v_y − U ψ_t, v_y = v_c − h r_c − l_t r_t the axle's):
+
+    q̇0 = −V_y − a r_t − (U/σ) q0,    Fy = k_F q0,    Mz = −k_M q0,
+
+the stretched string's leading edge (Stépán 1998 Eq. 9 for a planar motion) and the first-order
+terms of the creep force and moment (creep-tyre docstring, Eqs. 6–7, (*): the rear sliding zone
+d ≈ 2(σ + a) q0/q_m contributes at first order):
+
+    k_F = 2c (2a + a²/σ + σ),        k_M = 2c a³/(3σ) + 2c a (σ + a),
+
+so the steady cornering stiffness is C_α = k_F σ.  The 7 × 7 system (y_c, v_c, ψ_c, r_c, ψ_t,
+r_t, q0) has two zero eigenvalues (lateral position and heading of the whole train); the snaking
+mode is the complex pair near 3 rad/s whose real part crosses zero at the critical speed
+(:func:`car_caravan_critical_speed`, by Brent's method on the largest real part of the
+oscillatory eigenvalues).
 """
 
 from __future__ import annotations
@@ -135,10 +165,17 @@ def nose_gear_model(m_s: float = 30.0, k_y: float = 3.0e6, c_y: float = 300.0, k
     return b.build()
 
 
-def car_caravan_model(m_c: float = 1500.0, J_c: float = 2500.0, a_f: float = 1.2, b_r: float = 1.5,
-                      C_f: float = 8.0e4, C_r: float = 9.0e4, h: float = 2.5, m_t: float = 1200.0,
-                      J_t: float = 2000.0, b: float = 3.5, l_t: float = 3.8, U: float = 25.0) -> Model:
-    """(c) The car with caravan (module docstring)."""
+#: (c)'s published parameters (module docstring: Minaker 2019 / EoM.jl)
+CAR_CARAVAN = {"m_c": 16975.0 / 9.81, "J_c": 3508.0, "a_f": 1.289, "b_r": 2.885 - 1.289, "C_f": 8.0e4, "C_r": 8.0e4,
+               "h": 2.7, "m_t": 2000.0, "J_t": 3000.0, "b": 2.9, "l_t": 3.0}
+
+
+def car_caravan_model(m_c: float = CAR_CARAVAN["m_c"], J_c: float = CAR_CARAVAN["J_c"],
+                      a_f: float = CAR_CARAVAN["a_f"], b_r: float = CAR_CARAVAN["b_r"],
+                      C_f: float = CAR_CARAVAN["C_f"], C_r: float = CAR_CARAVAN["C_r"], h: float = CAR_CARAVAN["h"],
+                      m_t: float = CAR_CARAVAN["m_t"], J_t: float = CAR_CARAVAN["J_t"], b: float = CAR_CARAVAN["b"],
+                      l_t: float = CAR_CARAVAN["l_t"], U: float = 15.0) -> Model:
+    """(c) The car with caravan (module docstring); defaults from Minaker (2019)."""
     mb = ModelBuilder("car-caravan", "Car with caravan, linear single-track model at constant speed; the caravan "
                       "axle's tyre loads as inputs", doc=__doc__)
     P = {}
@@ -175,6 +212,61 @@ def car_caravan_model(m_c: float = 1500.0, J_c: float = 2500.0, a_f: float = 1.2
     mb.output("yaw", pt, unit="rad", description="caravan yaw angle (wheel heading)")
     mb.output("yaw_rate", rt, unit="rad/s", description="caravan yaw rate")
     return mb.build()
+
+
+def creep_tyre_linear(a: float, sigma: float, c: float) -> tuple[float, float]:
+    """(k_F, k_M) of the creep tyre linearised about q0 = 0 (module docstring, (c))."""
+    return 2 * c * (2 * a + a * a / sigma + sigma), 2 * c * a ** 3 / (3 * sigma) + 2 * c * a * (sigma + a)
+
+
+def car_caravan_linear(U: float, tyre: dict, **car) -> "np.ndarray":
+    """The 7 × 7 state matrix of the car–caravan with the linearised creep tyre on the trailer axle
+    at speed U (module docstring, (c)); states (y_c, v_c, psi_c, r_c, psi_t, r_t, q0).
+
+    Args:
+        U: forward speed [m/s]; tyre: {"a", "sigma", "c"} of the creep tyre; car: parameters of
+            :func:`car_caravan_model` (default :data:`CAR_CARAVAN`).
+    """
+    import numpy as np
+
+    P = dict(CAR_CARAVAN)
+    P.update(car)
+    mc, Jc, af, br, Cf, Cr, h, mt, Jt, b, lt = (P[k] for k in ("m_c", "J_c", "a_f", "b_r", "C_f", "C_r", "h", "m_t",
+                                                              "J_t", "b", "l_t"))
+    kF, kM = creep_tyre_linear(tyre["a"], tyre["sigma"], tyre["c"])
+    M = np.array([[mc + mt, -h * mt, -b * mt], [-h * mt, Jc + h * h * mt, h * b * mt], [-b * mt, h * b * mt, Jt + b * b * mt]])
+    A = np.zeros((7, 7))
+    for j in range(7):
+        x = np.zeros(7)
+        x[j] = 1.0
+        yc, vc, pc, rc, pt, rt, q0 = x
+        Ff = Cf * (pc - (vc + af * rc) / U)
+        Fr = Cr * (pc - (vc - br * rc) / U)
+        Fy, Mz = kF * q0, -kM * q0
+        acc = np.linalg.solve(M, [Ff + Fr + Fy, af * Ff - br * Fr - h * Fy, -lt * Fy + Mz])
+        Vy = (vc - h * rc - lt * rt) - U * pt
+        A[:, j] = [vc, acc[0], rc, acc[1], rt, acc[2], -Vy - tyre["a"] * rt - U / tyre["sigma"] * q0]
+    return A
+
+
+def car_caravan_snaking(U: float, tyre: dict, **car) -> complex:
+    """The snaking eigenvalue (the oscillatory one with the largest real part) at speed U."""
+    import numpy as np
+
+    ev = np.linalg.eigvals(car_caravan_linear(U, tyre, **car))
+    osc = ev[np.abs(ev.imag) > 1e-6]
+    return complex(osc[np.argmax(osc.real)])
+
+
+def car_caravan_critical_speed(lo: float, hi: float, tyre: dict, **car) -> tuple[float, float]:
+    """(U_cr, omega) where the snaking mode's real part crosses zero in [lo, hi] (Brent's method)."""
+    from scipy.optimize import brentq
+
+    f = lambda u: car_caravan_snaking(u, tyre, **car).real  # noqa: E731
+    if f(lo) * f(hi) > 0:
+        raise ValueError(f"no snaking onset in [{lo:g}, {hi:g}] m/s: real parts {f(lo):+.3g}, {f(hi):+.3g}")
+    u = brentq(f, lo, hi, xtol=1e-12, rtol=1e-14)
+    return u, abs(car_caravan_snaking(u, tyre, **car).imag)
 
 
 def register_vehicles() -> None:

@@ -48,7 +48,8 @@ Error budget (every part in ``budget``; ``total`` is their root sum of squares)
   amplitude and every start value ``X_0`` of an angle or angular rate X, unit rad or rad/s, except
   the varied parameter).  The change of the growth rate over the local slope is the onset's
   change; it enters the budget when it exceeds twice its own fit noise (``significant``), and is
-  listed either way.
+  listed either way; it fails the check (a warning) when it also exceeds ``step_tolerance`` of the
+  onset.
 
 The reported ``onset`` is the raw one at the finer step, ``onset ± uncertainty`` the stated
 interval; ``step_convergence["extrapolated"]`` is o*.
@@ -696,7 +697,8 @@ def shimmy_verdict(scenario, vary: str, lo: float, hi: float, steps: Sequence[fl
                    "rate_errors": [near.rate_error, r2.rate_error], "amplitudes": [1.0, 0.5],
                    "onset_shift": shift, "noise": noise, "significant": bool(sig)}
             checks["amplitude"] = "passed"
-            if sig:
+            if sig and abs(shift) > step_tolerance * abs(src.onset):
+                checks["amplitude"] = f"failed: the onset moves by {shift:+.3g} at half the perturbation"
                 warnings.append(f"the onset moves by {shift:+.3g} when the initial perturbation is halved (at "
                                 f"{vary} = {near.value:.6g}): the response is not yet linear; the shift is in the "
                                 f"budget; a smaller perturbation gives the linear onset")
