@@ -333,3 +333,28 @@ def test_progress_bar_shows_only_after_its_delay(capsys):
     p.close()
     err = capsys.readouterr().err
     assert err.startswith("\rcosim [") and " 50.0%" in err and err.endswith("\n")
+
+
+def test_model_validity_is_reported_in_the_summary(tmp_path):
+    """Issue 17 item 8: a run that leaves the models' domain says so.  The creep tyre on the caster
+    far inside the unstable region (l = 0.12 m < a + σ, ψ0 = 0.2 rad): the tyre saturates (its
+    friction_use output reaches 1: the sliding zone covers the whole contact, creep-tyre
+    docstring) and the caster turns across the direction of travel and spins (|ψ| > π/2); both
+    are warnings in the result and in summary.json, with the time they started.  The stable
+    case (l = 0.21 m, ψ0 = 0.01) stays small-slip: no such warning."""
+    import json
+    from pathlib import Path
+    scen = Path(__file__).resolve().parents[1] / "examples" / "scenarios" / "creep_tyre_on_caster.toml"
+    s = load_scenario(scen, {"car.l": 0.12, "car.psi_0": 0.2})
+    s.experiment.t_end = 1.0
+    r = run_scenario(s, out_dir=tmp_path / "bad")
+    v = [w for w in r.warnings if w.startswith("[validity]")]
+    assert any("tyre.friction_use: full sliding over the whole contact" in w for w in v), v
+    assert any("car.psi: |angle| reached" in w and "spins" in w for w in v), v
+    assert len([w for w in v if "angle" in w]) == 1     # psi and yaw are one angle: said once
+    assert r.status == "warning"
+    summ = json.loads((tmp_path / "bad" / "summary.json").read_text())
+    assert any("[validity]" in w for w in summ["warnings"]) and summ["validity"]["tyre.friction_use"]["max"] == 1.0
+    ok = run_scenario(load_scenario(scen))
+    assert not [w for w in ok.warnings if "[validity]" in w]
+    assert ok.extra["validity"]["tyre.friction_use"]["max"] < 0.2

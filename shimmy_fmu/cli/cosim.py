@@ -7,17 +7,16 @@
 Exit status: 0 the run finished ("ok" or "warning"), 1 an FMU stopped the run ("error"), 2 bad
 input (a file, a value, a path, or a scenario that fails validation: every problem printed on
 stderr, one line each; with ``--json`` one JSON object on stderr).  Bad input writes nothing into
-``--out``.  A run writes into a staging folder ``DIR/.partial-<pid>`` and then replaces the
-previous run's files in DIR with its own (``results.csv``, ``summary.json``, the PNG; a file the
-new run does not write, e.g. the PNG of a run that stopped at once, is removed, never left stale).
+``--out``.  A run first removes the previous run's files in DIR (``results.csv``, ``summary.json``,
+the PNG), then streams its CSV there as it goes and writes the rest at the end: a file the new run
+does not write (e.g. the PNG of a run that stopped at once) is gone, never left stale, and a
+killed run leaves its CSV up to there.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
 import sys
 from pathlib import Path
 
@@ -81,31 +80,15 @@ def cmd_cosim(args) -> int:
     except ShimmyError as exc:
         return _fail(args, [f"shimmy-fmu: error: {exc}".replace("\n", " ")])
     out = Path(args.out)
-    stage = out / f".partial-{os.getpid()}"
-    shutil.rmtree(stage, ignore_errors=True)
-    try:
-        r = run_scenario(s, out_dir=stage, progress=args.progress or sys.stderr.isatty())
-        names = [s.output[k] for k in ("csv", "plot", "summary")]
-        for nm in names:              # the previous run's files go, whether or not this run rewrites them
-            old = out / nm
-            if old.is_file() or old.is_symlink():
-                old.unlink()
-        summ = stage / s.output["summary"]
-        if summ.is_file():            # it names the files where they end up
-            d0 = json.loads(summ.read_text())
-            for k in ("csv", "plot"):
-                if isinstance(d0.get(k), str):
-                    d0[k] = d0[k].replace(str(stage), str(out))
-            summ.write_text(json.dumps(d0, indent=2, default=float))
-        for nm in names:
-            new = stage / nm
-            if new.is_file():
-                (out / nm).parent.mkdir(parents=True, exist_ok=True)
-                os.replace(new, out / nm)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
-    csv = str(out / s.output["csv"]) if r.csv else None
-    plot = str(out / s.output["plot"]) if r.extra.get("plot") else None
+    # the previous run's files go before this run writes (validation passed): a run that stops
+    # early never leaves an older PNG or summary beside its own CSV
+    for k in ("csv", "plot", "summary"):
+        old = out / s.output[k]
+        if old.is_file() or old.is_symlink():
+            old.unlink()
+    r = run_scenario(s, out_dir=out, progress=args.progress or sys.stderr.isatty())
+    csv = r.csv
+    plot = r.extra.get("plot")
     d = {"status": r.status, "message": r.message, "warnings": r.warnings, "csv": csv, "steps": r.steps,
          "wall_s": r.wall_s, "summary": str(out / s.output["summary"]), "plot": plot}
     text = (f"{r.status}: {r.message} ({r.steps} steps, {r.wall_s:.2f} s)\n  csv: {csv}\n  summary: {d['summary']}"

@@ -114,6 +114,8 @@ def cmd_verdict(args) -> int:
             print(f"  {args.vary} = {val:.6g}: growth rate {rate:+.5g} ± {err:.2g} 1/s")
         for w in v.warnings:
             print(f"  warning: {w}")
+        for n in (v.budget or {}).get("notes", []):
+            print(f"  note: {n}")
     if v.onset is None:
         return 3
     return 0 if v.status == "ok" else 1

@@ -473,6 +473,21 @@ class _Master:
                 extra[f].append(var)
             elif var not in outs_i[f]:
                 outs_i[f].append(var)
+        # model-validity probes (read with the other outputs, checked at every sample)
+        probes: list[tuple[str, str, str]] = []
+        for name, u in self.units.items():
+            for v in u.md.modelVariables:
+                if v.causality != "output" or v.type != "Real":
+                    continue
+                unit = u.info.unit_of(v)
+                if v.name == "friction_use":
+                    probes.append((name, v.name, "sliding"))
+                elif v.name in ("psi", "yaw", "psi_t", "psi_c") and unit == "rad":
+                    probes.append((name, v.name, "angle"))
+                else:
+                    continue
+                if v.name not in outs[name]:
+                    outs[name].append(v.name)
         self.pert = None
         if s.perturbation is not None:
             f, var = s.perturbation.input.split(".", 1)
@@ -527,6 +542,11 @@ class _Master:
                 self.rec_refs.append((u.ext, u.ext_names.index(var)))
             else:
                 self.rec_refs.append((u.ival, u.int_names.index(var)))
+        self.probe_refs = [(f, var, kind, self.units[f].out, self.units[f].out_names.index(var))
+                           for f, var, kind in probes]
+        self.validity = {f"{f}.{var}": {"kind": kind, "first": None, "count": 0, "max": 0.0}
+                         for f, var, kind, _, _ in self.probe_refs}
+        self.n_samples = 0
         self.ext_units = [u for u in self.units.values() if u.ext_names]
         self.int_units = [u for u in self.units.values() if u.int_names]
         # perturbation: base value of an unconnected target is its start value
@@ -588,7 +608,43 @@ class _Master:
     def _sample(self, t: float) -> list:
         for u in self.ext_units:
             u.check(u.f_get(u.c, u.ext_vr, len(u.ext_names), u.ext), "fmi2GetReal", t)
+        self.n_samples += 1
+        for f, var, kind, buf, k in self.probe_refs:
+            x = abs(buf[k])
+            d = self.validity[f"{f}.{var}"]
+            if x > d["max"]:
+                d["max"] = x
+            if (kind == "sliding" and x >= 1.0 - 1e-9) or (kind == "angle" and x > 0.5 * math.pi):
+                d["count"] += 1
+                if d["first"] is None:
+                    d["first"] = t
         return [t] + [buf[k] for buf, k in self.rec_refs]
+
+    def validity_warnings(self) -> list[str]:
+        """The run's excursions out of the models' domain of validity (one warning each): full
+        sliding of a creep tyre over the whole contact (its ``friction_use`` output at 1: the
+        stationary creep law no longer describes a linear tyre), a heading or caster angle beyond
+        90° (the caster or caravan overturned: turned across the direction of travel)."""
+        out = []
+        n = max(self.n_samples, 1)
+        said_angle: set[str] = set()
+        for ref, d in self.validity.items():
+            if not d["count"]:
+                continue
+            if d["kind"] == "angle":           # one angle per FMU (psi and yaw are often the same)
+                if ref.split(".")[0] in said_angle:
+                    continue
+                said_angle.add(ref.split(".")[0])
+            if d["kind"] == "sliding":
+                out.append(f"[validity] {ref}: full sliding over the whole contact (friction_use = 1) from t = "
+                           f"{d['first']:.6g} s, in {d['count'] / n:.0%} of the samples: the tyre is saturated, "
+                           "the response is no longer small-slip; a smaller perturbation keeps the run linear")
+            else:
+                spin = (f", i.e. it spins ({d['max'] / (2 * math.pi):.1f} turns)" if d["max"] > 2 * math.pi else "")
+                out.append(f"[validity] {ref}: |angle| reached {d['max']:.4g} rad (> pi/2) from t = {d['first']:.6g} s"
+                           f"{spin}: overturned (turned across the direction of travel); the vehicle and tyre models "
+                           "assume small angles to it, the results beyond are not physical")
+        return out
 
     def _coupled(self) -> list[float]:
         """The values every coupled input would get from the current outputs (connection order)."""
@@ -739,6 +795,10 @@ class _Master:
                     if not self.coarse_said:
                         warns.append(str(p))
                     extra["coarse_step"] = True
+        if getattr(self, "validity", None):
+            extra["validity"] = {k: dict(v) for k, v in self.validity.items()}
+            for w in self.validity_warnings():
+                warns.append(w)
         if stopped is not None:
             status = "error"
             message = f"stopped at t={t:.9g}: {stopped}"

@@ -62,7 +62,11 @@ onset, and no run warned.  A skipped or failed check makes it ``warning`` with t
 ``warnings``; **coarse coupling** (the step error above ``step_tolerance``) is measured, not
 guessed from ω·h: the warning names the step h/2 · (tolerance·|o| / error)^{1/p} that would reach
 the tolerance.  The master's own ω·h coarse-step warnings of the runs are replaced by this
-measurement (they are kept in ``run_warnings_replaced``).  ``error``: no verdict (no sign change,
+measurement (they are kept in ``budget["run_warnings_replaced"]``).  Model-validity warnings of
+the runs (``[validity]``: full sliding, an overturned caster; :mod:`.cosim`) are warnings when they
+come from the three runs nearest the onset (those that fix it), and notes
+(``budget["notes"]``) from runs that only steered the search (e.g. a range end that grows fast
+into full sliding).  ``error``: no verdict (no sign change,
 a run failed): ``onset`` is None and ``reason`` says why.
 
 Comparison with the analysis: where the scenario couples one of our tyres (``creep-tyre`` or
@@ -657,10 +661,23 @@ def shimmy_verdict(scenario, vary: str, lo: float, hi: float, steps: Sequence[fl
     amp = None
     warnings: list[str] = []
     replaced: list[str] = []
+    notes: list[str] = []
     for srch in searches:
+        # the runs that fix the onset: the three nearest to it (the bracket and the refinement)
+        near = set()
+        if srch.onset is not None:
+            near = {id(r) for r in sorted((r for r in srch.runs if r.status == "ok"),
+                                          key=lambda r: abs(r.value - srch.onset))[:3]}
         for r in srch.runs:
             _dedup(replaced, [w for w in r.warnings if "[coarse-step]" in w])
-            _dedup(warnings, [w for w in r.warnings if "[coarse-step]" not in w])
+            keep = [w for w in r.warnings if "[coarse-step]" not in w]
+            if srch.onset is not None and id(r) not in near:
+                # a model-validity excursion far from the onset (e.g. full sliding at a range end,
+                # where the growth is fast) only steers the search; it does not enter the onset
+                _dedup(notes, [f"at {vary} = {r.value:.6g} (step {r.step:g} s, not used for the onset): {w}"
+                               for w in keep if "[validity]" in w])
+                keep = [w for w in keep if "[validity]" not in w]
+            _dedup(warnings, keep)
     checks: dict[str, str] = {}
     fin = searches[-1]
     ana = analytic_onset(base, vary, lo, hi) if analytic else None
@@ -747,6 +764,8 @@ def shimmy_verdict(scenario, vary: str, lo: float, hi: float, steps: Sequence[fl
     budget["total"] = total
     if replaced:
         budget["run_warnings_replaced"] = replaced
+    if notes:
+        budget["notes"] = notes
     if ana is not None and ana.get("onset") is not None:
         ana["relative_difference"] = (fin.onset - ana["onset"]) / abs(ana["onset"])
         ana["inside_interval"] = abs(fin.onset - ana["onset"]) <= total
