@@ -208,7 +208,7 @@ def test_c_variable_table_matches_the_c_source():
 
 
 @pytest.mark.parametrize("path", ["examples/vehicles/kingpin_vehicle.toml", "shimmy_fmu/harness/scenarios/nose_gear.toml",
-                                  "examples/vehicles/car_caravan.toml"])
+                                  "examples/vehicles/car_caravan.toml", "examples/vehicles/kingpin_constant_speed.toml"])
 def test_vehicle_scenarios_validate(path):
     """Every vehicle scenario (examples/vehicles/, and the demo's nose gear, package data) passes the
     harness's validation (no errors)."""

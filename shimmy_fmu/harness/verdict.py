@@ -28,7 +28,8 @@ The onset is the zero of the line through the last bracket.
 
 Error budget (every part in ``budget``; ``total`` is their root sum of squares)
 -------------------------------------------------------------------------------
-* **fit**: the growth-rate fit errors of the two bracket ends propagated through that line.
+* **fit**: the growth-rate fit errors (standard errors) of the two bracket ends propagated through
+  that line, times the coverage factor 2 (about 95 %).
 * **refinement**: the distance between the linear zero and the zero of the parabola through the
   three runs nearest to it (the bracket's interpolation error; half the bracket if the search
   stopped before refining).
@@ -582,6 +583,10 @@ def _loop_feedthrough(scenario) -> bool:
     return False
 
 
+#: the fit part is a standard error: stated with the coverage factor 2 (about 95 %, GUM's expanded
+#: uncertainty), as the other parts are bounds rather than standard deviations
+COVERAGE = 2.0
+
 #: Roache's factor of safety for an error estimate from two resolutions with an assumed order
 SAFETY = 3.0
 
@@ -758,9 +763,10 @@ def shimmy_verdict(scenario, vary: str, lo: float, hi: float, steps: Sequence[fl
         warnings.append(f"the step check did not run: {bad[0].reason}; the budget has no step part, so the interval "
                         "is too small")
     ampv = abs(amp["onset_shift"]) if amp and amp["significant"] else 0.0
-    budget = {"fit": fin.fit, "refinement": fin.refinement, "step": step_err, "amplitude": ampv,
+    fit2 = COVERAGE * fin.fit
+    budget = {"fit": fit2, "refinement": fin.refinement, "step": step_err, "amplitude": ampv, "coverage_factor": COVERAGE,
               "amplitude_measured": amp["onset_shift"] if amp else None}
-    total = math.sqrt(sum(x * x for x in (fin.fit, fin.refinement, step_err or 0.0, ampv)))
+    total = math.sqrt(sum(x * x for x in (fit2, fin.refinement, step_err or 0.0, ampv)))
     budget["total"] = total
     if replaced:
         budget["run_warnings_replaced"] = replaced
