@@ -1,24 +1,23 @@
 r"""The shimmy verdict of co-simulation scenarios (shimmy_fmu.harness.verdict, issue 10 sec. 3 and 9)
 against known answers, and sweeps on Dask against serial runs.
 
-Known answers (independent of the code under test):
+Known answers (independent of the code under test), issue 17's contract for each (the analysis
+inside the stated interval, the interval at most 10x the actual error, the Richardson value within
+0.1 % at 1 ms): see _check_budget.
 
 * **Creep tyre on the caster** (examples/scenarios/creep_tyre_on_caster.toml): straight running
   loses stability at l_cr = a + σ = 0.2 m (Stépán 1998, Eq. 10), whatever the speed.
-  Gauss–Seidel at 0.1 ms moves it by +0.0003 % (issue 10); the growth-rate fits are good to
-  ~3e-3 1/s against a slope dσ/dl ≈ −200 1/(s m), i.e. 1.5e-5 m: tolerance 0.1 % (2e-4 m).
 * **Delay tyre on the caster at L = 3** (examples/scenarios/delay_tyre_on_caster.toml): the first
   boundary of the linear DDE (17) by its D-subdivision closed form: with κ = 0,
   D(iω) = −V²ω² + 1 − k G(iω), G(λ) = (L − 1)(1 − e^{−λ})/λ − 2e^{−λ}/λ + 2(1 − e^{−λ})/λ²
   (tests/known_answers.py), so Im G(iω) = 0 fixes ω (not depending on V) and
-  V² = (1 − k Re G(iω))/ω²; the first boundary is the largest such V (0.2098, issue 10); in
-  physical units v = 2aαV.  The co-simulation's Gauss–Seidel coupling has direct feedthrough
-  (the tyre force depends on the current pose), so its error is first order in the step; the
-  verdict runs at 1 ms and 0.5 ms (fast) and its Richardson value is compared within 0.5 %
-  (measured: +0.06 %; the finer onset itself is +1.2 % off, which the test also checks against
-  the first-order estimate 0.5 ms × 2.3 %/ms).
-* **Jacobi at 1 ms** (examples/scenarios/jacobi_coarse_step.toml) is flagged by the master's
-  coarse-step warning: the verdict refuses (status "error", no onset).
+  V² = (1 − k Re G(iω))/ω²; the first boundary is the largest such V (0.2098); in physical
+  units v = 2aαV.  The tyre feeds through (its force depends on the current pose): first order.
+* **The hand-written C caster** (examples/vehicles/kingpin_vehicle.c with -DRIGID_KINGPIN) with
+  both tyres: the same two known answers.
+* **Jacobi at 1 ms** (examples/scenarios/jacobi_coarse_step.toml): no sign change at either step
+  (the coupling is unstable, not the wheel): no verdict, and the reason says the step decides.
+* **k-section** on a synthetic growth rate with a known zero; the Dask verdict against the serial.
 """
 
 from __future__ import annotations

@@ -34,8 +34,9 @@ from .verdict import RunRate, run_rate
 def scenario_payload(scenario, allowed_dirs: Sequence[str | os.PathLike] = ()) -> dict:
     """The scenario file as data plus the bytes of the FMU files it names (what a task carries).
 
-    FMU paths are resolved and checked exactly as :func:`~.scenario.load_scenario` does (inside the
-    scenario's folder or an allowed folder), by loading the scenario first.
+    FMU paths are resolved exactly as :func:`~.scenario.load_scenario` does (relative to the
+    scenario file, or absolute), by loading the scenario first; on the worker each file is written
+    as ``fmus/<instance>.fmu`` inside a temporary folder of its own (instance names are checked).
 
     Raises:
         ScenarioError: the scenario does not load.
