@@ -378,3 +378,18 @@ def test_verdict_on_dask_equals_serial_within_uncertainty():
     assert abs(a.onset - b.onset) <= min(a.uncertainty, b.uncertainty)
     assert b.interval[0] <= 0.2 <= b.interval[1] and b.status == "ok"
     assert b.rounds < a.rounds
+
+
+def test_amplitude_check_without_anything_to_scale_is_skipped_and_said():
+    """A scenario whose only perturbation is a tyre deflection (tyre.q0_0, unit m: not an angle)
+    gives the amplitude check nothing to halve: the check is "skipped", the verdict a warning
+    (issue 17 item 2), and the onset still the known 0.2 m (Eq. 10) inside its interval."""
+    import tomllib
+    data = tomllib.loads((SCEN / "creep_tyre_on_caster.toml").read_text())
+    data.pop("perturbation")
+    data["fmus"]["car"]["start"] = {"l": 0.21}
+    data["fmus"]["tyre"]["start"] = {"q0_0": 1e-4}
+    v = shimmy_verdict(data, "car.l", 0.15, 0.3, steps=[1e-3, 5e-4], base_dir=SCEN)
+    assert v.checks["amplitude"].startswith("skipped: the scenario has no perturbation to scale"), v.checks
+    assert v.status == "warning" and v.amplitude_check is None
+    assert v.interval[0] <= 0.2 <= v.interval[1]

@@ -662,7 +662,12 @@ def shimmy_verdict(scenario, vary: str, lo: float, hi: float, steps: Sequence[fl
     evaluate = evaluator or serial_evaluator(base, vary, signal=signal)
     k = max(1, int(getattr(evaluate, "workers", 1)))
     p = coupling_order(base)
-    searches, amp_run = _search_steps(evaluate, k, lo, hi, steps, xtol, max_runs, amplitude_check)
+    probe = base.with_values({})
+    if probe.perturbation is not None:
+        import copy
+        probe.perturbation = copy.copy(probe.perturbation)
+    scaled = scale_perturbation(probe, 0.5, vary) if amplitude_check else []
+    searches, amp_run = _search_steps(evaluate, k, lo, hi, steps, xtol, max_runs, bool(scaled))
     amp = None
     warnings: list[str] = []
     replaced: list[str] = []
@@ -715,7 +720,7 @@ def shimmy_verdict(scenario, vary: str, lo: float, hi: float, steps: Sequence[fl
             shift = -(r2.rate - near.rate) / src.slope
             noise = math.hypot(r2.rate_error, near.rate_error) / abs(src.slope)
             sig = abs(shift) > 2 * noise
-            amp = {"value": near.value, "step": near.step, "rates": [near.rate, r2.rate],
+            amp = {"value": near.value, "step": near.step, "rates": [near.rate, r2.rate], "scaled": scaled,
                    "rate_errors": [near.rate_error, r2.rate_error], "amplitudes": [1.0, 0.5],
                    "onset_shift": shift, "noise": noise, "significant": bool(sig)}
             checks["amplitude"] = "passed"
@@ -727,6 +732,11 @@ def shimmy_verdict(scenario, vary: str, lo: float, hi: float, steps: Sequence[fl
         else:
             checks["amplitude"] = f"failed: the run at half the perturbation gave no growth rate: {r2.message}"
             warnings.append(f"amplitude check failed: {r2.message}")
+    elif amplitude_check and not scaled:
+        checks["amplitude"] = ("skipped: the scenario has no perturbation to scale (no [perturbation] and no "
+                               "start value X_0 of an angle or angular rate)")
+        warnings.append("the amplitude check did not run: nothing in the scenario sets the initial perturbation "
+                        "(give a [perturbation] or a start value such as psi_0); the budget has no amplitude part")
     elif amplitude_check:
         checks["amplitude"] = "failed: no onset at the first step to check the amplitude at"
         warnings.append("the amplitude check did not run (no onset at the first step)")
