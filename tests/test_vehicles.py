@@ -296,3 +296,24 @@ def test_car_caravan_verdict_is_the_linear_critical_speed():
     assert err <= v.uncertainty <= 10 * err, (v.onset, u, v.budget)
     assert err <= 5e-3 * u
     assert abs(v.step_convergence["extrapolated"] - u) <= 5e-3 * u
+
+
+def test_kingpin_linear_analysis_and_verdict():
+    """(a) at a constant 10 m/s (examples/vehicles/kingpin_constant_speed.toml).  The hand-written
+    linear analysis (vehicles.kingpin_linear: the linearised creep tyre on the compliant king pin)
+    reduces, with the pin held, to the paper's boundary l = a + σ = 0.2 m (Eq. 10, to 1e-12: a
+    check of the linear tyre); with the compliant pin it gives l_cr = 0.471454 (the value issue 17
+    quotes).  The co-simulated verdict (Gauss–Seidel, 0.2 and 0.1 ms) holds it in its interval
+    (measured 0.471487 ± 4.3e-5), at most 10x the actual error, within 0.01 %."""
+    from shimmy_fmu.harness.vehicles import kingpin_critical_length
+    from shimmy_fmu.harness.verdict import shimmy_verdict
+
+    tyre = {"a": 0.05, "sigma": 0.15, "c": 3.75e5}    # the creep-tyre defaults the scenario builds
+    assert kingpin_critical_length(0.15, 0.3, tyre, I_A=0.2, rigid=True) == pytest.approx(0.2, abs=1e-12)
+    l_cr = kingpin_critical_length(0.4, 0.55, tyre, I_A=0.2, m=2.0, k=2.0e4, d=20.0, v=10.0)
+    assert l_cr == pytest.approx(0.471454, abs=1e-6)
+    v = shimmy_verdict(ROOT / "examples" / "vehicles" / "kingpin_constant_speed.toml", "car.l", 0.4, 0.55,
+                       steps=[2e-4, 1e-4])
+    err = abs(v.onset - l_cr)
+    assert err <= v.uncertainty <= 10 * err, (v.onset, l_cr, v.budget)
+    assert err <= 1e-4 * l_cr

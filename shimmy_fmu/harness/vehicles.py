@@ -269,6 +269,43 @@ def car_caravan_critical_speed(lo: float, hi: float, tyre: dict, **car) -> tuple
     return u, abs(car_caravan_snaking(u, tyre, **car).imag)
 
 
+def kingpin_linear(l: float, tyre: dict, *, v: float = 10.0, m: float = 2.0, k: float = 2.0e4, d: float = 20.0,
+                   I_A: float = 0.2, rigid: bool = False) -> "np.ndarray":
+    """The 5 × 5 state matrix of (a), the king-pin vehicle with the linearised creep tyre (k_F, k_M
+    of :func:`creep_tyre_linear`, q̇0 = −V_y − a r − (v/σ) q0), at constant speed v; states (y_A,
+    w_A, ψ, Ω, q0).  The wheel centre moves with y = y_A − l ψ, v_y = w_A − l Ω (linearised), so
+    V_y = w_A − l Ω − v ψ.  ``rigid``: the king pin held (y_A = w_A = 0), the creep-tyre towed wheel
+    of Stépán 1998 Sec. 4, whose boundary is l = a + σ (Eq. 10; tested)."""
+    import numpy as np
+
+    a, sig = tyre["a"], tyre["sigma"]
+    kF, kM = creep_tyre_linear(a, sig, tyre["c"])
+    A = np.zeros((5, 5))
+    for j in range(5):
+        x = np.zeros(5)
+        x[j] = 1.0
+        yA, wA, psi, Om, q0 = x
+        Fy, Mz = kF * q0, -kM * q0
+        Vy = wA - l * Om - v * psi
+        A[:, j] = [0.0 if rigid else wA, 0.0 if rigid else (-k * yA - d * wA + Fy) / m, Om, (-l * Fy + Mz) / I_A,
+                   -Vy - a * Om - v / sig * q0]
+    return A
+
+
+def kingpin_critical_length(lo: float, hi: float, tyre: dict, **kw) -> float:
+    """The caster length l in [lo, hi] where the oscillatory eigenvalue of :func:`kingpin_linear`
+    with the largest real part crosses zero (Brent's method)."""
+    import numpy as np
+    from scipy.optimize import brentq
+
+    def g(l):
+        ev = np.linalg.eigvals(kingpin_linear(l, tyre, **kw))
+        return float(ev[np.abs(ev.imag) > 1e-9].real.max())
+    if g(lo) * g(hi) > 0:
+        raise ValueError(f"no onset in [{lo:g}, {hi:g}] m: real parts {g(lo):+.3g}, {g(hi):+.3g}")
+    return brentq(g, lo, hi, xtol=1e-14, rtol=1e-15)
+
+
 def register_vehicles() -> None:
     """Make ``model = "kingpin-vehicle" | "nose-gear" | "car-caravan"`` buildable in scenarios."""
     from .scenario import register_model
