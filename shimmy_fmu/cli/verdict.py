@@ -105,9 +105,12 @@ def cmd_verdict(args) -> int:
         b = v.budget
         if b:
             sc = v.step_convergence or {}
-            print(f"  interval [{v.interval[0]:.6g}, {v.interval[1]:.6g}]; budget: fit {b['fit']:.2g}, refinement "
-                  f"{b['refinement']:.2g}, step {b['step'] if b['step'] is not None else float('nan'):.2g}, amplitude "
-                  f"{b['amplitude']:.2g} (measured {b['amplitude_measured'] if b['amplitude_measured'] is not None else float('nan'):+.2g})"
+
+            def g(x, fmt=".2g"):
+                return "n/a" if x is None else format(x, fmt)
+            print(f"  interval [{v.interval[0]:.6g}, {v.interval[1]:.6g}]; budget: fit {g(b['fit'])}, refinement "
+                  f"{g(b['refinement'])}, step {g(b['step'])}, amplitude {g(b['amplitude'])} (measured "
+                  f"{g(b['amplitude_measured'], '+.2g')})"
                   + (f"; extrapolated onset {sc['extrapolated']:.6g} (order {sc['assumed_order']})"
                      if sc.get("extrapolated") is not None else ""))
         for val, rate, err in v.growth:

@@ -234,7 +234,8 @@ def car_caravan_linear(U: float, tyre: dict, **car) -> "np.ndarray":
     mc, Jc, af, br, Cf, Cr, h, mt, Jt, b, lt = (P[k] for k in ("m_c", "J_c", "a_f", "b_r", "C_f", "C_r", "h", "m_t",
                                                               "J_t", "b", "l_t"))
     kF, kM = creep_tyre_linear(tyre["a"], tyre["sigma"], tyre["c"])
-    M = np.array([[mc + mt, -h * mt, -b * mt], [-h * mt, Jc + h * h * mt, h * b * mt], [-b * mt, h * b * mt, Jt + b * b * mt]])
+    M = np.array([[mc + mt, -h * mt, -b * mt], [-h * mt, Jc + h * h * mt, h * b * mt],
+                  [-b * mt, h * b * mt, Jt + b * b * mt]])
     A = np.zeros((7, 7))
     for j in range(7):
         x = np.zeros(7)

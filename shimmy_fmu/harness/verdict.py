@@ -81,7 +81,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass, field
-from typing import Callable, Mapping, Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -774,7 +774,8 @@ def shimmy_verdict(scenario, vary: str, lo: float, hi: float, steps: Sequence[fl
                         "is too small")
     ampv = abs(amp["onset_shift"]) if amp and amp["significant"] else 0.0
     fit2 = COVERAGE * fin.fit
-    budget = {"fit": fit2, "refinement": fin.refinement, "step": step_err, "amplitude": ampv, "coverage_factor": COVERAGE,
+    budget = {"fit": fit2, "refinement": fin.refinement, "step": step_err, "amplitude": ampv,
+              "coverage_factor": COVERAGE,
               "amplitude_measured": amp["onset_shift"] if amp else None}
     total = math.sqrt(sum(x * x for x in (fit2, fin.refinement, step_err or 0.0, ampv)))
     budget["total"] = total
@@ -788,8 +789,8 @@ def shimmy_verdict(scenario, vary: str, lo: float, hi: float, steps: Sequence[fl
         if conv:
             ana["relative_difference_extrapolated"] = (conv["extrapolated"] - ana["onset"]) / abs(ana["onset"])
     status = "warning" if warnings or any(not c.startswith("passed") for c in checks.values()) else "ok"
-    parts = ", ".join(f"{n} {budget[n]:.2g}" for n in ("fit", "refinement", "step", "amplitude")
-                      if budget[n] is not None)
+    parts = ", ".join(f"{n} {budget[n]:.2g}" if budget[n] is not None else f"{n} not estimated"
+                      for n in ("fit", "refinement", "step", "amplitude"))
     msg = (f"onset of shimmy at {vary} = {fin.onset:.6g} ± {total:.2g} ({parts}; macro step {fin.step:g} s)")
     if conv:
         msg += (f"; at step {steps[-2]:g} s: {conv['onsets'][-2]:.6g}; extrapolated to step 0 (order {p}): "
