@@ -317,10 +317,9 @@ class _Search:
         pts = [x]
         if self.k > 1:
             # a second estimate: the zero of the parabola through the three runs nearest to the
-            # regula-falsi point (inverse quadratic interpolation) once there are three; before
-            # that a point a quarter of the way from x toward the nearer end.  The zero usually
-            # lies between the two, so one round brackets it tightly; further points (k > 2) go
-            # evenly around them.
+            # regula-falsi point (inverse quadratic interpolation) once there are three (the zero
+            # usually lies between it and the regula-falsi point, so one round brackets it
+            # tightly); further points (k > 2) go evenly around them.
             ok = sorted((r for r in self.runs if r.status == "ok"), key=lambda r: abs(r.value - x))[:3]
             y = None
             if len(ok) == 3 and len({r.rate for r in ok}) == 3:
@@ -330,12 +329,18 @@ class _Search:
                 if not (a.value < y < b.value):
                     y = None
             if y is None:
-                near = a.value if x - a.value < b.value - x else b.value
-                y = x + (near - x) / 4
-            if abs(y - x) < 1e-3 * w:
-                y = x + (1e-3 * w if x < a.value + 0.5 * w else -1e-3 * w)
-            pts.append(y)
-            lo_, hi_ = min(x, y), max(x, y)
+                # two runs only (the range ends): straddle the regula-falsi point by ±15 % of the
+                # bracket, about the size of its error on the growth-rate curves measured (creep
+                # tyre 13 %, delay tyre 12 %, in opposite directions), so one of the pair usually
+                # lies on each side of the zero
+                d = 0.15 * w
+                lo_p, hi_p = max(x - d, a.value + 0.01 * w), min(x + d, b.value - 0.01 * w)
+                pts = [lo_p, hi_p] + ([x] if self.k > 2 else [])
+            else:
+                if abs(y - x) < 1e-3 * w:
+                    y = x + (1e-3 * w if x < a.value + 0.5 * w else -1e-3 * w)
+                pts.append(y)
+            lo_, hi_ = min(pts), max(pts)
             d = hi_ - lo_
             j = 1
             while len(pts) < self.k:       # k > 2: beyond the two, alternately outwards
