@@ -118,11 +118,40 @@ class _Cluster:
         if getattr(self, "_payload", None) is not payload:
             self._payload, self._fut = payload, self.client.scatter([payload], broadcast=True)[0]
         fut = self._fut
+        # longest first (a run's cost is about 1/step) onto the least-loaded worker, pinned: left
+        # to itself the scheduler put both tasks of a round on the worker that received the
+        # scattered payload first (measured: two 0.5 s tasks took 1.0 s on two idle workers)
         order = sorted(range(len(points)), key=lambda i: points[i][1])
-        futures = {i: self.client.submit(run_task, fut, vary, float(points[i][0]), float(points[i][1]), signal,
-                                         float(points[i][2]), pure=False) for i in order}
+        try:
+            addrs = sorted(self.client.scheduler_info().get("workers", {}))
+        except Exception:  # noqa: BLE001 - unknown workers: let the scheduler place the tasks
+            addrs = []
+        load = {a: 0.0 for a in addrs}
+        futures = {}
+        for i in order:
+            kw = {}
+            if addrs:
+                w = min(addrs, key=lambda a: load[a])
+                load[w] += 1.0 / float(points[i][1])
+                kw = {"workers": [w], "allow_other_workers": False}
+            futures[i] = self.client.submit(run_task, fut, vary, float(points[i][0]), float(points[i][1]), signal,
+                                            float(points[i][2]), pure=False, **kw)
         done = dict(zip(order, self.client.gather([futures[i] for i in order])))
         return [RunRate(**done[i]) for i in range(len(points))]   # in the order of the points
+
+    def warm_up(self, payload: dict, vary: str, point, signal) -> float:
+        """One run on every worker (imports, FMU files unpacked, first instantiation), so that a
+        timed verdict does not pay them on one worker in its middle.  Returns the wall time [s]."""
+        import time
+        t = time.perf_counter()
+        if getattr(self, "_payload", None) is not payload:
+            self._payload, self._fut = payload, self.client.scatter([payload], broadcast=True)[0]
+        addrs = list(self.client.scheduler_info().get("workers", {}))
+        futs = [self.client.submit(run_task, self._fut, vary, float(point[0]), float(point[1]), signal,
+                                   float(point[2]), pure=False, workers=[a], allow_other_workers=False)
+                for a in addrs]
+        self.client.gather(futs)
+        return time.perf_counter() - t
 
     def close(self) -> None:
         self.client.close()
@@ -180,4 +209,5 @@ def dask_evaluator(scenario, vary: str, *, scheduler: str | None = None,
 
     ev = _Dask()
     ev.workers = int(n)
+    ev.warm_up = lambda point: c.warm_up(payload, vary, point, signal)
     return ev, c.close
