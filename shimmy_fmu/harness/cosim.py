@@ -624,15 +624,21 @@ class _Master:
         """The run's excursions out of the models' domain of validity (one warning each): full
         sliding of a creep tyre over the whole contact (its ``friction_use`` output at 1: the
         stationary creep law no longer describes a linear tyre), a heading or caster angle beyond
-        90° (the caster or caravan overturned: turned across the direction of travel)."""
+        90° with a creep tyre in the scenario (overturned: the wheel rolls backwards), and in any
+        scenario an angle beyond a full turn (the caster spins)."""
         out = []
         n = max(self.n_samples, 1)
         said_angle: set[str] = set()
+        # beyond 90° a creep tyre (an FMU with the creep law's friction_use diagnostic) rolls
+        # backwards, outside its stationary creep law; the delay tyre's exact memory turns round
+        # with the wheel (tests/test_contact_memory_grid.py), so without a creep tyre only a full
+        # turn (> 2 pi: the caster spins) is outside every model here
+        creep = any(d["kind"] == "sliding" for d in self.validity.values())
         for ref, d in self.validity.items():
             if not d["count"]:
                 continue
             if d["kind"] == "angle":           # one angle per FMU (psi and yaw are often the same)
-                if ref.split(".")[0] in said_angle:
+                if ref.split(".")[0] in said_angle or (not creep and d["max"] <= 2 * math.pi):
                     continue
                 said_angle.add(ref.split(".")[0])
             if d["kind"] == "sliding":
