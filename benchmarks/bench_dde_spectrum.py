@@ -17,6 +17,7 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("SHIMMY_FMU_JIT", "eager")   # measure the compiled pass: compile now if there is no cache
 
 import math  # noqa: E402
 import time  # noqa: E402

@@ -68,6 +68,7 @@ import os
 
 os.environ["OPENBLAS_NUM_THREADS"] = "1"
 os.environ["OMP_NUM_THREADS"] = "1"
+os.environ.setdefault("SHIMMY_FMU_JIT", "eager")   # measure the compiled pass: compile now if there is no cache
 
 import argparse  # noqa: E402
 import shutil  # noqa: E402

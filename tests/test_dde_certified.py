@@ -272,6 +272,7 @@ def test_compiled_first_pass_equals_the_python_method(monkeypatch):
     tested against the independent pseudospectral reference above."""
     pytest.importorskip("numba")
     from shimmy_fmu.analysis.dde import _jit as _dde_jit
+    monkeypatch.setenv("SHIMMY_FMU_JIT", "eager")       # compile here if no cache yet (not in the background)
 
     pts = _random_tyre_points(60, 7)
     ddes = [tyre_linear_dde(V, L, kap) for V, L, kap in pts]
@@ -314,6 +315,7 @@ def test_compiled_first_pass_on_random_quasi_polynomial_ddes(monkeypatch):
     tyre), and the certified lists are complete against the pseudospectral reference."""
     pytest.importorskip("numba")
     from shimmy_fmu.analysis.dde import _jit as _dde_jit
+    monkeypatch.setenv("SHIMMY_FMU_JIT", "eager")       # compile here if no cache yet (not in the background)
 
     cases = _random_quasi_polynomial_ddes(80, 3)
     fast = [dr.certified_spectrum(d, n) for d, n in cases]

@@ -256,3 +256,24 @@ def test_chart_same_with_and_without_closed_form_extras(model, kappa):
     assert np.array_equal(sp.unstable_count, dde.stability_chart(model, ("V", 0.1, 0.3, 5), ("L", 0.5, 4.0, 5),
                                                                  {"kappa": kappa},
                                                                  options={"curves": False}).unstable_count)
+
+
+def test_chart_criticality_fast_path_equals_the_full_normal_form():
+    """The chart's criticality along its boundary curves (issue 22: evaluated at the already refined
+    curve points by the Hopf branch's l1 formula, :class:`~shimmy_fmu.analysis.branch.LyapunovEvaluator`)
+    equals, vertex for vertex, the classification by the full DDE normal form
+    (:func:`shimmy_fmu.analysis.dde.hopf.criticality_along`: relocate the point, then l1) — an
+    independent second method; the signs of l1 must agree exactly (both subcritical and
+    supercritical pieces occur in this window, so the comparison can fail)."""
+    import copy
+
+    m = get_model("delay-tyre")
+    ch = dde.stability_chart(m, ("V", 0.05, 1.0, 40), ("L", 0.5, 6.0, 40), options={"criticality": 3})
+    fast = [list(c["criticality"]) for c in ch.curves]
+    slow_model = copy.copy(m)
+    slow_model.extras = {k: v for k, v in m.extras.items() if k != "nonlinear_dde_parametric"}
+    curves = [{k: v for k, v in c.items() if k != "criticality"} for c in ch.curves]
+    dde._add_criticality(slow_model, {}, "V", "L", curves, 3)
+    assert fast == [c["criticality"] for c in curves]
+    flat = {s for c in fast for s in c}
+    assert {"subcritical", "supercritical"} <= flat

@@ -618,6 +618,126 @@ def certify(m2, m1, m0, tau, K, db, dt, tau_q, taumax, mem, n_roots, jmax, extra
                       glx, glw)
 
 
+#: When the compiled pass is used (environment variable ``SHIMMY_FMU_JIT``):
+#: ``"background"`` (default): when Numba has machine code for it (compiled in this process or
+#: cached by an earlier one, ~1 s to load once); while there is none, the same method runs in numpy
+#: (~2 ms instead of ~0.25 ms per point) and one low-priority process compiles it in the background
+#: (once per machine: a lock file beside the cache), so that the first command after installing
+#: never waits 10–20 s for a compiler; ``"eager"``: compile in this process at first use (the wait
+#: is announced once); ``"off"``: numpy only.
+JIT_MODES = ("background", "eager", "off")
+
+
+def mode() -> str:
+    """The policy in force (:data:`JIT_MODES`); an unknown value of ``SHIMMY_FMU_JIT`` is an error."""
+    import os
+    m = os.environ.get("SHIMMY_FMU_JIT", "background").strip().lower() or "background"
+    if m not in JIT_MODES:
+        from shimmy_fmu.errors import ParameterError
+        raise ParameterError(f"SHIMMY_FMU_JIT = {m!r} is not one of {', '.join(JIT_MODES)}")
+    return m
+
+
+def _index_path() -> str | None:
+    try:                                # Numba's cache index of certify (an internal path: best effort)
+        return certify._cache._cache_file._index_path
+    except AttributeError:              # pragma: no cover - another Numba version
+        return None
+
+
+def ready() -> bool:
+    """True when :func:`certify` runs without compiling: compiled in this process, or Numba's cache
+    holds it (then the first call only loads the machine code, ~1 s)."""
+    import os
+    if not AVAILABLE:
+        return False
+    if getattr(certify, "signatures", None):
+        return True
+    idx = _index_path()
+    return idx is not None and os.path.exists(idx)
+
+
+def use_compiled() -> bool:
+    """Whether the caller should run :func:`certify` now, by :func:`mode`; in ``"background"``
+    mode without machine code it starts the background compilation (once) and answers False."""
+    if not AVAILABLE:
+        return False
+    m = mode()
+    if m == "off":
+        return False
+    if ready():
+        return True
+    if m == "eager":
+        announce_compilation()
+        return True
+    start_background_compilation()
+    return False
+
+
+_background_started = False
+
+
+def start_background_compilation() -> bool:
+    """Start one detached, low-priority (nice 19) Python process that compiles :func:`certify` into
+    Numba's cache (:func:`warm`), unless one is already running on this machine (a lock file
+    beside the cache, with the process id; a lock of a dead process is taken over).  Returns True
+    if this call started it.  Nothing is started where the cache folder is not writable."""
+    global _background_started
+    import os
+    import subprocess
+    import sys
+    if _background_started or not AVAILABLE:
+        return False
+    _background_started = True
+    idx = _index_path()
+    if idx is None:
+        return False
+    folder = os.path.dirname(idx)
+    lock = os.path.join(folder, "shimmy_fmu_jit.lock")
+    try:
+        os.makedirs(folder, exist_ok=True)
+        if os.path.exists(lock):
+            try:
+                pid = int(open(lock).read().strip() or 0)
+                os.kill(pid, 0)              # alive: it is compiling already
+                return False
+            except (ValueError, ProcessLookupError):
+                os.unlink(lock)              # stale: its process is gone
+            except PermissionError:
+                return False
+        fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+    except OSError:                          # read-only install or a race lost: numpy path stays
+        return False
+    code = ("import os, sys\n"
+            "os.nice(19)\n"
+            "os.environ['SHIMMY_FMU_JIT'] = 'eager'\n"
+            "from shimmy_fmu.analysis.dde import _jit\n"
+            "try:\n    _jit.warm()\n"
+            "finally:\n"
+            "    try:\n        os.unlink(sys.argv[1])\n    except OSError:\n        pass\n")
+    try:
+        proc = subprocess.Popen([sys.executable, "-c", code, lock], stdin=subprocess.DEVNULL,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    except OSError:                          # pragma: no cover - cannot start a process here
+        os.close(fd)
+        os.unlink(lock)
+        return False
+    os.write(fd, str(proc.pid).encode())
+    os.close(fd)
+    import logging
+    logging.getLogger("shimmy_fmu").info(
+        "shimmy-fmu: compiling the certified DDE root finder in the background (once after installing, "
+        "process %d; cache %s); until then the same method runs in numpy", proc.pid, folder)
+    return True
+
+
+def warm() -> None:
+    """Compile :func:`certify` (or load it from the cache) through the path real calls take: the
+    certified spectrum of the delay tyre's linear DDE at L = 3, V = 0.1."""
+    from shimmy_fmu.analysis import linear_stability
+    linear_stability("delay-tyre", {"L": 3.0, "V": 0.1}, options={"n_roots": 6})
+
+
 def announce_compilation() -> None:
     """Say once, through the ``shimmy_fmu`` logger (printed to stderr when logging is not
     configured), that the pass is about to be compiled, when Numba has no cache of it yet: the
@@ -626,9 +746,8 @@ def announce_compilation() -> None:
     if _announced or not AVAILABLE:
         return
     _announced = True
-    try:                                # Numba's cache index of certify (an internal path: best effort)
-        index = certify._cache._cache_file._index_path
-    except AttributeError:              # pragma: no cover - another Numba version
+    index = _index_path()
+    if index is None:                   # pragma: no cover - another Numba version
         return
     import os
     if not os.path.exists(index):

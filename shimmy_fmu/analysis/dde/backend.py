@@ -368,7 +368,7 @@ def stability_chart(model: Model, x, y, params=None, *, method=None, options=Non
             for the explicit (V, L) D-subdivision; ``n_L`` (600), ``d_omega`` (0.025) for the
             damped (ω, L) scan; ``curve_method="trace"`` forces the general tracer, whose
             ``seed_grid`` (60) sets the seed grid; ``criticality`` (0): if n > 0, the Hopf normal
-            form at n points per curve gives each curve a ``criticality`` list (slow: ~0.1 s/point);
+            form at n points per curve gives each curve a ``criticality`` list (~1 ms/point);
             ``closed_form`` (True): use the model's ``extras["dde_chart"]`` when it applies.
 
     Returns:
@@ -423,20 +423,46 @@ def stability_chart(model: Model, x, y, params=None, *, method=None, options=Non
 
 
 def _add_criticality(model, params, xn, yn, curves, n):
-    """``curve["criticality"]``: the DDE Hopf normal form (:mod:`.hopf`) at ``n`` points per
-    curve, assigned to every vertex from the nearest evaluated one ("unknown" where it failed)."""
+    """``curve["criticality"]``: the sign of the first Lyapunov coefficient at ``n`` points per curve,
+    assigned to every vertex from the nearest evaluated one ("unknown" where it failed).
+
+    The curve points are already Newton-refined Hopf points (x, y, ω), so l1 is evaluated there
+    directly by the structure-exploiting formula of the Hopf branch
+    (:class:`shimmy_fmu.analysis.branch.LyapunovEvaluator`, derivative tensors built once per chart;
+    the same normalisation and numbers as :func:`.hopf.first_lyapunov` to rounding, ~30× faster)
+    when the model declares ``extras["nonlinear_dde_parametric"]``; a point it refuses (iω not a
+    root to its tolerance) and models without that extra take the full normal form
+    (:func:`.hopf.criticality_along`: relocate the point, then l1)."""
     from . import hopf as dde_hopf
+
+    par = model.extras.get("nonlinear_dde_parametric")
+    lyap = None
+    if par is not None:
+        from ..branch import LyapunovEvaluator
+        par = par()
+        lyap = LyapunovEvaluator(par)
+    tol = 1e-9          # "degenerate" when |Re c1| <= tol |c1|, as hopf_normal_form decides
+
+    def one(pt):
+        if lyap is not None:
+            try:
+                vals = model.resolve({**dict(params or {}), xn: pt[xn], yn: pt[yn]})
+                c1 = complex(lyap(float(pt["omega"]), par["groups"](vals))["c1"])
+                return "degenerate" if abs(c1.real) <= tol * abs(c1) else \
+                    "subcritical" if c1.real > 0 else "supercritical"
+            except (AnalysisError, ParameterError):
+                pass
+        try:
+            return dde_hopf.criticality_along(model, [{xn: pt[xn], yn: pt[yn],
+                                                       "omega_over_alpha": pt["omega_over_alpha"]}], params)[0]
+        except (AnalysisError, ParameterError):
+            return "unknown"
 
     for c in curves:
         m = len(c["x"])
         idx = np.unique(np.linspace(0, m - 1, min(n, m)).round().astype(int))
-        pts = [{xn: c["x"][i], yn: c["y"][i], "omega_over_alpha": c["omega_over_alpha"][i]} for i in idx]
-        crit = []
-        for pt in pts:
-            try:
-                crit.append(dde_hopf.criticality_along(model, [pt], params)[0])
-            except (AnalysisError, ParameterError):
-                crit.append("unknown")
+        crit = [one({xn: c["x"][i], yn: c["y"][i], "omega": c["omega"][i],
+                     "omega_over_alpha": c["omega_over_alpha"][i]}) for i in idx]
         nearest = np.abs(np.arange(m)[:, None] - idx[None, :]).argmin(axis=1)
         c["criticality"] = [crit[k] for k in nearest]
 

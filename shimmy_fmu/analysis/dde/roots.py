@@ -635,7 +635,7 @@ def _jit_certify(dde, n_roots, extra_seeds, jmax):
     """The compiled first pass from the coefficients alone (:func:`._dde_jit.certify`): a
     certified result, or None (then the Python method runs)."""
     from . import _jit as _dde_jit
-    if not _dde_jit.AVAILABLE:
+    if not _dde_jit.use_compiled():      # no machine code yet (compiling in the background) or off
         return None
     st = _qp_structure(dde)
     if st is None:
@@ -644,7 +644,6 @@ def _jit_certify(dde, n_roots, extra_seeds, jmax):
     db = np.array([b for b, _ in dde.delays], dtype=float)
     dt = np.array([t for _, t in dde.delays], dtype=float)
     es = np.zeros(0, complex) if extra_seeds is None else np.asarray(extra_seeds, complex).ravel()
-    _dde_jit.announce_compilation()
     try:
         roots, resid, errs, cut, cnt, c0 = _dde_jit.certify(
             float(dde.m2), float(dde.m1), float(dde.m0), float(dde.tau), dde.kernel, db, dt, tau_q,

@@ -178,18 +178,25 @@ def run_report_command(args, model: Model, params: Mapping[str, float], emit) ->
 DEMO_MODELS = ("rigid-wheel", "creep-tyre", "delay-tyre")
 
 
-def demo_section(out: Path, say: Callable[[str], None], quick: bool = False) -> list[Path]:
-    """``shimmy-fmu demo``: the stability report of each of :data:`DEMO_MODELS` into ``out/reports/<model>/``."""
-    files: list[Path] = []
-    for name in DEMO_MODELS:
-        d = Path(out) / "reports" / name
-        rep = stability_report(name, out=d, quick=quick, command=f"shimmy-fmu report {name} --out {d}")
-        files += write_report(rep, d)
-        failed = [s.title for s in rep.sections if s.status != "ok"]
-        say(f"report {name}: {d / 'index.html'} ({len(rep.closed_forms)} closed forms, {rep.runtime_s:.0f} s"
-            + (f"; failed sections: {', '.join(failed)}" if failed else "") + ")")
+def demo_report(name: str, out: Path, say: Callable[[str], None], quick: bool = False) -> list[Path]:
+    """``shimmy-fmu demo``: the stability report of model ``name`` into ``out/reports/<name>/``."""
+    d = Path(out) / "reports" / name
+    rep = stability_report(name, out=d, quick=quick, command=f"shimmy-fmu report {name} --out {d}")
+    files = write_report(rep, d)
+    failed = [s.title for s in rep.sections if s.status != "ok"]
+    say(f"report {name}: {d / 'index.html'} ({len(rep.closed_forms)} closed forms, {rep.runtime_s:.0f} s"
+        + (f"; failed sections: {', '.join(failed)}" if failed else "") + ")")
     return files
 
 
-__all__ = ["stability_report", "write_report", "to_markdown", "run_report_command", "demo_section", "DEMO_MODELS",
+def demo_section(out: Path, say: Callable[[str], None], quick: bool = False) -> list[Path]:
+    """The stability report of each of :data:`DEMO_MODELS` into ``out/reports/<model>/`` (one after the
+    other; ``shimmy-fmu demo`` runs :func:`demo_report` per model in parallel processes)."""
+    files: list[Path] = []
+    for name in DEMO_MODELS:
+        files += demo_report(name, out, say, quick)
+    return files
+
+
+__all__ = ["stability_report", "write_report", "to_markdown", "run_report_command", "demo_section", "demo_report", "DEMO_MODELS",
            "StabilityReport", "Section", "Block", "ClosedForm", "View", "VIEWS", "MAX_HOPF_ROWS"]
