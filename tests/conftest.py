@@ -4,12 +4,18 @@
   sys.path, where ``shimmy_fmu/`` lacks the ``equations`` and ``fmu_build`` sub-packages (they are
   mapped in by setuptools ``package-dir``), so the root is taken off the path here.
 * Headless matplotlib.
-* ``fmus``: every FMU of the FMU tests, built once per session (tests/fmu_common.py); ``native_fmus``:
-  the same with ``runtime="native"``.
+* ``fmus``: every FMU of the FMU tests, built once per test run (tests/fmu_common.py); ``native_fmus``:
+  the same with ``runtime="native"``.  Under pytest-xdist the workers share the builds: each FMU is
+  built by the first worker that takes its lock, into the run's common temporary folder, and the
+  others read its build result from there (JSON), so no FMU is built twice and the workers split
+  the building between them.
 """
 
+import fcntl
+import json
 import os
 import sys
+from pathlib import Path
 
 _ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _ROOT]
@@ -18,16 +24,57 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 import pytest  # noqa: E402
 
 
+def _shared_builds(tmp_path_factory, name: str, builds: dict) -> dict:
+    """``{key: build(out)}`` for the whole run: under xdist one folder for all workers (the parent of
+    each worker's base temp), a lock file per FMU; a worker builds what nobody has taken yet, then
+    waits for the rest (results as :class:`~shimmy_fmu.fmu_build.BuildResult`, read back from JSON)."""
+    from shimmy_fmu.fmu_build import BuildResult
+
+    base = tmp_path_factory.getbasetemp()
+    root = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / f"shared_{name}"
+    root.mkdir(parents=True, exist_ok=True)
+
+    def done(key: str):
+        f = root / f"{key}.json"
+        if not f.exists():
+            return None
+        d = json.loads(f.read_text())
+        return BuildResult(Path(d["fmu"]), d["model"], d["kind"], d["model_identifier"], d["compiled"],
+                           d["compiler"], d["notes"], d["guid"], d["build_tag"], d["parameters"])
+
+    def build(key: str, blocking: bool):
+        with open(root / f"{key}.lock", "w") as lock:
+            try:
+                fcntl.flock(lock, fcntl.LOCK_EX | (0 if blocking else fcntl.LOCK_NB))
+            except BlockingIOError:          # another worker is building it
+                return None
+            r = done(key)
+            if r is None:
+                r = builds[key](root / key)
+                tmp = root / f"{key}.json.tmp"
+                tmp.write_text(json.dumps(r.to_dict()))
+                tmp.replace(root / f"{key}.json")
+            return r
+
+    out = {}
+    for key in builds:                       # first pass: build what is free
+        out[key] = done(key) or build(key, blocking=False)
+    for key in builds:                       # then wait for what the other worker is building
+        if out[key] is None:
+            out[key] = build(key, blocking=True)
+    return out
+
+
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory):
-    from fmu_common import build_all
+    from fmu_common import BUILDS
 
-    return build_all(tmp_path_factory.mktemp("fmus"))
+    return _shared_builds(tmp_path_factory, "fmus", BUILDS)
 
 
 @pytest.fixture(scope="session")
 def native_fmus(tmp_path_factory):
     """The native C runtime's FMUs of the same models, kinds and parameters (tests/fmu_common.py)."""
-    from fmu_common import build_all_native
+    from fmu_common import NATIVE_BUILDS
 
-    return build_all_native(tmp_path_factory.mktemp("native_fmus"))
+    return _shared_builds(tmp_path_factory, "native_fmus", NATIVE_BUILDS)

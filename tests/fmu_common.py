@@ -12,32 +12,41 @@ DELAY_P = {"L": 3.0, "V": 0.2}
 KEEP = []  # ctypes callbacks handed to FMUs must outlive them (see harness/cosim.py)
 
 
-def build_all(out):
-    """Every FMU of the suite, built into ``out`` (the conftest fixture ``fmus``)."""
-    from shimmy_fmu.fmu_build import build_fmu
+def _b(model, params, **kw):
+    def build(out):
+        from shimmy_fmu.fmu_build import build_fmu
+        return build_fmu(model, params, out_dir=out, **kw)
+    return build
 
-    return {
-        "rigid": build_fmu("rigid-wheel", RIGID_P, out_dir=out),
-        "creep": build_fmu("creep-tyre", CREEP_P, out_dir=out),
-        "creep_tyre": build_fmu("creep-tyre", CREEP_P, kind="tyre", out_dir=out),
-        "delay": build_fmu("delay-tyre", DELAY_P, out_dir=out),
-        "delay_tyre": build_fmu("delay-tyre", DELAY_P, kind="tyre", out_dir=out),
-        "creep_c": build_fmu("creep-tyre", CREEP_P, out_dir=out / "c", stepper="c"),
-    }
+
+#: every FMU of the suite: key -> build(out_dir) (the conftest fixture ``fmus``)
+BUILDS = {
+    "rigid": _b("rigid-wheel", RIGID_P),
+    "creep": _b("creep-tyre", CREEP_P),
+    "creep_tyre": _b("creep-tyre", CREEP_P, kind="tyre"),
+    "delay": _b("delay-tyre", DELAY_P),
+    "delay_tyre": _b("delay-tyre", DELAY_P, kind="tyre"),
+    "creep_c": _b("creep-tyre", CREEP_P, stepper="c"),
+}
+
+#: the native C runtime's FMUs of the same models, kinds and parameters (the fixture ``native_fmus``)
+NATIVE_BUILDS = {k: _b(m, p, runtime="native", **kw) for k, (m, p, kw) in {
+    "rigid": ("rigid-wheel", RIGID_P, {}),
+    "creep": ("creep-tyre", CREEP_P, {}),
+    "creep_tyre": ("creep-tyre", CREEP_P, {"kind": "tyre"}),
+    "delay": ("delay-tyre", DELAY_P, {}),
+    "delay_tyre": ("delay-tyre", DELAY_P, {"kind": "tyre"}),
+}.items()}
+
+
+def build_all(out):
+    """Every FMU of :data:`BUILDS`, built into ``out/<key>/``."""
+    return {k: build(out / k) for k, build in BUILDS.items()}
 
 
 def build_all_native(out):
-    """The native C runtime's FMUs of the models and kinds of :func:`build_all` (the conftest fixture
-    ``native_fmus``)."""
-    from shimmy_fmu.fmu_build import build_fmu
-
-    return {
-        "rigid": build_fmu("rigid-wheel", RIGID_P, out_dir=out / "rigid", runtime="native"),
-        "creep": build_fmu("creep-tyre", CREEP_P, out_dir=out / "creep", runtime="native"),
-        "creep_tyre": build_fmu("creep-tyre", CREEP_P, kind="tyre", out_dir=out / "creep_tyre", runtime="native"),
-        "delay": build_fmu("delay-tyre", DELAY_P, out_dir=out / "delay", runtime="native"),
-        "delay_tyre": build_fmu("delay-tyre", DELAY_P, kind="tyre", out_dir=out / "delay_tyre", runtime="native"),
-    }
+    """Every FMU of :data:`NATIVE_BUILDS`, built into ``out/<key>/``."""
+    return {k: build(out / k) for k, build in NATIVE_BUILDS.items()}
 
 
 class Loop:
