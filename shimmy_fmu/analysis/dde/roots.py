@@ -50,11 +50,12 @@ Speed
 -----
 For a quasi-polynomial DDE, steps 1–4 (the quasi-polynomial, chain and real-axis seeds, Newton,
 the cut, both counts, the real-axis extension) first run compiled from the coefficients alone
-(:func:`._dde_jit.certify`, Numba; ~0.25 ms per point of the delay tyre against ~1.9 ms in numpy:
+(:func:`._jit.certify`, Numba; ~0.25 ms per point of the delay tyre against ~1.9 ms in numpy:
 ``benchmarks/bench_dde_certified.py``); whatever that pass cannot certify runs again here in
 Python with every fallback, where the characteristic function is evaluated by :class:`_Lean` (the
-quasi-polynomial in one Vandermonde product).  The first call in a new installation compiles the
-pass (10–20 s, once, announced on the ``shimmy_fmu`` logger; cached beside the module).
+quasi-polynomial in one Vandermonde product).  In a new installation the compiled pass is made by a
+low-priority background process (10–20 s, once; cached beside the module) while these calls run in
+numpy; ``SHIMMY_FMU_JIT`` chooses (:data:`._jit.JIT_MODES`).
 """
 
 from __future__ import annotations
