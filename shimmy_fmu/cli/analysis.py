@@ -73,7 +73,7 @@ def cmd_chart(args) -> int:
         out.parent.mkdir(parents=True, exist_ok=True)
         plot_chart(chart, out, units=C.units(model))
     C.emit(args, {"out": str(out), "method": chart.method, "status": chart.status},
-          f"wrote {out} ({chart.method})")
+           f"wrote {out} ({chart.method})")
     return 0
 
 
@@ -117,7 +117,7 @@ def cmd_codim2(args) -> int:
     rows = [f"  {', '.join(f'{k}={v:.8g}' for k, v in pt.values.items())}  omega1 = {pt.omega1:.8g}  "
             f"omega2 = {pt.omega2:.8g}  {pt.kind}" for pt in pts]
     C.emit(args, {"model": model.name, "points": [pt.to_dict() for pt in pts]},
-          f"model {model.name}: {len(pts)} codimension-two point(s)\n" + "\n".join(rows))
+           f"model {model.name}: {len(pts)} codimension-two point(s)\n" + "\n".join(rows))
     return 0
 
 
@@ -142,7 +142,7 @@ def cmd_orbits(args) -> int:
         plot_orbit_branch(br, out)
     d = br.to_dict()
     C.emit(args, {"out": str(out), "n_orbits": len(d["orbits"]), "status": d["status"]},
-          f"wrote {out} ({len(d['orbits'])} orbits); {d['status']}")
+           f"wrote {out} ({len(d['orbits'])} orbits); {d['status']}")
     return 0
 
 
@@ -164,7 +164,7 @@ def cmd_poincare(args) -> int:
         from shimmy_fmu.report.chaos_plots import plot_poincare
         plot_poincare(r, out)
     C.emit(args, {"out": str(out), "runs": opts["out"], "status": getattr(r, "status", "ok")},
-          f"wrote {out} (runs in {opts['out']}); {getattr(r, 'status', 'ok')}")
+           f"wrote {out} (runs in {opts['out']}); {getattr(r, 'status', 'ok')}")
     return 0
 
 

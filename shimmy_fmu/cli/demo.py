@@ -15,7 +15,7 @@ def cmd_demo(args) -> int:
         raise ParameterError("give --quick or --full, not both")
     files = run_demo(Path(args.out), quick=args.quick, full=args.full, workers=args.workers)
     C.emit(args, {"out": args.out, "files": [str(f) for f in files]},
-          "demo wrote:\n" + "\n".join(f"  {f}" for f in files))
+           "demo wrote:\n" + "\n".join(f"  {f}" for f in files))
     return 0
 
 
