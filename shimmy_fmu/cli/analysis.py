@@ -96,8 +96,8 @@ def cmd_simulate(args) -> int:
         from shimmy_fmu.analysis.results import jsonable
         side.write_text(json.dumps(jsonable(r.to_dict()), indent=2))
     C.emit(args, {"out": str(out), "events": str(side) if side else None, "status": r.status,
-                 "n_events": len(r.events)},
-          f"wrote {out} ({len(r.t)} samples{f', {len(r.events)} events in {side}' if side else ''}); {r.status}")
+                  "n_events": len(r.events)},
+           f"wrote {out} ({len(r.t)} samples{f', {len(r.events)} events in {side}' if side else ''}); {r.status}")
     return 0
 
 
