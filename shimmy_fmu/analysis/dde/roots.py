@@ -50,11 +50,12 @@ Speed
 -----
 For a quasi-polynomial DDE, steps 1–4 (the quasi-polynomial, chain and real-axis seeds, Newton,
 the cut, both counts, the real-axis extension) first run compiled from the coefficients alone
-(:func:`._dde_jit.certify`, Numba; ~0.25 ms per point of the delay tyre against ~1.9 ms in numpy:
+(:func:`._jit.certify`, Numba; ~0.25 ms per point of the delay tyre against ~1.9 ms in numpy:
 ``benchmarks/bench_dde_certified.py``); whatever that pass cannot certify runs again here in
 Python with every fallback, where the characteristic function is evaluated by :class:`_Lean` (the
-quasi-polynomial in one Vandermonde product).  The first call in a new installation compiles the
-pass (10–20 s, once, announced on the ``shimmy_fmu`` logger; cached beside the module).
+quasi-polynomial in one Vandermonde product).  In a new installation the compiled pass is made by a
+low-priority background process (10–20 s, once; cached beside the module) while these calls run in
+numpy; ``SHIMMY_FMU_JIT`` chooses (:data:`._jit.JIT_MODES`).
 """
 
 from __future__ import annotations
@@ -635,7 +636,7 @@ def _jit_certify(dde, n_roots, extra_seeds, jmax):
     """The compiled first pass from the coefficients alone (:func:`._dde_jit.certify`): a
     certified result, or None (then the Python method runs)."""
     from . import _jit as _dde_jit
-    if not _dde_jit.AVAILABLE:
+    if not _dde_jit.use_compiled():      # no machine code yet (compiling in the background) or off
         return None
     st = _qp_structure(dde)
     if st is None:
@@ -644,7 +645,6 @@ def _jit_certify(dde, n_roots, extra_seeds, jmax):
     db = np.array([b for b, _ in dde.delays], dtype=float)
     dt = np.array([t for _, t in dde.delays], dtype=float)
     es = np.zeros(0, complex) if extra_seeds is None else np.asarray(extra_seeds, complex).ravel()
-    _dde_jit.announce_compilation()
     try:
         roots, resid, errs, cut, cnt, c0 = _dde_jit.certify(
             float(dde.m2), float(dde.m1), float(dde.m0), float(dde.tau), dde.kernel, db, dt, tau_q,
