@@ -305,19 +305,17 @@ class _DDEChar:
 
     def coeffs(self, p1, p2):
         d = self.model.extras["linear_dde"](self.values(p1, p2))
-        dd = dl.LinearDDE(float(d["m2"]), float(d["m1"]), float(d["m0"]), float(d["tau"]),
-                          np.asarray(d["kernel"], float), tuple(d.get("delays", ())))
-        return dd, d
+        return dl.from_dict(d, self.model.name), d
 
     @staticmethod
     def _cvec(dd):
-        return np.concatenate([[dd.m2, dd.m1, dd.m0], dd.kernel, [b for b, _ in dd.delays]])
+        return np.concatenate([[dd.m3, dd.m2, dd.m1, dd.m0], dd.kernel, [b for b, _ in dd.delays]])
 
     @staticmethod
     def _basis(dd, lam):
-        """∂D/∂(m2, m1, m0, kernel_j, b_i) at λ (D is linear in them)."""
+        """∂D/∂(m3, m2, m1, m0, kernel_j, b_i) at λ (D is linear in them)."""
         M = _DDEChar._moments(complex(lam), dd.tau, len(dd.kernel) - 1)
-        return np.concatenate([[lam * lam, lam, 1.0], -np.asarray(M, complex),
+        return np.concatenate([[lam ** 3, lam * lam, lam, 1.0], -np.asarray(M, complex),
                                [-np.exp(-lam * t) for _, t in dd.delays]])
 
     @staticmethod
@@ -337,12 +335,12 @@ class _DDEChar:
         """D(λ) (and D′(λ)) of the coefficients, the closed form of LinearDDE.D/dD, scalar and fast."""
         k = dd.kernel
         M = self._moments(lam, dd.tau, len(k) - (0 if deriv else 1))
-        D = dd.m2 * lam * lam + dd.m1 * lam + dd.m0 - sum(float(k[j]) * M[j] for j in range(len(k)))
+        D = ((dd.m3 * lam + dd.m2) * lam + dd.m1) * lam + dd.m0 - sum(float(k[j]) * M[j] for j in range(len(k)))
         for b, t in dd.delays:
             D -= b * cmath.exp(-lam * t)
         if not deriv:
             return D
-        dD = 2 * dd.m2 * lam + dd.m1 - sum(float(k[j]) * M[j + 1] for j in range(len(k)))
+        dD = (3 * dd.m3 * lam + 2 * dd.m2) * lam + dd.m1 - sum(float(k[j]) * M[j + 1] for j in range(len(k)))
         for b, t in dd.delays:
             dD += b * t * cmath.exp(-lam * t)
         return D, dD
@@ -397,6 +395,10 @@ class _DDEChar:
         of Stépán's count; the smaller of the two is the count of the other roots."""
         dds = [self.coeffs(z[0] + sgn * offset * nv[0], z[1] + sgn * offset * nv[1])[0]
                for sgn in (1.0, -1.0) for z, nv in zip(Z, normals)]
+        if any(d.m3 != 0 for d in dds):      # third order: Stépán's formula does not apply
+            from .dde import roots as dde_roots
+            cnt = np.array([r.unstable_count for r in dde_roots.certified_spectra(dds, 6)], int)
+            return np.minimum(cnt[:len(Z)], cnt[len(Z):])
         nd = max((len(d.delays) for d in dds), default=0)
         b = np.zeros((len(dds), nd))
         t = np.zeros((len(dds), nd))

@@ -180,8 +180,10 @@ def _stack(ddes):
 
 
 def _counts(ddes, method: str):
-    """Unstable counts of a list of LinearDDEs by 'counting' or 'spectrum' (certified roots)."""
-    if method == "counting" and all(d.m2 > 0 for d in ddes):
+    """Unstable counts of a list of LinearDDEs by 'counting' or 'spectrum' (certified roots).
+    Stépán's formula is second order: a third-order DDE (m3 > 0) is always counted by the argument
+    principle of the certified spectrum."""
+    if method == "counting" and all(d.m2 > 0 and d.m3 == 0 for d in ddes):
         return dl.count_unstable(*_stack(ddes))[0]
     return np.array([cs.unstable_count for cs in dde_roots.certified_spectra(ddes, 6)])
 
@@ -466,12 +468,21 @@ def _grid_coeffs(pr: _Problem, xn, yn, xs, ys, cf):
         P = len(m2)
         return m2, m1, m0, tau, K, np.zeros((P, 0)), np.zeros((P, 0))
     ddes = [pr.dde({xn: xv, yn: yv})[0] for xv, yv in zip(X.ravel(), Y.ravel())]
+    if any(d.m3 != 0 for d in ddes):
+        return ddes                      # third order: no stacked form (counted from the spectra)
     return _stack(ddes)
 
 
 def _grid_counts(pr, xn, yn, xs, ys, method, cf):
     co = _grid_coeffs(pr, xn, yn, xs, ys, cf)
     shape = (len(ys), len(xs))
+    if isinstance(co, list):
+        # a third-order DDE (m3 > 0): Stépán's formula does not apply; every point is counted by
+        # the argument principle of its certified spectrum, whatever ``method`` says
+        res = dde_roots.certified_spectra(co, 6)
+        c = np.array([r.unstable_count for r in res], dtype=int)
+        m = np.array([abs(float(r.roots[0].real)) if (r.certified and len(r.roots)) else 0.0 for r in res])
+        return c.reshape(shape), m.reshape(shape)
     if method == "counting":
         if np.any(co[0] <= 0):
             raise AnalysisError("root counting needs a second-order DDE (m2 > 0) everywhere on the chart; "

@@ -3,10 +3,14 @@ pseudospectral spectrum, Newton polish and Stépán's root counting.
 
 The equation (dimensionless time, ``′ = d/dt``)::
 
-    m2 ψ″(t) + m1 ψ′(t) + m0 ψ(t) = ∫_{−τ}^{0} g(θ) ψ(t+θ) dθ + Σ_i b_i ψ(t − τ_i),
+    m3 ψ‴(t) + m2 ψ″(t) + m1 ψ′(t) + m0 ψ(t) = ∫_{−τ}^{0} g(θ) ψ(t+θ) dθ + Σ_i b_i ψ(t − τ_i),
     g(θ) = Σ_j kernel[j] θ^j,
 
-is retarded when m2 > 0 (second order) or m2 = 0, m1 > 0 (first order).  The discrete delay terms
+is retarded when m3 > 0 (third order), m3 = 0, m2 > 0 (second order) or m3 = m2 = 0, m1 > 0
+(first order).  ``m3`` (default 0) serves the stretched-string tyre (``string-tyre``), whose
+characteristic function times the relaxation factor (σλ + v) is of this form; every method below
+takes it, except Stépán's vectorised counting formula (second order only: third-order points are
+counted by the argument principle of :mod:`.roots`).  The discrete delay terms
 (b_i, τ_i) are the hook for models with point delays (e.g. x′ = −x(t − τ): m2 = 0, m1 = 1, m0 = 0,
 b = −1).
 
@@ -72,9 +76,11 @@ from shimmy_fmu.errors import AnalysisError, ParameterError
 
 @dataclass
 class LinearDDE:
-    """Coefficients of ``m2 ψ″ + m1 ψ′ + m0 ψ = ∫_{−tau}^0 Σ_j kernel[j] θ^j ψ(t+θ) dθ + Σ b ψ(t−τ_b)``.
+    """Coefficients of ``m3 ψ‴ + m2 ψ″ + m1 ψ′ + m0 ψ = ∫_{−tau}^0 Σ_j kernel[j] θ^j ψ(t+θ) dθ
+    + Σ b ψ(t−τ_b)``.
 
-    ``delays`` is a tuple of ``(b, tau_b)`` pairs (discrete delay terms on the right-hand side).
+    ``delays`` is a tuple of ``(b, tau_b)`` pairs (discrete delay terms on the right-hand side);
+    ``m3`` (keyword, default 0) the third-order coefficient.
     """
 
     m2: float
@@ -83,17 +89,22 @@ class LinearDDE:
     tau: float
     kernel: np.ndarray
     delays: tuple = field(default_factory=tuple)
+    m3: float = 0.0
 
     def __post_init__(self):
         self.kernel = np.atleast_1d(np.asarray(self.kernel, dtype=float))
         self.delays = tuple((float(b), float(t)) for b, t in self.delays)
+        self.m3 = float(self.m3)
         bad = []
-        if not all(math.isfinite(x) for x in (self.m2, self.m1, self.m0, self.tau)) or not np.all(
+        if not all(math.isfinite(x) for x in (self.m3, self.m2, self.m1, self.m0, self.tau)) or not np.all(
                 np.isfinite(self.kernel)):
-            bad.append(f"coefficients must be finite (m2={self.m2}, m1={self.m1}, m0={self.m0}, tau={self.tau}, "
-                       f"kernel={list(self.kernel)})")
-        if self.m2 < 0 or (self.m2 == 0 and self.m1 <= 0):
-            bad.append(f"the DDE must be retarded: m2 > 0, or m2 = 0 and m1 > 0 (got m2={self.m2}, m1={self.m1})")
+            bad.append(f"coefficients must be finite (m3={self.m3}, m2={self.m2}, m1={self.m1}, m0={self.m0}, "
+                       f"tau={self.tau}, kernel={list(self.kernel)})")
+        if self.m3 < 0:
+            bad.append(f"the DDE must be retarded: m3 >= 0 (got m3={self.m3})")
+        elif self.m3 == 0 and (self.m2 < 0 or (self.m2 == 0 and self.m1 <= 0)):
+            bad.append(f"the DDE must be retarded: m3 > 0, or m2 > 0, or m2 = 0 and m1 > 0 (got m3={self.m3}, "
+                       f"m2={self.m2}, m1={self.m1})")
         if self.tau < 0 or any(t < 0 for _, t in self.delays):
             bad.append(f"delays must be >= 0 (tau={self.tau}, discrete {list(self.delays)})")
         if bad:
@@ -101,7 +112,13 @@ class LinearDDE:
 
     @property
     def order(self) -> int:
-        return 2 if self.m2 > 0 else 1
+        return 3 if self.m3 > 0 else 2 if self.m2 > 0 else 1
+
+    @property
+    def poly(self) -> list[float]:
+        """The polynomial part m3 λ³ + m2 λ² + m1 λ + m0, highest power first, leading zeros dropped."""
+        c = [self.m3, self.m2, self.m1, self.m0]
+        return c[3 - self.order:]
 
     @property
     def tau_max(self) -> float:
@@ -112,7 +129,7 @@ class LinearDDE:
         """D(λ) (vectorised over λ)."""
         lam = np.asarray(lam, dtype=complex)
         M = moments(lam, self.tau, len(self.kernel) - 1)
-        out = self.m2 * lam * lam + self.m1 * lam + self.m0 - np.tensordot(self.kernel, M, axes=(0, 0))
+        out = ((self.m3 * lam + self.m2) * lam + self.m1) * lam + self.m0 - np.tensordot(self.kernel, M, axes=(0, 0))
         for b, t in self.delays:
             out = out - b * np.exp(-lam * t)
         return out
@@ -121,16 +138,20 @@ class LinearDDE:
         """D′(λ) (vectorised over λ)."""
         lam = np.asarray(lam, dtype=complex)
         M = moments(lam, self.tau, len(self.kernel))
-        out = 2 * self.m2 * lam + self.m1 - np.tensordot(self.kernel, M[1:], axes=(0, 0))
+        out = (3 * self.m3 * lam + 2 * self.m2) * lam + self.m1 - np.tensordot(self.kernel, M[1:], axes=(0, 0))
         for b, t in self.delays:
             out = out + b * t * np.exp(-lam * t)
         return out
 
     def freq_bound(self) -> float:
         """ρ with |λ| <= ρ for every root with Re λ >= 0 (there |e^{λθ}| <= 1, so
-        |m2 λ² + m1 λ + m0| <= B0 + Σ|b_i|); for m2 > 0 it also bounds the zeros of Re D(iω)."""
+        |m2 λ² + m1 λ + m0| <= B0 + Σ|b_i|); for m2 > 0 it also bounds the zeros of Re D(iω).
+        Third order: the positive root of m3 ρ³ − |m2| ρ² − |m1| ρ − C (C = |m0| + B0 + Σ|b_i|),
+        beyond which |m3 λ³| exceeds every other term."""
         B0, B1, Bd = (float(np.ravel(x)[0]) for x in self.kernel_bounds())
         C = abs(self.m0) + B0 + Bd
+        if self.m3 > 0:
+            return _cubic_bound(self.m3, abs(self.m2), abs(self.m1), C)
         if self.m2 > 0:
             return (abs(self.m1) + math.sqrt(self.m1 ** 2 + 4 * self.m2 * C)) / (2 * self.m2)
         return C / self.m1
@@ -141,14 +162,31 @@ class LinearDDE:
         return _kernel_bounds(self.kernel[None, :], np.array([self.tau]), bd)
 
 
+def _cubic_bound(a3: float, a2: float, a1: float, a0: float) -> float:
+    """The one positive root of a3 r³ − a2 r² − a1 r − a0 (a3 > 0, a2, a1, a0 >= 0; one sign
+    change, Descartes), by Newton from above (the function is convex and increasing there)."""
+    r = max(1e-300, 1.0 + max(a2, a1, a0) / a3)          # Cauchy's bound: above the root
+    r = max(r, (a2 + math.sqrt(a2 * a2 + 3 * a3 * a1)) / (3 * a3))  # right of the last extremum
+    for _ in range(200):
+        f = ((a3 * r - a2) * r - a1) * r - a0
+        df = (3 * a3 * r - 2 * a2) * r - a1
+        if f <= 0 or df <= 0:
+            break
+        step = f / df
+        r -= step
+        if step <= 1e-15 * r:
+            break
+    return r * (1 + 1e-12) + 1e-300
+
+
 def from_dict(d, name: str) -> LinearDDE:
     """The :class:`LinearDDE` of a model's ``extras["linear_dde"](values)`` dict (``m2, m1, m0,
-    tau, kernel``, optionally ``delays``); ``name`` (the model) is for the error message."""
+    tau, kernel``, optionally ``delays`` and ``m3``); ``name`` (the model) is for the error message."""
     missing = [k for k in ("m2", "m1", "m0", "tau", "kernel") if k not in d]
     if missing:
         raise ParameterError(f"model {name}: extras['linear_dde'] returned no {', '.join(missing)}")
     return LinearDDE(float(d["m2"]), float(d["m1"]), float(d["m0"]), float(d["tau"]),
-                     np.asarray(d["kernel"], dtype=float), tuple(d.get("delays", ())))
+                     np.asarray(d["kernel"], dtype=float), tuple(d.get("delays", ())), float(d.get("m3", 0.0)))
 
 
 def moments(lam, tau: float, jmax: int) -> np.ndarray:
@@ -249,6 +287,19 @@ def ps_matrix(dde: LinearDDE, N: int) -> np.ndarray:
     for b, t in dde.delays:
         dw += b * _bary_row(x, 1 - 2 * t / tm)
     n1 = N + 1
+    if dde.order == 3:
+        # y = (ψ, ψ′, ψ″): blocks k = 0, 1, 2; row 0 of each block is its domain condition
+        A = np.zeros((3 * n1, 3 * n1))
+        for blk in range(3):
+            A[blk * n1 + 1:(blk + 1) * n1, blk * n1:(blk + 1) * n1] = Dth[1:, :]
+        A[0, n1] = 1.0                                   # ψ(0)′ = ψ′(0)
+        A[n1, 2 * n1] = 1.0                              # ψ′(0)′ = ψ″(0)
+        r = 2 * n1
+        A[r, 0] = -dde.m0 / dde.m3
+        A[r, n1] = -dde.m1 / dde.m3
+        A[r, 2 * n1] = -dde.m2 / dde.m3
+        A[r, 0:n1] += (kw + dw) / dde.m3
+        return A
     if dde.order == 2:
         A = np.zeros((2 * n1, 2 * n1))
         A[1:n1, 0:n1] = Dth[1:, :]
@@ -324,8 +375,8 @@ def spectrum(dde: LinearDDE, n_roots: int = 10, N: int | None = None, N_max: int
     history = []
     tm = dde.tau_max
     if not np.any(dde.kernel) and not any(b for b, _ in dde.delays):
-        # no memory term: D is the polynomial m2 λ² + m1 λ + m0
-        r = np.roots([dde.m2, dde.m1, dde.m0] if dde.m2 > 0 else [dde.m1, dde.m0]).astype(complex)
+        # no memory term: D is the polynomial m3 λ³ + m2 λ² + m1 λ + m0
+        r = np.roots(dde.poly).astype(complex)
         r = r[np.lexsort((-r.imag, -r.real))]
         return Spectrum(r, np.abs(dde.D(r)), 0, r, True, [{"N": 0, "resolved": len(r), "rightmost": complex(r[0])}])
     while True:

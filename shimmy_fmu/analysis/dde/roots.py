@@ -134,8 +134,8 @@ class _Eval:
     def __call__(self, lam):
         dde = self.dde
         lam = np.asarray(lam, dtype=complex)
-        out = dde.m2 * lam * lam + dde.m1 * lam + dde.m0
-        dout = 2 * dde.m2 * lam + dde.m1
+        out = ((dde.m3 * lam + dde.m2) * lam + dde.m1) * lam + dde.m0
+        dout = (3 * dde.m3 * lam + 2 * dde.m2) * lam + dde.m1
         if self.mem:
             tau, K, J = self.tau, self.K, self.J
             e = np.exp(-lam * tau)
@@ -195,7 +195,7 @@ class _Lean:
             self.wg = (g * tau * _GL16_W / 2) + 0j
             self.th = th
             self.wgt = self.wg * th
-        self.m2, self.m1, self.m0 = float(dde.m2), float(dde.m1), float(dde.m0)
+        self.m3, self.m2, self.m1, self.m0 = float(dde.m3), float(dde.m2), float(dde.m1), float(dde.m0)
         self.delays = dde.delays
 
     def fast(self, lam):
@@ -219,8 +219,8 @@ class _Lean:
             if small.any():
                 ls = lam[small]
                 E = np.exp(ls[:, None] * self.th[None, :])
-                Ds = (self.m2 * ls + self.m1) * ls + self.m0 - E @ self.wg
-                dDs = 2 * self.m2 * ls + self.m1 - E @ self.wgt
+                Ds = ((self.m3 * ls + self.m2) * ls + self.m1) * ls + self.m0 - E @ self.wg
+                dDs = (3 * self.m3 * ls + 2 * self.m2) * ls + self.m1 - E @ self.wgt
                 for b, t in self.delays:
                     eb = b * np.exp(-ls * t)
                     Ds = Ds - eb
@@ -296,7 +296,7 @@ def quasi_polynomial(dde: dl.LinearDDE):
         return None
     mem, tau = st
     if not mem:
-        p0 = np.array([dde.m2, dde.m1, dde.m0 - sum(b for b, t in dde.delays if t == 0)])
+        p0 = np.array([dde.m3, dde.m2, dde.m1, dde.m0 - sum(b for b, t in dde.delays if t == 0)])
         p1 = np.array([-sum(b for b, t in dde.delays if t > 0)])
         return _trim(p0), p1, 0, tau
     K = [float(k) for k in dde.kernel]
@@ -314,11 +314,12 @@ def quasi_polynomial(dde: dl.LinearDDE):
         SA = [x + K[j] * y for x, y in zip(SA, A)]
         SB = [x + K[j] * y for x, y in zip(SB, B)]
     # λ^J u^p = λ^{J−p}: coefficient of λ^{J−p}
-    p0 = [0.0] * (J + 3)      # index = power of λ
-    p1 = [0.0] * (J + 3)
+    p0 = [0.0] * (J + 4)      # index = power of λ
+    p1 = [0.0] * (J + 4)
     for p in range(J + 1):
         p0[J - p] -= SA[p]
         p1[J - p] -= SB[p]
+    p0[J + 3] += dde.m3
     p0[J + 2] += dde.m2
     p0[J + 1] += dde.m1
     p0[J] += dde.m0
@@ -433,7 +434,7 @@ def _bounds(dde: dl.LinearDDE, c: float):
         bq += f
         b1 += f * t
         b2 += f * t * t
-    return bq, b1, b2 + 2 * dde.m2
+    return bq, b1, b2 + 2 * abs(dde.m2)
 
 
 def _line_setup(dde: dl.LinearDDE, c: float, ev):
@@ -441,6 +442,17 @@ def _line_setup(dde: dl.LinearDDE, c: float, ev):
     the bound of |D″| (module docstring)."""
     bq, _, b2 = _bounds(dde, c)
     m2, m1, m0 = dde.m2, dde.m1, dde.m0
+    if dde.m3 > 0:
+        # |P(z)| >= m3|z|³ − |m2||z|² − |m1||z| − |m0| > B_Q for |z| >= W (|z| >= ω on the line)
+        W = dl._cubic_bound(dde.m3, abs(m2), abs(m1), abs(m0) + bq)
+        P = [dde.m3, m2, m1, m0]
+        proots = np.roots(P).astype(complex)
+        W = W * (1 + 1e-9) + 1e-9 + float(np.max(np.abs(proots.imag)))
+        # |D″| on the head ω ∈ [0, W]: |6 m3 z| <= 6 m3 (|c| + W) besides the terms of _bounds
+        b2 = b2 + 6 * dde.m3 * (abs(c) + W)
+        zt = c + 1j * W
+        tail = float(np.sum(np.pi / 2 - np.angle(zt - proots)))
+        return W, tail, b2, P
     if m2 > 0:
         W = (abs(m1) + math.sqrt(m1 * m1 + 4 * m2 * (abs(m0) + bq))) / (2 * m2)
         W = max(W, abs(m1) / (2 * m2))
@@ -470,7 +482,7 @@ def count_lines(dde: dl.LinearDDE, cs, *, ev=None, max_rounds: int = 40, max_poi
     work per round is proportional to the segments still open; a segment that passes adds the
     principal value of arg(D_right/D_left) to its line's change of argument."""
     ev = ev or _Eval(dde)
-    order = 2 if dde.m2 > 0 else 1
+    order = dde.order
     cs = [float(c) for c in cs]
     nl = len(cs)
     setups = [_line_setup(dde, c, ev) for c in cs]
@@ -556,7 +568,7 @@ def count_lines(dde: dl.LinearDDE, cs, *, ev=None, max_rounds: int = 40, max_poi
             continue
         zt = cs[k] + 1j * Wl[k]
         P = setups[k][3]
-        Pz = P[0] * zt * zt + P[1] * zt + P[2] if len(P) == 3 else P[0] * zt + P[1]
+        Pz = np.polyval(P, zt)
         tot = float(total[k]) + setups[k][1] - float(np.angle(D_end[k] / Pz))
         n = order / 2 - tot / np.pi
         nr = int(round(n))
@@ -635,7 +647,7 @@ def _jit_certify(dde, n_roots, extra_seeds, jmax):
     """The compiled first pass from the coefficients alone (:func:`._dde_jit.certify`): a
     certified result, or None (then the Python method runs)."""
     from . import _jit as _dde_jit
-    if not _dde_jit.AVAILABLE:
+    if not _dde_jit.AVAILABLE or dde.m3 != 0:     # the compiled pass is second order
         return None
     st = _qp_structure(dde)
     if st is None:
@@ -689,7 +701,7 @@ def _certified(dde, n_roots, extra_seeds, N_max, jmax):
         s = _ps_seeds(dde, N)
         how = f"pseudospectral N = {N}"
     if not np.any(dde.kernel) and not any(b for b, _ in dde.delays):
-        r = np.roots([dde.m2, dde.m1, dde.m0] if dde.m2 > 0 else [dde.m1, dde.m0]).astype(complex)
+        r = np.roots(dde.poly).astype(complex)
         r = r[r.imag >= 0]
         s = r
         how = "polynomial roots (no memory term)"
@@ -878,7 +890,8 @@ def certified_spectra(ddes, n_roots: int = 6, *, chunk: int = 1000) -> list[Cert
     ddes = list(ddes)
     out: list = [None] * len(ddes)
     J = max((len(d.kernel) for d in ddes), default=0)
-    fit = [i for i, d in enumerate(ddes) if d.m2 > 0 and not d.delays and d.tau > 0 and np.any(d.kernel)]
+    fit = [i for i, d in enumerate(ddes) if d.m3 == 0 and d.m2 > 0 and not d.delays and d.tau > 0
+           and np.any(d.kernel)]
     if fit and J:
         with np.errstate(all="ignore"):
             for c0 in range(0, len(fit), chunk):       # bounded memory: P·S complex per array
