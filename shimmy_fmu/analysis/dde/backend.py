@@ -221,7 +221,8 @@ def stability_boundaries(model: Model, vary: str, lo: float, hi: float, params=N
     status = "ok" if crossings else (f"no stability crossing of '{vary}' in [{lo:g}, {hi:g}] (unstable count "
                                      f"{int(counts[0])} throughout); widen the range")
     return BoundaryResult(model.name, vary, (lo, hi), pr.report(), crossings,
-                          method="Stépán root counting on a grid + Newton on D(i omega; mu) = 0", status=status)
+                          method=("argument-principle counts of the certified spectra" if ddes[0].m3 != 0 else
+                                  "Stépán root counting") + " on a grid + Newton on D(i omega; mu) = 0", status=status)
 
 
 def _refine_bracket(pr: _Problem, name: str, a: float, b: float, da: dl.LinearDDE, db: dl.LinearDDE,
@@ -391,6 +392,8 @@ def stability_chart(model: Model, x, y, params=None, *, method=None, options=Non
     ys = np.linspace(ylo, yhi, ny)
     cf = _tyre_structure(pr, xn, yn, xs, ys) if options.get("closed_form", True) else None
     counts, margin = _grid_counts(pr, xn, yn, xs, ys, method, cf)
+    if method == "counting" and cf is None and pr.dde({xn: xs[0], yn: ys[0]})[0].m3 != 0:
+        method = "spectrum"          # third order: counted from the certified spectra (_grid_counts)
     curves: list[dict] = []
     curve_method = "none"
     if options.get("curves", True):
