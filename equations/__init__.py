@@ -24,6 +24,7 @@ _REGISTRY: dict[str, str] = {
     "delay-tyre-eq17": "shimmy_fmu.equations.delay_tyre_eq17",
     "delay-tyre-eq17-ps": "shimmy_fmu.equations.delay_tyre_eq17_ps",
     "string-tyre": "shimmy_fmu.equations.string_tyre",
+    "schlippe-dietrich": "shimmy_fmu.equations.schlippe_dietrich",
 }
 
 
