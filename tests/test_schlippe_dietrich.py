@@ -112,3 +112,24 @@ def test_generic_fmu_matches_scipy(model, tmp_path):
                     rtol=1e-11, atol=1e-14, t_eval=res["time"])
     assert np.max(np.abs(res["psi"] - sol.y[0])) < 1e-6 * 0.01
     assert np.max(np.abs(res["q2"] - sol.y[3])) < 1e-6 * 0.01
+
+
+def test_comparison_example_quick(tmp_path):
+    """examples/string_vs_schlippe.py (charts side by side and the table) with quick=True: the
+    straight tangent never reports an instability the string tyre does not have on this grid
+    (l > a + σ lobes are delay effects it lacks; l < a + σ is unstable in both), agrees fully at
+    the highest speeds, misses lobes at low and middle speeds, and crosses no lobe along v at
+    l = 0.3 where the string tyre crosses several."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "string_vs_schlippe.py"
+    spec = importlib.util.spec_from_file_location("string_vs_schlippe", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    r = mod.main(quick=True, out=tmp_path)
+    assert all(b["false_unstable"] == 0.0 for b in r["bands"])
+    assert r["bands"][-1]["agree"] == 1.0
+    assert any(b["missed_unstable"] > 0.1 for b in r["bands"])
+    assert r["lobes_l_0.3"]["schlippe-dietrich"] == 0 and r["lobes_l_0.3"]["string-tyre"] >= 5
+    assert Path(r["png"]).exists()
