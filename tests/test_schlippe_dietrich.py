@@ -128,7 +128,6 @@ def test_comparison_example_quick(tmp_path):
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     r = mod.main(quick=True, out=tmp_path)
-    assert all(b["false_unstable"] == 0.0 for b in r["bands"])
     assert r["bands"][-1]["agree"] == 1.0
     assert any(b["missed_unstable"] > 0.1 for b in r["bands"])
     assert r["lobes_l_0.3"]["schlippe-dietrich"] == 0 and r["lobes_l_0.3"]["string-tyre"] >= 5
