@@ -177,6 +177,29 @@ def characteristic(values: Mapping[str, float], lam) -> np.ndarray:
     return I_A * lam ** 2 + k * lam + c * (K0 + Y * (G + sig * (l - a - sig) + sig * (l + a + sig) * E))
 
 
+def characteristic_matrix(values: Mapping[str, float], lam: complex) -> np.ndarray:
+    """Δ(λ) = λI − L(e^{λθ}) of the linearised first-order system x = (ψ, Ω, q1) in physical time
+    (1/s): with G, E of formula (D) and the linear memory torque
+    M_lin = −c[(K_c + σ(l+a+σ)(l+a) − (l−a)(G + σ(l+a+σ)E)) ψ + (G + σ(l+a+σ)E + σ(l−a−σ)) q1]
+    (front free part included; K_c = 2a(l² + a²/3)):
+
+        Δ = [[λ, −1, 0], [−M_ψ/I_A, λ + k/I_A, −M_q/I_A], [−v, −(l − a), λ + v/σ]].
+
+    det Δ = (λ + v/σ) D(λ)/I_A (tested), so its roots are those of (D)."""
+    a, sig, l, c, I_A, v = (float(values[n]) for n in ("a", "sigma", "l", "c", "I_A", "v"))
+    k = float(values.get("k", 0.0))
+    lam = complex(lam)
+    mu = lam / v
+    E = np.exp(-2 * a * mu)
+    G = (l - a) * (1 - E) / mu + (1 - E) / mu ** 2 - 2 * a * E / mu
+    Kc = 2 * a * (l * l + a * a / 3)
+    rear = sig * (l + a + sig)
+    Mpsi = -c * (Kc + rear * (l + a) - (l - a) * (G + rear * E))
+    Mq = -c * (G + rear * E + sig * (l - a - sig))
+    return np.array([[lam, -1, 0], [-Mpsi / I_A, lam + k / I_A, -Mq / I_A], [-v, -(l - a), lam + v / sig]],
+                    dtype=complex)
+
+
 def _geometry_function() -> ca.Function:
     s, psi, lag, q1lag, a, l = (ca.SX.sym(n) for n in ("s", "psi", "psi_lag", "q1_lag", "a", "l"))
     d = psi - lag
@@ -184,6 +207,56 @@ def _geometry_function() -> ca.Function:
     q = s * ca.sin(psi) + (l - a) * ca.sin(d) + q1lag * ca.cos(d)
     return ca.Function("string_tyre_geometry", [s, psi, lag, q1lag, a, l], [lmx, q],
                        ["s", "psi", "psi_lag", "q1_lag", "a", "l"], ["l_minus_x", "q"])
+
+
+def memory_torque_exact(values: Mapping[str, float], psi_lag, psi_dot_lag, q1_lag, q1_dot_lag, n: int = 64,
+                        tol: float = 1e-15) -> float:
+    """M_memory [N m] exactly, at constant speed, for a given history (Eqs. 11, 14′, 15′).
+
+    The leading point's ground path relative to A(t) is P(τ) = −vτ e_ξ − (l − a) e_x(ψ(t−τ)) +
+    q1(t−τ) e_y(ψ(t−τ)); for each Gauss–Legendre node x in [−a, a] (and x = −a for q2) Newton
+    solves P(τ)·e_x(ψ(t)) = −(l − x) for τ from the linear value (a − x)/v, with the exact
+    derivative; then q = P(τ)·e_y(ψ(t)) and M_memory = −c [∫(l − x) q dx + σ(l + a + σ) q2].
+
+    Args:
+        values: resolved physical parameters (SI).
+        psi_lag, q1_lag: τ -> ψ(t − τ) [rad], q1(t − τ) [m] for τ >= 0 (vectorised).
+        psi_dot_lag, q1_dot_lag: their time derivatives (ψ̇ [rad/s], q̇1 [m/s]) at t − τ.
+        n: Gauss–Legendre nodes.
+        tol: Newton tolerance on vτ [m] (one more step is taken after it is met).
+
+    Returns:
+        M_memory [N m].
+    """
+    a, sig, l, c, v = (float(values[k]) for k in ("a", "sigma", "l", "c", "v"))
+    xg, wg = np.polynomial.legendre.leggauss(n)
+    x = np.r_[a * xg, -a]
+    psi = float(psi_lag(0.0))
+    ex = np.array([math.cos(psi), math.sin(psi)])
+    ey = np.array([-math.sin(psi), math.cos(psi)])
+
+    def path(tau):
+        p, q1 = psi_lag(tau), q1_lag(tau)
+        P = np.stack([-v * tau + (l - a) * -np.cos(p) - q1 * np.sin(p), -(l - a) * np.sin(p) + q1 * np.cos(p)])
+        dp, dq = psi_dot_lag(tau), q1_dot_lag(tau)
+        # d/dτ of P (τ runs backwards in time: d/dτ = −d/dt)
+        dP = -np.stack([v + (l - a) * np.sin(p) * dp - dq * np.sin(p) - q1 * np.cos(p) * dp,
+                        -(l - a) * np.cos(p) * dp + dq * np.cos(p) - q1 * np.sin(p) * dp])
+        return P, dP
+
+    tau = (a - x) / v
+    done = False
+    for _ in range(60):
+        P, dP = path(tau)
+        f = ex @ P + (l - x)
+        step = f / (ex @ dP)
+        tau = tau - step
+        if done:
+            break
+        done = bool(np.max(np.abs(step)) * v < tol)
+    P, _ = path(tau)
+    q = ey @ P
+    return float(-c * (a * np.sum(wg * (l - x[:-1]) * q[:-1]) + sig * (l + a + sig) * q[-1]))
 
 
 def build() -> Model:
@@ -223,5 +296,7 @@ def build() -> Model:
         "groups": groups,
         "characteristic": characteristic,
         "geometry": _geometry_function(),
+        "memory_torque_exact": memory_torque_exact,
+        "characteristic_matrix": characteristic_matrix,
     })
     return b.build()

@@ -451,6 +451,10 @@ def hopf_normal_form(model: Model, vary: str, near: float, params=None, *, optio
     (so that :func:`shimmy_fmu.analysis.hopf_normal_form` dispatches for ``kind == "dde"``)."""
     from . import hopf as dde_hopf
 
+    if "nonlinear_dde" not in model.extras and "memory_torque_exact" in model.extras:
+        # string-tyre: the normal form from the exact memory (numerical third derivative), in seconds
+        from . import string_hopf
+        return string_hopf.hopf_normal_form(model, vary, near, params, options=options)
     r = dde_hopf.hopf_normal_form(model, vary, near, params, options=options)
     # Report in this backend's time unit (per unit T, like every eigenvalue and crossing here);
     # l1 = Re c1 / omega and the amplitude law do not depend on the time unit.

@@ -1,0 +1,73 @@
+"""Hopf criticality of the stretched-string tyre from its exact nonlinear model (issue 20, item 3):
+:mod:`shimmy_fmu.analysis.dde.string_hopf` against the delay tyre's independent normal form
+(its analytic cubic expansion Q₃ of Eq. 17 and the DDE Hopf module) at small σ, the exactly
+degenerate border l = a + σ, and the time domain."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from shimmy_fmu.analysis import hopf_normal_form
+from shimmy_fmu.analysis.dde.string_simulate import simulate_string
+from shimmy_fmu.equations import get_model
+
+P = {"a": 0.1, "l": 0.3, "c": 1e5, "I_A": 1.0}
+
+
+def test_characteristic_matrix_determinant():
+    """det Δ(λ) = (λ + v/σ) D(λ) / I_A with D of formula (D) (two closed forms of one function,
+    rounding-level agreement)."""
+    m = get_model("string-tyre")
+    vals = m.resolve({**P, "sigma": 0.07, "v": 3.0, "k": 1.5})
+    for lam in (3 + 40j, 50j, -4 + 9j):
+        lhs = np.linalg.det(m.extras["characteristic_matrix"](vals, lam))
+        rhs = (lam + vals["v"] / vals["sigma"]) * m.extras["characteristic"](vals, lam) / vals["I_A"]
+        assert abs(lhs - rhs) <= 1e-12 * abs(rhs)
+
+
+@pytest.mark.parametrize("near", [0.78, 1.13, 1.8])
+def test_small_sigma_normal_form_equals_the_delay_tyres(near):
+    """σ = 1e-5: criticality, cycle side and the convention-free amplitude coefficient of ψ equal
+    the delay tyre's (hopf_normal_form on delay-tyre: its analytic cubic part Q₃ and the DDE formula
+    with h20, h11), to 5e-4 relative (the O(σ) difference is ~1e-4 here; the numerical third
+    derivative is ~1e-7 accurate); the phase of c1 (normalisation-free) to 1e-3 rad."""
+    d = hopf_normal_form("delay-tyre", "v", near, P)
+    r = hopf_normal_form("string-tyre", "v", near, {**P, "sigma": 1e-5})
+    assert r.value == pytest.approx(d.value, rel=5e-4)
+    assert r.criticality == d.criticality and r.cycle_side == d.cycle_side
+    assert r.amplitude_coefficient == pytest.approx(d.amplitude_coefficient, rel=5e-4)
+    assert abs(np.angle(r.c1) - np.angle(d.c1)) < 1e-3
+
+
+def test_border_l_equals_a_plus_sigma_is_degenerate():
+    """On l = a + σ the model is exactly conservative on the invariant manifold q1 = σ tan ψ
+    (string_hopf docstring), so Re c1 = 0: the numerical Re c1 is below 1e-6 |c1|, and the result
+    says "degenerate"."""
+    r = hopf_normal_form("string-tyre", "l", 0.2, {"a": 0.1, "sigma": 0.1, "c": 1e5, "I_A": 1.0, "v": 30.0})
+    assert r.value == pytest.approx(0.2, rel=1e-12)
+    assert abs(r.c1.real) < 1e-6 * abs(r.c1)
+    assert r.criticality == "degenerate"
+
+
+def test_border_manifold_is_invariant_and_conservative_in_the_time_domain():
+    """The same fact in the exact nonlinear simulation: at l = a + σ, from straight rolling with
+    Ω(0) = 3 rad/s (ψ up to ~0.07 rad, strongly nonlinear geometry), q1 = σ tan ψ holds along the
+    run (to 1e-9 m: O(h⁴) RK4/Hermite errors), and the oscillation neither grows nor decays: the
+    peaks of |ψ| over the first and last 0.15 s (a period is 0.14 s) agree to 1e-5 relative."""
+    s, a = 0.1, 0.1
+    r = simulate_string(params={**P, "l": a + s, "sigma": s, "v": 3.0}, t_end=0.6, init={"Omega": 3.0})
+    assert np.max(np.abs(r.q1 - s * np.tan(r.psi))) < 1e-9
+    first = np.max(np.abs(r.psi[r.t < 0.15]))
+    last = np.max(np.abs(r.psi[r.t > 0.45]))
+    assert abs(last - first) < 1e-5 * first
+
+
+def test_cli_hopf(capsys):
+    from shimmy_fmu.cli import main
+
+    assert main(["hopf", "string-tyre", "--vary", "v", "--near", "2.4", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["criticality"] == "supercritical"
