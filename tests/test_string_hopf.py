@@ -71,3 +71,34 @@ def test_cli_hopf(capsys):
     assert main(["hopf", "string-tyre", "--vary", "v", "--near", "2.4", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["criticality"] == "supercritical"
+
+
+def _peaks(t, y):
+    """Local maxima of y, refined by the parabola through the three samples around each."""
+    i = np.nonzero((y[1:-1] > y[:-2]) & (y[1:-1] >= y[2:]))[0] + 1
+    y0, y1, y2 = y[i - 1], y[i], y[i + 1]
+    den = y0 - 2 * y1 + y2
+    d = 0.5 * (y0 - y2) / den
+    return t[i] + d * (t[i + 1] - t[i]), y1 - 0.25 * (y0 - y2) * d
+
+
+@pytest.mark.parametrize("near, t_end", [(2.4121, 3.0), (4.6821, 2.0)])
+def test_cycle_amplitude_law_from_the_simulation(near, t_end):
+    """Convention-free check of Re c1 by the exact nonlinear simulation, at the Hopf point itself:
+    there ż = c1 z|z|² and the ψ amplitude r = 2|z||q_ψ| obeys d(1/r²)/dt = −Re c1/(2|q_ψ|²).
+    From straight rolling with a kick (r ≈ 0.08 rad, the other roots decayed after 0.6 s) the
+    slope of 1/r² over the peaks agrees with that to 3 % (the O(r²) fifth-order terms are ~1 %;
+    observed 0.7 %): 1/r² grows (cycle-free decay) at the supercritical crossing v ≈ 2.412 and
+    falls (growth) at the subcritical one v ≈ 4.682."""
+    Pr = {**P, "sigma": 0.1}
+    r = hopf_normal_form("string-tyre", "v", near, Pr)
+    q = r.extra["q"]
+    pred = -r.c1.real / (2 * abs(q[0]) ** 2)
+    # dt = T/100 (ωdt ~ 0.06: RK4 phase error per period ~1e-7, far below the 3 % asked)
+    s = simulate_string(params={**Pr, "v": r.value}, t_end=t_end, init={"Omega": 5.0}, dt=0.2 / r.value / 100)
+    tp, pk = _peaks(s.t, s.psi)
+    sel = tp > 0.6
+    slope = np.polyfit(tp[sel], 1 / pk[sel] ** 2, 1)[0]
+    assert 0.05 < np.max(pk[sel]) < 0.1
+    assert slope == pytest.approx(pred, rel=0.03)
+    assert (slope > 0) == (r.criticality == "supercritical")

@@ -283,9 +283,12 @@ def test_cli_models_stability_boundary_chart(tmp_path, capsys):
     assert main(["stability", "string-tyre", "-p", "v=3", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["unstable_count"] == 2
-    assert main(["boundary", "string-tyre", "--vary", "v", "--range", "0.5:30", "--json"]) == 0
+    # the lobes narrow towards low speed: the default 201-point grid over [0.5, 30] (step 0.15 m/s)
+    # misses the narrow ones; 1501 points (step 0.02) resolve all 14 crossings above 0.5 m/s of
+    # test_crossings_in_v_at_the_reference_point (narrowest lobe there 0.08 m/s wide)
+    assert main(["boundary", "string-tyre", "--vary", "v", "--range", "0.5:30", "--n-grid", "1501", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert len(out["crossings"]) == 6
+    assert len(out["crossings"]) == 14
     f = tmp_path / "c.json"
     assert main(["chart", "string-tyre", "--x", "v=0.5:6:4", "--y", "sigma=0.02:0.3:3", "--out", str(f)]) == 0
     assert json.loads(f.read_text())["unstable_count"]
