@@ -8,9 +8,10 @@ points (a = 0.1 m, c = 1e5 N/m², I_A = 1 kg m², σ = 0.1 m for the string tyre
   for both models, and their ratio.  The delay tyre's first pass is compiled (Numba, second
   order); the string tyre's characteristic function is of third order (m3 > 0), which that pass
   does not take, so it runs the Python path of :mod:`shimmy_fmu.analysis.dde.roots`;
-* a chart n × n (default 200 × 200) in (v, l) for both, same grid: the delay tyre by Stépán's
-  vectorised count (its default), the string tyre by certified spectra at every point (Stépán's
-  formula is second order); curves off so that the counts alone are timed.
+* a chart n × n (default 200 × 200) in (v, l) for both, same grid, curves off so that the counts
+  alone are timed: the delay tyre by Stépán's vectorised count (its default), the string tyre by
+  the third-order (piecewise) form of that count (its default) and by certified spectra at every
+  point (``method="spectrum"``), and how many points the two string-tyre counts disagree on.
 
 Usage: python benchmarks/bench_string_tyre.py [--sample 100] [--chart-n 200]
 """
@@ -63,16 +64,22 @@ def main(sample: int = 100, chart_n: int = 200) -> dict:
 
     n = int(chart_n)
     out = {"spectrum_ms_median": {k: 1e3 * float(np.median(v)) for k, v in times.items()}, "ratio": float(ratio)}
-    for m, extra in ((dt, {}), (st, {"sigma": 0.1})):
+    counts = {}
+    for m, extra, method in ((dt, {}, "counting"), (st, {"sigma": 0.1}, "counting"), (st, {"sigma": 0.1}, "spectrum")):
         t0 = time.perf_counter()
-        ch = stability_chart(m, ("v", 0.5, 30.0, n), ("l", 0.05, 0.6, n), {**base, **extra},
+        ch = stability_chart(m, ("v", 0.5, 30.0, n), ("l", 0.05, 0.6, n), {**base, **extra}, method=method,
                              options={"curves": False})
         el = time.perf_counter() - t0
         frac = float(np.mean(np.asarray(ch.unstable_count) > 0))
-        print(f"chart {n}x{n} {m.name:12s} {el:8.2f} s  ({1e3 * el / n / n:.3f} ms/point; unstable fraction "
-              f"{frac:.3f}; {ch.method})")
-        out[f"chart_s_{m.name}"] = el
-    print(f"  chart ratio string/delay: {out['chart_s_string-tyre'] / out['chart_s_delay-tyre']:.1f}")
+        print(f"chart {n}x{n} {m.name:12s} {method:9s} {el:8.2f} s  ({1e3 * el / n / n:.3f} ms/point; unstable "
+              f"fraction {frac:.3f}; {ch.method})")
+        out[f"chart_s_{m.name}_{method}"] = el
+        counts[(m.name, method)] = np.asarray(ch.unstable_count)
+    diff = int(np.sum(counts[("string-tyre", "counting")] != counts[("string-tyre", "spectrum")]))
+    print(f"  string-tyre counting vs certified spectra: {diff} of {n * n} points differ")
+    print(f"  chart ratio string/delay (counting): "
+          f"{out['chart_s_string-tyre_counting'] / out['chart_s_delay-tyre_counting']:.1f}")
+    out["count_disagreements"] = diff
     return out
 
 

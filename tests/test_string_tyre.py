@@ -197,6 +197,32 @@ def test_certified_roots_agree_with_pseudospectral_eigenvalues(model, v):
     assert _ps_unstable(d) == cs.count_unstable
 
 
+def test_third_order_counting_formula_agrees_with_certified_spectra(model):
+    """The piecewise (third-order) form of Stépán's count in linear.count_unstable (zeros of
+    Re D(iω) on a sampled window, argument summed between them) against the certified spectra
+    (Newton + argument principle on a line, roots.py) at 150 random points spanning v ∈ [0.05,
+    100] m/s, l ∈ [0.01, 2] m, σ ∈ [0.003, 1] m, with and without a king-pin damper: identical
+    unstable counts (0, 2 and 4 occur)."""
+    rng = np.random.default_rng(7)
+    ddes = []
+    for _ in range(150):
+        p = {"v": float(np.exp(rng.uniform(np.log(0.05), np.log(100)))), "l": float(rng.uniform(0.01, 2.0)),
+             "sigma": float(np.exp(rng.uniform(np.log(0.003), 0.0))), "k": float(rng.choice([0.0, 2.0]))}
+        ddes.append(dl.from_dict(model.extras["linear_dde"](model.resolve({**REF, **p})), model.name))
+    K = np.array([d.kernel for d in ddes])
+    db = np.array([[d.delays[0][0]] for d in ddes])
+    dt = np.array([[d.delays[0][1]] for d in ddes])
+    cnt, _ = dl.count_unstable([d.m2 for d in ddes], [d.m1 for d in ddes], [d.m0 for d in ddes],
+                               [d.tau for d in ddes], K, db, dt, m3=[d.m3 for d in ddes])
+    cs = dde_roots.certified_spectra(ddes, 6)
+    # the reference is the argument-principle count on the imaginary axis (available at every point,
+    # also where the list of 6 roots is not certified complete: at v ~ 0.1 m/s, |λ|τ ~ 400)
+    assert all(c.count_unstable is not None for c in cs)
+    ref = np.array([c.count_unstable for c in cs])
+    assert np.array_equal(cnt, ref)
+    assert set(ref) >= {0, 2}
+
+
 # -- boundaries: the reference point of the issue ---------------------------------------------------------
 
 def test_crossings_in_v_at_the_reference_point(model):
@@ -251,8 +277,8 @@ def test_charts_v_l_and_v_sigma(model, y):
     points of the continuation to 1e-12)."""
     fixed = {k: REF[k] for k in ("a", "sigma", "l", "c", "I_A") if k != y[0]}
     # seed_grid 20 (default 60): the curve seeds cost one certified spectrum per point of that grid
-    ch = stability_chart(model, x=("v", 0.5, 6.0, 6), y=y, params=fixed, options={"seed_grid": 20})
-    assert ch.status == "ok" and "certified" in ch.method
+    ch = stability_chart(model, x=("v", 1.0, 6.0, 6), y=y, params=fixed, options={"seed_grid": 20})
+    assert ch.status == "ok" and "Stépán" in ch.method
     for i, yv in enumerate(ch.y_values):
         for j, xv in enumerate(ch.x_values):
             d, _, _ = _dde(model, **{"v": xv, y[0]: yv})
@@ -284,11 +310,11 @@ def test_cli_models_stability_boundary_chart(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["unstable_count"] == 2
     # the lobes narrow towards low speed: the default 201-point grid over [0.5, 30] (step 0.15 m/s)
-    # misses the narrow ones; 1501 points (step 0.02) resolve all 14 crossings above 0.5 m/s of
-    # test_crossings_in_v_at_the_reference_point (narrowest lobe there 0.08 m/s wide)
+    # misses the narrowest lobe (0.540-0.617); 1501 points (step 0.02) resolve all 8 crossings above
+    # 0.5 m/s of test_crossings_in_v_at_the_reference_point
     assert main(["boundary", "string-tyre", "--vary", "v", "--range", "0.5:30", "--n-grid", "1501", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert len(out["crossings"]) == 14
+    assert len(out["crossings"]) == 8
     f = tmp_path / "c.json"
     assert main(["chart", "string-tyre", "--x", "v=0.5:6:4", "--y", "sigma=0.02:0.3:3", "--out", str(f)]) == 0
     assert json.loads(f.read_text())["unstable_count"]

@@ -395,10 +395,6 @@ class _DDEChar:
         of Stépán's count; the smaller of the two is the count of the other roots."""
         dds = [self.coeffs(z[0] + sgn * offset * nv[0], z[1] + sgn * offset * nv[1])[0]
                for sgn in (1.0, -1.0) for z, nv in zip(Z, normals)]
-        if any(d.m3 != 0 for d in dds):      # third order: Stépán's formula does not apply
-            from .dde import roots as dde_roots
-            cnt = np.array([r.unstable_count for r in dde_roots.certified_spectra(dds, 6)], int)
-            return np.minimum(cnt[:len(Z)], cnt[len(Z):])
         nd = max((len(d.delays) for d in dds), default=0)
         b = np.zeros((len(dds), nd))
         t = np.zeros((len(dds), nd))
@@ -406,7 +402,8 @@ class _DDEChar:
             for j, (bb, tt) in enumerate(d.delays):
                 b[i, j], t[i, j] = bb, tt
         cnt, _ = dl.count_unstable([d.m2 for d in dds], [d.m1 for d in dds], [d.m0 for d in dds],
-                                   [d.tau for d in dds], np.array([d.kernel for d in dds]), b, t)
+                                   [d.tau for d in dds], np.array([d.kernel for d in dds]), b, t,
+                                   m3=[d.m3 for d in dds])
         cnt = np.asarray(cnt, int)
         return np.minimum(cnt[:len(Z)], cnt[len(Z):])   # the stable side of the curve: the other roots only
 

@@ -180,11 +180,10 @@ def _stack(ddes):
 
 
 def _counts(ddes, method: str):
-    """Unstable counts of a list of LinearDDEs by 'counting' or 'spectrum' (certified roots).
-    Stépán's formula is second order: a third-order DDE (m3 > 0) is always counted by the argument
-    principle of the certified spectrum."""
-    if method == "counting" and all(d.m2 > 0 and d.m3 == 0 for d in ddes):
-        return dl.count_unstable(*_stack(ddes))[0]
+    """Unstable counts of a list of LinearDDEs by 'counting' (Stépán's formula; third order, m3 > 0,
+    by its piecewise form in :func:`.linear.count_unstable`) or 'spectrum' (certified roots)."""
+    if method == "counting" and all(d.m2 > 0 for d in ddes):
+        return dl.count_unstable(*_stack(ddes), m3=[d.m3 for d in ddes])[0]
     return np.array([cs.unstable_count for cs in dde_roots.certified_spectra(ddes, 6)])
 
 
@@ -221,8 +220,7 @@ def stability_boundaries(model: Model, vary: str, lo: float, hi: float, params=N
     status = "ok" if crossings else (f"no stability crossing of '{vary}' in [{lo:g}, {hi:g}] (unstable count "
                                      f"{int(counts[0])} throughout); widen the range")
     return BoundaryResult(model.name, vary, (lo, hi), pr.report(), crossings,
-                          method=("argument-principle counts of the certified spectra" if ddes[0].m3 != 0 else
-                                  "Stépán root counting") + " on a grid + Newton on D(i omega; mu) = 0", status=status)
+                          method="Stépán root counting on a grid + Newton on D(i omega; mu) = 0", status=status)
 
 
 def _refine_bracket(pr: _Problem, name: str, a: float, b: float, da: dl.LinearDDE, db: dl.LinearDDE,
@@ -392,8 +390,6 @@ def stability_chart(model: Model, x, y, params=None, *, method=None, options=Non
     ys = np.linspace(ylo, yhi, ny)
     cf = _tyre_structure(pr, xn, yn, xs, ys) if options.get("closed_form", True) else None
     counts, margin = _grid_counts(pr, xn, yn, xs, ys, method, cf)
-    if method == "counting" and cf is None and pr.dde({xn: xs[0], yn: ys[0]})[0].m3 != 0:
-        method = "spectrum"          # third order: counted from the certified spectra (_grid_counts)
     curves: list[dict] = []
     curve_method = "none"
     if options.get("curves", True):
@@ -476,16 +472,18 @@ def _grid_coeffs(pr: _Problem, xn, yn, xs, ys, cf):
         return m2, m1, m0, tau, K, np.zeros((P, 0)), np.zeros((P, 0))
     ddes = [pr.dde({xn: xv, yn: yv})[0] for xv, yv in zip(X.ravel(), Y.ravel())]
     if any(d.m3 != 0 for d in ddes):
-        return ddes                      # third order: no stacked form (counted from the spectra)
+        return ddes                      # third order: counted with m3 (_grid_counts)
     return _stack(ddes)
 
 
 def _grid_counts(pr, xn, yn, xs, ys, method, cf):
     co = _grid_coeffs(pr, xn, yn, xs, ys, cf)
     shape = (len(ys), len(xs))
+    if isinstance(co, list) and method == "counting" and all(d.m2 > 0 for d in co):
+        # third order (m3 > 0): the piecewise form of Stépán's count (linear.count_unstable)
+        c, m = dl.count_unstable(*_stack(co), m3=[d.m3 for d in co])
+        return c.reshape(shape), m.reshape(shape)
     if isinstance(co, list):
-        # a third-order DDE (m3 > 0): Stépán's formula does not apply; every point is counted by
-        # the argument principle of its certified spectrum, whatever ``method`` says
         res = dde_roots.certified_spectra(co, 6)
         c = np.array([r.unstable_count for r in res], dtype=int)
         m = np.array([abs(float(r.roots[0].real)) if (r.certified and len(r.roots)) else 0.0 for r in res])

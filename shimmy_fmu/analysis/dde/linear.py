@@ -455,8 +455,20 @@ def _Dvec(omega: np.ndarray, m2, m1, m0, tau, kernel, delays_b, delays_t):
 
 
 def count_unstable(m2, m1, m0, tau, kernel, delays_b=None, delays_t=None, *, samples_per_unit: float = 4.0,
-                   min_samples: int = 16, chunk: int = 20000):
+                   min_samples: int = 16, chunk: int = 20000, m3=None):
     """Number of characteristic roots with Re λ > 0 by Stépán's formula (module docstring), vectorised.
+
+    Third order (``m3`` > 0, with m2 > 0): R = Re D(iω) does not contain m3, so its zeros ρ_k and
+    their window are those of the second-order case; the change of argument is summed piece by
+    piece between them (each piece stays in one half-plane, so it is fixed by the signs s_k of
+    S(ρ_k) = Im D(iρ_k)), in units of π/2:
+
+        Δ = (R(0) > 0 ? s_1 : −s_1) + Σ_k r_k (s_{k+1} − s_k) + (1 + s_K),
+
+    r_k the sign of R between ρ_k and ρ_{k+1}; the last term takes arg D from s_K π/2 to the
+    direction of −m2ω² − i m3ω³ (3π/2 seen from the left half-plane, where R < 0 beyond ρ_K);
+    with no zero (R(0) < 0 throughout) Δ = 1.  Then N_u = 3/2 − Δ/2 (argument principle,
+    n = 3).  (For n = 2 the same sum with the last term s_K gives the formula above.)
 
     Args:
         m2, m1, m0, tau: arrays (P,) (m2 > 0 required).
@@ -465,6 +477,7 @@ def count_unstable(m2, m1, m0, tau, kernel, delays_b=None, delays_t=None, *, sam
         samples_per_unit: samples of ω per unit of ω·τ inside each point's window.
         min_samples: fewest samples per point.
         chunk: points processed at once (memory).
+        m3: array (P,) of third-order coefficients (>= 0; default 0).
 
     Returns:
         (counts (P,) int, margin (P,) float): margin is min |S(ρ)| / scale over the zeros ρ, small
@@ -481,6 +494,7 @@ def count_unstable(m2, m1, m0, tau, kernel, delays_b=None, delays_t=None, *, sam
         delays_t = np.zeros((P, 0))
     delays_b = np.asarray(delays_b, dtype=float).reshape(P, -1)
     delays_t = np.asarray(delays_t, dtype=float).reshape(P, -1)
+    m3 = np.zeros(P) if m3 is None else np.broadcast_to(np.asarray(m3, dtype=float), (P,)).copy()
     if np.any(m2 <= 0):
         raise AnalysisError("root counting by Stépán's formula is implemented for second-order DDEs (m2 > 0); "
                             "use method='spectrum'")
@@ -501,7 +515,7 @@ def count_unstable(m2, m1, m0, tau, kernel, delays_b=None, delays_t=None, *, sam
         for s0 in range(0, len(idx), step):
             sl = idx[s0:s0 + step]
             counts[sl], margin[sl] = _count_chunk(m2[sl], m1[sl], m0[sl], tau[sl], kernel[sl], delays_b[sl],
-                                                  delays_t[sl], lo[sl], hi[sl], B0[sl], Bd[sl], M)
+                                                  delays_t[sl], lo[sl], hi[sl], B0[sl], Bd[sl], M, m3[sl])
     return counts, margin
 
 
@@ -538,7 +552,7 @@ def _window(m2, m0, B0, B1, Bd):
     return np.maximum(lo * (1 - 1e-9), 0.0), hi
 
 
-def _count_chunk(m2, m1, m0, tau, kernel, db, dt, lo, hi, B0, Bd, M):
+def _count_chunk(m2, m1, m0, tau, kernel, db, dt, lo, hi, B0, Bd, M, m3=None):
     P = len(m2)
     J = kernel.shape[1]
     jj = np.arange(J)
@@ -577,6 +591,8 @@ def _count_chunk(m2, m1, m0, tau, kernel, db, dt, lo, hi, B0, Bd, M):
             rho = b - fb * (b - a) / (fb - fa)
         rho = np.where(np.isfinite(rho), rho, 0.5 * (a + b))
         Sr = _Dvec(rho[:, None], *sub)[:, 0].imag
+        if m3 is not None:
+            Sr = Sr - m3[pi] * rho ** 3          # the m3 λ³ term is imaginary on λ = iω
         decreasing = R[pi, ki] > 0
         eps = np.where(decreasing, 1, -1)
         contrib = np.where(Sr < 0, 2 * eps, 0)
@@ -584,4 +600,21 @@ def _count_chunk(m2, m1, m0, tau, kernel, db, dt, lo, hi, B0, Bd, M):
         scale = np.abs(m0[pi]) + B0[pi] + Bd[pi] + np.abs(m1[pi]) * rho
         np.minimum.at(margin, pi, np.abs(Sr) / np.maximum(scale, 1e-300))
     margin[np.any(zero_hit, axis=1)] = 0.0
+    if m3 is not None and np.any(m3 > 0):
+        three = m3 > 0
+        tot = np.where(R0 < 0, 1.0, 0.0)              # no zero of R: Δ = 1 (R(0) < 0 throughout)
+        if len(pi):
+            sgn = np.where(Sr < 0, -1.0, 1.0)
+            first = np.r_[True, pi[1:] != pi[:-1]]
+            last = np.r_[pi[1:] != pi[:-1], True]
+            after = np.where(R[pi, ki + 1] >= 0, 1.0, -1.0)        # sign of R right after ρ_k
+            piece = np.where(first, np.where(R0[pi] > 0, sgn, -sgn), 0.0)
+            nxt = np.r_[sgn[1:], 0.0]
+            piece = piece + np.where(~last, after * (nxt - sgn), 0.0) + np.where(last, 1.0 + sgn, 0.0)
+            has = np.zeros(P, dtype=bool)
+            has[pi] = True
+            tot = np.where(has, 0.0, tot)
+            np.add.at(tot, pi, piece)
+        n3 = 1.5 - tot / 2
+        counts = np.where(three, np.rint(n3).astype(int), counts)
     return counts, margin
