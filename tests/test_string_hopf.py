@@ -102,3 +102,26 @@ def test_cycle_amplitude_law_from_the_simulation(near, t_end):
     assert 0.05 < np.max(pk[sel]) < 0.1
     assert slope == pytest.approx(pred, rel=0.03)
     assert (slope > 0) == (r.criticality == "supercritical")
+
+
+def test_border_frequency_shift_equals_the_straight_tangent_models():
+    """On the invariant manifold of l = a + σ the contact line is straight (on the ξ axis), so the
+    straight-tangent model is exact there and both models have the same conservative dynamics:
+    their normalisation-free cubic coefficient c1/|q_ψ|² (Im part: the amplitude-dependent
+    frequency shift) agrees — the string tyre's from the numerical third derivative of the exact
+    memory, schlippe-dietrich's from CasADi's exact derivatives of its ODE (the ODE Hopf formula
+    with h20, h11) — to 1e-6 relative (Richardson truncation ~1e-8)."""
+    Q = {"a": 0.1, "sigma": 0.1, "c": 1e5, "I_A": 1.0, "v": 3.0}
+    r = hopf_normal_form("string-tyre", "l", 0.2, Q)
+    d = hopf_normal_form("schlippe-dietrich", "l", 0.2, Q)
+    zr = r.c1 / abs(r.extra["q"][0]) ** 2
+    zd = d.c1 / abs(d.extra["q"][0]) ** 2
+    assert abs(zr - zd) <= 1e-6 * abs(zd)
+    assert d.criticality == r.criticality == "degenerate"
+
+
+def test_unknown_option_is_named():
+    from shimmy_fmu.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="option 'nope' is not an option .*eps, degenerate_tol"):
+        hopf_normal_form("string-tyre", "v", 2.4, {**P, "sigma": 0.1}, options={"nope": 1})

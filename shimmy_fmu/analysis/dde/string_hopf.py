@@ -146,6 +146,10 @@ def hopf_normal_form(model: Model | str, vary: str, near: float, params=None, *,
             raise ParameterError(f"model {model.name} has no extras['{key}']; the exact-memory Hopf normal form "
                                  f"needs it")
     opts = dict(options or {})
+    bad = [k for k in opts if k not in ("eps", "degenerate_tol")]
+    if bad:
+        raise ParameterError(f"option '{bad[0]}' is not an option of the exact-memory Hopf normal form "
+                             f"(options: eps, degenerate_tol)")
     cr = locate_hopf(model, vary, near, params)
     vals = model.resolve({**dict(params or {}), vary: cr.value})
     T = float(cr.extra["time_scale"])
