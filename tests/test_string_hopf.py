@@ -125,3 +125,24 @@ def test_unknown_option_is_named():
 
     with pytest.raises(ParameterError, match="option 'nope' is not an option .*eps, degenerate_tol"):
         hopf_normal_form("string-tyre", "v", 2.4, {**P, "sigma": 0.1}, options={"nope": 1})
+
+
+def test_hopf_branch_l1_equals_the_delay_tyres_at_small_sigma():
+    """hopf_branch on string-tyre carries l1 (q_ψ = 1, dimensionless time, from the exact memory)
+    along the branch; at σ = 1e-5 it equals the delay tyre's branch l1 (its own nonlinear DDE and
+    Lyapunov evaluator, the same normalisation) at the same points of the first supercritical lobe
+    crossing to 1e-3 relative (O(σ) ~ 1e-4), and the criticality labels agree."""
+    from shimmy_fmu.analysis import hopf_branch
+
+    base = {"a": 0.1, "c": 1e5, "I_A": 1.0}
+    vd = hopf_normal_form("delay-tyre", "v", 1.13, {**base, "l": 0.3}).value
+    vs = hopf_normal_form("string-tyre", "v", 1.13, {**base, "l": 0.3, "sigma": 1e-5}).value
+    bd = hopf_branch("delay-tyre", {"v": vd, "l": 0.3}, "l", 0.33, base)
+    bs = hopf_branch("string-tyre", {"v": vs, "l": 0.3}, "l", 0.33, {**base, "sigma": 1e-5})
+    pd, ps = bd.to_dict()["points"], bs.to_dict()["points"]
+    assert bd.status == bs.status == "ok"
+    for a_, b_ in ((pd[0], ps[0]), (pd[-1], ps[-1])):        # the start (l = 0.3) and the end (l = 0.33)
+        assert b_["l"] == pytest.approx(a_["l"], rel=1e-9)
+        assert b_["v"] == pytest.approx(a_["v"], rel=1e-3)
+        assert b_["l1"] == pytest.approx(a_["l1"], rel=1e-3)
+        assert b_["criticality"] == a_["criticality"] == "supercritical"

@@ -377,6 +377,15 @@ class _DDEChar:
         return {"omega_over_alpha": z[2] / (alpha * T)}
 
     def normal_form(self, z):
+        if not self.has_nf and "memory_torque_exact" in self.model.extras:
+            # string-tyre: c1 from the exact memory (dde.string_hopf, seconds, |q| = 1), rescaled to
+            # q_psi = 1 (c1 ~ |q|^2) and to the dimensionless time (c1 ~ 1/time): l1 = Re c1/omega
+            from .dde import string_hopf
+            vals = self.values(z[0], z[1])
+            T = float(self.model.extras["linear_dde"](vals).get("time_scale", 1.0))
+            r = string_hopf.cubic_coefficient(self.model, vals, float(z[2]) / T)
+            c1 = complex(r["c1"]) / abs(r["q"][0]) ** 2 * T
+            return c1.real / float(z[2]), c1
         if not self.has_nf:
             return math.nan, complex(math.nan)
         vals = self.values(z[0], z[1])

@@ -147,11 +147,16 @@ class LinearDDE:
         """ρ with |λ| <= ρ for every root with Re λ >= 0 (there |e^{λθ}| <= 1, so
         |m2 λ² + m1 λ + m0| <= B0 + Σ|b_i|); for m2 > 0 it also bounds the zeros of Re D(iω).
         Third order: the positive root of m3 ρ³ − |m2| ρ² − |m1| ρ − C (C = |m0| + B0 + Σ|b_i|),
-        beyond which |m3 λ³| exceeds every other term."""
+        beyond which |m3 λ³| exceeds every other term; with m2 > 0 also the second-order bound with
+        m2, since |m3 λ + m2| >= Re(m3 λ + m2) >= m2 for Re λ >= 0 gives m2 |λ|² <= |m1||λ| + C (the
+        smaller of the two is returned: the cubic one grows like m2/m3 as m3 -> 0)."""
         B0, B1, Bd = (float(np.ravel(x)[0]) for x in self.kernel_bounds())
         C = abs(self.m0) + B0 + Bd
         if self.m3 > 0:
-            return _cubic_bound(self.m3, abs(self.m2), abs(self.m1), C)
+            rho = _cubic_bound(self.m3, abs(self.m2), abs(self.m1), C)
+            if self.m2 > 0:
+                rho = min(rho, (abs(self.m1) + math.sqrt(self.m1 ** 2 + 4 * self.m2 * C)) / (2 * self.m2))
+            return rho
         if self.m2 > 0:
             return (abs(self.m1) + math.sqrt(self.m1 ** 2 + 4 * self.m2 * C)) / (2 * self.m2)
         return C / self.m1
