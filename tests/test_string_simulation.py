@@ -64,3 +64,18 @@ def test_bad_options_are_named():
         simulate_string(params=P, t_end=0.1, init={"x": 1.0})
     with pytest.raises(ParameterError, match="t_end = -1"):
         simulate_string(params=P, t_end=-1)
+
+
+def test_simulate_verb_and_cli(tmp_path, capsys):
+    """The generic verb and the CLI dispatch string-tyre to the exact-memory simulation: the same
+    trajectory as simulate_string (to rounding), samples every dt_out."""
+    from shimmy_fmu.analysis.simulate import simulate as simulate_verb
+    from shimmy_fmu.cli import main
+
+    r = simulate_verb("string-tyre", {**P, "v": 3.0}, init={"Omega": 1.0}, t_end=0.1, options={"dt_out": 0.01})
+    assert r.status == "ok" and len(r.t) == 11
+    ref = simulate_string(params={**P, "v": 3.0}, t_end=0.1, init={"Omega": 1.0}, dt=0.01 / 30)
+    assert np.max(np.abs(r.states["psi"] - ref.psi[::30])) < 1e-15
+    f = tmp_path / "s.csv"
+    assert main(["simulate", "string-tyre", "-p", "v=3", "--init", "Omega=1", "--t-end", "0.05", "--out", str(f)]) == 0
+    assert f.read_text().splitlines()[0] == "t,psi,Omega,q1,M_memory"

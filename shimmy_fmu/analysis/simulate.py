@@ -631,6 +631,9 @@ def simulate(model: Model | str, params: Mapping[str, float] | None = None, *, i
         AnalysisError: if the initial state is singular, or ``stepper="c"`` and compiling fails.
     """
     m = _resolve_model(model)
+    if m.kind == "dde" and "memory_torque_exact" in m.extras:      # string-tyre: its own exact memory
+        from shimmy_fmu.analysis.dde.string_simulate import simulate as string_simulate
+        return string_simulate(m, params, init=init, t_end=t_end, inputs=inputs, options=options)
     if m.kind == "dde":
         from shimmy_fmu.analysis.dde.simulate import simulate as dde_simulate  # lazy: optional backend
         return dde_simulate(m, params, init=init, t_end=t_end, inputs=inputs, options=options)

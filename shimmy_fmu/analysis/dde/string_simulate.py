@@ -240,3 +240,52 @@ def growth_rate(t: np.ndarray, y: np.ndarray, t_from: float, order: int = 2) -> 
     z = np.roots(np.r_[1.0, -coef[::-1]])
     zmax = z[np.argmax(np.abs(z))]
     return complex(np.log(zmax) / dtt)
+
+
+_OPTIONS = ("dt", "n", "record_every", "dt_out")
+
+
+def simulate(model: Model | str, params: Mapping[str, float] | None = None, *, init: Mapping[str, float] | None = None,
+             t_end: float, inputs: Mapping[str, float] | None = None, options: Mapping[str, object] | None = None):
+    """:func:`simulate_string` as the generic ``simulate`` verb (``shimmy_fmu.analysis.simulate``
+    dispatches string-tyre here): a :class:`~shimmy_fmu.analysis.results.SimulationResult` with
+    states ``psi``, ``Omega``, ``q1`` and output ``M_memory`` [N m].
+
+    Args:
+        options: ``dt`` [s], ``n`` (Gauss nodes), ``record_every``, or ``dt_out`` [s] (sample
+            interval; dt is reduced to divide it).
+
+    Raises:
+        ParameterError: bad parameters, inputs or options.
+    """
+    from ..results import SimulationResult
+
+    if inputs:
+        raise ParameterError(f"model string-tyre has no inputs (got {', '.join(inputs)})")
+    opts = dict(options or {})
+    bad = [k for k in opts if k not in _OPTIONS]
+    if bad:
+        raise ParameterError(f"option '{bad[0]}' is not an option of the string-tyre simulation "
+                             f"(options: {', '.join(_OPTIONS)})")
+    dt, every = opts.get("dt"), int(opts.get("record_every", 1))
+    if opts.get("dt_out") is not None:
+        m0 = get_model(model) if isinstance(model, str) else model
+        vals0 = m0.resolve(params)
+        h0 = float(dt) if dt is not None else min(2 * vals0["a"] / vals0["v"] / 200, vals0["sigma"] / (2 * vals0["v"]))
+        try:
+            dto = float(opts["dt_out"])
+        except (TypeError, ValueError):
+            raise ParameterError(f"option 'dt_out' = {opts['dt_out']!r} is not a number [s]") from None
+        if not (math.isfinite(dto) and dto > 0):
+            raise ParameterError(f"option 'dt_out' = {opts['dt_out']!r} is outside (0, inf)")
+        every = max(1, int(math.ceil(dto / h0 - 1e-9)))
+        dt = dto / every
+    r = simulate_string(model, params, t_end=t_end, init=init, dt=dt, n=int(opts.get("n", 32)), record_every=every)
+    ok = np.all(np.isfinite(r.psi))
+    m = get_model(model) if isinstance(model, str) else model
+    vals = dict(r.values)
+    return SimulationResult(m.name, {**vals, **m.alias_values(vals)}, r.t,
+                            {"psi": r.psi, "Omega": r.Omega, "q1": r.q1}, {"M_memory": r.M_memory},
+                            status="ok" if ok else "the state became non-finite; reduce dt",
+                            extra={"method": "RK4, fixed step, exact contact memory (leading-point path, Hermite; "
+                                             "shimmy_fmu.analysis.dde.string_simulate)", **r.options})
