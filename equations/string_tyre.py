@@ -100,7 +100,16 @@ Limits (each a test).
   σ I_A λ³ + v I_A λ² + 2cσ²l² λ + 2cσ²l v is Hurwitz iff v I_A·2cσ²l² > σ I_A·2cσ²l v, i.e.
   **l > σ**: l_cr = σ.
 * v → ∞ (T → 0): the memory shrinks to the leading edge and the model becomes the creep tyre's
-  linearisation, whose boundary is l_cr = a + σ (Eq. 10); tested numerically.
+  linearisation, whose boundary is l_cr = a + σ (Eq. 10).  In fact l = a + σ is a boundary at
+  **every** speed: there σ − l + a = 0, Y ≡ 0, the memory drops out and D = I_A λ² + kλ + c K0
+  (roots ±i (cK0/I_A)^{1/2} for k = 0); at high speed it is the only one (tested at 300 m/s).
+  Nonlinearly, q1 = σ tan ψ is then invariant under (9′) and keeps the whole contact line on the
+  ξ axis: the motion is conservative and the Hopf point degenerate (as the delay tyre's L = 1).
+
+Other extras: ``characteristic_matrix`` (Δ(λ) of x = (ψ, Ω, q1), det Δ = (λ + v/σ) D/I_A) and
+``memory_torque_exact`` (M_memory for a given history, exact (14′)–(15′)), used by the Hopf normal
+form (:mod:`shimmy_fmu.analysis.dde.string_hopf`) and the time domain
+(:mod:`shimmy_fmu.analysis.dde.string_simulate`); ``groups`` (the dimensionless groups).
 
 States: ``psi`` [rad], ``Omega`` [rad/s], ``q1`` [m] (leading-edge deflection).  Functional:
 ``M_memory`` [N m], the torque of the contact part and the rear free part, −c[∫_{−a}^{a}(l − x)q dx
