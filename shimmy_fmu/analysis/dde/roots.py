@@ -39,6 +39,12 @@ Method
      segment that cannot be resolved (a root on or very near the line) makes the count fail,
      and another line is tried.
 
+   * **third order** (m3 > 0, ``string-tyre``): n_o = 3, P = m3 λ³ + m2 λ² + m1 λ + m0, W the
+     positive root of m3 r³ − |m2| r² − |m1| r − (|m0| + B_Q) (then |P| > B_Q for |λ| >= W), the
+     zeros of P by np.roots, and |D″| <= B_2 + 6 m3 (|c| + W) on the head; the compiled first
+     pass and the batch path of :func:`certified_spectra` are second order, so third-order DDEs
+     run the Python method (seeds, Newton and count as above).
+
    The line c is put in the widest gap between the real parts of the found roots just after the
    requested ones, so that no root is near it.  N(0), the number of roots in the right half-plane,
    is counted the same way (an independent check of the unstable count).
