@@ -1,9 +1,9 @@
 r"""The analysis backend for DDE models (``model.kind == "dde"``), e.g. ``delay-tyre``.
 
 A DDE model provides ``model.extras["linear_dde"](values) -> dict`` with keys ``m2, m1, m0, tau,
-kernel, time_scale, alpha`` (optionally ``delays``: list of ``(b, tau_b)``), meaning
+kernel, time_scale, alpha`` (optionally ``delays``: list of ``(b, tau_b)``, and ``m3``), meaning
 
-    m2 ψ″ + m1 ψ′ + m0 ψ = ∫_{−tau}^{0} (Σ_j kernel[j] θ^j) ψ(t+θ) dθ + Σ b ψ(t − tau_b)
+    m3 ψ‴ + m2 ψ″ + m1 ψ′ + m0 ψ = ∫_{−tau}^{0} (Σ_j kernel[j] θ^j) ψ(t+θ) dθ + Σ b ψ(t − tau_b)
 
 in dimensionless time (``time_scale`` = T seconds per unit; ``alpha`` the natural frequency in
 rad/s, so a dimensionless frequency ω is ω/T rad/s and ω/α = ω/(α T), which is ω·V for the delay
