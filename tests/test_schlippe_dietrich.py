@@ -93,8 +93,10 @@ def test_misses_the_low_speed_lobes(model):
     assert linear_stability("string-tyre", {**P, "l": 0.3, "v": 3.0}).unstable_count == 2
 
 
-def test_generic_fmu_matches_scipy(model, tmp_path):
-    """build_fmu kind 'generic' (the single-mode ODE path): the FMU's trajectory from ψ(0) = 0.01
+@pytest.mark.parametrize("runtime", ["pythonfmu", "native"])
+def test_generic_fmu_matches_scipy(model, tmp_path, runtime):
+    """build_fmu kind 'generic' (the single-mode ODE path), pythonfmu and native (no Python in the
+    FMU; compiled C stepper): the FMU's trajectory from ψ(0) = 0.01
     over 0.5 s equals scipy's solve_ivp (DOP853, rtol 1e-11) of the declaration's right-hand side,
     to 1e-6 relative to the amplitude (the FMU's integrator runs at rtol 1e-8)."""
     from fmpy import simulate_fmu
@@ -103,7 +105,7 @@ def test_generic_fmu_matches_scipy(model, tmp_path):
     from shimmy_fmu.fmu_build import build_fmu
 
     vals = model.resolve({**P, "l": 0.15, "v": 3.0})
-    r = build_fmu(model, {"l": 0.15, "v": 3.0}, kind="generic", out_dir=tmp_path)
+    r = build_fmu(model, {"l": 0.15, "v": 3.0}, kind="generic", out_dir=tmp_path, runtime=runtime)
     res = simulate_fmu(str(r.fmu), stop_time=0.5, output_interval=0.01, start_values={"psi_0": 0.01},
                        output=["psi", "Omega", "q1", "q2"])
     f = model.rhs_function()
