@@ -146,3 +146,25 @@ def test_hopf_branch_l1_equals_the_delay_tyres_at_small_sigma():
         assert b_["v"] == pytest.approx(a_["v"], rel=1e-3)
         assert b_["l1"] == pytest.approx(a_["l1"], rel=1e-3)
         assert b_["criticality"] == a_["criticality"] == "supercritical"
+
+
+def test_chart_curves_carry_the_exact_memory_criticality():
+    """stability_chart(..., options={"criticality": n}) labels the string tyre's boundary curves from
+    the exact-memory normal form: the border l = a + σ is "degenerate", and at a vertex of a lobe
+    the label equals hopf_normal_form's (Newton-located from that vertex along v)."""
+    fixed = {"a": 0.1, "sigma": 0.1, "c": 1e5, "I_A": 1.0}
+    ch = stability_chart_(fixed)
+    border = [c for c in ch.curves if np.allclose(c["y"], 0.2, atol=1e-9)]
+    assert border and all(k == "degenerate" for k in border[0]["criticality"])
+    lobe = next(c for c in ch.curves if np.ptp(c["y"]) > 0.05)
+    i = len(lobe["x"]) // 2
+    r = hopf_normal_form("string-tyre", "v", lobe["x"][i], {**fixed, "l": lobe["y"][i]})
+    assert r.value == pytest.approx(lobe["x"][i], rel=1e-6)
+    assert lobe["criticality"][i] == r.criticality
+
+
+def stability_chart_(fixed):
+    from shimmy_fmu.analysis import stability_chart
+
+    return stability_chart("string-tyre", x=("v", 1.0, 6.0, 6), y=("l", 0.05, 0.6, 6), params=fixed,
+                           options={"seed_grid": 20, "criticality": 3})

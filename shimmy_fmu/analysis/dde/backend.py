@@ -433,9 +433,14 @@ def _add_criticality(model, params, xn, yn, curves, n):
         idx = np.unique(np.linspace(0, m - 1, min(n, m)).round().astype(int))
         pts = [{xn: c["x"][i], yn: c["y"][i], "omega_over_alpha": c["omega_over_alpha"][i]} for i in idx]
         crit = []
+        exact = "nonlinear_dde" not in model.extras and "memory_torque_exact" in model.extras
         for pt in pts:
             try:
-                crit.append(dde_hopf.criticality_along(model, [pt], params)[0])
+                if exact:                  # string-tyre: the exact-memory normal form
+                    from . import string_hopf
+                    crit.append(string_hopf.criticality_at(model, [pt], params)[0])
+                else:
+                    crit.append(dde_hopf.criticality_along(model, [pt], params)[0])
             except (AnalysisError, ParameterError):
                 crit.append("unknown")
         nearest = np.abs(np.arange(m)[:, None] - idx[None, :]).argmin(axis=1)

@@ -172,3 +172,20 @@ def hopf_normal_form(model: Model | str, vary: str, near: float, params=None, *,
                       model.line(vary, params).report(cr.value), normalisation=NORMALISATION,
                       extra={"residual_Delta_q": r["residual"], "q": r["q"], "p": r["p"],
                              "time_unit": "s", "crossing": cr.to_dict() if hasattr(cr, "to_dict") else None})
+
+
+def criticality_at(model: Model, points, params=None, *, degenerate_tol: float = 1e-5) -> list[str]:
+    """"subcritical" / "supercritical" / "degenerate" at boundary points of a chart, each a dict
+    with the chart's two parameter names and ``omega_over_alpha`` (ω/α, the backend's frequency
+    on the curves): ω = (ω/α)·α rad/s, c1 by :func:`cubic_coefficient` (no Newton: the point is
+    already on D(iω) = 0 to the curve's accuracy)."""
+    out = []
+    for pt in points:
+        over = {k: float(v) for k, v in pt.items() if k != "omega_over_alpha"}
+        vals = model.resolve({**dict(params or {}), **over})
+        alpha = float(model.extras["linear_dde"](vals)["alpha"])
+        c1 = cubic_coefficient(model, vals, float(pt["omega_over_alpha"]) * alpha)["c1"]
+        rc = c1.real
+        out.append("degenerate" if abs(rc) <= degenerate_tol * abs(c1) else
+                   "supercritical" if rc < 0 else "subcritical")
+    return out
