@@ -679,7 +679,7 @@ _background_started = False
 
 def start_background_compilation() -> bool:
     """Start one detached, low-priority (nice 19) Python process that compiles :func:`certify` into
-    Numba's cache (:func:`warm`), unless one is already running on this machine (a lock file
+    Numba's cache (:func:`.roots.warm_compiled_pass`), unless one is already running on this machine (a lock file
     beside the cache, with the process id; a lock of a dead process is taken over).  Returns True
     if this call started it.  Nothing is started where the cache folder is not writable."""
     global _background_started
@@ -711,8 +711,8 @@ def start_background_compilation() -> bool:
     code = ("import os, sys\n"
             "os.nice(19)\n"
             "os.environ['SHIMMY_FMU_JIT'] = 'eager'\n"
-            "from shimmy_fmu.analysis.dde import _jit\n"
-            "try:\n    _jit.warm()\n"
+            "from shimmy_fmu.analysis.dde import roots\n"
+            "try:\n    roots.warm_compiled_pass()\n"
             "finally:\n"
             "    try:\n        os.unlink(sys.argv[1])\n    except OSError:\n        pass\n")
     try:
@@ -729,13 +729,6 @@ def start_background_compilation() -> bool:
         "shimmy-fmu: compiling the certified DDE root finder in the background (once after installing, "
         "process %d; cache %s); until then the same method runs in numpy", proc.pid, folder)
     return True
-
-
-def warm() -> None:
-    """Compile :func:`certify` (or load it from the cache) through the path real calls take: the
-    certified spectrum of the delay tyre's linear DDE at L = 3, V = 0.1."""
-    from shimmy_fmu.analysis import linear_stability
-    linear_stability("delay-tyre", {"L": 3.0, "V": 0.1}, options={"n_roots": 6})
 
 
 def announce_compilation() -> None:
