@@ -1,9 +1,9 @@
 r"""The analysis backend for DDE models (``model.kind == "dde"``), e.g. ``delay-tyre``.
 
 A DDE model provides ``model.extras["linear_dde"](values) -> dict`` with keys ``m2, m1, m0, tau,
-kernel, time_scale, alpha`` (optionally ``delays``: list of ``(b, tau_b)``), meaning
+kernel, time_scale, alpha`` (optionally ``delays``: list of ``(b, tau_b)``, and ``m3``), meaning
 
-    m2 ψ″ + m1 ψ′ + m0 ψ = ∫_{−tau}^{0} (Σ_j kernel[j] θ^j) ψ(t+θ) dθ + Σ b ψ(t − tau_b)
+    m3 ψ‴ + m2 ψ″ + m1 ψ′ + m0 ψ = ∫_{−tau}^{0} (Σ_j kernel[j] θ^j) ψ(t+θ) dθ + Σ b ψ(t − tau_b)
 
 in dimensionless time (``time_scale`` = T seconds per unit; ``alpha`` the natural frequency in
 rad/s, so a dimensionless frequency ω is ω/T rad/s and ω/α = ω/(α T), which is ω·V for the delay
@@ -180,9 +180,10 @@ def _stack(ddes):
 
 
 def _counts(ddes, method: str):
-    """Unstable counts of a list of LinearDDEs by 'counting' or 'spectrum' (certified roots)."""
+    """Unstable counts of a list of LinearDDEs by 'counting' (Stépán's formula; third order, m3 > 0,
+    by its piecewise form in :func:`.linear.count_unstable`) or 'spectrum' (certified roots)."""
     if method == "counting" and all(d.m2 > 0 for d in ddes):
-        return dl.count_unstable(*_stack(ddes))[0]
+        return dl.count_unstable(*_stack(ddes), m3=[d.m3 for d in ddes])[0]
     return np.array([cs.unstable_count for cs in dde_roots.certified_spectra(ddes, 6)])
 
 
@@ -432,7 +433,8 @@ def _add_criticality(model, params, xn, yn, curves, n):
     the same normalisation and numbers as :func:`.hopf.first_lyapunov` to rounding, ~30× faster)
     when the model declares ``extras["nonlinear_dde_parametric"]``; a point it refuses (iω not a
     root to its tolerance) and models without that extra take the full normal form
-    (:func:`.hopf.criticality_along`: relocate the point, then l1)."""
+    (:func:`.hopf.criticality_along`: relocate the point, then l1; for the string tyre, whose memory
+    is exact and has no cubic truncation, :func:`.string_hopf.criticality_at`)."""
     from . import hopf as dde_hopf
 
     par = model.extras.get("nonlinear_dde_parametric")
@@ -442,6 +444,7 @@ def _add_criticality(model, params, xn, yn, curves, n):
         par = par()
         lyap = LyapunovEvaluator(par)
     tol = 1e-9          # "degenerate" when |Re c1| <= tol |c1|, as hopf_normal_form decides
+    exact = "nonlinear_dde" not in model.extras and "memory_torque_exact" in model.extras
 
     def one(pt):
         if lyap is not None:
@@ -452,9 +455,12 @@ def _add_criticality(model, params, xn, yn, curves, n):
                     "subcritical" if c1.real > 0 else "supercritical"
             except (AnalysisError, ParameterError):
                 pass
+        point = {xn: pt[xn], yn: pt[yn], "omega_over_alpha": pt["omega_over_alpha"]}
         try:
-            return dde_hopf.criticality_along(model, [{xn: pt[xn], yn: pt[yn],
-                                                       "omega_over_alpha": pt["omega_over_alpha"]}], params)[0]
+            if exact:                  # string-tyre: the exact-memory normal form
+                from . import string_hopf
+                return string_hopf.criticality_at(model, [point], params)[0]
+            return dde_hopf.criticality_along(model, [point], params)[0]
         except (AnalysisError, ParameterError):
             return "unknown"
 
@@ -472,6 +478,10 @@ def hopf_normal_form(model: Model, vary: str, near: float, params=None, *, optio
     (so that :func:`shimmy_fmu.analysis.hopf_normal_form` dispatches for ``kind == "dde"``)."""
     from . import hopf as dde_hopf
 
+    if "nonlinear_dde" not in model.extras and "memory_torque_exact" in model.extras:
+        # string-tyre: the normal form from the exact memory (numerical third derivative), in seconds
+        from . import string_hopf
+        return string_hopf.hopf_normal_form(model, vary, near, params, options=options)
     r = dde_hopf.hopf_normal_form(model, vary, near, params, options=options)
     # Report in this backend's time unit (per unit T, like every eigenvalue and crossing here);
     # l1 = Re c1 / omega and the amplitude law do not depend on the time unit.
@@ -492,12 +502,23 @@ def _grid_coeffs(pr: _Problem, xn, yn, xs, ys, cf):
         P = len(m2)
         return m2, m1, m0, tau, K, np.zeros((P, 0)), np.zeros((P, 0))
     ddes = [pr.dde({xn: xv, yn: yv})[0] for xv, yv in zip(X.ravel(), Y.ravel())]
+    if any(d.m3 != 0 for d in ddes):
+        return ddes                      # third order: counted with m3 (_grid_counts)
     return _stack(ddes)
 
 
 def _grid_counts(pr, xn, yn, xs, ys, method, cf):
     co = _grid_coeffs(pr, xn, yn, xs, ys, cf)
     shape = (len(ys), len(xs))
+    if isinstance(co, list) and method == "counting" and all(d.m2 > 0 for d in co):
+        # third order (m3 > 0): the piecewise form of Stépán's count (linear.count_unstable)
+        c, m = dl.count_unstable(*_stack(co), m3=[d.m3 for d in co])
+        return c.reshape(shape), m.reshape(shape)
+    if isinstance(co, list):
+        res = dde_roots.certified_spectra(co, 6)
+        c = np.array([r.unstable_count for r in res], dtype=int)
+        m = np.array([abs(float(r.roots[0].real)) if (r.certified and len(r.roots)) else 0.0 for r in res])
+        return c.reshape(shape), m.reshape(shape)
     if method == "counting":
         if np.any(co[0] <= 0):
             raise AnalysisError("root counting needs a second-order DDE (m2 > 0) everywhere on the chart; "
