@@ -153,7 +153,8 @@ SECTIONS: list[tuple[str, str, Callable[..., list[Path]]]] = [
 ]
 
 #: steps started first (they take longest), so that the processes finish together
-_LONG_FIRST = ("landing gear", "report delay-tyre", "report creep-tyre", "report rigid-wheel", "delay-tyre")
+_LONG_FIRST = ("landing gear", "report delay-tyre", "delay-tyre", "report creep-tyre", "report rigid-wheel",
+               "delay-tyre torus")
 
 
 def _section(name: str):
