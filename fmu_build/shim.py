@@ -188,6 +188,7 @@ def c_source(model_identifier: str, variables: list[Mapping], guid: str, inner: 
         f"#define MODEL_IDENTIFIER {json.dumps(model_identifier)}",
         f"#define INNER_NAME {json.dumps(inner)}",
         f"#define BUILD_TAG {json.dumps(tag)}",
+        f"#define FMU_GUID {json.dumps(guid if guid.startswith('{') else '{' + guid + '}')}",
         f"#define STATUS_VR {STATUS_VR}u",
         f"#define LIBPYTHON {json.dumps(libpython)}",
         f"#define PYTHON_EXE {json.dumps(python)}",

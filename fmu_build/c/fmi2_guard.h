@@ -18,11 +18,21 @@
        fmi2ExitInitializationMode);
      * other states: no set at all.
    Both return NULL when allowed, else a message naming the call and the state (and, for a set,
-   the variable with its causality, variability and type).  The state after a transition is the
-   caller's business: a refused call changes nothing, so the caller keeps its state. */
+   the variable with its causality, variability and type).
+   sg_after_status(state, status): the state after a call answered with `status` (FMI 2.0.4 sec.
+   2.1.3 and the state machine of sec. 4.2.4): fmi2Error (3) -> Error, fmi2Fatal (4) -> Fatal, from
+   any state (Fatal stays Fatal); otherwise `state` (the caller applies the call's own transition).
+   A refused call changes no variable, no time and no model state: only the FMI state moves to
+   Error, from which fmi2SetFMUstate (a state saved before), fmi2Reset or fmi2FreeInstance go on.
+   sg_stop_tolerance(stop, h) / sg_step_end(t, h, has_stop, stop, &end): a step that ends within
+   the tolerance past stopTime (a host accumulating t += h ends a few ulps past it) ends at stopTime;
+   one that ends further past is refused (FMI 2.0.4 sec. 4.2.1, fmi2SetupExperiment: computing past
+   stopTime is fmi2Error).  The pythonfmu slave (shimmy_fmu/runtime/fmu_slave.py, stop_tolerance)
+   uses the same formula. */
 #ifndef SHIMMY_FMI2_GUARD_H
 #define SHIMMY_FMI2_GUARD_H
 
+#include <math.h>
 #include <stddef.h>
 #include <stdio.h>
 
@@ -239,6 +249,34 @@ static inline const char *sg_set_refused(const sg_var *v, char type, sg_state st
                               type == 'B' ? "with a Boolean " : "with a String ") : "",
            sg_state_name(st), why);
   return buf;
+}
+
+/* FMI 2.0.4 sec. 2.1.3: after fmi2Error the instance is in state Error, after fmi2Fatal in Fatal */
+static inline sg_state sg_after_status(sg_state st, int status) {
+  if (st == SG_FATAL || status == 4) return SG_FATAL;
+  if (status == 3) return SG_ERROR;
+  return st;
+}
+
+/* How far past stopTime a step may end and still be the step to stopTime: a relative 1e-9 of the
+   larger of |stopTime| and h (a host summing n steps t += h is off by about n ulps of t, far below),
+   and never more than h/2 (a step that starts at stopTime is refused). */
+static inline double sg_stop_tolerance(double stop, double h) {
+  double a = fabs(stop) > h ? fabs(stop) : h, tol = 1e-9 * a;
+  return tol < 0.5 * h ? tol : 0.5 * h;
+}
+
+/* 0 and the end of the step in *end (t + h, or stopTime when t + h is within the tolerance past
+   it), or 1 when the step ends past stopTime by more than the tolerance (refuse it). */
+static inline int sg_step_end(double t, double h, int has_stop, double stop, double *end) {
+  double e = t + h;
+  *end = e;
+  if (!has_stop || e <= stop) return 0;
+  if (e - stop <= sg_stop_tolerance(stop, h)) {
+    *end = stop;
+    return 0;
+  }
+  return 1;
 }
 #undef SG_B
 

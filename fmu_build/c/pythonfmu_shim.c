@@ -288,7 +288,9 @@ static int called_by_libcosim(const void* caller) {
 }
 
 /* An error before the first fmi2DoStep: libcosim aborts the process on it, so tell it later. */
+static fmi2Status enter_error_(Shim* s);
 static fmi2Status defer_init_error(Shim* s, fmi2Status st, const char* where) {
+  if (st == fmi2Error) enter_error_(s);
   if (st != fmi2Error || !s->defer || s->started) return st;
   shim_log(s, fmi2Warning, "logStatusWarning", "%s: the error above is answered with fmi2Warning and every "
            "fmi2DoStep with fmi2Error, because this host (libcosim) aborts the process on an error during "
@@ -320,6 +322,32 @@ static fmi2Status track(Shim* s, fmi2Status st) {
     s->fatal = 1;
     s->st = SG_FATAL;
   }
+  return st;
+}
+
+/* FMI 2.0.4 sec. 2.1.3: every fmi2Error puts the instance in state Error (fmi2_guard.h sg_after_status);
+   the slave is told (its phase is saved with every FMU state, so that a state taken in Error restores
+   to Error, as in the native runtime) */
+static void enter_error(Shim* s, const char* why) {
+  sg_state n = sg_after_status(s->st, fmi2Error);
+  if (n == s->st) return;
+  s->st = n;
+  if (!s->why) s->why = why ? why : "an earlier call failed with fmi2Error (see the message logged then)";
+  if (n == SG_ERROR && !s->fatal) {
+    fmi2ValueReference vr = PHASE_VR;
+    fmi2Integer v = SG_ERROR;
+    track(s, F.SetInteger(s->inner, &vr, 1, &v));
+  }
+}
+
+static fmi2Status enter_error_(Shim* s) {
+  enter_error(s, NULL);
+  return fmi2Error;
+}
+
+/* every exported call returns through here: an fmi2Error moves the instance to state Error */
+static fmi2Status done(Shim* s, fmi2Status st) {
+  if (st == fmi2Error) enter_error(s, NULL);
   return st;
 }
 
@@ -364,6 +392,64 @@ static fmi2Status asked(Shim* s, fmi2Status st, const char* why) {
       else shim_log(s, fmi2Error, "logStatusError", "%s", m_); \
       return defer_init_error(s, fmi2Error, sg_call_name(CALL)); } } while (0)
 
+/* fmuResourceLocation as pythonfmu's wrapper reads it ("file://" + a plain absolute path, which it
+   strips): RFC 3986/8089 file URIs "file:///p", "file://localhost/p", "file:/p" with percent-encoded
+   octets (hosts encode non-ASCII and reserved characters: pythonfmu would look for "%C3%BC" in the
+   path and crash the host on the missing slave), or a plain absolute path.  1 and the URI in `out`, or
+   0 and the reason in `err`. */
+static int resource_uri(const char* in, char* out, size_t n, char* err, size_t en) {
+  const char* p;
+  char path[4096];
+  size_t k = 0;
+  if (!in || !*in) {
+    snprintf(err, en, "fmi2Instantiate: fmuResourceLocation is %s; expected the file URI of the FMU's resources "
+             "directory (e.g. file:///path/to/fmu/resources)", in ? "empty" : "NULL");
+    return 0;
+  }
+  if (!strncmp(in, "file://localhost/", 17)) p = in + 16;
+  else if (!strncmp(in, "file:///", 8)) p = in + 7;
+  else if (!strncmp(in, "file:/", 6) && in[6] != '/') p = in + 5;
+  else if (in[0] == '/') p = in;
+  else {
+    snprintf(err, en, "fmi2Instantiate: fmuResourceLocation '%.1000s' is not a local file URI (file:///path, "
+             "file://localhost/path, file:/path) or an absolute path", in);
+    return 0;
+  }
+  for (; *p; p++) {
+    unsigned char ch = (unsigned char)*p;
+    if (ch == '%' && in[0] != '/') {
+      int hi, lo;
+      char a = p[1], b = a ? p[2] : 0;
+      hi = (a >= '0' && a <= '9') ? a - '0' : (a >= 'a' && a <= 'f') ? a - 'a' + 10 : (a >= 'A' && a <= 'F') ? a - 'A' + 10 : -1;
+      lo = (b >= '0' && b <= '9') ? b - '0' : (b >= 'a' && b <= 'f') ? b - 'a' + 10 : (b >= 'A' && b <= 'F') ? b - 'A' + 10 : -1;
+      if (hi < 0 || lo < 0 || (hi == 0 && lo == 0)) {
+        snprintf(err, en, "fmi2Instantiate: fmuResourceLocation '%.1000s' has an invalid percent-encoding at "
+                 "'%.3s' (RFC 3986: %% and two hex digits, not %%00)", in, p);
+        return 0;
+      }
+      ch = (unsigned char)(hi * 16 + lo);
+      p += 2;
+    }
+    if (k + 1 >= sizeof path) {
+      snprintf(err, en, "fmi2Instantiate: fmuResourceLocation is longer than %zu bytes", sizeof path - 1);
+      return 0;
+    }
+    path[k++] = (char)ch;
+  }
+  path[k] = 0;
+  if (access(path, R_OK | X_OK) != 0) {
+    snprintf(err, en, "fmi2Instantiate: the resources directory '%.2000s' (fmuResourceLocation '%.1000s') cannot be "
+             "read; unpack the FMU and pass its resources directory", path, in);
+    return 0;
+  }
+  if (strlen(path) + 8 > n) {
+    snprintf(err, en, "fmi2Instantiate: fmuResourceLocation is too long");
+    return 0;
+  }
+  snprintf(out, n, "file://%s", path);
+  return 1;
+}
+
 EXPORT const char* fmi2GetTypesPlatform(void) { return "default"; }
 EXPORT const char* fmi2GetVersion(void) { return "2.0"; }
 
@@ -371,7 +457,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
                                      const fmi2CallbackFunctions* cb, fmi2Boolean visible, fmi2Boolean loggingOn) {
   /* decided per instance from the caller, not per process: a process may hold libcosim and another host */
   const void* caller = __builtin_extract_return_addr(__builtin_return_address(0));
-  char err[4096];
+  char err[4096], uri[4200];
   Shim* s;
   if (!load_inner(err, sizeof err)) {
     if (cb) emit(cb->logger, cb->componentEnvironment, name, fmi2Error, "logStatusError", err);
@@ -383,6 +469,18 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
                  "fmi2Instantiate: this FMU supports co-simulation only (fmuType fmi2CoSimulation)");
     return NULL;
   }
+  if (!guid || strcmp(guid, FMU_GUID) != 0) {
+    snprintf(err, sizeof err, "fmi2Instantiate: the GUID '%.200s' does not match this FMU's binary (" FMU_GUID
+             "): the modelDescription.xml and the binary are of different builds", guid ? guid : "(NULL)");
+    if (cb) emit(cb->logger, cb->componentEnvironment, name, fmi2Error, "logStatusError", err);
+    else fprintf(stderr, "%s: %s\n", MODEL_IDENTIFIER, err);
+    return NULL;
+  }
+  if (!resource_uri(resources, uri, sizeof uri, err, sizeof err)) {
+    if (cb) emit(cb->logger, cb->componentEnvironment, name, fmi2Error, "logStatusError", err);
+    else fprintf(stderr, "%s: %s\n", MODEL_IDENTIFIER, err);
+    return NULL;
+  }
   s = (Shim*)calloc(1, sizeof *s);
   if (!s) return NULL;
   s->logger = cb ? cb->logger : NULL;
@@ -390,7 +488,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
   s->name = strdup(name ? name : "");
   s->defer = called_by_libcosim(caller);
   s->st = SG_INSTANTIATED;
-  s->inner = F.Instantiate(name, type, guid, resources, cb, visible, loggingOn);
+  s->inner = F.Instantiate(name, type, guid, uri, cb, visible, loggingOn);
   pthread_mutex_lock(&lock_);
   restore_host_path();   /* the interpreter has its prefix now */
   pthread_mutex_unlock(&lock_);
@@ -422,7 +520,7 @@ EXPORT void fmi2FreeInstance(fmi2Component c) {
 
 EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[]) {
   SHIM(c, "fmi2SetDebugLogging")
-  return track(s, F.SetDebugLogging(s->inner, on, n, cats));
+  return done(s, track(s, F.SetDebugLogging(s->inner, on, n, cats)));
 }
 
 EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDefined, fmi2Real tol, fmi2Real t0,
@@ -434,9 +532,9 @@ EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDefined, f
              "= %.17g (%s): the start time must be finite, a defined tolerance finite and > 0, a defined stop time "
              ">= the start time; nothing was changed", t0, tol, tolDefined ? "defined" : "undefined", t1,
              stopDefined ? "defined" : "undefined");
-    return defer_init_error(s, fmi2Error, "fmi2SetupExperiment");
+    return done(s, defer_init_error(s, fmi2Error, "fmi2SetupExperiment"));
   }
-  return track(s, F.SetupExperiment(s->inner, tolDefined, tol, t0, stopDefined, t1));
+  return done(s, track(s, F.SetupExperiment(s->inner, tolDefined, tol, t0, stopDefined, t1)));
 }
 
 EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
@@ -444,14 +542,14 @@ EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
   GUARD(SG_CALL_enterInitializationMode);
   fmi2Status st = track(s, F.EnterInitializationMode(s->inner));
   if (st <= fmi2Warning) s->st = SG_INIT_MODE;
-  return st;
+  return done(s, st);
 }
 
 EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
   SHIM(c, "fmi2ExitInitializationMode")
   GUARD(SG_CALL_exitInitializationMode);
   fmi2Status st = track(s, F.ExitInitializationMode(s->inner));
-  if (st == fmi2Fatal) return st;
+  if (st == fmi2Fatal) return done(s, st);
   st = asked(s, st, "the initialisation failed (see the messages logged then)");
   if (st == fmi2Error) {
     if (s->st != SG_ERROR) {
@@ -461,7 +559,7 @@ EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
   } else if (st <= fmi2Warning) {
     s->st = SG_STEP_COMPLETE;
   }
-  return defer_init_error(s, st, "fmi2ExitInitializationMode");
+  return done(s, defer_init_error(s, st, "fmi2ExitInitializationMode"));
 }
 
 EXPORT fmi2Status fmi2Terminate(fmi2Component c) {
@@ -469,7 +567,7 @@ EXPORT fmi2Status fmi2Terminate(fmi2Component c) {
   GUARD(SG_CALL_terminate);
   fmi2Status st = track(s, F.Terminate(s->inner));
   if (st <= fmi2Warning) s->st = SG_TERMINATED;
-  return st;
+  return done(s, st);
 }
 
 /* a reset instance starts afresh (pythonfmu creates a new Python instance) */
@@ -482,7 +580,7 @@ EXPORT fmi2Status fmi2Reset(fmi2Component c) {
     s->st = SG_INSTANTIATED;
     s->why = NULL;
   }
-  return st;
+  return done(s, st);
 }
 
 EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
@@ -492,24 +590,24 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolea
   if (!isfinite(t)) {
     shim_log(s, fmi2Error, "logStatusError", "fmi2DoStep: communication point %.17g must be a finite number; the "
              "step is refused and the FMU is unchanged", t);
-    return fmi2Error;
+    return done(s, fmi2Error);
   }
   if (!(isfinite(h) && h > 0)) {
     shim_log(s, fmi2Error, "logStatusError", "fmi2DoStep: communication step size %.17g must be a finite number > 0; "
              "the step is refused and the FMU is unchanged", h);
-    return fmi2Error;
+    return done(s, fmi2Error);
   }
   fmi2Status st = track(s, F.DoStep(s->inner, t, h, noSetPrior));
-  if (st != fmi2Discard) return st;
+  if (st != fmi2Discard) return done(s, st);
   st = asked(s, st, "an earlier step failed and left the FMU in an undefined state (restore a saved state)");
   if (st == fmi2Discard) s->st = SG_STEP_FAILED;
-  return st;
+  return done(s, st);
 }
 
 EXPORT fmi2Status fmi2CancelStep(fmi2Component c) {
   SHIM(c, "fmi2CancelStep")
   GUARD(SG_CALL_cancelStep);
-  return fmi2Error;  /* not reached: fmi2DoStep is synchronous, a step is never in progress */
+  return done(s, fmi2Error);  /* not reached: fmi2DoStep is synchronous, a step is never in progress */
 }
 
 /* ---- get / set ------------------------------------------------------------------------------------ */
@@ -545,14 +643,14 @@ EXPORT fmi2Status fmi2##NAME(fmi2Component c, const fmi2ValueReference vr[], siz
   { const char* m_ = sg_call_refused(CALL, s->st); \
     if (m_) { shim_log(s, fmi2Error, "logStatusError", "%s", m_); \
               if (value) for (size_t i = 0; i < nvr; i++) value[i] = FILL; \
-              return defer_init_error(s, fmi2Error, "fmi2" #NAME); } } \
+              return done(s, defer_init_error(s, fmi2Error, "fmi2" #NAME)); } } \
   if (nvr && !value) { shim_log(s, fmi2Error, "logStatusError", "fmi2" #NAME ": the value array is NULL"); \
-                       return defer_init_error(s, fmi2Error, "fmi2" #NAME); } \
+                       return done(s, defer_init_error(s, fmi2Error, "fmi2" #NAME)); } \
   if (bad_vr(s, "fmi2" #NAME, vr, nvr, "no value of this call was read") || bad_type(s, "fmi2" #NAME, vr, nvr, CODE)) { \
     for (size_t i = 0; i < nvr; i++) value[i] = FILL; \
-    return defer_init_error(s, fmi2Error, "fmi2" #NAME); \
+    return done(s, defer_init_error(s, fmi2Error, "fmi2" #NAME)); \
   } \
-  return POST(s, track(s, F.NAME(s->inner, vr, nvr, value)), vr, nvr, value); \
+  return done(s, POST(s, track(s, F.NAME(s->inner, vr, nvr, value)), vr, nvr, value)); \
 }
 /* never a non-finite Real with fmi2OK (issue 13): the model diverged (extreme parameters or inputs) */
 static fmi2Status finite_reals(Shim* s, fmi2Status st, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
@@ -580,18 +678,18 @@ EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], si
   GUARD(SG_CALL_setReal);
   if (nvr && !value) {
     shim_log(s, fmi2Error, "logStatusError", "fmi2SetReal: the value array is NULL");
-    return defer_init_error(s, fmi2Error, "fmi2SetReal");
+    return done(s, defer_init_error(s, fmi2Error, "fmi2SetReal"));
   }
   if (bad_vr(s, "fmi2SetReal", vr, nvr, "no value of this call was taken") || bad_set(s, vr, nvr, 'R'))
-    return defer_init_error(s, fmi2Error, "fmi2SetReal");
+    return done(s, defer_init_error(s, fmi2Error, "fmi2SetReal"));
   for (size_t i = 0; i < nvr; i++) {
     if (!isfinite(value[i])) {
       shim_log(s, fmi2Error, "logStatusError", "fmi2SetReal: variable '%s' (value reference %u) = %.17g must be a "
                "finite number; no value of this call was taken", var_name(vr[i]), vr[i], value[i]);
-      return defer_init_error(s, fmi2Error, "fmi2SetReal");
+      return done(s, defer_init_error(s, fmi2Error, "fmi2SetReal"));
     }
   }
-  return track(s, F.SetReal(s->inner, vr, nvr, value));
+  return done(s, track(s, F.SetReal(s->inner, vr, nvr, value)));
 }
 
 #define SETTER(NAME, TYPE, CODE, CALL) \
@@ -599,10 +697,10 @@ EXPORT fmi2Status fmi2##NAME(fmi2Component c, const fmi2ValueReference vr[], siz
   SHIM(c, "fmi2" #NAME) \
   GUARD(CALL); \
   if (nvr && !value) { shim_log(s, fmi2Error, "logStatusError", "fmi2" #NAME ": the value array is NULL"); \
-                       return defer_init_error(s, fmi2Error, "fmi2" #NAME); } \
+                       return done(s, defer_init_error(s, fmi2Error, "fmi2" #NAME)); } \
   if (bad_vr(s, "fmi2" #NAME, vr, nvr, "no value of this call was taken") || bad_set(s, vr, nvr, CODE)) \
-    return defer_init_error(s, fmi2Error, "fmi2" #NAME); \
-  return track(s, F.NAME(s->inner, vr, nvr, value)); \
+    return done(s, defer_init_error(s, fmi2Error, "fmi2" #NAME)); \
+  return done(s, track(s, F.NAME(s->inner, vr, nvr, value))); \
 }
 SETTER(SetInteger, fmi2Integer, 'I', SG_CALL_setInteger)
 SETTER(SetBoolean, fmi2Boolean, 'B', SG_CALL_setBoolean)
@@ -611,21 +709,21 @@ SETTER(SetBoolean, fmi2Boolean, 'B', SG_CALL_setBoolean)
 EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
   SHIM(c, "fmi2GetString")
   GUARD(SG_CALL_getString);
-  if (nvr == 0) return fmi2OK;
+  if (nvr == 0) return done(s, fmi2OK);
   if (value) for (size_t i = 0; i < nvr; i++) value[i] = "";
   shim_log(s, fmi2Error, "logStatusError", "fmi2GetString: value reference %u is not a String variable (this FMU "
            "has none)", vr ? vr[0] : 0u);
-  return defer_init_error(s, fmi2Error, "fmi2GetString");
+  return done(s, defer_init_error(s, fmi2Error, "fmi2GetString"));
 }
 
 EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
   SHIM(c, "fmi2SetString")
   GUARD(SG_CALL_setString);
   (void)value;
-  if (nvr == 0) return fmi2OK;
+  if (nvr == 0) return done(s, fmi2OK);
   shim_log(s, fmi2Error, "logStatusError", "fmi2SetString: value reference %u is not a String variable (this FMU "
            "has none)", vr ? vr[0] : 0u);
-  return defer_init_error(s, fmi2Error, "fmi2SetString");
+  return done(s, defer_init_error(s, fmi2Error, "fmi2SetString"));
 }
 
 /* ---- FMU states ---------------------------------------------------------------------------------- */
@@ -674,41 +772,41 @@ EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* state) {
   GUARD(SG_CALL_getFMUstate);
   if (!state) {
     shim_log(s, fmi2Error, "logStatusError", "fmi2GetFMUstate: the FMUstate pointer is NULL");
-    return fmi2Error;
+    return done(s, fmi2Error);
   }
   if (*state) {   /* update a state handed out before */
     Box* b = box_find(*state);
-    if (!b) return foreign_state(s, "fmi2GetFMUstate", *state);
+    if (!b) return done(s, foreign_state(s, "fmi2GetFMUstate", *state));
     fmi2Status st = track(s, F.GetFMUstate(s->inner, &b->inner));
-    return st <= fmi2Warning ? asked(s, st, NULL) : st;
+    return done(s, st <= fmi2Warning ? asked(s, st, NULL) : st);
   }
   fmi2FMUstate inner = NULL;
   fmi2Status st = track(s, F.GetFMUstate(s->inner, &inner));
-  if (st > fmi2Warning) return st;
+  if (st > fmi2Warning) return done(s, st);
   st = asked(s, st, NULL);
   if (st > fmi2Warning) {
     if (inner) F.FreeFMUstate(s->inner, &inner);
-    return st;
+    return done(s, st);
   }
   Box* b = box_new(inner);
   if (!b) {
     F.FreeFMUstate(s->inner, &inner);
     shim_log(s, fmi2Error, "logStatusError", "fmi2GetFMUstate: out of memory");
-    return fmi2Error;
+    return done(s, fmi2Error);
   }
   *state = b;
-  return st;
+  return done(s, st);
 }
 
 EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
   SHIM(c, "fmi2SetFMUstate")
   GUARD(SG_CALL_setFMUstate);
   Box* b = box_find(state);
-  if (!b) return foreign_state(s, "fmi2SetFMUstate", state);
+  if (!b) return done(s, foreign_state(s, "fmi2SetFMUstate", state));
   fmi2Status st = track(s, F.SetFMUstate(s->inner, b->inner));
-  if (st > fmi2Warning) return st;
+  if (st > fmi2Warning) return done(s, st);
   st = asked(s, st, "restoring an FMU state failed half-way (restore another state)");
-  if (st > fmi2Warning) return st;
+  if (st > fmi2Warning) return done(s, st);
   /* the FMI state the restored FMU state was taken in */
   {
     fmi2ValueReference vr = PHASE_VR;
@@ -718,45 +816,45 @@ EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
       s->why = ph == SG_ERROR ? "the FMU state restored was taken in state Error" : NULL;
     }
   }
-  return st;
+  return done(s, st);
 }
 
 EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* state) {
   SHIM(c, "fmi2FreeFMUstate")
   GUARD(SG_CALL_freeFMUstate);
-  if (!state || !*state) return fmi2OK;
+  if (!state || !*state) return done(s, fmi2OK);
   Box* b = box_find(*state);
-  if (!b) return foreign_state(s, "fmi2FreeFMUstate", *state);
+  if (!b) return done(s, foreign_state(s, "fmi2FreeFMUstate", *state));
   fmi2Status st = track(s, F.FreeFMUstate(s->inner, &b->inner));
   box_drop(b);
   *state = NULL;
-  return st;
+  return done(s, st);
 }
 
 EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t* size) {
   SHIM(c, "fmi2SerializedFMUstateSize")
   GUARD(SG_CALL_serializedFMUstateSize);
   Box* b = box_find(state);
-  if (!b) return foreign_state(s, "fmi2SerializedFMUstateSize", state);
-  if (!size) return fmi2Error;
-  return track(s, F.SerializedFMUstateSize(s->inner, b->inner, size));
+  if (!b) return done(s, foreign_state(s, "fmi2SerializedFMUstateSize", state));
+  if (!size) return done(s, fmi2Error);
+  return done(s, track(s, F.SerializedFMUstateSize(s->inner, b->inner, size)));
 }
 
 EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
   SHIM(c, "fmi2SerializeFMUstate")
   GUARD(SG_CALL_serializeFMUstate);
   Box* b = box_find(state);
-  if (!b) return foreign_state(s, "fmi2SerializeFMUstate", state);
-  if (size && !bytes) return fmi2Error;
+  if (!b) return done(s, foreign_state(s, "fmi2SerializeFMUstate", state));
+  if (size && !bytes) return done(s, fmi2Error);
   size_t need = 0;
   fmi2Status st = track(s, F.SerializedFMUstateSize(s->inner, b->inner, &need));
-  if (st > fmi2Warning) return st;
+  if (st > fmi2Warning) return done(s, st);
   if (size < need) {
     shim_log(s, fmi2Error, "logStatusError", "fmi2SerializeFMUstate: the buffer holds %zu bytes, the state needs %zu "
              "(fmi2SerializedFMUstateSize)", size, need);
-    return fmi2Error;
+    return done(s, fmi2Error);
   }
-  return track(s, F.SerializeFMUstate(s->inner, b->inner, bytes, size));
+  return done(s, track(s, F.SerializeFMUstate(s->inner, b->inner, bytes, size)));
 }
 
 /* FNV-1a 64 (STATE_FORMAT.md) */
@@ -824,36 +922,36 @@ EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[
   const char* why;
   if (!state) {
     shim_log(s, fmi2Error, "logStatusError", "fmi2DeSerializeFMUstate: the FMUstate pointer is NULL");
-    return fmi2Error;
+    return done(s, fmi2Error);
   }
   why = header_refused((const unsigned char*)bytes, size, buf, sizeof buf);
   if (why) {
     shim_log(s, fmi2Error, "logStatusError", "fmi2DeSerializeFMUstate refused: serialized FMU state: %s; no FMU "
              "state was made and the instance is unchanged", why);
-    return fmi2Error;
+    return done(s, fmi2Error);
   }
-  if (*state && !box_find(*state)) return foreign_state(s, "fmi2DeSerializeFMUstate", *state);
+  if (*state && !box_find(*state)) return done(s, foreign_state(s, "fmi2DeSerializeFMUstate", *state));
   fmi2FMUstate inner = NULL;
   fmi2Status st = track(s, F.DeSerializeFMUstate(s->inner, bytes, size, &inner));
-  if (st > fmi2Warning) return st;
+  if (st > fmi2Warning) return done(s, st);
   st = asked(s, st, NULL);   /* the payload did not parse (the slave logged why) */
   if (st > fmi2Warning) {
     if (inner) F.FreeFMUstate(s->inner, &inner);
-    return st;
+    return done(s, st);
   }
   if (*state) {   /* reuse the host's state: replace what it held */
     Box* b = (Box*)*state;
     F.FreeFMUstate(s->inner, &b->inner);
     b->inner = inner;
-    return st;
+    return done(s, st);
   }
   Box* b = box_new(inner);
   if (!b) {
     F.FreeFMUstate(s->inner, &inner);
-    return fmi2Error;
+    return done(s, fmi2Error);
   }
   *state = b;
-  return st;
+  return done(s, st);
 }
 
 /* ---- the rest: guarded and forwarded -------------------------------------------------------------- */
@@ -865,7 +963,7 @@ EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueR
   shim_log(s, fmi2Error, "logStatusError", "fmi2GetDirectionalDerivative: not provided by this FMU "
            "(providesDirectionalDerivative is false)");
   (void)a; (void)b; (void)d; (void)e; (void)f; (void)g;
-  return fmi2Error;
+  return done(s, fmi2Error);
 }
 
 EXPORT fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference a[], size_t b,
@@ -875,7 +973,7 @@ EXPORT fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueRe
   shim_log(s, fmi2Error, "logStatusError", "fmi2SetRealInputDerivatives: this FMU cannot interpolate inputs "
            "(canInterpolateInputs is false)");
   (void)a; (void)b; (void)d; (void)e;
-  return fmi2Error;
+  return done(s, fmi2Error);
 }
 
 EXPORT fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference a[], size_t b,
@@ -885,15 +983,15 @@ EXPORT fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueR
   shim_log(s, fmi2Error, "logStatusError", "fmi2GetRealOutputDerivatives: not provided by this FMU "
            "(maxOutputDerivativeOrder is 0)");
   (void)a; (void)b; (void)d; (void)e;
-  return fmi2Error;
+  return done(s, fmi2Error);
 }
 
 #define STATUS_FN(NAME, TYPE, CALL) \
 EXPORT fmi2Status fmi2##NAME(fmi2Component c, const fmi2StatusKind k, TYPE* v) { \
   SHIM(c, "fmi2" #NAME) \
   GUARD(CALL); \
-  if (!v) return fmi2Error; \
-  return track(s, F.NAME(s->inner, k, v)); \
+  if (!v) return done(s, fmi2Error); \
+  return done(s, track(s, F.NAME(s->inner, k, v))); \
 }
 STATUS_FN(GetStatus, fmi2Status, SG_CALL_getStatus)
 STATUS_FN(GetRealStatus, fmi2Real, SG_CALL_getRealStatus)

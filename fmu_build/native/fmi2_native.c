@@ -7,7 +7,9 @@
  *
  *  - the FMI 2.0 co-simulation state machine (fmu_build/c/fmi2_guard.h): every call not allowed in
  *    the current state is fmi2Error with a logged message naming the call and the state, and
- *    changes nothing;
+ *    changes nothing but the FMI state: every fmi2Error puts the instance in state Error (FMI 2.0.4
+ *    sec. 2.1.3), where only gets (for diagnosis), the FMU-state functions, fmi2Reset and
+ *    fmi2FreeInstance are allowed;
  *  - per-variable set rules (outputs, calculated parameters, fixed parameters after
  *    initialisation, another type: fmi2Error), non-existent value references, non-finite values:
  *    fmi2Error, and no value of that call is taken (each call is checked whole before it acts);
@@ -15,7 +17,8 @@
  *    logged, naming parameter, value and bounds; the instance is then in the Error state, from which
  *    fmi2Reset or fmi2SetFMUstate recover);
  *  - fmi2DoStep: the communication point must be the FMU's time (to 1e-12 relative, the pythonfmu
- *    runtime's rule), the step finite and > 0, inputs that drive bounded parameters inside their
+ *    runtime's rule), the step finite and > 0, ending at stopTime at the latest (a step ending within
+ *    sg_stop_tolerance past it ends at stopTime), inputs that drive bounded parameters inside their
  *    bounds; the component's work is bounded (SC_MAX_STEPS_PER_STEP internal steps and a step-size
  *    floor); a failed step restores the instance block as it was before the call, so the instance
  *    is usable at the start of the step; outputs are checked finite before fmi2OK is returned;
@@ -115,7 +118,14 @@ static void log_msg(inst_t *c, fmi2Status status, int cat, const char *fmt, ...)
   c->logger(c->env, c->name ? c->name : "", status, CAT_NAMES[cat], esc);
 }
 
-#define ERR(c, ...) (log_msg((c), fmi2Error, CAT_ERROR, __VA_ARGS__), fmi2Error)
+/* every fmi2Error puts the instance in state Error (FMI 2.0.4 sec. 2.1.3; fmi2_guard.h sg_after_status):
+   nothing else of it changes, and fmi2SetFMUstate, fmi2Reset or fmi2FreeInstance go on from there */
+static fmi2Status fail(inst_t *c) {
+  if (c) c->s.st = (uint32_t)sg_after_status((sg_state)c->s.st, fmi2Error);
+  return fmi2Error;
+}
+
+#define ERR(c, ...) (log_msg((c), fmi2Error, CAT_ERROR, __VA_ARGS__), fail(c))
 
 /* the shortest %g that reads back to x (Python's repr, as the pythonfmu runtime's messages) */
 static const char *num(double x, char *buf) {
@@ -134,6 +144,7 @@ static int refused(inst_t *c, sg_call call) {
   const char *m = sg_call_refused(call, (sg_state)c->s.st);
   if (!m) return 0;
   log_msg(c, fmi2Error, CAT_ERROR, "%s", m);
+  fail(c);
   return 1;
 }
 
@@ -582,8 +593,8 @@ fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size
 
 fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
   inst_t *c = as_inst(comp);
-  char b1[32], b2[32], b3[32], m[MSG_LEN];
-  double out[SC_N_OUTPUTS > 0 ? SC_N_OUTPUTS : 1];
+  char b1[32], b2[32], b3[32], b4[32], b5[32], b6[32], m[MSG_LEN];
+  double out[SC_N_OUTPUTS > 0 ? SC_N_OUTPUTS : 1], end;
   int rc;
   (void)noSetFMUStatePriorToCurrentPoint;
   if (!c) return fmi2Error;
@@ -595,8 +606,14 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
                "(fmi2SetFMUstate)", num(t, b1), num(c->s.t, b2));
   if (!isfinite(t + h))
     return ERR(c, "fmi2DoStep: t + h = %s is not finite", num(t + h, b1));
+  if (sg_step_end(t, h, (int)c->s.has_stop, c->s.t_stop, &end))
+    return ERR(c, "fmi2DoStep from t=%s with h=%s ends at %s, past stopTime = %s of fmi2SetupExperiment (a step may "
+               "end at most %s past it); the FMU stays at t=%s", num(t, b1), num(h, b2), num(t + h, b3),
+               num(c->s.t_stop, b4), num(sg_stop_tolerance(c->s.t_stop, h), b5), num(c->s.t, b6));
+  /* a step ending within the tolerance past stopTime is the step to stopTime */
+  if (end != t + h) h = end - t;
   gather(c);
-  if (check_inputs(c, "fmi2DoStep")) return fmi2Error;
+  if (check_inputs(c, "fmi2DoStep")) return fail(c);
   memcpy(c->scratch, c->block, c->block_size);
   /* only when an input was set since the last step (the pythonfmu slave's _in_new): the delay tyre
      commits the host's pose then, even if it equals the one set before */
@@ -612,12 +629,12 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
   sc_outputs(c->block, out);
   if (!outputs_finite(c, out, "fmi2DoStep")) {
     memcpy(c->block, c->scratch, c->block_size);
-    return fmi2Error;
+    return fail(c);
   }
   memcpy(c->out, out, sizeof out);
   c->out_dirty = 0;
   c->inputs_dirty = 0;
-  c->s.t = t + h;
+  c->s.t = end;
   if (m[0]) log_msg(c, fmi2OK, CAT_EVENTS, "%s", m);
   return fmi2OK;
 }
@@ -626,7 +643,7 @@ fmi2Status fmi2CancelStep(fmi2Component comp) {
   inst_t *c = as_inst(comp);
   if (!c) return fmi2Error;
   if (refused(c, SG_CALL_cancelStep)) return fmi2Error;
-  return fmi2Error;
+  return fail(c);
 }
 
 fmi2Status fmi2GetStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Status *value) {

@@ -8,9 +8,9 @@
  * sc_model.h macros used: SC_N_PARAMS, SC_N_INPUTS, SC_N_OUTPUTS, SC_PAR_a, SC_PAR_c, SC_PAR_n_points,
  * SC_IN_vx, SC_IN_y, SC_IN_vy, SC_IN_yaw, SC_IN_yaw_rate, SC_OUT_Fy, SC_OUT_Mz, SC_OUT_q_trailing.
  *
- * Inputs: sc_set_inputs stores them and marks them new; the next sc_do_step takes them (the engine's
- * set_inputs: a host pose (y, yaw) that differs from the extrapolated one is committed), as the
- * pythonfmu slave does when an input was set since the last step.
+ * Inputs: sc_set_inputs stores them; every sc_do_step takes the stored values (the engine's advance:
+ * an input pose (y, yaw) that differs from the extrapolated one is committed first), so the result is
+ * a function of the input values, not of when they were set (issue 18).
  */
 #include "component.h"
 #include "sc_model.h"
@@ -143,7 +143,8 @@ int sc_do_step(void *vinst, double t, double hstep, long max_internal_steps, cha
   double t_end = t + hstep, h, vx, vy, r, X0, Y0, th0, nd, out[SC_N_OUTPUTS];
   long n, i, k, n_thin0 = mem->n_thinned;
   msg[0] = '\0';
-  if (d->in_new) { /* DelayTyreEngine.set_inputs */
+  { /* DelayTyreEngine.advance: every step starts from the input pose (y, yaw), whether or not an input
+       was set since the last step (setting an input to the value it has changes nothing) */
     double pose[3];
     for (i = 0; i < 5; i++) d->u[i] = d->u_in[i];
     pose[0] = d->pose[0];

@@ -211,13 +211,15 @@ class DelayTyreEngine:
 
     def set_inputs(self, u, p_inputs) -> None:
         self.u = np.array(u, dtype=float)
-        # the pose given now (y, yaw) replaces the extrapolated one; X is integrated internally
+
+    def advance(self, t_end: float) -> None:
+        # every step starts from the input pose (y, yaw), which replaces the extrapolated one (X is
+        # integrated internally): the result is a function of the input values, not of when the host
+        # set them (setting an input to the value it has changes nothing, issue 18)
         pose = (self.pose[0], float(self.u[1]), float(self.u[3]))
         if pose != self.pose:
             self.mem.commit(*pose)   # the carrier moved differently from the extrapolation: follow it
             self.pose = pose
-
-    def advance(self, t_end: float) -> None:
         h = t_end - self.t
         vx, y, vy, yaw, r = (float(z) for z in self.u)
         X0, Y0, th0 = self.pose

@@ -6,7 +6,7 @@ whose methods are the functions of this module.  Everything the FMU is — its v
 references, units, bounds, descriptions, start values, model structure — comes from
 ``spec.json`` next to this module, written at build time from the model declaration.
 
-What this module adds to a plain pythonfmu slave (see ``/work/shared/notes/fmi.md``):
+What this module adds to a plain pythonfmu slave (see the project's notes on pythonfmu and fmpy):
 
 * :func:`slave_to_xml` writes the complete modelDescription: UnitDefinitions, a unit and bounds
   on every Real, descriptions and start values, DefaultExperiment, LogCategories, Outputs with
@@ -327,6 +327,12 @@ def slave_do_step(self, current_time: float, step_size: float) -> bool:
         if abs(current_time - eng.t) > 1e-12 * max(1.0, abs(eng.t)):
             return _refuse(self, f"fmi2DoStep at t={current_time!r}, but the FMU is at t={eng.t!r}; restore the FMU "
                                  f"state of that time first (fmi2SetFMUstate)")
+        t_end = step_end(current_time, step_size, self._t_stop)
+        if t_end is None:
+            return _refuse(self, f"fmi2DoStep from t={current_time!r} with h={step_size!r} ends at "
+                                 f"{current_time + step_size!r}, past stopTime = {self._t_stop!r} of "
+                                 f"fmi2SetupExperiment (a step may end at most "
+                                 f"{stop_tolerance(self._t_stop, step_size)!r} past it); the FMU stays at t={eng.t!r}")
         if self._in_new:
             u, p_in, bad = _inputs_from_values(self)
             if bad is not None:
@@ -344,7 +350,7 @@ def slave_do_step(self, current_time: float, step_size: float) -> bool:
             eng.set_inputs(u, p_in)
             self._in_new = False
         n_ev = eng.n_events
-        eng.advance(current_time + step_size)
+        eng.advance(t_end)
         if eng.n_events != n_ev:
             for (te, name, a, b) in eng.event_log[-min(eng.n_events - n_ev, len(eng.event_log)):]:
                 _log(self, f"t={te:.12g}: event '{name}': mode {a} -> {b}", Fmi2Status.ok, "logEvents")
@@ -358,6 +364,25 @@ def slave_do_step(self, current_time: float, step_size: float) -> bool:
         return _refuse(self, f"fmi2DoStep from t={current_time!r} with h={step_size!r} failed: {exc}\n"
                              f"{traceback.format_exc()}Restore a saved FMU state (fmi2SetFMUstate) to continue.",
                        STATUS_ERROR_STATE)
+
+
+def stop_tolerance(t_stop: float, h: float) -> float:
+    """How far past stopTime a step may end and still be the step to stopTime (fmu_build/c/fmi2_guard.h
+    sg_stop_tolerance, the same formula in both runtimes): a relative 1e-9 of the larger of |stopTime|
+    and h, at most h/2."""
+    return min(1e-9 * max(abs(t_stop), h), 0.5 * h)
+
+
+def step_end(t: float, h: float, t_stop: float | None) -> float | None:
+    """The end of the step from ``t`` of size ``h``: ``t + h``, or stopTime when ``t + h`` is within
+    :func:`stop_tolerance` past it (a host that sums ``t += h`` ends a few ulps past stopTime), or None
+    when the step ends further past stopTime (refused: FMI 2.0.4 sec. 4.2.1)."""
+    e = t + h
+    if t_stop is None or e <= t_stop:
+        return e
+    if e - t_stop <= stop_tolerance(t_stop, h):
+        return float(t_stop)
+    return None
 
 
 def _check_outputs(self, where: str) -> None:
@@ -513,6 +538,15 @@ def slave_set_real(self, vrs, values):
 
 
 def slave_set_integer(self, vrs, values):
+    if self._phase_vr is not None and len(vrs) == 1 and vrs[0] == self._phase_vr:
+        # the status shim: the instance entered the FMI Error state (an fmi2Error it answered itself);
+        # saved with every FMU state, so that a state taken now restores to Error in both runtimes
+        try:
+            if int(values[0]) == PHASE_ERROR:
+                self._phase = PHASE_ERROR
+        except Exception:
+            pass
+        return
     _set(self, vrs, values, int)
 
 
