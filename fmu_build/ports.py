@@ -63,6 +63,11 @@ class PortOutput:
     depends: list | None = None   # inputs it depends on, for outputs the runtime computes (memory)
 
 
+#: the largest contact-memory resolution both runtimes hold (the native one's CM_MAX_N,
+#: fmu_build/native/contact_memory_c.h): the declared max of n_points is what is accepted
+N_POINTS_MAX = 65536
+
+
 @dataclass
 class PortInput:
     name: str
@@ -482,7 +487,7 @@ def _delay_towed(model: Model) -> PortDefinition:
         extra={"solver": "rk4", "spec": {"n_default": n_def},
                "parameters": [
                    {"name": "n_points", "type": "Integer", "description": "contact-line memory resolution: points "
-                    "per contact length 2a", "start": n_def, "min": 4, "max": 100000},
+                    "per contact length 2a", "start": n_def, "min": 4, "max": N_POINTS_MAX},
                    {"name": "dt_max", "unit": "s", "description": "largest internal RK4 sub-step; 0: the in-process "
                     "simulation's rule min(2a/v, 2 pi/alpha)/100", "start": 0.0, "min": 0.0, "max": 1.0}]})
 
@@ -537,7 +542,7 @@ def _delay_tyre(model: Model) -> PortDefinition:
         extra={"solver": "none", "spec": {"n_default": n_def}, "u_sym": ca.vertcat(*[ca.SX.sym(n) for n in names]),
                "u_names": names, "u_default": [0.0] * 5,
                "parameters": [{"name": "n_points", "type": "Integer", "description": "contact-line memory resolution: "
-                               "points per contact length 2a", "start": n_def, "min": 4, "max": 100000}]})
+                               "points per contact length 2a", "start": n_def, "min": 4, "max": N_POINTS_MAX}]})
 
 
 _DELAY_TYRE_EXTRA = """\

@@ -6,6 +6,7 @@ imports neither."""
 from __future__ import annotations
 
 import json
+import math
 import re
 import subprocess
 import uuid
@@ -182,6 +183,41 @@ def _functions(m: Model, pd: PortDefinition, gendir: Path, pkgdir: Path, tag: st
     return spec, False, None
 
 
+def first_admissible(bound, inclusive: bool, direction: int, typ: str = "Real"):
+    """The FMI (inclusive) form of a bound of a checked interval: ``bound`` itself when it is admitted,
+    else the next value towards the inside (``direction`` +1 for a lower bound, -1 for an upper one):
+    the next double (``math.nextafter``) for a Real, the next integer for an Integer; None for no
+    (or an infinite) bound."""
+    if bound is None or not math.isfinite(float(bound)):
+        return None
+    if inclusive:
+        return int(bound) if typ == "Integer" else float(bound)
+    if typ == "Integer":
+        return int(math.floor(bound)) + 1 if direction > 0 else int(math.ceil(bound)) - 1
+    return math.nextafter(float(bound), direction * math.inf)
+
+
+#: how far inside an exclusive bound b the FMU's inclusive bound lies, relative to the larger of |b| and
+#: the parameter's scale (its declared default): closer to b the models' terms leave double precision
+#: (1/sigma overflows at sigma = 5e-324; an RK4 sub-step 2a/v/100 underflows to 0) and the bound
+#: would be declared but not accepted
+EXCLUSIVE_FLOOR = 1e-9
+
+
+def inclusive_bound(bound: float, direction: int, scale, typ: str = "Real"):
+    """The inclusive bound the FMU declares and checks for the exclusive ``bound`` of a declaration
+    (``direction`` +1 for a lower bound, -1 for an upper one): ``bound`` moved inside by
+    EXCLUSIVE_FLOOR * max(|bound|, |scale|); the next integer for an Integer; the next double when
+    both are 0."""
+    if typ == "Integer":
+        return first_admissible(bound, False, direction, typ)
+    step = EXCLUSIVE_FLOOR * max(abs(float(bound)), abs(float(scale or 0.0)))
+    b = float(bound) + direction * step
+    if b == float(bound):
+        b = math.nextafter(float(bound), direction * math.inf)
+    return b
+
+
 def _var(name, vr, typ, causality, variability, description, role, **kw) -> dict:
     d = {"name": name, "vr": vr, "type": typ, "causality": causality, "variability": variability,
          "description": description, "role": role}
@@ -202,7 +238,8 @@ def _spec(m: Model, pd: PortDefinition, values: dict, fn_spec: dict, tag: str, m
     for inp in pd.inputs:
         add(inp.name, "Real", "input", "continuous", inp.description, "input", unit=inp.unit,
             start=float(values[inp.target[1]]) if inp.target[0] == "p" else float(inp.start),
-            min=inp.min if inp.min is not None and inp.min_inclusive else None, max=inp.max,
+            min=first_admissible(inp.min, inp.min_inclusive, +1),
+            max=first_admissible(inp.max, inp.max_inclusive, -1),
             target=list(inp.target))
     # honest output dependencies: structural dependence of each port expression on each input,
     # and on the speed input through the velocity jump
@@ -245,7 +282,8 @@ def _spec(m: Model, pd: PortDefinition, values: dict, fn_spec: dict, tag: str, m
         p = m.parameters[n]
         add(n, "Real", "parameter", "fixed", f"{p.description} ({p.ref})" if p.ref else p.description, "param",
             unit=p.unit, initial="exact", start=float(values[n]), min=finite_or_none(p.min), max=finite_or_none(p.max),
-            check_min=p.min, check_max=p.max, min_inclusive=p.min_inclusive, max_inclusive=p.max_inclusive)
+            check_min=p.min, check_max=p.max, min_inclusive=p.min_inclusive, max_inclusive=p.max_inclusive,
+            scale=float(p.default))
     for s in pd.init_states:
         st = m.states[s]
         add(f"{s}_0", "Real", "parameter", "fixed", f"initial value of {s}: {st.description}", "init",
@@ -276,6 +314,18 @@ def _finish_spec(m, pd, values, fn_spec, tag, mid, compiled, cc, rtol, atol, var
         for key in ("check_min", "check_max"):
             if key in v and v[key] in (float("inf"), -float("inf")):
                 v[key] = None
+        if v["causality"] == "parameter":
+            # FMI bounds are inclusive (FMI 2.0.4 sec. 2.2.7): an exclusive bound of the declaration is
+            # declared, and checked by both runtimes, as the inclusive bound EXCLUSIVE_FLOOR of the
+            # scale inside it, so that every declared bound is accepted (the model evaluates there) and
+            # the first value beyond it refused (issue 18)
+            scale = v.pop("scale", None)
+            for key, incl, d in (("min", "min_inclusive", +1), ("max", "max_inclusive", -1)):
+                b = v.get("check_" + key)
+                if b is not None and not v.get(incl, True):
+                    b = inclusive_bound(b, d, scale if scale is not None else v.get("start"), v["type"])
+                    v["check_" + key], v[incl] = b, True
+                v[key] = first_admissible(b, True, d, v["type"])
     modes = {}
     for k in pd.modes:
         parts = _mode_parts(m, pd, k)
