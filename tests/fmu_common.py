@@ -88,3 +88,30 @@ class Loop:
     def close(self):
         self.s.terminate()
         self.s.freeInstance()
+
+
+def status_of(call) -> int:
+    """The fmi2Status of an fmpy call (fmpy raises for statuses above fmi2Warning)."""
+    from fmpy.fmi1 import FMICallException
+
+    try:
+        call()
+        return 0
+    except FMICallException as e:
+        return e.status
+
+
+def refuse(L: Loop, call) -> int:
+    """The status of ``call`` on ``L``; when it is fmi2Error the instance must then be in state Error
+    (FMI 2.0.4 sec. 2.1.3: after fmi2Error a step is refused, naming the state), and the FMU state
+    taken just before the call is restored (fmi2SetFMUstate, the standard's way on), so that a test
+    can go on and compare the run with a twin's: what the refused call must not have changed."""
+    saved = L.s.getFMUstate()
+    st = status_of(call)
+    if st == 3:
+        n = len(L.log)
+        assert status_of(lambda: L.s.doStep(L.t, 1e-3)) == 3
+        assert "not allowed in state Error" in "\n".join(m for _, m in L.log[n:]), L.log[n:]
+        L.s.setFMUstate(saved)
+    L.s.freeFMUstate(saved)
+    return st

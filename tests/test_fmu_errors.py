@@ -31,7 +31,7 @@ from shimmy_fmu.equations import get_model
 from shimmy_fmu.fmu_build import build_fmu, find_compiler
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from fmu_common import CREEP_P, Loop  # noqa: E402  (fixture ``fmus``: conftest.py)
+from fmu_common import CREEP_P, Loop, refuse  # noqa: E402  (fixture ``fmus``: conftest.py)
 
 HOST_C = Path(__file__).resolve().parent / "c_host" / "fmi2_host.c"
 
@@ -53,11 +53,16 @@ def _step_both(A, B, n, h=0.01):
 
 def _bounds(model: str, name: str) -> str:
     """The declared interval of a parameter, written as the FMU's messages write it."""
+    from shimmy_fmu.fmu_build.spec import inclusive_bound
+
     p = get_model(model).parameters[name]
-    lo = f"{p.min:g}" if math.isfinite(p.min) else "-inf"
-    hi = f"{p.max:g}" if math.isfinite(p.max) else "inf"
-    return ("[" if p.min_inclusive and math.isfinite(p.min) else "(") + f"{lo}, {hi}" + (
-        "]" if p.max_inclusive and math.isfinite(p.max) else ")")
+    # FMI bounds are inclusive: the FMU declares and checks an exclusive bound as the inclusive one just
+    # inside it (fmu_build/spec.py inclusive_bound, issue 18)
+    lo_v = p.min if p.min_inclusive or not math.isfinite(p.min) else inclusive_bound(p.min, +1, p.default)
+    hi_v = p.max if p.max_inclusive or not math.isfinite(p.max) else inclusive_bound(p.max, -1, p.default)
+    lo = f"{lo_v:g}" if math.isfinite(lo_v) else "-inf"
+    hi = f"{hi_v:g}" if math.isfinite(hi_v) else "inf"
+    return ("[" if math.isfinite(lo_v) else "(") + f"{lo}, {hi}" + ("]" if math.isfinite(hi_v) else ")")
 
 
 def _run(code: str, *args, env=None, timeout=300):
@@ -126,7 +131,7 @@ def test_bad_parameter_is_fmi2Error_and_the_host_survives(fmus):
     out = json.loads(lines[-2])
     assert out["exit"] == 3 and out["step"] == 3
     expected = f"parameter 'm_c' = -1.0 is outside {_bounds('rigid-wheel', 'm_c')}"
-    assert expected == "parameter 'm_c' = -1.0 is outside (0, 10000]"
+    assert expected == f"parameter 'm_c' = -1.0 is outside [{1e-9 * get_model('rigid-wheel').parameters['m_c'].default:g}, 10000]"
     assert any(st == 3 and expected in msg for st, msg in out["log"])
 
 
@@ -158,9 +163,7 @@ def test_nonfinite_input_is_fmi2Error_and_not_taken(fmus, bad):
     the only honest tolerance)."""
     A, B = _twins(fmus["rigid"].fmu, psi_0=0.05)
     _step_both(A, B, 5)
-    with pytest.raises(FMICallException) as e:
-        A.s.setReal([A.vr["y_v_dot"], A.vr["y_v"]], [1e-3, bad])
-    assert e.value.status == 3
+    assert refuse(A, lambda: A.s.setReal([A.vr["y_v_dot"], A.vr["y_v"]], [1e-3, bad])) == 3
     assert "variable 'y_v'" in A.messages() and "must be a finite number" in A.messages()
     A.set(y_v=0.0)
     _step_both(A, B, 5)
@@ -193,9 +196,7 @@ def test_nonexistent_value_reference_is_fmi2Error(fmus):
     for bad in (n, 0xFFFFFFFF, RESERVED_VR):
         for what, call in calls.items():
             del A.log[:]
-            with pytest.raises(FMICallException) as e:
-                call(bad)
-            assert e.value.status == 3, (what, bad)
+            assert refuse(A, lambda: call(bad)) == 3, (what, bad)
             assert f"{what}: value reference {bad} does not exist" in A.messages()
             assert f"0..{n - 1}" in A.messages()
     _step_both(A, B, 5)
@@ -235,9 +236,7 @@ def test_step_at_the_wrong_time_or_size_is_fmi2Error_and_harmless(fmus):
     A, B = _twins(fmus["creep"].fmu, psi_0=0.05)
     _step_both(A, B, 1)
     for t, h in ((A.t, 0.0), (A.t, -1e-3), (A.t + 0.5, 1e-3)):
-        with pytest.raises(FMICallException) as e:
-            A.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-        assert e.value.status == 3
+        assert refuse(A, lambda: A.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)) == 3
     assert "must be a finite number > 0" in A.messages() and "but the FMU is at t=" in A.messages()
     _step_both(A, B, 5)
     assert A.get("psi", "q0") == B.get("psi", "q0")
@@ -314,7 +313,8 @@ def test_libcosimpy_reports_failure_and_survives(fmus):
     mine = [ln for ln in r.stdout.splitlines() if ln.startswith(("simulate_until", "alive"))]  # libcosim logs too
     assert mine == ["simulate_until False", "alive"]
     text = r.stdout + r.stderr
-    assert "parameter 'm_c' = -1.0 is outside (0, 10000]" in text and "refused: the initialisation failed" in text
+    assert f"parameter 'm_c' = -1.0 is outside {_bounds('rigid-wheel', 'm_c')}" in text
+    assert "refused: the initialisation failed" in text
 
 
 _LIBCOSIM_AND_FMPY = '''

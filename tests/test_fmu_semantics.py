@@ -20,7 +20,7 @@ from fmpy.fmi1 import FMICallException
 from shimmy_fmu.runtime import fmu_state as fs
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from fmu_common import CREEP_P, Loop  # noqa: E402
+from fmu_common import CREEP_P, Loop, refuse  # noqa: E402
 
 
 def _status(call) -> int:
@@ -55,11 +55,11 @@ def test_illegal_sequences_before_initialisation(fmus):
     initialization mode, doStep before initialisation: each fmi2Error with a message naming the
     call and the state; afterwards the normal sequence runs as the twin's does."""
     L = Loop(fmus["creep"].fmu, "a")     # Loop: instantiate, setupExperiment, enterInitializationMode
-    assert _status(L.s.enterInitializationMode) == 3
+    assert refuse(L, L.s.enterInitializationMode) == 3
     assert "fmi2EnterInitializationMode is not allowed in state InitializationMode" in L.messages()
-    assert _status(lambda: L.s.setupExperiment(startTime=0.0)) == 3
+    assert refuse(L, lambda: L.s.setupExperiment(startTime=0.0)) == 3
     assert "fmi2SetupExperiment is not allowed in state InitializationMode" in L.messages()
-    assert _status(lambda: L.s.doStep(0.0, 1e-3)) == 3
+    assert refuse(L, lambda: L.s.doStep(0.0, 1e-3)) == 3
     assert "fmi2DoStep is not allowed in state InitializationMode" in L.messages()
     L.init(psi_0=0.05)
     B = Loop(fmus["creep"].fmu, "b")
@@ -75,9 +75,11 @@ def test_illegal_sequences_before_initialisation(fmus):
     s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmus["creep"].fmu)),
                   modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
     s.instantiate()
-    assert _status(s.exitInitializationMode) == 3
-    assert _status(lambda: s.doStep(0.0, 1e-3)) == 3
     assert _status(lambda: s.getReal([0])) == 3         # no get before initialization mode (sec. 4.2.4)
+    s.reset()                                          # (the refusal put the instance in state Error)
+    assert _status(s.exitInitializationMode) == 3
+    assert _status(lambda: s.doStep(0.0, 1e-3)) == 3    # refused in state Error
+    s.reset()
     s.setupExperiment(startTime=0.0)
     s.enterInitializationMode()
     s.exitInitializationMode()
@@ -94,14 +96,15 @@ def test_illegal_calls_after_initialisation_and_termination(fmus):
     for call, name in ((lambda: A.s.setupExperiment(startTime=0.0), "fmi2SetupExperiment"),
                        (A.s.enterInitializationMode, "fmi2EnterInitializationMode"),
                        (A.s.exitInitializationMode, "fmi2ExitInitializationMode")):
-        assert _status(call) == 3
+        assert refuse(A, call) == 3
         assert f"{name} is not allowed in state StepComplete" in A.messages()
     assert _same_after(A, B)
     A.s.terminate()
     y = A.get(*_outs(A))
-    assert _status(A.s.terminate) == 3 and "fmi2Terminate is not allowed in state Terminated" in A.messages()
-    assert _status(lambda: A.s.doStep(A.t, 1e-3)) == 3 and "fmi2DoStep is not allowed in state Terminated" in A.messages()
-    assert _status(lambda: A.s.setReal([A.vr["y_v"]], [1.0])) == 3
+    assert refuse(A, A.s.terminate) == 3 and "fmi2Terminate is not allowed in state Terminated" in A.messages()
+    assert refuse(A, lambda: A.s.doStep(A.t, 1e-3)) == 3
+    assert "fmi2DoStep is not allowed in state Terminated" in A.messages()
+    assert refuse(A, lambda: A.s.setReal([A.vr["y_v"]], [1.0])) == 3
     assert "fmi2SetReal is not allowed in state Terminated" in A.messages()
     assert A.get(*_outs(A)) == y
     A.s.freeInstance()
@@ -121,7 +124,7 @@ def test_refused_sets_are_fmi2Error_and_take_nothing(fmus, what):
             "Integer on a Real": lambda: A.s.setInteger([A.vr["l"]], [1]),
             "Boolean on a Real": lambda: A.s.setBoolean([A.vr["y_v"]], [True]),
             "Real on the Integer mode": lambda: A.s.setReal([A.vr["mode"]], [1.0])}[what]
-    assert _status(call) == 3
+    assert refuse(A, call) == 3
     msg = A.messages()
     expect = {"output": "variable 'psi'", "fixed parameter": "a fixed parameter cannot change",
               "Integer on a Real": "with an Integer", "Boolean on a Real": "with a Boolean",
@@ -139,7 +142,7 @@ def test_bad_communication_point_or_step_is_fmi2Error_and_harmless(fmus, t, h):
     usable at the start of the step (the run then equals the twin's bit for bit)."""
     A, B = _pair(fmus["delay_tyre"].fmu, vx=1.0, yaw=0.02)
     _same_after(A, B, 2)
-    assert _status(lambda: A.s.doStep(A.t + t, h)) == 3
+    assert refuse(A, lambda: A.s.doStep(A.t + t, h)) == 3
     assert _same_after(A, B)
     A.close()
     B.close()
@@ -189,15 +192,12 @@ def test_bad_serialized_state_is_fmi2Error_and_changes_nothing(fmus, other_build
            "NaN content": _forged(good, fs.encode({**tree, "engine": {**tree["engine"], "t": math.nan}})),
            }[kind]
     del A.log[:]
-    st = None
-    try:
-        st = A.s.deSerializeFMUstate(bad)
-    except FMICallException as e:
-        assert e.status == 3
-    if st is not None:   # parsed: refused when set
+    got = []
+    assert refuse(A, lambda: got.append(A.s.deSerializeFMUstate(bad))) in (0, 3)
+    if got:   # parsed: refused when set
         assert kind in ("wrong content", "NaN content")
-        assert _status(lambda: A.s.setFMUstate(st)) == 3
-        A.s.freeFMUstate(st)
+        assert refuse(A, lambda: A.s.setFMUstate(got[0])) == 3
+        A.s.freeFMUstate(got[0])
     msg = A.messages()
     assert "refused" in msg and "unchanged" in msg, msg
     field = {"empty": "fewer than", "garbage": "magic", "truncated": "payload length", "one bit": "checksum",
@@ -235,11 +235,11 @@ def test_foreign_state_pointer_is_refused_untouched(fmus):
     R.init(psi_0=0.05)
     foreign = R.s.getFMUstate()
     A, B = _pair(fmus["creep"].fmu, psi_0=0.05)
-    assert _status(lambda: A.s.setFMUstate(foreign)) == 3
+    assert refuse(A, lambda: A.s.setFMUstate(foreign)) == 3
     assert "is not an FMU state of this FMU" in A.messages()
     own = A.s.getFMUstate()
     A.s.freeFMUstate(own)
-    assert _status(lambda: A.s.setFMUstate(own)) == 3   # freed
+    assert refuse(A, lambda: A.s.setFMUstate(own)) == 3   # freed
     assert _same_after(A, B)
     R.s.freeFMUstate(foreign)
     for L in (A, B, R):
@@ -305,15 +305,21 @@ def test_every_parameter_has_its_declared_upper_bound(fmus, key, model):
 
     from shimmy_fmu.equations import get_model
 
+    from shimmy_fmu.fmu_build.spec import inclusive_bound
+
     decl = get_model(model).parameters
     md = {v.name: v for v in read_model_description(str(fmus[key].fmu)).modelVariables}
     params = [n for n, v in md.items() if v.causality == "parameter" and n in decl]
     assert params
     for n in params:
-        assert md[n].max is not None and float(md[n].max) == decl[n].max and math.isfinite(decl[n].max), n
-    for n in ("rtol", "atol"):
-        if n in md:
-            assert float(md[n].max) == 1.0
+        p = decl[n]
+        # FMI bounds are inclusive: an exclusive bound is declared as the inclusive one just inside (issue 18)
+        want = p.max if p.max_inclusive else inclusive_bound(p.max, -1, p.default)
+        assert md[n].max is not None and float(md[n].max) == want and math.isfinite(decl[n].max), n
+    if "rtol" in md:
+        assert float(md["rtol"].max) == inclusive_bound(1.0, -1, 1e-8) < 1.0    # (0, 1): exclusive
+    if "atol" in md:
+        assert float(md["atol"].max) == 1.0
 
 
 @pytest.mark.parametrize("key, start", [("rigid", {"d_p": 1e300}), ("delay", {"c": 1e300}), ("creep", {"a": 1e300}),
