@@ -114,10 +114,21 @@ def illegal(args):
     o = I.vr[outs[0]]
     st = []
 
-    def rec(label, fn, *a, **kw):
-        st.append([label, I.call(fn, *a, **kw)[0]])
-
     s = I.s
+    in_error = []
+
+    def rec(label, fn, *a, **kw):
+        # an fmi2Error puts the instance in state Error (FMI 2.0.4 sec. 2.1.3): a step is then refused,
+        # and the FMU state saved just before the call is restored to go on with the sequence
+        saved = I.call(s.getFMUstate)[1]
+        status = I.call(fn, *a, **kw)[0]
+        st.append([label, status])
+        if status == 3 and saved is not None:
+            in_error.append([label, I.call(s.doStep, I.t, 1e-3)[0]])
+            I.call(s.setFMUstate, saved)
+        if saved is not None:
+            I.call(s.freeFMUstate, saved)
+
     rec("doStep in Instantiated", s.doStep, 0.0, 1e-3)
     rec("exitInitializationMode without enter", s.exitInitializationMode)
     rec("getReal in Instantiated", s.getReal, [o])
@@ -158,7 +169,7 @@ def illegal(args):
     s.freeInstance()
     T.s.terminate()
     T.s.freeInstance()
-    return {"statuses": st, "after": after, "twin": twin, "log": I.log}
+    return {"statuses": st, "after": after, "twin": twin, "log": I.log, "in_error": in_error}
 
 
 def _with_header(b: bytes, off: int, new: bytes) -> bytes:
@@ -245,16 +256,27 @@ def states(args):
         FS = F.s.getFMUstate()
         bad[f"state of {path.split('/')[-2]}/{path.split('/')[-1]}"] = bytes(F.s.serializeFMUstate(FS))
         # a state object of another FMU handed to setFMUstate
+        P = I.s.getFMUstate()
         st, _ = I.call(I.s.setFMUstate, FS)
         res.setdefault("set_foreign_object", []).append(st)
+        I.s.setFMUstate(P)     # out of state Error (FMI 2.0.4 sec. 2.1.3)
+        I.s.freeFMUstate(P)
         F.s.freeFMUstate(FS)
         F.s.terminate()
         F.s.freeInstance()
     res["refused"] = {}
+    res["outputs_kept"] = True
+    P = I.s.getFMUstate()
     for label, b in bad.items():
         n0 = len(I.log)
+        y0 = I.get(outs)
         st, _ = I.call(I.s.deSerializeFMUstate, b)
         res["refused"][label] = [st, [m for _, m in I.log[n0:]]]
+        # in state Error now (FMI 2.0.4 sec. 2.1.3): the outputs read for diagnosis are those before,
+        # a step is refused, and the state saved before goes on
+        res["outputs_kept"] &= I.get(outs) == y0 and I.call(I.s.doStep, I.t, 1e-3)[0] == 3
+        I.s.setFMUstate(P)
+    I.s.freeFMUstate(P)
     ya, yb = [], []
     for _ in range(20):
         I.step(1e-3)
@@ -281,8 +303,12 @@ def work(args):
     outs = _real_outputs(I)
     res = {}
     t0 = time.perf_counter()
+    P = I.s.getFMUstate()
     st, _ = I.call(I.s.doStep, 0.0, args["h_big"])
     res["big_step"] = [st, time.perf_counter() - t0, [m for _, m in I.log[-2:]]]
+    res["error_state"] = I.call(I.s.doStep, 0.0, 1e-3)[0]    # 3: in state Error after the fmi2Error
+    I.s.setFMUstate(P)
+    I.s.freeFMUstate(P)
     a, b = I.call(I.step, 1e-3)[0], T.call(T.step, 1e-3)[0]
     res["usable_after"] = [a, b, I.get(outs) == T.get(outs)]
     res["extreme"] = []

@@ -211,6 +211,9 @@ def test_native_state_machine_and_set_rules(native, key):
     par, inp, init = _ILLEGAL[key]
     r = _child("illegal", {"fmu": str(native[key].fmu), "param": par, "input": inp, "init": init})
     assert [tuple(s) for s in r["statuses"]] == EXPECTED_STATUSES
+    # after every fmi2Error the instance was in state Error (a step refused there, FMI 2.0.4 sec. 2.1.3)
+    assert len(r["in_error"]) == sum(1 for _, s in EXPECTED_STATUSES if s == 3)
+    assert all(s == 3 for _, s in r["in_error"]), r["in_error"]
     assert r["after"] == r["twin"]
     errors = [m for st, m in r["log"] if st == 3]
     n_err = sum(1 for _, s in EXPECTED_STATUSES if s == 3)
@@ -263,11 +266,15 @@ print(json.dumps({{'st': st, 'equal': ya == yb, 'log': [m for s, m in I.log if s
     assert out["st"] == [3, 3, 3, 0, 0] and out["equal"]
     from shimmy_fmu.equations import get_model
 
+    from shimmy_fmu.fmu_build.spec import inclusive_bound
+
     a = get_model("creep-tyre").parameters["a"]   # the declared interval, written as the messages write it
-    lo = f"{a.min:g}" if math.isfinite(a.min) else "-inf"
-    hi = f"{a.max:g}" if math.isfinite(a.max) else "inf"
-    interval = ("[" if a.min_inclusive and math.isfinite(a.min) else "(") + f"{lo}, {hi}" + (
-        "]" if a.max_inclusive and math.isfinite(a.max) else ")")
+    # (FMI bounds are inclusive: an exclusive bound is declared and checked as the inclusive one inside it)
+    lo_v = a.min if a.min_inclusive or not math.isfinite(a.min) else inclusive_bound(a.min, +1, a.default)
+    hi_v = a.max if a.max_inclusive or not math.isfinite(a.max) else inclusive_bound(a.max, -1, a.default)
+    lo = f"{lo_v:g}" if math.isfinite(lo_v) else "-inf"
+    hi = f"{hi_v:g}" if math.isfinite(hi_v) else "inf"
+    interval = ("[" if math.isfinite(lo_v) else "(") + f"{lo}, {hi}" + ("]" if math.isfinite(hi_v) else ")")
     assert any(f"parameter 'a' = -0.05 is outside {interval} (model creep-tyre)" in m for m in out["log"]), out["log"]
 
 
@@ -291,6 +298,7 @@ def test_bounded_work_and_no_nan_after_ok(native, key, init, extreme):
     st, dt, msgs = r["big_step"]
     assert st == 3, (dt, msgs)
     assert any("steps" in m or "sub-steps" in m for m in msgs), msgs
+    assert r["error_state"] == 3          # the instance is in state Error after the fmi2Error
     assert r["usable_after"] == [0, 0, True]
     for name, value, st, dt, finite in r["extreme"]:
         assert st in (0, 3) and finite, (name, value, st, dt)
@@ -326,7 +334,7 @@ def test_native_fmu_states(native, key, init, foreign):
     for label, word in fields.items():
         assert any(word in m for m in r["refused"][label][1]), (label, r["refused"][label])
     assert r["set_foreign_object"] == [3] * len(foreign)
-    assert r["unchanged_after_refusals"]
+    assert r["unchanged_after_refusals"] and r["outputs_kept"]
 
 
 # -- a host with no Python: plain environment ----------------------------------------------------------------------

@@ -93,6 +93,17 @@ typedef fmi2Status (*DeserT)(fmi2Component, const fmi2Byte *, size_t, fmi2FMUsta
     fflush(stdout);                             \
   } while (0)
 
+/* a call expected to be refused: fmi2Error puts the instance in state Error (FMI 2.0.4 sec. 2.1.3), so the
+   FMU state saved just before is restored to go on (fmi2SetFMUstate, the standard's way on) */
+#define STR(name, call)                                  \
+  do {                                                   \
+    fmi2FMUstate sv_ = NULL;                             \
+    fmi2GetFMUstate(c, &sv_);                            \
+    ST(name, call);                                      \
+    if (st == 3 && sv_) fmi2SetFMUstate(c, sv_);         \
+    if (sv_) fmi2FreeFMUstate(c, &sv_);                  \
+  } while (0)
+
 int main(int argc, char **argv) {
   fmi2ValueReference outs[64], set_vr[64];
   double set_val[64], h, t = 0.0, y[64], *first_half, *rerun;
@@ -149,16 +160,16 @@ int main(int argc, char **argv) {
       return 2;
     }
     /* 1. illegal before initialisation */
-    ST("doStep_instantiated", fmi2DoStep(c, 0.0, h, 1));
-    ST("exit_without_enter", fmi2ExitInitializationMode(c));
-    ST("getReal_instantiated", fmi2GetReal(c, outs, n_out, y));
-    ST("setReal_output", fmi2SetReal(c, outs, 1, set_val));
-    ST("setInteger_on_real", fmi2SetInteger(c, outs, 1, &one));
-    if (n_set) ST("setReal_nan", fmi2SetReal(c, set_vr, 1, &nan_));
+    STR("doStep_instantiated", fmi2DoStep(c, 0.0, h, 1));
+    STR("exit_without_enter", fmi2ExitInitializationMode(c));
+    STR("getReal_instantiated", fmi2GetReal(c, outs, n_out, y));
+    STR("setReal_output", fmi2SetReal(c, outs, 1, set_val));
+    STR("setInteger_on_real", fmi2SetInteger(c, outs, 1, &one));
+    if (n_set) STR("setReal_nan", fmi2SetReal(c, set_vr, 1, &nan_));
     /* 2. initialisation */
     ST("setupExperiment", fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0));
     ST("enterInitializationMode", fmi2EnterInitializationMode(c));
-    ST("enter_twice", fmi2EnterInitializationMode(c));
+    STR("enter_twice", fmi2EnterInitializationMode(c));
     if (n_set) ST("setReal_start", fmi2SetReal(c, set_vr, n_set, set_val));
     ST("exitInitializationMode", fmi2ExitInitializationMode(c));
     if (st > 1) {
@@ -166,8 +177,8 @@ int main(int argc, char **argv) {
       printf("end\n");
       return 0;
     }
-    ST("setup_after_init", fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0));
-    if (n_set) ST("setReal_parameter_after_init", fmi2SetReal(c, &set_vr[n_set - 1], 1, &set_val[n_set - 1]));
+    STR("setup_after_init", fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0));
+    if (n_set) STR("setReal_parameter_after_init", fmi2SetReal(c, &set_vr[n_set - 1], 1, &set_val[n_set - 1]));
     /* 3. steps, states */
     first_half = (double *)calloc((size_t)(n + 1) * (n_out + 1), sizeof(double));
     rerun = (double *)calloc((size_t)(n + 1) * (n_out + 1), sizeof(double));
@@ -187,9 +198,9 @@ int main(int argc, char **argv) {
       printf("\n");
       if (k >= n / 2) memcpy(first_half + (size_t)k * n_out, y, n_out * sizeof(double));
     }
-    ST("doStep_nan_step", fmi2DoStep(c, t, nan_, 1));
-    ST("doStep_wrong_time", fmi2DoStep(c, t + 1.0, h, 1));
-    ST("doStep_nan_time", fmi2DoStep(c, nan_, h, 1));
+    STR("doStep_nan_step", fmi2DoStep(c, t, nan_, 1));
+    STR("doStep_wrong_time", fmi2DoStep(c, t + 1.0, h, 1));
+    STR("doStep_nan_time", fmi2DoStep(c, nan_, h, 1));
     ST("serializedFMUstateSize", fmi2SerializedFMUstateSize(c, mid, &sz));
     bytes = (char *)malloc(sz);
     ST("serializeFMUstate", fmi2SerializeFMUstate(c, mid, bytes, sz));
@@ -215,16 +226,16 @@ int main(int argc, char **argv) {
     {
       char garbage[300];
       for (j = 0; j < 300; j++) garbage[j] = (char)(j * 37 + 11);
-      ST("deserialize_garbage", fmi2DeSerializeFMUstate(c, garbage, sizeof garbage, &junk));
-      ST("deserialize_truncated", fmi2DeSerializeFMUstate(c, bytes, sz - 8, &junk));
+      STR("deserialize_garbage", fmi2DeSerializeFMUstate(c, garbage, sizeof garbage, &junk));
+      STR("deserialize_truncated", fmi2DeSerializeFMUstate(c, bytes, sz - 8, &junk));
       bytes[sz - 1] ^= 1;
-      ST("deserialize_flipped", fmi2DeSerializeFMUstate(c, bytes, sz, &junk));
+      STR("deserialize_flipped", fmi2DeSerializeFMUstate(c, bytes, sz, &junk));
     }
     fmi2FreeFMUstate(c, &mid);
     fmi2FreeFMUstate(c, &back);
     /* 4. the end */
     ST("terminate", fmi2Terminate(c));
-    ST("terminate_twice", fmi2Terminate(c));
+    STR("terminate_twice", fmi2Terminate(c));
     ST("doStep_after_terminate", fmi2DoStep(c, t, h, 1));
     fmi2FreeInstance(c);
     free(bytes);
