@@ -77,11 +77,14 @@ class Case:
         self.states: set[str] = {I}
         self.t = 0.0
         self.t0 = 0.0
+        self.stop: float | None = None               # stopTime of fmi2SetupExperiment
         self.values: dict[int, float] = {}           # parameter values set (for the bounds rule at exit)
         self.handles: list = []                      # (fmpy state, snapshot)
         self.blobs: list = []                        # (bytes, snapshot)
         self.foreign: bytes | None = None
         self.outs = [v.valueReference for v in self.vars if v.causality == "output" and v.type == "Real"]
+        self.errored = False                         # an fmi2Error in the current operation
+        self.trace: list = []                        # (call, status, values read) for the cross-runtime check
 
     # -- bookkeeping ----------------------------------------------------------------------------
     def problem(self, kind: str, what: str) -> None:
@@ -102,6 +105,12 @@ class Case:
             self.slowest = (dt, what)
         if st == 4:
             self.problem("fatal", what)
+        if st == 3:
+            self.errored = True       # FMI 2.0.4 sec. 2.1.3: the instance is now in state Error
+        vals = None
+        if st <= 1 and isinstance(res, (list, tuple)) and res and all(isinstance(x, (int, float)) for x in res):
+            vals = [float(x) for x in res]
+        self.trace.append((what, st, vals))
         return st, res
 
     def expect(self, what: str, st: int, allowed: set[str], must_succeed: bool) -> None:
@@ -129,11 +138,11 @@ class Case:
 
     def snapshot(self):
         return (frozenset(self.states), self.t, self.outputs() if self.states == {C} else None, dict(self.values),
-                self.t0)
+                self.t0, self.stop)
 
     def restore(self, snap, what: str) -> None:
         # an FMU state holds the variable values and the start time too
-        self.states, self.t, self.values, self.t0 = set(snap[0]), snap[1], dict(snap[3]), snap[4]
+        self.states, self.t, self.values, self.t0, self.stop = set(snap[0]), snap[1], dict(snap[3]), snap[4], snap[5]
         if snap[2] is not None:
             y = self.outputs()
             if y is not None and y != snap[2]:
@@ -169,7 +178,7 @@ class Case:
         else:
             self.expect("setupExperiment", st, ALLOWED["setupExperiment"], True)
             if st <= 1:
-                self.t0 = t0
+                self.t0, self.stop = t0, stop
 
     def op_enter(self):
         st, _ = self.call("enterInitializationMode", self.slave.enterInitializationMode)
@@ -211,7 +220,7 @@ class Case:
         st, _ = self.call("reset", self.slave.reset)
         self.expect("reset", st, ALLOWED["reset"], True)
         if st <= 1:
-            self.states, self.t, self.t0, self.values = {I}, 0.0, 0.0, {}
+            self.states, self.t, self.t0, self.values, self.stop = {I}, 0.0, 0.0, {}, None
 
     def op_set(self):
         kind = self.rng.choice(["Real", "Real", "Real", "Integer", "Boolean"])
@@ -264,15 +273,19 @@ class Case:
         what = f"doStep(t={t!r}, h={h!r})"
         st, _ = self.call(what, lambda: self.slave.doStep(t, h))
         valid = math.isfinite(t) and math.isfinite(h) and h > 0 and t == self.t and math.isfinite(t + h)
+        # FMI 2.0.4 sec. 4.2.1: computing past stopTime is fmi2Error; a step may end within the documented
+        # tolerance past it (a relative 1e-9 of max(|stopTime|, h), at most h/2: README, FMUs)
+        if valid and self.stop is not None:
+            valid = t + h - self.stop <= min(1e-9 * max(abs(self.stop), h), 0.5 * h)
         legal = self.states & ALLOWED["doStep"]
         if not legal or not valid:
             if st != 3:
                 self.problem("wrong_status", f"{what} in {sorted(self.states)} at t={self.t}: expected 3, got {st}")
             return                    # refused: nothing changed
         if st <= 1:
-            self.states, self.t = {C}, t + h
-        elif st == 3:
-            self.states = (self.states - {C}) | {C, E} if C in self.states else self.states
+            # a step ending within the tolerance past stopTime ends at stopTime (fmi2_guard.h sg_step_end)
+            self.t = t + h if self.stop is None or t + h <= self.stop else self.stop
+            self.states = {C}
         elif st == 2:
             self.states = {F}
 
@@ -347,18 +360,26 @@ class Case:
            ("op_get", 8), ("op_step", 20), ("op_get_state", 4), ("op_set_state", 4), ("op_free_state", 1),
            ("op_serialize", 3), ("op_deserialize", 5)]
 
+    def do(self, op: str) -> None:
+        """One operation; after an fmi2Error in it the instance is in state Error (FMI 2.0.4 sec. 2.1.3
+        and the state machine of sec. 4.2.4: every fmi2Error, also that of a refused call)."""
+        self.errored = False
+        getattr(self, op)()
+        if self.errored:
+            self.states = {E}
+
     def run_random(self, n_calls: int) -> None:
         self.slave.instantiate(loggingOn=os.environ.get("SHIMMY_FUZZ_LOG") == "1")   # 1: the FMU's messages
         names = [o for o, _ in self.OPS]
         weights = [w for _, w in self.OPS]
         # most cases get through initialisation to stepping: a normal start, then the random part
         if self.rng.random() < 0.7:
-            self.op_setup() if self.rng.random() < 0.5 else None
-            self.op_enter()
+            self.do("op_setup") if self.rng.random() < 0.5 else None
+            self.do("op_enter")
             if self.rng.random() < 0.7:
-                self.op_exit()
+                self.do("op_exit")
         while self.calls < n_calls:
-            getattr(self, self.rng.choices(names, weights)[0])()
+            self.do(self.rng.choices(names, weights)[0])
         for s, _ in self.handles:
             self.call("freeFMUstate", lambda s=s: self.slave.freeFMUstate(s))
         self.slave.freeInstance()
