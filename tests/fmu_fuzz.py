@@ -28,8 +28,10 @@ import json
 import math
 import os
 import random
+import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 I, N, C, F, T, E = "Instantiated", "InitializationMode", "StepComplete", "StepFailed", "Terminated", "Error"
 ALL = {I, N, C, F, T, E}
@@ -379,7 +381,11 @@ class Case:
             if self.rng.random() < 0.7:
                 self.do("op_exit")
         while self.calls < n_calls:
-            self.do(self.rng.choices(names, weights)[0])
+            op = self.rng.choices(names, weights)[0]
+            if self.states == {E} and self.rng.random() < 0.6:
+                # most calls are refused in state Error: go on from a saved state or a reset more often
+                op = self.rng.choice(["op_set_state", "op_set_state", "op_deserialize", "op_reset"])
+            self.do(op)
         for s, _ in self.handles:
             self.call("freeFMUstate", lambda s=s: self.slave.freeFMUstate(s))
         self.slave.freeInstance()
@@ -434,8 +440,99 @@ def _foreign_bytes(path: str) -> bytes:
     return blob
 
 
+def run_batch(path: str, seeds: list[int], calls: int) -> dict:
+    """Random cases of ``seeds`` one after another in this process (the cross-runtime check: every case
+    makes the same calls, decided by its seed and the answers, on both runtimes' FMU of one model).
+    Returns the summed problem counts and, per seed, the trace [[call, status, values read], ...]."""
+    counts = {"wrong_status": 0, "nan_after_ok": 0, "lost_state": 0, "fatal": 0}
+    details, traces, n_calls = [], {}, 0
+    for seed in seeds:
+        c = Case(path, seed)
+        c.run_random(calls)
+        for k, v in c.problems.items():
+            counts[k] += len(v)
+            if v:
+                details.append({"seed": seed, k: v[:2]})
+        traces[str(seed)] = c.trace
+        n_calls += c.calls
+    return {"counts": counts, "details": details[:10], "calls": n_calls, "traces": traces}
+
+
+def compare_traces(a: list, b: list, rtol: float = 1e-9) -> str | None:
+    """None if two traces of one case (two runtimes) made the same calls with the same statuses and read
+    the same values (to ``rtol`` of the larger magnitude, at least 1: the runtimes agree bit for bit but
+    for the rigid wheel while sliding, ~1e-13, README), else the first difference."""
+    for i, (x, y) in enumerate(zip(a, b)):
+        if x[0] != y[0] or x[1] != y[1]:
+            return f"call {i}: {x[0]} -> status {x[1]} vs {y[0]} -> status {y[1]}"
+        if (x[2] is None) != (y[2] is None) or (x[2] is not None and (len(x[2]) != len(y[2]) or any(
+                not (abs(p - q) <= rtol * max(1.0, abs(p), abs(q)) or (p != p and q != q))
+                for p, q in zip(x[2], y[2])))):
+            return f"call {i}: {x[0]} read {x[2]} vs {y[2]}"
+    if len(a) != len(b):
+        return f"the traces have {len(a)} and {len(b)} calls"
+    return None
+
+
+PAIR_KEYS = ("rigid", "creep", "creep_tyre", "delay", "delay_tyre")
+
+
+def run_pairs(pythonfmu: dict, native: dict, seeds, calls: int, tmp, workers: int = 2, timeout: float = 1800) -> dict:
+    """Every seed on both runtimes' FMU of every model (one process per model and runtime), the oracle's
+    problems summed and the traces of the two runtimes compared call by call (fmu_fuzz.compare_traces).
+    ``pythonfmu``/``native``: model key -> FMU path (keys PAIR_KEYS).  Used by tests/test_fmu_fuzz.py
+    and benchmarks/bench_fmu_fuzz.py."""
+    jobs = [(k, rt, paths[k]) for k in PAIR_KEYS for rt, paths in (("pythonfmu", pythonfmu), ("native", native))]
+
+    def one(job):
+        k, rt, path = job
+        case = {"fmu": str(path), "kind": "batch", "seeds": list(seeds), "calls": calls}
+        env = {e: v for e, v in os.environ.items() if e != "PYTHONPATH"}
+        try:
+            r = subprocess.run([sys.executable, os.path.abspath(__file__), json.dumps(case)], capture_output=True,
+                               text=True, timeout=timeout, cwd=str(tmp), env=env)
+        except subprocess.TimeoutExpired:
+            return job, {"hang": True}
+        lines = [ln for ln in r.stdout.splitlines() if ln.startswith("FUZZ ")]
+        if r.returncode != 0 or not lines:
+            return job, {"crash": True, "returncode": r.returncode, "stderr": r.stderr[-2000:]}
+        return job, json.loads(lines[-1][5:])
+
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        results = list(pool.map(one, jobs))
+    by = {(k, rt): res for (k, rt, _), res in results}
+    totals = {"cases": 2 * len(PAIR_KEYS) * len(seeds), "calls": 0, "crashes": 0, "hangs": 0, "wrong_status": 0,
+              "nan_after_ok": 0, "lost_state": 0, "fatal": 0, "runtime_differences": 0}
+    details = []
+    for (k, rt), res in by.items():
+        totals["crashes"] += bool(res.get("crash"))
+        totals["hangs"] += bool(res.get("hang"))
+        if res.get("crash") or res.get("hang"):
+            details.append({"model": k, "runtime": rt, **res})
+            continue
+        totals["calls"] += res["calls"]
+        for c, n in res["counts"].items():
+            totals[c] += n
+        if res["details"]:
+            details.append({"model": k, "runtime": rt, "problems": res["details"]})
+    for k in PAIR_KEYS:
+        a, b = by[(k, "pythonfmu")], by[(k, "native")]
+        if "traces" not in a or "traces" not in b:
+            continue
+        for seed in map(str, seeds):
+            d = compare_traces(a["traces"][seed], b["traces"][seed])
+            if d:
+                totals["runtime_differences"] += 1
+                details.append({"model": k, "seed": seed, "difference": d})
+    return {"totals": totals, "details": details}
+
+
+
 def main(argv: list[str]) -> int:
     case = json.loads(argv[1])
+    if case["kind"] == "batch":
+        print("FUZZ " + json.dumps(run_batch(case["fmu"], case["seeds"], case.get("calls", 80))), flush=True)
+        return 0
     c = Case(case["fmu"], case["seed"])
     if case.get("foreign"):
         c.foreign = _foreign_bytes(case["foreign"])

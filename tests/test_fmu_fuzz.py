@@ -101,3 +101,25 @@ def test_fuzz_fmi_call_sequences(runtime, request, tmp_path):
     assert all(totals[k] == 0 for k in ("crashes", "hangs", "wrong_status", "nan_after_ok", "lost_state", "fatal")), \
         json.dumps(details, indent=1)[:6000]
     assert longs and all(g < 8.0 for _, g in growth), growth
+
+
+#: the cross-runtime fuzz (issue 18 sec. 9): SHIMMY_FUZZ_PAIR_CASES seeds per model (default 40: 200 cases
+#: per runtime over the five models), each run on both runtimes' FMU of the model
+PAIR_CASES = int(os.environ.get("SHIMMY_FUZZ_PAIR_CASES", "40"))
+PAIR_KEYS = ("rigid", "creep", "creep_tyre", "delay", "delay_tyre")
+sys.path.insert(0, str(HERE))
+
+
+def test_fuzz_both_runtimes_give_the_same_answers(fmus, native_fmus, tmp_path):
+    """The same seeded random call sequences (legal and illegal calls, get/set/serialize state, reset, sets
+    and steps after errors) on the pythonfmu and the native FMU of each model: 0 crashes, hangs, wrong
+    statuses (the oracle of tests/fmu_fuzz.py, from the standard), NaN after fmi2OK, lost states, and
+    the two runtimes answer every call with the same status and read the same values (to 1e-9
+    relative: they agree bit for bit but for the sliding rigid wheel, ~1e-13)."""
+    from fmu_fuzz import run_pairs
+
+    out = run_pairs({k: fmus[k].fmu for k in PAIR_KEYS}, {k: native_fmus[k].fmu for k in PAIR_KEYS},
+                    range(5000, 5000 + PAIR_CASES), CALLS, tmp_path, timeout=TIMEOUT_LONG * 3)
+    print(f"\nfuzz both runtimes: {json.dumps(out['totals'])}")
+    assert all(v == 0 for k, v in out["totals"].items() if k not in ("cases", "calls")), \
+        json.dumps(out["details"], indent=1)[:6000]
