@@ -214,9 +214,19 @@ def _keep_platform(fmu: Path, compiled: bool) -> None:
 # ---------------------------------------------------------------------------------------------
 _SCRIPT = '''"""FMU slave of shimmy-fmu model {model} (kind {kind}); generated, do not edit.
 All code lives in the uniquely named bundled package {pkg}."""
+import os as _os
 import sys as _sys
 
 from pythonfmu import Fmi2Slave
+
+# The bundled package stays imported across instances (re-importing it at every fmi2Instantiate kept
+# every copy alive: 350 kB per instantiate/free cycle, issue 18).  It is imported afresh only when the
+# copy in sys.modules is stale: its directory is gone (the host deleted the extraction directory and
+# unpacked the FMU again elsewhere, after unloading the binary).
+_old = _sys.modules.get("{pkg}")
+if _old is not None and not _os.path.isfile(_os.path.join(_os.path.dirname(_old.__file__ or ""), "spec.json")):
+    for _k in [_k for _k in _sys.modules if _k == "{pkg}" or _k.startswith("{pkg}.")]:
+        del _sys.modules[_k]
 from {pkg} import fmu_slave as _rt
 
 # pythonfmu 0.7.0's binary executes this script again in this namespace at every fmi2Instantiate

@@ -45,6 +45,11 @@ from .ports import port_definition
 _HERE = Path(__file__).resolve().parent
 NATIVE_DIR = _HERE / "native"
 GUARD_H = _HERE / "c" / "fmi2_guard.h"
+#: forced into every linux64 translation unit: no libm symbol newer than GLIBC_2.17 (issue 18)
+GLIBC_FLOOR_H = _HERE / "c" / "glibc_floor.h"
+#: the oldest glibc the linux64 binaries need (manylinux2014's floor; tests/test_fmu_standard.py checks
+#: it with objdump -T)
+GLIBC_FLOOR = (2, 17)
 
 #: the component (C file in fmu_build/native/) of each engine of the port definitions
 COMPONENTS = {"ode": "sc_ode.c", "delay-towed": "sc_delay_towed.c", "delay-tyre": "sc_delay_tyre.c",
@@ -163,6 +168,7 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
         for h in sorted(NATIVE_DIR.glob("*.h")):  # component.h and the components' header-only helpers
             shutil.copy(h, src_dir / h.name)
         shutil.copy(_guard_header(), src_dir / "fmi2_guard.h")
+        shutil.copy(GLIBC_FLOOR_H, src_dir / "glibc_floor.h")
         for h in _fmi_headers():
             shutil.copy(h, src_dir / h.name)
         (src_dir / "sc_model.h").write_text(model_header(spec, gen["functions"]), encoding="utf-8")
@@ -228,6 +234,8 @@ def max_internal_steps(spec: dict) -> int:
 def compile_command(cc: str, out: Path, sources: list[Path], include: Path, win64: bool = False) -> list[str]:
     """The command that compiles the native FMU's ``sources`` into ``out``."""
     flags = list(NATIVE_FLAGS) + list(WIN64_FLAGS if win64 else LINUX_FLAGS)
+    if not win64 and (Path(include) / "glibc_floor.h").exists():
+        flags += ["-include", "glibc_floor.h"]
     return [cc, *flags, "-I", str(include), "-o", str(out), *[str(s) for s in sources], "-lm"]
 
 

@@ -166,7 +166,8 @@ static inline int dp_init(dp_state *s, dp_rhs_fn f, dp_event_fn ev, void *ctx, d
   s->nev = nev;
   s->rtol = rtol;
   s->atol = atol;
-  s->h_max = INFINITY;
+  s->h_max = 1.0; /* the Python integrator's H_MAX (shimmy_fmu/runtime/integrator.py): the same steps
+                     at rest and over long communication steps (found by the cross-runtime fuzz) */
   s->event_tol = 1e-12;
   s->t = t0;
   for (i = 0; i < nx; i++) s->x[i] = s->x_old[i] = x0[i];

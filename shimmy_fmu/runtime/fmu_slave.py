@@ -178,18 +178,17 @@ def slave_init(self, **kwargs) -> None:
 
 
 def slave_del(self) -> None:
-    """On fmi2FreeInstance: forget this FMU's modules (``sys.modules``), so that a later
-    instantiation — typically from a new extraction directory after the host unloaded the binary —
-    imports them afresh.  (Re-instantiating with the stale modules crashed pythonfmu 0.7.0's
-    wrapper; live instances keep their own references and are not affected.)"""
+    """On fmi2FreeInstance: forget the slave script's module (``sys.modules``), so that a later
+    instantiation — possibly from a new extraction directory after the host unloaded the binary —
+    runs it afresh.  The bundled package is kept: the script imports it afresh only when its directory
+    is gone (re-importing it at every instantiation kept every copy alive, ~350 kB per cycle; with it
+    kept an instantiate/free cycle costs a few hundred bytes, tests/test_fmu_standard.py)."""
     try:
         import sys
 
-        pkg = __name__.rsplit(".", 1)[0]
         mod = spec().get("slave_module")
-        for k in list(sys.modules):
-            if k == mod or k == pkg or k.startswith(pkg + "."):
-                del sys.modules[k]
+        if mod in sys.modules:
+            del sys.modules[mod]
     except Exception:
         pass
 
