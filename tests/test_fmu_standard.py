@@ -365,3 +365,136 @@ def test_no_absolute_build_paths(runtime, request, tmp_path_factory):
                         i = data.index(f)
                         hits.append(f"{Path(r.fmu).name}:{name}: {data[i:i + 80]!r}")
     assert not hits, "\n".join(hits[:20])
+
+
+# ---------------------------------------------------------------------------------------------------
+# 6. results and stopTime
+# ---------------------------------------------------------------------------------------------------
+def _run_stop(path, key, stop, n=500):
+    L = Loop(path, stop=stop)
+    L.init(**START.get(key, {}), **MOVING[key])
+    out = []
+    for _ in range(n):
+        L.step(1e-3)
+        out.append(_outputs(L))
+    L.close()
+    return out
+
+
+@pytest.mark.parametrize("runtime", RUNTIMES)
+@pytest.mark.parametrize("key", KEYS)
+def test_results_and_stop_time(runtime, key, request):
+    """stopTime changes results only over the integrator's last internal step before it (the Dormand–Prince
+    step is landed on stopTime instead of interpolated there: what makes an FMU stepped on simulate's grid
+    with its stop time at simulate's t_end reproduce simulate bit for bit; README, FMUs).  So: runs with
+    stopTime undefined, 0.7 s and 5 s are equal bit for bit over 0.5 s; a run with stopTime = 0.5 s
+    differs from the undefined one by at most 20 rtol of each output's scale (rtol = 1e-8: a landed and an
+    interpolated step differ by a few local errors, each <= rtol of the state by the error control;
+    measured 2.6e-8 for the creep tyre), and only over the last 10 % of the run.  (The memories of the
+    delay FMUs are sized from the parameters, not from stopTime.)"""
+    path = _fmu(request, runtime, key)
+    ref = _run_stop(path, key, None)
+    for stop in (0.7, 5.0):
+        assert _run_stop(path, key, stop) == ref, stop
+    got = _run_stop(path, key, 0.5)
+    first = next((k for k in range(len(ref)) if got[k] != ref[k]), len(ref))
+    assert first >= 450, first
+    scale = [max(abs(r[j]) for r in ref) for j in range(len(ref[0]))]
+    rel = max((abs(a - b) / s for ra, rb in zip(ref, got) for a, b, s in zip(ra, rb, scale) if s > 0), default=0.0)
+    print(f"\n{runtime} {key}: stopTime = 0.5 s changes the outputs from step {first} on, by {rel:.2g} of their scale")
+    assert rel <= 20 * 1e-8
+
+
+# ---------------------------------------------------------------------------------------------------
+# 7. memory per instance
+# ---------------------------------------------------------------------------------------------------
+LEAK_CHILD = r'''
+import ctypes, gc, json, pathlib, sys, tempfile, zipfile
+from fmpy import read_model_description, calloc, free
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CallbackAllocateMemoryTYPE,
+                       fmi2CallbackFreeMemoryTYPE, fmi2CoSimulation)
+fmu, n = sys.argv[1], int(sys.argv[2])
+d = tempfile.mkdtemp()
+zipfile.ZipFile(fmu).extractall(d)
+md = read_model_description(fmu)
+s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="u")
+cb = fmi2CallbackLoggerTYPE(lambda *a: None)
+cbs = fmi2CallbackFunctions()
+cbs.logger = cb
+cbs.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+cbs.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+uri = pathlib.Path(d, "resources").as_uri().encode()
+def rss():
+    for line in open("/proc/self/status"):
+        if line.startswith("VmRSS"):
+            return int(line.split()[1])
+def cycle():
+    # the library stays loaded (fmpy's freeInstance would unload it): instantiate ... free on one binary
+    c = s.fmi2Instantiate(b"u", fmi2CoSimulation, md.guid.encode(), uri, ctypes.byref(cbs), 0, 0)
+    assert c
+    assert s.fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0) == 0
+    assert s.fmi2EnterInitializationMode(c) == 0 and s.fmi2ExitInitializationMode(c) == 0
+    assert s.fmi2DoStep(c, 0.0, 1e-3, 1) == 0
+    s.fmi2FreeInstance(c)
+for _ in range(100):
+    cycle()
+gc.collect()
+r0 = rss()
+for _ in range(n):
+    cycle()
+gc.collect()
+print("LEAK " + json.dumps({"cycles": n, "bytes_per_cycle": (rss() - r0) * 1024 / n}), flush=True)
+'''
+
+#: bytes per instantiate/free cycle allowed: native 1 kB (the issue's bound: flat); pythonfmu 16 kB (not
+#: the issue's 1 kB: pythonfmu 0.7.0's wrapper keeps every instantiation's Python slave class and
+#: instance alive, ~10 kB measured with tracemalloc (ABCMeta.__new__ of the class statement, the
+#: instance's attribute dicts); our part, a fresh copy of the bundled runtime at every instantiation,
+#: ~350 kB per cycle before issue 18, is gone)
+LEAK_BOUND = {"pythonfmu": 16384, "native": 1024}
+
+
+@pytest.mark.parametrize("runtime", RUNTIMES)
+def test_memory_per_instance_is_bounded(runtime, request):
+    """1000 cycles of instantiate, set up, initialise, one step, free (after 100 to warm up) in a fresh
+    process: the resident memory grows by at most LEAK_BOUND bytes per cycle (the issue's measurement,
+    RSS over 1000 cycles)."""
+    fmu = _fmu(request, runtime, "creep_tyre")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    r = subprocess.run([sys.executable, "-c", LEAK_CHILD, str(fmu), "1000"], capture_output=True, text=True,
+                       timeout=600, env=env)
+    lines = [ln for ln in r.stdout.splitlines() if ln.startswith("LEAK ")]
+    assert r.returncode == 0 and lines, r.stderr[-3000:]
+    per = json.loads(lines[-1][5:])["bytes_per_cycle"]
+    print(f"\n{runtime}: {per:.0f} bytes per instantiate/free cycle (1000 cycles)")
+    assert per <= LEAK_BOUND[runtime]
+
+
+# ---------------------------------------------------------------------------------------------------
+# 8. the glibc floor of the native linux64 binaries
+# ---------------------------------------------------------------------------------------------------
+def test_native_binaries_need_no_glibc_newer_than_2_17(native_fmus, tmp_path):
+    """``objdump -T`` of every native linux64 binary lists no symbol version newer than GLIBC_2.17
+    (manylinux2014's floor, fmu_build/native_build.py GLIBC_FLOOR): the default versions of exp, log,
+    pow (2.29) and hypot (2.35) are bound to GLIBC_2.2.5 by fmu_build/c/glibc_floor.h."""
+    import re
+    import shutil
+
+    from shimmy_fmu.fmu_build.native_build import GLIBC_FLOOR
+
+    objdump = shutil.which("objdump")
+    if not objdump:
+        pytest.skip("objdump (binutils) is not installed: cannot read the symbol versions")
+    found = {}
+    for key, r in native_fmus.items():
+        with zipfile.ZipFile(r.fmu) as z:
+            name = f"binaries/linux64/{r.model_identifier}.so"
+            z.extract(name, tmp_path / key)
+        out = subprocess.run([objdump, "-T", str(tmp_path / key / name)], capture_output=True, text=True).stdout
+        vers = {tuple(int(x) for x in v.split(".")) for v in re.findall(r"GLIBC_(\d+(?:\.\d+)*)", out)}
+        found[key] = max(vers)
+        newer = sorted(ln.split()[-1] for ln in out.splitlines()
+                       if (m := re.search(r"GLIBC_(\d+(?:\.\d+)*)", ln))
+                       and tuple(int(x) for x in m.group(1).split(".")) > GLIBC_FLOOR)
+        assert not newer, f"{key}: symbols newer than GLIBC_{'.'.join(map(str, GLIBC_FLOOR))}: {newer}"
+    print(f"\nnewest GLIBC symbol version per native binary: {found}")
