@@ -498,3 +498,35 @@ def test_native_binaries_need_no_glibc_newer_than_2_17(native_fmus, tmp_path):
                        and tuple(int(x) for x in m.group(1).split(".")) > GLIBC_FLOOR)
         assert not newer, f"{key}: symbols newer than GLIBC_{'.'.join(map(str, GLIBC_FLOOR))}: {newer}"
     print(f"\nnewest GLIBC symbol version per native binary: {found}")
+
+
+# ---------------------------------------------------------------------------------------------------
+# foreign hosts (not packaged: run where installed)
+# ---------------------------------------------------------------------------------------------------
+def _foreign_host():
+    import shutil
+
+    for name, kind in (("fmusim", "fmusim"), ("fmuCheck.linux64", "fmuCheck"), ("fmuCheck", "fmuCheck")):
+        exe = shutil.which(name)
+        if exe:
+            return exe, kind
+    return None, None
+
+
+@pytest.mark.parametrize("runtime", RUNTIMES)
+@pytest.mark.parametrize("key", KEYS)
+def test_foreign_host_runs_to_stop_time(runtime, key, request, tmp_path):
+    """A foreign host (fmusim of the Modelica Reference-FMUs, or the FMU Compliance Checker fmuCheck) runs
+    the FMU from its defaults at rest to stopTime = 0.1 s with h = 1e-3 (point 1: such hosts sum t += h)
+    and exits 0.  Neither is packaged for Debian or PyPI: skipped unless one is on PATH (a pythonfmu FMU
+    needs the build's libpython, which the status shim loads itself)."""
+    exe, kind = _foreign_host()
+    if not exe:
+        pytest.skip("no foreign FMI host on PATH (fmusim from the Modelica Reference-FMUs, or fmuCheck from "
+                    "the FMU Compliance Checker): not packaged for Debian or PyPI")
+    fmu = _fmu(request, runtime, key)
+    out = tmp_path / "out.csv"
+    cmd = ([exe, "--interface-type", "cs", "--stop-time", "0.1", "--output-interval", "1e-3", "--output-file",
+            str(out), str(fmu)] if kind == "fmusim" else [exe, "-h", "1e-3", "-s", "0.1", "-o", str(out), str(fmu)])
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
