@@ -18,7 +18,6 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from fmpy import read_model_description
 
 from fmu_common import Loop
 from fmu_standard import status, walk_bounds
@@ -73,10 +72,14 @@ def test_stop_time_accumulated_steps(runtime, key, h, stop, request):
     B.s.doStep(currentCommunicationPoint=B.t, communicationStepSize=stop - B.t)
     assert _outputs(B) == ya
     # past the tolerance: refused, named, and the instance is in state Error
+    at_stop = B.s.getFMUstate()
     st, _ = status(B.s.doStep, stop, 1e-6)
-    assert st == 3 and "stopTime" in B.messages()
-    st, _ = status(B.s.doStep, stop, 1e-12)       # even a tiny step that starts at stopTime
-    assert st == 3
+    assert st == 3 and "past stopTime" in B.messages()
+    B.s.setFMUstate(at_stop)
+    n = len(B.log)
+    st, _ = status(B.s.doStep, stop, 1e-12)       # even a tiny step that starts at stopTime (tolerance <= h/2)
+    assert st == 3 and "past stopTime" in "\n".join(m for _, m in B.log[n:])
+    B.s.freeFMUstate(at_stop)
     A.close()
     B.s.freeInstance()
 
