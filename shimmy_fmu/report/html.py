@@ -48,6 +48,10 @@ figcaption { color:var(--muted); font-size:13px; margin-top:4px; }
 .note.info { background:#eef4fb; border-left:3px solid #4a7ab5; }
 .note.warn { background:#fff6e5; border-left:3px solid #d08a00; }
 .note.error { background:#fdecec; border-left:3px solid #a3262a; }
+.verdict { margin:12px 0; padding:12px 16px; font-size:16.5px; font-weight:600; border-radius:4px; }
+.verdict.ok { background:#e7f5ea; border-left:5px solid #2e7d32; }
+.verdict.warn { background:#fff6e5; border-left:5px solid #d08a00; }
+.verdict.error { background:#fdecec; border-left:5px solid #a3262a; }
 footer { padding:14px 44px 30px 294px; color:var(--muted); font-size:12.5px; }
 footer code { background:var(--panel); padding:1px 4px; }
 """
@@ -92,6 +96,8 @@ def _block(b) -> str:
         return f"<p>{html.escape(d['text'])}</p>"
     if b.kind == "note":
         return f'<div class="note {d["level"]}">{html.escape(d["text"])}</div>'
+    if b.kind == "verdict":
+        return f'<div class="verdict {d["level"]}">{html.escape(d["text"])}</div>'
     if b.kind == "eq":
         return _eq(d)
     if b.kind == "table":

@@ -31,6 +31,7 @@ the builders share), :mod:`.summary` (model, parameters, versions), :mod:`.equat
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 from typing import Callable, Mapping
@@ -46,6 +47,7 @@ from .equations import (creep_closed_forms, delay_sections, delay_window_note, o
 from .hopf import MAX_HOPF_ROWS, codim2_section, hopf_section, orbit_section
 from .layout import to_markdown, write_report
 from .simulation import simulation_section
+from .verdict import verdict_section
 from .summary import model_section, paper_ref, parameter_section, versions
 
 #: per-model presentation; models without an entry get the generic treatment
@@ -65,7 +67,8 @@ VIEWS: dict[str, View] = {
 }
 
 
-VIEWS["delay-tyre-eq17"] = VIEWS["delay-tyre"]
+VIEWS["delay-tyre-eq17"] = dataclasses.replace(VIEWS["delay-tyre"], chart_title="delay-tyre-eq17 (fixed window, "
+                                               "Eq. 17): stability chart and vibration frequencies")
 
 
 def stability_report(model: Model | str, params: Mapping[str, float] | None = None, *,
@@ -103,6 +106,7 @@ def stability_report(model: Model | str, params: Mapping[str, float] | None = No
     if outp is not None:
         outp.mkdir(parents=True, exist_ok=True)
     ctx = Context(m, params, outp, view or VIEWS.get(m.name, View()), solve_for, quick)
+    guarded(ctx, "summary", "Executive summary: the design point", "", lambda s: verdict_section(ctx, s))
     guarded(ctx, "model", "Model and equations of motion", paper_ref(m.description), lambda s: model_section(ctx, s))
     guarded(ctx, "parameters", "Parameters", "", lambda s: parameter_section(ctx, s))
     if m.kind == "ode":
@@ -112,7 +116,7 @@ def stability_report(model: Model | str, params: Mapping[str, float] | None = No
                      lambda s: ctx.view.closed_forms(ctx, s))
         if solve_for:
             guarded(ctx, "solve", f"Boundary solved for {solve_for}", "--solve", lambda s: solve_section(ctx, s))
-    elif m.kind == "dde" and "geometry" in m.extras:
+    elif m.kind == "dde" and ("geometry" in m.extras or m.extras.get("window") == "fixed"):
         delay_sections(ctx)
     else:
         sec = ctx.section("linearisation", "Linearisation")
@@ -136,7 +140,7 @@ def stability_report(model: Model | str, params: Mapping[str, float] | None = No
         sec.note("codimension-two points are computed for DDE models (codim2_points); for this ODE model "
                  "see the Hurwitz minors above (a double Hopf needs two pairs on the axis)", "info")
         ctx.numeric["codim2"] = None
-    guarded(ctx, "simulation", "Simulation on each side of a boundary", "", lambda s: simulation_section(ctx, s))
+    guarded(ctx, "simulation", "Simulations at the design point and across the nearest boundary", "", lambda s: simulation_section(ctx, s))
     ctx.numeric.pop("_codim2_check", None)
     title = f"Stability report: {m.name}"
     return StabilityReport(m.name, title, m.description, ctx.sections, ctx.closed, ctx.numeric,

@@ -44,6 +44,9 @@ class Context:
         self.files: list[str] = []
         self.crossings: list = []        # Hopf crossings along view.vary (filled by the boundary section)
         self.symbolic = None
+        self.delay_char = None           # (DelayCharacteristic, source model) once derived (verdict, equations)
+        self.verdict = None
+        self.codim2 = None               # the double-Hopf points once computed (chart, codim2 section)
 
     def section(self, id: str, title: str, ref: str = "") -> Section:
         s = Section(id, title, ref)

@@ -19,7 +19,7 @@ def lazy_sympy():
 class Block:
     """One element of a section.  ``kind``: "p" (text), "eq" (equation: ``lhs``, ``rhs``, ``rel``,
     ``ref``, ``label``), "matrix", "table" (``headers``, ``rows``), "figure" (``path``, ``caption``),
-    "note" (``level``: "info" | "warn" | "error", ``text``), "code"."""
+    "note" (``level``: "info" | "warn" | "error", ``text``), "verdict" (the summary's headline), "code"."""
 
     kind: str
     data: dict
@@ -37,6 +37,10 @@ class Section:
 
     def p(self, text: str) -> None:
         self.blocks.append(Block("p", {"text": text}))
+
+    def verdict(self, text: str, level: str = "ok") -> None:
+        """The headline of the executive summary (``level``: "ok" stable, "warn" on the boundary, "error")."""
+        self.blocks.append(Block("verdict", {"text": text, "level": level}))
 
     def note(self, text: str, level: str = "info") -> None:
         self.blocks.append(Block("note", {"text": text, "level": level}))

@@ -178,10 +178,10 @@ def creep_closed_forms(ctx: Context, sec: Section) -> None:
 
 def delay_sections(ctx: Context) -> None:
     """Characteristic function from the declaration, D-subdivision in closed form, criterion (20)."""
-    from shimmy_fmu.analysis.symbolic import delay_tyre_characteristic
+    from .verdict import delay_characteristic
     sp = lazy_sympy()
     try:
-        dc = delay_tyre_characteristic(ctx.model, ctx.values)
+        dc, _src = delay_characteristic(ctx)
     except Exception as exc:  # the symbolic derivation failed: say so, the numeric sections go on
         err = exc
 
@@ -191,22 +191,35 @@ def delay_sections(ctx: Context) -> None:
         return
     S = dc.symbols
 
+    own = _src == ctx.model.name
+
     def lin(sec: Section) -> None:
-        sec.p("Linearising the travelling-wave geometry (14)–(15) of the declaration (extras['geometry'], "
-              "translated to SymPy): ψ ↦ εψ, first order in ε gives l − x = s + (l − a), i.e. s = vτ = a − x, and")
+        if not own:
+            sec.p(f"Model {ctx.model.name} is the paper's Eq. (17): the torque (11) integrated over the fixed "
+                  f"window τ ∈ [0, T], θ = −τ/T ∈ [−1, 0], T = 2a/v, the integrand expanded to third order. To "
+                  f"first order in ψ the fixed and the exact moving window give the same integrand "
+                  f"(l − x)(q/a) = u(uψ − (L − 1)ψ(t + θ)), u = L − 1 − 2θ (the window moves only at second order), "
+                  f"so its characteristic function is that of {_src}, derived from {_src}'s contact geometry as "
+                  f"follows and checked below against this model's own linear part.")
+        sec.p("Linearising the travelling-wave geometry (14)–(15) of the declaration (translated from CasADi to "
+              "SymPy): ψ ↦ εψ, first order in ε gives l − x = s + (l − a), i.e. s = vτ = a − x, and")
         sec.eq(sp.Symbol("q_1"), dc.q_linear, ref="Eq. (15), linearised")
-        sec.p("Inserting ψ(t) = e^{λt} (so ψ(t − τ) = e^{−λ(a − x)/v}) into the torque M_contact = −c∫(l − x) q dx "
+        sec.p("Inserting ψ(t) = e^{λt} (so ψ(t − τ) = e^{−λ(a − x)/v}) into the torque M = −c∫(l − x) q dx "
               "(Eq. 11) and the declared equation of motion for Ω gives the characteristic function in physical "
-              "units:")
+              "units (λ in 1/s):")
         sec.eq(sp.Function("D_phys")(S["lam"]), dc.D_phys, ref="Eqs. (11)–(15)")
         sec.p("With λ = Λ/T, T = 2a/v, α² = 2ac(l² + a²/3)/I_A, V = 1/(αT), L = l/a, κ = dα/c and division by α², "
-              "only Λ, L, V, κ remain (the paper's D(λ) after Eq. 17; κ is our Kelvin–Voigt tread damping):")
+              "only Λ, L, V, κ remain (the paper's D(λ) after Eq. 17, with Λ per unit of the dimensionless time "
+              "t/T; κ is our Kelvin–Voigt tread damping):")
         sec.eq(sp.Function("D")(S["Lambda"]), dc.D, ref="D(λ), Sec. 5")
-        ctx.add_form("D", dc.D, "characteristic function of the linearised delay tyre, dimensionless (time t/T)",
-                     "Sec. 5 (after Eq. 17), derived from the declaration's geometry (14)-(15) and torque (11)")
-        sec.p(f"Check against the declaration's linear DDE (extras['linear_dde']) at the report's parameters: "
-              f"max |ΔD| = {dc.check:.2e} on 5 test values of Λ.")
-        ctx.numeric["characteristic_check"] = dc.check
+        ctx.add_form("D", dc.D, f"characteristic function of the linearised {ctx.model.name}, dimensionless "
+                     f"(time t/T)", "Sec. 5 (after Eq. 17), derived from the declaration's geometry (14)-(15) and "
+                     "torque (11)" + ("" if own else f" of {_src} (same linear part)"))
+        chk = dc.check if own else _own_check(ctx, dc)
+        sec.p(f"Check against {'the' if own else 'this'} model's own linear DDE (its declared coefficients "
+              f"m₂Λ² + m₁Λ + m₀ − ∫₋₁⁰ k(θ)e^{{Λθ}}dθ) at the report's parameters: max |ΔD| = {chk:.2e} on 5 test "
+              f"values of Λ.")
+        ctx.numeric["characteristic_check"] = chk
         sec.note("Window: the linearisation of the exact moving contact window (Eq. 14: the tip laid τ ago sits at "
                  "l − x = vτ cos ψ + (l − a) cos(ψ − ψ(t − τ))) is the fixed window τ = (a − x)/v, θ ∈ [−1, 0]. "
                  "So everything linear in this report — D(Λ), the chart, L(ω), V(ω), double-Hopf points — holds for "
@@ -263,13 +276,34 @@ def delay_sections(ctx: Context) -> None:
     guarded(ctx, "boundaries", "Stability boundaries in closed form", "Fig. 5, Eqs. (19)–(20)", bounds)
 
 
+def _own_check(ctx: Context, dc) -> float:
+    """max |D − D_model| at five Λ, D_model from the model's own declared linear DDE."""
+    from shimmy_fmu.analysis.dde.linear import from_dict
+    sp = lazy_sympy()
+    S = dc.symbols
+    dde = from_dict(ctx.model.extras["linear_dde"](ctx.values), ctx.model.name)
+    av = ctx.all_values()
+    Dn = dc.D.subs({S["L"]: av["L"], S["V"]: av["V"], S["kappa"]: av["kappa"]})
+    return max(abs(complex(sp.N(Dn.subs(S["Lambda"], z))) - complex(dde.D(z)))
+               for z in (0.3 + 1j, 1.7 + 4j, -0.2 + 9j, 2.5 - 1j, 0.8))
+
+
 def delay_window_note(ctx: Context, sec: Section) -> None:
+    if ctx.model.extras.get("window") == "fixed":
+        sec.note(f"Which window each result is for: {ctx.model.name} is the paper's Eq. (17), the contact window "
+                 "held fixed at θ ∈ [−1, 0] (τ ∈ [0, T]) and the integrand truncated at third order. Its linear "
+                 "results (D(Λ), the chart, L(ω), V(ω), double-Hopf points) are those of the exact moving window "
+                 "too; its Hopf coefficients l1 are this fixed-window model's, and the Hopf table gives the exact "
+                 "moving window's l1 (model delay-tyre) beside them: the two differ, on the first lobe even in "
+                 "sign. The simulations integrate Eq. (17) itself (pseudospectral method), not the contact "
+                 "memory.", "info")
+        return
     eq17 = "delay-tyre-eq17" in model_names()
     sec.note("Which window each result is for: the characteristic function, the chart, the D-subdivision curves and "
              "the double-Hopf points are linear results, identical for the exact moving contact window (Eqs. 14–16) "
              "and the fixed window of Eq. (17). The Hopf coefficients l1 are those of the model's cubic truncation "
-             "derived from the exact moving window (extras['nonlinear_dde']; the paper's f, g of Eq. 17 are garbled "
-             "in our copy)"
+             "derived from the exact moving window (the declaration's third-order expansion; the paper's f, g of "
+             "Eq. 17 are garbled in our copy)"
              + ("; the column 'fixed window Eq. (17)' gives the l1 of model delay-tyre-eq17 at the same points. "
                 if eq17 else "; the fixed-window model delay-tyre-eq17 is not installed, so no fixed-window l1 is "
                              "shown. ")

@@ -8,6 +8,7 @@ from shimmy_fmu.equations import get_model, model_names
 from .chart import view_axes
 from .context import Context
 from .document import Section
+from .verdict import greek
 
 
 def varied(ctx: Context) -> tuple[str, float, float]:
@@ -31,43 +32,91 @@ def hopf_section(ctx: Context, sec: Section) -> None:
     sec.p(f"Stability crossings of {vary} ∈ [{lo:g}, {hi:g}] at the report's other parameters "
           f"({bnd.method}); at each Hopf crossing the first Lyapunov coefficient l1 of the cubic normal form.")
     rows, hopfs = [], []
-    eq17 = "delay-tyre-eq17" in model_names() and ctx.model.name == "delay-tyre"
+    # the other window beside this model's l1: Eq. (17) beside the exact model, the exact beside Eq. (17)
+    other = None
+    if ctx.model.name == "delay-tyre" and "delay-tyre-eq17" in model_names():
+        other = ("delay-tyre-eq17", "l1, fixed window Eq. (17) (model delay-tyre-eq17)")
+    elif ctx.model.extras.get("window") == "fixed" and ctx.model.extras.get("base_model") in model_names():
+        other = (ctx.model.extras["base_model"], f"l1, exact moving window (model {ctx.model.extras['base_model']})")
+    dde = ctx.model.kind == "dde"
+    alias_cols = [a for a in ctx.model.aliases if a != vary] if dde else []
+    wunit = "rad per T" if dde else "rad/s"
     limit = 2 if ctx.quick else MAX_HOPF_ROWS
     for c in bnd.crossings[:limit]:
         if c.kind != "hopf":
-            rows.append([f"{c.value:.8g}", "0 (real root)", "—", "—", c.direction, "—", "—"])
+            rows.append([f"{c.value:.8g}"] + ["—"] * len(alias_cols) + ["0 (real root)", "—", "—", c.direction, "—",
+                                                                         "—"])
             continue
         try:
             h = hopf_normal_form(ctx.model, vary, c.value, params)
         except Exception as exc:  # one failing point is shown as such
-            rows.append([f"{c.value:.8g}", f"{c.omega:.6g}", "failed", str(exc)[:80], c.direction, "", ""])
+            rows.append([f"{c.value:.8g}"] + ["—"] * len(alias_cols) + [f"{c.omega:.6g}", "failed", str(exc)[:80],
+                                                                         c.direction, "", ""])
             continue
         hopfs.append(h.to_dict())
         law = ("—" if h.cycle_side == "undetermined" else
-               f"A({h.amplitude_of}) ≈ {h.amplitude_coefficient:.4g}·√|{vary} − {h.value:.6g}|, {h.cycle_side}")
+               f"A({greek(h.amplitude_of)}) ≈ {h.amplitude_coefficient:.4g}·√|{greek(vary)} − {h.value:.6g}| rad, "
+               f"{h.cycle_side}")
         w_a = h.extra.get("omega_over_alpha")
-        row = [f"{h.value:.8g}", f"{h.omega:.6g}" + (f" (ω/α = {w_a:.5g})" if w_a else ""), f"{h.l1:.4g}",
-               h.criticality, c.direction, law, "ok" if h.status == "ok" else h.status]
-        if eq17:
+        row = ([f"{h.value:.8g}"] + [f"{h.extra.get(a, h.parameters.get(a, float('nan'))):.6g}" for a in alias_cols]
+               + [f"{h.omega:.6g}" + (f" (ω/α = {w_a:.5g})" if w_a else ""), f"{h.l1:.4g}",
+                  h.criticality, c.direction, law, "ok" if h.status == "ok" else h.status])
+        if other:
             try:
-                h17 = hopf_normal_form(get_model("delay-tyre-eq17"), vary, c.value, params)
+                h17 = hopf_normal_form(get_model(other[0]), vary, c.value, params)
                 row.append(f"{h17.l1:.4g} ({h17.criticality})")
             except Exception as exc:  # shown, not hidden
                 row.append(f"failed: {exc}"[:60])
         rows.append(row)
         ctx.crossings.append(h)
-    heads = [vary, "ω", "l1", "criticality", f"as {vary} grows", "amplitude law (cycle side)", "status"]
-    if eq17:
-        heads.append("l1, fixed window Eq. (17) (delay-tyre-eq17)")
+    heads = ([greek(vary)] + [greek(a) for a in alias_cols]
+             + [f"ω [{wunit}]", "l1", "criticality", f"as {greek(vary)} grows", "amplitude law (cycle side)",
+                "status"])
+    if other:
+        heads.append(other[1])
     if len(bnd.crossings) > limit:
         sec.note(f"{len(bnd.crossings)} crossings; the first {limit} are analysed", "info")
     if rows:
-        sec.table(heads, rows, caption="Hopf points (ω in rad/s of the model's time unit)")
+        sec.table(heads, rows, caption=f"Hopf points (ω in {wunit}" + (", T = 2a/v the dimensionless time unit; ω/α "
+                  "is the frequency relative to the natural frequency α" if dde else "") + ")")
+        phys = ctx.model.aliases[vary].determines if vary in ctx.model.aliases else vary
+        moving = [a for a in alias_cols if phys in _determined_by(ctx, a)]
+        if moving:
+            sec.p(_why_moving(ctx, vary, moving))
     else:
         sec.note(f"no stability crossing of {vary} in [{lo:g}, {hi:g}]", "info")
     if hopfs:
         sec.p(f"Normalisation: {hopfs[0]['normalisation']}")
     ctx.numeric["hopf"] = hopfs
+
+
+def _determined_by(ctx: Context, alias: str) -> set[str]:
+    """The physical parameters an alias depends on (numerically: those whose change moves it)."""
+    m = ctx.model
+    vals = dict(ctx.values)
+    base = m.alias_values(vals)[alias]
+    out = set()
+    for n, v in vals.items():
+        h = 1e-6 * max(abs(v), 1e-6)
+        try:
+            if abs(m.alias_values({**vals, n: v + h})[alias] - base) > 1e-12 * max(1.0, abs(base)):
+                out.add(n)
+        except Exception:  # a value outside the alias's domain: not a dependency we can show
+            continue
+    return out
+
+
+def _why_moving(ctx: Context, vary: str, moving: list[str]) -> str:
+    m = ctx.model
+    phys = m.aliases[vary].determines if vary in m.aliases else vary
+    txt = (f"Why {', '.join(greek(a) for a in moving)} change{'s' if len(moving) == 1 else ''} along the path: "
+           f"{greek(vary)} is varied by changing the physical parameter {phys}, the other physical parameters fixed; ")
+    if "V" in moving and phys == "l":
+        txt += ("V = 1/(αT) = v/(2aα) depends on l through the natural frequency α² = 2ac(l² + a²/3)/I_A, so at a "
+                "fixed towing speed v the dimensionless speed V falls as the caster grows.")
+    else:
+        txt += f"{', '.join(greek(a) for a in moving)} depend{'s' if len(moving) == 1 else ''} on {phys} too."
+    return txt
 
 
 def orbit_section(ctx: Context, sec: Section) -> None:

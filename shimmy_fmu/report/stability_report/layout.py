@@ -20,6 +20,8 @@ def to_markdown(rep: StabilityReport) -> str:
             d = b.data
             if b.kind == "p":
                 lines += [d["text"], ""]
+            elif b.kind == "verdict":
+                lines += [f"**{d['text']}**", ""]
             elif b.kind == "note":
                 tag = {"warn": "Note", "error": "Failed", "info": "Info"}[d["level"]]
                 lines += [f"> **{tag}:** {d['text']}", ""]
