@@ -309,9 +309,83 @@ def stability_chart(model: Model, x, y, params=None, *, method=None, options=Non
     counts = np.sum(ev.real > float(options.get("tol", 1e-9)) * scale[:, None], axis=1)
     counts = counts.reshape(len(ys), len(xs))
     fixed = _fixed_values(model, params, (x[0], y[0]))
-    return StabilityChart(model.name, x[0], xs, y[0], ys, counts, fixed,
-                          method=f"eigenvalues of the {'exact CasADi' if method == 'eigen' else 'finite-difference'} "
-                                 f"Jacobian at every grid point")
+    chart = StabilityChart(model.name, x[0], xs, y[0], ys, counts, fixed,
+                           method=f"eigenvalues of the {'exact CasADi' if method == 'eigen' else 'finite-difference'} "
+                                  f"Jacobian at every grid point")
+    if options.get("boundaries"):
+        chart.curves = boundary_points(model, params, chart, options)
+    return chart
+
+
+def _points_params(model: Model, params, xn: str, yn: str, px: np.ndarray, py: np.ndarray) -> np.ndarray:
+    """Parameter vectors (columns) at the points (px[k], py[k])."""
+    params = dict(params or {})
+    if xn in model.parameters and yn in model.parameters:
+        base = model.p_vector(model.resolve({k: v for k, v in params.items() if k not in (xn, yn)}))
+        P = np.tile(base[:, None], (1, len(px)))
+        names = list(model.parameters)
+        P[names.index(xn)] = px
+        P[names.index(yn)] = py
+        return P
+    return np.column_stack([model.p_vector(model.resolve({**params, xn: a, yn: b})) for a, b in zip(px, py)])
+
+
+def boundary_points(model: Model, params, chart: StabilityChart, options: Mapping[str, Any] | None = None
+                    ) -> list[dict]:
+    """The stability boundaries of a chart as exact points: wherever the unstable count changes between
+    two neighbouring grid points (along a column or a row), the point between them where the k-th
+    rightmost real part (k = the smaller count + 1) is zero, by bisection on the exact Jacobian's
+    eigenvalues (``options["bisections"]``, default 30: the cell width / 1e9), all brackets at once.
+
+    Returns:
+        Curves for :attr:`StabilityChart.curves`: ``{"x", "y", "omega", "kind": "hopf"|"real", "points": True}``
+        (points, not a polyline: they are ordered by column and row, not along the curve).
+    """
+    options = dict(options or {})
+    xs, ys, C = np.asarray(chart.x_values), np.asarray(chart.y_values), np.asarray(chart.unstable_count)
+    A, B, K = [], [], []
+    for i in range(len(ys)):                     # brackets along x (rows) and along y (columns)
+        for j in range(len(xs)):
+            if j + 1 < len(xs) and C[i, j] != C[i, j + 1]:
+                A.append((xs[j], ys[i]))
+                B.append((xs[j + 1], ys[i]))
+                K.append(min(C[i, j], C[i, j + 1]))
+            if i + 1 < len(ys) and C[i, j] != C[i + 1, j]:
+                A.append((xs[j], ys[i]))
+                B.append((xs[j], ys[i + 1]))
+                K.append(min(C[i, j], C[i + 1, j]))
+    if not A:
+        return []
+    a, b, k = np.array(A, float), np.array(B, float), np.array(K, int)
+    mode, inputs = options.get("mode"), options.get("inputs")
+    tol = float(options.get("tol", 1e-9))
+
+    def g(pts):
+        Js = jacobians_on_grid(model, _points_params(model, params, chart.x_name, chart.y_name, pts[:, 0], pts[:, 1]),
+                               mode=mode, inputs=inputs)
+        ev = np.linalg.eigvals(Js)
+        re = -np.sort(-ev.real, axis=1)
+        val = re[np.arange(len(pts)), k]
+        scale = np.maximum(1.0, np.max(np.abs(ev), axis=1))
+        return val - tol * scale, ev
+
+    ga, _ = g(a)
+    for _ in range(int(options.get("bisections", 30))):
+        m = 0.5 * (a + b)
+        gm, _ = g(m)
+        left = np.sign(gm) == np.sign(ga)
+        a = np.where(left[:, None], m, a)
+        ga = np.where(left, gm, ga)
+        b = np.where(left[:, None], b, m)
+    m = 0.5 * (a + b)
+    _, ev = g(m)
+    om = np.array([float(np.min(np.abs(e.imag[np.argsort(np.abs(e.real))[:2]]))) for e in ev])
+    hopf = om > 1e-6 * np.maximum(1.0, np.max(np.abs(ev), axis=1))
+    out = []
+    for kind, sel in (("hopf", hopf), ("real", ~hopf)):
+        if np.any(sel):
+            out.append({"x": m[sel, 0], "y": m[sel, 1], "omega": om[sel], "kind": kind, "points": True})
+    return out
 
 
 def hopf_normal_form(model: Model, vary: str, near: float, params=None, *, options=None) -> HopfResult:

@@ -52,16 +52,16 @@ from .summary import model_section, paper_ref, parameter_section, versions
 
 #: per-model presentation; models without an entry get the generic treatment
 VIEWS: dict[str, View] = {
-    "rigid-wheel": View(x=("v", 0.1, 10.0, 60), y=("l", 0.01, 0.3, 60), chart_params={"d_psi": 0.1},
-                        chart_title="rigid-wheel: straight rolling, d_psi = 0.1 N m s/rad", chart_ref="Fig. 2",
+    "rigid-wheel": View(x=("v", 0.1, 10.0, 100), y=("l", 0.01, 0.3, 59),
+                        chart_title="rigid-wheel: straight rolling at the report's parameters", chart_ref="Fig. 2",
                         vary="l", vary_range=(0.01, 0.5), closed_forms=rigid_closed_forms, t_sim=15.0),
-    "creep-tyre": View(x=("v", 0.1, 15.0, 60), y=("l", 0.05, 0.3, 60), chart_params={"kappa": 200.0},
-                       chart_title="creep-tyre: straight rolling, kappa = 200 N s/m2", chart_ref="Sec. 4, Fig. 2",
+    "creep-tyre": View(x=("v", 0.5, 15.0, 59), y=("l", 0.05, 0.3, 51),
+                       chart_title="creep-tyre: straight rolling at the report's parameters", chart_ref="Sec. 4, Fig. 2",
                        vary="l", vary_range=(0.05, 0.5), closed_forms=creep_closed_forms, t_sim=0.5,
                        orbit_points=15),
-    "delay-tyre": View(x=("V", 0.02, 1.0, 60), y=("L", 0.0, 10.0, 60), chart_title="delay-tyre: stability chart "
+    "delay-tyre": View(x=("V", 0.02, 1.0, 99), y=("L", 0.0, 10.0, 81), chart_title="delay-tyre: stability chart "
                        "and vibration frequencies", chart_ref="Fig. 5", vary="L", vary_range=(0.0, 10.0)),
-    "delay-tyre-mol": View(x=("V", 0.05, 1.0, 16), y=("L", 0.0, 6.0, 16), chart_title="delay-tyre-mol: stability "
+    "delay-tyre-mol": View(x=("V", 0.05, 1.0, 20), y=("L", 0.0, 6.0, 25), chart_title="delay-tyre-mol: stability "
                            "chart (eigenvalues of the method-of-lines ODE)", chart_ref="Fig. 5", vary="L",
                            vary_range=(0.5, 6.0), t_sim=1.0, orbit_points=0),
 }

@@ -155,7 +155,10 @@ def orbit_section(ctx: Context, sec: Section) -> None:
 def codim2_section(ctx: Context, sec: Section) -> None:
     from shimmy_fmu.analysis import codim2_points
     x, y = view_axes(ctx)
-    pts = codim2_points(ctx.model, x[:3], y[:3], {k: v for k, v in ctx.params.items() if k not in (x[0], y[0])})
+    if isinstance(ctx.codim2, Exception):
+        raise ctx.codim2
+    pts = ctx.codim2 if ctx.codim2 is not None else codim2_points(
+        ctx.model, x[:3], y[:3], {k: v for k, v in ctx.params.items() if k not in (x[0], y[0])})
     ctx.numeric["codim2"] = [p.to_dict() for p in pts]
     sec.p(f"Double-Hopf points (two boundary curves cross: two pairs of roots on the imaginary axis) in "
           f"{x[0]} ∈ [{x[1]:g}, {x[2]:g}], {y[0]} ∈ [{y[1]:g}, {y[2]:g}], Newton-refined.")
@@ -168,8 +171,16 @@ def codim2_section(ctx: Context, sec: Section) -> None:
         if check:
             row.append(check(p))
         rows.append(row)
-    heads = [x[0], y[0], "ω1", "ω2", "ω1/α", "ω2/α"] + (["closed-form check"] if check else [])
+    unit = "rad per T" if ctx.model.kind == "dde" else "rad/s"
+    heads = [greek(x[0]), greek(y[0]), f"ω1 [{unit}]", f"ω2 [{unit}]", "ω1/α", "ω2/α"] + (
+        ["closed-form check"] if check else [])
     if rows:
+        top = max(pts, key=lambda p: p.values.get(x[0], 0.0))
+        sec.p(f"The point of the largest {greek(x[0])}, {greek(x[0])} = {top.values[x[0]]:.5g}, "
+              f"{greek(y[0])} = {top.values[y[0]]:.5g}, is the paper's P (Eq. 18: V = 0.1319), marked P in the chart: "
+              f"there the two frequencies are ω/α = {top.extra.get('omega1_over_alpha', float('nan')):.3g} and "
+              f"{top.extra.get('omega2_over_alpha', float('nan')):.3g} (the paper: one somewhat above the natural "
+              f"frequency α, the other about half of it)." if ctx.model.name.startswith("delay-tyre") else "")
         sec.table(heads, rows)
     else:
         sec.note("no double-Hopf point in the window", "info")
