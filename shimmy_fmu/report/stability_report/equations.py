@@ -64,22 +64,94 @@ def ode_linear_section(ctx: Context, sec: Section) -> None:
     del X
 
 
-def solve_section(ctx: Context, sec: Section) -> None:
-    """--solve NAME: the Hopf boundary Δ_{n-1} = 0 solved for NAME, the given parameters substituted."""
+def solve_boundary(ctx: Context, name: str) -> dict:
+    """The stability boundary solved for one parameter at the report's other values, numbers first.
+
+    Δ_{n−1} (the Hopf boundary) and a₀ = det(−A) (a real root at zero) of the symbolic linearisation get every
+    other parameter's value substituted, which leaves functions of ``name`` alone; a polynomial numerator is
+    solved by its companion matrix (all roots), anything else by a sign scan (2000 points) with Brent
+    refinement.  Kept: real roots inside the declared bounds of ``name`` at which the numeric stability code
+    (``linear_stability``) finds a root on the imaginary axis (|Re λ| ≤ 1e-6·|λ|) of the right kind.
+
+    Returns:
+        ``{"parameter", "roots": [{"value", "kind", "omega", "eigenvalue"}], "rejected": [...], "method"}``.
+    """
+    import sympy as sp
+    from scipy.optimize import brentq
+
+    from shimmy_fmu.analysis import linear_stability
     from shimmy_fmu.analysis.symbolic import symbolic_stability_report
-    sp = lazy_sympy()
-    fixed = {k: v for k, v in ctx.params.items() if k in ctx.model.parameters and k != ctx.solve_for}
-    r = symbolic_stability_report(ctx.model, fixed, solve_for=ctx.solve_for, values=ctx.values)
-    sec.p(f"Δ_{len(r.charpoly) - 2} = 0 solved for {ctx.solve_for}"
-          + (f" with {', '.join(f'{k} = {v:g}' for k, v in fixed.items())} substituted" if fixed else "")
-          + " (positive solutions):")
-    if not r.boundary:
-        sec.note(f"no closed-form positive solution for {ctx.solve_for} (degree too high or none exists); "
-                 f"the numeric boundary is in the chart and Hopf sections", "warn")
-    for i, b in enumerate(r.boundary):
-        sec.eq(sp.Symbol(f"{ctx.solve_for}_b"), b, label="--solve")
-        ctx.add_form(f"{ctx.solve_for}_boundary_{i + 1}", b, f"{ctx.solve_for} on the Hopf boundary "
-                     f"Delta_(n-1) = 0" + (f" with {fixed}" if fixed else ""), "--solve, Routh-Hurwitz")
+    m = ctx.model
+    r = ctx.symbolic or symbolic_stability_report(m, {}, values=ctx.values)
+    ctx.symbolic = r
+    target = r.symbols[name]
+    sub = {r.symbols[k]: sp.Float(v, 17) for k, v in ctx.values.items() if k != name and k in r.symbols}
+    n = len(r.charpoly) - 1
+    p = m.parameters[name]
+    lo = p.min if math.isfinite(p.min) else -1e6
+    hi = p.max if math.isfinite(p.max) else 1e6
+    found, rejected = [], []
+    for kind, expr in (("hopf", r.hurwitz[n - 2] if n >= 2 else None), ("real", r.charpoly[-1])):
+        if expr is None:
+            continue
+        e = sp.numer(sp.together(sp.expand(expr.xreplace(sub))))
+        cands: list[float] = []
+        try:
+            poly = sp.Poly(e, target)
+            coeffs = [complex(c) for c in poly.all_coeffs()]
+            if poly.degree() >= 1:
+                z = np.roots(coeffs)
+                cands = [float(w.real) for w in z if abs(w.imag) <= 1e-9 * max(1.0, abs(w))]
+        except (sp.PolynomialError, sp.GeneratorsNeeded, TypeError):
+            f = sp.lambdify(target, e, "numpy")
+            xs = np.linspace(lo if p.min_inclusive else lo + 1e-9 * max(1, abs(lo)), hi, 2000)
+            with np.errstate(all="ignore"):
+                ys = np.real(np.asarray(f(xs), dtype=complex))
+            for i in range(len(xs) - 1):
+                if np.isfinite(ys[i]) and np.isfinite(ys[i + 1]) and ys[i] * ys[i + 1] < 0:
+                    cands.append(brentq(lambda t: float(np.real(f(t))), xs[i], xs[i + 1], xtol=1e-14))
+        for c in cands:
+            inside = (c > lo or (p.min_inclusive and c == lo)) and (c < hi or (p.max_inclusive and c == hi))
+            if not inside:
+                rejected.append({"value": c, "kind": kind, "why": f"outside the bounds {p.interval()}"})
+                continue
+            lin = linear_stability(m, {**{k: v for k, v in ctx.params.items() if k != name}, name: c})
+            ev = np.asarray(lin.eigenvalues)
+            scale = max(1.0, float(np.max(np.abs(ev))))
+            on_axis = ev[np.abs(ev.real) <= 1e-6 * scale]
+            ok = [z for z in on_axis if (abs(z.imag) > 1e-6 * scale) == (kind == "hopf")]
+            if ok:
+                z = max(ok, key=lambda z: z.imag)
+                found.append({"value": c, "kind": kind, "omega": abs(z.imag), "eigenvalue": [z.real, z.imag]})
+            else:
+                rejected.append({"value": c, "kind": kind, "why": "no root on the imaginary axis there (a spurious "
+                                                                  "factor: e.g. a pair of real roots ±r)"})
+    found.sort(key=lambda d: d["value"])
+    return {"parameter": name, "roots": found, "rejected": rejected,
+            "method": "numbers substituted into the Routh-Hurwitz boundary, then a polynomial (companion matrix) "
+                      "or transcendental (scan + Brent) solve; each root verified by linear_stability"}
+
+
+def solve_section(ctx: Context, sec: Section) -> None:
+    """--solve NAME: the boundary solved for NAME with the report's other values substituted."""
+    from .verdict import greek
+    res = solve_boundary(ctx, ctx.solve_for)
+    ctx.numeric["solve"] = res
+    name = greek(ctx.solve_for)
+    u = ctx.model.parameters[ctx.solve_for].unit
+    u = "" if u in ("1", "") else f" {u}"
+    sec.p(f"The Hopf boundary Δ_{len(ctx.symbolic.charpoly) - 2} = 0 and the real-root boundary a₀ = 0 with every "
+          f"other parameter at the report's value, solved for {name}; kept are the real solutions inside "
+          f"{ctx.model.parameters[ctx.solve_for].interval()} at which the eigenvalues of the Jacobian have a root on the "
+          f"imaginary axis.")
+    if res["roots"]:
+        sec.table([name + (f" [{u.strip()}]" if u else ""), "boundary", "ω [rad/s]", "check: λ on the axis"],
+                  [[f"{r['value']:.10g}", "Hopf (a pair ±iω)" if r["kind"] == "hopf" else "real root λ = 0",
+                    f"{r['omega']:.6g}", f"{r['eigenvalue'][0]:.2e} + {r['eigenvalue'][1]:.6g}i"] for r in res["roots"]])
+    else:
+        sec.note(f"no stability boundary in {name} at the report's other parameters", "info")
+    if res["rejected"]:
+        sec.p("Rejected solutions: " + "; ".join(f"{name} = {r['value']:.6g} ({r['why']})" for r in res["rejected"]) + ".")
 
 
 def rigid_closed_forms(ctx: Context, sec: Section) -> None:
