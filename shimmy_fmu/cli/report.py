@@ -18,4 +18,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--solve", metavar="NAME", default=None, help="solve the stability boundary for NAME")
     p.add_argument("--out", metavar="DIR", default=None,
                    help="write DIR/index.html, report.md, report.json and figures (default: print the Markdown)")
+    p.add_argument("--pdf", nargs="?", const="A4", choices=("A4", "Letter"), default=None, metavar="PAPER",
+                   help="also print DIR/report.pdf with headless Chromium (PAPER: A4, the default, or Letter); "
+                        "skipped with a message where Chromium is not installed")
     p.set_defaults(func=cmd_report)

@@ -137,7 +137,7 @@ def stability_report(model: Model | str, params: Mapping[str, float] | None = No
         guarded(ctx, "codim2", "Double-Hopf points", "Fig. 5, point P (Eq. 18)", lambda s: codim2_section(ctx, s))
     else:
         sec = ctx.section("codim2", "Double-Hopf points")
-        sec.note("codimension-two points are computed for DDE models (codim2_points); for this ODE model "
+        sec.note("codimension-two points are computed for the DDE models; for this ODE model "
                  "see the Hurwitz minors above (a double Hopf needs two pairs on the axis)", "info")
         ctx.numeric["codim2"] = None
     guarded(ctx, "simulation", "Simulations at the design point and across the nearest boundary", "", lambda s: simulation_section(ctx, s))
@@ -149,19 +149,34 @@ def stability_report(model: Model | str, params: Mapping[str, float] | None = No
 
 
 def run_report_command(args, model: Model, params: Mapping[str, float], emit) -> int:
-    """``shimmy-fmu report``: validate, build, write (``--out DIR``) or print the Markdown."""
+    """``shimmy-fmu report``: validate, build, write (``--out DIR``, ``--pdf``) or print the Markdown.
+
+    Every input is checked before anything is written: a bad parameter leaves no (empty) ``--out`` folder."""
     import shlex
     import sys
+    model.resolve(params)                    # ParameterError before any folder is made
+    if args.solve is not None and args.solve not in model.parameters:
+        raise ParameterError(f"--solve '{args.solve}' is not a parameter of model {model.name} "
+                             f"(parameters: {', '.join(model.parameters)})")
+    if args.solve is not None and model.kind != "ode":
+        raise ParameterError(f"--solve is for ODE models (Routh-Hurwitz); model {model.name} is of kind {model.kind}: "
+                             f"its boundaries are given in closed form as L(omega), V(omega)")
+    pdf = getattr(args, "pdf", None)
     out = Path(args.out) if args.out else None
+    if pdf and out is None:
+        raise ParameterError("--pdf needs --out DIR (the PDF is written as DIR/report.pdf)")
     if out is not None:
         if out.exists() and not out.is_dir():
             raise ParameterError(f"--out '{out}' exists and is not a folder; give a folder for index.html")
+        made = not out.exists()
         try:
             out.mkdir(parents=True, exist_ok=True)
             probe = out / ".write-test"
             probe.write_text("")
             probe.unlink()
         except OSError as exc:
+            if made and out.exists() and not any(out.iterdir()):
+                out.rmdir()
             raise ParameterError(f"--out '{out}' is not writable ({exc.strerror}); give a folder you can write") \
                 from None
     cmd = "shimmy-fmu " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["report"] else \
@@ -169,10 +184,18 @@ def run_report_command(args, model: Model, params: Mapping[str, float], emit) ->
         + (f" --solve {args.solve}" if args.solve else "") + (f" --out {out}" if out else "")
     rep = stability_report(model, params, solve_for=args.solve, out=out, command=cmd)
     if out is not None:
-        files = write_report(rep, out)
-        emit(args, {"out": str(out), "files": [str(f) for f in files], "runtime_s": rep.runtime_s},
-             f"wrote {out / 'index.html'} (+ report.md, report.json, {len(rep.files)} figures) in "
-             f"{rep.runtime_s:.1f} s")
+        from shimmy_fmu.report.pdf import PdfUnavailable
+        note = ""
+        try:
+            files = write_report(rep, out, pdf=pdf)
+        except PdfUnavailable as exc:
+            files = write_report(rep, out)
+            note = f"; {exc}"
+        emit(args, {"out": str(out), "files": [str(f) for f in files], "runtime_s": rep.runtime_s,
+                    "pdf": next((str(f) for f in files if f.suffix == ".pdf"), None)},
+             f"wrote {out / 'index.html'} (+ report.md, report.json, {len(rep.files)} figures"
+             + (", report.pdf" if any(f.suffix == ".pdf" for f in files) else "") + f") in {rep.runtime_s:.1f} s"
+             + note)
     else:
         emit(args, rep.to_dict(), to_markdown(rep))
     return 0

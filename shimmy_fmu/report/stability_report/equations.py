@@ -39,10 +39,14 @@ def ode_linear_section(ctx: Context, sec: Section) -> None:
     r = symbolic_stability_report(m, {}, values=ctx.values)
     ctx.symbolic = r
     for b in r.branches:
-        sec.note(f"Switch in the declaration ({b.where}): the condition {sp.sstr(b.condition)} "
-                 f"{'holds' if b.holds else 'does not hold'} at the equilibrium with the report's parameters, "
-                 f"so the linearisation is that of the {'first' if b.holds else 'second'} branch of the if_else. "
-                 f"The other branch is not seen by the linear analysis.", "warn")
+        sec.note(f"Switch in the declaration: the condition below {'holds' if b.holds else 'does not hold'} at the "
+                 f"equilibrium with the report's parameters, so the linearisation is that of the "
+                 f"{'first' if b.holds else 'second'} branch of the switch. The other branch is not seen by the "
+                 f"linear analysis.", "warn")
+        cond = b.condition
+        if isinstance(cond, sp.core.relational.Relational):
+            sec.eq(cond.lhs, cond.rhs, rel={"<": "<", "<=": "≤", ">": ">", ">=": "≥"}.get(cond.rel_op, cond.rel_op),
+                   label="switch condition")
     A = r.jacobian
     X = [sp.Symbol(s) for s in r.states]
     sec.p("Linearisation ẋ = A x about the equilibrium, A = ∂f/∂x exact (all parameters symbolic; "
@@ -245,7 +249,9 @@ def creep_closed_forms(ctx: Context, sec: Section) -> None:
     caveat = m.extras.get("hopf_caveat")
     txt = caveat({**ctx.values, "kappa": max(ctx.values.get("kappa", 0.0), 1.0)}) if caveat else None
     if txt:
-        sec.note("Hopf caveat of the declaration (κ > 0): " + txt, "warn")
+        from .verdict import greek_text
+        sec.note("Hopf caveat of the declaration (κ > 0): " + greek_text(txt.replace("q0", "q₀").replace("l_cr", "l_cr")),
+                 "warn")
 
 
 def delay_sections(ctx: Context) -> None:
@@ -276,7 +282,7 @@ def delay_sections(ctx: Context) -> None:
         sec.p("Linearising the travelling-wave geometry (14)–(15) of the declaration (translated from CasADi to "
               "SymPy): ψ ↦ εψ, first order in ε gives l − x = s + (l − a), i.e. s = vτ = a − x, and")
         sec.eq(sp.Symbol("q_1"), dc.q_linear, ref="Eq. (15), linearised")
-        sec.p("Inserting ψ(t) = e^{λt} (so ψ(t − τ) = e^{−λ(a − x)/v}) into the torque M = −c∫(l − x) q dx "
+        sec.p("Inserting ψ(t) = e^(λt) (so ψ(t − τ) = e^(−λ(a − x)/v)) into the torque M = −c∫(l − x) q dx "
               "(Eq. 11) and the declared equation of motion for Ω gives the characteristic function in physical "
               "units (λ in 1/s):")
         sec.eq(sp.Function("D_phys")(S["lam"]), dc.D_phys, ref="Eqs. (11)–(15)")
@@ -289,7 +295,7 @@ def delay_sections(ctx: Context) -> None:
                      "torque (11)" + ("" if own else f" of {_src} (same linear part)"))
         chk = dc.check if own else _own_check(ctx, dc)
         sec.p(f"Check against {'the' if own else 'this'} model's own linear DDE (its declared coefficients "
-              f"m₂Λ² + m₁Λ + m₀ − ∫₋₁⁰ k(θ)e^{{Λθ}}dθ) at the report's parameters: max |ΔD| = {chk:.2e} on 5 test "
+              f"m₂Λ² + m₁Λ + m₀ − ∫₋₁⁰ k(θ)e^(Λθ)dθ) at the report's parameters: max |ΔD| = {chk:.2e} on 5 test "
               f"values of Λ.")
         ctx.numeric["characteristic_check"] = chk
         sec.note("Window: the linearisation of the exact moving contact window (Eq. 14: the tip laid τ ago sits at "
@@ -317,7 +323,8 @@ def delay_sections(ctx: Context) -> None:
         sec.eq(sp.Symbol("V_j"), 1 / (2 * sp.pi * j), ref="Sec. 5, after Eq. (20)", label="asymptotes, L → ∞")
         ctx.add_form("V_asymptote", 1 / (2 * sp.pi * j), "speeds V_j (j = 1, 2, ...) that the stability lobes "
                      "approach as L -> infinity", "Sec. 5, after Eq. (20)")
-        sec.p("Limits computed by SymPy: " + ", ".join(f"V(ω → {2 * k}π) = {sp.sstr(v)}" for k, v in dc.limits) + ".")
+        sec.p("Limits computed by SymPy: " + ", ".join(f"V(ω → {2 * k}π) = {_plain_text(v)}" for k, v in dc.limits)
+              + ".")
         sec.p("As L → ∞ the characteristic function tends to")
         sec.eq(sp.Function("D_inf")(S["Lambda"]), dc.D_inf, ref="Eq. (19)")
         sec.p("which is V² times that of ẍ + c₀x = c₁∫₋₁⁰ x(t + θ)dθ (Eq. 19) with c₀ = c₁ = 1/V². Stépán's "
@@ -346,6 +353,12 @@ def delay_sections(ctx: Context) -> None:
 
     guarded(ctx, "linearisation", "Linearisation and characteristic function", "Eqs. (11)–(17), D(λ)", lin)
     guarded(ctx, "boundaries", "Stability boundaries in closed form", "Fig. 5, Eqs. (19)–(20)", bounds)
+
+
+def _plain_text(expr) -> str:
+    """A small SymPy number or expression as prose: 1/(2*pi) -> 1/(2π)."""
+    sp = lazy_sympy()
+    return sp.sstr(expr).replace("*pi", "π").replace("pi", "π").replace("**", "^").replace("*", "·")
 
 
 def _own_check(ctx: Context, dc) -> float:

@@ -8,7 +8,7 @@ from shimmy_fmu.equations import get_model, model_names
 from .chart import view_axes
 from .context import Context
 from .document import Section
-from .verdict import greek
+from .verdict import greek, greek_text
 
 
 def varied(ctx: Context) -> tuple[str, float, float]:
@@ -60,7 +60,9 @@ def hopf_section(ctx: Context, sec: Section) -> None:
         w_a = h.extra.get("omega_over_alpha")
         row = ([f"{h.value:.8g}"] + [f"{h.extra.get(a, h.parameters.get(a, float('nan'))):.6g}" for a in alias_cols]
                + [f"{h.omega:.6g}" + (f" (ω/α = {w_a:.5g})" if w_a else ""), f"{h.l1:.4g}",
-                  h.criticality, c.direction, law, "ok" if h.status == "ok" else h.status])
+                  f"{h.criticality} at {greek(vary)} = {h.value:.5g}" + (" (cubic normal form; see the caveat in the "
+                                                                         "status)" if h.status != "ok" else ""),
+                  c.direction, law, "ok" if h.status == "ok" else greek_text(h.status)])
         if other:
             try:
                 h17 = hopf_normal_form(get_model(other[0]), vary, c.value, params)
@@ -121,10 +123,10 @@ def _why_moving(ctx: Context, vary: str, moving: list[str]) -> str:
 
 def orbit_section(ctx: Context, sec: Section) -> None:
     if ctx.model.kind != "ode":
-        sec.note(f"Model {ctx.model.name} is of kind {ctx.model.kind}: its periodic orbits are continued through "
-                 f"its spectral (method-of-lines) ODE, refined in the number of Chebyshev points until period and "
-                 f"amplitude settle (shimmy_fmu.analysis.dde.orbits.delay_orbit_branch; several minutes, so not "
-                 f"part of this report: python examples/delay_tyre_orbits.py).", "info")
+        sec.note(f"{ctx.model.name} is a delay equation: its periodic orbits are continued through its spectral "
+                 f"(method-of-lines) ODE, refined in the number of Chebyshev points until period and amplitude "
+                 f"settle. That takes several minutes, so it is not part of this report; run "
+                 f"'python examples/delay_tyre_orbits.py'.", "info")
         ctx.numeric["orbits"] = None
         return
     if not ctx.crossings:

@@ -47,16 +47,26 @@ def to_markdown(rep: StabilityReport) -> str:
     return "\n".join(lines)
 
 
-def write_report(rep: StabilityReport, out: str | Path) -> list[Path]:
-    """Write ``index.html``, ``report.md`` and ``report.json`` into ``out`` (figures are already there).
+def write_report(rep: StabilityReport, out: str | Path, *, pdf: str | None = None) -> list[Path]:
+    """Write ``index.html`` (one file: figures embedded), ``report.md`` and ``report.json`` into ``out``
+    (the figures are already there, for report.md), and with ``pdf`` = "A4" or "Letter" also
+    ``report.pdf`` through headless Chromium.
 
     Returns:
-        The paths written, figures included."""
+        The paths written, figures included.
+
+    Raises:
+        shimmy_fmu.report.pdf.PdfUnavailable: ``pdf`` asked for and no Chromium (the other files are written).
+    """
     from ..html import to_html
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     files = [out / f for f in rep.files]
     (out / "report.md").write_text(to_markdown(rep))
     (out / "report.json").write_text(json.dumps(rep.to_dict(), indent=1))
-    (out / "index.html").write_text(to_html(rep))
-    return files + [out / "report.md", out / "report.json", out / "index.html"]
+    (out / "index.html").write_text(to_html(rep, base=out))
+    files += [out / "report.md", out / "report.json", out / "index.html"]
+    if pdf:
+        from ..pdf import html_to_pdf
+        files.append(html_to_pdf(to_html(rep, base=out, paper=pdf), out / "report.pdf"))
+    return files

@@ -13,7 +13,8 @@ def model_section(ctx: Context, sec: Section) -> None:
     from shimmy_fmu.analysis.symbolic import model_equations
     m = ctx.model
     sec.p(m.description + ".")
-    rows = [[n, m.states[n].unit, m.states[n].description] for n in m.state_names()]
+    from .verdict import greek, greek_text, pretty_unit
+    rows = [[greek(n), pretty_unit(m.states[n].unit), greek_text(m.states[n].description)] for n in m.state_names()]
     sec.table(["state", "unit", "meaning"], rows, caption=f"states of the default mode '{m.default_mode}'")
     for mode in m.modes.values():
         eqs = model_equations(m, mode.name)
@@ -28,28 +29,33 @@ def model_section(ctx: Context, sec: Section) -> None:
             sec.p("Switching functions (an event is a zero): " + ", ".join(mode.switching) + ".")
     if m.functionals:
         for f in m.functionals.values():
-            sec.note(f"functional {f.name} [{f.unit}]: {f.description}")
+            sec.note(f"{f.name} [{pretty_unit(f.unit)}] is a functional of the history: "
+                     f"{greek_text(f.description.split('; supplied by')[0])}")
 
 
 def paper_ref(text: str) -> str:
+    """The first equation reference of a description, balanced: "Eq. (2)" or "Eqs. (11)–(13)"."""
     import re
-    hits = re.findall(r"Eqs?\.?\s*\(?\d+[^)]*\)?", text or "")
-    return hits[0] if hits else ""
+    m = re.search(r"Eqs?\.?\s*\(?(\d+)\)?(?:\s*[–-]\s*\(?(\d+)\)?)?", text or "")
+    if not m:
+        return ""
+    return f"Eqs. ({m.group(1)})–({m.group(2)})" if m.group(2) else f"Eq. ({m.group(1)})"
 
 
 def parameter_section(ctx: Context, sec: Section) -> None:
+    from .verdict import greek, greek_text, pretty_unit
     m = ctx.model
     given = set(ctx.params)
     rows = []
     for p in m.parameters.values():
-        rows.append([p.name, f"{ctx.values[p.name]:.6g}" + (" (given)" if p.name in given else ""), p.unit,
-                     p.interval(), p.description, p.ref])
+        rows.append([greek(p.name), f"{ctx.values[p.name]:.6g}" + (" (given)" if p.name in given else ""),
+                     pretty_unit(p.unit), p.interval(), greek_text(p.description), p.ref])
     alias_vals = ctx.all_values()
     for a in m.aliases.values():
         val = alias_vals.get(a.name)
-        rows.append([a.name, ("—" if val is None else f"{val:.6g}") + (" (given)" if a.name in given else ""),
-                     a.unit, a.as_parameter().interval(), f"{a.description} (alias: determines {a.determines})",
-                     a.ref])
+        rows.append([greek(a.name), ("—" if val is None else f"{val:.6g}") + (" (given)" if a.name in given else ""),
+                     pretty_unit(a.unit), a.as_parameter().interval(),
+                     f"{greek_text(a.description)} (dimensionless group; setting it sets {a.determines})", a.ref])
     sec.table(["name", "value", "unit", "allowed", "meaning", "paper"], rows)
 
 

@@ -238,7 +238,7 @@ def design_verdict(ctx: Context) -> dict[str, Any]:
 # -- rendering ------------------------------------------------------------------------------------------
 
 _GREEK = {"psi": "ψ", "Omega": "Ω", "kappa": "κ", "sigma": "σ", "d_psi": "d_ψ", "mu_s": "μ_s", "mu_d": "μ_d",
-          "lambda": "λ", "omega": "ω"}
+          "lambda": "λ", "omega": "ω", "q0": "q₀", "q0_sl": "q₀ₛₗ", "phi_dot": "φ̇", "p_dot": "ṗ", "I_A": "I_A"}
 
 
 def greek(name: str) -> str:
@@ -246,8 +246,24 @@ def greek(name: str) -> str:
     return _GREEK.get(name, name)
 
 
+def pretty_unit(u: str) -> str:
+    """A declared unit as printed: N.m.s/rad -> N·m·s/rad, kg.m2 -> kg·m², m/s2 -> m/s²."""
+    import re
+    return re.sub(r"(?<=[A-Za-z])([23])\b", lambda m: "²" if m.group(1) == "2" else "³", u.replace(".", "·"))
+
+
+_WORDS = {"alpha": "α", "kappa": "κ", "sigma": "σ", "psi": "ψ", "omega": "ω", "lambda": "λ", "theta": "θ",
+          "tau": "τ", "Omega": "Ω", "mu": "μ", "pi": "π", "Lambda": "Λ"}
+
+
+def greek_text(text: str) -> str:
+    """Prose from a declaration with its Greek names as letters (``1/(alpha T)`` -> ``1/(α T)``)."""
+    import re
+    return re.sub(r"\b(" + "|".join(_WORDS) + r")\b", lambda m: _WORDS[m.group(1)], text)
+
+
 def _fmt_unit(u: str) -> str:
-    return f" {u}" if u else ""
+    return f" {pretty_unit(u)}" if u else ""
 
 
 def verdict_section(ctx: Context, sec: Section) -> None:
@@ -308,7 +324,7 @@ def verdict_section(ctx: Context, sec: Section) -> None:
     if v["add_from_zero"]:
         sec.p("Parameters now zero that would help: " + ", ".join(
             f"{greek(z['parameter'])} (∂Re λ/∂{greek(z['parameter'])} = {z['dRe_dp']:.3g} 1/s per "
-            f"{z['unit'] or 'unit'})" for z in v["add_from_zero"]) + ".")
+            f"{pretty_unit(z['unit']) or 'unit'})" for z in v["add_from_zero"]) + ".")
     if v["sensitivities"]:
         sec.table(["parameter", "value", "∂Re λ/∂p [1/s per unit]", "p·∂Re λ/∂p [1/s]", "∂Im λ/∂p [rad/s per unit]"],
                   [[greek(r["parameter"]), f"{r['value']:.4g}{_fmt_unit(r['unit'])}", f"{r['dRe_dp']:.4g}",
@@ -335,4 +351,6 @@ def _amplitude_sentence(mg: dict, h: dict, state: str) -> str:
                 "beyond the boundary shimmy starts softly, with amplitude A")
     ex = h.get("exact_window")
     exs = (f" [exact moving window ({ex['model']}): l1 = {ex['l1']:.3g}, {ex['criticality']}]" if ex else "")
-    return f"{crit} (l1 = {h['l1']:.3g}){exs}: {what}; {law}{at} (normal-form estimate, reliable near the boundary only)"
+    caveat = "" if h.get("status", "ok") == "ok" else f" Caveat: {greek_text(h['status'])}."
+    return (f"{crit} at {name} = {h['value']:.5g} (l1 = {h['l1']:.3g}){exs}: {what}; {law}{at} (normal-form estimate, "
+            f"reliable near the boundary only).{caveat}")
