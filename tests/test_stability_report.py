@@ -20,6 +20,7 @@ import json
 import math
 import random
 
+import numpy as np
 import pytest
 import sympy as sp
 
@@ -30,11 +31,15 @@ from shimmy_fmu.equations import get_model
 from shimmy_fmu.report.stability_report import stability_report, write_report
 
 
+#: every model whose report is tested as its reader sees it
+MODELS = ("rigid-wheel", "creep-tyre", "delay-tyre", "delay-tyre-eq17", "delay-tyre-mol")
+
+
 @pytest.fixture(scope="module")
 def reports(tmp_path_factory):
     """One quick report per model (closed forms are those of the full report), written as files."""
     out = {}
-    for name in ("rigid-wheel", "creep-tyre", "delay-tyre"):
+    for name in MODELS:
         d = tmp_path_factory.mktemp(name)
         rep = stability_report(name, out=d, quick=True)
         write_report(rep, d)
@@ -55,7 +60,7 @@ def _form(data, name):
 def test_every_closed_form_parses_with_its_symbols(reports):
     """The contract: each expression is sympify-able with the listed symbols and uses no others."""
     for name, (_, data) in reports.items():
-        assert data["closed_forms"], name
+        assert data["closed_forms"] or name == "delay-tyre-mol", name   # 34 states: numbers only
         for c in data["closed_forms"]:
             assert set(c) >= {"name", "expression", "symbols", "meaning", "source"}
             _form(data, c["name"])
@@ -142,8 +147,11 @@ def test_report_sections_and_window_statement(reports):
     """Every section present; the delay tyre states the window of each result."""
     for name, (d, data) in reports.items():
         ids = [s["id"] for s in data["sections"]]
+        assert ids[0] == "summary", (name, ids)
         for need in ("model", "parameters", "linearisation", "chart", "hopf", "orbits", "codim2", "simulation"):
             assert need in ids, (name, need)
+        assert all(s["status"] == "ok" for s in data["sections"]), (name, [s for s in data["sections"]
+                                                                           if s["status"] != "ok"])
         assert (d / "index.html").exists() and (d / "report.md").exists()
         assert data["hopf"], name
     md = (reports["delay-tyre"][0] / "report.md").read_text()
@@ -298,7 +306,9 @@ def test_pages_in_headless_chromium(reports, tmp_path):
         finally:
             page.close()
         requests = [e["params"]["request"]["url"] for e in events if e.get("method") == "Network.requestWillBeSent"]
-        assert requests and all(u.startswith(d.resolve().as_uri()) for u in requests), (name, requests)
+        # one file: the page itself and its embedded (data:) figures, nothing else
+        assert requests and all(u == (d / "index.html").resolve().as_uri() or u.startswith("data:image/png")
+                                for u in requests), (name, requests)
         errors = [e for e in events if e.get("method") == "Runtime.exceptionThrown"
                   or (e.get("method") == "Runtime.consoleAPICalled" and e["params"]["type"] == "error")
                   or (e.get("method") == "Log.entryAdded" and e["params"]["entry"]["level"] == "error")
@@ -308,7 +318,8 @@ def test_pages_in_headless_chromium(reports, tmp_path):
         assert len(probe["maths"]) >= 5 and all(w > 0 and h > 0 for w, h in probe["maths"]), name
         assert probe["fracs"] and all(probe["fracs"]), name
         assert "\\frac" not in probe["text"] and "\\left" not in probe["text"] and "$$" not in probe["text"]
-        assert probe["imgs"] and all(ok and w > 0 for _, ok, w in probe["imgs"]), (name, probe["imgs"])
+        assert probe["imgs"] and all(ok and w > 0 and src.startswith("data:image/png;base64,")
+                                     for src, ok, w in probe["imgs"]), (name, [i[1:] for i in probe["imgs"]])
         assert probe["links"] and all(ok for _, ok in probe["links"]), (name, probe["links"])
         px = image.imread(io.BytesIO(shot))[..., :3]
         assert px.std() > 0.05 and (px.mean(axis=2) < 0.9).mean() > 0.02, f"{name}: blank screenshot"
@@ -324,3 +335,300 @@ def test_mathml_keeps_the_case_of_function_names():
     assert "<mi>L</mi>" in _mathml(sp.Function("L")(w))
     assert "<msub><mi>D</mi><mi>phys</mi></msub>" in _mathml(sp.Function("D_phys")(w))
     assert "<mi>sin</mi>" in _mathml(sp.sin(w))
+
+
+# ---------------------------------------------------------------------------------------------
+# issue 21: the verdict, the charts at the report's parameters, --solve, Eq. (17), print and PDF
+
+def _verdict(reports, name):
+    data = reports[name][1]
+    assert "verdict" in data and "linear_stability" in data, name
+    return data["verdict"], data
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_summary_numbers_equal_the_analyses(reports, name):
+    """The summary's numbers are those of linear_stability / stability_boundaries / hopf_normal_form for the
+    same parameters (the same code path, so equal to rounding: 1e-12 relative), and its least-stable mode is
+    the rightmost root with Im λ >= 0."""
+    from shimmy_fmu.analysis import hopf_normal_form
+    v, data = _verdict(reports, name)
+    lin = linear_stability(name)
+    assert v["state"] == ("stable" if lin.stable else "unstable")
+    ev = [complex(*z) for z in data["linear_stability"]["eigenvalues"]]
+    assert ev == pytest.approx(list(lin.eigenvalues), rel=1e-12, abs=1e-12)
+    top = max((z for z in lin.eigenvalues if z.imag >= 0), key=lambda z: z.real)
+    mode = v["least_stable_mode"]
+    assert complex(*mode["eigenvalue"]) == pytest.approx(top, rel=1e-12)
+    T = lin.extra.get("time_scale", 1.0) if get_model(name).kind == "dde" else 1.0
+    assert mode["damping_ratio"] == pytest.approx(-top.real / abs(top), rel=1e-12)
+    assert mode["frequency_hz"] == pytest.approx(top.imag / T / (2 * math.pi), rel=1e-12)
+    assert v["margins"]
+    for mg in v["margins"]:
+        if mg.get("boundary") is None:
+            continue
+        lo, hi = mg["searched"]
+        b = stability_boundaries(name, mg["parameter"], lo, hi, {})
+        nearest = min(b.crossings, key=lambda c: abs(c.value - mg["design_value"]))
+        assert mg["boundary"] == pytest.approx(nearest.value, rel=1e-12)
+        assert mg["margin_percent"] == pytest.approx(100 * (nearest.value - mg["design_value"]) / mg["design_value"])
+        h = mg.get("hopf")
+        if h and "l1" in h:
+            ref = hopf_normal_form(name, mg["parameter"], nearest.value, {})
+            assert h["l1"] == pytest.approx(ref.l1, rel=1e-9, abs=1e-12) and h["criticality"] == ref.criticality
+
+
+def test_summary_margins_against_closed_forms(reports):
+    """Margins against formulas derived by hand: rigid wheel l_cr = R√(3m_w/(2m_c)) (Eq. 3) = 0.15 m at the
+    defaults; creep tyre l_cr = a + σ (Eq. 10); delay tyre: at the L-margin's crossing (L_c, and V_c where the
+    path meets it: V moves along L at fixed v) λ = iω is a root of the hand-written D (known_answers.tyre_D,
+    residual ≤ 1e-9: the crossing is Newton-converged to ~1e-12), and the least-stable root is a root of it."""
+    v, _ = _verdict(reports, "rigid-wheel")
+    p = get_model("rigid-wheel").resolve({})
+    ml = next(m for m in v["margins"] if m["parameter"] == "l")
+    assert ml["boundary"] == pytest.approx(rigid_wheel_l_cr(p["R"], p["m_w"], p["m_c"]), rel=1e-9)
+    v, _ = _verdict(reports, "creep-tyre")
+    p = get_model("creep-tyre").resolve({})
+    ml = next(m for m in v["margins"] if m["parameter"] == "l")
+    assert ml["boundary"] == pytest.approx(p["a"] + p["sigma"], rel=1e-9)
+    v, _ = _verdict(reports, "delay-tyre")
+    m = get_model("delay-tyre")
+    mL = next(x for x in v["margins"] if x["parameter"] == "L")
+    Vc = m.alias_values(m.resolve({"L": mL["boundary"]}))["V"]
+    assert abs(tyre_D(1j * mL["omega"], Vc, mL["boundary"])) < 1e-9
+    lam = complex(*v["least_stable_mode"]["eigenvalue"])
+    al = m.alias_values(m.resolve({}))
+    assert abs(tyre_root(lam * (1 + 1e-4), al["V"], al["L"]) - lam) < 1e-10 * abs(lam)
+
+
+@pytest.mark.parametrize("name, names", [("rigid-wheel", ("l", "v", "d_psi", "m_c")),
+                                         ("delay-tyre", ("l", "v", "I_A", "L", "V"))])
+def test_sensitivities_against_finite_differences(reports, name, names):
+    """The exact sensitivities dRe λ/dp of the summary against central differences of linear_stability (an
+    independent path: eigenvalues at p ± h, h = 1e-5 relative; truncation O(h²) and root error 1e-13/h give
+    ≈ 1e-7 relative, so 1e-5 relative).  For L and V of the delay tyre the summary's derivative holds the
+    other dimensionless groups and the time scale fixed: compared with the dimensionless root at fixed V (or
+    L) and κ, divided by T."""
+    v, _ = _verdict(reports, name)
+    model = get_model(name)
+    vals = {**model.resolve({}), **(model.alias_values(model.resolve({})) if model.aliases else {})}
+    lam0 = complex(*v["least_stable_mode"]["eigenvalue"])
+    rows = {r["parameter"]: r for r in v["sensitivities"]}
+    for p in names:
+        x = vals[p]
+        h = 1e-5 * max(abs(x), 1e-3)
+        fixed = {}
+        if p in ("L", "V"):
+            fixed = {q: vals[q] for q in ("L", "V", "kappa") if q != p}
+        rs = []
+        # central differences; at a parameter at its bound 0 (d_ψ) the one-sided second-order formula
+        steps = (1, -1) if x != 0 else (0, 1, 2)
+        for s in steps:
+            r = linear_stability(model, {**fixed, p: x + s * h})
+            key = "eigenvalues" if (p in ("L", "V") or model.kind == "ode") else "eigenvalues_per_second"
+            ev = np.asarray(r.eigenvalues) if key == "eigenvalues" else np.asarray(r.extra[key])
+            ref = lam0 if key == "eigenvalues" else lam0 / r.extra["time_scale"]
+            rs.append(ev[np.argmin(np.abs(ev - ref))].real)
+        fd = (rs[0] - rs[1]) / (2 * h) if x != 0 else (-3 * rs[0] + 4 * rs[1] - rs[2]) / (2 * h)
+        if p in ("L", "V"):
+            fd /= vals["a"] * 2 / vals["v"]
+        got = rows[p]["dRe_dp"] if p in rows else 0.0
+        assert got == pytest.approx(fd, rel=1e-5, abs=1e-9), (name, p)
+
+
+def test_solve_numbers_first(tmp_path):
+    """`report rigid-wheel -p m_c=20 --solve l`: one root, l = R√(3m_w/(2m_c)) = 0.0474341649 m (Eq. 3; the
+    substituted quadratic is solved by its companion matrix, so 1e-12), verified on the axis, the negative
+    and zero roots rejected, in < 10 s (it took 810 s); creep tyre κ = 200, l = 0.18 --solve v: the band
+    v₁, v₂ equal the crossings found by stability_boundaries (1e-6: its bisection tolerance)."""
+    import time
+    t0 = time.time()
+    rep = stability_report("rigid-wheel", {"m_c": 20.0}, solve_for="l", quick=True)
+    res = rep.numeric["solve"]
+    assert rep.numeric["section_runtime_s"]["solve"] < 10 and time.time() - t0 < 60
+    assert [r["value"] for r in res["roots"]] == pytest.approx([rigid_wheel_l_cr(0.1, 3.0, 20.0)], rel=1e-12)
+    assert res["roots"][0]["kind"] == "hopf" and abs(res["roots"][0]["eigenvalue"][0]) < 1e-8
+    assert all(r["value"] <= 0 for r in res["rejected"])
+    rep = stability_report("creep-tyre", {"kappa": 200.0, "l": 0.18}, solve_for="v", quick=True)
+    got = [r["value"] for r in rep.numeric["solve"]["roots"]]
+    b = stability_boundaries("creep-tyre", "v", 0.5, 400, {"kappa": 200.0, "l": 0.18})
+    assert got == pytest.approx(sorted(c.value for c in b.crossings if c.kind == "hopf"), rel=1e-6)
+
+
+def test_charts_at_the_report_parameters(tmp_path):
+    """The chart is drawn at the report's parameters (here d_ψ = 0.3, not a hard-coded 0.1); the ODE
+    boundary points lie on the closed form: with d_p = d_ψ = 0 every point has l = l_cr of Eq. (3) (1e-8 m:
+    30 bisections of a 0.005 m cell), and the counts that occur are even (conjugate pairs)."""
+    rep = stability_report("rigid-wheel", {"d_psi": 0.3}, quick=True)
+    assert rep.numeric["chart"]["parameters"]["d_psi"] == 0.3
+    rep = stability_report("rigid-wheel", quick=True)
+    ch = rep.numeric["chart"]
+    pts = [y for c in ch["curves"] for y in c["y"]]
+    assert pts and max(abs(y - 0.15) for y in pts) < 1e-8
+    assert all(int(k) % 2 == 0 for row in ch["unstable_count"] for k in row)
+
+
+def test_chart_grid_and_marks(reports):
+    """Grid values are round (L = 1 and the design's V, L on the grid of the full view), the design point
+    and the paper's P are where they should be: P at V = 0.1319 (Eq. 18, four digits)."""
+    from shimmy_fmu.report.stability_report import VIEWS
+    for name in ("delay-tyre", "delay-tyre-eq17"):
+        _, _, _, n = VIEWS[name].y
+        ys = np.linspace(VIEWS[name].y[1], VIEWS[name].y[2], n)
+        assert np.min(np.abs(ys - 1.0)) < 1e-12 and np.min(np.abs(ys - 3.0)) < 1e-12
+        ys = reports[name][1]["chart"]["y"]["values"]
+        assert np.min(np.abs(np.asarray(ys) - 1.0)) < 1e-12          # the quick grid too
+        P = max(reports[name][1]["codim2"], key=lambda p: p["V"])
+        assert P["V"] == pytest.approx(0.1319, abs=5e-5)
+
+
+def test_eq17_report_complete(reports):
+    """delay-tyre-eq17: every section ok (the simulation integrates Eq. 17 by the PS-method), its own D
+    checked against its declared linear part (1e-12), the chart titled with its name, and on the first lobe
+    (V-margin at L = 3) its l1 equals DDE-BIFTOOL's −0.766 on Eq. (17) (three digits, tests/
+    test_delay_tyre_eq17.py) with the exact window's (subcritical) beside it."""
+    d, data = reports["delay-tyre-eq17"]
+    assert all(s["status"] == "ok" for s in data["sections"])
+    assert data["characteristic_check"] < 1e-12
+    assert any(c["name"] == "D" for c in data["closed_forms"])
+    md = (d / "report.md").read_text()
+    assert "delay-tyre-eq17 (fixed window" in json.dumps(data) or "fixed window" in md
+    assert "not a delay-tyre declaration" not in md
+    mV = next(m for m in data["verdict"]["margins"] if m["parameter"] == "V")
+    assert mV["hopf"]["l1"] == pytest.approx(-0.766, abs=5e-4) and mV["hopf"]["criticality"] == "supercritical"
+    assert mV["hopf"]["exact_window"]["criticality"] == "subcritical"
+    assert "l1, exact moving window (model delay-tyre)" in md
+
+
+def _prose(md: str) -> str:
+    """report.md without its display formulas ($$ … $$) and code spans."""
+    import re
+    md = re.sub(r"\$\$.*?\$\$", "", md, flags=re.S)
+    return re.sub(r"`[^`]*`", "", md)
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_markdown_is_commonmark_and_prose_is_for_readers(reports, name):
+    """report.md parses as CommonMark (markdown-it-py) with no literal * left in the rendered text (every *
+    is emphasis), balanced parentheses in every paragraph, no code identifiers (lam, extras[…], if_else) and
+    λ, ψ written as letters."""
+    mdit = pytest.importorskip("markdown_it", reason="markdown-it-py (the test extra) is not installed")
+    import re
+    d, data = reports[name]
+    md = (d / "report.md").read_text()
+    prose = _prose(md)
+    tokens = mdit.MarkdownIt("commonmark").enable("table").parse(prose)
+    text = [t.content for t in tokens if t.type == "inline"]
+    for t in text:
+        rendered = mdit.MarkdownIt("commonmark").enable("table").renderInline(t)
+        plain = re.sub(r"<[^>]+>", "", rendered)
+        assert "*" not in plain, (name, t[:200])
+        # intervals (0, 10] and [0, inf) are not parentheses to balance
+        plain = re.sub(r"[\(\[]\s*[-+\w.]+\s*,\s*[-+\w.]+\s*[\)\]]", "", plain)
+        assert plain.count("(") == plain.count(")"), (name, plain[:300])
+    for bad in ("extras[", "if_else", " lam ", "lam)", "(lam", "omega_over_alpha", "codim2_points"):
+        assert bad not in prose, (name, bad)
+
+
+def test_parameter_error_writes_nothing(tmp_path, capsys):
+    """A bad parameter is reported before anything is written: no --out folder is left behind."""
+    out = tmp_path / "never"
+    assert main(["report", "rigid-wheel", "-p", "l=-1", "--out", str(out)]) == 2
+    assert not out.exists()
+    assert main(["report", "rigid-wheel", "--solve", "zz", "--out", str(out)]) == 2
+    assert not out.exists()
+    capsys.readouterr()
+
+
+def test_section_times_in_report_json(reports):
+    """report.json times every section (the summary included)."""
+    for name, (_, data) in reports.items():
+        ids = {s["id"] for s in data["sections"]}
+        assert ids <= set(data["section_runtime_s"]), name
+
+
+def test_pdf_skipped_without_chromium(tmp_path, capsys, monkeypatch):
+    """--pdf where no Chromium is installed: the report is written and one line says why there is no PDF."""
+    import shimmy_fmu.report.pdf as pdf
+    monkeypatch.setattr(pdf, "chromium", lambda: None)
+    out = tmp_path / "r"
+    from shimmy_fmu.report.stability_report import layout
+    rep = stability_report("rigid-wheel", out=out, quick=True)
+    with pytest.raises(pdf.PdfUnavailable, match="chromium is not installed"):
+        layout.write_report(rep, out, pdf="A4")
+    assert (out / "index.html").exists() and not (out / "report.pdf").exists()
+
+
+_OVERFLOW = r"""JSON.stringify([...document.querySelectorAll('math')].map(m => {
+  const r = m.getBoundingClientRect(), box = m.closest('.eq') || m.parentElement, c = box.getBoundingClientRect();
+  return [r.left >= c.left - 1 && r.right <= c.right + 1, Math.round(r.width), Math.round(c.width),
+          (m.textContent || '').slice(0, 40)]; }))"""
+
+
+def test_print_and_pdf_in_headless_chromium(reports, tmp_path):
+    """As printed: at the A4 text width (182 mm = 688 CSS px) under print media no MathML box exceeds its
+    container (on screen neither), the sidebar is hidden, and Chromium's printToPDF at A4 gives a multi-page
+    PDF whose pages carry page numbers (pdftotext, when poppler is installed) and whose first page is not
+    blank; the screenshots and PDFs are kept in the test's tmp folder for a look."""
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("chromium is not installed (Debian: apt-get install -y chromium)")
+    pytest.importorskip("websocket", reason="websocket-client (the test extra) is not installed")
+    import base64
+    import shutil
+    import subprocess
+    for name, (d, _) in reports.items():
+        prof = tmp_path / f"profile-print-{name}"
+        prof.mkdir()
+        page = _Page(exe, prof)
+        try:
+            page.call("Page.enable")
+            page.call("Page.navigate", url=(d / "index.html").resolve().as_uri())
+            page.wait_for("Page.loadEventFired")
+            screen = json.loads(page.call("Runtime.evaluate", expression=_OVERFLOW, returnByValue=True)["result"]["value"])
+            (tmp_path / f"{name}-screen.png").write_bytes(base64.b64decode(
+                page.call("Page.captureScreenshot", format="png")["data"]))
+            page.call("Emulation.setEmulatedMedia", media="print")
+            page.call("Emulation.setDeviceMetricsOverride", width=688, height=1000, deviceScaleFactor=1, mobile=False)
+            page.call("Runtime.evaluate", expression="window.dispatchEvent(new Event('resize'))")
+            printed = json.loads(page.call("Runtime.evaluate", expression=_OVERFLOW, returnByValue=True)["result"]["value"])
+            nav = page.call("Runtime.evaluate", expression="getComputedStyle(document.querySelector('nav')).display",
+                            returnByValue=True)["result"]["value"]
+            page.call("Emulation.clearDeviceMetricsOverride")
+            pdf = base64.b64decode(page.call("Page.printToPDF", paperWidth=8.27, paperHeight=11.69,
+                                             preferCSSPageSize=False, printBackground=True)["data"])
+        finally:
+            page.close()
+        assert screen and all(ok for ok, *_ in screen), (name, [x for x in screen if not x[0]][:5])
+        assert printed and all(ok for ok, *_ in printed), (name, [x for x in printed if not x[0]][:5])
+        assert nav == "none", name
+        f = tmp_path / f"{name}-A4.pdf"
+        f.write_bytes(pdf)
+        assert pdf.startswith(b"%PDF") and pdf.count(b"/Type /Page") - pdf.count(b"/Type /Pages") >= 3, name
+        if shutil.which("pdftotext"):
+            txt = subprocess.run(["pdftotext", str(f), "-"], capture_output=True, text=True).stdout
+            assert "page 1" in txt and "page 2" in txt and "Executive summary" in txt, name
+        if shutil.which("pdftoppm"):
+            subprocess.run(["pdftoppm", "-r", "40", "-f", "1", "-l", "1", "-png", str(f), str(tmp_path / name)],
+                           check=True)
+            from matplotlib import image
+            png = next(tmp_path.glob(f"{name}*-1.png"))
+            px = image.imread(str(png))[..., :3]
+            assert px.std() > 0.05, f"{name}: blank first PDF page"
+
+
+@pytest.mark.parametrize("paper, size", [("A4", (595.9, 841.9)), ("Letter", (612.0, 792.0))])
+def test_cli_pdf(tmp_path, capsys, paper, size):
+    """`report --out DIR --pdf PAPER` prints DIR/report.pdf through headless Chromium at that paper size
+    (the MediaBox, ±1 pt) or, without Chromium, says so (the other test)."""
+    if _chromium() is None:
+        pytest.skip("chromium is not installed")
+    import re
+    out = tmp_path / "r"
+    assert main(["report", "creep-tyre", "--out", str(out), "--pdf", paper]) == 0
+    msg = capsys.readouterr().out
+    assert "report.pdf" in msg
+    pdf = (out / "report.pdf").read_bytes()
+    box = re.search(rb"/MediaBox \[\s*0 0 ([\d.]+) ([\d.]+)\s*\]", pdf)
+    assert box and float(box.group(1)) == pytest.approx(size[0], abs=1) and \
+        float(box.group(2)) == pytest.approx(size[1], abs=1)

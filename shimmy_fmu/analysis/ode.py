@@ -358,16 +358,13 @@ def boundary_points(model: Model, params, chart: StabilityChart, options: Mappin
         return []
     a, b, k = np.array(A, float), np.array(B, float), np.array(K, int)
     mode, inputs = options.get("mode"), options.get("inputs")
-    tol = float(options.get("tol", 1e-9))
 
     def g(pts):
         Js = jacobians_on_grid(model, _points_params(model, params, chart.x_name, chart.y_name, pts[:, 0], pts[:, 1]),
                                mode=mode, inputs=inputs)
         ev = np.linalg.eigvals(Js)
         re = -np.sort(-ev.real, axis=1)
-        val = re[np.arange(len(pts)), k]
-        scale = np.maximum(1.0, np.max(np.abs(ev), axis=1))
-        return val - tol * scale, ev
+        return re[np.arange(len(pts)), k], ev
 
     ga, _ = g(a)
     for _ in range(int(options.get("bisections", 30))):

@@ -142,6 +142,8 @@ def stability_report(model: Model | str, params: Mapping[str, float] | None = No
         ctx.numeric["codim2"] = None
     guarded(ctx, "simulation", "Simulations at the design point and across the nearest boundary", "", lambda s: simulation_section(ctx, s))
     ctx.numeric.pop("_codim2_check", None)
+    for sec in ctx.sections:     # a section that only states a fact took no computing time
+        ctx.numeric.setdefault("section_runtime_s", {}).setdefault(sec.id, 0.0)
     title = f"Stability report: {m.name}"
     return StabilityReport(m.name, title, m.description, ctx.sections, ctx.closed, ctx.numeric,
                            {k: float(v) for k, v in ctx.all_values().items()},

@@ -285,7 +285,8 @@ def delay_sections(ctx: Context) -> None:
         sec.p("Inserting ψ(t) = e^(λt) (so ψ(t − τ) = e^(−λ(a − x)/v)) into the torque M = −c∫(l − x) q dx "
               "(Eq. 11) and the declared equation of motion for Ω gives the characteristic function in physical "
               "units (λ in 1/s):")
-        sec.eq(sp.Function("D_phys")(S["lam"]), dc.D_phys, ref="Eqs. (11)–(15)")
+        lam_r = sp.Symbol("lambda")      # the declaration's symbol 'lam' printed as λ
+        sec.eq(sp.Function("D_phys")(lam_r), dc.D_phys.subs(S["lam"], lam_r), ref="Eqs. (11)–(15)")
         sec.p("With λ = Λ/T, T = 2a/v, α² = 2ac(l² + a²/3)/I_A, V = 1/(αT), L = l/a, κ = dα/c and division by α², "
               "only Λ, L, V, κ remain (the paper's D(λ) after Eq. 17, with Λ per unit of the dimensionless time "
               "t/T; κ is our Kelvin–Voigt tread damping):")
