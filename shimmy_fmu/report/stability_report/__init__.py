@@ -2,31 +2,42 @@ r"""Stability reports: the document a design review gets, built from one model d
 
 :func:`stability_report` gathers, for any registered or user-declared model,
 
+* an **executive summary first** (:mod:`.verdict`): stable / unstable / on the boundary at the design
+  point, the least-stable mode (damping ratio, frequency in Hz and in the model's own time unit), the
+  margin to the nearest boundary along each varied parameter with the Hopf criticality and amplitude law
+  there, and the parameter changes that most increase the margin (exact sensitivities of the leading
+  root); ``report.json``'s ``verdict`` and ``linear_stability`` blocks;
 * the equations of motion rendered from the declaration (CasADi -> SymPy, :mod:`shimmy_fmu.analysis.symbolic`);
 * the parameter table (units, bounds, meanings, the paper's references);
 * the equilibrium and its linearisation (ODE: Jacobian, characteristic polynomial, Routh–Hurwitz;
   switches decided on the branch active at the equilibrium) or the characteristic function (DDE,
-  derived from the declared contact geometry);
+  derived from the declared contact geometry; Eq. (17)'s fixed-window model checked against its own
+  linear part);
 * the stability conditions and boundaries in closed form where they exist (Eq. 3, Eq. 10, the damped
   speed band of the creep tyre, the D-subdivision curves L(ω), V(ω) of the delay tyre, their
-  asymptotes and Stépán's criterion (20));
-* numbers from the existing analyses: the stability chart with frequencies, Hopf points with l1,
-  the orbit branch, double-Hopf points, a short simulation on each side of a boundary;
-* a reproducibility footer.
+  asymptotes and Stépán's criterion (20)); ``--solve NAME`` solves the boundary for NAME with the
+  numbers substituted first;
+* numbers from the existing analyses at the report's parameters: the stability chart (design point and
+  the double-Hopf point P marked, exact boundary curves) with frequencies, the damping ratio against
+  speed along the design line, Hopf points with l1, the orbit branch, double-Hopf points, simulations at
+  the design point and across the nearest boundary;
+* a reproducibility footer and the time spent per section (``report.json``'s ``section_runtime_s``).
 
 Every section is computed on its own: one that fails says so (with the error) and the report goes
-on.  :func:`write_report` writes ``index.html`` (self-contained, MathML that the browser draws
-natively, figures beside it), ``report.md`` and ``report.json`` (the ``closed_forms`` contract:
-``name``, ``expression`` (``sympy.sympify``-able with the listed ``symbols``), ``symbols``,
-``meaning``, ``source``, plus ``value`` at the report's parameters).
+on.  :func:`write_report` writes ``index.html`` (one file: figures embedded as data URIs, MathML that
+the browser draws natively, a print style sheet for A4 and Letter), ``report.md``, ``report.json``
+(the ``closed_forms`` contract: ``name``, ``expression`` (``sympy.sympify``-able with the listed
+``symbols``), ``symbols``, ``meaning``, ``source``, plus ``value`` at the report's parameters) and, with
+``pdf=``, ``report.pdf`` through headless Chromium (:mod:`shimmy_fmu.report.pdf`).
 
 Model-specific knowledge (which closed forms the paper states, chart windows) lives here in
 :data:`VIEWS`, keyed by model name; a model without a view gets the generic treatment.
 
 One module per part of the document: :mod:`.document` (the document model), :mod:`.context` (what
-the builders share), :mod:`.summary` (model, parameters, versions), :mod:`.equations`
-(linearisation and closed forms), :mod:`.chart`, :mod:`.hopf` (Hopf points, orbits, double Hopf),
-:mod:`.simulation` and :mod:`.layout` (Markdown, the files written); this module assembles them.
+the builders share), :mod:`.verdict` (the executive summary), :mod:`.summary` (model, parameters,
+versions), :mod:`.equations` (linearisation, closed forms, ``--solve``), :mod:`.chart`, :mod:`.hopf`
+(Hopf points, orbits, double Hopf), :mod:`.simulation` and :mod:`.layout` (Markdown, the files
+written); this module assembles them.
 """
 
 from __future__ import annotations

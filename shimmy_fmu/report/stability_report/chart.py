@@ -39,6 +39,17 @@ def coarse(ax: tuple, most: int) -> tuple:
     return (name, lo, hi, (n - 1) // k + 1) if k else (name, lo, hi, most)
 
 
+def _criticality(ctx: Context, chart, params) -> None:
+    """Criticality along the DDE chart's boundary curves: the Hopf normal form at three points of each of
+    the curves of the first two lobes and the L = 1 line (the boundaries a design meets), at one point of
+    the narrow lobes at small V (where the criticality matters less and each point costs ~0.1 s)."""
+    from shimmy_fmu.analysis.dde.backend import _add_criticality
+    near = [c for c in chart.curves if c.get("lobe", 0) <= 2]
+    far = [c for c in chart.curves if c.get("lobe", 0) > 2]
+    _add_criticality(ctx.model, params, chart.x_name, chart.y_name, near, 3)
+    _add_criticality(ctx.model, params, chart.x_name, chart.y_name, far, 1)
+
+
 def _design(ctx: Context, x: tuple, y: tuple) -> tuple[float, float] | None:
     vals = ctx.all_values()
     try:
@@ -58,11 +69,10 @@ def chart_section(ctx: Context, sec: Section) -> None:
     for ax in (x, y):          # an axis replaces a given value of the same parameter
         params.pop(ax[0], None)
     m = ctx.model
-    if m.kind == "dde":
-        opts = {"criticality": 0 if ctx.quick else 3}
-    else:
-        opts = {"boundaries": True}
+    opts = {} if m.kind == "dde" else {"boundaries": True}
     chart = stability_chart(m, x, y, params, options=opts)
+    if m.kind == "dde" and not ctx.quick:
+        _criticality(ctx, chart, params)
     d = chart.to_dict()
     ctx.numeric["chart"] = d
     design = _design(ctx, x, y)
