@@ -38,9 +38,11 @@ def test_characteristic_polynomial_matches_hand_derivation():
 
 
 def test_report_cli_prints_markdown_with_the_solved_boundary(capsys):
-    """Without --out the report prints its Markdown; --solve l with the dampers at 0 gives Eq. (3)
-    (the same closed form as above, as LaTeX)."""
+    """Without --out the report prints its Markdown; the closed-form section gives Eq. (3) (the same closed
+    form as above, as LaTeX) and --solve l with the dampers at 0 (numbers substituted first, issue 21) its
+    value at the defaults, R√(3m_w/(2m_c)) = 0.1·√(9/4) = 0.15 m, to ten digits."""
     assert main(["report", "rigid-wheel", "-p", "d_p=0", "-p", "d_psi=0", "--solve", "l"]) == 0
     out = capsys.readouterr().out
     assert out.startswith("# Stability report: rigid-wheel") and "Routh" in out
-    assert r"l_{b} = \frac{\sqrt{6} R \sqrt{m_{w}}}{2 \sqrt{m_{c}}}" in out
+    assert r"l_{cr} = \frac{\sqrt{6} R \sqrt{m_{w}}}{2 \sqrt{m_{c}}}" in out
+    assert "| 0.15 | Hopf (a pair ±iω) |" in out
