@@ -149,7 +149,9 @@ def _damping_along_speed(ctx: Context, sec: Section, x: tuple) -> None:
     for v in vs:
         r = linear_stability(ctx.model, {**params, name: float(v)}, options={"n_roots": 4} if ctx.model.kind == "dde"
                              else None)
-        lam = _least_stable(r.eigenvalues)
+        ev = np.asarray(r.eigenvalues)
+        osc = ev[ev.imag > 1e-9 * np.maximum(1.0, np.abs(ev))]   # shimmy is the least-stable oscillation
+        lam = complex(osc[np.argmax(osc.real)]) if len(osc) else _least_stable(ev)
         T = float(r.extra.get("time_scale", 1.0)) if ctx.model.kind == "dde" else 1.0
         zeta.append(-lam.real / abs(lam) if abs(lam) else math.nan)
         freq.append(abs(lam.imag) / T / (2 * math.pi))
@@ -159,8 +161,8 @@ def _damping_along_speed(ctx: Context, sec: Section, x: tuple) -> None:
     ctx.numeric["damping_along_speed"] = {"parameter": name, "values": vs, "damping_ratio": zeta,
                                           "frequency_hz": freq, "sign_changes": cross}
     d = ctx.all_values()[name]
-    sec.p(f"Along the design line ({greek(name)} varied, everything else at the design point) the least-stable mode's "
-          f"damping ratio ζ ranges over [{np.nanmin(zeta):.3g}, {np.nanmax(zeta):.3g}]"
+    sec.p(f"Along the design line ({greek(name)} varied, everything else at the design point) the least-stable "
+          f"oscillating mode's damping ratio ζ ranges over [{np.nanmin(zeta):.3g}, {np.nanmax(zeta):.3g}]"
           + (f" and changes sign near {greek(name)} = " + ", ".join(f"{c:.4g}" for c in cross) if cross
              else " and keeps its sign") + ".")
     path = ctx.figure_path("damping")
@@ -170,6 +172,6 @@ def _damping_along_speed(ctx: Context, sec: Section, x: tuple) -> None:
                      design=d if lo <= d <= hi else None, boundaries=cross,
                      title=f"{ctx.model.name}: damping ratio and frequency of the least-stable mode")
         ctx.files.append(path.name)
-        sec.figure(path.name, f"Damping ratio ζ = −Re λ/|λ| (upper; below zero: unstable) and frequency (lower) of the "
-                   f"least-stable mode against {greek(name)}, the other parameters at the design point; gold line: "
-                   f"the design point.")
+        sec.figure(path.name, f"Damping ratio ζ = −Re λ/|λ| (upper; below zero: unstable) and frequency (lower) of "
+                   f"the least-stable oscillating mode (a shimmy mode; real roots are left out) against {greek(name)}, "
+                   f"the other parameters at the design point; gold line: the design point.")

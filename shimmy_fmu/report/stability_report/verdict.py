@@ -64,7 +64,7 @@ def _search_range(ctx: Context, name: str, lo: float, hi: float, d: float) -> tu
     return lo, hi
 
 
-def _margin(ctx: Context, name: str, lo: float, hi: float, stable: bool) -> dict[str, Any]:
+def _margin(ctx: Context, name: str, lo: float, hi: float) -> dict[str, Any]:
     from shimmy_fmu.analysis import hopf_normal_form, stability_boundaries
     vals = ctx.all_values()
     d = float(vals[name])
@@ -108,8 +108,6 @@ def _ode_sensitivities(ctx: Context, lam0: complex) -> tuple[dict[str, complex],
     out = {}
     names = [n for n in ctx.model.parameters] + [a for a in ctx.model.aliases]
     for name in names:
-        if name in ctx.params and name in ctx.model.aliases:
-            pass
         try:
             fixed = {k: v for k, v in ctx.params.items() if k != name}
             pr = _Problem(ctx.model, fixed, name, None, {})
@@ -203,7 +201,7 @@ def design_verdict(ctx: Context) -> dict[str, Any]:
     margins = []
     for name, lo, hi in _axes(ctx):
         try:
-            margins.append(_margin(ctx, name, lo, hi, lin.stable))
+            margins.append(_margin(ctx, name, lo, hi))
         except Exception as exc:  # shown in the table, the verdict goes on
             margins.append({"parameter": name, "boundary": None, "text": f"failed: {type(exc).__name__}: {exc}"})
     sens, how = (_dde_sensitivities(ctx, lam, T) if dde else _ode_sensitivities(ctx, lam))
