@@ -28,7 +28,7 @@ from known_answers import rigid_wheel_l_cr, tyre_D, tyre_root
 from shimmy_fmu.analysis import linear_stability, stability_boundaries
 from shimmy_fmu.cli import main
 from shimmy_fmu.equations import get_model
-from shimmy_fmu.report.stability_report import stability_report, write_report
+from shimmy_fmu.report.stability_report import stability_report, to_markdown, write_report
 
 
 #: every model whose report is tested as its reader sees it
@@ -632,3 +632,20 @@ def test_cli_pdf(tmp_path, capsys, paper, size):
     box = re.search(rb"/MediaBox \[\s*0 0 ([\d.]+) ([\d.]+)\s*\]", pdf)
     assert box and float(box.group(1)) == pytest.approx(size[0], abs=1) and \
         float(box.group(2)) == pytest.approx(size[1], abs=1)
+
+
+def test_summary_on_the_boundary_and_unstable():
+    """At l = l_cr of Eq. (3) the rigid wheel is on the boundary (the critical pair's real part is rounding,
+    ≤ 1e-9·|λ|); at l = 0.1 m < l_cr it is unstable with one pair, and its l-margin is +0.05 m (+50 %), the
+    distance up to l_cr."""
+    p = get_model("rigid-wheel").resolve({})
+    l_cr = rigid_wheel_l_cr(p["R"], p["m_w"], p["m_c"])
+    rep = stability_report("rigid-wheel", {"l": l_cr}, quick=True)
+    assert rep.numeric["verdict"]["state"] == "on the boundary"
+    rep = stability_report("rigid-wheel", {"l": 0.1}, quick=True)
+    v = rep.numeric["verdict"]
+    assert v["state"] == "unstable" and v["unstable_count"] == 2
+    ml = next(m for m in v["margins"] if m["parameter"] == "l")
+    assert ml["margin"] == pytest.approx(l_cr - 0.1, rel=1e-9) and ml["margin_percent"] == pytest.approx(50.0)
+    md = to_markdown(rep)
+    assert "UNSTABLE at the design point (l = 0.1)" in md

@@ -340,12 +340,14 @@ def _amplitude_sentence(mg: dict, h: dict, state: str) -> str:
     law = f"A({of}) ≈ {h['amplitude_coefficient']:.3g}·√|{name} − {h['value']:.5g}| rad on the {h['cycle_side']} side"
     amp = h.get("amplitude_at_design")
     at = (f"; at the design point A ≈ {amp:.3g} rad ({math.degrees(amp):.3g}°)" if amp is not None else "")
+    same = h["cycle_side"] == h["design_side"]
     if crit == "subcritical":
-        what = ("an unstable cycle surrounds the stable equilibrium: disturbances larger than A grow"
-                if h["cycle_side"] == h["design_side"] else
+        what = ("an unstable cycle surrounds the stable equilibrium: disturbances larger than A grow" if same else
+                "no small cycle on the design side: past this boundary a disturbance grows to a large amplitude "
+                "(hard loss of stability)" if state == "unstable" else
                 "no small cycle on the design side: once the boundary is crossed, shimmy jumps to a large amplitude")
     else:
-        what = ("a stable cycle: shimmy settles at amplitude A" if h["cycle_side"] == h["design_side"] else
+        what = ("a stable cycle: shimmy settles at amplitude A" if same else
                 "beyond the boundary shimmy starts softly, with amplitude A")
     ex = h.get("exact_window")
     exs = (f" [exact moving window ({ex['model']}): l1 = {ex['l1']:.3g}, {ex['criticality']}]" if ex else "")
