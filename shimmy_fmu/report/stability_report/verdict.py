@@ -124,8 +124,9 @@ def _ode_sensitivities(ctx: Context, lam0: complex) -> tuple[dict[str, complex],
 def delay_characteristic(ctx: Context):
     """The symbolic D of a delay-tyre declaration (the exact model's for delay-tyre-eq17, whose linear
     part it is: checked against the model's own linear DDE), or None for other DDE models."""
-    from shimmy_fmu.analysis.symbolic import delay_tyre_characteristic
     from shimmy_fmu.equations import get_model
+
+    from .symcache import delay_characteristic_cached as delay_tyre_characteristic
     if ctx.delay_char is not None:
         return ctx.delay_char
     m = ctx.model
