@@ -37,13 +37,21 @@ MODELS = ("rigid-wheel", "creep-tyre", "delay-tyre", "delay-tyre-eq17", "delay-t
 
 @pytest.fixture(scope="module")
 def reports(tmp_path_factory):
-    """One quick report per model (closed forms are those of the full report), written as files."""
+    """One quick report per model (closed forms are those of the full report), written as files; the
+    symbolic cache in a fresh folder, so the first delay-tyre report derives D(λ) and the next reuse it."""
+    import os
+    before = os.environ.get("SHIMMY_FMU_CACHE")
+    os.environ["SHIMMY_FMU_CACHE"] = str(tmp_path_factory.mktemp("symcache"))
     out = {}
     for name in MODELS:
         d = tmp_path_factory.mktemp(name)
         rep = stability_report(name, out=d, quick=True)
         write_report(rep, d)
         out[name] = (d, json.loads((d / "report.json").read_text()))
+    if before is None:
+        os.environ.pop("SHIMMY_FMU_CACHE")
+    else:
+        os.environ["SHIMMY_FMU_CACHE"] = before
     return out
 
 
@@ -649,3 +657,20 @@ def test_summary_on_the_boundary_and_unstable():
     assert ml["margin"] == pytest.approx(l_cr - 0.1, rel=1e-9) and ml["margin_percent"] == pytest.approx(50.0)
     md = to_markdown(rep)
     assert "UNSTABLE at the design point (l = 0.1)" in md
+
+
+def test_symbolic_cache_gives_the_derivation(tmp_path, monkeypatch):
+    """The cached characteristic function is the derivation itself: every expression's srepr equal (exact),
+    the value check recomputed at the given values equal to the derivation's (1e-15 absolute: the same
+    floating-point evaluation)."""
+    from shimmy_fmu.analysis.symbolic import delay_tyre_characteristic
+    from shimmy_fmu.report.stability_report.symcache import delay_characteristic_cached
+    monkeypatch.setenv("SHIMMY_FMU_CACHE", str(tmp_path))
+    m = get_model("delay-tyre")
+    a = delay_characteristic_cached(m, {"L": 2.0})
+    b = delay_characteristic_cached(m, {"L": 2.0})
+    ref = delay_tyre_characteristic(m, {"L": 2.0})
+    assert not a.cached and b.cached
+    for k in ("q_linear", "D_phys", "D", "L_of_omega", "V2_of_omega", "V_of_omega", "D_inf", "paper_difference"):
+        assert sp.srepr(getattr(b, k)) == sp.srepr(getattr(ref, k)), k
+    assert b.limits == ref.limits and abs(b.check - ref.check) < 1e-15
