@@ -23,14 +23,16 @@ def _label(name: str, units: Mapping[str, str] | None, key: str | None = None) -
 
 def plot_chart(chart: StabilityChart, path, *, units: Mapping[str, str] | None = None, title: str | None = None,
                frequency_key: str = "omega_over_alpha", design: tuple[float, float] | None = None,
-               marks: list[tuple[float, float, str]] | None = None, labels: Mapping[str, str] | None = None) -> None:
+               marks: list[tuple[float, float, str]] | None = None, labels: Mapping[str, str] | None = None,
+               reference: list[dict] | None = None, reference_label: str = "reference") -> None:
     """Draw a stability chart: regions shaded by the number of unstable roots (white = stable; the cell
     of each grid value centred on it), a discrete colour bar with the counts that occur only, boundary
     curves from ``chart.curves`` (lines; dashed where a curve's ``criticality`` entry is "subcritical";
     dots where a curve is a set of exact ``points``), the design point ``design`` = (x, y) as a star,
     further ``marks`` [(x, y, label)] (e.g. the double-Hopf point P), and, if the curves carry
     ``frequency_key`` values, an upper panel of the frequency along the boundaries (the paper's Fig. 5).
-    ``labels`` maps parameter names to the axis symbols (kappa -> κ)."""
+    ``labels`` maps parameter names to the axis symbols (kappa -> κ); ``reference`` curves (another
+    model's boundaries, e.g. the exact DDE over its discretisation) are drawn as thin grey lines."""
     plt = _mpl()
     from matplotlib.colors import BoundaryNorm, ListedColormap
 
@@ -72,6 +74,9 @@ def plot_chart(chart: StabilityChart, path, *, units: Mapping[str, str] | None =
             ax.plot(x, y, "-", color="navy", lw=1.2)
         if has_freq and frequency_key in c:
             axf.plot(x, np.asarray(c[frequency_key], float), "-", color="navy", lw=1.0)
+    for i, c in enumerate(reference or []):
+        ax.plot(np.asarray(c["x"], float), np.asarray(c["y"], float), "-", color="0.45", lw=0.9, zorder=1,
+                label=reference_label if i == 0 else None)
     ax.set_xlim(chart.x_values[0], chart.x_values[-1])
     ax.set_ylim(chart.y_values[0], chart.y_values[-1])
     lab = dict(labels or {})

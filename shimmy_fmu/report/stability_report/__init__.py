@@ -74,7 +74,8 @@ VIEWS: dict[str, View] = {
                        "and vibration frequencies", chart_ref="Fig. 5", vary="L", vary_range=(0.0, 10.0)),
     "delay-tyre-mol": View(x=("V", 0.05, 1.0, 20), y=("L", 0.0, 6.0, 25), chart_title="delay-tyre-mol: stability "
                            "chart (eigenvalues of the method-of-lines ODE)", chart_ref="Fig. 5", vary="L",
-                           vary_range=(0.5, 6.0), t_sim=1.0, orbit_points=0),
+                           vary_range=(0.5, 6.0), t_sim=1.0, orbit_points=0,
+                           reference_model="delay-tyre"),
 }
 
 

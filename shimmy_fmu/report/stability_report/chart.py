@@ -87,6 +87,12 @@ def chart_section(ctx: Context, sec: Section) -> None:
                 marks.append((p.values[x[0]], p.values[y[0]], "P" if i == top else ""))
         except Exception as exc:  # the chart stands without the points; the codim2 section reports it
             ctx.codim2 = exc
+    reference = None
+    if ctx.view.reference_model and not ctx.quick:
+        try:   # the exact boundaries of the model this one discretises, for comparison (second method)
+            reference = stability_chart(ctx.view.reference_model, (*x[:3], 2), (*y[:3], 2), params).curves
+        except Exception as exc:  # the chart stands without the comparison; say so
+            sec.note(f"the boundaries of {ctx.view.reference_model} could not be drawn: {exc}", "warn")
     fixed = ", ".join(f"{greek(k)} = {v:g}" for k, v in chart.parameters.items() if isinstance(v, (int, float)))
     dx, dy = (x[2] - x[1]) / (x[3] - 1), (y[2] - y[1]) / (y[3] - 1)
     sec.p(f"Number of characteristic roots with positive real part on a {x[3]} × {y[3]} grid of "
@@ -110,11 +116,14 @@ def chart_section(ctx: Context, sec: Section) -> None:
         units = {n: p.unit for n, p in m.parameters.items()}
         units.update({n: a.unit for n, a in m.aliases.items()})
         plot_chart(chart, path, units=units, title=ctx.view.chart_title or f"{m.name}: stability chart",
-                   design=design, marks=marks, labels={n: greek(n) for n in list(m.parameters) + list(m.aliases)})
+                   design=design, marks=marks, labels={n: greek(n) for n in list(m.parameters) + list(m.aliases)},
+                   reference=reference, reference_label=f"{ctx.view.reference_model} (exact DDE boundary)")
         ctx.files.append(path.name)
         sec.figure(path.name, f"Stability chart{' (' + ctx.view.chart_ref + ')' if ctx.view.chart_ref else ''}: "
                    f"white = stable, shades = number of unstable roots; star = design point"
                    + ("; P = double Hopf" if marks else "")
+                   + (f"; grey lines: the exact boundaries of {ctx.view.reference_model} (D-subdivision), which "
+                      f"this discretisation approximates" if reference else "")
                    + ("; upper panel: frequency ω/α along the boundaries, dashed = subcritical Hopf"
                       if any("omega_over_alpha" in c for c in chart.curves) else "") + ".")
     else:

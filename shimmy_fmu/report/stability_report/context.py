@@ -28,6 +28,7 @@ class View:
     closed_forms: Callable | None = None   # (ctx) -> None: adds sections/closed forms
     t_sim: float | None = None          # simulated time on each side of the boundary [s]
     orbit_points: int = 25
+    reference_model: str | None = None  # a model whose exact chart boundaries are drawn over this chart's
 
 
 class Context:

@@ -276,11 +276,11 @@ def delay_sections(ctx: Context) -> None:
             sec.p(f"Model {ctx.model.name} is the paper's Eq. (17): the torque (11) integrated over the fixed "
                   f"window τ ∈ [0, T], θ = −τ/T ∈ [−1, 0], T = 2a/v, the integrand expanded to third order. To "
                   f"first order in ψ the fixed and the exact moving window give the same integrand "
-                  f"(l − x)(q/a) = u(uψ − (L − 1)ψ(t + θ)), u = L − 1 − 2θ (the window moves only at second order), "
+                  f"(l − x)q/a² = u(uψ − (L − 1)ψ(t + θ)), u = L − 1 − 2θ (the window moves only at second order), "
                   f"so its characteristic function is that of {_src}, derived from {_src}'s contact geometry as "
                   f"follows and checked below against this model's own linear part.")
-        sec.p("Linearising the travelling-wave geometry (14)–(15) of the declaration (translated from CasADi to "
-              "SymPy): ψ ↦ εψ, first order in ε gives l − x = s + (l − a), i.e. s = vτ = a − x, and")
+        sec.p(f"Linearising the travelling-wave geometry (14)–(15) of {'the' if own else _src + '’s'} declaration "
+              "(translated from CasADi to SymPy): ψ ↦ εψ, first order in ε gives l − x = s + (l − a), i.e. s = vτ = a − x, and")
         sec.eq(sp.Symbol("q_1"), dc.q_linear, ref="Eq. (15), linearised")
         sec.p("Inserting ψ(t) = e^(λt) (so ψ(t − τ) = e^(−λ(a − x)/v)) into the torque M = −c∫(l − x) q dx "
               "(Eq. 11) and the declared equation of motion for Ω gives the characteristic function in physical "

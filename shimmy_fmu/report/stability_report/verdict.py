@@ -74,7 +74,8 @@ def _margin(ctx: Context, name: str, lo: float, hi: float) -> dict[str, Any]:
     out: dict[str, Any] = {"parameter": name, "design_value": d, "searched": [lo, hi], "unit": _unit(ctx, name),
                            "method": bnd.method}
     if not bnd.crossings:
-        out.update(boundary=None, text=f"no boundary for {name} in [{lo:.4g}, {hi:.4g}]")
+        out.update(boundary=None, text=f"no boundary for {greek(name)} in [{lo:.4g}, {hi:.4g}]"
+                                       f"{_fmt_unit(out['unit'])}")
         return out
     c = min(bnd.crossings, key=lambda c: abs(c.value - d))
     out.update(boundary=c.value, kind=c.kind, direction=c.direction, margin=c.value - d,
@@ -292,7 +293,8 @@ def verdict_section(ctx: Context, sec: Section) -> None:
     for mg in v["margins"]:
         name = greek(mg["parameter"])
         if mg.get("boundary") is None:
-            rows.append([name, f"{mg.get('design_value', float('nan')):.4g}", "—", "—", mg.get("text", ""), "—"])
+            rows.append([name, f"{mg.get('design_value', float('nan')):.4g}{_fmt_unit(mg.get('unit', ''))}", "—", "—",
+                         greek_text(mg.get("text", "")), "—"])
             continue
         pct = mg.get("margin_percent")
         h = mg.get("hopf") or {}
