@@ -115,7 +115,10 @@ def _ode_sensitivities(ctx: Context, lam0: complex) -> tuple[dict[str, complex],
             mu = float(ctx.all_values()[name])
             vals, p, x0, A = pr.point(mu)
             lam, q, w = _eig_lr(A, lam0)
-            out[name] = pr.dlambda(mu, x0, p, A, lam, q, w)
+            with np.errstate(invalid="ignore", divide="ignore"):   # a defective root: wᴴq = 0, no derivative
+                dl = pr.dlambda(mu, x0, p, A, lam, q, w)
+            if np.isfinite(dl):
+                out[name] = dl
         except Exception:   # a name that cannot move alone (e.g. an alias and its parameter both given)
             continue
     return out, ("exact: dλ/dp = wᴴ(∂J/∂p + ∂J/∂x·dx₀/dp)q/(wᴴq) from the declaration's CasADi Jacobians "
@@ -326,6 +329,9 @@ def verdict_section(ctx: Context, sec: Section) -> None:
         sec.p("Parameters now zero that would help: " + ", ".join(
             f"{greek(z['parameter'])} (∂Re λ/∂{greek(z['parameter'])} = {z['dRe_dp']:.3g} 1/s per "
             f"{pretty_unit(z['unit']) or 'unit'})" for z in v["add_from_zero"]) + ".")
+    if not v["sensitivities"]:
+        sec.note("No sensitivities: the least-stable root is not simple (a repeated, defective root has no "
+                 "derivative) or no parameter moves it.", "info")
     if v["sensitivities"]:
         sec.table(["parameter", "value", "∂Re λ/∂p [1/s per unit]", "p·∂Re λ/∂p [1/s]", "∂Im λ/∂p [rad/s per unit]"],
                   [[greek(r["parameter"]), f"{r['value']:.4g}{_fmt_unit(r['unit'])}", f"{r['dRe_dp']:.4g}",
