@@ -256,7 +256,7 @@ def pretty_unit(u: str) -> str:
 
 
 _WORDS = {"alpha": "α", "kappa": "κ", "sigma": "σ", "psi": "ψ", "omega": "ω", "lambda": "λ", "theta": "θ",
-          "tau": "τ", "Omega": "Ω", "mu": "μ", "pi": "π", "Lambda": "Λ"}
+          "tau": "τ", "Omega": "Ω", "mu": "μ", "pi": "π", "Lambda": "Λ", "q0": "q₀"}
 
 
 def greek_text(text: str) -> str:
@@ -360,6 +360,9 @@ def _amplitude_sentence(mg: dict, h: dict, state: str) -> str:
                 "beyond the boundary shimmy starts softly, with amplitude A")
     ex = h.get("exact_window")
     exs = (f" [exact moving window ({ex['model']}): l1 = {ex['l1']:.3g}, {ex['criticality']}]" if ex else "")
-    caveat = "" if h.get("status", "ok") == "ok" else f" Caveat: {greek_text(h['status'])}."
+    st = h.get("status", "ok")
+    if st != "ok":   # the declaration says l1 does not decide here: lead with that, then the cubic result
+        return (f"not decided by l1 at {name} = {h['value']:.5g}: {greek_text(st.removeprefix('warning: ').rstrip('.'))}. "
+                f"The cubic normal form alone gives {crit} (l1 = {h['l1']:.3g}){exs}; {law}")
     return (f"{crit} at {name} = {h['value']:.5g} (l1 = {h['l1']:.3g}){exs}: {what}; {law}{at} (normal-form estimate, "
-            f"reliable near the boundary only).{caveat}")
+            f"reliable near the boundary only)")
