@@ -201,7 +201,7 @@ def test_user_declared_models(tmp_path):
     (["report", "no-such-model"], "unknown model"),
     (["report", "rigid-wheel", "-p", "zz=1"], "zz"),
     (["report", "rigid-wheel", "-p", "l=-1"], "l"),
-    (["report", "delay-tyre", "--solve", "L"], "--solve"),
+    (["report", "delay-tyre", "--solve", "zz"], "--solve"),
 ])
 def test_bad_input_is_one_line_exit_2(argv, needle, capsys):
     assert main(argv) == 2
@@ -674,3 +674,17 @@ def test_symbolic_cache_gives_the_derivation(tmp_path, monkeypatch):
     for k in ("q_linear", "D_phys", "D", "L_of_omega", "V2_of_omega", "V_of_omega", "D_inf", "paper_difference"):
         assert sp.srepr(getattr(b, k)) == sp.srepr(getattr(ref, k)), k
     assert b.limits == ref.limits and abs(b.check - ref.check) < 1e-15
+
+
+def test_solve_transcendental_delay_tyre():
+    """--solve on the delay tyre (D(iω) = 0 is transcendental in L): L = 1 exactly (k(L) = 0, Eq. 10 with
+    σ = 0) is among the roots, and at every root (L_c, with V_c where the path meets it) λ = iω is a root of
+    the hand-written D of known_answers (1e-9: Newton-converged crossings)."""
+    rep = stability_report("delay-tyre", solve_for="L", quick=True)
+    res = rep.numeric["solve"]
+    vals = [r["value"] for r in res["roots"]]
+    assert min(abs(v - 1.0) for v in vals) < 1e-12 and not res["rejected"]
+    m = get_model("delay-tyre")
+    for r in res["roots"][:6]:
+        Vc = m.alias_values(m.resolve({"L": r["value"]}))["V"]
+        assert abs(tyre_D(1j * r["omega"], Vc, r["value"])) < 1e-9, r

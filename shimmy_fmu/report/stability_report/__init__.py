@@ -91,7 +91,8 @@ def stability_report(model: Model | str, params: Mapping[str, float] | None = No
     Args:
         model: a registered name or any :class:`Model` (user declarations get the generic treatment).
         params: parameter values (physical or aliases); the others take their defaults.
-        solve_for: a parameter to solve the Hopf boundary for in closed form (ODE models).
+        solve_for: a parameter (or alias) to solve the stability boundary for, the other values substituted
+            first (ODE: Routh–Hurwitz polynomial; DDE and large ODEs: the transcendental D(iω) = 0 by Newton).
         out: folder for the figures (PNG); without it no figure is drawn.
         command: the command line to print in the footer.
         view: override the presentation (chart window, continuation parameter).
@@ -108,12 +109,9 @@ def stability_report(model: Model | str, params: Mapping[str, float] | None = No
     m = get_model(model) if isinstance(model, str) else model
     params = dict(params or {})
     m.resolve(params)          # validates names and bounds: ParameterError before any work
-    if solve_for is not None and solve_for not in m.parameters:
+    if solve_for is not None and solve_for not in m.parameters and solve_for not in m.aliases:
         raise ParameterError(f"--solve '{solve_for}' is not a parameter of model {m.name} "
                              f"(parameters: {', '.join(m.parameters)})")
-    if solve_for is not None and m.kind != "ode":
-        raise ParameterError(f"--solve is for ODE models (Routh-Hurwitz); model {m.name} is of kind {m.kind}: "
-                             f"its boundaries are given in closed form as L(omega), V(omega)")
     outp = Path(out) if out is not None else None
     if outp is not None:
         outp.mkdir(parents=True, exist_ok=True)
@@ -126,14 +124,14 @@ def stability_report(model: Model | str, params: Mapping[str, float] | None = No
         if ctx.view.closed_forms is not None:
             guarded(ctx, "closed-forms", "Stability conditions in closed form", "",
                      lambda s: ctx.view.closed_forms(ctx, s))
-        if solve_for:
-            guarded(ctx, "solve", f"Boundary solved for {solve_for}", "--solve", lambda s: solve_section(ctx, s))
     elif m.kind == "dde" and ("geometry" in m.extras or m.extras.get("window") == "fixed"):
         delay_sections(ctx)
     else:
         sec = ctx.section("linearisation", "Linearisation")
         sec.note(f"model kind '{m.kind}' without a contact geometry: no symbolic characteristic function; "
                  f"the numeric sections follow", "warn")
+    if solve_for:
+        guarded(ctx, "solve", f"Boundary solved for {solve_for}", "--solve", lambda s: solve_section(ctx, s))
     if m.kind == "dde":
         guarded(ctx, "window", "Contact window of each result", "Eqs. (14)–(17)",
                  lambda s: delay_window_note(ctx, s))
@@ -169,12 +167,9 @@ def run_report_command(args, model: Model, params: Mapping[str, float], emit) ->
     import shlex
     import sys
     model.resolve(params)                    # ParameterError before any folder is made
-    if args.solve is not None and args.solve not in model.parameters:
+    if args.solve is not None and args.solve not in model.parameters and args.solve not in model.aliases:
         raise ParameterError(f"--solve '{args.solve}' is not a parameter of model {model.name} "
                              f"(parameters: {', '.join(model.parameters)})")
-    if args.solve is not None and model.kind != "ode":
-        raise ParameterError(f"--solve is for ODE models (Routh-Hurwitz); model {model.name} is of kind {model.kind}: "
-                             f"its boundaries are given in closed form as L(omega), V(omega)")
     pdf = getattr(args, "pdf", None)
     out = Path(args.out) if args.out else None
     if pdf and out is None:

@@ -84,8 +84,10 @@ def solve_boundary(ctx: Context, name: str) -> dict:
     from scipy.optimize import brentq
 
     from shimmy_fmu.analysis import linear_stability
-    from shimmy_fmu.analysis.symbolic import symbolic_stability_report
+    from shimmy_fmu.analysis.symbolic import MAX_SYMBOLIC_STATES, symbolic_stability_report
     m = ctx.model
+    if m.kind != "ode" or name not in m.parameters or len(m.state_names()) > MAX_SYMBOLIC_STATES:
+        return _solve_numeric(ctx, name)
     r = ctx.symbolic or symbolic_stability_report(m, {}, values=ctx.values)
     ctx.symbolic = r
     target = r.symbols[name]
@@ -136,20 +138,65 @@ def solve_boundary(ctx: Context, name: str) -> dict:
                       "or transcendental (scan + Brent) solve; each root verified by linear_stability"}
 
 
+def _on_axis(ctx: Context, name: str, value: float, kind: str):
+    """The root on the imaginary axis at ``name = value`` (the stability code's spectrum), or None."""
+    from shimmy_fmu.analysis import linear_stability
+    lin = linear_stability(ctx.model, {**{k: v for k, v in ctx.params.items() if k != name}, name: value})
+    ev = np.asarray(lin.eigenvalues)
+    scale = max(1.0, float(np.max(np.abs(ev))))
+    ok = [z for z in ev[np.abs(ev.real) <= 1e-6 * scale] if (abs(z.imag) > 1e-6 * scale) == (kind == "hopf")]
+    return max(ok, key=lambda z: z.imag) if ok else None
+
+
+def _solve_numeric(ctx: Context, name: str) -> dict:
+    """The boundary in ``name`` where no polynomial exists (a DDE: D(iω; name) = 0 is transcendental; an ODE
+    beyond symbolic elimination): every crossing of the parameter's admissible range (the declared bounds,
+    a finite window of 1/20 … 20 times the value where a bound is infinite) by the stability code's scan and
+    Newton refinement, each verified on the imaginary axis."""
+    from shimmy_fmu.analysis import stability_boundaries
+    line = ctx.model.line(name, {k: v for k, v in ctx.params.items() if k != name})
+    d = float(ctx.all_values()[name])
+    lo0, hi = line.parameter.min, line.parameter.max
+    # a bound at 0 (a speed, a length): roots accumulate there (V -> 0), so start at 1/20 of the value
+    lo = line.lower_bound(open_margin=1e-9) if math.isfinite(lo0) and lo0 > 0 else (
+        d / 20 if d > 0 else (lo0 if math.isfinite(lo0) else -20 * max(abs(d), 1.0)))
+    hi = hi if math.isfinite(hi) and hi <= 20 * max(abs(d), 1e-12) else (20 * d if d > 0 else 20.0)
+    b = stability_boundaries(ctx.model, name, lo, hi, {k: v for k, v in ctx.params.items() if k != name})
+    found, rejected = [], []
+    for c in b.crossings:
+        z = _on_axis(ctx, name, c.value, c.kind)
+        if z is None:
+            rejected.append({"value": c.value, "kind": c.kind, "why": "no root on the imaginary axis there"})
+        else:
+            found.append({"value": c.value, "kind": c.kind, "omega": abs(z.imag), "eigenvalue": [z.real, z.imag]})
+    return {"parameter": name, "roots": found, "rejected": rejected, "range": [lo, hi],
+            "method": f"the characteristic equation at the report's other values, solved in {name} ∈ [{lo:.4g}, "
+                      f"{hi:.4g}] ({b.method}); each root verified by linear_stability"}
+
+
 def solve_section(ctx: Context, sec: Section) -> None:
     """--solve NAME: the boundary solved for NAME with the report's other values substituted."""
     from .verdict import greek
     res = solve_boundary(ctx, ctx.solve_for)
     ctx.numeric["solve"] = res
     name = greek(ctx.solve_for)
-    u = ctx.model.parameters[ctx.solve_for].unit
+    m = ctx.model
+    par = m.parameters[ctx.solve_for] if ctx.solve_for in m.parameters else m.aliases[ctx.solve_for].as_parameter()
+    if "range" in res:
+        sec.p(f"The characteristic equation (transcendental: no polynomial in {name}) with every other parameter "
+              f"at the report's value, solved for {name} ∈ [{res['range'][0]:.4g}, {res['range'][1]:.4g}] by the "
+              f"stability code's scan and Newton refinement; kept are the solutions at which the spectrum has a "
+              f"root on the imaginary axis.")
+    else:
+        sec.p(f"The Hopf boundary Δ_{len(ctx.symbolic.charpoly) - 2} = 0 and the real-root boundary a₀ = 0 with every "
+              f"other parameter at the report's value substituted first, solved for {name}; kept are the real "
+              f"solutions inside {par.interval()} at which the eigenvalues of the Jacobian have a root on the "
+              f"imaginary axis.")
+    u = par.unit
     u = "" if u in ("1", "") else f" {u}"
-    sec.p(f"The Hopf boundary Δ_{len(ctx.symbolic.charpoly) - 2} = 0 and the real-root boundary a₀ = 0 with every "
-          f"other parameter at the report's value, solved for {name}; kept are the real solutions inside "
-          f"{ctx.model.parameters[ctx.solve_for].interval()} at which the eigenvalues of the Jacobian have a root on the "
-          f"imaginary axis.")
+    wunit = "rad per T" if m.kind == "dde" else "rad/s"
     if res["roots"]:
-        sec.table([name + (f" [{u.strip()}]" if u else ""), "boundary", "ω [rad/s]", "check: λ on the axis"],
+        sec.table([name + (f" [{u.strip()}]" if u else ""), "boundary", f"ω [{wunit}]", "check: λ on the axis"],
                   [[f"{r['value']:.10g}", "Hopf (a pair ±iω)" if r["kind"] == "hopf" else "real root λ = 0",
                     f"{r['omega']:.6g}", f"{r['eigenvalue'][0]:.2e} + {r['eigenvalue'][1]:.6g}i"] for r in res["roots"]])
     else:
