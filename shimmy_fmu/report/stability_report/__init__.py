@@ -65,7 +65,8 @@ from .summary import model_section, paper_ref, parameter_section, versions
 VIEWS: dict[str, View] = {
     "rigid-wheel": View(x=("v", 0.1, 10.0, 100), y=("l", 0.01, 0.3, 59),
                         chart_title="rigid-wheel: straight rolling at the report's parameters", chart_ref="Fig. 2",
-                        vary="l", vary_range=(0.01, 0.5), closed_forms=rigid_closed_forms, t_sim=15.0),
+                        vary="l", vary_range=(0.01, 0.5), closed_forms=rigid_closed_forms, t_sim=8.0,
+                        orbit_points=15),
     "creep-tyre": View(x=("v", 0.5, 15.0, 59), y=("l", 0.05, 0.3, 51),
                        chart_title="creep-tyre: straight rolling at the report's parameters", chart_ref="Sec. 4, Fig. 2",
                        vary="l", vary_range=(0.05, 0.5), closed_forms=creep_closed_forms, t_sim=0.5,

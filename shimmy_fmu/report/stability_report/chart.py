@@ -41,11 +41,12 @@ def coarse(ax: tuple, most: int) -> tuple:
 
 def _criticality(ctx: Context, chart, params) -> None:
     """Criticality along the DDE chart's boundary curves: the Hopf normal form at three points of each of
-    the curves of the first two lobes and the L = 1 line (the boundaries a design meets), at one point of
-    the narrow lobes at small V (where the criticality matters less and each point costs ~0.1 s)."""
+    the curves of the first two lobes (the boundaries a design meets), at one point of the L = 1 line
+    (degenerate all along: l1 = 0) and of the narrow lobes at small V (where the criticality matters
+    less and each point costs ~0.1 s)."""
     from shimmy_fmu.analysis.dde.backend import _add_criticality
-    near = [c for c in chart.curves if c.get("lobe", 0) <= 2]
-    far = [c for c in chart.curves if c.get("lobe", 0) > 2]
+    near = [c for c in chart.curves if 1 <= c.get("lobe", 0) <= 2]
+    far = [c for c in chart.curves if c.get("lobe", 0) > 2 or c.get("lobe", 0) == 0]   # L = 1: degenerate
     _add_criticality(ctx.model, params, chart.x_name, chart.y_name, near, 3)
     _add_criticality(ctx.model, params, chart.x_name, chart.y_name, far, 1)
 
