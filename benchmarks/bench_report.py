@@ -38,7 +38,7 @@ print(json.dumps({"wall_s": time.perf_counter() - t0, "runtime_s": rep.runtime_s
 def run(model: str, quick: bool, cache: bool = True) -> dict:
     env = dict(os.environ)
     if not cache:
-        env["SHIMMY_FMU_CACHE"] = "off"
+        env["SHIMMY_FMU_SYMBOLIC_CACHE"] = "off"
     with tempfile.TemporaryDirectory() as d:
         t = time.perf_counter()
         r = subprocess.run([sys.executable, "-c", _CHILD, model, d, "1" if quick else "0"], capture_output=True,

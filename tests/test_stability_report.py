@@ -40,8 +40,8 @@ def reports(tmp_path_factory):
     """One quick report per model (closed forms are those of the full report), written as files; the
     symbolic cache in a fresh folder, so the first delay-tyre report derives D(λ) and the next reuse it."""
     import os
-    before = os.environ.get("SHIMMY_FMU_CACHE")
-    os.environ["SHIMMY_FMU_CACHE"] = str(tmp_path_factory.mktemp("symcache"))
+    before = os.environ.get("SHIMMY_FMU_SYMBOLIC_CACHE")
+    os.environ["SHIMMY_FMU_SYMBOLIC_CACHE"] = str(tmp_path_factory.mktemp("symcache"))
     out = {}
     for name in MODELS:
         d = tmp_path_factory.mktemp(name)
@@ -49,9 +49,9 @@ def reports(tmp_path_factory):
         write_report(rep, d)
         out[name] = (d, json.loads((d / "report.json").read_text()))
     if before is None:
-        os.environ.pop("SHIMMY_FMU_CACHE")
+        os.environ.pop("SHIMMY_FMU_SYMBOLIC_CACHE")
     else:
-        os.environ["SHIMMY_FMU_CACHE"] = before
+        os.environ["SHIMMY_FMU_SYMBOLIC_CACHE"] = before
     return out
 
 
@@ -665,7 +665,7 @@ def test_symbolic_cache_gives_the_derivation(tmp_path, monkeypatch):
     floating-point evaluation)."""
     from shimmy_fmu.analysis.symbolic import delay_tyre_characteristic
     from shimmy_fmu.report.stability_report.symcache import delay_characteristic_cached
-    monkeypatch.setenv("SHIMMY_FMU_CACHE", str(tmp_path))
+    monkeypatch.setenv("SHIMMY_FMU_SYMBOLIC_CACHE", str(tmp_path))
     m = get_model("delay-tyre")
     a = delay_characteristic_cached(m, {"L": 2.0})
     b = delay_characteristic_cached(m, {"L": 2.0})

@@ -4,10 +4,11 @@
 curves from the declaration with SymPy (integration, simplification, limits: 3–4 s, most of a delay
 tyre report).  The result depends only on the declaration and the code, not on the parameter values
 (those enter only the numeric check against the declared linear DDE), so it is kept as SymPy ``srepr``
-text in ``$SHIMMY_FMU_CACHE`` (default ``~/.cache/shimmy-fmu``) under a key that hashes the model's
-geometry and right-hand side (CasADi serialisations), the source of the derivation and the SymPy
-version: any change of those derives afresh.  ``SHIMMY_FMU_CACHE=off`` disables the cache.  The check
-is recomputed at the report's values every time, exactly as the derivation does it.
+text in ``$SHIMMY_FMU_SYMBOLIC_CACHE`` (default: ``symbolic/`` in the project's cache folder,
+``$SHIMMY_FMU_CACHE`` or ``~/.cache/shimmy-fmu``) under a key that hashes the model's geometry and
+right-hand side (CasADi serialisations), the source of the derivation and the SymPy version: any
+change of those derives afresh.  ``SHIMMY_FMU_SYMBOLIC_CACHE=off`` disables it.  The check is
+recomputed at the report's values every time, exactly as the derivation does it.
 """
 
 from __future__ import annotations
@@ -23,10 +24,14 @@ _FIELDS = ("q_linear", "D_phys", "D", "L_of_omega", "V2_of_omega", "V_of_omega",
 
 
 def cache_dir() -> Path | None:
-    env = os.environ.get("SHIMMY_FMU_CACHE", "")
+    """The folder of the cached derivations, or None when ``SHIMMY_FMU_SYMBOLIC_CACHE=off``."""
+    env = os.environ.get("SHIMMY_FMU_SYMBOLIC_CACHE", "")
     if env.lower() in ("off", "0", "no", "none"):
         return None
-    return Path(env) if env else Path.home() / ".cache" / "shimmy-fmu"
+    if env:
+        return Path(env)
+    root = os.environ.get("SHIMMY_FMU_CACHE")
+    return (Path(root) if root else Path.home() / ".cache" / "shimmy-fmu") / "symbolic"
 
 
 def _key(model) -> str:
