@@ -305,19 +305,17 @@ class _DDEChar:
 
     def coeffs(self, p1, p2):
         d = self.model.extras["linear_dde"](self.values(p1, p2))
-        dd = dl.LinearDDE(float(d["m2"]), float(d["m1"]), float(d["m0"]), float(d["tau"]),
-                          np.asarray(d["kernel"], float), tuple(d.get("delays", ())))
-        return dd, d
+        return dl.from_dict(d, self.model.name), d
 
     @staticmethod
     def _cvec(dd):
-        return np.concatenate([[dd.m2, dd.m1, dd.m0], dd.kernel, [b for b, _ in dd.delays]])
+        return np.concatenate([[dd.m3, dd.m2, dd.m1, dd.m0], dd.kernel, [b for b, _ in dd.delays]])
 
     @staticmethod
     def _basis(dd, lam):
-        """∂D/∂(m2, m1, m0, kernel_j, b_i) at λ (D is linear in them)."""
+        """∂D/∂(m3, m2, m1, m0, kernel_j, b_i) at λ (D is linear in them)."""
         M = _DDEChar._moments(complex(lam), dd.tau, len(dd.kernel) - 1)
-        return np.concatenate([[lam * lam, lam, 1.0], -np.asarray(M, complex),
+        return np.concatenate([[lam ** 3, lam * lam, lam, 1.0], -np.asarray(M, complex),
                                [-np.exp(-lam * t) for _, t in dd.delays]])
 
     @staticmethod
@@ -337,12 +335,12 @@ class _DDEChar:
         """D(λ) (and D′(λ)) of the coefficients, the closed form of LinearDDE.D/dD, scalar and fast."""
         k = dd.kernel
         M = self._moments(lam, dd.tau, len(k) - (0 if deriv else 1))
-        D = dd.m2 * lam * lam + dd.m1 * lam + dd.m0 - sum(float(k[j]) * M[j] for j in range(len(k)))
+        D = ((dd.m3 * lam + dd.m2) * lam + dd.m1) * lam + dd.m0 - sum(float(k[j]) * M[j] for j in range(len(k)))
         for b, t in dd.delays:
             D -= b * cmath.exp(-lam * t)
         if not deriv:
             return D
-        dD = 2 * dd.m2 * lam + dd.m1 - sum(float(k[j]) * M[j + 1] for j in range(len(k)))
+        dD = (3 * dd.m3 * lam + 2 * dd.m2) * lam + dd.m1 - sum(float(k[j]) * M[j + 1] for j in range(len(k)))
         for b, t in dd.delays:
             dD += b * t * cmath.exp(-lam * t)
         return D, dD
@@ -379,6 +377,15 @@ class _DDEChar:
         return {"omega_over_alpha": z[2] / (alpha * T)}
 
     def normal_form(self, z):
+        if not self.has_nf and "memory_torque_exact" in self.model.extras:
+            # string-tyre: c1 from the exact memory (dde.string_hopf, seconds, |q| = 1), rescaled to
+            # q_psi = 1 (c1 ~ |q|^2) and to the dimensionless time (c1 ~ 1/time): l1 = Re c1/omega
+            from .dde import string_hopf
+            vals = self.values(z[0], z[1])
+            T = float(self.model.extras["linear_dde"](vals).get("time_scale", 1.0))
+            r = string_hopf.cubic_coefficient(self.model, vals, float(z[2]) / T)
+            c1 = complex(r["c1"]) / abs(r["q"][0]) ** 2 * T
+            return c1.real / float(z[2]), c1
         if not self.has_nf:
             return math.nan, complex(math.nan)
         vals = self.values(z[0], z[1])
@@ -404,7 +411,8 @@ class _DDEChar:
             for j, (bb, tt) in enumerate(d.delays):
                 b[i, j], t[i, j] = bb, tt
         cnt, _ = dl.count_unstable([d.m2 for d in dds], [d.m1 for d in dds], [d.m0 for d in dds],
-                                   [d.tau for d in dds], np.array([d.kernel for d in dds]), b, t)
+                                   [d.tau for d in dds], np.array([d.kernel for d in dds]), b, t,
+                                   m3=[d.m3 for d in dds])
         cnt = np.asarray(cnt, int)
         return np.minimum(cnt[:len(Z)], cnt[len(Z):])   # the stable side of the curve: the other roots only
 

@@ -145,7 +145,10 @@ def delay_characteristic(ctx: Context):
 
 def _dde_sensitivities(ctx: Context, Lam0: complex, T: float) -> tuple[dict[str, complex], str]:
     import sympy as sp
-    dc, src = delay_characteristic(ctx)
+    try:
+        dc, src = delay_characteristic(ctx)
+    except Exception:  # a DDE whose D is not derived symbolically (e.g. the string tyre): the generic path
+        dc, src = None, None
     out: dict[str, complex] = {}
     if dc is None:
         from shimmy_fmu.analysis.dde.locate import _Problem
