@@ -62,7 +62,7 @@ def _design(ctx: Context, x: tuple, y: tuple) -> tuple[float, float] | None:
 def chart_section(ctx: Context, sec: Section) -> None:
     from shimmy_fmu.analysis import codim2_points, stability_chart
     from shimmy_fmu.report.plots import plot_chart
-    from .verdict import greek
+    from .names import greek
     x, y = view_axes(ctx)
     if ctx.quick:
         x, y = coarse(x, 13), coarse(y, 13)
@@ -147,7 +147,7 @@ def _damping_along_speed(ctx: Context, sec: Section, x: tuple) -> None:
     """ζ and the frequency of the least-stable mode along the speed through the design point."""
     from shimmy_fmu.analysis import linear_stability
     from shimmy_fmu.report.plots import plot_damping
-    from .verdict import _least_stable, greek
+    from .names import greek, least_stable as _least_stable
     name = _speed_name(ctx, x)
     if name is None:
         return

@@ -176,7 +176,7 @@ def _solve_numeric(ctx: Context, name: str) -> dict:
 
 def solve_section(ctx: Context, sec: Section) -> None:
     """--solve NAME: the boundary solved for NAME with the report's other values substituted."""
-    from .verdict import greek
+    from .names import greek
     res = solve_boundary(ctx, ctx.solve_for)
     ctx.numeric["solve"] = res
     name = greek(ctx.solve_for)
@@ -296,7 +296,7 @@ def creep_closed_forms(ctx: Context, sec: Section) -> None:
     caveat = m.extras.get("hopf_caveat")
     txt = caveat({**ctx.values, "kappa": max(ctx.values.get("kappa", 0.0), 1.0)}) if caveat else None
     if txt:
-        from .verdict import greek_text
+        from .names import greek_text
         sec.note("Hopf caveat of the declaration (κ > 0): " + greek_text(txt.replace("q0", "q₀").replace("l_cr", "l_cr")),
                  "warn")
 

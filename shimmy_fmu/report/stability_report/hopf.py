@@ -8,7 +8,7 @@ from shimmy_fmu.equations import get_model, model_names
 from .chart import view_axes
 from .context import Context
 from .document import Section
-from .verdict import greek, greek_text
+from .names import greek, greek_text
 
 
 def varied(ctx: Context) -> tuple[str, float, float]:

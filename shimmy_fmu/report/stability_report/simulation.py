@@ -9,7 +9,7 @@ import numpy as np
 
 from .context import Context
 from .document import Section
-from .verdict import greek
+from .names import greek
 
 
 def _simulator(ctx: Context):

@@ -13,7 +13,7 @@ def model_section(ctx: Context, sec: Section) -> None:
     from shimmy_fmu.analysis.symbolic import model_equations
     m = ctx.model
     sec.p(m.description + ".")
-    from .verdict import greek, greek_text, pretty_unit
+    from .names import greek, greek_text, pretty_unit
     rows = [[greek(n), pretty_unit(m.states[n].unit), greek_text(m.states[n].description)] for n in m.state_names()]
     sec.table(["state", "unit", "meaning"], rows, caption=f"states of the default mode '{m.default_mode}'")
     for mode in m.modes.values():
@@ -43,7 +43,7 @@ def paper_ref(text: str) -> str:
 
 
 def parameter_section(ctx: Context, sec: Section) -> None:
-    from .verdict import greek, greek_text, pretty_unit
+    from .names import greek, greek_text, pretty_unit
     m = ctx.model
     given = set(ctx.params)
     rows = []
