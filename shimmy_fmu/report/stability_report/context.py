@@ -28,6 +28,7 @@ class View:
     closed_forms: Callable | None = None   # (ctx) -> None: adds sections/closed forms
     t_sim: float | None = None          # simulated time on each side of the boundary [s]
     orbit_points: int = 25
+    reference_model: str | None = None  # a model whose exact chart boundaries are drawn over this chart's
 
 
 class Context:
@@ -44,6 +45,9 @@ class Context:
         self.files: list[str] = []
         self.crossings: list = []        # Hopf crossings along view.vary (filled by the boundary section)
         self.symbolic = None
+        self.delay_char = None           # (DelayCharacteristic, source model) once derived (verdict, equations)
+        self.verdict = None
+        self.codim2 = None               # the double-Hopf points once computed (chart, codim2 section)
 
     def section(self, id: str, title: str, ref: str = "") -> Section:
         s = Section(id, title, ref)

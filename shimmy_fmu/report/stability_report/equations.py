@@ -39,10 +39,14 @@ def ode_linear_section(ctx: Context, sec: Section) -> None:
     r = symbolic_stability_report(m, {}, values=ctx.values)
     ctx.symbolic = r
     for b in r.branches:
-        sec.note(f"Switch in the declaration ({b.where}): the condition {sp.sstr(b.condition)} "
-                 f"{'holds' if b.holds else 'does not hold'} at the equilibrium with the report's parameters, "
-                 f"so the linearisation is that of the {'first' if b.holds else 'second'} branch of the if_else. "
-                 f"The other branch is not seen by the linear analysis.", "warn")
+        sec.note(f"Switch in the declaration: the condition below {'holds' if b.holds else 'does not hold'} at the "
+                 f"equilibrium with the report's parameters, so the linearisation is that of the "
+                 f"{'first' if b.holds else 'second'} branch of the switch. The other branch is not seen by the "
+                 f"linear analysis.", "warn")
+        cond = b.condition
+        if isinstance(cond, sp.core.relational.Relational):
+            sec.eq(cond.lhs, cond.rhs, rel={"<": "<", "<=": "≤", ">": ">", ">=": "≥"}.get(cond.rel_op, cond.rel_op),
+                   label="switch condition")
     A = r.jacobian
     X = [sp.Symbol(s) for s in r.states]
     sec.p("Linearisation ẋ = A x about the equilibrium, A = ∂f/∂x exact (all parameters symbolic; "
@@ -64,22 +68,141 @@ def ode_linear_section(ctx: Context, sec: Section) -> None:
     del X
 
 
+def solve_boundary(ctx: Context, name: str) -> dict:
+    """The stability boundary solved for one parameter at the report's other values, numbers first.
+
+    Δ_{n−1} (the Hopf boundary) and a₀ = det(−A) (a real root at zero) of the symbolic linearisation get every
+    other parameter's value substituted, which leaves functions of ``name`` alone; a polynomial numerator is
+    solved by its companion matrix (all roots), anything else by a sign scan (2000 points) with Brent
+    refinement.  Kept: real roots inside the declared bounds of ``name`` at which the numeric stability code
+    (``linear_stability``) finds a root on the imaginary axis (|Re λ| ≤ 1e-6·|λ|) of the right kind.
+
+    Returns:
+        ``{"parameter", "roots": [{"value", "kind", "omega", "eigenvalue"}], "rejected": [...], "method"}``.
+    """
+    import sympy as sp
+    from scipy.optimize import brentq
+
+    from shimmy_fmu.analysis import linear_stability
+    from shimmy_fmu.analysis.symbolic import MAX_SYMBOLIC_STATES, symbolic_stability_report
+    m = ctx.model
+    if m.kind != "ode" or name not in m.parameters or len(m.state_names()) > MAX_SYMBOLIC_STATES:
+        return _solve_numeric(ctx, name)
+    r = ctx.symbolic or symbolic_stability_report(m, {}, values=ctx.values)
+    ctx.symbolic = r
+    target = r.symbols[name]
+    sub = {r.symbols[k]: sp.Float(v, 17) for k, v in ctx.values.items() if k != name and k in r.symbols}
+    n = len(r.charpoly) - 1
+    p = m.parameters[name]
+    lo = p.min if math.isfinite(p.min) else -1e6
+    hi = p.max if math.isfinite(p.max) else 1e6
+    found, rejected = [], []
+    for kind, expr in (("hopf", r.hurwitz[n - 2] if n >= 2 else None), ("real", r.charpoly[-1])):
+        if expr is None:
+            continue
+        e = sp.numer(sp.together(sp.expand(expr.xreplace(sub))))
+        cands: list[float] = []
+        try:
+            poly = sp.Poly(e, target)
+            coeffs = [complex(c) for c in poly.all_coeffs()]
+            if poly.degree() >= 1:
+                z = np.roots(coeffs)
+                cands = [float(w.real) for w in z if abs(w.imag) <= 1e-9 * max(1.0, abs(w))]
+        except (sp.PolynomialError, sp.GeneratorsNeeded, TypeError):
+            f = sp.lambdify(target, e, "numpy")
+            xs = np.linspace(lo if p.min_inclusive else lo + 1e-9 * max(1, abs(lo)), hi, 2000)
+            with np.errstate(all="ignore"):
+                ys = np.real(np.asarray(f(xs), dtype=complex))
+            for i in range(len(xs) - 1):
+                if np.isfinite(ys[i]) and np.isfinite(ys[i + 1]) and ys[i] * ys[i + 1] < 0:
+                    cands.append(brentq(lambda t: float(np.real(f(t))), xs[i], xs[i + 1], xtol=1e-14))
+        for c in cands:
+            inside = (c > lo or (p.min_inclusive and c == lo)) and (c < hi or (p.max_inclusive and c == hi))
+            if not inside:
+                rejected.append({"value": c, "kind": kind, "why": f"outside the bounds {p.interval()}"})
+                continue
+            lin = linear_stability(m, {**{k: v for k, v in ctx.params.items() if k != name}, name: c})
+            ev = np.asarray(lin.eigenvalues)
+            scale = max(1.0, float(np.max(np.abs(ev))))
+            on_axis = ev[np.abs(ev.real) <= 1e-6 * scale]
+            ok = [z for z in on_axis if (abs(z.imag) > 1e-6 * scale) == (kind == "hopf")]
+            if ok:
+                z = max(ok, key=lambda z: z.imag)
+                found.append({"value": c, "kind": kind, "omega": abs(z.imag), "eigenvalue": [z.real, z.imag]})
+            else:
+                rejected.append({"value": c, "kind": kind, "why": "no root on the imaginary axis there (a spurious "
+                                                                  "factor: e.g. a pair of real roots ±r)"})
+    found.sort(key=lambda d: d["value"])
+    return {"parameter": name, "roots": found, "rejected": rejected,
+            "method": "numbers substituted into the Routh-Hurwitz boundary, then a polynomial (companion matrix) "
+                      "or transcendental (scan + Brent) solve; each root verified by linear_stability"}
+
+
+def _on_axis(ctx: Context, name: str, value: float, kind: str):
+    """The root on the imaginary axis at ``name = value`` (the stability code's spectrum), or None."""
+    from shimmy_fmu.analysis import linear_stability
+    lin = linear_stability(ctx.model, {**{k: v for k, v in ctx.params.items() if k != name}, name: value})
+    ev = np.asarray(lin.eigenvalues)
+    scale = max(1.0, float(np.max(np.abs(ev))))
+    ok = [z for z in ev[np.abs(ev.real) <= 1e-6 * scale] if (abs(z.imag) > 1e-6 * scale) == (kind == "hopf")]
+    return max(ok, key=lambda z: z.imag) if ok else None
+
+
+def _solve_numeric(ctx: Context, name: str) -> dict:
+    """The boundary in ``name`` where no polynomial exists (a DDE: D(iω; name) = 0 is transcendental; an ODE
+    beyond symbolic elimination): every crossing of the parameter's admissible range (the declared bounds,
+    a finite window of 1/20 … 20 times the value where a bound is infinite) by the stability code's scan and
+    Newton refinement, each verified on the imaginary axis."""
+    from shimmy_fmu.analysis import stability_boundaries
+    line = ctx.model.line(name, {k: v for k, v in ctx.params.items() if k != name})
+    d = float(ctx.all_values()[name])
+    lo0, hi = line.parameter.min, line.parameter.max
+    # a bound at 0 (a speed, a length): roots accumulate there (V -> 0), so start at 1/20 of the value
+    lo = line.lower_bound(open_margin=1e-9) if math.isfinite(lo0) and lo0 > 0 else (
+        d / 20 if d > 0 else (lo0 if math.isfinite(lo0) else -20 * max(abs(d), 1.0)))
+    hi = hi if math.isfinite(hi) and hi <= 20 * max(abs(d), 1e-12) else (20 * d if d > 0 else 20.0)
+    b = stability_boundaries(ctx.model, name, lo, hi, {k: v for k, v in ctx.params.items() if k != name})
+    found, rejected = [], []
+    for c in b.crossings:
+        z = _on_axis(ctx, name, c.value, c.kind)
+        if z is None:
+            rejected.append({"value": c.value, "kind": c.kind, "why": "no root on the imaginary axis there"})
+        else:
+            found.append({"value": c.value, "kind": c.kind, "omega": abs(z.imag), "eigenvalue": [z.real, z.imag]})
+    return {"parameter": name, "roots": found, "rejected": rejected, "range": [lo, hi],
+            "method": f"the characteristic equation at the report's other values, solved in {name} ∈ [{lo:.4g}, "
+                      f"{hi:.4g}] ({b.method}); each root verified by linear_stability"}
+
+
 def solve_section(ctx: Context, sec: Section) -> None:
-    """--solve NAME: the Hopf boundary Δ_{n-1} = 0 solved for NAME, the given parameters substituted."""
-    from shimmy_fmu.analysis.symbolic import symbolic_stability_report
-    sp = lazy_sympy()
-    fixed = {k: v for k, v in ctx.params.items() if k in ctx.model.parameters and k != ctx.solve_for}
-    r = symbolic_stability_report(ctx.model, fixed, solve_for=ctx.solve_for, values=ctx.values)
-    sec.p(f"Δ_{len(r.charpoly) - 2} = 0 solved for {ctx.solve_for}"
-          + (f" with {', '.join(f'{k} = {v:g}' for k, v in fixed.items())} substituted" if fixed else "")
-          + " (positive solutions):")
-    if not r.boundary:
-        sec.note(f"no closed-form positive solution for {ctx.solve_for} (degree too high or none exists); "
-                 f"the numeric boundary is in the chart and Hopf sections", "warn")
-    for i, b in enumerate(r.boundary):
-        sec.eq(sp.Symbol(f"{ctx.solve_for}_b"), b, label="--solve")
-        ctx.add_form(f"{ctx.solve_for}_boundary_{i + 1}", b, f"{ctx.solve_for} on the Hopf boundary "
-                     f"Delta_(n-1) = 0" + (f" with {fixed}" if fixed else ""), "--solve, Routh-Hurwitz")
+    """--solve NAME: the boundary solved for NAME with the report's other values substituted."""
+    from .names import greek
+    res = solve_boundary(ctx, ctx.solve_for)
+    ctx.numeric["solve"] = res
+    name = greek(ctx.solve_for)
+    m = ctx.model
+    par = m.parameters[ctx.solve_for] if ctx.solve_for in m.parameters else m.aliases[ctx.solve_for].as_parameter()
+    if "range" in res:
+        sec.p(f"The characteristic equation (transcendental: no polynomial in {name}) with every other parameter "
+              f"at the report's value, solved for {name} ∈ [{res['range'][0]:.4g}, {res['range'][1]:.4g}] by the "
+              f"stability code's scan and Newton refinement; kept are the solutions at which the spectrum has a "
+              f"root on the imaginary axis.")
+    else:
+        sec.p(f"The Hopf boundary Δ_{len(ctx.symbolic.charpoly) - 2} = 0 and the real-root boundary a₀ = 0 with every "
+              f"other parameter at the report's value substituted first, solved for {name}; kept are the real "
+              f"solutions inside {par.interval()} at which the eigenvalues of the Jacobian have a root on the "
+              f"imaginary axis.")
+    u = par.unit
+    u = "" if u in ("1", "") else f" {u}"
+    wunit = "rad per T" if m.kind == "dde" else "rad/s"
+    if res["roots"]:
+        sec.table([name + (f" [{u.strip()}]" if u else ""), "boundary", f"ω [{wunit}]", "check: λ on the axis"],
+                  [[f"{r['value']:.10g}", "Hopf (a pair ±iω)" if r["kind"] == "hopf" else "real root λ = 0",
+                    f"{r['omega']:.6g}", f"{r['eigenvalue'][0]:.2e} + {r['eigenvalue'][1]:.6g}i"] for r in res["roots"]])
+    else:
+        sec.note(f"no stability boundary in {name} at the report's other parameters", "info")
+    if res["rejected"]:
+        sec.p("Rejected solutions: " + "; ".join(f"{name} = {r['value']:.6g} ({r['why']})" for r in res["rejected"]) + ".")
 
 
 def rigid_closed_forms(ctx: Context, sec: Section) -> None:
@@ -173,15 +296,17 @@ def creep_closed_forms(ctx: Context, sec: Section) -> None:
     caveat = m.extras.get("hopf_caveat")
     txt = caveat({**ctx.values, "kappa": max(ctx.values.get("kappa", 0.0), 1.0)}) if caveat else None
     if txt:
-        sec.note("Hopf caveat of the declaration (κ > 0): " + txt, "warn")
+        from .names import greek_text
+        sec.note("Hopf caveat of the declaration (κ > 0): " + greek_text(txt.replace("q0", "q₀").replace("l_cr", "l_cr")),
+                 "warn")
 
 
 def delay_sections(ctx: Context) -> None:
     """Characteristic function from the declaration, D-subdivision in closed form, criterion (20)."""
-    from shimmy_fmu.analysis.symbolic import delay_tyre_characteristic
+    from .verdict import delay_characteristic
     sp = lazy_sympy()
     try:
-        dc = delay_tyre_characteristic(ctx.model, ctx.values)
+        dc, _src = delay_characteristic(ctx)
     except Exception as exc:  # the symbolic derivation failed: say so, the numeric sections go on
         err = exc
 
@@ -191,22 +316,36 @@ def delay_sections(ctx: Context) -> None:
         return
     S = dc.symbols
 
+    own = _src == ctx.model.name
+
     def lin(sec: Section) -> None:
-        sec.p("Linearising the travelling-wave geometry (14)–(15) of the declaration (extras['geometry'], "
-              "translated to SymPy): ψ ↦ εψ, first order in ε gives l − x = s + (l − a), i.e. s = vτ = a − x, and")
+        if not own:
+            sec.p(f"Model {ctx.model.name} is the paper's Eq. (17): the torque (11) integrated over the fixed "
+                  f"window τ ∈ [0, T], θ = −τ/T ∈ [−1, 0], T = 2a/v, the integrand expanded to third order. To "
+                  f"first order in ψ the fixed and the exact moving window give the same integrand "
+                  f"(l − x)q/a² = u(uψ − (L − 1)ψ(t + θ)), u = L − 1 − 2θ (the window moves only at second order), "
+                  f"so its characteristic function is that of {_src}, derived from {_src}'s contact geometry as "
+                  f"follows and checked below against this model's own linear part.")
+        sec.p(f"Linearising the travelling-wave geometry (14)–(15) of {'the' if own else _src + '’s'} declaration "
+              "(translated from CasADi to SymPy): ψ ↦ εψ, first order in ε gives l − x = s + (l − a), i.e. s = vτ = a − x, and")
         sec.eq(sp.Symbol("q_1"), dc.q_linear, ref="Eq. (15), linearised")
-        sec.p("Inserting ψ(t) = e^{λt} (so ψ(t − τ) = e^{−λ(a − x)/v}) into the torque M_contact = −c∫(l − x) q dx "
+        sec.p("Inserting ψ(t) = e^(λt) (so ψ(t − τ) = e^(−λ(a − x)/v)) into the torque M = −c∫(l − x) q dx "
               "(Eq. 11) and the declared equation of motion for Ω gives the characteristic function in physical "
-              "units:")
-        sec.eq(sp.Function("D_phys")(S["lam"]), dc.D_phys, ref="Eqs. (11)–(15)")
+              "units (λ in 1/s):")
+        lam_r = sp.Symbol("lambda")      # the declaration's symbol 'lam' printed as λ
+        sec.eq(sp.Function("D_phys")(lam_r), dc.D_phys.subs(S["lam"], lam_r), ref="Eqs. (11)–(15)")
         sec.p("With λ = Λ/T, T = 2a/v, α² = 2ac(l² + a²/3)/I_A, V = 1/(αT), L = l/a, κ = dα/c and division by α², "
-              "only Λ, L, V, κ remain (the paper's D(λ) after Eq. 17; κ is our Kelvin–Voigt tread damping):")
+              "only Λ, L, V, κ remain (the paper's D(λ) after Eq. 17, with Λ per unit of the dimensionless time "
+              "t/T; κ is our Kelvin–Voigt tread damping):")
         sec.eq(sp.Function("D")(S["Lambda"]), dc.D, ref="D(λ), Sec. 5")
-        ctx.add_form("D", dc.D, "characteristic function of the linearised delay tyre, dimensionless (time t/T)",
-                     "Sec. 5 (after Eq. 17), derived from the declaration's geometry (14)-(15) and torque (11)")
-        sec.p(f"Check against the declaration's linear DDE (extras['linear_dde']) at the report's parameters: "
-              f"max |ΔD| = {dc.check:.2e} on 5 test values of Λ.")
-        ctx.numeric["characteristic_check"] = dc.check
+        ctx.add_form("D", dc.D, f"characteristic function of the linearised {ctx.model.name}, dimensionless "
+                     f"(time t/T)", "Sec. 5 (after Eq. 17), derived from the declaration's geometry (14)-(15) and "
+                     "torque (11)" + ("" if own else f" of {_src} (same linear part)"))
+        chk = dc.check if own else _own_check(ctx, dc)
+        sec.p(f"Check against {'the' if own else 'this'} model's own linear DDE (its declared coefficients "
+              f"m₂Λ² + m₁Λ + m₀ − ∫₋₁⁰ k(θ)e^(Λθ)dθ) at the report's parameters: max |ΔD| = {chk:.2e} on 5 test "
+              f"values of Λ.")
+        ctx.numeric["characteristic_check"] = chk
         sec.note("Window: the linearisation of the exact moving contact window (Eq. 14: the tip laid τ ago sits at "
                  "l − x = vτ cos ψ + (l − a) cos(ψ − ψ(t − τ))) is the fixed window τ = (a − x)/v, θ ∈ [−1, 0]. "
                  "So everything linear in this report — D(Λ), the chart, L(ω), V(ω), double-Hopf points — holds for "
@@ -232,7 +371,8 @@ def delay_sections(ctx: Context) -> None:
         sec.eq(sp.Symbol("V_j"), 1 / (2 * sp.pi * j), ref="Sec. 5, after Eq. (20)", label="asymptotes, L → ∞")
         ctx.add_form("V_asymptote", 1 / (2 * sp.pi * j), "speeds V_j (j = 1, 2, ...) that the stability lobes "
                      "approach as L -> infinity", "Sec. 5, after Eq. (20)")
-        sec.p("Limits computed by SymPy: " + ", ".join(f"V(ω → {2 * k}π) = {sp.sstr(v)}" for k, v in dc.limits) + ".")
+        sec.p("Limits computed by SymPy: " + ", ".join(f"V(ω → {2 * k}π) = {_plain_text(v)}" for k, v in dc.limits)
+              + ".")
         sec.p("As L → ∞ the characteristic function tends to")
         sec.eq(sp.Function("D_inf")(S["Lambda"]), dc.D_inf, ref="Eq. (19)")
         sec.p("which is V² times that of ẍ + c₀x = c₁∫₋₁⁰ x(t + θ)dθ (Eq. 19) with c₀ = c₁ = 1/V². Stépán's "
@@ -263,13 +403,40 @@ def delay_sections(ctx: Context) -> None:
     guarded(ctx, "boundaries", "Stability boundaries in closed form", "Fig. 5, Eqs. (19)–(20)", bounds)
 
 
+def _plain_text(expr) -> str:
+    """A small SymPy number or expression as prose: 1/(2*pi) -> 1/(2π)."""
+    sp = lazy_sympy()
+    return sp.sstr(expr).replace("*pi", "π").replace("pi", "π").replace("**", "^").replace("*", "·")
+
+
+def _own_check(ctx: Context, dc) -> float:
+    """max |D − D_model| at five Λ, D_model from the model's own declared linear DDE."""
+    from shimmy_fmu.analysis.dde.linear import from_dict
+    sp = lazy_sympy()
+    S = dc.symbols
+    dde = from_dict(ctx.model.extras["linear_dde"](ctx.values), ctx.model.name)
+    av = ctx.all_values()
+    Dn = dc.D.subs({S["L"]: av["L"], S["V"]: av["V"], S["kappa"]: av["kappa"]})
+    return max(abs(complex(sp.N(Dn.subs(S["Lambda"], z))) - complex(dde.D(z)))
+               for z in (0.3 + 1j, 1.7 + 4j, -0.2 + 9j, 2.5 - 1j, 0.8))
+
+
 def delay_window_note(ctx: Context, sec: Section) -> None:
+    if ctx.model.extras.get("window") == "fixed":
+        sec.note(f"Which window each result is for: {ctx.model.name} is the paper's Eq. (17), the contact window "
+                 "held fixed at θ ∈ [−1, 0] (τ ∈ [0, T]) and the integrand truncated at third order. Its linear "
+                 "results (D(Λ), the chart, L(ω), V(ω), double-Hopf points) are those of the exact moving window "
+                 "too; its Hopf coefficients l1 are this fixed-window model's, and the Hopf table gives the exact "
+                 "moving window's l1 (model delay-tyre) beside them: the two differ, on the first lobe even in "
+                 "sign. The simulations integrate Eq. (17) itself (pseudospectral method), not the contact "
+                 "memory.", "info")
+        return
     eq17 = "delay-tyre-eq17" in model_names()
     sec.note("Which window each result is for: the characteristic function, the chart, the D-subdivision curves and "
              "the double-Hopf points are linear results, identical for the exact moving contact window (Eqs. 14–16) "
              "and the fixed window of Eq. (17). The Hopf coefficients l1 are those of the model's cubic truncation "
-             "derived from the exact moving window (extras['nonlinear_dde']; the paper's f, g of Eq. 17 are garbled "
-             "in our copy)"
+             "derived from the exact moving window (the declaration's third-order expansion; the paper's f, g of "
+             "Eq. 17 are garbled in our copy)"
              + ("; the column 'fixed window Eq. (17)' gives the l1 of model delay-tyre-eq17 at the same points. "
                 if eq17 else "; the fixed-window model delay-tyre-eq17 is not installed, so no fixed-window l1 is "
                              "shown. ")
