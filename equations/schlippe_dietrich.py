@@ -42,27 +42,15 @@ from __future__ import annotations
 import casadi as ca
 
 from .core import Model, ModelBuilder
+from .string_tyre import declare_parameters
 
 
 def build() -> Model:
     b = ModelBuilder("schlippe-dietrich", "Straight-tangent (von Schlippe-Dietrich) approximation of the "
                      "stretched-string tyre: leading and trailing deflections, straight contact line",
                      doc=__doc__, kind="ode")
-    a = b.parameter("a", unit="m", default=0.1, min=0, max=1.0, min_inclusive=False, ref="Sec. 5, Fig. 1",
-                    description="half length of the contact line")
-    sigma = b.parameter("sigma", unit="m", default=0.1, min=0, max=10.0, min_inclusive=False,
-                        ref="Sec. 4, Eq. (9); free string q ~ exp(-|x - x_edge|/sigma)",
-                        description="relaxation length of the string (sqrt(tension / c))")
-    l = b.parameter("l", unit="m", default=0.3, min=0, max=10.0, min_inclusive=False, ref="Sec. 5, Fig. 1",
-                    description="caster length (king pin to wheel centre)")
-    c = b.parameter("c", unit="N/m2", default=1.0e5, min=0, max=1e10, min_inclusive=False, ref="Eq. (11)",
-                    description="lateral stiffness of the string's foundation per unit length")
-    I_A = b.parameter("I_A", unit="kg.m2", default=1.0, min=0, max=1e4, min_inclusive=False, ref="Eq. (11)",
-                      description="yaw moment of inertia of caster and wheel about the king pin")
-    v = b.parameter("v", unit="m/s", default=5.0, min=0, max=500.0, min_inclusive=False, ref="Eq. (12)",
-                    description="towing speed")
-    k = b.parameter("k", unit="N.m.s/rad", default=0.0, min=0, max=1e6, ref="our king-pin damper",
-                    description="viscous damping of the king pin")
+    par = declare_parameters(b)
+    a, sigma, l, c, I_A, v, k = (par[n] for n in ("a", "sigma", "l", "c", "I_A", "v", "k"))
 
     psi = b.state("psi", unit="rad", description="caster angle")
     Omega = b.state("Omega", unit="rad/s", description="caster angular velocity")

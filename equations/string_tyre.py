@@ -268,10 +268,10 @@ def memory_torque_exact(values: Mapping[str, float], psi_lag, psi_dot_lag, q1_la
     return float(-c * (a * np.sum(wg * (l - x[:-1]) * q[:-1]) + sig * (l + a + sig) * q[-1]))
 
 
-def build() -> Model:
-    b = ModelBuilder("string-tyre", "Stretched-string tyre with contact-line memory: relaxation length sigma > 0, "
-                     "contact points sticking (Takacs, Orosz, Stepan 2009; sigma -> 0 is delay-tyre)",
-                     doc=__doc__, kind="dde")
+def declare_parameters(b: ModelBuilder) -> dict:
+    """The string tyre's parameters (names are the contract: a, sigma, l, c, I_A, v, k), declared on
+    ``b``; shared with the straight-tangent approximation (:mod:`.schlippe_dietrich`), which has the
+    same physical parameters.  Returns name -> symbol."""
     a = b.parameter("a", unit="m", default=0.1, min=0, max=1.0, min_inclusive=False, ref="Sec. 5, Fig. 1",
                     description="half length of the contact line")
     sigma = b.parameter("sigma", unit="m", default=0.1, min=0, max=10.0, min_inclusive=False,
@@ -287,6 +287,16 @@ def build() -> Model:
                     description="towing speed")
     k = b.parameter("k", unit="N.m.s/rad", default=0.0, min=0, max=1e6, ref="our king-pin damper",
                     description="viscous damping of the king pin")
+
+    return {"a": a, "sigma": sigma, "l": l, "c": c, "I_A": I_A, "v": v, "k": k}
+
+
+def build() -> Model:
+    b = ModelBuilder("string-tyre", "Stretched-string tyre with contact-line memory: relaxation length sigma > 0, "
+                     "contact points sticking (Takacs, Orosz, Stepan 2009; sigma -> 0 is delay-tyre)",
+                     doc=__doc__, kind="dde")
+    par = declare_parameters(b)
+    a, sigma, l, c, I_A, v, k = (par[n] for n in ("a", "sigma", "l", "c", "I_A", "v", "k"))
 
     psi = b.state("psi", unit="rad", description="caster angle")
     Omega = b.state("Omega", unit="rad/s", description="caster angular velocity")

@@ -36,6 +36,9 @@ DELAY_P = {"L": 3.0, "V": 0.2}
 V_IN, W_IN = 8.0, 6.0          # king-pin velocity (v, w): V = 10 m/s (creep-tyre's default), beta = atan2(3, 4)
 
 
+# one worker runs this module (pytest-xdist --dist loadgroup), so its module fixture is built once
+pytestmark = pytest.mark.xdist_group("kingpin_fmus")
+
 @pytest.fixture(scope="module")
 def fmus(tmp_path_factory):
     out = tmp_path_factory.mktemp("kingpin")

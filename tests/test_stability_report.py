@@ -31,6 +31,9 @@ from shimmy_fmu.equations import get_model
 from shimmy_fmu.report.stability_report import stability_report, to_markdown, write_report
 
 
+# one worker runs this module (pytest-xdist --dist loadgroup), so its module fixture is built once
+pytestmark = pytest.mark.xdist_group("stability_reports")
+
 #: every model whose report is tested as its reader sees it
 MODELS = ("rigid-wheel", "creep-tyre", "delay-tyre", "delay-tyre-eq17", "delay-tyre-mol")
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import re
 from pathlib import Path
 from typing import Sequence
@@ -145,3 +146,15 @@ def add_common(p, model: bool = True, js: bool = True, params: bool = True) -> N
         p.add_argument("-p", action="append", metavar="NAME=VALUE", help="parameter value (repeatable)")
     if js:
         p.add_argument("--json", action="store_true", help="machine-readable output")
+
+
+def bad_input(args, lines: list[str], problems: list[dict] | None = None) -> int:
+    """Bad input: one line per problem on stderr, or one JSON object with ``--json``; returns the exit
+    status 2 (the caller returns it)."""
+    if getattr(args, "json", False):
+        print(json.dumps({"status": "bad-input", "errors": [ln.removeprefix("shimmy-fmu: ") for ln in lines],
+                          "problems": problems or []}), file=sys.stderr)
+    else:
+        for ln in lines:
+            print(ln, file=sys.stderr)
+    return 2

@@ -22,6 +22,8 @@ from pathlib import Path
 
 from shimmy_fmu.errors import ParameterError, ShimmyError
 
+from . import common as C
+
 
 def _value(text: str, what: str):
     low = text.strip().lower()
@@ -76,9 +78,9 @@ def cmd_cosim(args) -> int:
         if any(p.severity == "error" for p in problems):
             raise ScenarioError(problems, str(src))
     except ScenarioError as exc:
-        return _fail(args, exc.lines(), [p.to_dict() for p in exc.problems])
+        return C.bad_input(args, exc.lines(), [p.to_dict() for p in exc.problems])
     except ShimmyError as exc:
-        return _fail(args, [f"shimmy-fmu: error: {exc}".replace("\n", " ")])
+        return C.bad_input(args, [f"shimmy-fmu: error: {exc}".replace("\n", " ")])
     out = Path(args.out)
     # the previous run's files go before this run writes (validation passed): a run that stops
     # early never leaves an older PNG or summary beside its own CSV
@@ -95,17 +97,6 @@ def cmd_cosim(args) -> int:
             + (f"\n  plot: {plot}" if plot else "") + "".join(f"\n  {w}" for w in r.warnings))
     _print(args, d, text)
     return 1 if r.status == "error" else 0
-
-
-def _fail(args, lines: list[str], problems: list[dict] | None = None) -> int:
-    """Bad input: one line per problem on stderr, or one JSON object with ``--json``; status 2."""
-    if args.json:
-        print(json.dumps({"status": "bad-input", "errors": [ln.removeprefix("shimmy-fmu: ") for ln in lines],
-                          "problems": problems or []}), file=sys.stderr)
-    else:
-        for ln in lines:
-            print(ln, file=sys.stderr)
-    return 2
 
 
 def _print(args, data: dict, text: str) -> None:

@@ -23,10 +23,11 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 from pathlib import Path
 
 from shimmy_fmu.errors import ParameterError, ShimmyError
+
+from . import common as C
 
 
 def _range(text: str) -> tuple[float, float]:
@@ -55,17 +56,6 @@ def _steps(text: str | None) -> list[float] | None:
     return out
 
 
-def _fail(args, lines: list[str], problems: list[dict] | None = None) -> int:
-    """Bad input: one line per problem on stderr, or one JSON object with ``--json``; status 2."""
-    if args.json:
-        print(json.dumps({"status": "bad-input", "errors": [ln.removeprefix("shimmy-fmu: ") for ln in lines],
-                          "problems": problems or []}), file=sys.stderr)
-    else:
-        for ln in lines:
-            print(ln, file=sys.stderr)
-    return 2
-
-
 def cmd_verdict(args) -> int:
     from shimmy_fmu.harness import ScenarioError, load_scenario
     from shimmy_fmu.harness.verdict import shimmy_verdict
@@ -92,9 +82,9 @@ def cmd_verdict(args) -> int:
                            evaluator=evaluator, step_tolerance=args.step_tolerance,
                            amplitude_check=not args.no_amplitude_check)
     except ScenarioError as exc:
-        return _fail(args, exc.lines(), [p.to_dict() for p in exc.problems])
+        return C.bad_input(args, exc.lines(), [p.to_dict() for p in exc.problems])
     except ShimmyError as exc:
-        return _fail(args, [f"shimmy-fmu: error: {exc}".replace("\n", " ")])
+        return C.bad_input(args, [f"shimmy-fmu: error: {exc}".replace("\n", " ")])
     finally:
         if close is not None:
             close()
