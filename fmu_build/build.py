@@ -57,7 +57,8 @@ _DELAY_FILES = ["contact_memory.py", "fmu_delay.py"]
 
 def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, kind: str = "towed-wheel",
               out_dir: str | os.PathLike, compiler: str | None = "auto", rtol: float = 1e-8,
-              atol: float = 1e-10, stepper: str = "auto", runtime: str = "pythonfmu") -> BuildResult:
+              atol: float = 1e-10, stepper: str = "auto", runtime: str = "pythonfmu",
+              fmi_version: int = 2) -> BuildResult:
     """Build an FMI 2.0 co-simulation FMU of ``model``.
 
     Args:
@@ -83,6 +84,8 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
             ``"native"``: an FMU with no Python at all, one shared library from the same spec and the
             same generated C plus the C runtime of ``fmu_build/native/`` (see :mod:`.native_build`;
             needs a C compiler; ``stepper`` must be ``"auto"`` or ``"c"``).
+        fmi_version: ``2`` (default: FMI 2.0 co-simulation) or ``3`` (FMI 3.0 co-simulation; only with
+            ``runtime="native"``).
 
     Returns:
         :class:`BuildResult`.
@@ -93,11 +96,16 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
     """
     if runtime not in ("pythonfmu", "native"):
         raise ParameterError(f"build_fmu: runtime {runtime!r} is not one of 'pythonfmu', 'native'")
+    if fmi_version not in (2, 3):
+        raise ParameterError(f"build_fmu: fmi_version {fmi_version!r} is not one of 2, 3")
+    if fmi_version == 3 and runtime != "native":
+        raise ParameterError(f"build_fmu: fmi_version 3 is built by runtime 'native' only, not {runtime!r} "
+                             f"(allowed: fmi_version=2 with 'pythonfmu' or 'native', fmi_version=3 with 'native')")
     if runtime == "native":
         from .native_build import build_native_fmu
 
         return build_native_fmu(model, params, kind=kind, out_dir=out_dir, compiler=compiler, rtol=rtol, atol=atol,
-                                stepper=stepper)
+                                stepper=stepper, fmi_version=fmi_version)
     m = get_model(model) if isinstance(model, str) else model
     values = m.resolve(params)
     pd = port_definition(m, kind)

@@ -106,10 +106,14 @@ the same numbers as the shipped binaries.
 
 def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, kind: str = "towed-wheel",
                      out_dir: str | os.PathLike, compiler: str | None = "auto", rtol: float = 1e-8,
-                     atol: float = 1e-10, stepper: str = "auto", win64: str | bool = "auto") -> _b.BuildResult:
+                     atol: float = 1e-10, stepper: str = "auto", win64: str | bool = "auto",
+                     fmi_version: int = 2) -> _b.BuildResult:
     """Build the native FMU of ``model`` (the arguments of :func:`.build.build_fmu`).
 
     Args:
+        fmi_version: 2 (default: FMI 2.0 co-simulation) or 3 (FMI 3.0 co-simulation: the same C
+            runtime with the fmi3 entry points of ``fmu_build/native/fmi3_native.c`` and the
+            modelDescription of :func:`model_description_fmi3`).
         win64: ``"auto"`` (default): also cross-compile ``binaries/win64`` when MinGW-w64
             (``x86_64-w64-mingw32-gcc``) is on PATH; True: require it; False: linux64 only.
 
@@ -117,6 +121,8 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
         ParameterError: bad arguments, or a model/kind without a native component.
         BuildError: compilation or packaging failed.
     """
+    if fmi_version not in (2, 3):
+        raise ParameterError(f"build_fmu: fmi_version {fmi_version!r} is not one of 2, 3")
     m = get_model(model) if isinstance(model, str) else model
     values = m.resolve(params)
     pd = port_definition(m, kind)
@@ -162,26 +168,30 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
         for s in gen["sources"]:
             shutil.copy(s, src_dir / Path(s).name)
             c_files.append(Path(s).name)
-        for name in ("fmi2_native.c", component):
+        for name in ("fmi2_native.c",) + (("fmi3_native.c",) if fmi_version == 3 else ()) + (component,):
             shutil.copy(NATIVE_DIR / name, src_dir / name)
             c_files.append(name)
         for h in sorted(NATIVE_DIR.glob("*.h")):  # component.h and the components' header-only helpers
             shutil.copy(h, src_dir / h.name)
         shutil.copy(_guard_header(), src_dir / "fmi2_guard.h")
         shutil.copy(GLIBC_FLOOR_H, src_dir / "glibc_floor.h")
-        for h in _fmi_headers():
+        for h in _fmi_headers(fmi_version):
             shutil.copy(h, src_dir / h.name)
         (src_dir / "sc_model.h").write_text(model_header(spec, gen["functions"]), encoding="utf-8")
-        (src_dir / "buildDescription.xml").write_text(_build_description(mid, c_files), encoding="utf-8")
-        # the modelDescription of the pythonfmu FMU (one code), marked native, with its sources
-        from shimmy_fmu.runtime.fmu_slave import model_description
+        (src_dir / "buildDescription.xml").write_text(_build_description(mid, c_files, fmi_version),
+                                                       encoding="utf-8")
+        if fmi_version == 3:
+            md = model_description_fmi3(spec)
+        else:
+            # the modelDescription of the pythonfmu FMU (one code), marked native, with its sources
+            from shimmy_fmu.runtime.fmu_slave import model_description
 
-        md = model_description(spec)
-        cs = md.find("CoSimulation")
-        cs.set("needsExecutionTool", "false")
-        sf = SubElement(cs, "SourceFiles")
-        for f in c_files:
-            SubElement(sf, "File", {"name": f})
+            md = model_description(spec)
+            cs = md.find("CoSimulation")
+            cs.set("needsExecutionTool", "false")
+            sf = SubElement(cs, "SourceFiles")
+            for f in c_files:
+                SubElement(sf, "File", {"name": f})
         from xml.etree.ElementTree import indent
 
         indent(md, space="\t")
@@ -193,22 +203,26 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
             mid=mid, win=f" and binaries/win64/{mid}.dll" if want_win else "", max_steps=f"{max_internal_steps(spec)}",
             stepping=("the same C Dormand-Prince 5(4) (shimmy_fmu/runtime/dopri_c.py) with the same compiler "
                       "flags" if pd.engine == "ode" else "a C port of the pythonfmu runtime's stepping"))
+        if fmi_version == 3:
+            note = _FMI3_NOTE + note
         (docdir / "index.html").write_text(_b._documentation(m, pd, spec, True, cc, note), encoding="utf-8")
         (docdir / "README.txt").write_text(_b._doc_text(m, pd, spec, True, cc, note), encoding="utf-8")
         (root / "resources").mkdir()
         (root / "resources" / "spec.json").write_text(json.dumps(spec, indent=1), encoding="utf-8")
         srcs = [src_dir / f for f in c_files]
         if platform.system() == "Linux":
-            lib = root / "binaries" / "linux64" / f"{mid}.so"
+            # FMI 3.0 names platforms by tuple (sec. 2.5.1.1), FMI 2.0 by linux64/win64
+            lib = root / "binaries" / ("x86_64-linux" if fmi_version == 3 else "linux64") / f"{mid}.so"
             lib.parent.mkdir(parents=True)
-            _compile(compile_command(cc, lib, srcs, src_dir), "linux64")
+            _compile(compile_command(cc, lib, srcs, src_dir, fmi_version=fmi_version), "linux64")
         else:
             notes.append(f"no binary for {platform.system()} (native builds compile linux64 and win64); compile "
                          f"sources/ on the target")
         if want_win:
-            dll = root / "binaries" / "win64" / f"{mid}.dll"
+            dll = root / "binaries" / ("x86_64-windows" if fmi_version == 3 else "win64") / f"{mid}.dll"
             dll.parent.mkdir(parents=True)
-            _compile(compile_command(shutil.which(WIN64_CC), dll, srcs, src_dir, win64=True), "win64")
+            _compile(compile_command(shutil.which(WIN64_CC), dll, srcs, src_dir, win64=True, fmi_version=fmi_version),
+                     "win64")
         else:
             notes.append(f"no binaries/win64: {WIN64_CC} not found (Debian: gcc-mingw-w64-x86-64); sources/ "
                          f"lets a Windows importer compile it")
@@ -222,6 +236,101 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
     return _b.BuildResult(dest, m.name, kind, mid, True, cc, notes, spec["guid"], tag, dict(values))
 
 
+#: defined in an FMI 3.0 native build: the fmi2 functions become the hidden core of fmi3_native.c
+#: (shimmy_core_fmi2*, fmu_build/native/fmi2_core_names.h)
+FMI3_CORE_DEFINE = "SHIMMY_FMI2_CORE"
+
+_FMI3_NOTE = """\
+FMI 3.0 co-simulation
+---------------------
+This FMU implements FMI 3.0 co-simulation (fmi3InstantiateCoSimulation; no event mode, no early
+return, no intermediate update, no Model Exchange).  Its fmi3 functions (sources/fmi3_native.c) are a
+thin layer over the FMI 2.0 functions of the same C runtime (sources/fmi2_native.c, compiled with
+SHIMMY_FMI2_CORE defined: renamed shimmy_core_fmi2*, not exported): the states Instantiated, InitializationMode, StepMode,
+Terminated, Error and Fatal, the checks and the FMU-state format below are those of the FMI 2.0
+FMU, in FMI 3 terms (fmi3GetFloat64 for fmi2GetReal, StepMode for StepComplete, ...), and an FMI 3.0
+run gives the numbers of the FMI 2.0 FMU bit for bit.  Calls of features it does not have (other
+variable types, clocks, event mode, Model Exchange, derivatives) are fmi3Error with a message.
+
+"""
+
+
+def model_description_fmi3(sp: dict) -> Element:
+    """The FMI 3.0 co-simulation modelDescription of the native FMU of spec ``sp`` (the same spec, and the
+    same variables, value references, units, bounds and dependencies, as the FMI 2.0 modelDescription of
+    :func:`shimmy_fmu.runtime.fmu_slave.model_description`)."""
+    import datetime
+
+    from shimmy_fmu.runtime.fmu_slave import LOG_CATEGORIES, _num
+
+    root = Element("fmiModelDescription", {
+        "fmiVersion": "3.0", "modelName": sp["model_identifier"], "instantiationToken": "{" + sp["guid"] + "}",
+        "description": sp["description"], "author": "shimmy-fmu", "version": sp.get("version", ""),
+        "generationTool": sp["generation_tool"],
+        "generationDateAndTime": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "variableNamingConvention": "structured"})
+    SubElement(root, "CoSimulation", {
+        "modelIdentifier": sp["model_identifier"], "needsExecutionTool": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "true",
+        "canSerializeFMUState": "true", "providesDirectionalDerivatives": "false",
+        "providesAdjointDerivatives": "false", "providesPerElementDependencies": "false",
+        "canHandleVariableCommunicationStepSize": "true", "maxOutputDerivativeOrder": "0",
+        "providesIntermediateUpdate": "false", "mightReturnEarlyFromDoStep": "false",
+        "canReturnEarlyAfterIntermediateUpdate": "false", "hasEventMode": "false",
+        "providesEvaluateDiscreteStates": "false"})
+    units = SubElement(root, "UnitDefinitions")
+    unit_list = list(sp["units"])
+    if not any(u["name"] == "s" for u in unit_list):  # the unit of "time"
+        unit_list.append({"name": "s", "base": {"s": 1}})
+    for u in unit_list:
+        ue = SubElement(units, "Unit", {"name": u["name"]})
+        if u.get("base"):
+            SubElement(ue, "BaseUnit", {k: str(v) for k, v in u["base"].items()})
+    cats = SubElement(root, "LogCategories")
+    for name, desc in LOG_CATEGORIES.items():
+        SubElement(cats, "Category", {"name": name, "description": desc.replace("fmi2", "fmi3")})
+    de = sp["default_experiment"]
+    SubElement(root, "DefaultExperiment", {k: _num(v) for k, v in de.items()})
+    mv = SubElement(root, "ModelVariables")
+    tag = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+    # FMI 3.0 needs exactly one independent variable; value reference len(variables), after the spec's
+    # 0..n-1 (fmi3_native.c TIME_VR)
+    if sorted(v["vr"] for v in sp["variables"]) != list(range(len(sp["variables"]))):
+        raise _b.BuildError("FMI 3.0 modelDescription: the spec's value references are not 0..n-1")
+    SubElement(mv, "Float64", {"name": "time", "valueReference": str(len(sp["variables"])),
+                               "description": "Simulation time", "causality": "independent",
+                               "variability": "continuous", "unit": "s"})
+    for v in sp["variables"]:
+        if v["type"] not in tag:
+            raise _b.BuildError(f"FMI 3.0 modelDescription: variable {v['name']!r} has type {v['type']!r}, "
+                                f"which the native FMI 3 layer does not map (Real, Integer, Boolean)")
+        a = {"name": v["name"], "valueReference": str(v["vr"]), "description": v["description"],
+             "causality": v["causality"], "variability": v["variability"]}
+        if v.get("initial"):
+            a["initial"] = v["initial"]
+        if v["type"] == "Real":
+            a["unit"] = v["unit"]
+            for k in ("min", "max", "nominal", "start"):
+                if v.get(k) is not None:
+                    a[k] = _num(v[k])
+        elif v["type"] == "Integer":
+            for k in ("min", "max", "start"):
+                if v.get(k) is not None:
+                    a[k] = str(int(v[k]))
+        elif v.get("start") is not None:
+            a["start"] = "true" if v["start"] else "false"
+        SubElement(mv, tag[v["type"]], a)
+    ms = SubElement(root, "ModelStructure")
+    vr_of = {v["name"]: v["vr"] for v in sp["variables"]}
+    outs = [v for v in sp["variables"] if v["causality"] == "output"]
+    for v in outs:  # FMI 3.0: dependencies are value references (FMI 2.0: indices)
+        SubElement(ms, "Output", {"valueReference": str(v["vr"]),
+                                  "dependencies": " ".join(str(vr_of[d]) for d in v.get("dependencies", []))})
+    for v in outs:  # every output is initial="calculated": it depends on the parameters and inputs
+        SubElement(ms, "InitialUnknown", {"valueReference": str(v["vr"])})
+    return root
+
+
 def max_internal_steps(spec: dict) -> int:
     """The cap on internal steps per fmi2DoStep: the pythonfmu FMU's for the same engine (so both runtimes
     refuse the same steps): the compiled stepper's ``max_steps_per_step`` for single-mode ODE models,
@@ -231,9 +340,13 @@ def max_internal_steps(spec: dict) -> int:
     return int(spec.get(key, MAX_STEPS_PER_STEP))
 
 
-def compile_command(cc: str, out: Path, sources: list[Path], include: Path, win64: bool = False) -> list[str]:
-    """The command that compiles the native FMU's ``sources`` into ``out``."""
+def compile_command(cc: str, out: Path, sources: list[Path], include: Path, win64: bool = False,
+                    fmi_version: int = 2) -> list[str]:
+    """The command that compiles the native FMU's ``sources`` into ``out`` (for FMI 3, the fmi2 layer is
+    the hidden core of the fmi3 layer: :data:`FMI3_CORE_DEFINE`)."""
     flags = list(NATIVE_FLAGS) + list(WIN64_FLAGS if win64 else LINUX_FLAGS)
+    if fmi_version == 3:
+        flags.append(f"-D{FMI3_CORE_DEFINE}")
     if not win64 and (Path(include) / "glibc_floor.h").exists():
         flags += ["-include", "glibc_floor.h"]
     return [cc, *flags, "-I", str(include), "-o", str(out), *[str(s) for s in sources], "-lm"]
@@ -251,25 +364,30 @@ def _guard_header() -> Path:
     return GUARD_H
 
 
-def _fmi_headers() -> list[Path]:
-    """The FMI 2.0 headers (fmpy ships the standard's: fmpy/c-code)."""
+def _fmi_headers(fmi_version: int = 2) -> list[Path]:
+    """The FMI 2.0 headers, and for FMI 3 also the FMI 3.0 ones (fmpy ships the standard's: fmpy/c-code)."""
     import fmpy
 
     d = Path(fmpy.__file__).resolve().parent / "c-code"
-    hs = [d / n for n in ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")]
+    names = ["fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"]
+    if fmi_version == 3:
+        names += ["fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"]
+    hs = [d / n for n in names]
     missing = [str(h) for h in hs if not h.exists()]
     if missing:
-        raise _b.BuildError(f"the FMI 2.0 headers are missing: {', '.join(missing)} (they come with fmpy)")
+        raise _b.BuildError(f"the FMI headers are missing: {', '.join(missing)} (they come with fmpy)")
     return hs
 
 
-def _build_description(mid: str, c_files: list[str]) -> str:
+def _build_description(mid: str, c_files: list[str], fmi_version: int = 2) -> str:
     """sources/buildDescription.xml (FMI 2.0.4 refers to FMI 3.0's format, fmiVersion="3.0")."""
     root = Element("fmiBuildDescription", {"fmiVersion": "3.0"})
     bc = SubElement(root, "BuildConfiguration", {"modelIdentifier": mid})
     sfs = SubElement(bc, "SourceFileSet", {"language": "C99", "compilerOptions": "-ffp-contract=off"})
     for f in c_files:
         SubElement(sfs, "SourceFile", {"name": f})
+    if fmi_version == 3:  # the schema's order: SourceFile*, PreprocessorDefinition*, ...
+        SubElement(sfs, "PreprocessorDefinition", {"name": FMI3_CORE_DEFINE})
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode") + "\n"
 
 

@@ -40,6 +40,7 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
+#include "fmi2_core_names.h" /* the FMI 3.0 build: these functions are the fmi3 layer's core */
 #include "fmi2_guard.h"
 #include "component.h"
 #include "sc_model.h"
@@ -721,6 +722,29 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component comp, const fmi2ValueRefer
   if (!c) return fmi2Error;
   if (refused(c, SG_CALL_getRealOutputDerivatives)) return fmi2Error;
   return ERR(c, "fmi2GetRealOutputDerivatives: not provided by this FMU (maxOutputDerivativeOrder=0)");
+}
+
+/* ------------------------------------------------------------------------------------------------ */
+/* shared with the FMI 3.0 layer (fmi3_native.c, compiled into the same library with
+   SHIMMY_FMI2_CORE so that the fmi2 functions above are its core): not FMI functions, hidden */
+
+/* the FMI state of the instance (sg_state), -1 for something that is not an instance */
+int shimmy_native_state(fmi2Component comp) {
+  inst_t *c = as_inst(comp);
+  return c ? (int)c->s.st : -1;
+}
+
+/* the FMU's current time (the last successful communication point) */
+double shimmy_native_time(fmi2Component comp) {
+  inst_t *c = as_inst(comp);
+  return c ? c->s.t : NAN;
+}
+
+/* log `msg` as an error and put the instance in state Error (a call the FMI 3 layer refuses itself) */
+fmi2Status shimmy_native_error(fmi2Component comp, const char *msg) {
+  inst_t *c = as_inst(comp);
+  if (!c) return fmi2Error;
+  return ERR(c, "%s", msg);
 }
 
 /* ------------------------------------------------------------------------------------------------ */

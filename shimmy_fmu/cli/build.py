@@ -8,7 +8,7 @@ from . import common as C
 def cmd_build(args) -> int:
     from shimmy_fmu.fmu_build import build_fmu
     r = build_fmu(C.model(args.model), C.assignments(args.p, "parameter"), kind=args.kind, out_dir=args.out,
-                  runtime=args.runtime)
+                  runtime=args.runtime, fmi_version=args.fmi_version)
     d = r.to_dict()
     C.emit(args, d, str(d["fmu"]))
     return 0
@@ -27,4 +27,6 @@ def add_parsers(sub) -> None:
     p.add_argument("--runtime", default="pythonfmu", choices=("pythonfmu", "native"),
                    help="pythonfmu (default; the reference implementation, runs in a Python host) or native "
                         "(one C library, no Python: any FMI host, sources/ and win64 binaries)")
+    p.add_argument("--fmi-version", default=2, type=int, choices=(2, 3), dest="fmi_version",
+                   help="2 (default: FMI 2.0 co-simulation) or 3 (FMI 3.0 co-simulation; --runtime native only)")
     p.set_defaults(func=cmd_build)

@@ -1,0 +1,142 @@
+/* fmi2_core_names.h -- with SHIMMY_FMI2_CORE defined (the FMI 3.0 build of a native FMU), the fmi2
+   functions of fmi2_native.c are renamed shimmy_core_fmi2* and not exported: they are the core of the
+   fmi3 layer (fmi3_native.c), which calls them by these names.  Without SHIMMY_FMI2_CORE (the FMI 2.0
+   build) this header changes nothing.  (fmpy's fmi2Functions.h ignores FMI2_FUNCTION_PREFIX, hence
+   this list; it is the standard's list of fmi2 functions.)  Include it after fmi2Functions.h. */
+#ifndef SHIMMY_FMI2_CORE_NAMES_H
+#define SHIMMY_FMI2_CORE_NAMES_H
+#ifdef SHIMMY_FMI2_CORE
+#undef fmi2GetTypesPlatform
+#define fmi2GetTypesPlatform shimmy_core_fmi2GetTypesPlatform
+fmi2GetTypesPlatformTYPE fmi2GetTypesPlatform;
+#undef fmi2GetVersion
+#define fmi2GetVersion shimmy_core_fmi2GetVersion
+fmi2GetVersionTYPE fmi2GetVersion;
+#undef fmi2SetDebugLogging
+#define fmi2SetDebugLogging shimmy_core_fmi2SetDebugLogging
+fmi2SetDebugLoggingTYPE fmi2SetDebugLogging;
+#undef fmi2Instantiate
+#define fmi2Instantiate shimmy_core_fmi2Instantiate
+fmi2InstantiateTYPE fmi2Instantiate;
+#undef fmi2FreeInstance
+#define fmi2FreeInstance shimmy_core_fmi2FreeInstance
+fmi2FreeInstanceTYPE fmi2FreeInstance;
+#undef fmi2SetupExperiment
+#define fmi2SetupExperiment shimmy_core_fmi2SetupExperiment
+fmi2SetupExperimentTYPE fmi2SetupExperiment;
+#undef fmi2EnterInitializationMode
+#define fmi2EnterInitializationMode shimmy_core_fmi2EnterInitializationMode
+fmi2EnterInitializationModeTYPE fmi2EnterInitializationMode;
+#undef fmi2ExitInitializationMode
+#define fmi2ExitInitializationMode shimmy_core_fmi2ExitInitializationMode
+fmi2ExitInitializationModeTYPE fmi2ExitInitializationMode;
+#undef fmi2Terminate
+#define fmi2Terminate shimmy_core_fmi2Terminate
+fmi2TerminateTYPE fmi2Terminate;
+#undef fmi2Reset
+#define fmi2Reset shimmy_core_fmi2Reset
+fmi2ResetTYPE fmi2Reset;
+#undef fmi2GetReal
+#define fmi2GetReal shimmy_core_fmi2GetReal
+fmi2GetRealTYPE fmi2GetReal;
+#undef fmi2GetInteger
+#define fmi2GetInteger shimmy_core_fmi2GetInteger
+fmi2GetIntegerTYPE fmi2GetInteger;
+#undef fmi2GetBoolean
+#define fmi2GetBoolean shimmy_core_fmi2GetBoolean
+fmi2GetBooleanTYPE fmi2GetBoolean;
+#undef fmi2GetString
+#define fmi2GetString shimmy_core_fmi2GetString
+fmi2GetStringTYPE fmi2GetString;
+#undef fmi2SetReal
+#define fmi2SetReal shimmy_core_fmi2SetReal
+fmi2SetRealTYPE fmi2SetReal;
+#undef fmi2SetInteger
+#define fmi2SetInteger shimmy_core_fmi2SetInteger
+fmi2SetIntegerTYPE fmi2SetInteger;
+#undef fmi2SetBoolean
+#define fmi2SetBoolean shimmy_core_fmi2SetBoolean
+fmi2SetBooleanTYPE fmi2SetBoolean;
+#undef fmi2SetString
+#define fmi2SetString shimmy_core_fmi2SetString
+fmi2SetStringTYPE fmi2SetString;
+#undef fmi2GetFMUstate
+#define fmi2GetFMUstate shimmy_core_fmi2GetFMUstate
+fmi2GetFMUstateTYPE fmi2GetFMUstate;
+#undef fmi2SetFMUstate
+#define fmi2SetFMUstate shimmy_core_fmi2SetFMUstate
+fmi2SetFMUstateTYPE fmi2SetFMUstate;
+#undef fmi2FreeFMUstate
+#define fmi2FreeFMUstate shimmy_core_fmi2FreeFMUstate
+fmi2FreeFMUstateTYPE fmi2FreeFMUstate;
+#undef fmi2SerializedFMUstateSize
+#define fmi2SerializedFMUstateSize shimmy_core_fmi2SerializedFMUstateSize
+fmi2SerializedFMUstateSizeTYPE fmi2SerializedFMUstateSize;
+#undef fmi2SerializeFMUstate
+#define fmi2SerializeFMUstate shimmy_core_fmi2SerializeFMUstate
+fmi2SerializeFMUstateTYPE fmi2SerializeFMUstate;
+#undef fmi2DeSerializeFMUstate
+#define fmi2DeSerializeFMUstate shimmy_core_fmi2DeSerializeFMUstate
+fmi2DeSerializeFMUstateTYPE fmi2DeSerializeFMUstate;
+#undef fmi2GetDirectionalDerivative
+#define fmi2GetDirectionalDerivative shimmy_core_fmi2GetDirectionalDerivative
+fmi2GetDirectionalDerivativeTYPE fmi2GetDirectionalDerivative;
+#undef fmi2EnterEventMode
+#define fmi2EnterEventMode shimmy_core_fmi2EnterEventMode
+fmi2EnterEventModeTYPE fmi2EnterEventMode;
+#undef fmi2NewDiscreteStates
+#define fmi2NewDiscreteStates shimmy_core_fmi2NewDiscreteStates
+fmi2NewDiscreteStatesTYPE fmi2NewDiscreteStates;
+#undef fmi2EnterContinuousTimeMode
+#define fmi2EnterContinuousTimeMode shimmy_core_fmi2EnterContinuousTimeMode
+fmi2EnterContinuousTimeModeTYPE fmi2EnterContinuousTimeMode;
+#undef fmi2CompletedIntegratorStep
+#define fmi2CompletedIntegratorStep shimmy_core_fmi2CompletedIntegratorStep
+fmi2CompletedIntegratorStepTYPE fmi2CompletedIntegratorStep;
+#undef fmi2SetTime
+#define fmi2SetTime shimmy_core_fmi2SetTime
+fmi2SetTimeTYPE fmi2SetTime;
+#undef fmi2SetContinuousStates
+#define fmi2SetContinuousStates shimmy_core_fmi2SetContinuousStates
+fmi2SetContinuousStatesTYPE fmi2SetContinuousStates;
+#undef fmi2GetDerivatives
+#define fmi2GetDerivatives shimmy_core_fmi2GetDerivatives
+fmi2GetDerivativesTYPE fmi2GetDerivatives;
+#undef fmi2GetEventIndicators
+#define fmi2GetEventIndicators shimmy_core_fmi2GetEventIndicators
+fmi2GetEventIndicatorsTYPE fmi2GetEventIndicators;
+#undef fmi2GetContinuousStates
+#define fmi2GetContinuousStates shimmy_core_fmi2GetContinuousStates
+fmi2GetContinuousStatesTYPE fmi2GetContinuousStates;
+#undef fmi2GetNominalsOfContinuousStates
+#define fmi2GetNominalsOfContinuousStates shimmy_core_fmi2GetNominalsOfContinuousStates
+fmi2GetNominalsOfContinuousStatesTYPE fmi2GetNominalsOfContinuousStates;
+#undef fmi2SetRealInputDerivatives
+#define fmi2SetRealInputDerivatives shimmy_core_fmi2SetRealInputDerivatives
+fmi2SetRealInputDerivativesTYPE fmi2SetRealInputDerivatives;
+#undef fmi2GetRealOutputDerivatives
+#define fmi2GetRealOutputDerivatives shimmy_core_fmi2GetRealOutputDerivatives
+fmi2GetRealOutputDerivativesTYPE fmi2GetRealOutputDerivatives;
+#undef fmi2DoStep
+#define fmi2DoStep shimmy_core_fmi2DoStep
+fmi2DoStepTYPE fmi2DoStep;
+#undef fmi2CancelStep
+#define fmi2CancelStep shimmy_core_fmi2CancelStep
+fmi2CancelStepTYPE fmi2CancelStep;
+#undef fmi2GetStatus
+#define fmi2GetStatus shimmy_core_fmi2GetStatus
+fmi2GetStatusTYPE fmi2GetStatus;
+#undef fmi2GetRealStatus
+#define fmi2GetRealStatus shimmy_core_fmi2GetRealStatus
+fmi2GetRealStatusTYPE fmi2GetRealStatus;
+#undef fmi2GetIntegerStatus
+#define fmi2GetIntegerStatus shimmy_core_fmi2GetIntegerStatus
+fmi2GetIntegerStatusTYPE fmi2GetIntegerStatus;
+#undef fmi2GetBooleanStatus
+#define fmi2GetBooleanStatus shimmy_core_fmi2GetBooleanStatus
+fmi2GetBooleanStatusTYPE fmi2GetBooleanStatus;
+#undef fmi2GetStringStatus
+#define fmi2GetStringStatus shimmy_core_fmi2GetStringStatus
+fmi2GetStringStatusTYPE fmi2GetStringStatus;
+#endif
+#endif
