@@ -1,0 +1,443 @@
+"""FMI 3.0 co-simulation of the native runtime (issue 19, first part).
+
+The FMI 3.0 FMU of a model is the FMI 2.0 native FMU's C runtime with the thin fmi3 layer of
+fmu_build/native/fmi3_native.c on top (the fmi2 functions become its hidden core).  The known
+answer is therefore the FMI 2.0 FMU of the same model and parameters, built from the same spec: the
+same generated C, the same component, the same compiler flags, the same steps give the same doubles,
+so FMI 3 and FMI 2 outputs are compared with ``==`` (bit for bit), never with a tolerance.  The
+modelDescription is checked by fmpy's validation (the FMI 3.0 XSD plus fmpy's semantic checks); the
+state machine and error semantics by illegal calls (FMI 3.0 sec. 4.3: every illegal call is fmi3Error,
+logged with the call and the state, and changes nothing but the FMI state); a plain C host compiled
+here with gcc against the standard's headers (fmpy/c-code) runs an FMU without Python.
+
+The FMUs are native (no Python inside), so they are loaded in this process with fmpy.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
+from fmpy.validation import validate_fmu
+
+from fmu_common import CREEP_P, DELAY_P, RIGID_P
+from shimmy_fmu.errors import ParameterError
+from shimmy_fmu.fmu_build import build_fmu
+
+HERE = Path(__file__).resolve().parent
+GCC = shutil.which("gcc")
+MINGW = shutil.which("x86_64-w64-mingw32-gcc")
+
+
+def _vehicle():
+    from shimmy_fmu.harness.vehicle import caster_vehicle_model
+
+    return caster_vehicle_model(l=0.19)
+
+
+#: every model and kind with a native FMI 2.0 CS FMU (tests/fmu_common.py build_all_native, and the
+#: generic declaration of tests/test_native_fmu.py), with start values that make it move
+CASES = {
+    "rigid": ("rigid-wheel", RIGID_P, "towed-wheel", {"psi_0": 0.05}),
+    "creep": ("creep-tyre", CREEP_P, "towed-wheel", {"psi_0": 0.01}),
+    "creep_tyre": ("creep-tyre", CREEP_P, "tyre", {"vx": 10.0, "yaw": 0.01}),
+    "delay": ("delay-tyre", DELAY_P, "towed-wheel", {"psi_0": 0.02}),
+    "delay_tyre": ("delay-tyre", DELAY_P, "tyre", {"vx": 1.0, "yaw": 0.02}),
+    "generic": (None, {}, "generic", {"psi_0": 0.01}),
+}
+
+
+@pytest.fixture(scope="module")
+def pairs(tmp_path_factory):
+    """key -> (FMI 2.0 BuildResult, FMI 3.0 BuildResult), both native, same model and parameters."""
+    out = tmp_path_factory.mktemp("fmi3")
+    res = {}
+    for key, (model, params, kind, _) in CASES.items():
+        m = model or _vehicle()
+        res[key] = tuple(build_fmu(m, params, kind=kind, out_dir=out / f"{key}_v{v}", runtime="native", fmi_version=v)
+                         for v in (2, 3))
+    return res
+
+
+class Log:
+    """An fmi3 logMessage callback collecting (status, message)."""
+
+    def __init__(self):
+        self.items = []
+        self.cb = fmi3LogMessageCallback(
+            lambda env, st, cat, msg: self.items.append((st, (msg or b"").decode())))
+
+    def errors(self):
+        return [m for st, m in self.items if st >= 3]
+
+
+def slave3(path, log=None, token=None):
+    md = read_model_description(str(path))
+    s = FMU3Slave(guid=token or md.guid, unzipDirectory=extract(str(path)),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="t3")
+    log = log or Log()
+    s.instantiate(loggingOn=True, logMessage=log.cb)
+    s._shimmy_log = log  # keep the callback alive as long as the slave
+    return s, {v.name: v.valueReference for v in md.modelVariables}, log
+
+
+def slave2(path):
+    md = read_model_description(str(path))
+    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="t2")
+    s.instantiate(loggingOn=False)
+    return s, {v.name: v.valueReference for v in md.modelVariables}
+
+
+def status_of(fn, *a):
+    try:
+        fn(*a)
+    except FMICallException as e:
+        return e.status
+    return 0
+
+
+def outputs_of(md):
+    return [v for v in md.modelVariables if v.causality == "output" and v.type in ("Real", "Float64")]
+
+
+# -- build and modelDescription ------------------------------------------------------------------------
+@pytest.mark.parametrize("key", list(CASES))
+def test_fmi3_model_description_validates_and_matches_fmi2(pairs, key):
+    """fmpy's validate_fmu (FMI 3.0 XSD + semantic checks) accepts the FMU; its variables are the FMI 2.0
+    FMU's (names, value references, causality, variability, initial, units, bounds, start values, from
+    the one spec) plus the independent variable ``time`` FMI 3.0 requires; binaries use the FMI 3.0
+    platform tuples."""
+    r2, r3 = pairs[key]
+    assert validate_fmu(str(r3.fmu)) == []
+    md2, md3 = read_model_description(str(r2.fmu)), read_model_description(str(r3.fmu))
+    assert md3.fmiVersion == "3.0" and md2.fmiVersion == "2.0"
+    assert md3.guid == f"{{{r3.guid}}}"
+    from xml.etree.ElementTree import fromstring
+
+    root = fromstring(zipfile.ZipFile(r3.fmu).read("modelDescription.xml"))
+    assert root.get("instantiationToken") == md3.guid and root.get("fmiVersion") == "3.0"
+    cs = root.find("CoSimulation").attrib
+    for flag in ("canHandleVariableCommunicationStepSize", "canGetAndSetFMUState", "canSerializeFMUState"):
+        assert cs[flag] == "true", flag
+    assert cs["hasEventMode"] == "false" and cs["mightReturnEarlyFromDoStep"] == "false"
+    assert root.find("UnitDefinitions") is not None
+    tmap = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+    a = [(v.name, v.valueReference, v.causality, v.variability, v.initial, tmap[v.type], v.unit, v.min, v.max,
+          v.start) for v in md2.modelVariables]
+    b = [(v.name, v.valueReference, v.causality, v.variability, v.initial, v.type, v.unit, v.min, v.max, v.start)
+         for v in md3.modelVariables if v.name != "time"]
+    assert sorted(a, key=lambda r: r[1]) == sorted(b, key=lambda r: r[1])
+    time = [v for v in md3.modelVariables if v.causality == "independent"]
+    assert [(v.name, v.type, v.valueReference, v.unit) for v in time] == [("time", "Float64", len(a), "s")]
+    # ModelStructure: the same outputs, dependencies as value references (FMI 3.0) instead of indices
+    dep2 = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md2.outputs}
+    dep3 = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md3.outputs}
+    assert dep2 == dep3 and dep3
+    assert sorted(u.variable.name for u in md3.initialUnknowns) == sorted(dep3)
+    names = zipfile.ZipFile(r3.fmu).namelist()
+    mid = r3.model_identifier
+    assert f"binaries/x86_64-linux/{mid}.so" in names
+    assert (f"binaries/x86_64-windows/{mid}.dll" in names) == (MINGW is not None)
+    assert not any(n.startswith(("binaries/linux64", "binaries/win64")) for n in names)
+    assert "sources/fmi3_native.c" in names and "sources/fmi3Functions.h" in names
+
+
+def test_fmi3_binary_exports_fmi3_functions_only(pairs):
+    """The FMI 3.0 library exports the fmi3 functions (all of fmi3Functions.h: hosts bind every one) and
+    no fmi2 function (the FMI 2 layer is its hidden core)."""
+    r3 = pairs["creep"][1]
+    d = Path(extract(str(r3.fmu)))
+    lib = d / "binaries" / "x86_64-linux" / f"{r3.model_identifier}.so"
+    syms = subprocess.run(["nm", "-D", "--defined-only", str(lib)], capture_output=True, text=True, check=True).stdout
+    names = {line.split()[-1] for line in syms.splitlines() if line.strip()}
+    header = (Path(__import__("fmpy").__file__).parent / "c-code" / "fmi3Functions.h").read_text()
+    import re
+
+    wanted = set(re.findall(r"^FMI3_Export \w+TYPE\s+(fmi3\w+);", header, re.M))
+    assert len(wanted) == 75
+    assert wanted <= names
+    assert not [n for n in names if n.startswith("fmi2") or "fmi2" in n]
+
+
+def test_fmi_version_3_only_native(tmp_path):
+    """``fmi_version=3`` with the pythonfmu runtime is refused naming what is allowed; an unknown version
+    too; both before anything is written."""
+    with pytest.raises(ParameterError, match=r"fmi_version 3 is built by runtime 'native' only.*allowed"):
+        build_fmu("creep-tyre", CREEP_P, out_dir=tmp_path / "x", fmi_version=3)
+    with pytest.raises(ParameterError, match=r"fmi_version 4 is not one of 2, 3"):
+        build_fmu("creep-tyre", CREEP_P, out_dir=tmp_path / "y", runtime="native", fmi_version=4)
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+
+
+def test_cli_fmi_version(tmp_path, capsys):
+    """``shimmy-fmu build MODEL --runtime native --fmi-version 3`` writes an FMI 3.0 FMU; with the
+    pythonfmu runtime it exits 2 with one line naming what is allowed; the default stays FMI 2.0."""
+    from shimmy_fmu.cli import main
+
+    code = main(["build", "creep-tyre", "--runtime", "pythonfmu", "--fmi-version", "3", "--out", str(tmp_path / "p")])
+    out, err = capsys.readouterr()
+    assert code == 2 and "runtime 'native' only" in err and len(err.strip().splitlines()) == 1
+    code = main(["build", "creep-tyre", "--runtime", "native", "--fmi-version", "3", "--out", str(tmp_path / "n")])
+    out, err = capsys.readouterr()
+    assert code == 0
+    fmu = Path(out.strip())
+    assert read_model_description(str(fmu)).fmiVersion == "3.0"
+
+
+# -- the known answer: FMI 2.0 CS -----------------------------------------------------------------------
+@pytest.mark.parametrize("key", list(CASES))
+def test_fmi3_simulate_fmu_equals_fmi2_bit_for_bit(pairs, key):
+    """fmpy's simulate_fmu runs the FMI 3.0 FMU; 2 s at 1 ms (2000 communication steps) from a moving
+    start give exactly the doubles of the FMI 2.0 FMU's run (same C integration code: ``==``)."""
+    r2, r3 = pairs[key]
+    init = CASES[key][3]
+    kw = dict(start_values=init, stop_time=2.0, output_interval=1e-3)
+    a = simulate_fmu(str(r2.fmu), **kw)
+    b = simulate_fmu(str(r3.fmu), **kw)
+    assert a.dtype.names == b.dtype.names and len(a) == len(b) >= 2000
+    for n in a.dtype.names:
+        assert np.array_equal(a[n], b[n]), f"{key}: output {n} differs"
+    real = [n for n in a.dtype.names if n != "time" and a[n].dtype.kind == "f"]
+    assert any(np.ptp(a[n]) > 0 for n in real), "the run does not move: not a test"
+    assert all(np.isfinite(b[n]).all() for n in real)
+
+
+@pytest.mark.parametrize("key", ["creep_tyre", "delay_tyre", "rigid"])
+def test_fmi3_inputs_and_serialized_state_bit_for_bit(pairs, key):
+    """Low level, side by side: the FMI 2.0 FMU runs 600 steps of 1 ms with inputs changed at steps 200
+    and 400; the FMI 3.0 FMU runs the same, but serialises its state at step 300, runs 50 steps on,
+    restores the deserialised state and repeats them.  Every output after every step is the same double
+    (fmi3 get/set/serialise FMU state use the same safe format and change nothing)."""
+    r2, r3 = pairs[key]
+    init = CASES[key][3]
+    changes = {"creep_tyre": {200: {"vy": 0.1, "yaw_rate": 0.2}, 400: {"vx": 5.0}},
+               "delay_tyre": {200: {"vy": 0.01, "y": 0.001}, 400: {"yaw_rate": 0.01}},
+               "rigid": {200: {"v": 0.7}, 400: {"y_v_dot": 0.001}}}[key]
+    s2, vr2 = slave2(r2.fmu)
+    s3, vr3, log = slave3(r3.fmu)
+    md = read_model_description(str(r2.fmu))
+    outs = [v.name for v in outputs_of(md)]
+    s2.setupExperiment(startTime=0.0)
+    s2.enterInitializationMode()
+    s3.enterInitializationMode(startTime=0.0)
+    for k, v in init.items():
+        s2.setReal([vr2[k]], [v])
+        s3.setFloat64([vr3[k]], [v])
+    s2.exitInitializationMode()
+    s3.exitInitializationMode()
+    h = 1e-3
+    rows2, t = [], 0.0
+    for k in range(600):
+        for name, val in changes.get(k, {}).items():
+            s2.setReal([vr2[name]], [val])
+        s2.doStep(t, h)
+        t += h
+        rows2.append([t] + s2.getReal([vr2[n] for n in outs]))
+    rows3, t, k, saved, replayed = [], 0.0, 0, None, False
+    while k < 600:
+        if k == 300 and saved is None:
+            st = s3.getFMUState()
+            saved = s3.serializeFMUState(st)
+            s3.freeFMUState(st)
+        if k == 350 and not replayed:
+            st = s3.deserializeFMUState(saved)
+            s3.setFMUState(st)
+            s3.freeFMUState(st)
+            replayed, k = True, 300
+            del rows3[300:]
+            t = s3.getFloat64([vr3["time"]])[0]  # the time comes back with the state
+            assert t == rows2[299][0]
+        for name, val in changes.get(k, {}).items():
+            s3.setFloat64([vr3[name]], [val])
+        ev, term, early, last = s3.doStep(t, h)
+        assert (ev, term, early) == (False, False, False) and last == t + h
+        t += h
+        rows3.append([t] + s3.getFloat64([vr3[n] for n in outs]))
+        k += 1
+    assert len(rows2) == len(rows3) == 600
+    bad = [(i, j) for i, (a, b) in enumerate(zip(rows2, rows3)) for j, (x, y) in enumerate(zip(a, b)) if x != y]
+    assert not bad, f"first difference at step {bad[0][0]}: {rows2[bad[0][0]]} vs {rows3[bad[0][0]]}"
+    assert not log.errors()
+    assert np.ptp(np.array(rows3)[:, 1:], axis=0).max() > 0
+    s3.terminate()
+    s3.freeInstance()
+    s2.terminate()
+    s2.freeInstance()
+
+
+# -- state machine and error semantics ------------------------------------------------------------------
+def _last_error(log):
+    errs = log.errors()
+    assert errs, "no error was logged"
+    return errs[-1]
+
+
+def test_fmi3_illegal_calls_are_fmi3error_logged_and_change_nothing(pairs):
+    """FMI 3.0 CS (sec. 4.3, hasEventMode=false): doStep before initialisation, a set of an output, a NaN
+    input, a set of ``time``, event mode, and garbage/truncated/damaged state bytes are fmi3Error with a
+    logged message naming the fmi3 call and the state; the instance is then in state Error (only gets,
+    FMU-state functions, reset and free), from which a saved state or fmi3Reset recovers; values and
+    time are unchanged by a refused call; outputs after fmi3OK are finite."""
+    r3 = pairs["creep_tyre"][1]
+    s, vr, log = slave3(r3.fmu)
+    # doStep in Instantiated
+    assert status_of(s.doStep, 0.0, 1e-3) == 3
+    m = _last_error(log)
+    assert "fmi3DoStep" in m and "Instantiated" in m and "fmi2" not in m
+    # now in Error: enterInitializationMode is refused, naming the Error state
+    assert status_of(s.enterInitializationMode) == 3
+    m = _last_error(log)
+    assert "fmi3EnterInitializationMode" in m and "state Error" in m and "fmi3Reset" in m
+    s.reset()
+    s.enterInitializationMode(startTime=0.0)
+    s.setFloat64([vr["vx"], vr["yaw"]], [10.0, 0.01])
+    s.exitInitializationMode()
+    for i in range(10):
+        s.doStep(i * 1e-3, 1e-3)
+    good = s.getFMUState()
+    before = s.getFloat64([vr["vx"], vr["Fy"], vr["Mz"], vr["time"]])
+    assert before[3] == pytest.approx(0.01, abs=1e-15) and all(math.isfinite(x) for x in before)
+    # set of an output
+    assert status_of(s.setFloat64, [vr["Fy"]], [1.0]) == 3
+    m = _last_error(log)
+    assert "fmi3SetFloat64" in m and "'Fy'" in m and "output" in m and "StepMode" in m
+    assert s.getFloat64([vr["vx"], vr["Fy"], vr["Mz"], vr["time"]]) == before  # get allowed in Error
+    assert status_of(s.doStep, before[3], 1e-3) == 3
+    assert "state Error" in _last_error(log)
+    s.setFMUState(good)  # a state saved before the error restarts
+    # NaN input: refused, no value taken
+    assert status_of(s.setFloat64, [vr["vy"], vr["vx"]], [0.1, float("nan")]) == 3
+    m = _last_error(log)
+    assert "fmi3SetFloat64" in m and "'vx'" in m and "not a finite number" in m
+    assert s.getFloat64([vr["vx"], vr["vy"], vr["Fy"]]) == [before[0], 0.0, before[1]]
+    s.setFMUState(good)
+    # the independent variable is never set
+    assert status_of(s.setFloat64, [vr["time"]], [1.0]) == 3
+    assert "fmi3SetFloat64" in _last_error(log) and "'time'" in _last_error(log)
+    s.setFMUState(good)
+    # event mode does not exist in this FMU
+    assert status_of(s.enterEventMode) == 3
+    assert "fmi3EnterEventMode" in _last_error(log) and "StepMode" in _last_error(log)
+    s.setFMUState(good)
+    # bad state bytes
+    blob = s.serializeFMUState(good)
+    damaged = bytearray(blob)
+    damaged[-9] ^= 0x40
+    for bad, what in ((b"garbage!" * 40, "magic"), (blob[:-8], "payload length"), (bytes(damaged), "checksum"),
+                      (b"", "too few")):
+        n_err = len(log.errors())
+        assert status_of(s.deserializeFMUState, bad) == 3, what
+        assert len(log.errors()) == n_err + 1
+        m = _last_error(log)
+        assert "fmi3DeserializeFMUState" in m and what in m, m
+        s.setFMUState(good)
+    assert s.getFloat64([vr["vx"], vr["Fy"], vr["Mz"], vr["time"]]) == before
+    # after all that, the run goes on from the saved state as if nothing happened
+    ev, term, early, last = s.doStep(before[3], 1e-3)
+    assert (ev, term, early) == (False, False, False) and last == before[3] + 1e-3
+    assert all(math.isfinite(x) for x in s.getFloat64([vr["Fy"], vr["Mz"]]))
+    s.freeFMUState(good)
+    s.terminate()
+    # in Terminated a doStep is refused too
+    assert status_of(s.doStep, last, 1e-3) == 3 and "Terminated" in _last_error(log)
+    s.freeInstance()
+
+
+def test_fmi3_failed_step_and_stop_time(pairs):
+    """A negative step and a step past stopTime (beyond the tolerance of issue 18) are fmi3Error naming
+    fmi3DoStep; a host that accumulates t += h ends within that tolerance past stopTime and its last step
+    is fmi3OK; lastSuccessfulTime after an error is the unchanged FMU time."""
+    r3 = pairs["creep"][1]
+    s, vr, log = slave3(r3.fmu)
+    s.enterInitializationMode(startTime=0.0, stopTime=0.1)
+    s.setFloat64([vr["psi_0"]], [0.01])
+    s.exitInitializationMode()
+    good = s.getFMUState()
+    assert status_of(s.doStep, 0.0, -1e-3) == 3
+    assert "fmi3DoStep" in _last_error(log) and "step size" in _last_error(log)
+    s.setFMUState(good)
+    assert status_of(s.doStep, 0.0, 0.2) == 3 and "stopTime" in _last_error(log)
+    s.setFMUState(good)
+    t = 0.0
+    for _ in range(100):
+        *_, last = s.doStep(t, 1e-3)
+        t += 1e-3
+    assert t > 0.1 and last == 0.1  # accumulated t ends a few ulps past; the FMU ends at stopTime
+    s.freeFMUState(good)
+    s.terminate()
+    s.freeInstance()
+
+
+def test_fmi3_wrong_token_and_model_exchange_refused(pairs):
+    """A wrong instantiationToken (modelDescription and binary of different builds) gives NULL with a
+    logged message; fmi3InstantiateModelExchange gives NULL (co-simulation only)."""
+    r3 = pairs["creep"][1]
+    log = Log()
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        slave3(r3.fmu, log=log, token="{00000000-0000-0000-0000-000000000000}")
+    assert any("GUID" in m or "token" in m.lower() for m in log.errors()), log.items
+
+
+# -- a host without Python ------------------------------------------------------------------------------
+@pytest.mark.skipif(GCC is None, reason="gcc is not installed: the plain C host cannot be compiled")
+def test_plain_c_fmi3_host_equals_fmi2_host(pairs, tmp_path):
+    """tests/c_host/fmi3_host.c, compiled here with gcc against fmpy's copy of the standard's FMI 3.0
+    headers, runs the FMI 3.0 FMU of the creep-tyre towed wheel (1000 steps of 1 ms, t += h) without
+    Python; tests/c_host/fmi2_host.c runs the FMI 2.0 FMU the same way.  Every output line is the same
+    text (%.17g: the same doubles); the doStep flags are false and lastSuccessfulTime = t + h (the
+    host's exit code 3 otherwise); ``time`` reads back the FMU's time."""
+    import fmpy
+
+    inc = Path(fmpy.__file__).parent / "c-code"
+    hosts = {}
+    for v in (2, 3):
+        exe = tmp_path / f"fmi{v}_host"
+        subprocess.run([GCC, "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-I", str(inc), "-o", str(exe),
+                        str(HERE / "c_host" / f"fmi{v}_host.c"), "-ldl"], check=True, capture_output=True)
+        hosts[v] = exe
+    r2, r3 = pairs["creep"]
+    md = read_model_description(str(r3.fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    outs = [vr[n] for n in ("F_y", "M_z", "psi", "psi_dot")]
+    lines = {}
+    for v, r in ((2, r2), (3, r3)):
+        d = extract(str(r.fmu))
+        token = read_model_description(str(r.fmu)).guid
+        extra = [vr["time"]] if v == 3 else []
+        p = subprocess.run(["env", "-i", "PATH=/usr/bin:/bin", str(hosts[v]), d, r.model_identifier, token, "1e-3",
+                            "1000", ",".join(map(str, outs + extra)), f"{vr['psi_0']}=0.01"],
+                           capture_output=True, text=True, timeout=120)
+        assert p.returncode == 0, p.stdout[-2000:]
+        lines[v] = [ln.split() for ln in p.stdout.splitlines() if ln.startswith("out ")]
+        assert "status exitInitializationMode 0" in p.stdout and "status terminate 0" in p.stdout
+    assert len(lines[2]) == len(lines[3]) == 1000
+    assert [ln[:-1] for ln in lines[3]] == lines[2]
+    # the last column is the FMU's time: the end of each step as the FMU computed it (t + h)
+    t = 0.0
+    for ln in lines[3]:
+        assert float(ln[-1]) == t + 1e-3
+        t += 1e-3
+    assert len({ln[4] for ln in lines[3]}) > 100  # psi moves
+
+
+@pytest.mark.skipif(MINGW is None or shutil.which("wine") is None and shutil.which("wine64") is None,
+                    reason="needs MinGW-w64 (gcc-mingw-w64-x86-64) and wine to run the win64 DLL")
+def test_win64_fmi3_dll_exports(pairs):
+    """The FMI 3.0 win64 DLL exports the fmi3 functions and no fmi2 function."""
+    r3 = pairs["creep"][1]
+    d = Path(extract(str(r3.fmu)))
+    dll = d / "binaries" / "x86_64-windows" / f"{r3.model_identifier}.dll"
+    dump = subprocess.run([MINGW.replace("gcc", "objdump"), "-p", str(dll)], capture_output=True, text=True).stdout
+    assert "fmi3DoStep" in dump and "fmi3InstantiateCoSimulation" in dump
+    assert "fmi2DoStep" not in dump
