@@ -37,6 +37,7 @@ from shimmy_fmu.fmu_build import build_fmu
 HERE = Path(__file__).resolve().parent
 GCC = shutil.which("gcc")
 MINGW = shutil.which("x86_64-w64-mingw32-gcc")
+WINE = shutil.which("wine64") or ("/usr/lib/wine/wine64" if Path("/usr/lib/wine/wine64").exists() else None)
 
 
 def _vehicle():
@@ -53,7 +54,7 @@ CASES = {
     "creep_tyre": ("creep-tyre", CREEP_P, "tyre", {"vx": 10.0, "yaw": 0.01}),
     "delay": ("delay-tyre", DELAY_P, "towed-wheel", {"psi_0": 0.02}),
     "delay_tyre": ("delay-tyre", DELAY_P, "tyre", {"vx": 1.0, "yaw": 0.02}),
-    "generic": (None, {}, "generic", {"psi_0": 0.01}),
+    "generic": (None, {}, "generic", {"psi_0": 0.01, "Mz": -5.0}),
 }
 
 
@@ -431,13 +432,52 @@ def test_plain_c_fmi3_host_equals_fmi2_host(pairs, tmp_path):
     assert len({ln[4] for ln in lines[3]}) > 100  # psi moves
 
 
-@pytest.mark.skipif(MINGW is None or shutil.which("wine") is None and shutil.which("wine64") is None,
-                    reason="needs MinGW-w64 (gcc-mingw-w64-x86-64) and wine to run the win64 DLL")
 def test_win64_fmi3_dll_exports(pairs):
     """The FMI 3.0 win64 DLL exports the fmi3 functions and no fmi2 function."""
+    if MINGW is None:
+        pytest.skip("MinGW-w64 (gcc-mingw-w64-x86-64) is not installed: no win64 DLL")
     r3 = pairs["creep"][1]
     d = Path(extract(str(r3.fmu)))
     dll = d / "binaries" / "x86_64-windows" / f"{r3.model_identifier}.dll"
     dump = subprocess.run([MINGW.replace("gcc", "objdump"), "-p", str(dll)], capture_output=True, text=True).stdout
     assert "fmi3DoStep" in dump and "fmi3InstantiateCoSimulation" in dump
     assert "fmi2DoStep" not in dump
+
+
+@pytest.mark.skipif(MINGW is None or WINE is None or GCC is None,
+                    reason="needs MinGW-w64 (gcc-mingw-w64-x86-64), wine (Debian wine64) and gcc")
+def test_win64_fmi3_dll_runs_under_wine(pairs, tmp_path):
+    """tests/c_host/fmi3_host.c cross-compiled for win64 runs the FMI 3.0 DLL under wine (400 steps of
+    1 ms, the run of the FMI 2.0 DLL's test): statuses 0, doStep flags right (exit code 0), outputs equal to the linux64 binary's to 1e-12 of
+    each output's scale over the run (msvcrt's libm is not glibc's: last-bit differences travel along,
+    as for the FMI 2.0 DLL in tests/test_native_fmu.py;
+    the wheel's oscillation grows, so they grow with it: the run is kept as short as that test's)."""
+    import fmpy
+
+    inc = Path(fmpy.__file__).parent / "c-code"
+    exe = tmp_path / "fmi3_host.exe"
+    subprocess.run([MINGW, "-O2", "-I", str(inc), "-o", str(exe), str(HERE / "c_host" / "fmi3_host.c")], check=True,
+                   capture_output=True)
+    r3 = pairs["creep"][1]
+    d = Path(extract(str(r3.fmu)))
+    md = read_model_description(str(r3.fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    outs = ",".join(str(vr[n]) for n in ("F_y", "psi", "q0"))
+    env = {"PATH": "/usr/bin:/bin", "WINEPREFIX": str(tmp_path / "wine"), "WINEDEBUG": "-all", "HOME": str(tmp_path)}
+    r = subprocess.run([WINE, str(exe), "Z:" + str(d).replace("/", "\\"), r3.model_identifier, md.guid, "1e-3", "400",
+                        outs, f"{vr['psi_0']}=0.01"], capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    win = [list(map(float, ln.split()[1:])) for ln in r.stdout.splitlines() if ln.startswith("out ")]
+    # the reference: the same host, steps and FMU, built for Linux (the linux64 binary)
+    lin_exe = tmp_path / "fmi3_host"
+    subprocess.run([GCC, "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-I", str(inc), "-o", str(lin_exe),
+                    str(HERE / "c_host" / "fmi3_host.c"), "-ldl"], check=True, capture_output=True)
+    p = subprocess.run([str(lin_exe), str(d), r3.model_identifier, md.guid, "1e-3", "400", outs, f"{vr['psi_0']}=0.01"],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stdout[-2000:]
+    ref = [list(map(float, ln.split()[1:])) for ln in p.stdout.splitlines() if ln.startswith("out ")]
+    assert len(win) == len(ref) == 400
+    for j in range(1, 4):
+        scale = max(abs(row[j]) for row in ref)
+        assert scale > 0
+        assert max(abs(a[j] - b[j]) for a, b in zip(win, ref)) <= 1e-12 * scale

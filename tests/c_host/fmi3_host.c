@@ -4,7 +4,8 @@
 
    fmi3_host DIR MODEL_IDENTIFIER TOKEN H N OUT_VRS [VR=VALUE ...]
 
-   DIR is an extracted FMU; the host dlopens DIR/binaries/x86_64-linux/MODEL_IDENTIFIER.so,
+   DIR is an extracted FMU; the host dlopens DIR/binaries/x86_64-linux/MODEL_IDENTIFIER.so (built for
+   win64 with MinGW-w64: LoadLibrary of DIR/binaries/x86_64-windows/MODEL_IDENTIFIER.dll),
    fmi3InstantiateCoSimulation (eventModeUsed and earlyReturnAllowed false) with a logger that prints
    to stdout, fmi3EnterInitializationMode (no stop time) -> the fmi3SetFloat64 of each VR=VALUE ->
    fmi3ExitInitializationMode -> N fmi3DoStep of size H (t += H), printing after each step the
@@ -12,12 +13,31 @@
    terminateSimulation, earlyReturn false; lastSuccessfulTime = t + H), then frees the instance.
    Statuses are printed as "status <function> <code>".  Exit code 0 when the host ran to its end,
    2 on bad usage or when the binary cannot be loaded or instantiated, 3 when a doStep flag is wrong. */
-#include <dlfcn.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "fmi3FunctionTypes.h"
+
+#ifdef _WIN32
+#include <windows.h>
+#define LOAD(p) ((void *)LoadLibraryA(p))
+#define SYMBOL(l, n) ((void *)GetProcAddress((HMODULE)(l), n))
+#define UNLOAD(l) FreeLibrary((HMODULE)(l))
+#define LOAD_ERROR() "LoadLibrary failed"
+#define PLATFORM "x86_64-windows"
+#define EXT "dll"
+#define SEP "\\"
+#else
+#include <dlfcn.h>
+#define LOAD(p) dlopen(p, RTLD_NOW | RTLD_LOCAL)
+#define SYMBOL(l, n) dlsym(l, n)
+#define UNLOAD(l) dlclose(l)
+#define LOAD_ERROR() dlerror()
+#define PLATFORM "x86_64-linux"
+#define EXT "so"
+#define SEP "/"
+#endif
 
 static void logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message) {
   (void)env;
@@ -25,7 +45,7 @@ static void logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String ca
   fflush(stdout);
 }
 
-#define SYM(NAME) NAME##TYPE* NAME = (NAME##TYPE*)dlsym(lib, #NAME); if (!NAME) { printf("missing %s\n", #NAME); return 2; }
+#define SYM(NAME) NAME##TYPE* NAME = (NAME##TYPE*)SYMBOL(lib, #NAME); if (!NAME) { printf("missing %s\n", #NAME); return 2; }
 
 int main(int argc, char** argv) {
   char path[4096], res[4096];
@@ -48,11 +68,11 @@ int main(int argc, char** argv) {
   n = atol(argv[5]);
   list = strdup(argv[6]);
   for (tok = strtok(list, ","); tok && n_out < 64; tok = strtok(NULL, ",")) outs[n_out++] = (fmi3ValueReference)atol(tok);
-  snprintf(path, sizeof path, "%s/binaries/x86_64-linux/%s.so", argv[1], argv[2]);
-  snprintf(res, sizeof res, "%s/resources/", argv[1]);
-  lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+  snprintf(path, sizeof path, "%s" SEP "binaries" SEP PLATFORM SEP "%s." EXT, argv[1], argv[2]);
+  snprintf(res, sizeof res, "%s" SEP "resources" SEP, argv[1]);
+  lib = LOAD(path);
   if (!lib) {
-    printf("dlopen failed: %s\n", dlerror());
+    printf("loading %s failed: %s\n", path, LOAD_ERROR());
     return 2;
   }
   {
@@ -109,7 +129,7 @@ int main(int argc, char** argv) {
     fmi3FreeInstance(c);
     printf("freed\n");
   }
-  dlclose(lib);
+  UNLOAD(lib);
   printf("done\n");
   fflush(stdout);
   free(list);
