@@ -312,7 +312,8 @@ def test_fmi3_illegal_calls_are_fmi3error_logged_and_change_nothing(pairs):
     # set of an output
     assert status_of(s.setFloat64, [vr["Fy"]], [1.0]) == 3
     m = _last_error(log)
-    assert "fmi3SetFloat64" in m and "'Fy'" in m and "output" in m and "StepMode" in m
+    assert "fmi3SetFloat64" in m and "'Fy'" in m and "output" in m and "StepMode" in m and "type Float64" in m
+    assert "fmi2" not in m and "Real" not in m
     assert s.getFloat64([vr["vx"], vr["Fy"], vr["Mz"], vr["time"]]) == before  # get allowed in Error
     assert status_of(s.doStep, before[3], 1e-3) == 3
     assert "state Error" in _last_error(log)

@@ -70,10 +70,24 @@ static const char *const NAMES[][2] = {
   {"fmi2SerializeFMUstate", "fmi3SerializeFMUState"}, {"fmi2DeSerializeFMUstate", "fmi3DeserializeFMUState"},
   {"fmi2GetRealStatus", "fmi3DoStep"}};
 
+/* FMI 2 terms in the core's messages and their FMI 3 counterparts (state and type names) */
+static const char *const TERMS[][2] = {
+  {"StepComplete", "StepMode"}, {"FMI 2.0 sec. 4.2.4", "FMI 3.0 co-simulation state machine"},
+  {"type Real", "type Float64"}, {"type Integer", "type Int32"}, {"with a Real ", "with a Float64 "},
+  {"with an Integer ", "with an Int32 "}};
+
+static int term(const char *in) {
+  int i;
+  for (i = 0; i < (int)(sizeof TERMS / sizeof TERMS[0]); i++)
+    if (!strncmp(in, TERMS[i][0], strlen(TERMS[i][0]))) return i;
+  return -1;
+}
+
 /* the core's message, in FMI 3 terms; the core doubles '%' for printf-like FMI 2 loggers, FMI 3's
    logMessage takes the text as it is */
 static void translate(const char *in, char *out, size_t n) {
   size_t j = 0;
+  int t;
   while (*in && j + 1 < n) {
     if (!strncmp(in, "fmi2", 4) && ((in[4] >= 'A' && in[4] <= 'Z'))) {
       char id[64];
@@ -99,17 +113,12 @@ static void translate(const char *in, char *out, size_t n) {
         j += k;
       }
       in += k;
-    } else if (!strncmp(in, "StepComplete", 12)) {
-      if (j + 8 >= n) break;
-      memcpy(out + j, "StepMode", 8);
-      j += 8;
-      in += 12;
-    } else if (!strncmp(in, "FMI 2.0 sec. 4.2.4", 18)) {
-      static const char r[] = "FMI 3.0 co-simulation state machine";
-      if (j + sizeof r - 1 >= n) break;
-      memcpy(out + j, r, sizeof r - 1);
-      j += sizeof r - 1;
-      in += 18;
+    } else if ((t = term(in)) >= 0) {
+      size_t a = strlen(TERMS[t][0]), r = strlen(TERMS[t][1]);
+      if (j + r >= n) break;
+      memcpy(out + j, TERMS[t][1], r);
+      j += r;
+      in += a;
     } else if (in[0] == '%' && in[1] == '%') {
       out[j++] = '%';
       in += 2;
