@@ -346,7 +346,7 @@ def compile_command(cc: str, out: Path, sources: list[Path], include: Path, win6
     the hidden core of the fmi3 layer: :data:`FMI3_CORE_DEFINE`)."""
     flags = list(NATIVE_FLAGS) + list(WIN64_FLAGS if win64 else LINUX_FLAGS)
     if fmi_version == 3:
-        flags.append(f"-D{FMI3_CORE_DEFINE}")
+        flags.append(f"-D{FMI3_CORE_DEFINE}=1")
     if not win64 and (Path(include) / "glibc_floor.h").exists():
         flags += ["-include", "glibc_floor.h"]
     return [cc, *flags, "-I", str(include), "-o", str(out), *[str(s) for s in sources], "-lm"]
@@ -387,7 +387,7 @@ def _build_description(mid: str, c_files: list[str], fmi_version: int = 2) -> st
     for f in c_files:
         SubElement(sfs, "SourceFile", {"name": f})
     if fmi_version == 3:  # the schema's order: SourceFile*, PreprocessorDefinition*, ...
-        SubElement(sfs, "PreprocessorDefinition", {"name": FMI3_CORE_DEFINE})
+        SubElement(sfs, "PreprocessorDefinition", {"name": FMI3_CORE_DEFINE, "value": "1"})
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode") + "\n"
 
 

@@ -482,3 +482,45 @@ def test_win64_fmi3_dll_runs_under_wine(pairs, tmp_path):
         scale = max(abs(row[j]) for row in ref)
         assert scale > 0
         assert max(abs(a[j] - b[j]) for a, b in zip(win, ref)) <= 1e-12 * scale
+
+
+def test_fmi3_sources_rebuild_with_fmpy(pairs, tmp_path):
+    """sources/ of the FMI 3.0 FMU (every C file, the FMI 3.0 headers, buildDescription.xml with the
+    SHIMMY_FMI2_CORE definition) rebuild with fmpy's ``build_platform_binary`` (CMake, its own flags)
+    into binaries/x86_64-linux, and the rebuilt FMU's outputs equal the shipped binary's to 1e-12
+    relative (the tolerance of the FMI 2.0 test in tests/test_native_fmu.py: CMake's Release flags are
+    not ours; on x86-64 without FMA contraction they give the same doubles, allowed but not required)."""
+    import os
+    import sys
+
+    if shutil.which("cmake") is None and not (Path(sys.executable).parent / "cmake").exists():
+        pytest.skip("cmake is not installed (fmpy's build_platform_binary needs it)")
+    from fmpy.build import build_platform_binary
+
+    r3 = pairs["creep"][1]
+    d = tmp_path / "x"
+    with zipfile.ZipFile(r3.fmu) as z:
+        z.extractall(d)
+    lib = d / "binaries" / "x86_64-linux" / f"{r3.model_identifier}.so"
+    lib.unlink()
+    env_path = os.environ.get("PATH", "")
+    os.environ["PATH"] = f"{Path(sys.executable).parent}:{env_path}"
+    try:
+        (tmp_path / "build").mkdir()
+        build_platform_binary(str(d), build_dir=str(tmp_path / "build"))
+    finally:
+        os.environ["PATH"] = env_path
+    assert lib.exists()
+    syms = subprocess.run(["nm", "-D", "--defined-only", str(lib)], capture_output=True, text=True).stdout
+    names = {ln.split()[-1] for ln in syms.splitlines() if ln.strip()}
+    # the definition reached the compiler: the fmi2 layer is renamed (CMake does not hide symbols)
+    assert "fmi3DoStep" in names and "fmi2DoStep" not in names and "shimmy_core_fmi2DoStep" in names
+    rebuilt = tmp_path / "rebuilt.fmu"
+    with zipfile.ZipFile(rebuilt, "w") as z:
+        for p in sorted(d.rglob("*")):
+            if p.is_file():
+                z.write(p, p.relative_to(d).as_posix())
+    kw = dict(start_values={"psi_0": 0.01}, stop_time=0.5, output_interval=1e-3)
+    a, b = simulate_fmu(str(rebuilt), **kw), simulate_fmu(str(r3.fmu), **kw)
+    for n in a.dtype.names:
+        assert a[n] == pytest.approx(b[n], rel=1e-12, abs=1e-300), n
