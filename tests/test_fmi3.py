@@ -524,3 +524,142 @@ def test_fmi3_sources_rebuild_with_fmpy(pairs, tmp_path):
     a, b = simulate_fmu(str(rebuilt), **kw), simulate_fmu(str(r3.fmu), **kw)
     for n in a.dtype.names:
         assert a[n] == pytest.approx(b[n], rel=1e-12, abs=1e-300), n
+
+
+# -- the same answers as the FMI 2.0 FMU, call by call ----------------------------------------------------
+def _call(fn, *a):
+    try:
+        return 0, fn(*a)
+    except FMICallException as e:
+        return e.status, None
+
+
+def _random_sequence(r2, r3, seed, n_calls, counts):
+    """Apply one seeded random call sequence (legal and illegal calls in any order: enter/exit
+    initialisation, sets of any variable with finite, NaN, infinite or huge values, of value references
+    that do not exist, gets, doSteps at right and wrong communication points with good and bad step
+    sizes, terminate, reset, get/set/free FMU state, serialise/deserialise round trips and garbage bytes)
+    to the FMI 2.0 and the FMI 3.0 FMU side by side; return the first difference of status or value."""
+    import random
+
+    rnd = random.Random(seed)
+    s2, vr2 = slave2(r2.fmu)
+    s3, vr3, _ = slave3(r3.fmu)
+    md = read_model_description(str(r2.fmu))
+    reals = [v for v in md.modelVariables if v.type == "Real"]
+    nv = len(md.modelVariables)
+    inputs = [v for v in reals if v.causality == "input"]
+    states = []
+    n_ok_steps = 0
+    t, st = 0.0, "I"  # st: the FMI state as the FMI 2.0 FMU's answers say (to steer towards legal calls)
+    legal_ops = {"I": ["enter", "set_good"], "N": ["set_good", "exit", "exit"], "E": ["reset", "set_state"],
+                 "C": ["good_step"] * 6 + ["set_input", "get", "get_state", "serialize", "terminate"],
+                 "T": ["get", "reset"]}
+    try:
+        for i in range(n_calls):
+            if rnd.random() < 0.75:  # mostly legal, so that the runs get far (steps, states, recoveries)
+                op = rnd.choice(legal_ops[st])
+            else:
+                op = rnd.choice(["enter", "exit", "set", "set", "get", "step", "step", "step", "terminate", "reset",
+                                 "get_state", "set_state", "serialize", "garbage"])
+            pick = hpick = None
+            if op == "set_good":
+                v = rnd.choice([v for v in reals if v.causality in ("input", "parameter") and v.start is not None])
+                op, pick = "set", (v.valueReference, float(v.start) * rnd.choice([1.0, 1.0, 1.1]))
+            elif op == "set_input":
+                v = rnd.choice(inputs)
+                op, pick = "set", (v.valueReference, float(v.start or 0.0) + rnd.choice([0.0, 0.01, 1.0]))
+            elif op == "good_step":
+                op, hpick = "step", rnd.choice([1e-3, 1e-3, 2e-3])
+            if op == "enter":
+                stop = rnd.choice([None, 0.05, 1.0])
+                a = _call(lambda: (s2.setupExperiment(startTime=0.0, stopTime=stop), s2.enterInitializationMode()))
+                b = _call(lambda: s3.enterInitializationMode(startTime=0.0, stopTime=stop))
+                a, b = a[0], b[0]
+            elif op == "exit":
+                a, b = _call(s2.exitInitializationMode)[0], _call(s3.exitInitializationMode)[0]
+            elif op == "set":
+                v = rnd.choice(reals)
+                vr = v.valueReference if rnd.random() < 0.9 else nv + 5
+                val = rnd.choice([0.0, 0.01, 1.0, -1.0, 5.0, 1e300, float("nan"), float("inf"),
+                                  float(v.start) if v.start is not None else 0.3])
+                if pick:
+                    vr, val = pick
+                a, b = _call(s2.setReal, [vr], [val])[0], _call(s3.setFloat64, [vr], [val])[0]
+            elif op == "get":
+                vs = [rnd.choice(reals).valueReference for _ in range(rnd.randint(1, 4))]
+                a, b = _call(s2.getReal, vs), _call(s3.getFloat64, vs)
+                if a[0] == 0 and b[0] == 0 and [repr(x) for x in a[1]] != [repr(x) for x in b[1]]:
+                    return f"seed {seed} call {i} get {vs}: {a[1]} vs {b[1]}"
+                a, b = a[0], b[0]
+            elif op == "step":
+                h = hpick or rnd.choice([1e-3, 1e-3, 1e-2, 0.0, -1e-3, float("nan"), 10.0])
+                tt = t if (hpick or rnd.random() < 0.9) else t + 0.5
+                a, b = _call(s2.doStep, tt, h)[0], _call(s3.doStep, tt, h)[0]
+                if a == 0 and b == 0:
+                    t = s3.getFloat64([vr3["time"]])[0]
+            elif op == "terminate":
+                a, b = _call(s2.terminate)[0], _call(s3.terminate)[0]
+            elif op == "reset":
+                a, b = _call(s2.reset)[0], _call(s3.reset)[0]
+            elif op == "get_state":
+                a, b = _call(s2.getFMUstate), _call(s3.getFMUState)
+                if a[0] == 0 and b[0] == 0:
+                    states.append((a[1], b[1], t, st))
+                a, b = a[0], b[0]
+            elif op == "set_state" and states:
+                x2, x3, ts, sts = rnd.choice(states)
+                a, b = _call(s2.setFMUstate, x2)[0], _call(s3.setFMUState, x3)[0]
+                if a == 0:
+                    t, st = ts, sts
+            elif op == "serialize" and states:
+                x2, x3, ts, sts = rnd.choice(states)
+                a = _call(lambda: s2.setFMUstate(s2.deSerializeFMUstate(s2.serializeFMUstate(x2))))[0]
+                b = _call(lambda: s3.setFMUState(s3.deserializeFMUState(s3.serializeFMUState(x3))))[0]
+                if a == 0:
+                    t, st = ts, sts
+            elif op == "garbage":
+                junk = bytes(rnd.randrange(256) for _ in range(rnd.choice([0, 7, 200, 600])))
+                a, b = _call(s2.deSerializeFMUstate, junk)[0], _call(s3.deserializeFMUState, junk)[0]
+            else:
+                continue
+            if a != b:
+                return f"seed {seed} call {i} {op}: FMI 2 status {a}, FMI 3 status {b}"
+            n_ok_steps += op == "step" and a == 0
+            if a >= 3:
+                st = "E"
+            elif op == "enter" and st == "I":
+                st = "N"
+            elif op == "exit" and st == "N":
+                st = "C"
+            elif op == "terminate" and st == "C":
+                st = "T"
+            elif op == "reset":
+                st, t = "I", 0.0
+        # the end: the outputs of both (any state where a get is allowed)
+        outs = [v.valueReference for v in outputs_of(md)]
+        a, b = _call(s2.getReal, outs), _call(s3.getFloat64, outs)
+        if a[0] != b[0] or (a[0] == 0 and [repr(x) for x in a[1]] != [repr(x) for x in b[1]]):
+            return f"seed {seed} end: {a} vs {b}"
+        if a[0] == 0 and not all(math.isfinite(x) for x in b[1]):
+            return f"seed {seed} end: non-finite output after OK: {b[1]}"
+        counts.append(n_ok_steps)
+        return None
+    finally:
+        s2.freeInstance()
+        s3.freeInstance()
+
+
+@pytest.mark.parametrize("key", ["creep_tyre", "delay", "rigid"])
+def test_fmi3_random_call_sequences_answer_as_fmi2(pairs, key):
+    """40 seeded random call sequences of 150 calls each per FMU (three in four calls legal ones for the
+    state, to get far; the others any call with any arguments): every call answers the FMI 3.0 FMU
+    with the status of the FMI 2.0 FMU for the corresponding call (the same refusals, the same Error
+    state, the same recoveries) and every value read back is the same double; no crash, no NaN after
+    OK.  (The FMI 2.0 FMUs' answers are checked against an oracle from the standard in
+    tests/test_fmu_fuzz.py.)"""
+    r2, r3 = pairs[key]
+    counts = []
+    problems = [p for seed in range(40) if (p := _random_sequence(r2, r3, seed, 150, counts))]
+    assert not problems, problems[:5]
+    assert sum(counts) > 40 * 20, counts  # the sequences get far: many successful steps, not only refusals
