@@ -663,3 +663,28 @@ def test_fmi3_random_call_sequences_answer_as_fmi2(pairs, key):
     problems = [p for seed in range(40) if (p := _random_sequence(r2, r3, seed, 150, counts))]
     assert not problems, problems[:5]
     assert sum(counts) > 40 * 20, counts  # the sequences get far: many successful steps, not only refusals
+
+
+def test_fmi3_refuses_the_fmi2_builds_state(pairs):
+    """The FMI 2.0 build of the same model writes the same format, but its build tag is another build's:
+    fmi3DeserializeFMUState refuses it (fmi3Error naming the field), and the instance is unchanged."""
+    r2, r3 = pairs["creep"]
+    s2, vr2 = slave2(r2.fmu)
+    s2.setupExperiment(startTime=0.0)
+    s2.enterInitializationMode()
+    s2.exitInitializationMode()
+    blob = s2.serializeFMUstate(s2.getFMUstate())
+    s3, vr3, log = slave3(r3.fmu)
+    s3.enterInitializationMode(startTime=0.0)
+    s3.exitInitializationMode()
+    good = s3.getFMUState()
+    before = s3.getFloat64([vr3["psi"], vr3["time"]])
+    assert status_of(s3.deserializeFMUState, blob) == 3
+    m = _last_error(log)
+    assert "fmi3DeserializeFMUState" in m and "build tag" in m
+    assert s3.getFloat64([vr3["psi"], vr3["time"]]) == before
+    s3.setFMUState(good)
+    s3.doStep(0.0, 1e-3)
+    s3.freeFMUState(good)
+    s3.freeInstance()
+    s2.freeInstance()
