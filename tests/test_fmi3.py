@@ -34,6 +34,9 @@ from fmu_common import CREEP_P, DELAY_P, RIGID_P
 from shimmy_fmu.errors import ParameterError
 from shimmy_fmu.fmu_build import build_fmu
 
+# one worker runs this module (pytest-xdist --dist loadgroup), so its module fixture is built once
+pytestmark = pytest.mark.xdist_group("fmi3_fmus")
+
 HERE = Path(__file__).resolve().parent
 GCC = shutil.which("gcc")
 MINGW = shutil.which("x86_64-w64-mingw32-gcc")
