@@ -36,7 +36,7 @@ values leads by ωh, the midpoint variant O((ωh)²).  At a stability boundary �
 characteristic equation D(λ) = 0, a phase error φ in the loop moves the boundary by
 δμ = φ / |∂ arg(loop gain)/∂μ|: for the creep tyre on the caster (ω ≈ 190 rad/s) Jacobi at
 h = 0.1 ms (φ = 0.019) moves the onset l_cr = a + σ by +5.3 %, i.e. ≈ 2.8 relative per radian
-(issue 10; /work/shared/notes/fmi.md).  The warning fires when φ > ``coarse_phase`` (default
+(issue 10; the team's FMI notes).  The warning fires when φ > ``coarse_phase`` (default
 5e-3 rad, ≈ 1.4 % onset shift at that sensitivity) and names the step that gives φ = coarse_phase/2.
 """
 
