@@ -36,24 +36,9 @@ from shimmy_fmu.equations.spectral import chebyshev
 from shimmy_fmu.errors import AnalysisError, ParameterError
 
 from ..results import SimulationResult
+from .linear import _bary_row   # the PS-method's delayed values: the same interpolation as ps_matrix
 
 _SIM_OPTIONS = ("N", "dt_out", "rtol", "atol")
-
-
-def _bary_row(x: np.ndarray, xi: float) -> np.ndarray:
-    """Weights r with Σ r_k p(x_k) = p(xi) for the interpolant p on Chebyshev extremal points x."""
-    n = len(x) - 1
-    wb = (-1.0) ** np.arange(n + 1)
-    wb[0] *= 0.5
-    wb[-1] *= 0.5
-    d = xi - x
-    hit = np.where(np.abs(d) < 1e-15)[0]
-    if hit.size:
-        r = np.zeros(n + 1)
-        r[hit[0]] = 1.0
-        return r
-    t = wb / d
-    return t / t.sum()
 
 
 @dataclass
