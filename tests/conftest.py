@@ -78,3 +78,21 @@ def native_fmus(tmp_path_factory):
     from fmu_common import NATIVE_BUILDS
 
     return _shared_builds(tmp_path_factory, "native_fmus", NATIVE_BUILDS)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def symbolic_cache(tmp_path_factory):
+    """The reports' symbolic derivations (report/stability_report/symcache.py) go to one folder of this run,
+    shared by the xdist workers: a report derives what no earlier test of the run derived, and no test
+    reads a derivation left in the user's ~/.cache by an earlier version of the code.  A test that sets
+    SHIMMY_FMU_SYMBOLIC_CACHE itself (monkeypatch) keeps its own folder."""
+    base = tmp_path_factory.getbasetemp()
+    root = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "shared_symcache"
+    root.mkdir(parents=True, exist_ok=True)
+    before = os.environ.get("SHIMMY_FMU_SYMBOLIC_CACHE")
+    os.environ["SHIMMY_FMU_SYMBOLIC_CACHE"] = str(root)
+    yield root
+    if before is None:
+        os.environ.pop("SHIMMY_FMU_SYMBOLIC_CACHE", None)
+    else:
+        os.environ["SHIMMY_FMU_SYMBOLIC_CACHE"] = before

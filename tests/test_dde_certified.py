@@ -263,6 +263,7 @@ def test_line_bounds_of_the_count(c):
     assert np.all(np.abs(D2) <= b2 * (1 + 1e-4) + 1e-8 * (1 + np.abs(P)) + 1e-9 * bq)
 
 
+@pytest.mark.xdist_group("numba_eager")    # one worker compiles the pass once for both tests
 def test_compiled_first_pass_equals_the_python_method(monkeypatch):
     """The compiled first pass (:mod:`shimmy_fmu.analysis.dde._jit`, Numba) and the Python method
     (the same algorithm in numpy, run with the compiled pass switched off) at 60 random (V, L, κ)
@@ -308,6 +309,7 @@ def _random_quasi_polynomial_ddes(n, seed):
     return out
 
 
+@pytest.mark.xdist_group("numba_eager")    # one worker compiles the pass once for both tests
 def test_compiled_first_pass_on_random_quasi_polynomial_ddes(monkeypatch):
     """80 random quasi-polynomial DDEs (first and second order, kernels of 1–4 coefficients, point
     delays at τ and 0, 2–9 roots asked): the compiled pass and the Python method give the same

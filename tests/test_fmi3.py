@@ -62,13 +62,16 @@ CASES = {
 
 
 @pytest.fixture(scope="module")
-def pairs(tmp_path_factory):
-    """key -> (FMI 2.0 BuildResult, FMI 3.0 BuildResult), both native, same model and parameters."""
+def pairs(tmp_path_factory, native_fmus):
+    """key -> (FMI 2.0 BuildResult, FMI 3.0 BuildResult), both native, same model and parameters.  The FMI 2.0
+    FMUs are the session's (``native_fmus``: the same models, kinds and parameters, tests/fmu_common.py),
+    where it has them."""
     out = tmp_path_factory.mktemp("fmi3")
     res = {}
     for key, (model, params, kind, _) in CASES.items():
         m = model or _vehicle()
-        res[key] = tuple(build_fmu(m, params, kind=kind, out_dir=out / f"{key}_v{v}", runtime="native", fmi_version=v)
+        res[key] = tuple(native_fmus[key] if v == 2 and key in native_fmus else
+                         build_fmu(m, params, kind=kind, out_dir=out / f"{key}_v{v}", runtime="native", fmi_version=v)
                          for v in (2, 3))
     return res
 

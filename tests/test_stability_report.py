@@ -41,20 +41,14 @@ MODELS = ("rigid-wheel", "creep-tyre", "delay-tyre", "delay-tyre-eq17", "delay-t
 @pytest.fixture(scope="module")
 def reports(tmp_path_factory):
     """One quick report per model (closed forms are those of the full report), written as files; the
-    symbolic cache in a fresh folder, so the first delay-tyre report derives D(λ) and the next reuse it."""
-    import os
-    before = os.environ.get("SHIMMY_FMU_SYMBOLIC_CACHE")
-    os.environ["SHIMMY_FMU_SYMBOLIC_CACHE"] = str(tmp_path_factory.mktemp("symcache"))
+    symbolic derivations through the run's shared cache (tests/conftest.py ``symbolic_cache``: what another
+    test derived is reused; the cache's own tests derive in folders of their own)."""
     out = {}
     for name in MODELS:
         d = tmp_path_factory.mktemp(name)
         rep = stability_report(name, out=d, quick=True)
         write_report(rep, d)
         out[name] = (d, json.loads((d / "report.json").read_text()))
-    if before is None:
-        os.environ.pop("SHIMMY_FMU_SYMBOLIC_CACHE")
-    else:
-        os.environ["SHIMMY_FMU_SYMBOLIC_CACHE"] = before
     return out
 
 
@@ -301,21 +295,24 @@ def test_pages_in_headless_chromium(reports, tmp_path):
     import base64
     import io
     from matplotlib import image
-    for name, (d, _) in reports.items():
-        prof = tmp_path / f"profile-{name}"
-        prof.mkdir()
-        page = _Page(exe, prof)
-        try:
-            for dom in ("Page", "Network", "Runtime", "Log"):
-                page.call(f"{dom}.enable")
-            url = (d / "index.html").resolve().as_uri()
-            page.call("Page.navigate", url=url)
+    seen = {}
+    prof = tmp_path / "profile"
+    prof.mkdir()
+    page = _Page(exe, prof)              # one browser, the pages one after the other (each its own events)
+    try:
+        for dom in ("Page", "Network", "Runtime", "Log"):
+            page.call(f"{dom}.enable")
+        for name, (d, _) in reports.items():
+            page.events = []
+            page.call("Page.navigate", url=(d / "index.html").resolve().as_uri())
             page.wait_for("Page.loadEventFired")
             probe = json.loads(page.call("Runtime.evaluate", expression=_PROBE, returnByValue=True)["result"]["value"])
             shot = base64.b64decode(page.call("Page.captureScreenshot", format="png")["data"])
-            events = list(page.events)
-        finally:
-            page.close()
+            seen[name] = (probe, shot, list(page.events))
+    finally:
+        page.close()
+    for name, (d, _) in reports.items():
+        probe, shot, events = seen[name]
         requests = [e["params"]["request"]["url"] for e in events if e.get("method") == "Network.requestWillBeSent"]
         # one file: the page itself and its embedded (data:) figures, nothing else
         assert requests and all(u == (d / "index.html").resolve().as_uri() or u.startswith("data:image/png")
@@ -588,12 +585,15 @@ def test_print_and_pdf_in_headless_chromium(reports, tmp_path):
     import base64
     import shutil
     import subprocess
-    for name, (d, _) in reports.items():
-        prof = tmp_path / f"profile-print-{name}"
-        prof.mkdir()
-        page = _Page(exe, prof)
-        try:
-            page.call("Page.enable")
+    seen = {}
+    prof = tmp_path / "profile-print"
+    prof.mkdir()
+    page = _Page(exe, prof)              # one browser, the pages one after the other
+    try:
+        page.call("Page.enable")
+        for name, (d, _) in reports.items():
+            page.events = []
+            page.call("Emulation.setEmulatedMedia", media="")       # no emulation, as a fresh page
             page.call("Page.navigate", url=(d / "index.html").resolve().as_uri())
             page.wait_for("Page.loadEventFired")
             screen = json.loads(page.call("Runtime.evaluate", expression=_OVERFLOW, returnByValue=True)["result"]["value"])
@@ -608,8 +608,11 @@ def test_print_and_pdf_in_headless_chromium(reports, tmp_path):
             page.call("Emulation.clearDeviceMetricsOverride")
             pdf = base64.b64decode(page.call("Page.printToPDF", paperWidth=8.27, paperHeight=11.69,
                                              preferCSSPageSize=False, printBackground=True)["data"])
-        finally:
-            page.close()
+            seen[name] = (screen, printed, nav, pdf)
+    finally:
+        page.close()
+    for name in reports:
+        screen, printed, nav, pdf = seen[name]
         assert screen and all(ok for ok, *_ in screen), (name, [x for x in screen if not x[0]][:5])
         assert printed and all(ok for ok, *_ in printed), (name, [x for x in printed if not x[0]][:5])
         assert nav == "none", name
@@ -677,6 +680,47 @@ def test_symbolic_cache_gives_the_derivation(tmp_path, monkeypatch):
     for k in ("q_linear", "D_phys", "D", "L_of_omega", "V2_of_omega", "V_of_omega", "D_inf", "paper_difference"):
         assert sp.srepr(getattr(b, k)) == sp.srepr(getattr(ref, k)), k
     assert b.limits == ref.limits and abs(b.check - ref.check) < 1e-15
+
+
+def test_ode_symbolic_cache_gives_the_derivation(tmp_path, monkeypatch):
+    """The ODE models' cached derivations are the derivations themselves: the first call derives
+    (symbolic_stability_report, model_equations) and stores; the second reads the entry, and its Jacobian,
+    det(λI − A), Hurwitz minors, boundary, symbols and the switch decisions of the creep tyre's
+    linearisation (its creep law's saturation) have srepr equal to the derivation's (exact); so have the
+    equations of motion.  An entry whose recorded switch decision no longer holds at the values asked
+    (here: the stored decision flipped by hand) is not used: the derivation runs again."""
+    import json as _json
+
+    import shimmy_fmu.analysis.symbolic as symbolic
+    from shimmy_fmu.report.stability_report.symcache import model_equations_cached, stability_report_cached
+    monkeypatch.setenv("SHIMMY_FMU_SYMBOLIC_CACHE", str(tmp_path))
+    m = get_model("creep-tyre")
+    vals = m.resolve({})
+    # l and a symbolic: a small derivation that still decides a switch (the creep law at q0 = 0) at vals
+    fixed = {k: v for k, v in vals.items() if k not in ("l", "a")}
+    a = stability_report_cached(m, fixed, solve_for="l", values=vals)
+    b = stability_report_cached(m, fixed, solve_for="l", values=vals)
+    assert not a.cached and b.cached and a.branches
+    assert sp.srepr(b.jacobian) == sp.srepr(a.jacobian)
+    for k in ("charpoly", "hurwitz", "boundary"):
+        assert [sp.srepr(e) for e in getattr(b, k)] == [sp.srepr(e) for e in getattr(a, k)], k
+    assert [(sp.srepr(x.condition), x.holds) for x in b.branches] == \
+        [(sp.srepr(x.condition), x.holds) for x in a.branches]
+    assert b.symbols == a.symbols and b.states == a.states and b.fixed == a.fixed == fixed and b.boundary
+    (f,) = [p for p in tmp_path.iterdir() if p.name.startswith("ode-stability-")]
+    raw = _json.loads(f.read_text())
+    for row in raw["D"]:
+        if row[0] == "branches":
+            row[1][0][1] = not row[1][0][1]       # the decision the entry was derived with, flipped
+    f.write_text(_json.dumps(raw))
+    calls = []
+    monkeypatch.setattr(symbolic, "symbolic_stability_report", lambda *a_, **k_: calls.append(1) or a)
+    c = stability_report_cached(m, fixed, solve_for="l", values=vals)
+    assert calls == [1] and not c.cached
+    e1, e2 = model_equations_cached(m), model_equations_cached(m)
+    assert [(e.state, sp.srepr(e.expr), e.lhs_tex, e.lhs_mathml, e.note) for e in e2] == \
+        [(e.state, sp.srepr(e.expr), e.lhs_tex, e.lhs_mathml, e.note) for e in e1]
+    assert len([p for p in tmp_path.iterdir() if p.name.startswith("ode-equations-")]) == 1
 
 
 def test_solve_transcendental_delay_tyre():

@@ -48,7 +48,10 @@ from .vehicle import caster_vehicle_model
 
 ALGORITHMS = ("jacobi", "gauss-seidel", "iterative")
 _TOP_KEYS = {"name", "description", "fmus", "connections", "record", "plot", "experiment", "perturbation", "output"}
-_FMU_KEYS = {"path", "model", "kind", "params", "start", "stepper", "description"}
+_FMU_KEYS = {"path", "model", "kind", "params", "start", "stepper", "runtime", "description"}
+#: the runtimes of an FMU built from ``model``: ``auto`` is native where a C compiler is on PATH and the
+#: model and kind have a native component, pythonfmu otherwise (the two agree bit for bit, README)
+RUNTIMES = ("pythonfmu", "native", "auto")
 _EXP_KEYS = {"t_start", "t_end", "step", "algorithm", "order", "tolerance", "abs_tolerance", "max_iterations",
              "inputs", "adaptive", "output_interval", "omega", "coarse_phase"}
 _ADAPTIVE_KEYS = {"tolerance", "min_step", "max_step"}
@@ -139,6 +142,7 @@ class FmuSpec:
     params: dict[str, float] = field(default_factory=dict)
     start: dict[str, Any] = field(default_factory=dict)
     stepper: str = "auto"
+    runtime: str = "pythonfmu"
 
 
 @dataclass
@@ -409,9 +413,16 @@ def load_scenario(path_or_dict: str | os.PathLike | Mapping, overrides: Mapping[
                 err(name, "", "value", f"stepper '{st}' is not 'auto', 'c' or 'python'")
             else:
                 fs.stepper = st
-        elif "kind" in spec or "params" in spec or "stepper" in spec:
-            err(name, "", "key", "'kind', 'params' and 'stepper' belong to FMUs built from 'model'; set values "
-                                 "of an FMU file with 'start'")
+            rt = spec.get("runtime", "pythonfmu")
+            if rt not in RUNTIMES:
+                err(name, "", "value", f"runtime {rt!r} is not one of {', '.join(RUNTIMES)}")
+            elif rt != "pythonfmu" and fs.stepper == "python":
+                err(name, "", "value", f"runtime '{rt}' integrates in C: stepper 'python' needs runtime 'pythonfmu'")
+            else:
+                fs.runtime = rt
+        elif "kind" in spec or "params" in spec or "stepper" in spec or "runtime" in spec:
+            err(name, "", "key", "'kind', 'params', 'stepper' and 'runtime' belong to FMUs built from 'model'; set "
+                                 "values of an FMU file with 'start'")
         for key in ("params", "start"):
             tab = spec.get(key, {})
             if not isinstance(tab, Mapping):
@@ -680,13 +691,22 @@ def _source_hash() -> str:
 
 
 def build_cached(model: str, kind: str, params: Mapping[str, float], stepper: str = "auto",
-                 cache_dir: Path | None = None) -> Path:
+                 cache_dir: Path | None = None, runtime: str = "pythonfmu") -> Path:
     """Build (or reuse) the FMU of declaration ``model`` with ``params``; returns the ``.fmu`` path.
 
-    The cache key is the model, kind, parameters, stepper and a hash of the building code; a build
-    goes to a temporary folder first and is moved into place, so concurrent builds (sweep workers)
-    never see a half-written FMU.
+    The cache key is the model, kind, parameters, stepper, runtime and a hash of the building code; a
+    build goes to a temporary folder first and is moved into place, so concurrent builds (sweep workers)
+    never see a half-written FMU.  ``runtime="auto"``: the native FMU (linux64 only) where a C compiler is
+    on PATH and the model and kind have a native component, else the pythonfmu FMU.
     """
+    if runtime == "auto":
+        from shimmy_fmu.fmu_build import find_compiler
+        if find_compiler() is not None:
+            try:
+                return build_cached(model, kind, params, stepper, cache_dir, "native")
+            except ParameterError:     # no native component for this model and kind: pythonfmu
+                pass
+        runtime = "pythonfmu"
     import json
     import shutil
     import tempfile
@@ -704,8 +724,11 @@ def build_cached(model: str, kind: str, params: Mapping[str, float], stepper: st
             code += hashlib.sha256(b"".join(Path(f).read_bytes() for f in sorted(x for x in files if x))).hexdigest()[:16]
         except (TypeError, OSError):
             pass
-    key = json.dumps({"model": model, "kind": kind, "params": {k: float(v) for k, v in sorted(params.items())},
-                      "stepper": stepper, "code": code}, sort_keys=True)
+    key = {"model": model, "kind": kind, "params": {k: float(v) for k, v in sorted(params.items())},
+           "stepper": stepper, "code": code}
+    if runtime != "pythonfmu":           # the pythonfmu builds keep the keys they had before runtimes
+        key["runtime"] = runtime
+    key = json.dumps(key, sort_keys=True)
     digest = hashlib.sha256(key.encode()).hexdigest()[:20]
     dest_dir = cache / f"{model}-{kind}-{digest}"
     if dest_dir.is_dir():
@@ -715,7 +738,12 @@ def build_cached(model: str, kind: str, params: Mapping[str, float], stepper: st
     cache.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=cache))
     try:
-        r = build_fmu(_declaration(model), dict(params), kind=kind, out_dir=tmp, stepper=stepper)
+        if runtime == "native":       # for this machine: linux64 only (no MinGW cross-compile)
+            from shimmy_fmu.fmu_build.native_build import build_native_fmu
+            r = build_native_fmu(_declaration(model), dict(params), kind=kind, out_dir=tmp, stepper=stepper,
+                                 win64=False)
+        else:
+            r = build_fmu(_declaration(model), dict(params), kind=kind, out_dir=tmp, stepper=stepper)
         (tmp / "build.json").write_text(json.dumps(r.to_dict(), indent=1, default=str))
         try:
             os.replace(tmp, dest_dir)
@@ -780,7 +808,7 @@ def _materialise(s: Scenario) -> dict:
                 continue
             params = dict(fs.params)
             start = dict(fs.start)
-            path = build_cached(fs.model, fs.kind, params, fs.stepper, s.cache_dir)
+            path = build_cached(fs.model, fs.kind, params, fs.stepper, s.cache_dir, fs.runtime)
             info = _read_fmu(name, path, start)
             # start names that are not variables of the built FMU but parameters of the declaration
             # are build parameters (e.g. an alias): rebuild with them
@@ -790,7 +818,7 @@ def _materialise(s: Scenario) -> dict:
             if movable:
                 for k in movable:
                     params[k] = float(start.pop(k))
-                path = build_cached(fs.model, fs.kind, params, fs.stepper, s.cache_dir)
+                path = build_cached(fs.model, fs.kind, params, fs.stepper, s.cache_dir, fs.runtime)
                 info = _read_fmu(name, path, start)
             infos[name] = info
         except ParameterError as exc:

@@ -21,6 +21,22 @@ def _label(name: str, units: Mapping[str, str] | None, key: str | None = None) -
     return f"{name} [{u}]" if u and u != "1" else name
 
 
+def _emptiest_corner(ax, pts, n_entries: int) -> str:
+    """The legend corner that covers the fewest of the drawn boundary points ``pts`` [(x, y) arrays]: a box
+    of 40 % of the width and 6 % of the height per entry in each corner of the axes.  Matplotlib's "best"
+    does the same over every artist, including each of the chart's 160 000 shaded cells (seconds a chart)."""
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    xs = np.concatenate([p[0] for p in pts]) if pts else np.zeros(0)
+    ys = np.concatenate([p[1] for p in pts]) if pts else np.zeros(0)
+    ok = np.isfinite(xs) & np.isfinite(ys)
+    u, v = (xs[ok] - x0) / ((x1 - x0) or 1.0), (ys[ok] - y0) / ((y1 - y0) or 1.0)
+    w, h = 0.4, min(0.9, 0.06 * n_entries + 0.04)
+    boxes = {"upper right": (1 - w, 1, 1 - h, 1), "upper left": (0, w, 1 - h, 1),
+             "lower left": (0, w, 0, h), "lower right": (1 - w, 1, 0, h)}
+    return min(boxes, key=lambda k: int(np.sum((u >= boxes[k][0]) & (u <= boxes[k][1]) & (v >= boxes[k][2])
+                                               & (v <= boxes[k][3]))))
+
+
 def plot_chart(chart: StabilityChart, path, *, units: Mapping[str, str] | None = None, title: str | None = None,
                frequency_key: str = "omega_over_alpha", design: tuple[float, float] | None = None,
                marks: list[tuple[float, float, str]] | None = None, labels: Mapping[str, str] | None = None,
@@ -97,7 +113,11 @@ def plot_chart(chart: StabilityChart, path, *, units: Mapping[str, str] | None =
             ax.annotate(mlabel, (mx, my), textcoords="offset points", xytext=(6, 6), fontsize=10, weight="bold")
     handles, _ = ax.get_legend_handles_labels()
     if handles:
-        ax.legend(loc="best", fontsize=8, framealpha=0.9)
+        pts = [(np.asarray(c["x"], float), np.asarray(c["y"], float)) for c in list(chart.curves) + list(reference or [])]
+        pts += [(np.array([mx]), np.array([my])) for mx, my, _ in marks or []]
+        if design is not None:
+            pts.append((np.array([design[0]]), np.array([design[1]])))
+        ax.legend(loc=_emptiest_corner(ax, pts, len(handles)), fontsize=8, framealpha=0.9)
     if has_freq:
         axf.set_ylabel("ω/α")
         axf.grid(alpha=0.3)

@@ -17,7 +17,9 @@ from .document import Section, lazy_sympy, numeric_value
 def ode_linear_section(ctx: Context, sec: Section) -> None:
     """Equilibrium, Jacobian, characteristic polynomial, Routh–Hurwitz (symbolic, or numbers)."""
     from shimmy_fmu.analysis import linear_stability
-    from shimmy_fmu.analysis.symbolic import MAX_SYMBOLIC_STATES, symbolic_stability_report
+    from shimmy_fmu.analysis.symbolic import MAX_SYMBOLIC_STATES
+
+    from .symcache import stability_report_cached as symbolic_stability_report
     sp = lazy_sympy()
     m = ctx.model
     lin = linear_stability(m, ctx.params)
@@ -84,7 +86,9 @@ def solve_boundary(ctx: Context, name: str) -> dict:
     from scipy.optimize import brentq
 
     from shimmy_fmu.analysis import linear_stability
-    from shimmy_fmu.analysis.symbolic import MAX_SYMBOLIC_STATES, symbolic_stability_report
+    from shimmy_fmu.analysis.symbolic import MAX_SYMBOLIC_STATES
+
+    from .symcache import stability_report_cached as symbolic_stability_report
     m = ctx.model
     if m.kind != "ode" or name not in m.parameters or len(m.state_names()) > MAX_SYMBOLIC_STATES:
         return _solve_numeric(ctx, name)
@@ -206,7 +210,7 @@ def solve_section(ctx: Context, sec: Section) -> None:
 
 
 def rigid_closed_forms(ctx: Context, sec: Section) -> None:
-    from shimmy_fmu.analysis.symbolic import symbolic_stability_report
+    from .symcache import stability_report_cached as symbolic_stability_report
     sp = lazy_sympy()
     m = ctx.model
     r0 = symbolic_stability_report(m, {"d_p": 0, "d_psi": 0}, solve_for="l", values=ctx.values)
@@ -230,7 +234,9 @@ def rigid_closed_forms(ctx: Context, sec: Section) -> None:
 
 
 def creep_closed_forms(ctx: Context, sec: Section) -> None:
-    from shimmy_fmu.analysis.symbolic import saturation_threshold, symbolic_stability_report
+    from shimmy_fmu.analysis.symbolic import saturation_threshold
+
+    from .symcache import stability_report_cached as symbolic_stability_report
     sp = lazy_sympy()
     m = ctx.model
     q_sl = saturation_threshold(m, "q0_sl")

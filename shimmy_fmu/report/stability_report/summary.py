@@ -10,7 +10,7 @@ from .document import Section
 
 
 def model_section(ctx: Context, sec: Section) -> None:
-    from shimmy_fmu.analysis.symbolic import model_equations
+    from .symcache import model_equations_cached as model_equations
     m = ctx.model
     sec.p(m.description + ".")
     from .names import greek, greek_text, pretty_unit
