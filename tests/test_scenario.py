@@ -280,6 +280,38 @@ def test_example_scenarios_validate_and_run(cache):
         assert r.status in ("ok", "warning") and r.time[-1] == pytest.approx(0.02), (f.name, r.message)
 
 
+@needs_cc
+def test_runtime_native_and_auto_run_the_pythonfmu_numbers(cache):
+    """``runtime = "native"`` (and ``"auto"`` where a compiler is found) builds the native C FMU of a
+    declaration: no Python in its binaries, and the co-simulation gives the pythonfmu FMUs' numbers bit for
+    bit (the two runtimes are one spec, one generated C, one integrator: tests/test_native_fmu.py); a bad
+    runtime, and stepper "python" with the native runtime, are problems of form naming the FMU."""
+    import zipfile
+
+    runs = {}
+    for rt in ("pythonfmu", "native", "auto"):
+        d = towed(t_end=0.05)
+        for f in d["fmus"].values():
+            f["runtime"] = rt
+        s = load_scenario(d, cache_dir=cache)
+        r = run_scenario(s)
+        assert r.status == "ok", (rt, r.message)
+        runs[rt] = r
+        if rt != "pythonfmu":
+            for name in ("car", "tyre"):
+                names = zipfile.ZipFile(s._info["fmus"][name].path).namelist()
+                assert not any("pythonfmu" in n or n.endswith(".py") for n in names), (rt, name)
+    for rt in ("native", "auto"):
+        for k in ("car.psi", "car.Omega", "tyre.Fy"):
+            assert np.array_equal(runs[rt][k], runs["pythonfmu"][k]), (rt, k)
+    for bad, msg in (({"runtime": "fortran"}, "runtime 'fortran' is not one of pythonfmu, native, auto"),
+                     ({"runtime": "native", "stepper": "python"}, "stepper 'python' needs runtime 'pythonfmu'")):
+        d = towed()
+        d["fmus"]["tyre"].update(bad)
+        with pytest.raises(ScenarioError, match=msg):
+            load_scenario(d)
+
+
 # -- CLI -----------------------------------------------------------------------------------------
 def _cli(args, cache):
     # cwd away from the repository root: there `python -m` would import the source tree's
