@@ -1,6 +1,8 @@
-"""A fuzzer of the FMI 2.0 co-simulation call sequence (issue 13 sec. 4); one case per process.
+"""A fuzzer of the FMI 2.0 co-simulation call sequence (issue 13 sec. 4); one case, or the random cases
+of one FMU, per process.
 
-``python fmu_fuzz.py CASE_JSON`` runs one case against one FMU with fmpy's low-level API and prints
+``python fmu_fuzz.py CASE_JSON`` runs one case (or kind ``cases``: a list of seeds, one after another, each
+a fresh instance) against one FMU with fmpy's low-level API and prints
 one JSON line: the counts of problems (``wrong_status``, ``nan_after_ok``, ``lost_state``,
 ``fatal``) with the first few details, the number of calls, the slowest call.  A crash (the process
 dies) and a hang (it does not finish within the parent's timeout) are counted by the parent
@@ -528,10 +530,34 @@ def run_pairs(pythonfmu: dict, native: dict, seeds, calls: int, tmp, workers: in
 
 
 
+def run_cases(path: str, cases: list[dict], calls: int) -> dict:
+    """The random cases of one FMU one after another in this process (each a fresh instance of its own
+    extracted copy, as in a process of its own): ``cases`` [{"seed", "foreign"}], the problem counts summed,
+    the details named by seed, the slowest call over all."""
+    counts = {"wrong_status": 0, "nan_after_ok": 0, "lost_state": 0, "fatal": 0}
+    details, n_calls, slowest = {}, 0, (0.0, "")
+    for k in cases:
+        c = Case(path, k["seed"])
+        if k.get("foreign"):
+            c.foreign = _foreign_bytes(k["foreign"])
+        c.run_random(calls)
+        for kind, v in c.problems.items():
+            counts[kind] += len(v)
+            if v:
+                details.setdefault(kind, []).extend(f"seed {k['seed']}: {x}" for x in v[:3])
+        n_calls += c.calls
+        slowest = max(slowest, c.slowest, key=lambda x: x[0])
+    return {"counts": counts, "details": details, "calls": n_calls, "slowest_s": round(slowest[0], 4),
+            "slowest_call": slowest[1]}
+
+
 def main(argv: list[str]) -> int:
     case = json.loads(argv[1])
     if case["kind"] == "batch":
         print("FUZZ " + json.dumps(run_batch(case["fmu"], case["seeds"], case.get("calls", 80))), flush=True)
+        return 0
+    if case["kind"] == "cases":
+        print("FUZZ " + json.dumps(run_cases(case["fmu"], case["cases"], case.get("calls", 80))), flush=True)
         return 0
     c = Case(case["fmu"], case["seed"])
     if case.get("foreign"):

@@ -1,9 +1,10 @@
-"""Fuzzing the FMI call sequence of every FMU (issue 13 sec. 4): seeded, bounded in time, each case in
-its own process (tests/fmu_fuzz.py runs one case; its docstring says where the expected statuses come
-from: an oracle written from the FMI 2.0.4 standard and the modelDescription, not from the FMU's
-guard).
+"""Fuzzing the FMI call sequence of every FMU (issue 13 sec. 4): seeded, bounded in time, the random cases
+of each FMU in a process of their own, each case a fresh instance, and the long run in another
+(tests/fmu_fuzz.py runs them; its docstring says where the expected statuses come from: an oracle
+written from the FMI 2.0.4 standard and the modelDescription, not from the FMU's guard).
 
-Targets: 0 crashes (a case process that dies), 0 hangs (one that does not end within its timeout),
+Targets: 0 crashes (a process that dies: the FMU and its seeds are named), 0 hangs (one that does not
+end within its timeout),
 0 wrong statuses, 0 NaN outputs with fmi2OK, 0 lost states (outputs not restored bit for bit by
 setFMUstate, a serialisation round trip that changes the bytes, a refused deserialisation that
 changes the outputs).  Default: SHIMMY_FUZZ_CASES=4 random cases of 80 calls per FMU and one 10^5-step
@@ -52,13 +53,14 @@ def _run_case(case: dict, tmp: Path) -> dict:
 
 
 def _cases(paths: list[Path]) -> list[dict]:
-    """The long run(s) first (one worker runs them while the other takes the random cases)."""
+    """The long run(s) first (one worker runs them while the other takes the random cases); the random cases
+    of one FMU in one process (a fresh instance each: a process per case cost more than the case)."""
     cases = []
     for i, p in enumerate(paths):
         other = paths[(i + 1) % len(paths)] if len(paths) > 1 else None
-        for k in range(CASES):
-            cases.append({"fmu": str(p), "kind": "random", "seed": 1000 * i + k, "calls": CALLS,
-                          "foreign": str(other) if other and k % 2 == 0 else None})
+        cases.append({"fmu": str(p), "kind": "cases", "calls": CALLS, "seeds": [1000 * i + k for k in range(CASES)],
+                      "cases": [{"seed": 1000 * i + k, "foreign": str(other) if other and k % 2 == 0 else None}
+                                for k in range(CASES)]})
     longs = paths if LONG_ALL else [next((p for p in paths if "delay_tyre_tyre" in p.name), paths[0])]
     return [{"fmu": str(p), "kind": "long", "seed": 0, "steps": 100_000} for p in longs] + cases
 
@@ -76,7 +78,7 @@ def test_fuzz_fmi_call_sequences(runtime, request, tmp_path):
     cases = _cases(paths)
     with ThreadPoolExecutor(max_workers=2) as pool:
         results = list(pool.map(lambda c: _run_case(c, tmp_path), cases))
-    totals = {"cases": len(results), "calls": 0, "crashes": 0, "hangs": 0, "wrong_status": 0, "nan_after_ok": 0,
+    totals = {"cases": sum(len(r["case"].get("cases", [0])) for r in results), "calls": 0, "crashes": 0, "hangs": 0, "wrong_status": 0, "nan_after_ok": 0,
               "lost_state": 0, "fatal": 0}
     details = []
     slowest = (0.0, "")
@@ -90,7 +92,8 @@ def test_fuzz_fmi_call_sequences(runtime, request, tmp_path):
         for k, n in r["counts"].items():
             totals[k] += n
         if r["details"]:
-            details.append({"fmu": Path(r["case"]["fmu"]).name, "seed": r["case"]["seed"], **r["details"]})
+            details.append({"fmu": Path(r["case"]["fmu"]).name, "seeds": r["case"].get("seeds", r["case"]["seed"]),
+                            **r["details"]})
         if r["slowest_s"] > slowest[0]:
             slowest = (r["slowest_s"], f"{Path(r['case']['fmu']).name}: {r['slowest_call']}")
     longs = [r for r in results if r["case"]["kind"] == "long" and "rss_kib" in r]
