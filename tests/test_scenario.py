@@ -285,7 +285,7 @@ def test_runtime_native_and_auto_run_the_pythonfmu_numbers(cache):
     """``runtime = "native"`` (and ``"auto"`` where a compiler is found) builds the native C FMU of a
     declaration: no Python in its binaries, and the co-simulation gives the pythonfmu FMUs' numbers bit for
     bit (the two runtimes are one spec, one generated C, one integrator: tests/test_native_fmu.py); a bad
-    runtime, and stepper "python" with the native runtime, are problems of form naming the FMU."""
+    runtime, stepper "python" with the native runtime, and a runtime for an FMU file are problems of form."""
     import zipfile
 
     runs = {}
@@ -305,9 +305,13 @@ def test_runtime_native_and_auto_run_the_pythonfmu_numbers(cache):
         for k in ("car.psi", "car.Omega", "tyre.Fy"):
             assert np.array_equal(runs[rt][k], runs["pythonfmu"][k]), (rt, k)
     for bad, msg in (({"runtime": "fortran"}, "runtime 'fortran' is not one of pythonfmu, native, auto"),
-                     ({"runtime": "native", "stepper": "python"}, "stepper 'python' needs runtime 'pythonfmu'")):
+                     ({"runtime": "native", "stepper": "python"}, "stepper 'python' needs runtime 'pythonfmu'"),
+                     ({"path": "x.fmu", "runtime": "native"}, "'runtime' belong to FMUs built from 'model'")):
         d = towed()
-        d["fmus"]["tyre"].update(bad)
+        if "path" in bad:                 # a file FMU: built elsewhere, no runtime to choose
+            d["fmus"]["tyre"] = bad
+        else:
+            d["fmus"]["tyre"].update(bad)
         with pytest.raises(ScenarioError, match=msg):
             load_scenario(d)
 

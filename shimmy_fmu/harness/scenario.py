@@ -416,8 +416,9 @@ def load_scenario(path_or_dict: str | os.PathLike | Mapping, overrides: Mapping[
             rt = spec.get("runtime", "pythonfmu")
             if rt not in RUNTIMES:
                 err(name, "", "value", f"runtime {rt!r} is not one of {', '.join(RUNTIMES)}")
-            elif rt != "pythonfmu" and fs.stepper == "python":
-                err(name, "", "value", f"runtime '{rt}' integrates in C: stepper 'python' needs runtime 'pythonfmu'")
+            elif rt == "native" and fs.stepper == "python":
+                err(name, "", "value", "runtime 'native' integrates in C: stepper 'python' needs runtime 'pythonfmu' "
+                                       "(or 'auto', which then builds the pythonfmu FMU)")
             else:
                 fs.runtime = rt
         elif "kind" in spec or "params" in spec or "stepper" in spec or "runtime" in spec:
@@ -697,11 +698,12 @@ def build_cached(model: str, kind: str, params: Mapping[str, float], stepper: st
     The cache key is the model, kind, parameters, stepper, runtime and a hash of the building code; a
     build goes to a temporary folder first and is moved into place, so concurrent builds (sweep workers)
     never see a half-written FMU.  ``runtime="auto"``: the native FMU (linux64 only) where a C compiler is
-    on PATH and the model and kind have a native component, else the pythonfmu FMU.
+    on PATH, the model and kind have a native component and the stepper is not ``"python"``, else the
+    pythonfmu FMU.
     """
     if runtime == "auto":
         from shimmy_fmu.fmu_build import find_compiler
-        if find_compiler() is not None:
+        if stepper != "python" and find_compiler() is not None:
             try:
                 return build_cached(model, kind, params, stepper, cache_dir, "native")
             except ParameterError:     # no native component for this model and kind: pythonfmu
