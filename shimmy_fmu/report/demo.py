@@ -153,7 +153,7 @@ SECTIONS: list[tuple[str, str, Callable[..., list[Path]]]] = [
 ]
 
 #: steps started first (they take longest), so that the processes finish together
-_LONG_FIRST = ("landing gear", "report delay-tyre", "delay-tyre", "report creep-tyre", "report rigid-wheel",
+_LONG_FIRST = ("delay-tyre", "report delay-tyre", "report rigid-wheel", "landing gear", "report creep-tyre",
                "delay-tyre torus")
 
 
