@@ -582,12 +582,57 @@ def _generic(model: Model) -> PortDefinition:
 
 
 # ---------------------------------------------------------------------------------------------
+# delay-tyre-mol (the method-of-lines delay tyre: an ODE, so it has Model Exchange)
+# ---------------------------------------------------------------------------------------------
+def _delay_mol_towed(model: Model) -> PortDefinition:
+    """The towed-wheel FMU of ``delay-tyre-mol``: the towing speed in, the caster's motion and the
+    declaration's own outputs (contact and damping torques, trailing-edge deformation) out.  The
+    states are the caster's and the string nodes q_1..q_n of the Chebyshev method of lines."""
+    S = _sym(model)
+    k = model.default_mode
+    outs = model.outputs
+    ports = ca.vertcat(S["psi"], S["Omega"], *[outs[n].expr for n in ("M_contact", "M_damping", "q_trailing")])
+    outputs = [
+        PortOutput("psi", "rad", "caster angle"),
+        PortOutput("psi_dot", "rad/s", "caster angular velocity"),
+        PortOutput("M_contact", "N.m", outs["M_contact"].description),
+        PortOutput("M_damping", "N.m", outs["M_damping"].description),
+        PortOutput("q_trailing", "m", outs["q_trailing"].description),
+    ]
+    inputs = [PortInput("v", "m/s", "towing speed of the vehicle (king pin forward speed)",
+                        model.parameters["v"].default, ("p", "v"), min=0.0, min_inclusive=False)]
+    n = int(model.extras.get("n", 0))
+    return PortDefinition(
+        kind="towed-wheel", description=f"towed-wheel FMU of delay-tyre-mol: caster on a rigid king pin, memory tyre "
+        f"as the Chebyshev method-of-lines discretisation of its contact line (n = {n} nodes; an approximation of "
+        f"delay-tyre's exact memory) (Stepan 1998, Sec. 5)", engine="ode", inputs=inputs, outputs=outputs,
+        parameters=[p for p in model.parameters if p != "v"], modes={k: {"ports": ports, "dv": None}}, events={},
+        mode_codes={k: 0}, speed_parameter="v", init_states=["psi", "Omega"],
+        documentation=_DELAY_MOL_DOC.format(n=n),
+        default_experiment={"startTime": 0.0, "stopTime": 2.0, "stepSize": 1e-3, "tolerance": 1e-9})
+
+
+_DELAY_MOL_DOC = """\
+Model: delay-tyre-mol (Stepan 1998, Sec. 5, Eqs. 11-13 discretised): the memory tyre of delay-tyre
+(rigid carcass, the contact line sticks) with its contact line on n = {n} Chebyshev nodes; the
+states are psi, Omega and the lateral deformations q_1..q_n (q_0 = 0 at the leading edge).  An
+approximation of the exact contact-line memory (which the delay-tyre FMU holds): spectrally
+accurate in n where n resolves the travelling wave (see the model's docstring); stiff (eigenvalues
+of order -n^2 v/a): the host needs an implicit solver (CVode BDF, DASSL, ...).
+History at start: undeformed contact line (q = 0), caster at psi_0.
+Inputs: v [m/s] towing speed (> 0), held as given (the declaration takes v constant).
+Outputs: psi, psi_dot, M_contact, M_damping, q_trailing.
+"""
+
+
+# ---------------------------------------------------------------------------------------------
 _ADAPTERS = {
     ("rigid-wheel", "towed-wheel"): _rigid_wheel_towed,
     ("creep-tyre", "towed-wheel"): _creep_towed,
     ("creep-tyre", "tyre"): _creep_tyre,
     ("delay-tyre", "towed-wheel"): _delay_towed,
     ("delay-tyre", "tyre"): _delay_tyre,
+    ("delay-tyre-mol", "towed-wheel"): _delay_mol_towed,
 }
 
 
