@@ -123,4 +123,26 @@ void sc_set_stop_time(void *inst, double t_stop);
    fmi2DeSerializeFMUstate (and the block size was checked against sc_instance_size(params) before). */
 int sc_validate(const void *inst, const double *params, char *msg, size_t msglen);
 
+/* ADDITION -- Model Exchange (components me_ode.c, me_rigid.c; the fmi2 layer is compiled with
+   SHIMMY_FMI2_ME and adds fmi2_me.h).  sc_model.h then defines SC_ME_NX (continuous states, the host's
+   vector x), SC_ME_NZ (event indicators), SC_ME_X_VR0 / SC_ME_DX_VR0 (value references of the local
+   variables state.<x> and der(state.<x>)), SC_ME_STATE_NAME[], SC_ME_NOMINAL[].  The host owns t and x;
+   the block holds them (so FMU states save them) and the discrete mode.  sc_do_step is not called.
+   sc_set_inputs applies the inputs at once (no jump: the host integrates through input changes).
+     sc_me_set_time / sc_me_set_x / sc_me_get_x   time and states
+     sc_me_derivatives(dx), sc_me_indicators(z)   0 ok, nonzero: cannot be evaluated (-> fmi2Discard)
+     sc_me_next_event                             the next time event, if any
+     sc_me_event_update                           at fmi2NewDiscreteStates: the discrete mode (and the
+                                                  states, *x_changed = 1) after the event at the current
+                                                  (t, x); a note for logEvents; 1 + message on error (the
+                                                  fmi2 layer restores the block) */
+void sc_me_set_time(void *inst, double t);
+void sc_me_set_x(void *inst, const double *x);
+void sc_me_get_x(const void *inst, double *x);
+int sc_me_derivatives(const void *inst, double *dx);
+int sc_me_indicators(const void *inst, double *z);
+int sc_me_event_update(void *inst, int *x_changed, char *note, size_t notelen, char *msg, size_t msglen);
+/* 1 and the next time event in *t_next (the fmi2EventInfo's nextEventTime), or 0 for none */
+int sc_me_next_event(const void *inst, double *t_next);
+
 #endif

@@ -42,6 +42,9 @@
 #include "fmi2Functions.h"
 #include "fmi2_core_names.h" /* the FMI 3.0 build: these functions are the fmi3 layer's core */
 #include "fmi2_guard.h"
+#ifdef SHIMMY_FMI2_ME /* the Model Exchange build: its state machine and call table (fmi2_me.h) */
+#include "fmi2_me_guard.h"
+#endif
 #include "component.h"
 #include "sc_model.h"
 
@@ -87,6 +90,9 @@ typedef struct {
   int logging_on;
   int cat_on[N_CAT];
   char msg[MSG_LEN];
+#ifdef SHIMMY_FMI2_ME
+  double me_locals[2 * SC_ME_NX]; /* the states and derivatives of the last fmi2GetReal of them */
+#endif
 } inst_t;
 
 typedef struct {
@@ -249,6 +255,10 @@ static void refresh_outputs(inst_t *c) {
 
 typedef enum { GET_R, GET_I, GET_B } get_kind;
 
+#ifdef SHIMMY_FMI2_ME
+static int me_refresh_locals(inst_t *c, const char *fname); /* fmi2_me.h */
+#endif
+
 static fmi2Status get_values(inst_t *c, const fmi2ValueReference vr[], size_t nvr, get_kind kind, void *value,
                              sg_call call, const char *fname) {
   size_t k;
@@ -274,10 +284,18 @@ static fmi2Status get_values(inst_t *c, const fmi2ValueReference vr[], size_t nv
                    fname, SC_VARS[vr[k]].name, num(c->out[SC_VAR_SLOT[vr[k]]], b1), num(c->s.t, b2));
     }
   }
+#ifdef SHIMMY_FMI2_ME
+  for (k = 0; k < nvr; k++)
+    if (SC_VARS[vr[k]].causality == 'l' && me_refresh_locals(c, fname)) return fmi2Error;
+#endif
   for (k = 0; k < nvr; k++) {
     double v;
     if (SC_VARS[vr[k]].causality == 'o') {
       v = c->out[SC_VAR_SLOT[vr[k]]];
+#ifdef SHIMMY_FMI2_ME
+    } else if (SC_VARS[vr[k]].causality == 'l') {
+      v = c->me_locals[vr[k] - SC_ME_X_VR0];
+#endif
     } else {
       v = c->s.vals[vr[k]];
     }
@@ -370,11 +388,20 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                       "fmi2Instantiate: instanceName must be a non-empty string");
     return NULL;
   }
+#ifdef SHIMMY_FMI2_ME
+  if (fmuType != fmi2ModelExchange) {
+    functions->logger(functions->componentEnvironment, instanceName, fmi2Error, "logStatusError",
+                      "fmi2Instantiate: this FMU is for model exchange only (fmi2ModelExchange), not co-simulation "
+                      "(build it with interface cs for co-simulation)");
+    return NULL;
+  }
+#else
   if (fmuType != fmi2CoSimulation) {
     functions->logger(functions->componentEnvironment, instanceName, fmi2Error, "logStatusError",
                       "fmi2Instantiate: this FMU is for co-simulation only (fmi2CoSimulation), not model exchange");
     return NULL;
   }
+#endif
   if (!fmuGUID || strcmp(fmuGUID, SC_GUID)) {
     functions->logger(functions->componentEnvironment, instanceName, fmi2Error, "logStatusError",
                       "fmi2Instantiate: the GUID given does not match this FMU's binary (" SC_GUID
@@ -1018,3 +1045,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte serialized
   *FMUstate = s;
   return fmi2OK;
 }
+
+#ifdef SHIMMY_FMI2_ME
+#include "fmi2_me.h" /* the Model Exchange functions (a thin layer over the functions above) */
+#endif
