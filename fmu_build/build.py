@@ -58,7 +58,7 @@ _DELAY_FILES = ["contact_memory.py", "fmu_delay.py"]
 def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, kind: str = "towed-wheel",
               out_dir: str | os.PathLike, compiler: str | None = "auto", rtol: float = 1e-8,
               atol: float = 1e-10, stepper: str = "auto", runtime: str = "pythonfmu",
-              fmi_version: int = 2) -> BuildResult:
+              fmi_version: int = 2, interface: str = "cs") -> BuildResult:
     """Build an FMI 2.0 co-simulation FMU of ``model``.
 
     Args:
@@ -86,6 +86,10 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
             needs a C compiler; ``stepper`` must be ``"auto"`` or ``"c"``).
         fmi_version: ``2`` (default: FMI 2.0 co-simulation) or ``3`` (FMI 3.0 co-simulation; only with
             ``runtime="native"``).
+        interface: ``"cs"`` (default: co-simulation) or ``"me"``: FMI 2.0 Model Exchange (the host
+            integrates; only with ``runtime="native"``; for the ODE models creep-tyre (both kinds),
+            rigid-wheel (rolling/sliding as state events) and delay-tyre-mol; the delay tyre's exact
+            memory has co-simulation only).
 
     Returns:
         :class:`BuildResult`.
@@ -101,11 +105,17 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
     if fmi_version == 3 and runtime != "native":
         raise ParameterError(f"build_fmu: fmi_version 3 is built by runtime 'native' only, not {runtime!r} "
                              f"(allowed: fmi_version=2 with 'pythonfmu' or 'native', fmi_version=3 with 'native')")
+    if interface not in ("cs", "me"):
+        raise ParameterError(f"build_fmu: interface {interface!r} is not one of 'cs' (co-simulation), 'me' (model "
+                             f"exchange)")
+    if interface == "me" and runtime != "native":
+        raise ParameterError(f"build_fmu: interface 'me' (Model Exchange) is built by runtime 'native' only, not "
+                             f"{runtime!r} (give runtime='native')")
     if runtime == "native":
         from .native_build import build_native_fmu
 
         return build_native_fmu(model, params, kind=kind, out_dir=out_dir, compiler=compiler, rtol=rtol, atol=atol,
-                                stepper=stepper, fmi_version=fmi_version)
+                                stepper=stepper, fmi_version=fmi_version, interface=interface)
     m = get_model(model) if isinstance(model, str) else model
     values = m.resolve(params)
     pd = port_definition(m, kind)

@@ -107,10 +107,13 @@ the same numbers as the shipped binaries.
 def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, kind: str = "towed-wheel",
                      out_dir: str | os.PathLike, compiler: str | None = "auto", rtol: float = 1e-8,
                      atol: float = 1e-10, stepper: str = "auto", win64: str | bool = "auto",
-                     fmi_version: int = 2) -> _b.BuildResult:
+                     fmi_version: int = 2, interface: str = "cs") -> _b.BuildResult:
     """Build the native FMU of ``model`` (the arguments of :func:`.build.build_fmu`).
 
     Args:
+        interface: ``"cs"`` (default: co-simulation, the FMU integrates) or ``"me"`` (FMI 2.0 Model
+            Exchange: the host integrates the FMU's continuous states with its own solver and locates
+            its state events; see :data:`ME_COMPONENTS` for the models that have it).
         fmi_version: 2 (default: FMI 2.0 co-simulation) or 3 (FMI 3.0 co-simulation: the same C
             runtime with the fmi3 entry points of ``fmu_build/native/fmi3_native.c`` and the
             modelDescription of :func:`model_description_fmi3`).
@@ -123,9 +126,15 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
     """
     if fmi_version not in (2, 3):
         raise ParameterError(f"build_fmu: fmi_version {fmi_version!r} is not one of 2, 3")
+    if interface not in ("cs", "me"):
+        raise ParameterError(f"build_fmu: interface {interface!r} is not one of 'cs' (co-simulation), 'me' (model "
+                             f"exchange)")
     m = get_model(model) if isinstance(model, str) else model
     values = m.resolve(params)
     pd = port_definition(m, kind)
+    me = interface == "me"
+    if me:
+        me_check(m, pd, fmi_version)
     if stepper not in ("auto", "c"):
         raise ParameterError(f"build_fmu: runtime 'native' integrates in C; stepper {stepper!r} is not allowed "
                              f"(use 'auto' or 'c', or runtime='pythonfmu' for stepper='python')")
@@ -141,6 +150,8 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
     if pd.engine == "ode" and not (len(pd.modes) == 1 and not any(pd.events.values())
                                    and all(md.get("dv") is None for md in pd.modes.values())):
         component = None
+    if me:
+        component = ME_COMPONENTS[pd.engine]
     if component is None or not (NATIVE_DIR / component).exists():
         raise ParameterError(f"build_fmu: runtime 'native' has no component for {m.name} ({kind}, engine "
                              f"{pd.engine}, modes {list(pd.modes)}); use runtime='pythonfmu'")
@@ -153,7 +164,7 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
     tag = uuid.uuid4().hex[:12]
     mid = _b.model_identifier(m.name, kind)
     notes: list[str] = []
-    step_kind = "c" if pd.engine == "ode" else "python"
+    step_kind = "c" if pd.engine == "ode" and not me else "python"
     with tempfile.TemporaryDirectory(prefix="shimmy_native_build_") as tmp:
         tmp = Path(tmp)
         gen: dict = {}
@@ -161,6 +172,8 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
         spec = _b._spec(m, pd, values, fn_spec, tag, mid, True, cc, rtol, atol)
         spec.update(library=None, stepper=step_kind, runtime="native",
                     generation_tool="shimmy-fmu (native C runtime)")
+        if me:
+            me_spec(m, pd, spec)
         root = tmp / "fmu"
         src_dir = root / "sources"
         src_dir.mkdir(parents=True)
@@ -172,15 +185,21 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
             shutil.copy(NATIVE_DIR / name, src_dir / name)
             c_files.append(name)
         for h in sorted(NATIVE_DIR.glob("*.h")):  # component.h and the components' header-only helpers
+            if h.name in ME_FILES and not me:
+                continue
             shutil.copy(h, src_dir / h.name)
+        if me and component == "me_rigid.c":  # compiled into me_rigid.c (#include), not on its own
+            shutil.copy(NATIVE_DIR / "sc_rigid.c", src_dir / "sc_rigid.c")
         shutil.copy(_guard_header(), src_dir / "fmi2_guard.h")
         shutil.copy(GLIBC_FLOOR_H, src_dir / "glibc_floor.h")
         for h in _fmi_headers(fmi_version):
             shutil.copy(h, src_dir / h.name)
         (src_dir / "sc_model.h").write_text(model_header(spec, gen["functions"]), encoding="utf-8")
-        (src_dir / "buildDescription.xml").write_text(_build_description(mid, c_files, fmi_version),
+        (src_dir / "buildDescription.xml").write_text(_build_description(mid, c_files, fmi_version, me=me),
                                                        encoding="utf-8")
-        if fmi_version == 3:
+        if me:
+            md = model_description_me(spec, c_files)
+        elif fmi_version == 3:
             md = model_description_fmi3(spec)
         else:
             # the modelDescription of the pythonfmu FMU (one code), marked native, with its sources
@@ -203,10 +222,16 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
             mid=mid, win=f" and binaries/win64/{mid}.dll" if want_win else "", max_steps=f"{max_internal_steps(spec)}",
             stepping=("the same C Dormand-Prince 5(4) (shimmy_fmu/runtime/dopri_c.py) with the same compiler "
                       "flags" if pd.engine == "ode" else "a C port of the pythonfmu runtime's stepping"))
-        if fmi_version == 3:
+        if me:
+            note = me_note(m, pd, spec, mid, want_win)
+        elif fmi_version == 3:
             note = _FMI3_NOTE + note
-        (docdir / "index.html").write_text(_b._documentation(m, pd, spec, True, cc, note), encoding="utf-8")
-        (docdir / "README.txt").write_text(_b._doc_text(m, pd, spec, True, cc, note), encoding="utf-8")
+        doc_html, doc_txt = _b._documentation(m, pd, spec, True, cc, note), _b._doc_text(m, pd, spec, True, cc, note)
+        if me:
+            doc_html, doc_txt = (d.replace("FMI 2.0 co-simulation FMU", "FMI 2.0 Model Exchange FMU")
+                                 for d in (doc_html, doc_txt))
+        (docdir / "index.html").write_text(doc_html, encoding="utf-8")
+        (docdir / "README.txt").write_text(doc_txt, encoding="utf-8")
         (root / "resources").mkdir()
         (root / "resources" / "spec.json").write_text(json.dumps(spec, indent=1), encoding="utf-8")
         srcs = [src_dir / f for f in c_files]
@@ -214,14 +239,15 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
             # FMI 3.0 names platforms by tuple (sec. 2.5.1.1), FMI 2.0 by linux64/win64
             lib = root / "binaries" / ("x86_64-linux" if fmi_version == 3 else "linux64") / f"{mid}.so"
             lib.parent.mkdir(parents=True)
-            _compile(compile_command(cc, lib, srcs, src_dir, fmi_version=fmi_version), "linux64")
+            _compile(compile_command(cc, lib, srcs, src_dir, fmi_version=fmi_version, me=me), "linux64")
         else:
             notes.append(f"no binary for {platform.system()} (native builds compile linux64 and win64); compile "
                          f"sources/ on the target")
         if want_win:
             dll = root / "binaries" / ("x86_64-windows" if fmi_version == 3 else "win64") / f"{mid}.dll"
             dll.parent.mkdir(parents=True)
-            _compile(compile_command(shutil.which(WIN64_CC), dll, srcs, src_dir, win64=True, fmi_version=fmi_version),
+            _compile(compile_command(shutil.which(WIN64_CC), dll, srcs, src_dir, win64=True, fmi_version=fmi_version,
+                                     me=me),
                      "win64")
         else:
             notes.append(f"no binaries/win64: {WIN64_CC} not found (Debian: gcc-mingw-w64-x86-64); sources/ "
@@ -331,6 +357,195 @@ def model_description_fmi3(sp: dict) -> Element:
     return root
 
 
+# ---------------------------------------------------------------------------------------------
+# FMI 2.0 Model Exchange
+# ---------------------------------------------------------------------------------------------
+#: defined in a Model Exchange build: fmi2_native.c takes the ME state machine (fmi2_me_guard.h) and
+#: adds the ME functions (fmi2_me.h)
+ME_DEFINE = "SHIMMY_FMI2_ME"
+#: the ME component of each engine that has one (the delay tyre's exact memory has none: a delay is
+#: not a finite state vector; delay-tyre-mol is its method-of-lines approximation, an "ode" model)
+ME_COMPONENTS = {"ode": "me_ode.c", "rolling-sliding": "me_rigid.c"}
+#: the files only an ME build ships
+ME_FILES = ("fmi2_me_guard.h", "fmi2_me.h")
+
+
+def me_check(m: Model, pd, fmi_version: int) -> None:
+    """Raise ParameterError unless (model, kind) has a Model Exchange FMU (naming why and what to use)."""
+    if fmi_version != 2:
+        raise ParameterError(f"build_fmu: interface 'me' is built for fmi_version 2 only (FMI 2.0 Model Exchange), "
+                             f"not {fmi_version!r}; FMI 3.0 Model Exchange is not implemented yet (use fmi_version=2 "
+                             f"with interface 'me', or fmi_version=3 with interface 'cs')")
+    if pd.engine.startswith("delay"):
+        raise ParameterError(
+            f"build_fmu: interface 'me' (Model Exchange) is not available for {m.name} (kind {pd.kind}): its exact "
+            f"contact-line memory is a delay, not a finite set of continuous states a host can integrate; use model "
+            f"'delay-tyre-mol' (the method-of-lines approximation of the same tyre, kind towed-wheel) with interface "
+            f"'me', or interface 'cs' for the exact memory")
+    if pd.engine == "ode" and not (len(pd.modes) == 1 and not any(pd.events.values())
+                                   and all(md.get("dv") is None for md in pd.modes.values())):
+        raise ParameterError(f"build_fmu: interface 'me' has no component for {m.name} ({pd.kind}: modes "
+                             f"{list(pd.modes)} with events or speed jumps); use interface 'cs'")
+    if pd.engine not in ME_COMPONENTS:
+        raise ParameterError(f"build_fmu: interface 'me' has no component for engine {pd.engine} ({m.name}, "
+                             f"{pd.kind}); use interface 'cs'")
+
+
+def _der_unit(u: str) -> str:
+    if u in ("1", ""):
+        return "1/s"
+    if u.endswith("/s"):
+        return u + "2"
+    return u + "/s" if "/" not in u else u + ".s-1"
+
+
+def me_spec(m: Model, pd, spec: dict) -> None:
+    """Make the spec of a native build that of its Model Exchange FMU (in place): the continuous states
+    as local variables ``state.<x>`` and their derivatives ``der(state.<x>)`` (value references after the
+    others), ``spec["me"]`` for sc_model.h; for single-mode ODE models the integrator tolerances rtol/atol
+    are not variables (the host integrates)."""
+    V = spec["variables"]
+    if pd.engine == "ode":
+        V[:] = [v for v in V if v["name"] not in ("rtol", "atol")]
+        for i, v in enumerate(V):
+            v["vr"] = i
+        states = list(spec["modes"][spec["default_mode"]]["states"])
+        nz = sum(1 for v in V if v["causality"] == "output" and v["type"] == "Boolean")
+    else:  # rolling-sliding: the sliding mode's states
+        for v in V:
+            if v["name"] == "rtol":
+                v["description"] = ("sets the slip tolerance slip_tol = min(1e3 rtol, 1e-4) max(v, 1e-3) of the "
+                                    "stick/slip switching (the host's solver integrates; its tolerance is the host's)")
+            elif v["name"] == "atol":
+                v["description"] = "not used in Model Exchange (kept for the FMU-state format of the rigid wheel)"
+        states = list(spec["modes"]["sliding"]["states"])
+        nz = 2
+    x_vr0 = len(V)
+    units = {u["name"] for u in spec["units"]}
+    for s in states:
+        st = m.states[s]
+        V.append(_b._var(f"state.{s}", len(V), "Real", "local", "continuous", f"continuous state: {st.description}",
+                         "state", unit=st.unit, initial="calculated"))
+    for i, s in enumerate(states):
+        st = m.states[s]
+        du = _der_unit(st.unit)
+        V.append(_b._var(f"der(state.{s})", len(V), "Real", "local", "continuous", f"time derivative of state.{s}",
+                         "derivative", unit=du, initial="calculated", derivative_of=x_vr0 + i))
+        if du not in units:
+            from . import units as _units
+            spec["units"].append({"name": du, "base": _units.base_unit(du) or {}})
+            units.add(du)
+    spec["me"] = {"states": states, "nz": nz, "x_vr0": x_vr0, "nominals": [1.0] * len(states)}
+    spec["interface"] = "me"
+
+
+def model_description_me(sp: dict, c_files: list[str]) -> Element:
+    """The FMI 2.0 Model Exchange modelDescription of the spec ``sp`` (of :func:`me_spec`): the variables,
+    units, log categories and DefaultExperiment of the co-simulation FMU's (one writer,
+    :func:`shimmy_fmu.runtime.fmu_slave.model_description`), with ``<ModelExchange>`` for
+    ``<CoSimulation>``, the ``derivative`` attributes, ``numberOfEventIndicators`` and the ME
+    ``<ModelStructure>`` (Outputs, Derivatives, InitialUnknowns; the outputs depend on the states, so
+    no ``dependencies`` are declared: a host then assumes all)."""
+    from shimmy_fmu.runtime.fmu_slave import model_description
+
+    root = model_description(sp)
+    me = sp["me"]
+    root.set("numberOfEventIndicators", str(int(me["nz"])))
+    cs = root.find("CoSimulation")
+    root.remove(cs)
+    mex = Element("ModelExchange", {
+        "modelIdentifier": sp["model_identifier"], "needsExecutionTool": "false",
+        "completedIntegratorStepNotNeeded": "true", "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canNotUseMemoryManagementFunctions": "true", "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true",
+        "providesDirectionalDerivative": "false"})
+    sf = SubElement(mex, "SourceFiles")
+    for f in c_files:
+        SubElement(sf, "File", {"name": f})
+    root.insert(0, mex)
+    svs = root.find("ModelVariables").findall("ScalarVariable")
+    for v in sp["variables"]:
+        if v.get("role") == "derivative":
+            svs[v["vr"]].find("Real").set("derivative", str(v["derivative_of"] + 1))
+    ms = root.find("ModelStructure")
+    for e in list(ms):
+        ms.remove(e)
+    outs = [v["vr"] + 1 for v in sp["variables"] if v["causality"] == "output"]
+    ders = [v["vr"] + 1 for v in sp["variables"] if v.get("role") == "derivative"]
+    states = [v["vr"] + 1 for v in sp["variables"] if v.get("role") == "state"]
+    if outs:
+        oe = SubElement(ms, "Outputs")
+        for i in outs:
+            SubElement(oe, "Unknown", {"index": str(i)})
+    de = SubElement(ms, "Derivatives")
+    for i in ders:
+        SubElement(de, "Unknown", {"index": str(i)})
+    ie = SubElement(ms, "InitialUnknowns")
+    for i in sorted(outs + states + ders):
+        SubElement(ie, "Unknown", {"index": str(i)})
+    return root
+
+
+#: the measured n-node error of delay-tyre-mol against the exact memory (tests/test_model_exchange.py
+#: test_delay_tyre_mol_me_vs_exact_memory measures it; the figures are its output)
+_MOL_ERROR = """\
+Approximation: this is delay-tyre-mol, the Chebyshev method-of-lines discretisation of the delay
+tyre's contact line (n nodes, states q_1..q_n), not the exact contact-line memory of delay-tyre
+(which only the co-simulation FMU of delay-tyre has).  Its error against the exact memory is
+spectral in n; measured (psi(t), V = 0.2, L = 3, psi_0 = 0.05, undeformed history, t <= 0.5 s):
+{mol_error}
+"""
+
+
+def me_note(m: Model, pd, spec: dict, mid: str, win: bool) -> str:
+    me = spec["me"]
+    head = f"""\
+FMI 2.0 Model Exchange
+----------------------
+This FMU implements FMI 2.0 Model Exchange (fmi2ModelExchange; it has no co-simulation: fmi2DoStep
+and the other co-simulation functions answer fmi2Error).  The host integrates its {len(me['states'])}
+continuous states (variables state.<x>, derivatives der(state.<x>): {', '.join(me['states'])})
+with its own solver and tolerance and locates its {me['nz']} event indicator(s).  It is a native FMU
+(shimmy-fmu's C runtime): binaries/linux64/{mid}.so{f' and binaries/win64/{mid}.dll' if win else ''}
+hold the model's CasADi-generated C (the code of the co-simulation FMU of the same model) and the
+fmi2 functions; sources/ holds every C file (compile with -D{ME_DEFINE}=1, see
+buildDescription.xml).
+* The FMI 2.0 Model Exchange state machine (sec. 3.2.3) is enforced: a call not allowed in the
+  current state (Instantiated, InitializationMode, EventMode, ContinuousTimeMode, Terminated,
+  Error) is fmi2Error with a message naming the call and the state, and changes nothing; so are a
+  wrong array length, a NULL array and a non-finite time, state or value.  Continuous-time mode
+  accepts only the (continuous) inputs; parameters are fixed after initialisation.
+* Derivatives and event indicators that cannot be evaluated (not finite) are fmi2Discard (the host
+  reduces its step); outputs after fmi2OK are always finite.
+* fmi2Get/SetFMUstate and serialisation save time, states, mode and the FMI state, in the format of
+  shimmy-fmu's STATE_FORMAT.md (the co-simulation FMU's; garbage, truncated or foreign bytes are
+  fmi2Error and change nothing).
+"""
+    if pd.engine == "rolling-sliding":
+        head += """\
+* Rolling/sliding switching: event indicators z0 = stick_margin (rolling: condition 4 holds while
+  >= 0) / slip_speed - slip_tol (sliding), z1 = |cos psi| - singular_tol (rolling) / 1 (sliding).  At
+  an event, fmi2NewDiscreteStates switches the mode with the rules of the co-simulation FMU (slip
+  start, slip zero, slip reversal, chattering guard) and reports valuesOfContinuousStatesChanged.
+  The slip start and slip zero look a few microseconds ahead (the co-simulation FMU's rules); here
+  the new state is given at the host's event time.  While rolling, state.p_dot and state.phi_dot are
+  held (derivative 0): the no-slip constraint gives them; the outputs p_dot etc. are the constraint's.
+* The towing speed v is used as given; the declaration takes v constant and the ME equations have
+  no v-dot terms (the co-simulation FMU applies the exact impulsive jump instead): keep v constant.
+"""
+    elif me["nz"]:
+        head += """\
+* Boolean outputs are discrete: each has an event indicator (+0.5 where its expression is true,
+  -0.5 where false); the value changes at the event the host locates there.
+"""
+    if m.name == "delay-tyre-mol":
+        head += _MOL_ERROR.format(mol_error=MOL_ERROR_TEXT)
+    return head + "\n"
+
+
+#: filled in from the measurement of tests/test_model_exchange.py (see _MOL_ERROR)
+MOL_ERROR_TEXT = "(see tests/test_model_exchange.py)"
+
+
 def max_internal_steps(spec: dict) -> int:
     """The cap on internal steps per fmi2DoStep: the pythonfmu FMU's for the same engine (so both runtimes
     refuse the same steps): the compiled stepper's ``max_steps_per_step`` for single-mode ODE models,
@@ -341,10 +556,12 @@ def max_internal_steps(spec: dict) -> int:
 
 
 def compile_command(cc: str, out: Path, sources: list[Path], include: Path, win64: bool = False,
-                    fmi_version: int = 2) -> list[str]:
+                    fmi_version: int = 2, me: bool = False) -> list[str]:
     """The command that compiles the native FMU's ``sources`` into ``out`` (for FMI 3, the fmi2 layer is
-    the hidden core of the fmi3 layer: :data:`FMI3_CORE_DEFINE`)."""
+    the hidden core of the fmi3 layer: :data:`FMI3_CORE_DEFINE`; for Model Exchange, :data:`ME_DEFINE`)."""
     flags = list(NATIVE_FLAGS) + list(WIN64_FLAGS if win64 else LINUX_FLAGS)
+    if me:
+        flags.append(f"-D{ME_DEFINE}=1")
     if fmi_version == 3:
         flags.append(f"-D{FMI3_CORE_DEFINE}=1")
     if not win64 and (Path(include) / "glibc_floor.h").exists():
@@ -379,7 +596,7 @@ def _fmi_headers(fmi_version: int = 2) -> list[Path]:
     return hs
 
 
-def _build_description(mid: str, c_files: list[str], fmi_version: int = 2) -> str:
+def _build_description(mid: str, c_files: list[str], fmi_version: int = 2, me: bool = False) -> str:
     """sources/buildDescription.xml (FMI 2.0.4 refers to FMI 3.0's format, fmiVersion="3.0")."""
     root = Element("fmiBuildDescription", {"fmiVersion": "3.0"})
     bc = SubElement(root, "BuildConfiguration", {"modelIdentifier": mid})
@@ -388,6 +605,8 @@ def _build_description(mid: str, c_files: list[str], fmi_version: int = 2) -> st
         SubElement(sfs, "SourceFile", {"name": f})
     if fmi_version == 3:  # the schema's order: SourceFile*, PreprocessorDefinition*, ...
         SubElement(sfs, "PreprocessorDefinition", {"name": FMI3_CORE_DEFINE, "value": "1"})
+    if me:
+        SubElement(sfs, "PreprocessorDefinition", {"name": ME_DEFINE, "value": "1"})
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode") + "\n"
 
 
@@ -564,6 +783,16 @@ def model_header(spec: dict, functions: dict) -> str:
                 d(f"#define SC_{pre}_IN{j} {int(n)}")
     d(f"#define SC_HAS_DEFAULT_PORTS {1 if m0.get('ports') else 0}")
     d("")
+    me = spec.get("me")
+    if me:
+        d("/* Model Exchange (fmi2_me.h, me_*.c) */")
+        d(f"#define SC_ME_NX {len(me['states'])}")
+        d(f"#define SC_ME_NZ {int(me['nz'])}")
+        d(f"#define SC_ME_X_VR0 {int(me['x_vr0'])}")
+        d(f"#define SC_ME_DX_VR0 {int(me['x_vr0']) + len(me['states'])}")
+        d(_array("char *const", "SC_ME_STATE_NAME", [_c_str(n) for n in me["states"]]))
+        d(_array("double", "SC_ME_NOMINAL", [_c_num(x) for x in me["nominals"]]))
+        d("")
     for pre, dct in (("EXTRA", spec.get("extra") or {}), ("CONTACT", spec.get("contact") or {})):
         for k, v in dct.items():
             if isinstance(v, bool):

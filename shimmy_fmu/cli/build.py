@@ -8,7 +8,7 @@ from . import common as C
 def cmd_build(args) -> int:
     from shimmy_fmu.fmu_build import build_fmu
     r = build_fmu(C.model(args.model), C.assignments(args.p, "parameter"), kind=args.kind, out_dir=args.out,
-                  runtime=args.runtime, fmi_version=args.fmi_version)
+                  runtime=args.runtime, fmi_version=args.fmi_version, interface=args.interface)
     d = r.to_dict()
     C.emit(args, d, str(d["fmu"]))
     return 0
@@ -29,4 +29,9 @@ def add_parsers(sub) -> None:
                         "(one C library, no Python: any FMI host, sources/ and win64 binaries)")
     p.add_argument("--fmi-version", default=2, type=int, choices=(2, 3), dest="fmi_version",
                    help="2 (default: FMI 2.0 co-simulation) or 3 (FMI 3.0 co-simulation; --runtime native only)")
+    # no argparse choices: build_fmu names the value, what is allowed, and for a model without Model
+    # Exchange (the delay tyre's exact memory) which model to use instead
+    p.add_argument("--interface", default="cs", metavar="cs|me",
+                   help="cs (default: co-simulation, the FMU integrates) or me (FMI 2.0 Model Exchange, the host "
+                        "integrates; --runtime native; creep-tyre, rigid-wheel, delay-tyre-mol)")
     p.set_defaults(func=cmd_build)
