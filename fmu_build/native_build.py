@@ -450,6 +450,9 @@ def model_description_me(sp: dict, c_files: list[str]) -> Element:
 
     root = model_description(sp)
     me = sp["me"]
+    if sp["model"] == "delay-tyre-mol":
+        root.set("description", sp["description"] + "; error against the exact memory (measured, psi_0 = 0.05, "
+                 "V = 0.2, L = 3): " + MOL_ERROR_TEXT)
     root.set("numberOfEventIndicators", str(int(me["nz"])))
     cs = root.find("CoSimulation")
     root.remove(cs)
@@ -485,14 +488,21 @@ def model_description_me(sp: dict, c_files: list[str]) -> Element:
     return root
 
 
-#: the measured n-node error of delay-tyre-mol against the exact memory (tests/test_model_exchange.py
-#: test_delay_tyre_mol_me_vs_exact_memory measures it; the figures are its output)
+#: the n-node error of delay-tyre-mol against the exact memory, measured (fmpy CVode rtol 1e-11 on the ME
+#: FMU vs simulate("delay-tyre", history="undeformed", n=3200, dt=2.5e-5), whose own error is ~1e-9 rad;
+#: tests/test_model_exchange.py test_me_delay_tyre_mol_matches_in_process_and_exact_memory checks n = 8, 12)
+MOL_ERROR_TEXT = ("max |psi - psi_exact| / psi_0 over 0.5 s (~3 delays): n = 8: 6.5e-5, n = 12: 8.9e-6, "
+                  "n = 16: 2.2e-6, n = 24: 4.1e-7, n = 32: 1.2e-7 (the registered n)")
+
 _MOL_ERROR = """\
-Approximation: this is delay-tyre-mol, the Chebyshev method-of-lines discretisation of the delay
-tyre's contact line (n nodes, states q_1..q_n), not the exact contact-line memory of delay-tyre
-(which only the co-simulation FMU of delay-tyre has).  Its error against the exact memory is
-spectral in n; measured (psi(t), V = 0.2, L = 3, psi_0 = 0.05, undeformed history, t <= 0.5 s):
-{mol_error}
+* Approximation: this is delay-tyre-mol, the Chebyshev method-of-lines discretisation of the delay
+  tyre's contact line (n = {n} nodes: states state.q_1..state.q_{n}), not the exact contact-line
+  memory of delay-tyre (which only the co-simulation FMU of delay-tyre has).  Its error against the
+  exact memory, measured at V = 0.2, L = 3, psi_0 = 0.05 from the undeformed contact line (the
+  leading-edge slope jump of that start makes the convergence algebraic, about n^-4, rather than
+  spectral):
+  {mol_error}.
+  The equations are stiff (eigenvalues of order -n^2 v/a): integrate with an implicit solver.
 """
 
 
@@ -538,12 +548,8 @@ buildDescription.xml).
   -0.5 where false); the value changes at the event the host locates there.
 """
     if m.name == "delay-tyre-mol":
-        head += _MOL_ERROR.format(mol_error=MOL_ERROR_TEXT)
+        head += _MOL_ERROR.format(n=int(m.extras.get("n", 0)), mol_error=MOL_ERROR_TEXT)
     return head + "\n"
-
-
-#: filled in from the measurement of tests/test_model_exchange.py (see _MOL_ERROR)
-MOL_ERROR_TEXT = "(see tests/test_model_exchange.py)"
 
 
 def max_internal_steps(spec: dict) -> int:
