@@ -173,7 +173,7 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
         spec.update(library=None, stepper=step_kind, runtime="native",
                     generation_tool="shimmy-fmu (native C runtime)")
         if me:
-            me_spec(m, pd, spec)
+            me_spec(m, pd, spec, fmi_version)
         root = tmp / "fmu"
         src_dir = root / "sources"
         src_dir.mkdir(parents=True)
@@ -197,7 +197,9 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
         (src_dir / "sc_model.h").write_text(model_header(spec, gen["functions"]), encoding="utf-8")
         (src_dir / "buildDescription.xml").write_text(_build_description(mid, c_files, fmi_version, me=me),
                                                        encoding="utf-8")
-        if me:
+        if me and fmi_version == 3:
+            md = model_description_me3(spec)
+        elif me:
             md = model_description_me(spec, c_files)
         elif fmi_version == 3:
             md = model_description_fmi3(spec)
@@ -223,12 +225,12 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
             stepping=("the same C Dormand-Prince 5(4) (shimmy_fmu/runtime/dopri_c.py) with the same compiler "
                       "flags" if pd.engine == "ode" else "a C port of the pythonfmu runtime's stepping"))
         if me:
-            note = me_note(m, pd, spec, mid, want_win)
+            note = me_note(m, pd, spec, mid, want_win, fmi_version)
         elif fmi_version == 3:
             note = _FMI3_NOTE + note
         doc_html, doc_txt = _b._documentation(m, pd, spec, True, cc, note), _b._doc_text(m, pd, spec, True, cc, note)
         if me:
-            doc_html, doc_txt = (d.replace("FMI 2.0 co-simulation FMU", "FMI 2.0 Model Exchange FMU")
+            doc_html, doc_txt = (d.replace("FMI 2.0 co-simulation FMU", f"FMI {fmi_version}.0 Model Exchange FMU")
                                  for d in (doc_html, doc_txt))
         (docdir / "index.html").write_text(doc_html, encoding="utf-8")
         (docdir / "README.txt").write_text(doc_txt, encoding="utf-8")
@@ -372,10 +374,6 @@ ME_FILES = ("fmi2_me_guard.h", "fmi2_me.h")
 
 def me_check(m: Model, pd, fmi_version: int) -> None:
     """Raise ParameterError unless (model, kind) has a Model Exchange FMU (naming why and what to use)."""
-    if fmi_version != 2:
-        raise ParameterError(f"build_fmu: interface 'me' is built for fmi_version 2 only (FMI 2.0 Model Exchange), "
-                             f"not {fmi_version!r}; FMI 3.0 Model Exchange is not implemented yet (use fmi_version=2 "
-                             f"with interface 'me', or fmi_version=3 with interface 'cs')")
     if pd.engine.startswith("delay"):
         raise ParameterError(
             f"build_fmu: interface 'me' (Model Exchange) is not available for {m.name} (kind {pd.kind}): its exact "
@@ -399,11 +397,12 @@ def _der_unit(u: str) -> str:
     return u + "/s" if "/" not in u else u + ".s-1"
 
 
-def me_spec(m: Model, pd, spec: dict) -> None:
+def me_spec(m: Model, pd, spec: dict, fmi_version: int = 2) -> None:
     """Make the spec of a native build that of its Model Exchange FMU (in place): the continuous states
     as local variables ``state.<x>`` and their derivatives ``der(state.<x>)`` (value references after the
-    others), ``spec["me"]`` for sc_model.h; for single-mode ODE models the integrator tolerances rtol/atol
-    are not variables (the host integrates)."""
+    others), for FMI 3.0 also the event indicators as local variables ``event_indicator_<i>`` (FMI 3.0
+    declares them in ModelStructure/EventIndicator), ``spec["me"]`` for sc_model.h; for single-mode ODE
+    models the integrator tolerances rtol/atol are not variables (the host integrates)."""
     V = spec["variables"]
     if pd.engine == "ode":
         V[:] = [v for v in V if v["name"] not in ("rtol", "atol")]
@@ -435,7 +434,13 @@ def me_spec(m: Model, pd, spec: dict) -> None:
             from . import units as _units
             spec["units"].append({"name": du, "base": _units.base_unit(du) or {}})
             units.add(du)
-    spec["me"] = {"states": states, "nz": nz, "x_vr0": x_vr0, "nominals": [1.0] * len(states)}
+    nzv = nz if fmi_version == 3 else 0
+    for i in range(nzv):
+        V.append(_b._var(f"event_indicator_{i}", len(V), "Real", "local", "continuous",
+                         f"event indicator {i} (see the documentation)", "indicator", unit="1", initial="calculated"))
+    if nzv and "1" not in units:
+        spec["units"].append({"name": "1", "base": {}})
+    spec["me"] = {"states": states, "nz": nz, "nzv": nzv, "x_vr0": x_vr0, "nominals": [1.0] * len(states)}
     spec["interface"] = "me"
 
 
@@ -488,6 +493,47 @@ def model_description_me(sp: dict, c_files: list[str]) -> Element:
     return root
 
 
+def model_description_me3(sp: dict) -> Element:
+    """The FMI 3.0 Model Exchange modelDescription of the spec ``sp`` (of :func:`me_spec` with
+    fmi_version 3): the co-simulation FMU's FMI 3.0 writer (:func:`model_description_fmi3`) with
+    ``<ModelExchange>`` for ``<CoSimulation>``, ``derivative`` attributes (value references),
+    ``<ContinuousStateDerivative>``, ``<InitialUnknown>`` (outputs, states, derivatives) and
+    ``<EventIndicator>`` entries; outputs without ``dependencies`` (they depend on the states)."""
+    root = model_description_fmi3(sp)
+    if sp["model"] == "delay-tyre-mol":
+        root.set("description", sp["description"] + "; error against the exact memory (measured, psi_0 = 0.05, "
+                 "V = 0.2, L = 3): " + MOL_ERROR_TEXT)
+    cs = root.find("CoSimulation")
+    i = list(root).index(cs)
+    root.remove(cs)
+    root.insert(i, Element("ModelExchange", {
+        "modelIdentifier": sp["model_identifier"], "needsExecutionTool": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "true",
+        "canSerializeFMUState": "true", "providesDirectionalDerivatives": "false",
+        "providesAdjointDerivatives": "false", "providesPerElementDependencies": "false",
+        "needsCompletedIntegratorStep": "false", "providesEvaluateDiscreteStates": "false"}))
+    by_vr = {int(e.get("valueReference")): e for e in root.find("ModelVariables")}
+    for v in sp["variables"]:
+        if v.get("role") == "derivative":
+            by_vr[v["vr"]].set("derivative", str(v["derivative_of"]))
+    ms = root.find("ModelStructure")
+    for e in list(ms):
+        ms.remove(e)
+    outs = [v["vr"] for v in sp["variables"] if v["causality"] == "output"]
+    ders = [v["vr"] for v in sp["variables"] if v.get("role") == "derivative"]
+    states = [v["vr"] for v in sp["variables"] if v.get("role") == "state"]
+    inds = [v["vr"] for v in sp["variables"] if v.get("role") == "indicator"]
+    for vr in outs:
+        SubElement(ms, "Output", {"valueReference": str(vr)})
+    for vr in ders:
+        SubElement(ms, "ContinuousStateDerivative", {"valueReference": str(vr)})
+    for vr in sorted(outs + states + ders):
+        SubElement(ms, "InitialUnknown", {"valueReference": str(vr)})
+    for vr in inds:
+        SubElement(ms, "EventIndicator", {"valueReference": str(vr)})
+    return root
+
+
 #: the n-node error of delay-tyre-mol against the exact memory, measured (fmpy CVode rtol 1e-11 on the ME
 #: FMU vs simulate("delay-tyre", history="undeformed", n=3200, dt=2.5e-5), whose own error is ~1e-9 rad;
 #: tests/test_model_exchange.py test_me_delay_tyre_mol_matches_in_process_and_exact_memory checks n = 8, 12)
@@ -506,9 +552,19 @@ _MOL_ERROR = """\
 """
 
 
-def me_note(m: Model, pd, spec: dict, mid: str, win: bool) -> str:
+def me_note(m: Model, pd, spec: dict, mid: str, win: bool, fmi_version: int = 2) -> str:
     me = spec["me"]
-    head = f"""\
+    v3 = "" if fmi_version == 2 else f"""\
+FMI 3.0 Model Exchange
+----------------------
+This FMU implements FMI 3.0 Model Exchange (fmi3InstantiateModelExchange): its fmi3 functions
+(sources/fmi3_native.c, compiled with -D{FMI3_CORE_DEFINE}=1) are a thin layer over the FMI 2.0
+Model Exchange functions of the same C runtime described below (fmi3UpdateDiscreteStates for
+fmi2NewDiscreteStates, fmi3GetContinuousStateDerivatives for fmi2GetDerivatives, ...; the event
+indicators are also the variables event_indicator_<i>); binaries/x86_64-linux, x86_64-windows.
+
+"""
+    head = v3 + f"""\
 FMI 2.0 Model Exchange
 ----------------------
 This FMU implements FMI 2.0 Model Exchange (fmi2ModelExchange; it has no co-simulation: fmi2DoStep
@@ -796,6 +852,7 @@ def model_header(spec: dict, functions: dict) -> str:
         d(f"#define SC_ME_NZ {int(me['nz'])}")
         d(f"#define SC_ME_X_VR0 {int(me['x_vr0'])}")
         d(f"#define SC_ME_DX_VR0 {int(me['x_vr0']) + len(me['states'])}")
+        d(f"#define SC_ME_NZV {int(me.get('nzv', 0))}")
         d(_array("char *const", "SC_ME_STATE_NAME", [_c_str(n) for n in me["states"]]))
         d(_array("double", "SC_ME_NOMINAL", [_c_num(x) for x in me["nominals"]]))
         d("")

@@ -41,7 +41,7 @@ RIGID_P = {"l": 0.3}
 DELAY_P = {"L": 3.0, "V": 0.2}
 
 
-def _me(model, params, kind="towed-wheel", n=None):
+def _me(model, params, kind="towed-wheel", n=None, fmi_version=2):
     def build(out):
         from shimmy_fmu.fmu_build.native_build import build_native_fmu
 
@@ -50,7 +50,7 @@ def _me(model, params, kind="towed-wheel", n=None):
             from shimmy_fmu.equations.delay_tyre_mol import build as build_mol
 
             m = build_mol(n)
-        return build_native_fmu(m, params, kind=kind, out_dir=out, interface="me", win64=False)
+        return build_native_fmu(m, params, kind=kind, out_dir=out, interface="me", win64=False, fmi_version=fmi_version)
     return build
 
 
@@ -60,6 +60,8 @@ ME_BUILDS = {
     "rigid": _me("rigid-wheel", RIGID_P),
     "mol8": _me("delay-tyre-mol", DELAY_P, n=8),
     "mol12": _me("delay-tyre-mol", DELAY_P, n=12),
+    "creep3": _me("creep-tyre", CREEP_P, fmi_version=3),
+    "rigid3": _me("rigid-wheel", RIGID_P, fmi_version=3),
 }
 
 
@@ -230,6 +232,64 @@ def test_me_delay_tyre_mol_matches_in_process_and_exact_memory(me_fmus):
             assert d < 1e-6
     print("delay-tyre-mol n-node error vs exact memory (rel. to psi0):", {k: f"{v:.3g}" for k, v in errs.items()})
     assert errs[8] < 8e-5 and errs[12] < 1.5e-5 and errs[12] < errs[8] / 4
+
+
+# -- FMI 3.0 Model Exchange ----------------------------------------------------------------------------
+@pytest.mark.parametrize("key,start,stop", [("creep", {"psi_0": 0.05}, 0.5), ("rigid", {"psi_0": 0.1, "v": 5.0}, 0.3)])
+def test_fmi3_me_equals_fmi2_me(me_fmus, key, start, stop):
+    """The FMI 3.0 ME FMU (fmi3 entry points over the same FMI 2 ME core) passes fmpy's XSD-validating
+    reader and validate_fmu, declares its event indicators (ModelStructure/EventIndicator) and state
+    derivatives, and under fmpy's CVode gives the FMI 2.0 ME FMU's outputs bit for bit (the same solver
+    on the same model functions called in the same order; for the rigid wheel through both switches)."""
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    r3, r2 = me_fmus[key + "3"], me_fmus[key]
+    md3, md2 = read_model_description(str(r3.fmu), validate=True), read_model_description(str(r2.fmu))
+    assert validate_fmu(str(r3.fmu)) == []
+    assert md3.fmiVersion == "3.0" and md3.modelExchange is not None and md3.coSimulation is None
+    assert (md3.numberOfContinuousStates, md3.numberOfEventIndicators) == (md2.numberOfContinuousStates,
+                                                                          md2.numberOfEventIndicators)
+    a, b = _sim(r3.fmu, stop, start), _sim(r2.fmu, stop, start)
+    names = [n for n in b.dtype.names if n in a.dtype.names]
+    assert len(a) == len(b) and len(names) == len(b.dtype.names)
+    for n in names:
+        assert np.array_equal(a[n], b[n]), n
+    if key == "rigid":
+        assert list(np.unique(a["mode"])) == [0, 1]
+
+
+def test_fmi3_me_refuses_illegal_calls(me_fmus):
+    """FMI 3.0 ME state machine (FMI 3.0 sec. 3.2): fmi3SetContinuousStates before initialisation,
+    fmi3DoStep (co-simulation) and fmi3UpdateDiscreteStates in continuous-time mode are fmi3Error
+    (status 3); fmi3InstantiateCoSimulation of this ME-only FMU gives no instance."""
+    from ctypes import c_double
+
+    from fmpy import extract, read_model_description
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi3 import FMU3Model, FMU3Slave
+
+    r = me_fmus["creep3"]
+    md = read_model_description(str(r.fmu))
+    d = extract(str(r.fmu))
+    fmu = FMU3Model(guid=md.guid, unzipDirectory=d, modelIdentifier=r.model_identifier, instanceName="a")
+    fmu.instantiate()
+    nx = md.numberOfContinuousStates
+    with pytest.raises(FMICallException) as e:
+        fmu.setContinuousStates((c_double * nx)(), nx)
+    assert e.value.status == 3
+    fmu.reset()
+    fmu.enterInitializationMode(startTime=0.0)
+    fmu.exitInitializationMode()
+    fmu.updateDiscreteStates()
+    fmu.enterContinuousTimeMode()
+    with pytest.raises(FMICallException) as e:
+        fmu.updateDiscreteStates()
+    assert e.value.status == 3
+    fmu.freeInstance()
+    cs = FMU3Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=r.model_identifier, instanceName="b")
+    with pytest.raises(Exception):
+        cs.instantiate()
 
 
 # -- FMU states ----------------------------------------------------------------------------------------

@@ -90,11 +90,21 @@ static int me_refresh_locals(inst_t *c, const char *fname) {
   if (sc_me_derivatives(blk, c->me_locals + SC_ME_NX)) {
     for (i = 0; i < SC_ME_NX; i++) c->me_locals[SC_ME_NX + i] = NAN;
   }
+#if SC_ME_NZV > 0
+  /* FMI 3.0: the event indicators are variables too (ModelStructure/EventIndicator) */
+  if (sc_me_indicators(blk, c->me_locals + 2 * SC_ME_NX)) {
+    for (i = 0; i < SC_ME_NZV; i++) c->me_locals[2 * SC_ME_NX + i] = NAN;
+  }
+#endif
   free(tmp);
-  for (i = 0; i < 2 * SC_ME_NX; i++)
+  for (i = 0; i < 2 * SC_ME_NX + SC_ME_NZV; i++)
     if (!isfinite(c->me_locals[i])) {
-      ERR(c, "%s: %s of state '%s' is %s at t=%s (not a finite number)", fname, i < SC_ME_NX ? "the value" :
-          "the derivative", me_state_name(i % SC_ME_NX), num(c->me_locals[i], b1), num(c->s.t, b2));
+      if (i >= 2 * SC_ME_NX)
+        ERR(c, "%s: event indicator %d is %s at t=%s (not a finite number)", fname, i - 2 * SC_ME_NX,
+            num(c->me_locals[i], b1), num(c->s.t, b2));
+      else
+        ERR(c, "%s: %s of state '%s' is %s at t=%s (not a finite number)", fname, i < SC_ME_NX ? "the value" :
+            "the derivative", me_state_name(i % SC_ME_NX), num(c->me_locals[i], b1), num(c->s.t, b2));
       return 1;
     }
   return 0;

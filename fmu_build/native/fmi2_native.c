@@ -91,7 +91,7 @@ typedef struct {
   int cat_on[N_CAT];
   char msg[MSG_LEN];
 #ifdef SHIMMY_FMI2_ME
-  double me_locals[2 * SC_ME_NX]; /* the states and derivatives of the last fmi2GetReal of them */
+  double me_locals[2 * SC_ME_NX + SC_ME_NZV + 1]; /* states, derivatives (and FMI 3 event indicators) for GetReal */
 #endif
 } inst_t;
 

@@ -21,6 +21,15 @@
  *  - the core's messages are passed to the host's logMessage callback with the fmi2 names and
  *    terms replaced by the fmi3 ones (fmi2DoStep -> fmi3DoStep, StepComplete -> StepMode, ...), so a
  *    message names the call the host made.
+ * Model Exchange (compiled with SHIMMY_FMI2_ME as well: the core is then the FMI 2 ME layer,
+ * fmi2_me.h): fmi3InstantiateModelExchange instantiates the core for fmi2ModelExchange (and
+ * fmi3InstantiateCoSimulation gives no instance); the states Instantiated, InitializationMode,
+ * EventMode, ContinuousTimeMode, Terminated, Error, Fatal are the core's; fmi3EnterEventMode,
+ * fmi3UpdateDiscreteStates (= fmi2NewDiscreteStates), fmi3EnterContinuousTimeMode,
+ * fmi3CompletedIntegratorStep, fmi3SetTime, fmi3Set/GetContinuousStates,
+ * fmi3GetContinuousStateDerivatives (= fmi2GetDerivatives), fmi3GetEventIndicators,
+ * fmi3GetNominalsOfContinuousStates map onto the core's; fmi3GetNumberOf* answer the build's
+ * numbers.
  */
 #include <math.h>
 #include <stdint.h>
@@ -52,8 +61,14 @@ typedef struct {
   fmi3LogMessageCallback log;
 } w_inst;
 
+#ifdef SHIMMY_FMI2_ME
+/* the Model Exchange build (fmi2_me_guard.h: EventMode and ContinuousTimeMode take the slots 2 and 3) */
+static const char *const STATE3[] = {"Instantiated", "InitializationMode", "EventMode", "ContinuousTimeMode",
+                                     "Terminated", "Error", "Fatal"};
+#else
 static const char *const STATE3[] = {"Instantiated", "InitializationMode", "StepMode", "StepFailed",
                                      "Terminated", "Error", "Fatal"};
+#endif
 
 static w_inst *as_w(fmi3Instance inst) {
   w_inst *w = (w_inst *)inst;
@@ -68,10 +83,19 @@ static const char *const NAMES[][2] = {
   {"fmi2SetInteger", "fmi3SetInt32"}, {"fmi2GetFMUstate", "fmi3GetFMUState"}, {"fmi2SetFMUstate", "fmi3SetFMUState"},
   {"fmi2FreeFMUstate", "fmi3FreeFMUState"}, {"fmi2SerializedFMUstateSize", "fmi3SerializedFMUStateSize"},
   {"fmi2SerializeFMUstate", "fmi3SerializeFMUState"}, {"fmi2DeSerializeFMUstate", "fmi3DeserializeFMUState"},
-  {"fmi2GetRealStatus", "fmi3DoStep"}};
+  {"fmi2GetRealStatus", "fmi3DoStep"}
+#ifdef SHIMMY_FMI2_ME
+  , {"fmi2NewDiscreteStates", "fmi3UpdateDiscreteStates"}, {"fmi2GetDerivatives", "fmi3GetContinuousStateDerivatives"},
+  {"fmi2EventInfo", "the event-update results"}
+#endif
+};
 
 /* FMI 2 terms in the core's messages and their FMI 3 counterparts (state and type names) */
 static const char *const TERMS[][2] = {
+#ifdef SHIMMY_FMI2_ME
+  {"FMI 2.0 sec. 3.2.3, Model Exchange", "FMI 3.0 Model Exchange state machine"},
+  {"--interface cs", "--interface cs"},
+#endif
   {"StepComplete", "StepMode"}, {"FMI 2.0 sec. 4.2.4", "FMI 3.0 co-simulation state machine"},
   {"type Real", "type Float64"}, {"type Integer", "type Int32"}, {"with a Real ", "with a Float64 "},
   {"with an Integer ", "with an Int32 "}};
@@ -165,14 +189,46 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, siz
   return (fmi3Status)fmi2SetDebugLogging(w->core, loggingOn ? fmi2True : fmi2False, nCategories, categories);
 }
 
+/* an instance over a core instance of type `type` (the core checks the name, the token (the GUID of the
+   build) and the sizes, and logs why it fails) */
+static fmi3Instance w_new(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
+                          fmi3Boolean visible, fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment,
+                          fmi3LogMessageCallback logMessage, fmi2Type type) {
+  w_inst *w;
+  fmi2CallbackFunctions cb;
+  w = (w_inst *)calloc(1, sizeof *w);
+  if (!w) return NULL;
+  w->magic = W_MAGIC;
+  w->env = instanceEnvironment;
+  w->log = logMessage;
+  memset(&cb, 0, sizeof cb);
+  cb.logger = core_logger;
+  cb.allocateMemory = calloc;
+  cb.freeMemory = free;
+  cb.componentEnvironment = w;
+  w->core = fmi2Instantiate(instanceName, type, instantiationToken, resourcePath, &cb, visible ? fmi2True : fmi2False,
+                            loggingOn ? fmi2True : fmi2False);
+  if (!w->core) {
+    w->magic = 0;
+    free(w);
+    return NULL;
+  }
+  return w;
+}
+
 fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
                                           fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
                                           fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage) {
+#ifdef SHIMMY_FMI2_ME
+  return w_new(instanceName, instantiationToken, resourcePath, visible, loggingOn, instanceEnvironment, logMessage,
+               fmi2ModelExchange);
+#else
   (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
   if (logMessage)
     logMessage(instanceEnvironment, fmi3Error, "logStatusError",
                "fmi3InstantiateModelExchange: this FMU is for co-simulation only (fmi3InstantiateCoSimulation)");
   return NULL;
+#endif
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
@@ -196,8 +252,16 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                          size_t nRequiredIntermediateVariables,
                                          fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage,
                                          fmi3IntermediateUpdateCallback intermediateUpdate) {
-  w_inst *w;
-  fmi2CallbackFunctions cb;
+#ifdef SHIMMY_FMI2_ME
+  (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
+  (void)eventModeUsed; (void)earlyReturnAllowed; (void)requiredIntermediateVariables;
+  (void)nRequiredIntermediateVariables; (void)intermediateUpdate;
+  if (logMessage)
+    logMessage(instanceEnvironment, fmi3Error, "logStatusError",
+               "fmi3InstantiateCoSimulation: this FMU is for model exchange only (fmi3InstantiateModelExchange; "
+               "build it with interface cs for co-simulation)");
+  return NULL;
+#else
   (void)eventModeUsed; /* hasEventMode="false": the FMU never enters event mode (FMI 3.0 sec. 4.3.1) */
   (void)earlyReturnAllowed; /* the FMU never returns early */
   (void)requiredIntermediateVariables;
@@ -209,25 +273,9 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                  "intermediate update (providesIntermediateUpdate=\"false\")");
     return NULL;
   }
-  w = (w_inst *)calloc(1, sizeof *w);
-  if (!w) return NULL;
-  w->magic = W_MAGIC;
-  w->env = instanceEnvironment;
-  w->log = logMessage;
-  memset(&cb, 0, sizeof cb);
-  cb.logger = core_logger;
-  cb.allocateMemory = calloc;
-  cb.freeMemory = free;
-  cb.componentEnvironment = w;
-  /* the core checks the name, the token (the GUID of the build) and the sizes, and logs why it fails */
-  w->core = fmi2Instantiate(instanceName, fmi2CoSimulation, instantiationToken, resourcePath, &cb,
-                            visible ? fmi2True : fmi2False, loggingOn ? fmi2True : fmi2False);
-  if (!w->core) {
-    w->magic = 0;
-    free(w);
-    return NULL;
-  }
-  return w;
+  return w_new(instanceName, instantiationToken, resourcePath, visible, loggingOn, instanceEnvironment, logMessage,
+               fmi2CoSimulation);
+#endif
 }
 
 void fmi3FreeInstance(fmi3Instance instance) {
@@ -264,6 +312,17 @@ fmi3Status fmi3Reset(fmi3Instance instance) {
   return (fmi3Status)fmi2Reset(w->core);
 }
 
+#ifdef SHIMMY_FMI2_ME
+fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
+  GET_W(instance);
+  return (fmi3Status)fmi2EnterEventMode(w->core);
+}
+
+fmi3Status fmi3EnterStepMode(fmi3Instance instance) {
+  GET_W(instance);
+  return refuse(w, "fmi3EnterStepMode", "this FMU is for model exchange only (no step mode)");
+}
+#else
 fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
   GET_W(instance);
   return refuse(w, "fmi3EnterEventMode", "this FMU has no event mode (hasEventMode=\"false\")");
@@ -274,6 +333,7 @@ fmi3Status fmi3EnterStepMode(fmi3Instance instance) {
   return refuse(w, "fmi3EnterStepMode", "this FMU has no event mode (hasEventMode=\"false\"): it is in step mode "
                 "right after fmi3ExitInitializationMode");
 }
+#endif
 
 /* ------------------------------------------------------------------------------------------------ */
 /* variables */
@@ -529,8 +589,12 @@ fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueRefere
   }
 NOT_PROVIDED0(fmi3EnterConfigurationMode, "this FMU has no structural parameters")
 NOT_PROVIDED0(fmi3ExitConfigurationMode, "this FMU has no structural parameters")
+#ifdef SHIMMY_FMI2_ME
+NOT_PROVIDED0(fmi3EvaluateDiscreteStates, "not provided by this FMU (providesEvaluateDiscreteStates=false)")
+#else
 NOT_PROVIDED0(fmi3EvaluateDiscreteStates, "this FMU is for co-simulation without event mode")
 NOT_PROVIDED0(fmi3EnterContinuousTimeMode, "this FMU is for co-simulation only (no Model Exchange)")
+#endif
 
 fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                   fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[]) {
@@ -587,6 +651,97 @@ fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference 
   return refuse(w, "fmi3SetShiftFraction", "this FMU has no clocks");
 }
 
+#ifdef SHIMMY_FMI2_ME
+/* Model Exchange: the core's ME functions (fmi2_me.h) */
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate,
+                                    fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
+                                    fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
+                                    fmi3Float64 *nextEventTime) {
+  fmi2EventInfo ei;
+  fmi2Status s;
+  GET_W(instance);
+  if (!discreteStatesNeedUpdate || !terminateSimulation || !nominalsOfContinuousStatesChanged ||
+      !valuesOfContinuousStatesChanged || !nextEventTimeDefined || !nextEventTime)
+    return refuse(w, "fmi3UpdateDiscreteStates", "an output argument is NULL; nothing changed");
+  s = fmi2NewDiscreteStates(w->core, &ei);
+  if (s > fmi2Warning) return (fmi3Status)s;
+  *discreteStatesNeedUpdate = ei.newDiscreteStatesNeeded ? fmi3True : fmi3False;
+  *terminateSimulation = ei.terminateSimulation ? fmi3True : fmi3False;
+  *nominalsOfContinuousStatesChanged = ei.nominalsOfContinuousStatesChanged ? fmi3True : fmi3False;
+  *valuesOfContinuousStatesChanged = ei.valuesOfContinuousStatesChanged ? fmi3True : fmi3False;
+  *nextEventTimeDefined = ei.nextEventTimeDefined ? fmi3True : fmi3False;
+  *nextEventTime = ei.nextEventTime;
+  return (fmi3Status)s;
+}
+
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
+  GET_W(instance);
+  return (fmi3Status)fmi2EnterContinuousTimeMode(w->core);
+}
+
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation) {
+  fmi2Boolean e = fmi2False, t = fmi2False;
+  fmi2Status s;
+  GET_W(instance);
+  s = fmi2CompletedIntegratorStep(w->core, noSetFMUStatePriorToCurrentPoint ? fmi2True : fmi2False,
+                                  enterEventMode ? &e : NULL, terminateSimulation ? &t : NULL);
+  if (s > fmi2Warning) return (fmi3Status)s;
+  *enterEventMode = e ? fmi3True : fmi3False;
+  *terminateSimulation = t ? fmi3True : fmi3False;
+  return (fmi3Status)s;
+}
+
+fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
+  GET_W(instance);
+  return (fmi3Status)fmi2SetTime(w->core, time);
+}
+
+fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 x[], size_t n) {
+  GET_W(instance);
+  return (fmi3Status)fmi2SetContinuousStates(w->core, x, n);
+}
+
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 x[], size_t n) {
+  GET_W(instance);
+  return (fmi3Status)fmi2GetDerivatives(w->core, x, n);
+}
+
+fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 x[], size_t n) {
+  GET_W(instance);
+  return (fmi3Status)fmi2GetEventIndicators(w->core, x, n);
+}
+
+fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 x[], size_t n) {
+  GET_W(instance);
+  return (fmi3Status)fmi2GetContinuousStates(w->core, x, n);
+}
+
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 x[], size_t n) {
+  GET_W(instance);
+  return (fmi3Status)fmi2GetNominalsOfContinuousStates(w->core, x, n);
+}
+
+/* FMI 3.0: allowed in every state but Fatal (the numbers are the modelDescription's) */
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators) {
+  GET_W(instance);
+  if (shimmy_native_state(w->core) == 6 || !nEventIndicators)
+    return refuse(w, "fmi3GetNumberOfEventIndicators", nEventIndicators ? "not allowed in state Fatal" :
+                  "nEventIndicators is NULL");
+  *nEventIndicators = (size_t)SC_ME_NZ;
+  return fmi3OK;
+}
+
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates) {
+  GET_W(instance);
+  if (shimmy_native_state(w->core) == 6 || !nContinuousStates)
+    return refuse(w, "fmi3GetNumberOfContinuousStates", nContinuousStates ? "not allowed in state Fatal" :
+                  "nContinuousStates is NULL");
+  *nContinuousStates = (size_t)SC_ME_NX;
+  return fmi3OK;
+}
+
+#else
 fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate,
                                     fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
                                     fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
@@ -633,6 +788,8 @@ fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nConti
   (void)nContinuousStates;
   return refuse(w, "fmi3GetNumberOfContinuousStates", "this FMU is for co-simulation only (no Model Exchange)");
 }
+
+#endif
 
 fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                     const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues) {
