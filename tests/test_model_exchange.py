@@ -442,8 +442,8 @@ def test_me_state_machine_fuzzed(me_fmus, me_host, tmp_path, key):
     (["build", "delay-tyre", "--interface", "me", "--runtime", "native"], "use model 'delay-tyre-mol'"),
     (["build", "creep-tyre", "--interface", "xx", "--runtime", "native"], "interface 'xx' is not one of 'cs'"),
     (["build", "creep-tyre", "--interface", "me"], "interface 'me' (Model Exchange) is built by runtime 'native'"),
-    (["build", "creep-tyre", "--interface", "me", "--runtime", "native", "--fmi-version", "3"],
-     "interface 'me' is built for fmi_version 2 only"),
+    (["build", "delay-tyre", "--kind", "tyre", "--interface", "me", "--runtime", "native"],
+     "is not available for delay-tyre (kind tyre)"),
 ])
 def test_cli_interface_bad_input(capsys, tmp_path, argv, needle):
     """Bad --interface input: one line naming the value and what is allowed (for the delay tyre's exact

@@ -1,4 +1,4 @@
-"""``shimmy-fmu build``: a model declaration as an FMI 2.0 co-simulation FMU (:func:`shimmy_fmu.fmu_build.build_fmu`)."""
+"""``shimmy-fmu build``: a model declaration as an FMU (FMI 2.0 or 3.0, co-simulation or model exchange; :func:`shimmy_fmu.fmu_build.build_fmu`)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ def cmd_build(args) -> int:
 
 def add_parsers(sub) -> None:
     """Register this module's subcommands on the CLI's subparsers."""
-    p = sub.add_parser("build", help="build an FMI 2.0 co-simulation FMU")
+    p = sub.add_parser("build", help="build an FMU (FMI 2.0 or 3.0; co-simulation or model exchange)")
     C.add_common(p)
     # no argparse choices: the kinds and which model has which are fmu_build.ports' (checked by build_fmu
     # before anything is written)
