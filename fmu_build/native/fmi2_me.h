@@ -55,6 +55,7 @@ static void *me_block(inst_t *c, void **tmp, char *why, size_t n) {
     *tmp = NULL;
     return NULL;
   }
+  sc_set_stop_time(*tmp, c->s.has_stop ? c->s.t_stop : INFINITY); /* as fmi2ExitInitializationMode does */
   sc_set_inputs(*tmp, c->inputs);
   return *tmp;
 }
