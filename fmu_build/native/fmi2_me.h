@@ -114,7 +114,7 @@ static int me_refresh_locals(inst_t *c, const char *fname) {
 fmi2Status fmi2EnterEventMode(fmi2Component comp) {
   inst_t *c = as_inst(comp);
   if (!c) return fmi2Error;
-  if (refused(c, SGM_CALL_enterEventMode)) return fmi2Error;
+  if (refused(c, (sg_call)SGM_CALL_enterEventMode)) return fmi2Error;
   c->s.st = SGM_EVENT_MODE;
   return fmi2OK;
 }
@@ -126,7 +126,7 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo *info) {
   void *tmp;
   int changed = 0, i;
   if (!c) return fmi2Error;
-  if (refused(c, SGM_CALL_newDiscreteStates)) return fmi2Error;
+  if (refused(c, (sg_call)SGM_CALL_newDiscreteStates)) return fmi2Error;
   if (!info) return ERR(c, "fmi2NewDiscreteStates: fmi2EventInfo is NULL");
   if (!me_block(c, &tmp, m, sizeof m)) /* configured in EventMode: syncs the inputs */
     return ERR(c, "fmi2NewDiscreteStates at t=%s: %s; nothing changed", num(c->s.t, b1), m);
@@ -167,7 +167,7 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo *info) {
 fmi2Status fmi2EnterContinuousTimeMode(fmi2Component comp) {
   inst_t *c = as_inst(comp);
   if (!c) return fmi2Error;
-  if (refused(c, SGM_CALL_enterContinuousTimeMode)) return fmi2Error;
+  if (refused(c, (sg_call)SGM_CALL_enterContinuousTimeMode)) return fmi2Error;
   c->s.st = SGM_CT_MODE;
   return fmi2OK;
 }
@@ -177,7 +177,7 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp, fmi2Boolean noSetFMUS
   inst_t *c = as_inst(comp);
   (void)noSetFMUStatePriorToCurrentPoint;
   if (!c) return fmi2Error;
-  if (refused(c, SGM_CALL_completedIntegratorStep)) return fmi2Error;
+  if (refused(c, (sg_call)SGM_CALL_completedIntegratorStep)) return fmi2Error;
   if (!enterEventMode || !terminateSimulation)
     return ERR(c, "fmi2CompletedIntegratorStep: enterEventMode or terminateSimulation is NULL");
   *enterEventMode = fmi2False; /* no step events: every switch is a state event of an indicator */
@@ -189,7 +189,7 @@ fmi2Status fmi2SetTime(fmi2Component comp, fmi2Real time) {
   inst_t *c = as_inst(comp);
   char b[32];
   if (!c) return fmi2Error;
-  if (refused(c, SGM_CALL_setTime)) return fmi2Error;
+  if (refused(c, (sg_call)SGM_CALL_setTime)) return fmi2Error;
   if (!isfinite(time)) return ERR(c, "fmi2SetTime: time = %s is not a finite number; nothing changed", num(time, b));
   c->s.t = time;
   sc_me_set_time(c->block, time);
@@ -202,7 +202,7 @@ fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_
   char b[32];
   size_t i;
   if (!c) return fmi2Error;
-  if (refused(c, SGM_CALL_setContinuousStates)) return fmi2Error;
+  if (refused(c, (sg_call)SGM_CALL_setContinuousStates)) return fmi2Error;
   if (me_check_n(c, x, nx, SC_ME_NX, "fmi2SetContinuousStates", "nx", "ContinuousStates")) return fmi2Error;
   for (i = 0; i < nx; i++)
     if (!isfinite(x[i]))
@@ -221,7 +221,7 @@ static fmi2Status me_get(inst_t *c, int call, fmi2Real out[], size_t n, size_t w
   double buf[(SC_ME_NX > SC_ME_NZ ? SC_ME_NX : SC_ME_NZ) + 1];
   size_t i;
   int rc = 0;
-  if (refused(c, call)) return fmi2Error;
+  if (refused(c, (sg_call)call)) return fmi2Error;
   if (me_check_n(c, out, n, want, fname, what, call == SGM_CALL_getEventIndicators ? "EventIndicators" : "ContinuousStates")) return fmi2Error;
   if (n == 0) return fmi2OK;
   blk = me_block(c, &tmp, why, sizeof why);
@@ -265,7 +265,7 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component comp, fmi2Real x_nomi
   inst_t *c = as_inst(comp);
   size_t i;
   if (!c) return fmi2Error;
-  if (refused(c, SGM_CALL_getNominalsOfContinuousStates)) return fmi2Error;
+  if (refused(c, (sg_call)SGM_CALL_getNominalsOfContinuousStates)) return fmi2Error;
   if (me_check_n(c, x_nominal, nx, SC_ME_NX, "fmi2GetNominalsOfContinuousStates", "nx", "ContinuousStates")) return fmi2Error;
   for (i = 0; i < nx; i++) x_nominal[i] = SC_ME_NOMINAL[i];
   return fmi2OK;

@@ -174,7 +174,7 @@ int sc_validate(const void *inst, const double *params, char *msg, size_t msglen
       snprintf(msg, msglen, "number %u of the model state is not finite", (unsigned)i);
       return 1;
     }
-  for (i = 0; i < (size_t)SC_ME_NZ; i++)
+  for (i = 0; (int)i < SC_ME_NZ; i++)
     if (o->latch[i] != 0.0 && o->latch[i] != 1.0) {
       snprintf(msg, msglen, "a held Boolean output is neither 0 nor 1");
       return 1;
