@@ -366,14 +366,21 @@ def _unpack(r, tmp):
     with zipfile.ZipFile(r.fmu) as z:
         z.extractall(d)
     root = ET.parse(d / "modelDescription.xml").getroot()
-    vr = {sv.get("name"): sv.get("valueReference") for sv in root.iter("ScalarVariable")}
+    if root.get("fmiVersion") == "3.0":
+        vr = {e.get("name"): e.get("valueReference") for e in root.find("ModelVariables")}
+        nz = len(root.find("ModelStructure").findall("EventIndicator"))
+        token = root.get("instantiationToken")
+    else:
+        vr = {sv.get("name"): sv.get("valueReference") for sv in root.iter("ScalarVariable")}
+        nz = int(root.get("numberOfEventIndicators"))
+        token = root.get("guid")
     nx = sum(1 for n in vr if n.startswith("state."))
-    return d, root.get("guid"), nx, int(root.get("numberOfEventIndicators")), vr
+    return d, token, nx, nz, vr
 
 
-def _host_run(exe, r, tmp, t_end, h, outs, sets):
+def _host_run(exe, r, tmp, t_end, h, outs, sets, mode="run"):
     d, guid, nx, nz, vr = _unpack(r, tmp)
-    cmd = [str(exe), "run", str(d), r.model_identifier, guid, str(nx), str(nz), repr(t_end), repr(h),
+    cmd = [str(exe), mode, str(d), r.model_identifier, guid, str(nx), str(nz), repr(t_end), repr(h),
            ",".join(vr[o] for o in outs)] + [f"{vr[k]}={v!r}" for k, v in sets.items()]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert p.returncode == 0 and p.stdout.rstrip().endswith("done"), p.stdout[-2000:]
@@ -392,7 +399,9 @@ def test_me_plain_c_host_runs_without_python(me_fmus, me_host, tmp_path):
     reference here).  Rigid wheel, v = 5, psi0 = 0.1,
     h = 5e-6 s (RK4 must resolve the slip's approach to zero: slip_tol / |slip acceleration| ~ 1e-5 s):
     the slide and roll events at the in-process simulation's times within 2e-6 s (RK4 + bisection to
-    1e-13 s on a 5e-6 s step; the slip zero's extrapolation from the host's state)."""
+    1e-13 s on a 5e-6 s step; the slip zero's extrapolation from the host's state).  The FMI 3.0 ME
+    build of the rigid wheel in the same host (its fmi3 calls) gives the FMI 2.0 FMU's events and
+    outputs to the last digit (one core)."""
     from shimmy_fmu.analysis.simulate import simulate
 
     a, _, _ = _host_run(me_host, me_fmus["creep"], tmp_path, 0.5, 1e-4, ["psi"], {"psi_0": 0.05})
@@ -406,28 +415,34 @@ def test_me_plain_c_host_runs_without_python(me_fmus, me_host, tmp_path):
     assert abs(b[-1, 1] - psi_ref) < 2 * rk4_err + 2e-9
     ref = simulate("rigid-wheel", {**RIGID_P, "v": 5.0}, init={"psi": 0.1}, t_end=0.3,
                    options={"dt_out": 1e-3, "rtol": 1e-11, "atol": 1e-13})
-    _, _, notes = _host_run(me_host, me_fmus["rigid"], tmp_path, 0.3, 5e-6, ["psi"], {"psi_0": 0.1, "v": 5.0})
+    rows2, _, notes = _host_run(me_host, me_fmus["rigid"], tmp_path, 0.3, 5e-6, ["psi"], {"psi_0": 0.1, "v": 5.0})
     got = [float(n.split("t=")[1].split(":")[0]) for n in notes]
     want = [e["t"] for e in ref.events]
     print("C host rigid switching times", got, "in-process", want)
     assert len(got) == len(want) == 2 and max(abs(g - w) for g, w in zip(got, want)) < 2e-6
+    # the FMI 3.0 ME FMU through the host's fmi3 calls: the FMI 2.0 FMU's numbers to the last digit
+    rows3, _, notes3 = _host_run(me_host, me_fmus["rigid3"], tmp_path / "v3", 0.3, 5e-6, ["psi"],
+                                 {"psi_0": 0.1, "v": 5.0}, mode="run3")
+    assert notes3 == notes and np.array_equal(rows3, rows2)
 
 
-@pytest.mark.parametrize("key", ["creep", "creep_tyre", "rigid", "mol8"])
+@pytest.mark.parametrize("key", ["creep", "creep_tyre", "rigid", "mol8", "creep3", "rigid3"])
 def test_me_state_machine_fuzzed(me_fmus, me_host, tmp_path, key):
     """Seeded random ME call sequences from the plain C host (its oracle: the FMI 2.0.4 sec. 3.2.3
     table and the set rules, written in tests/c_host/fmi2_me_host.c): every call illegal in the current
     state, or with an invalid argument (NaN time/state, a wrong array length, setting a state variable,
     fmi2DoStep of co-simulation), is fmi2Error and leaves the serialized FMU state unchanged but for the
     FMI state field; every legal call with valid arguments is fmi2OK, and no value returned with fmi2OK
-    is NaN.  3 seeds x 300 calls per FMU; the sequences reach both answers often (>= 50 each)."""
+    is NaN.  3 seeds x 300 calls per FMU; the sequences reach both answers often (>= 50 each).  The
+    FMI 3.0 ME FMUs (creep3, rigid3) through the host's fmi3 mapping ("fuzz3"; FMI 3.0 sec. 3.2 allows
+    these calls in the same states)."""
     r = me_fmus[key]
     d, guid, nx, nz, vr = _unpack(r, tmp_path)
     inp = "v" if "v" in vr else "vx"
     out = "psi" if "psi" in vr else "q0"
     local = next(n for n in vr if n.startswith("state."))
     for seed in (1, 2, 3):
-        p = subprocess.run([str(me_host), "fuzz", str(d), r.model_identifier, guid, str(nx), str(nz), str(seed), "300",
+        p = subprocess.run([str(me_host), "fuzz3" if key.endswith("3") else "fuzz", str(d), r.model_identifier, guid, str(nx), str(nz), str(seed), "300",
                             vr[inp], vr[local], vr[out]], capture_output=True, text=True, timeout=120)
         assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
         last = p.stdout.strip().splitlines()[-1].split()

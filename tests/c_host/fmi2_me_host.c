@@ -16,7 +16,16 @@
        one before byte for byte except the FMI state field and the checksum; an allowed call with
        valid arguments must be fmi2OK (after fmi2OK no value is NaN).  IN_VR is a Real input set to
        values in [0.5, 2] (the towing speed), LOCAL_VR a state variable, OUT_VR a Real output.
-       Prints "fuzz calls N wrong W changed C nan X" and the first few problems. */
+       Prints "fuzz calls N wrong W changed C nan X" and the first few problems.
+   run3 / fuzz3 (same arguments): the same against an FMI 3.0 Model Exchange FMU
+       (binaries/x86_64-linux/MID.so, fmi3InstantiateModelExchange; the host's FMI 2 calls are mapped
+       onto the fmi3 functions: fmi3EnterInitializationMode(start 0, stop T_END) for fmi2SetupExperiment +
+       fmi2EnterInitializationMode, fmi3UpdateDiscreteStates for fmi2NewDiscreteStates, fmi3Get/SetFloat64,
+       fmi3GetContinuousStateDerivatives, ...).  The fuzzer's table is the same: for the calls it makes,
+       FMI 3.0's Model Exchange state machine (sec. 3.2) allows them in the same states as FMI 2.0's
+       (fmi2SetupExperiment has no FMI 3 counterpart and is not called). */
+#include <stdbool.h>
+#include <stdint.h>
 #include <dlfcn.h>
 #include <math.h>
 #include <stdarg.h>
@@ -97,6 +106,103 @@ static struct {
   SerS_t serialize;
   DoStep_t do_step;
 } F;
+
+/* ---- FMI 3.0: the fmi3 functions behind the FMI 2 signatures of F ------------------------------------ */
+static int fmi3 = 0;
+static double t_stop3 = 0.0;
+static struct {
+  void *(*inst)(const char *, const char *, const char *, bool, bool, void *,
+                void (*)(void *, int, const char *, const char *));
+  void (*free_inst)(void *);
+  int (*enter_init)(void *, bool, double, double, bool, double);
+  int (*get_f64)(void *, const unsigned *, size_t, double *, size_t);
+  int (*set_f64)(void *, const unsigned *, size_t, const double *, size_t);
+  int (*update)(void *, bool *, bool *, bool *, bool *, bool *, double *);
+  int (*cis)(void *, bool, bool *, bool *);
+  int (*do_step)(void *, double, double, bool, bool *, bool *, bool *, double *);
+} G;
+
+static void logger3(void *env, int status, const char *category, const char *message) {
+  (void)env;
+  if (!quiet) printf("log me_host %d %s: %s\n", status, category ? category : "", message ? message : "");
+}
+static fmi2Component a_inst(fmi2String name, int type, fmi2String guid, fmi2String uri, const fmi2CallbackFunctions *cb,
+                            fmi2Boolean visible, fmi2Boolean logging) {
+  (void)type; (void)cb;
+  return G.inst(name, guid, uri, visible != 0, logging != 0, NULL, logger3);
+}
+static fmi2Status a_setup(fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real t0, fmi2Boolean sd, fmi2Real stop) {
+  (void)c; (void)td; (void)tol; (void)t0;
+  t_stop3 = sd ? stop : 0.0;
+  return 0;
+}
+static fmi2Status a_enter_init(fmi2Component c) { return G.enter_init(c, false, 0.0, 0.0, t_stop3 > 0, t_stop3); }
+static fmi2Status a_get_real(fmi2Component c, const fmi2ValueReference *vr, size_t n, fmi2Real *v) {
+  return G.get_f64(c, vr, n, v, n);
+}
+static fmi2Status a_set_real(fmi2Component c, const fmi2ValueReference *vr, size_t n, const fmi2Real *v) {
+  return G.set_f64(c, vr, n, v, n);
+}
+static fmi2Status a_nds(fmi2Component c, fmi2EventInfo *ei) {
+  bool a = 0, b = 0, d = 0, e = 0, f = 0;
+  double t = 0.0;
+  int st;
+  if (!ei) return G.update(c, NULL, NULL, NULL, NULL, NULL, NULL);
+  st = G.update(c, &a, &b, &d, &e, &f, &t);
+  ei->newDiscreteStatesNeeded = a;
+  ei->terminateSimulation = b;
+  ei->nominalsOfContinuousStatesChanged = d;
+  ei->valuesOfContinuousStatesChanged = e;
+  ei->nextEventTimeDefined = f;
+  ei->nextEventTime = t;
+  return st;
+}
+static fmi2Status a_cis(fmi2Component c, fmi2Boolean no, fmi2Boolean *enter, fmi2Boolean *term) {
+  bool a = 0, b = 0;
+  int st = G.cis(c, no != 0, &a, &b);
+  *enter = a;
+  *term = b;
+  return st;
+}
+static fmi2Status a_do_step(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no) {
+  bool a, b, e;
+  double last;
+  return G.do_step(c, t, h, no != 0, &a, &b, &e, &last);
+}
+
+static int load3(const char *dir, const char *mid) {
+  char path[4096];
+  void *lib;
+  snprintf(path, sizeof path, "%s/binaries/x86_64-linux/%s.so", dir, mid);
+  lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+  if (!lib) {
+    printf("dlopen failed: %s\n", dlerror());
+    return 1;
+  }
+#define L3(dst, name) if (!(*(void **)&(dst) = dlsym(lib, name))) { printf("missing %s\n", name); return 1; }
+  L3(G.inst, "fmi3InstantiateModelExchange") L3(G.free_inst, "fmi3FreeInstance")
+  L3(G.enter_init, "fmi3EnterInitializationMode") L3(G.get_f64, "fmi3GetFloat64") L3(G.set_f64, "fmi3SetFloat64")
+  L3(G.update, "fmi3UpdateDiscreteStates") L3(G.cis, "fmi3CompletedIntegratorStep") L3(G.do_step, "fmi3DoStep")
+  L3(F.exit_init, "fmi3ExitInitializationMode") L3(F.terminate, "fmi3Terminate") L3(F.reset, "fmi3Reset")
+  L3(F.enter_event, "fmi3EnterEventMode") L3(F.enter_ct, "fmi3EnterContinuousTimeMode")
+  L3(F.get_der, "fmi3GetContinuousStateDerivatives") L3(F.get_z, "fmi3GetEventIndicators")
+  L3(F.get_x, "fmi3GetContinuousStates") L3(F.get_nom, "fmi3GetNominalsOfContinuousStates")
+  L3(F.set_x, "fmi3SetContinuousStates") L3(F.set_time, "fmi3SetTime") L3(F.get_state, "fmi3GetFMUState")
+  L3(F.set_state, "fmi3SetFMUState") L3(F.free_state, "fmi3FreeFMUState")
+  L3(F.state_size, "fmi3SerializedFMUStateSize") L3(F.serialize, "fmi3SerializeFMUState")
+#undef L3
+  F.inst = a_inst;
+  F.free_inst = (Free_t)G.free_inst;
+  F.setup = a_setup;
+  F.enter_init = a_enter_init;
+  F.get_real = a_get_real;
+  F.set_real = a_set_real;
+  F.nds = a_nds;
+  F.cis = a_cis;
+  F.do_step = a_do_step;
+  fmi3 = 1;
+  return 0;
+}
 
 static int load(const char *dir, const char *mid) {
   char path[4096];
@@ -309,6 +415,10 @@ static int fuzz(char **argv) {
     unsigned char *before = ser(c, &n0), *after;
     const char *name = "?";
     ok_next = (unsigned)st;
+    if (fmi3 && call == 0) { /* no fmi3SetupExperiment */
+      free(before);
+      continue;
+    }
     switch (call) {
       case 0: name = "setupExperiment"; allowed = B(SI);
         status = F.setup(c, 0, 0.0, 0.0, 0, 0.0); break;
@@ -407,19 +517,20 @@ static int fuzz(char **argv) {
 }
 
 int main(int argc, char **argv) {
-  if (argc >= 10 && !strcmp(argv[1], "run")) {
+  int v3 = argc > 1 && (!strcmp(argv[1], "run3") || !strcmp(argv[1], "fuzz3"));
+  if (argc >= 10 && (!strcmp(argv[1], "run") || !strcmp(argv[1], "run3"))) {
     nx = atoi(argv[5]);
     nz = atoi(argv[6]);
-    if (nx > MAXN || nz > MAXN || load(argv[2], argv[3])) return 2;
+    if (nx > MAXN || nz > MAXN || (v3 ? load3(argv[2], argv[3]) : load(argv[2], argv[3]))) return 2;
     return run(argc, argv);
   }
-  if (argc >= 12 && !strcmp(argv[1], "fuzz")) {
+  if (argc >= 12 && (!strcmp(argv[1], "fuzz") || !strcmp(argv[1], "fuzz3"))) {
     nx = atoi(argv[5]);
     nz = atoi(argv[6]);
-    if (nx > MAXN || nz > MAXN || load(argv[2], argv[3])) return 2;
+    if (nx > MAXN || nz > MAXN || (v3 ? load3(argv[2], argv[3]) : load(argv[2], argv[3]))) return 2;
     return fuzz(argv);
   }
-  fprintf(stderr, "usage: fmi2_me_host run DIR MID GUID NX NZ T_END H OUT_VRS [VR=VALUE ...]\n"
-                  "       fmi2_me_host fuzz DIR MID GUID NX NZ SEED NCALLS IN_VR LOCAL_VR OUT_VR\n");
+  fprintf(stderr, "usage: fmi2_me_host run|run3 DIR MID GUID NX NZ T_END H OUT_VRS [VR=VALUE ...]\n"
+                  "       fmi2_me_host fuzz|fuzz3 DIR MID GUID NX NZ SEED NCALLS IN_VR LOCAL_VR OUT_VR\n");
   return 2;
 }
