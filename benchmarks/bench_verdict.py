@@ -2,14 +2,19 @@
 
 The verdict of the delay tyre on the caster (examples/scenarios/delay_tyre_on_caster.toml, car.v in
 0.55:0.75) at the macro steps 8e-5 and 4e-5 s: a single run takes about 2 s at the coarser step
-and 4 s at the finer one on an idle core (printed below), i.e. a verdict whose runs take >= 2 s.  Serial: regula falsi, one run at a time in this process.  Dask: k-section with k = 2
-points per round (regula falsi and inverse quadratic interpolation), each point and the amplitude
-run a task, on a LocalCluster of two worker processes (its start-up and one warm-up run on each
-worker — imports, FMU files, first instantiation — are timed separately and not included).  Prints both wall times, the speed-up, the runs and
-rounds of each, and whether the onsets agree within the stated uncertainty; note the machine load
-(``uptime``) beside the figure: the speed-up needs two idle cores.
+and 4 s at the finer one on an idle core (printed below), i.e. a verdict whose runs take >= 2 s.
+Serial: regula falsi, one run at a time in this process, one step after the other.  Dask: k = 2
+points per round, the two steps overlapped (shimmy_fmu.harness.verdict._search_steps_parallel),
+each point and the amplitude run a task, on a LocalCluster of two worker processes (its start-up
+and one warm-up run on each worker -- imports, FMU files, first instantiation -- are timed
+separately and not included).
 
-Run: python benchmarks/bench_verdict.py [--quick]   (--quick: steps 1e-3, 5e-4; runs of ~0.6 s)
+Prints both wall times, the speed-up, the runs and rounds of each, whether the onsets agree within
+the stated uncertainty, the Dask rounds' runs per step, and the schedule's ideal on two idle cores
+(a critical path from the serial runs' own mean times per step, not a measurement), with the load
+average before and after: on a shared machine the measured speed-up is what the load left.
+
+Run: python benchmarks/bench_verdict.py [--quick]   (--quick: steps 1e-3, 5e-4; runs of ~0.3 s)
 """
 
 from __future__ import annotations
@@ -36,9 +41,11 @@ def main(quick: bool = False) -> dict:
     print(f"one run at step {steps[0]:g} s: {t_one:.2f} s (status {one.status})")
     print(f"load: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f} (1/5/15 min), "
           f"{os.cpu_count()} cores")
+    load0 = os.getloadavg()[0]
     t = time.perf_counter()
     a = shimmy_verdict(s, "car.v", 0.55, 0.75, steps=steps)
     ts = time.perf_counter() - t
+    load_mid = os.getloadavg()[0]
     t = time.perf_counter()
     ev, close = dask_evaluator(s, "car.v", workers=2)
     tc = time.perf_counter() - t
@@ -50,28 +57,40 @@ def main(quick: bool = False) -> dict:
         td = time.perf_counter() - t
     finally:
         close()
-    runs = [sum(len(x.runs) for x in v.searches) + 1 for v in (a, b)]
+    runs = [sum(len(r) for r in v.schedule) for v in (a, b)]
     agree = abs(a.onset - b.onset) <= max(a.uncertainty, b.uncertainty)
     print(f"serial:  onset {a.onset:.6g} ± {a.uncertainty:.2g}, {runs[0]} runs in {a.rounds} rounds, {ts:.1f} s")
     print(f"Dask x2: onset {b.onset:.6g} ± {b.uncertainty:.2g}, {runs[1]} runs in {b.rounds} rounds, {td:.1f} s "
           f"(cluster start-up {tc:.1f} s not included)")
     print(f"speed-up {ts / td:.2f}x; onsets agree within the stated uncertainty: {agree} "
           f"(difference {abs(a.onset - b.onset):.2g})")
-    # what two idle cores give for the Dask verdict's rounds, from the serial runs' own times
-    # (a schedule estimate, not a measurement: on a shared machine the measured figure above is
-    # what the load left): k = 2 tasks per round of one step; the amplitude run (coarse step)
-    # beside the finer step's first round
-    th = [r.wall_s for r in a.searches[0].runs]
-    th2 = [r.wall_s for r in a.searches[1].runs]
-    T1, T2 = sum(th) / len(th), sum(th2) / len(th2)
-    r1, r2 = b.searches[0].rounds, b.searches[1].rounds
-    est = r1 * T1 + (T2 + T1) + (r2 - 1) * T2
-    serial_work = sum(th) + sum(th2) + T1
-    print(f"schedule estimate on two idle cores: {serial_work:.1f} s of serial runs vs {est:.1f} s for "
-          f"{r1} + {r2} rounds: {serial_work / est:.2f}x (runs of {T1:.2f} s and {T2:.2f} s)")
-    print(f"load after: {os.getloadavg()[0]:.2f}")
+
+    def _round(r):
+        n = {h: sum(1 for p in r if p[1] == h and p[2] == 1.0) for h in steps}
+        amp = " + amplitude" if any(p[2] != 1.0 for p in r) else ""
+        return ", ".join(f"{n[h]} at {h:g} s" for h in steps if n[h]) + amp
+
+    print("Dask rounds: " + "; ".join(_round(r) for r in b.schedule))
+    # the schedule's ideal on two idle cores (a critical path, not a measurement; on a shared
+    # machine the measured figure above is what the load left): every run costs the serial
+    # verdict's mean run time at its step; each Dask round's runs are placed as the evaluator
+    # places them (longest first onto the least-loaded worker) and a round lasts as long as its
+    # busiest worker
+    T = {h: [r.wall_s for srch in a.searches for r in srch.runs if r.step == h] for h in steps}
+    T = {h: sum(v) / len(v) for h, v in T.items() if v}
+    serial_cp = sum(T[p[1]] for r in a.schedule for p in r)
+    dask_cp = 0.0
+    for r in b.schedule:
+        load = [0.0, 0.0]
+        for p in sorted(r, key=lambda p: p[1]):
+            load[load.index(min(load))] += T[p[1]]
+        dask_cp += max(load)
+    print(f"schedule on two idle cores (runs of {', '.join(f'{T[h]:.2f} s at {h:g} s' for h in steps)}): serial "
+          f"{serial_cp:.1f} s in {a.rounds} rounds, Dask x2 {dask_cp:.1f} s in {b.rounds} rounds (critical path): "
+          f"ideal ratio {serial_cp / dask_cp:.2f}x")
+    print(f"load (1 min) before serial {load0:.2f}, before Dask {load_mid:.2f}, after {os.getloadavg()[0]:.2f}")
     return {"one_run_s": t_one, "serial_s": ts, "dask_s": td, "speedup": ts / td, "agree": agree,
-            "schedule_estimate": serial_work / est}
+            "schedule_ideal": serial_cp / dask_cp, "runs": runs, "rounds": [a.rounds, b.rounds]}
 
 
 if __name__ == "__main__":

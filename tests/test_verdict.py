@@ -393,3 +393,88 @@ def test_amplitude_check_without_anything_to_scale_is_skipped_and_said():
     assert v.checks["amplitude"].startswith("skipped: the scenario has no perturbation to scale"), v.checks
     assert v.status == "warning" and v.amplitude_check is None
     assert v.interval[0] <= 0.2 <= v.interval[1]
+
+
+class _TwoSteps:
+    """A synthetic evaluator with a step-dependent growth rate of known zero:
+    σ_h(x) = f (30 (z_h − x) + 100 (z_h − x)²), z_h = 0.2 + c h (a first-order step error, the delay
+    tyre's case), f = 1 at the coarse step h and ``fine_slope`` at finer steps, fit error 1e-3 1/s;
+    half the perturbation adds 0.02 1/s (a known amplitude effect)."""
+
+    def __init__(self, k, c=5.0, fine_slope=1.0, h=1e-3):
+        self.workers, self.c, self.fine_slope, self.h = k, c, fine_slope, h
+        self.calls = []
+
+    def zero(self, h):
+        return 0.2 + self.c * h
+
+    def __call__(self, points):
+        from shimmy_fmu.harness.verdict import RunRate
+        self.calls.append(list(points))
+        out = []
+        for x, h, a in points:
+            d = self.zero(h) - x
+            f = 1.0 if h >= self.h else self.fine_slope
+            out.append(RunRate(x, h, f * (30 * d + 100 * d * d) + 0.02 * (1 - a), 1e-3, 190.0, "ok", amplitude=a))
+        return out
+
+
+def _critical_path(calls, k):
+    """The wall time of the rounds on k workers, a run costing 1/step (the cost of a co-simulation
+    is its number of macro steps), placed longest first onto the least-loaded worker as the Dask
+    evaluator places them; each round lasts as long as its busiest worker."""
+    total = 0.0
+    for r in calls:
+        load = [0.0] * k
+        for _, h, _ in sorted(r, key=lambda p: p[1]):
+            load[load.index(min(load))] += 1.0 / h
+        total += max(load)
+    return total
+
+
+@pytest.mark.parametrize("c", [5.0, -3.0, 40.0])
+def test_parallel_steps_overlap_on_a_known_zero(c):
+    """Issue 17 item 5, the schedule: with k = 2 the finer step's first run goes beside the coarse
+    search's third round and its bracket comes from the zero predicted by that run; on a growth rate
+    whose zero at each step is known (z_h = 0.2 + c h, _TwoSteps) each step's onset is within its
+    stated uncertainty of z_h, and the rounds' critical path (runs costing 1/step) is at least 1.5x
+    shorter than the serial search's total work (the target of issue 17; serial: 6 rounds, 12 units;
+    two workers: 4 rounds, 6 units when the prediction holds, c = 5 and −3 (shift 1 % of the range);
+    c = 40 moves the onset by 13 % of the range between the steps and costs one round more).
+    The amplitude run pairs a run of the coarse search at the same value and step."""
+    from shimmy_fmu.harness.verdict import _search_steps
+    serial, par = _TwoSteps(1, c), _TwoSteps(2, c)
+    runs = {}
+    for ev in (serial, par):
+        out, amp = _search_steps(ev, ev.workers, 0.15, 0.3, [1e-3, 5e-4], 1.5e-5, 10, True)
+        for srch in out:
+            assert abs(srch.onset - ev.zero(srch.step)) <= srch.uncertainty, (ev.workers, srch.step, srch.onset)
+            assert srch.uncertainty < 1e-4   # 1e-3 / slope 30 = 3.3e-5 per point
+        near, half = amp
+        assert near in out[0].runs and (near.value, near.step, near.amplitude) == (half.value, 1e-3, 1.0)
+        assert half.amplitude == 0.5 and half.rate - near.rate == pytest.approx(0.01)
+        runs[ev.workers] = sum(len(r) for r in ev.calls)
+    work = sum(1.0 / h for r in serial.calls for _, h, _ in r)
+    ratio = work / _critical_path(par.calls, 2)
+    assert ratio >= 1.5, (ratio, [len(r) for r in par.calls])
+    assert len(par.calls) <= (4 if abs(c) < 10 else 5), [len(r) for r in par.calls]
+    assert runs[2] <= runs[1] + 1, runs   # parallel, not more work
+
+
+@pytest.mark.parametrize("fine_slope, fallback", [(3.0, False), (0.3, True)])
+def test_parallel_steps_when_the_prediction_misses(fine_slope, fallback, monkeypatch):
+    """The finer step's growth rate 3 times (or 0.3 times) as steep as the coarse one's, so the zero
+    predicted from the coarse curve's slope misses the ±ε bracket (by 2 and 0.7 of the predicted
+    move, against ε = 0.5 of it): steeper, the run at x1 and the bracket's near end still straddle
+    the zero (a narrower bracket); flatter, all three runs lie on one side and the search falls
+    back to the bracket around the coarse onset (then the range).  Either way the onset is the
+    known zero z_h within its uncertainty."""
+    from shimmy_fmu.harness import verdict
+    used = []
+    orig = verdict._search_finer
+    monkeypatch.setattr(verdict, "_search_finer", lambda *a, **kw: used.append(1) or orig(*a, **kw))
+    ev = _TwoSteps(2, c=-20.0, fine_slope=fine_slope)
+    out, _ = verdict._search_steps(ev, 2, 0.15, 0.3, [1e-3, 5e-4], 1.5e-5, 10, True)
+    assert bool(used) == fallback
+    for srch in out:
+        assert abs(srch.onset - ev.zero(srch.step)) <= srch.uncertainty, (srch.step, srch.onset, srch.uncertainty)

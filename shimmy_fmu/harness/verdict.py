@@ -26,6 +26,18 @@ within twice its fit error of zero, the bracket is narrower than ``xtol`` or ``m
 made, or (after one refinement) the refinement error below is no larger than the fit error.
 The onset is the zero of the line through the last bracket.
 
+The two macro steps (below): serially, the finer step's search starts from a narrow bracket
+around the coarser onset.  On a parallel evaluator (k ≥ 2) the wall time is the number of
+rounds, and a run at h/2 takes twice as long as one at h, so the steps overlap
+(:func:`_search_steps_parallel`): once the bracket at h has been refined once, one round runs
+the search's next point x1 at h **and** at h/2 (plus the amplitude run at h), the h runs filling
+the other workers while the h/2 run takes its longer time; the h/2 growth-rate curve is the h
+curve shifted by what the step changed at x1 (the step error of the onset is small against the
+bracket), which predicts the h/2 zero, and one round of k points at h/2 around it gives a narrow
+bracket that is already refined (three h/2 runs near the zero).  A prediction that misses (no
+sign change among the h/2 runs) falls back to the serial way.  Every onset still comes from a
+bracket of real runs at its own step; only where the points go changes.
+
 Error budget (every part in ``budget``; ``total`` is their root sum of squares)
 -------------------------------------------------------------------------------
 * **fit**: the growth-rate fit errors (standard errors) of the two bracket ends propagated through
@@ -47,7 +59,8 @@ Error budget (every part in ``budget``; ``total`` is their root sum of squares)
 * **amplitude**: the verdict is about the linear (small-amplitude) stability; the run nearest the
   coarse onset is repeated with the initial perturbation halved (the scenario's ``[perturbation]``
   amplitude and every start value ``X_0`` of an angle or angular rate X, unit rad or rad/s, except
-  the varied parameter).  The change of the growth rate over the local slope is the onset's
+  the varied parameter; on a parallel evaluator the point x1 of the overlap round, the nearest
+  to the coarse onset known then).  The change of the growth rate over the local slope is the onset's
   change; it enters the budget when it exceeds twice its own fit noise (``significant``), and is
   listed either way; it fails the check (a warning) when it also exceeds ``step_tolerance`` of the
   onset.
@@ -299,7 +312,9 @@ class _Search:
     def _have(self, x):
         return next((r for r in self.runs if r.value == x), None)
 
-    def propose(self) -> list[float]:
+    def propose(self, n: int | None = None) -> list[float]:
+        """The next round's points (``n``: fewer than k, the best first: with n = 1 and k >= 2 the
+        inverse-quadratic point when there is one, else the regula-falsi point)."""
         if self.done:
             return []
         if self.a is None:
@@ -308,7 +323,7 @@ class _Search:
                 need += list(np.linspace(self.lo, self.hi, self.k)[1:-1])
             if not need:
                 self.accept([])
-                return self.propose()
+                return self.propose(n)
             return need
         a, b, fa, fb = self.a, self.b, self.fa, self.fb
         w = b.value - a.value
@@ -334,12 +349,16 @@ class _Search:
                 # tyre 13 %, delay tyre 12 %, in opposite directions), so one of the pair usually
                 # lies on each side of the zero
                 d = 0.15 * w
+                if n == 1:
+                    return [x]
                 lo_p, hi_p = max(x - d, a.value + 0.01 * w), min(x + d, b.value - 0.01 * w)
                 pts = [lo_p, hi_p] + ([x] if self.k > 2 else [])
             else:
                 if abs(y - x) < 1e-3 * w:
                     y = x + (1e-3 * w if x < a.value + 0.5 * w else -1e-3 * w)
                 pts.append(y)
+                if n == 1:
+                    return [y]
             lo_, hi_ = min(pts), max(pts)
             d = hi_ - lo_
             j = 1
@@ -351,7 +370,7 @@ class _Search:
                 if j > 4 * self.k:
                     break
         room = self.max_runs - len(self.runs)
-        return pts[:max(room, 1)]
+        return pts[:max(min(room, n or len(pts)), 1)]
 
     def accept(self, runs: Sequence[RunRate]) -> None:
         self.runs.extend(runs)
@@ -389,6 +408,25 @@ class _Search:
                 self.kept[1] = 0
                 if self.kept[0] >= 2:
                     self.fa *= 0.5
+        self._check_done(close)
+
+    @classmethod
+    def from_runs(cls, runs: Sequence[RunRate], step: float, *, k: int, xtol: float, max_runs: int):
+        """A search whose bracket is the narrowest sign change among ``runs`` (all at ``step``,
+        placed near the zero by interpolation, not the range's ends: so the bracket counts as
+        refined), or None when they show no sign change."""
+        ok = sorted((r for r in runs if r.status == "ok"), key=lambda r: r.value)
+        pairs = [(a, b) for a, b in zip(ok, ok[1:]) if a.rate * b.rate < 0]
+        if not pairs:
+            return None
+        a, b = min(pairs, key=lambda p: p[1].value - p[0].value)
+        srch = cls(a.value, b.value, step, k=k, xtol=xtol, max_runs=max_runs, initial=runs)
+        srch.a, srch.b, srch.fa, srch.fb = a, b, a.rate, b.rate
+        srch.refined = True
+        srch._check_done(any(abs(r.rate) <= 2 * r.rate_error for r in (a, b)))
+        return srch
+
+    def _check_done(self, close: bool) -> None:
         if close or len(self.runs) >= self.max_runs or abs(self.b.value - self.a.value) <= self.xtol:
             self.done = True
         elif self.refined:
@@ -473,6 +511,20 @@ class Evaluator:
         raise NotImplementedError
 
 
+class _Recorder(Evaluator):
+    """An evaluator passing each call on and keeping its points (the verdict's ``schedule``)."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.workers = max(1, int(getattr(inner, "workers", 1)))
+        self.schedule: list[list[tuple[float, float, float]]] = []
+
+    def __call__(self, points):
+        points = [(float(v), float(h), float(a)) for v, h, a in points]
+        self.schedule.append(points)
+        return self.inner(points)
+
+
 class serial_evaluator(Evaluator):
     """Each point run in this process, in order."""
 
@@ -506,6 +558,8 @@ class Verdict:
         analytic: the in-process boundary of the same wheel (None if the analysis does not know it).
         warnings: every warning of the runs (deduplicated) and of the verdict.
         checks: check name -> "passed" | "failed: ..." | "skipped: ...".
+        rounds: the evaluator's calls (a parallel evaluator runs each call's points at once);
+            schedule: each call's points [value, step, amplitude] (the runs in the order made).
     """
 
     status: str
@@ -525,6 +579,7 @@ class Verdict:
     wall_s: float = 0.0
     rounds: int = 0
     workers: int = 1
+    schedule: list = field(default_factory=list)
 
     @property
     def growth(self) -> list[list[float]]:
@@ -547,7 +602,7 @@ class Verdict:
              "step_convergence": self.step_convergence, "amplitude_check": self.amplitude_check,
              "checks": dict(self.checks), "warnings": list(self.warnings), "status": self.status,
              "message": self.message, "range": list(self.range), "wall_s": self.wall_s, "rounds": self.rounds,
-             "workers": self.workers}
+             "workers": self.workers, "schedule": [[list(p) for p in r] for r in self.schedule]}
         if self.onset is None:
             d["reason"] = self.reason or self.message
         d["analytic"] = self.analytic
@@ -620,7 +675,8 @@ def shimmy_verdict(scenario, vary: str, lo: float, hi: float, steps: Sequence[fl
         xtol: bracket width to stop at (default 1e-4 of the range).
         max_runs: runs per step at most.
         evaluator: how runs are made (default serial; :func:`shimmy_fmu.harness.sweep.dask_evaluator`
-            runs its ``workers`` points at once, and then the macro steps are searched side by side).
+            runs its ``workers`` points at once, and then the two first macro steps overlap: module
+            docstring).
         analytic: compare with the in-process boundary where the analysis knows the wheel.
         step_tolerance: the estimated step error (fraction of the onset) above which the verdict
             warns that the coupling is too coarse, naming the step that would reach it.
@@ -664,8 +720,8 @@ def shimmy_verdict(scenario, vary: str, lo: float, hi: float, steps: Sequence[fl
     if len(set(steps)) != len(steps):
         raise ParameterError(f"--steps {','.join(f'{h:g}' for h in steps)}: the macro steps must differ")
     xtol = 1e-4 * (hi - lo) if xtol is None else float(xtol)
-    evaluate = evaluator or serial_evaluator(base, vary, signal=signal)
-    k = max(1, int(getattr(evaluate, "workers", 1)))
+    evaluate = _Recorder(evaluator or serial_evaluator(base, vary, signal=signal))
+    k = evaluate.workers
     p = coupling_order(base)
     probe = base.with_values({})
     if probe.perturbation is not None:
@@ -699,7 +755,7 @@ def shimmy_verdict(scenario, vary: str, lo: float, hi: float, steps: Sequence[fl
 
     def finish(status, msg, onset=None, unc=None, conv=None, budget=None, reason=""):
         v = Verdict(status, msg, vary, (lo, hi), onset, unc, searches, conv, ana, warnings, reason, budget, amp,
-                    checks, time.monotonic() - t_wall, sum(s_.rounds for s_ in searches), k)
+                    checks, time.monotonic() - t_wall, len(evaluate.schedule), k, evaluate.schedule)
         return v
 
     bad = [s_ for s_ in searches if s_.onset is None]
@@ -833,12 +889,43 @@ def _check_vary(s, vary: str) -> None:
 
 
 def _search_steps(evaluate, k, lo, hi, steps, xtol, max_runs, amp_check: bool):
+    """The onset searches at every macro step and the amplitude run: returns (searches, (run, run
+    at half the perturbation) or None).  k = 1: :func:`_search_steps_serial`; k >= 2:
+    :func:`_search_steps_parallel` (the two first steps overlapped)."""
+    if k >= 2 and len(steps) >= 2:
+        return _search_steps_parallel(evaluate, k, lo, hi, steps, xtol, max_runs, amp_check)
+    return _search_steps_serial(evaluate, k, lo, hi, steps, xtol, max_runs, amp_check)
+
+
+def _search_finer(evaluate, k, lo, hi, h, prev: OnsetSearch, xtol, max_runs, *, initial=(), piggyback=()):
+    """The onset at macro step h from the coarser search ``prev``: in a narrow bracket around its
+    onset (± 4 of its uncertainty, at least 2 % of the range), the whole range if that bracket
+    shows no sign change."""
+    w = max(4 * (prev.uncertainty or 0.0), 0.02 * (hi - lo))
+    a, b = max(lo, prev.onset - w), min(hi, prev.onset + w)
+    srch = find_onset(evaluate, a, b, h, xtol=xtol, max_runs=max_runs, k=k, piggyback=piggyback, initial=initial)
+    if srch.onset is None and (a, b) != (lo, hi):
+        first = srch.extra_runs
+        srch = find_onset(evaluate, lo, hi, h, xtol=xtol, max_runs=max_runs, initial=srch.runs, k=k)
+        srch.extra_runs = first
+    return srch
+
+
+def _later_steps(evaluate, k, lo, hi, steps, out: list, xtol, max_runs) -> list:
+    """The searches at the steps after those in ``out``, one after the other."""
+    for h in steps[len(out):]:
+        prev = out[-1]
+        out.append(find_onset(evaluate, lo, hi, h, xtol=xtol, max_runs=max_runs, k=k) if prev.onset is None
+                   else _search_finer(evaluate, k, lo, hi, h, prev, xtol, max_runs))
+    return out
+
+
+def _search_steps_serial(evaluate, k, lo, hi, steps, xtol, max_runs, amp_check: bool):
     """The onset searches at every macro step, one step after the other (each finer one starting
     from a narrow bracket around the coarser onset), each in rounds of k points.  The amplitude
     check (the run nearest the first onset at half the perturbation) is submitted with the second
-    step's first round, so it runs beside it on a parallel evaluator.  Returns (searches, amp run
-    or None).  (Searching the steps side by side over the whole range was measured slower: the
-    finer step then cannot start from the coarser onset.)"""
+    step's first round.  (Searching the steps side by side over the whole range was measured
+    slower: the finer step then cannot start from the coarser onset.)"""
     out: list[OnsetSearch] = []
     amp_run = None
     amp_pt = None
@@ -851,14 +938,7 @@ def _search_steps(evaluate, k, lo, hi, steps, xtol, max_runs, amp_check: bool):
         if i == 0 or out[-1].onset is None:
             srch = find_onset(evaluate, lo, hi, h, xtol=xtol, max_runs=max_runs, k=k, piggyback=pig)
         else:
-            prev = out[-1]
-            w = max(4 * (prev.uncertainty or 0.0), 0.02 * (hi - lo))
-            a, b = max(lo, prev.onset - w), min(hi, prev.onset + w)
-            srch = find_onset(evaluate, a, b, h, xtol=xtol, max_runs=max_runs, k=k, piggyback=pig)
-            if srch.onset is None and (a, b) != (lo, hi):
-                first = srch.extra_runs
-                srch = find_onset(evaluate, lo, hi, h, xtol=xtol, max_runs=max_runs, initial=srch.runs, k=k)
-                srch.extra_runs = first
+            srch = _search_finer(evaluate, k, lo, hi, h, out[-1], xtol, max_runs, piggyback=pig)
         if pig:
             amp_run = (amp_pt, srch.extra_runs[0] if srch.extra_runs else None)
         out.append(srch)
@@ -866,6 +946,128 @@ def _search_steps(evaluate, k, lo, hi, steps, xtol, max_runs, amp_check: bool):
         near = min((r for r in out[0].runs if r.status == "ok"), key=lambda r: abs(r.value - out[0].onset))
         amp_run = (near, evaluate([(near.value, near.step, 0.5)])[0])
     return out, amp_run
+
+
+def _predict_finer(fine: RunRate, coarse: "_Search", lo: float, hi: float, xtol: float):
+    """Where the growth rate at the finer step crosses zero, from one finer run: the coarse step's
+    growth-rate curve near ``fine.value`` (the parabola through its three runs nearest to it, else
+    its bracket's line) shifted by what the step changes there, σ_fine(x) ≈ σ_coarse(x) + Δ with
+    Δ = σ_fine(x1) − σ_coarse(x1) (the step error of the onset is small against the bracket, so Δ
+    is nearly constant across it).  Returns (z, half width ε of a bracket that holds the zero) or
+    None: ε covers 3 fit errors, half the predicted move |z − x1| (the slope at the finer step
+    differs a little), the coarse curve's own interpolation error and 2 xtol."""
+    a, b = coarse.a, coarse.b
+    poly = np.polyfit([a.value, b.value], [a.rate, b.rate], 1)
+    ok = sorted((r for r in coarse.runs if r.status == "ok"), key=lambda r: abs(r.value - fine.value))[:3]
+    if len(ok) == 3 and len({r.value for r in ok}) == 3:
+        poly = np.polyfit([r.value for r in ok], [r.rate for r in ok], 2)
+    x1 = fine.value
+    q = np.array(poly, dtype=float)
+    q[-1] += fine.rate - float(np.polyval(poly, x1))
+    roots = np.roots(q)
+    roots = roots[np.abs(roots.imag) <= 1e-12 * max(1.0, float(np.max(np.abs(roots))))].real
+    roots = roots[(roots > lo) & (roots < hi)]
+    d1 = np.polyder(q)
+    if len(roots):
+        z = float(roots[np.argmin(np.abs(roots - x1))])
+    else:
+        s1 = float(np.polyval(d1, x1))
+        if not (math.isfinite(s1) and s1 != 0):
+            return None
+        z = x1 - fine.rate / s1
+    slope = float(np.polyval(d1, z))
+    if not (math.isfinite(z) and math.isfinite(slope) and slope != 0 and lo < z < hi):
+        return None
+    e_c = float(np.median([r.rate_error for r in ok])) if ok else fine.rate_error
+    noise = math.hypot(fine.rate_error, e_c) / abs(slope)
+    eps = max(3 * noise, 0.5 * abs(z - x1), coarse.result().refinement or 0.0, 2 * xtol)
+    return z, eps
+
+
+def _search_steps_parallel(evaluate, k, lo, hi, steps, xtol, max_runs, amp_check: bool):
+    """The two first macro steps h, h2 overlapped, for k >= 2 workers (the rounds, not the runs,
+    are the wall time; a run at h2 costs h/h2 runs at h):
+
+    1. rounds of k points at h until its bracket has been refined once (the range's ends, then
+       k points around the regula-falsi point);
+    2. one round with the search at h's next point x1 at both steps (and at h at half the
+       perturbation: the amplitude run), so the steps are compared at one value; the h points
+       fill the other workers while the h2 run takes its longer time;
+    3. one round of k points at h2 around the zero predicted from it (:func:`_predict_finer`,
+       i.e. Richardson's shift of the h curve by the measured step effect); with the h2 run at
+       x1 these give the h2 bracket, narrow and refined (three runs close to the zero);
+    4. more rounds (regula falsi and inverse quadratic interpolation) only for a search not yet
+       converged; a prediction that misses (no sign change among the h2 runs) falls back to the
+       search around the h onset (:func:`_search_finer`).
+
+    Later steps follow one after the other.  Returns (searches, amp run or None)."""
+    h, h2 = steps[0], steps[1]
+    s0 = _Search(lo, hi, h, k=k, xtol=xtol, max_runs=max_runs)
+    while not s0.done and not s0.refined:
+        s0.accept(evaluate([(float(x), h, 1.0) for x in s0.propose()]))
+    if s0.a is None:      # no sign change at h (or a run failed): the finer step over the whole range
+        out = [s0.result(), find_onset(evaluate, lo, hi, h2, xtol=xtol, max_runs=max_runs, k=k)]
+        return _later_steps(evaluate, k, lo, hi, steps, out, xtol, max_runs), None
+    # 2. the overlap round: the h2 run takes h/h2 times as long as an h run, so each of the other
+    # k - 1 workers has room for about h/h2 runs at h (one of them the amplitude run)
+    room = max(1, (k - 1) * max(1, int(h / h2 + 1e-9)) - (1 if amp_check else 0))
+    xs = [] if s0.done else s0.propose(min(room, k))
+    est = s0.result().onset
+    x1 = min(xs, key=lambda x: abs(x - est)) if xs else est
+    if amp_check:
+        amp_v = x1 if xs else min((r for r in s0.runs if r.status == "ok"), key=lambda r: abs(r.value - est)).value
+    batch = [(float(x1), h2, 1.0)] + [(float(x), h, 1.0) for x in xs] + ([(float(amp_v), h, 0.5)] if amp_check else [])
+    res = evaluate(batch)
+    fine = [res[0]]
+    if xs:
+        s0.accept(res[1:1 + len(xs)])
+    amp_run = None
+    if amp_check and s0.a is not None:
+        near = next(r for r in s0.runs if r.value == amp_v and r.status == "ok") if any(
+            r.value == amp_v and r.status == "ok" for r in s0.runs) else None
+        amp_run = (near, res[-1]) if near is not None else None
+    s1 = None
+    failed = next((r for r in fine if r.status != "ok"), None)
+    pred = _predict_finer(fine[0], s0, lo, hi, xtol) if failed is None and s0.a is not None else None
+    if pred is not None:
+        # 3. k points at h2 around the predicted zero (and the h search's next point beside them)
+        z, eps = pred
+        pts = [z - eps, z + eps] if k == 2 else list(np.linspace(z - eps, z + eps, k))
+        pts = sorted({min(max(p, lo), hi) for p in pts} - {x1})
+        extra = [] if s0.done else s0.propose(1)
+        res = evaluate([(float(x), h2, 1.0) for x in pts] + [(float(x), h, 1.0) for x in extra])
+        fine += res[:len(pts)]
+        if extra:
+            s0.accept(res[len(pts):])
+        failed = next((r for r in fine if r.status != "ok"), None)
+        if failed is None:
+            s1 = _Search.from_runs(fine, h2, k=k, xtol=xtol, max_runs=max_runs)
+            if s1 is not None:
+                s1.rounds = 2
+                # 4. until both have converged (the h search, nearly there, one point a round)
+                while not (s0.done and s1.done):
+                    p0 = [] if s0.done else s0.propose(None if s1.done else 1)
+                    p1 = [] if s1.done else s1.propose()
+                    res = evaluate([(float(x), h, 1.0) for x in p0] + [(float(x), h2, 1.0) for x in p1])
+                    if p0:
+                        s0.accept(res[:len(p0)])
+                    if p1:
+                        s1.accept(res[len(p0):])
+    while not s0.done:
+        s0.accept(evaluate([(float(x), h, 1.0) for x in s0.propose()]))
+    first = s0.result()
+    if failed is not None:
+        second = OnsetSearch(h2, None, None, fine, f"the run at {failed.value:g} (step {h2:g} s) gave no growth "
+                             f"rate: {failed.message}", rounds=len(fine) > 1 and 2 or 1)
+    elif s1 is not None:
+        second = s1.result()
+    elif first.onset is None:
+        second = find_onset(evaluate, lo, hi, h2, xtol=xtol, max_runs=max_runs, k=k, initial=fine)
+    else:
+        second = _search_finer(evaluate, k, lo, hi, h2, first, xtol, max_runs, initial=fine)
+    if first.onset is None:
+        amp_run = None
+    return _later_steps(evaluate, k, lo, hi, steps, [first, second], xtol, max_runs), amp_run
 
 
 def analytic_onset(scenario: str | os.PathLike | Mapping, vary: str, lo: float, hi: float, *, base_dir=None) -> dict | None:
