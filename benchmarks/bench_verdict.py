@@ -31,7 +31,7 @@ SCEN = ROOT / "examples" / "scenarios" / "delay_tyre_on_caster.toml"
 def main(quick: bool = False) -> dict:
     from shimmy_fmu.harness import load_scenario
     from shimmy_fmu.harness.sweep import dask_evaluator
-    from shimmy_fmu.harness.verdict import run_rate, shimmy_verdict
+    from shimmy_fmu.harness.verdict import analytic_onset, run_rate, shimmy_verdict
 
     steps = [1e-3, 5e-4] if quick else [8e-5, 4e-5]
     s = load_scenario(SCEN)
@@ -39,6 +39,11 @@ def main(quick: bool = False) -> dict:
     one = run_rate(s, "car.v", 0.65, steps[0])      # also builds/warms the FMU cache
     t_one = time.perf_counter() - t
     print(f"one run at step {steps[0]:g} s: {t_one:.2f} s (status {one.status})")
+    # both verdicts compare with the in-process analysis: its first call (imports, compilation)
+    # would otherwise count against whichever verdict runs first
+    t = time.perf_counter()
+    analytic_onset(s, "car.v", 0.55, 0.75)
+    print(f"analysis warmed up in {time.perf_counter() - t:.1f} s (not included)")
     print(f"load: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f} (1/5/15 min), "
           f"{os.cpu_count()} cores")
     load0 = os.getloadavg()[0]

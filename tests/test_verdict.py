@@ -438,10 +438,11 @@ def test_parallel_steps_overlap_on_a_known_zero(c):
     search's third round and its bracket comes from the zero predicted by that run; on a growth rate
     whose zero at each step is known (z_h = 0.2 + c h, _TwoSteps) each step's onset is within its
     stated uncertainty of z_h, and the rounds' critical path (runs costing 1/step) is at least 1.5x
-    shorter than the serial search's total work (the target of issue 17; serial: 6 rounds, 12 units;
-    two workers: 4 rounds, 6 units when the prediction holds, c = 5 and −3 (shift 1 % of the range);
-    c = 40 moves the onset by 13 % of the range between the steps and costs one round more).
-    The amplitude run pairs a run of the coarse search at the same value and step."""
+    shorter than the serial search's total work (the target of issue 17).  Measured: c = 5 and −3
+    (the onset moves by 1 % of the range between the steps): serial 6 rounds, 12 units of a coarse
+    run, two workers 4 rounds, 6 units; c = 40 (13 % of the range): serial 11 rounds, 23 units,
+    two workers 4 rounds, 6 units; at most one round more is allowed for it.  The amplitude run
+    pairs a run of the coarse search at the same value and step."""
     from shimmy_fmu.harness.verdict import _search_steps
     serial, par = _TwoSteps(1, c), _TwoSteps(2, c)
     runs = {}
@@ -464,8 +465,8 @@ def test_parallel_steps_overlap_on_a_known_zero(c):
 @pytest.mark.parametrize("fine_slope, fallback", [(3.0, False), (0.3, True)])
 def test_parallel_steps_when_the_prediction_misses(fine_slope, fallback, monkeypatch):
     """The finer step's growth rate 3 times (or 0.3 times) as steep as the coarse one's, so the zero
-    predicted from the coarse curve's slope misses the ±ε bracket (by 2 and 0.7 of the predicted
-    move, against ε = 0.5 of it): steeper, the run at x1 and the bracket's near end still straddle
+    predicted from the coarse curve's slope misses the ±ε bracket (by 2/3 and 7/3 of the predicted
+    move, against ε = 0.2 of it): steeper, the run at x1 and the bracket's near end still straddle
     the zero (a narrower bracket); flatter, all three runs lie on one side and the search falls
     back to the bracket around the coarse onset (then the range).  Either way the onset is the
     known zero z_h within its uncertainty."""
