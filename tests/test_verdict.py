@@ -479,3 +479,23 @@ def test_parallel_steps_when_the_prediction_misses(fine_slope, fallback, monkeyp
     assert bool(used) == fallback
     for srch in out:
         assert abs(srch.onset - ev.zero(srch.step)) <= srch.uncertainty, (srch.step, srch.onset, srch.uncertainty)
+
+
+@pytest.mark.parametrize("k", [1, 2])
+def test_fit_part_covers_an_error_shared_by_neighbouring_runs(k):
+    """Neighbouring runs' envelope fits see nearly the same transient, so their errors are alike,
+    not independent: a growth rate σ(x) = 30 (0.2 − x) + e measured with the same error e = 1e-3
+    1/s at every point (a linear curve: no interpolation error) puts the zero at 0.2 + e/30 exactly;
+    the stated fit part (a standard error, before the coverage factor) must reach that shift,
+    whatever the bracket's symmetry (as independent errors a symmetric bracket states e/(30 √2))."""
+    from shimmy_fmu.harness.verdict import RunRate, find_onset
+
+    class _Shared:
+        workers = k
+
+        def __call__(self, points):
+            return [RunRate(x, h, 30 * (0.2 - x) + 1e-3, 1e-3, 190.0, "ok", amplitude=a) for x, h, a in points]
+
+    s = find_onset(_Shared(), 0.15, 0.3, 1e-3, xtol=1.5e-5)
+    assert s.onset == pytest.approx(0.2 + 1e-3 / 30, abs=1e-12)
+    assert abs(s.onset - 0.2) <= s.fit * (1 + 1e-9), (s.onset - 0.2, s.fit)

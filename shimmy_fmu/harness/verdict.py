@@ -41,7 +41,9 @@ bracket of real runs at its own step; only where the points go changes.
 Error budget (every part in ``budget``; ``total`` is their root sum of squares)
 -------------------------------------------------------------------------------
 * **fit**: the growth-rate fit errors (standard errors) of the two bracket ends propagated through
-  that line, times the coverage factor 2 (about 95 %).
+  that line as fully correlated errors (the weighted sum, not the root sum of squares: the fits of
+  neighbouring runs see nearly the same transient, so their errors do not average out), times the
+  coverage factor 2 (about 95 %).
 * **refinement**: the distance between the linear zero and the zero of the parabola through the
   three runs nearest to it (the bracket's interpolation error; half the bracket if the search
   stopped before refining).
@@ -435,8 +437,13 @@ class _Search:
         elif self.refined:
             # converged when the bracket's interpolation error is within the fit error (more
             # runs would not move the onset by more than the fit can tell)
+            # (against the independent-error figure, the smaller one: the search refines at least
+            # as far as it did before the fit part was stated as correlated)
             r = self.result()
-            if r.refinement is not None and r.fit is not None and r.refinement <= r.fit:
+            a, b = self.a, self.b
+            wa = (b.value - r.onset) / (b.value - a.value)
+            fit_ind = math.hypot(wa * a.rate_error, (1 - wa) * b.rate_error) / abs(r.slope)
+            if r.refinement is not None and r.refinement <= fit_ind:
                 self.done = True
 
     def _fail(self, reason: str) -> None:
@@ -450,7 +457,11 @@ class _Search:
         x0 = _zero_of_line(a, b)
         slope = (b.rate - a.rate) / (b.value - a.value)
         wa = (b.value - x0) / (b.value - a.value)
-        fit = math.hypot(wa * a.rate_error, (1 - wa) * b.rate_error) / abs(slope)
+        # the two ends' fit errors as fully correlated: neighbouring runs' envelope fits see nearly
+        # the same transient, so their errors shift both rates alike and do not average out (as
+        # independent errors, a symmetric bracket would state 1/sqrt(2) of it: on the king-pin
+        # vehicle at 10 m/s, 1.5e-5 against an actual error of 3.3e-5)
+        fit = (wa * a.rate_error + (1 - wa) * b.rate_error) / abs(slope)
         interp = 0.0
         ok = sorted((r for r in self.runs if r.status == "ok"), key=lambda r: abs(r.value - x0))[:3]
         if len(ok) == 3:
