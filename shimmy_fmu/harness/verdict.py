@@ -436,9 +436,9 @@ class _Search:
             self.done = True
         elif self.refined:
             # converged when the bracket's interpolation error is within the fit error (more
-            # runs would not move the onset by more than the fit can tell)
-            # (against the independent-error figure, the smaller one: the search refines at least
-            # as far as it did before the fit part was stated as correlated)
+            # runs would not move the onset by more than the fit can tell), taken here as the
+            # independent-error figure, the smaller one: the search refines at least as far as
+            # it did before the stated fit part became the correlated one (result())
             r = self.result()
             a, b = self.a, self.b
             wa = (b.value - r.onset) / (b.value - a.value)
@@ -1031,15 +1031,16 @@ def _search_steps_parallel(evaluate, k, lo, hi, steps, xtol, max_runs, amp_check
     x1 = min(xs, key=lambda x: abs(x - est)) if xs else est
     if amp_check:
         amp_v = x1 if xs else min((r for r in s0.runs if r.status == "ok"), key=lambda r: abs(r.value - est)).value
-    batch = [(float(x1), h2, 1.0)] + [(float(x), h, 1.0) for x in xs] + ([(float(amp_v), h, 0.5)] if amp_check else [])
+    batch = [(float(x1), h2, 1.0)] + [(float(x), h, 1.0) for x in xs]
+    if amp_check:
+        batch.append((float(amp_v), h, 0.5))
     res = evaluate(batch)
     fine = [res[0]]
     if xs:
         s0.accept(res[1:1 + len(xs)])
     amp_run = None
     if amp_check and s0.a is not None:
-        near = next(r for r in s0.runs if r.value == amp_v and r.status == "ok") if any(
-            r.value == amp_v and r.status == "ok" for r in s0.runs) else None
+        near = next((r for r in s0.runs if r.value == amp_v and r.status == "ok"), None)
         amp_run = (near, res[-1]) if near is not None else None
     s1 = None
     failed = next((r for r in fine if r.status != "ok"), None)
@@ -1073,7 +1074,7 @@ def _search_steps_parallel(evaluate, k, lo, hi, steps, xtol, max_runs, amp_check
     first = s0.result()
     if failed is not None:
         second = OnsetSearch(h2, None, None, fine, f"the run at {failed.value:g} (step {h2:g} s) gave no growth "
-                             f"rate: {failed.message}", rounds=len(fine) > 1 and 2 or 1)
+                             f"rate: {failed.message}", rounds=2 if len(fine) > 1 else 1)
     elif s1 is not None:
         second = s1.result()
     elif first.onset is None:
