@@ -7,8 +7,9 @@
 Output (``--json``): ``{"onset", "uncertainty", "interval", "budget": {"fit", "refinement",
 "step", "amplitude", "total"}, "parameter", "growth": [[value, rate, rate_error], ...],
 "step_convergence": {..., "extrapolated", "estimated_error", "assumed_order"}, "checks",
-"warnings", "status", "message", "analytic", "runs"}``; ``"onset": null`` with a ``reason`` when
-there is no verdict (:mod:`shimmy_fmu.harness.verdict` explains every part).
+"warnings", "status", "message", "analytic", "runs", "rounds", "schedule"}`` (``schedule``: each
+round's runs as [value, step, amplitude]; on Dask a round's runs run at once); ``"onset": null``
+with a ``reason`` when there is no verdict (:mod:`shimmy_fmu.harness.verdict` explains every part).
 
 Exit status:
     0  a verdict, every check ran and passed (status "ok");
