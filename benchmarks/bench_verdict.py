@@ -1,8 +1,10 @@
 """Verdict wall time, serial vs a two-worker Dask LocalCluster (issue 17 item 5), side by side in one run.
 
 The verdict of the delay tyre on the caster (examples/scenarios/delay_tyre_on_caster.toml, car.v in
-0.55:0.75) at the macro steps 8e-5 and 4e-5 s: a single run takes about 2 s at the coarser step
-and 4 s at the finer one on an idle core (printed below), i.e. a verdict whose runs take >= 2 s.
+0.55:0.75) at the macro steps 8e-5 and 4e-5 s: with the pythonfmu FMUs (``--runtime pythonfmu``) a
+single run takes about 2 s at the coarser step and 4 s at the finer one on an idle core (printed
+below); with the scenario's own ``runtime = "auto"`` (native C FMUs where a compiler is found, the
+default here) about 0.3 and 0.6 s, so Dask's per-task cost weighs more.
 Serial: regula falsi, one run at a time in this process, one step after the other.  Dask: k = 2
 points per round, the two steps overlapped (shimmy_fmu.harness.verdict._search_steps_parallel),
 each point and the amplitude run a task, on a LocalCluster of two worker processes (its start-up
@@ -14,8 +16,9 @@ the stated uncertainty, the Dask rounds' runs per step, and the schedule's ideal
 (a critical path from the serial runs' own mean times per step, not a measurement), with the load
 average before and after: on a shared machine the measured speed-up is what the load left.
 
-Run: python benchmarks/bench_verdict.py [--quick] [--repeat N]   (--quick: steps 1e-3, 5e-4; runs of
-~0.3 s; --repeat: N pairs of verdicts, serial then Dask, on one warmed-up cluster)
+Run: python benchmarks/bench_verdict.py [--quick] [--repeat N] [--runtime pythonfmu|native|auto]
+(--quick: steps 1e-3, 5e-4; --repeat: N pairs of verdicts, serial then Dask, on one warmed-up cluster;
+--runtime: the runtime of both FMUs instead of the scenario's)
 """
 
 from __future__ import annotations
@@ -52,7 +55,7 @@ def _schedule(a, b, steps) -> tuple[dict, float, float]:
     return T, serial_cp, dask_cp
 
 
-def main(quick: bool = False, repeat: int = 1) -> dict:
+def main(quick: bool = False, repeat: int = 1, runtime: str | None = None) -> dict:
     """Warm up, then ``repeat`` pairs of verdicts (serial, then Dask), each pair printed."""
     from shimmy_fmu.harness import load_scenario
     from shimmy_fmu.harness.sweep import dask_evaluator
@@ -60,6 +63,10 @@ def main(quick: bool = False, repeat: int = 1) -> dict:
 
     steps = [1e-3, 5e-4] if quick else [8e-5, 4e-5]
     s = load_scenario(SCEN)
+    if runtime is not None:
+        for fs in s.fmus.values():
+            fs.runtime = runtime
+    print(f"FMU runtime: {', '.join(f'{n} {fs.runtime}' for n, fs in s.fmus.items())}")
     t = time.perf_counter()
     one = run_rate(s, "car.v", 0.65, steps[0])      # also builds/warms the FMU cache
     t_one = time.perf_counter() - t
@@ -121,11 +128,17 @@ def _report(i, a, b, ts, td, steps, loads) -> dict:
 
 
 def _args(argv) -> dict:
-    """--quick and --repeat N; anything else: one line on stderr, exit 2."""
-    out, it = {"quick": False, "repeat": 1}, iter(argv)
+    """--quick, --repeat N and --runtime R; anything else: one line on stderr, exit 2."""
+    out, it = {"quick": False, "repeat": 1, "runtime": None}, iter(argv)
     for a in it:
         if a == "--quick":
             out["quick"] = True
+        elif a == "--runtime":
+            v = next(it, None)
+            if v not in ("pythonfmu", "native", "auto"):
+                print(f"bench_verdict: --runtime is one of pythonfmu, native, auto, got {v!r}", file=sys.stderr)
+                sys.exit(2)
+            out["runtime"] = v
         elif a == "--repeat":
             v = next(it, None)
             if v is None or not v.isdigit() or int(v) < 1:
@@ -133,7 +146,7 @@ def _args(argv) -> dict:
                 sys.exit(2)
             out["repeat"] = int(v)
         else:
-            print(f"bench_verdict: unknown argument {a!r} (use --quick, --repeat N)", file=sys.stderr)
+            print(f"bench_verdict: unknown argument {a!r} (use --quick, --repeat N, --runtime R)", file=sys.stderr)
             sys.exit(2)
     return out
 
