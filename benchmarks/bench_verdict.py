@@ -1,10 +1,11 @@
 """Verdict wall time, serial vs a two-worker Dask LocalCluster (issue 17 item 5), side by side in one run.
 
 The verdict of the delay tyre on the caster (examples/scenarios/delay_tyre_on_caster.toml, car.v in
-0.55:0.75) at the macro steps 8e-5 and 4e-5 s: with the pythonfmu FMUs (``--runtime pythonfmu``) a
-single run takes about 2 s at the coarser step and 4 s at the finer one on an idle core (printed
-below); with the scenario's own ``runtime = "auto"`` (native C FMUs where a compiler is found, the
-default here) about 0.3 and 0.6 s, so Dask's per-task cost weighs more.
+0.55:0.75) at the macro steps 8e-5 and 4e-5 s.  By default with the pythonfmu FMUs: a single run then
+takes about 2 s at the coarser step and 4 s at the finer one on an idle core (printed below), i.e. a
+verdict whose runs take >= 2 s, the case issue 17 sets the target for; ``--runtime auto`` (the
+scenario's own: native C FMUs where a compiler is found) gives runs of about 0.3 and 0.6 s, where
+Dask's cost per task weighs more.
 Serial: regula falsi, one run at a time in this process, one step after the other.  Dask: k = 2
 points per round, the two steps overlapped (shimmy_fmu.harness.verdict._search_steps_parallel),
 each point and the amplitude run a task, on a LocalCluster of two worker processes (its start-up
@@ -18,7 +19,7 @@ average before and after: on a shared machine the measured speed-up is what the 
 
 Run: python benchmarks/bench_verdict.py [--quick] [--repeat N] [--runtime pythonfmu|native|auto]
 (--quick: steps 1e-3, 5e-4; --repeat: N pairs of verdicts, serial then Dask, on one warmed-up cluster;
---runtime: the runtime of both FMUs instead of the scenario's)
+--runtime: the runtime of both FMUs, default pythonfmu)
 """
 
 from __future__ import annotations
@@ -129,7 +130,7 @@ def _report(i, a, b, ts, td, steps, loads) -> dict:
 
 def _args(argv) -> dict:
     """--quick, --repeat N and --runtime R; anything else: one line on stderr, exit 2."""
-    out, it = {"quick": False, "repeat": 1, "runtime": None}, iter(argv)
+    out, it = {"quick": False, "repeat": 1, "runtime": "pythonfmu"}, iter(argv)
     for a in it:
         if a == "--quick":
             out["quick"] = True
