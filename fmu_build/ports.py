@@ -558,6 +558,154 @@ The forward position is integrated from vx inside the FMU (x itself is not an in
 
 
 # ---------------------------------------------------------------------------------------------
+# schlippe-dietrich (straight-tangent approximation of the string tyre: an ODE, no memory)
+# ---------------------------------------------------------------------------------------------
+def _sd_force(model: Model, M_tyre):
+    """The tyre's lateral ground force on the wheel along its e_y, derived from the declaration's torque:
+    M = −c ∫ (l − x) q dx about the king pin is linear in the caster length l with ∂M/∂l = −c ∫ q dx = −F
+    (the foundation force on the rim is +c q e_y per unit length; the string's deflection q1, q2 and the
+    parameters other than l do not depend on l), so F = −∂M/∂l — the declaration's own expression."""
+    return -ca.jacobian(M_tyre, model.parameters["l"].symbol)
+
+
+def _sd_towed(model: Model) -> PortDefinition:
+    r"""The towed-wheel FMU of ``schlippe-dietrich``, with the king pin's lateral velocity as an input.
+
+    The declaration's right-hand sides depend on v and ψ only through v sin ψ and v cos ψ in q̇1 and q̇2
+    (the torque depends on q1, q2 and the parameters): the same structure as the creep tyre's q̇0, so
+    the same exact substitution v → V = √(v² + ẏ_A²), ψ → ψ − β, β = atan2(ẏ_A, v), gives the wheel
+    towed by a king pin moving at (v, ẏ_A) (see :func:`_creep_towed` for the derivation; with
+    ẏ_A = 0 every operand is the unsubstituted declaration's, bit for bit).  The ground force
+    F = −∂M/∂l (:func:`_sd_force`) is passed on by the massless caster to the vehicle, whose y axis
+    sees F cos ψ; the frictionless pivot passes no moment (M_z = 0).
+    """
+    S = _sym(model)
+    md = model.modes["sticking"]
+    psi, Omega, v = S["psi"], S["Omega"], S["v"]
+    y_A_dot = ca.SX.sym("y_A_dot")
+    speed = ca.sqrt(v * v + y_A_dot * y_A_dot)
+    beta = ca.atan2(y_A_dot, v)
+
+    def sub(e):
+        return ca.substitute(ca.SX(e), ca.vertcat(v, psi), ca.vertcat(speed, psi - beta))
+
+    rhs = ca.vertcat(*[sub(e) for e in md.rhs])
+    M = md.aux["M_tyre"]
+    F = _sd_force(model, M)
+    ports = ca.vertcat(F * ca.cos(psi), 0, psi, Omega, S["q1"], S["q2"], M, F)
+    outputs = [
+        PortOutput("F_y", "N", "lateral force of the wheel assembly on the vehicle at the king pin, vehicle "
+                   "(= ground) axes, +y left: the string's foundation force c*int(q dx) over the whole string "
+                   "(along the wheel's y axis) passed on by the light caster, times cos(psi)"),
+        PortOutput("M_z", "N.m", "yaw moment on the vehicle (+z up): 0, the king pin is a frictionless pivot and "
+                   "the caster's yaw inertia is inside the FMU"),
+        PortOutput("psi", "rad", "caster angle from the vehicle's x axis"),
+        PortOutput("psi_dot", "rad/s", "caster angular velocity"),
+        PortOutput("q1", "m", "lateral deflection of the string at the leading edge x = a"),
+        PortOutput("q2", "m", "lateral deflection of the string at the trailing edge x = -a"),
+        PortOutput("M_kingpin", "N.m", "torque of the string's foundation force about the king pin"),
+        PortOutput("F_tyre", "N", "lateral force of the string on the wheel, wheel axes (c*int(q dx))"),
+    ]
+    inputs = [
+        PortInput("v", "m/s", "towing speed of the vehicle (king pin forward speed, vehicle x axis)",
+                  model.parameters["v"].default, ("p", "v"), min=0.0, min_inclusive=False),
+        PortInput("y_A_dot", "m/s", "lateral velocity of the king pin (vehicle side), ground axes (ISO y left): "
+                  "turns the king pin's velocity to atan2(y_A_dot, v) and enters the tyre kinematics exactly; "
+                  "kinematic only (the declaration has no caster mass)", 0.0, ("u", 0)),
+    ]
+    return PortDefinition(
+        kind="towed-wheel", description="towed-wheel FMU of schlippe-dietrich: caster on a rigid king pin, "
+        "stretched-string tyre in the straight-tangent approximation (leading and trailing deflections)",
+        engine="ode", inputs=inputs, outputs=outputs, parameters=[n for n in model.parameters if n != "v"],
+        modes={"sticking": {"ports": ports, "dv": None, "x": model.x_sym("sticking"),
+                            "states": list(model.state_names("sticking")), "rhs": rhs}},
+        events={}, mode_codes={"sticking": 0}, speed_parameter="v", init_states=["psi", "Omega", "q1", "q2"],
+        documentation=_SD_TOWED_DOC,
+        default_experiment={"startTime": 0.0, "stopTime": 2.0, "stepSize": 1e-3, "tolerance": 1e-9},
+        extra={"u_sym": ca.vertcat(y_A_dot), "u_names": ["y_A_dot"], "u_default": [0.0]})
+
+
+_SD_TOWED_DOC = """\
+Model: schlippe-dietrich: the straight-tangent (von Schlippe-Dietrich) approximation of the
+stretched-string tyre (Pacejka, Tyre and Vehicle Dynamics, ch. 5): rigid king pin A towed by the
+vehicle, caster of length l and yaw inertia I_A about A, string of relaxation length sigma on a
+foundation c, contact [-a, a] sticking, the contact line straight between the leading and
+trailing deflections q1, q2 (states).  No memory: an ODE, integrated by the compiled
+Dormand-Prince 5(4) of the in-process simulation.
+
+Inputs (held constant over each communication step, FMI semantics; ground = vehicle axes, ISO):
+  v        [m/s]  towing speed (> 0): the king pin's velocity along the vehicle's x axis
+  y_A_dot  [m/s]  lateral velocity of the king pin (+y left); the equations are evaluated at
+                  v -> sqrt(v^2 + y_A_dot^2), psi -> psi - atan2(y_A_dot, v) (exact; no division
+                  by the speed).  Kinematic only: the caster has no mass in the declaration.
+Outputs:
+  F_y  [N]    lateral force on the vehicle at the king pin, vehicle axes: F_tyre cos(psi)
+  M_z  [N.m]  0: frictionless pivot
+  psi [rad], psi_dot, q1, q2, M_kingpin (torque about the king pin), F_tyre (wheel axes).
+"""
+
+
+def _sd_tyre(model: Model) -> PortDefinition:
+    """The planar tyre force element of ``schlippe-dietrich``, derived from the towed declaration by the
+    substitution of :func:`_creep_tyre` (l → 0, v → |V|, ψ → atan2(−V_y, V_x), Ω → r): the right-hand
+    sides depend on the motion only through the wheel-frame velocity of the wheel centre and ψ̇, and with
+    l = 0 the king pin is the wheel centre, so the declaration's torque M_tyre is the aligning moment about
+    the wheel centre (+z) and F = −∂M/∂l (:func:`_sd_force`) the lateral force (F does not contain l)."""
+    S = _sym(model)
+    md = model.modes["sticking"]
+    names = ["vx", "y", "vy", "yaw", "yaw_rate"]
+    u = ca.vertcat(*[ca.SX.sym(n) for n in names])
+    vx, y, vy, yaw, r = (u[i] for i in range(5))
+    Vx = ca.cos(yaw) * vx + ca.sin(yaw) * vy
+    Vy = -ca.sin(yaw) * vx + ca.cos(yaw) * vy
+    speed = ca.sqrt(Vx * Vx + Vy * Vy)
+    subs_from = ca.vertcat(S["l"], S["v"], S["psi"], S["Omega"])
+    subs_to = ca.vertcat(0, speed, ca.atan2(-Vy, Vx), r)
+
+    def sub(e):
+        return ca.substitute(ca.SX(e), subs_from, subs_to)
+
+    st = list(md.states)
+    rhs = ca.vertcat(*[sub(md.rhs[st.index(n)]) for n in ("q1", "q2")])
+    M = md.aux["M_tyre"]
+    F = sub(_sd_force(model, M))
+    slip = ca.atan2(Vy, ca.fmax(ca.fabs(Vx), 1e-12))
+    ports = ca.vertcat(F, sub(M), S["q1"], S["q2"], slip)
+    outputs = [
+        PortOutput("Fy", "N", "lateral force of the string on the wheel at the wheel centre, wheel axes (ISO y left)"),
+        PortOutput("Mz", "N.m", "aligning moment of the string on the wheel about the vertical axis through the "
+                   "wheel centre (ISO +z up, counter-clockwise positive)"),
+        PortOutput("q1", "m", "lateral deflection of the string at the leading edge"),
+        PortOutput("q2", "m", "lateral deflection of the string at the trailing edge"),
+        PortOutput("slip_angle", "rad", "kinematic slip angle atan(V_y/|V_x|) of the wheel centre (diagnostic)"),
+    ]
+    inputs = [
+        PortInput("vx", "m/s", "forward velocity of the wheel centre, ground axes (ISO x forward)", 0.0, ("u", 0)),
+        PortInput("y", "m", "lateral position of the wheel centre, ground axes (ISO y left)", 0.0, ("u", 1)),
+        PortInput("vy", "m/s", "lateral velocity of the wheel centre, ground axes", 0.0, ("u", 2)),
+        PortInput("yaw", "rad", "yaw angle of the wheel plane (heading, ISO z up)", 0.0, ("u", 3)),
+        PortInput("yaw_rate", "rad/s", "yaw rate of the wheel plane", 0.0, ("u", 4)),
+    ]
+    return PortDefinition(
+        kind="tyre", description="tyre FMU of schlippe-dietrich: planar stretched-string tyre in the straight-"
+        "tangent approximation; wheel-carrier kinematics in, force and aligning moment out", engine="ode",
+        inputs=inputs, outputs=outputs, parameters=["a", "sigma", "c"],
+        modes={"sticking": {"ports": ports, "dv": None, "x": ca.vertcat(S["q1"], S["q2"]), "states": ["q1", "q2"],
+                            "rhs": rhs}},
+        events={}, mode_codes={"sticking": 0}, speed_parameter=None, init_states=["q1", "q2"],
+        documentation=_TYRE_DOC.format(model="schlippe-dietrich", extra=_SD_TYRE_EXTRA),
+        default_experiment={"startTime": 0.0, "stopTime": 2.0, "stepSize": 1e-3, "tolerance": 1e-9},
+        extra={"u_sym": u, "u_names": names, "u_default": [0.0] * 5})
+
+
+_SD_TYRE_EXTRA = """\
+The tyre states are the string's deflections q1 (leading edge) and q2 (trailing edge); the contact
+line is straight between them (von Schlippe-Dietrich), its points stick.  Safe at standstill: no
+division by the speed; with vx = vy = 0 the deflections are frozen.  The position y does not enter.
+"""
+
+
+# ---------------------------------------------------------------------------------------------
 # generic: any single-mode ODE declaration (inputs in; states and declared outputs out)
 # ---------------------------------------------------------------------------------------------
 def _generic(model: Model) -> PortDefinition:
@@ -588,6 +736,8 @@ _ADAPTERS = {
     ("creep-tyre", "tyre"): _creep_tyre,
     ("delay-tyre", "towed-wheel"): _delay_towed,
     ("delay-tyre", "tyre"): _delay_tyre,
+    ("schlippe-dietrich", "towed-wheel"): _sd_towed,
+    ("schlippe-dietrich", "tyre"): _sd_tyre,
 }
 
 

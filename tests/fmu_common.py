@@ -9,6 +9,7 @@ from fmpy.fmi2 import FMU2Slave
 RIGID_P = {"l": 0.3}
 CREEP_P = {"l": 0.19}
 DELAY_P = {"L": 3.0, "V": 0.2}
+SD_P = {"l": 0.3}
 KEEP = []  # ctypes callbacks handed to FMUs must outlive them (see harness/cosim.py)
 
 
@@ -27,6 +28,8 @@ BUILDS = {
     "delay": _b("delay-tyre", DELAY_P),
     "delay_tyre": _b("delay-tyre", DELAY_P, kind="tyre"),
     "creep_c": _b("creep-tyre", CREEP_P, stepper="c"),
+    "sd": _b("schlippe-dietrich", SD_P),
+    "sd_tyre": _b("schlippe-dietrich", SD_P, kind="tyre"),
 }
 
 #: the native C runtime's FMUs of the same models, kinds and parameters (the fixture ``native_fmus``)
@@ -36,6 +39,8 @@ NATIVE_BUILDS = {k: _b(m, p, runtime="native", **kw) for k, (m, p, kw) in {
     "creep_tyre": ("creep-tyre", CREEP_P, {"kind": "tyre"}),
     "delay": ("delay-tyre", DELAY_P, {}),
     "delay_tyre": ("delay-tyre", DELAY_P, {"kind": "tyre"}),
+    "sd": ("schlippe-dietrich", SD_P, {}),
+    "sd_tyre": ("schlippe-dietrich", SD_P, {"kind": "tyre"}),
 }.items()}
 
 
