@@ -53,6 +53,7 @@ if not _RUNTIME.is_dir():  # installed (non-editable) layout
 _RUNTIME_FILES = ["cfunctions.py", "fmu_contact.py", "fmu_engine.py", "fmu_slave.py", "fmu_state.py",
                   "hybrid_rules.py", "integrator.py"]
 _DELAY_FILES = ["contact_memory.py", "fmu_delay.py"]
+_STRING_FILES = ["fmu_string.py"]
 
 
 def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, kind: str = "towed-wheel",
@@ -138,7 +139,8 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
         tmp = Path(tmp)
         pkgdir = tmp / pkg
         pkgdir.mkdir()
-        files = list(_RUNTIME_FILES) + (list(_DELAY_FILES) if pd.engine.startswith("delay") else [])
+        files = list(_RUNTIME_FILES) + (list(_DELAY_FILES) if pd.engine.startswith("delay") else []) \
+            + (list(_STRING_FILES) if pd.engine.startswith("string") else [])
         if stepper == "c":
             if not cc:
                 raise BuildError("stepper 'c' needs a C compiler, and none was found (set $CC)")

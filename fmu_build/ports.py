@@ -558,6 +558,85 @@ The forward position is integrated from vx inside the FMU (x itself is not an in
 
 
 # ---------------------------------------------------------------------------------------------
+# string-tyre (the leading-point-path memory in the runtime)
+# ---------------------------------------------------------------------------------------------
+#: Gauss-Legendre nodes of the string tyre FMU's contact quadrature (the in-process default, n = 32)
+STRING_NODES = 32
+#: default capacity of the string tyre FMU's path memory (points): the reference's window 3*2a/v at its
+#: step T/200 is ~600 points, so the speed may fall by a factor of about 6 below the start value
+STRING_HISTORY = 4096
+
+
+def _string_towed(model: Model) -> PortDefinition:
+    import numpy as np
+
+    xg, wg = np.polynomial.legendre.leggauss(STRING_NODES)
+    outputs = [
+        PortOutput("F_y", "N", "lateral force of the wheel assembly on the vehicle at the king pin, vehicle axes "
+                   "(+y left): the string's foundation force c*int(q dx) over the whole string (wheel axes) passed "
+                   "on by the light caster, times cos(psi)", depends=[]),
+        PortOutput("M_z", "N.m", "yaw moment on the vehicle (+z up): 0, the king pin is a free pivot", depends=[]),
+        PortOutput("psi", "rad", "caster angle from the vehicle's x axis", depends=[]),
+        PortOutput("psi_dot", "rad/s", "caster angular velocity", depends=[]),
+        PortOutput("q1", "m", "lateral deflection of the string at the leading edge x = a", depends=[]),
+        PortOutput("q_trailing", "m", "lateral deflection of the string at the trailing edge x = -a, from the "
+                   "memory (15')", depends=[]),
+        PortOutput("M_memory", "N.m", "torque of the contact part and the rear free part about the king pin, from "
+                   "the exact leading-point-path memory (14')-(15')", depends=[]),
+        PortOutput("M_kingpin", "N.m", "torque of the whole string about the king pin (M_memory + front free part)",
+                   depends=[]),
+        PortOutput("F_tyre", "N", "lateral force of the string on the wheel, wheel axes (c*int(q dx), whole string)",
+                   depends=[]),
+    ]
+    inputs = [
+        PortInput("v", "m/s", "towing speed of the vehicle (king pin forward speed)",
+                  model.parameters["v"].default, ("p", "v"), min=0.0, min_inclusive=False),
+        PortInput("y_A_dot", "m/s", "lateral velocity of the king pin (vehicle side), ground axes: moves the "
+                  "contact line kinematically (the declaration has no caster mass, so no inertial coupling)",
+                  0.0, ("u", 0)),
+    ]
+    return PortDefinition(
+        kind="towed-wheel", description="towed-wheel FMU of string-tyre: caster on a rigid king pin, stretched-string "
+        "tyre with relaxation length sigma and the exact contact-line memory (Takacs, Orosz, Stepan 2009)",
+        engine="string-towed", inputs=inputs, outputs=outputs,
+        parameters=[n for n in model.parameters if n != "v"], modes={m: {"ports": None} for m in model.modes},
+        events={}, mode_codes={model.default_mode: 0}, speed_parameter="v", init_states=["psi", "Omega", "q1"],
+        documentation=_STRING_TOWED_DOC.format(n=STRING_NODES, cap=STRING_HISTORY),
+        default_experiment={"startTime": 0.0, "stopTime": 1.0, "stepSize": 1e-3},
+        extra={"solver": "rk4", "spec": {"gauss_x": [float(z) for z in xg], "gauss_w": [float(z) for z in wg],
+                                          "history_default": STRING_HISTORY},
+               "parameters": [
+                   {"name": "history_points", "type": "Integer", "description": "capacity of the leading-point-path "
+                    "memory (points at the RK4 sub-step): it must hold the contact's delay 2a/v with margin (3*2a/v)",
+                    "start": STRING_HISTORY, "min": 64, "max": 1_000_000},
+                   {"name": "dt_max", "unit": "s", "description": "largest internal RK4 sub-step; 0: the in-process "
+                    "simulation's rule min(2a/v/200, sigma/(2v)) at the initial speed", "start": 0.0, "min": 0.0,
+                    "max": 1.0}]})
+
+
+_STRING_TOWED_DOC = """\
+Model: string-tyre (Takacs, Orosz, Stepan 2009): rigid king pin towed by the vehicle, caster of
+length l and yaw inertia I_A, stretched-string tyre with relaxation length sigma on a foundation c,
+contact [-a, a] sticking, the contact line the past path of the leading contact point (exact
+geometry (14')-(15')).  The FMU holds that path (bounded: history_points points at the RK4
+sub-step; older points are dropped) and integrates (psi, Omega, q1) and the king-pin position by
+classical RK4 with sub-steps of at most dt_max, the torque at every stage by {n}-point
+Gauss-Legendre quadrature on the contact: the algorithm of the in-process simulation
+(shimmy_fmu.analysis.dde.string_simulate), which it reproduces.
+History before t = 0: towed straight along x with psi = 0, q = 0 (the initial state psi_0,
+Omega_0, q1_0 may have a kink against it).  Needs v > 0 (no standstill: the path is sampled in
+time; a speed below about 1/6 of the initial one overfills the default memory of {cap} points,
+answered by fmi2Error naming history_points).
+Inputs (constant over each step; ground = vehicle axes, ISO):
+  v        [m/s]  towing speed (> 0), the king pin's velocity along the vehicle's x axis
+  y_A_dot  [m/s]  lateral velocity of the king pin (+y left): the king pin moves at (v, y_A_dot),
+                  the leading edge's equation is evaluated at the equivalent straight towing (exact)
+                  and the contact line is laid from the actual path.  Kinematic only.
+Outputs: F_y (vehicle axes), M_z = 0, psi, psi_dot, q1, q_trailing, M_memory, M_kingpin, F_tyre.
+"""
+
+
+# ---------------------------------------------------------------------------------------------
 # schlippe-dietrich (straight-tangent approximation of the string tyre: an ODE, no memory)
 # ---------------------------------------------------------------------------------------------
 def _sd_force(model: Model, M_tyre):
@@ -737,6 +816,7 @@ _ADAPTERS = {
     ("delay-tyre", "towed-wheel"): _delay_towed,
     ("delay-tyre", "tyre"): _delay_tyre,
     ("schlippe-dietrich", "towed-wheel"): _sd_towed,
+    ("string-tyre", "towed-wheel"): _string_towed,
     ("schlippe-dietrich", "tyre"): _sd_tyre,
 }
 

@@ -10,6 +10,7 @@ RIGID_P = {"l": 0.3}
 CREEP_P = {"l": 0.19}
 DELAY_P = {"L": 3.0, "V": 0.2}
 SD_P = {"l": 0.3}
+STRING_P = {"l": 0.3}
 KEEP = []  # ctypes callbacks handed to FMUs must outlive them (see harness/cosim.py)
 
 
@@ -30,6 +31,7 @@ BUILDS = {
     "creep_c": _b("creep-tyre", CREEP_P, stepper="c"),
     "sd": _b("schlippe-dietrich", SD_P),
     "sd_tyre": _b("schlippe-dietrich", SD_P, kind="tyre"),
+    "string": _b("string-tyre", STRING_P),
 }
 
 #: the native C runtime's FMUs of the same models, kinds and parameters (the fixture ``native_fmus``)

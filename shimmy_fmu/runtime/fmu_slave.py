@@ -136,6 +136,9 @@ def make_engine(sp: dict, funcs: dict):
     if sp["engine"] == "delay-tyre":
         from .fmu_delay import DelayTyreEngine
         return DelayTyreEngine(sp, funcs)
+    if sp["engine"] == "string-towed":
+        from .fmu_string import StringTowedEngine  # bundled only with string-tyre FMUs
+        return StringTowedEngine(sp, funcs)
     raise EngineError(f"unknown engine '{sp['engine']}' in spec.json")
 
 
