@@ -53,7 +53,7 @@ GLIBC_FLOOR = (2, 17)
 
 #: the component (C file in fmu_build/native/) of each engine of the port definitions
 COMPONENTS = {"ode": "sc_ode.c", "delay-towed": "sc_delay_towed.c", "delay-tyre": "sc_delay_tyre.c",
-              "rolling-sliding": "sc_rigid.c"}
+              "rolling-sliding": "sc_rigid.c", "string-towed": "sc_string_towed.c"}
 
 #: flags of the native library: those of every compiled shimmy-fmu library (dopri_c.C_FLAGS: no fused
 #: multiply-adds, so the same numbers as the pythonfmu FMU), hidden symbols except the fmi2 functions
@@ -570,6 +570,9 @@ def model_header(spec: dict, functions: dict) -> str:
                 d(f"#define SC_{pre}_{_c_ident(k)} {int(v)}")
             elif isinstance(v, (int, float)):
                 d(f"#define SC_{pre}_{_c_ident(k)} {_c_num(v)}")
+            elif isinstance(v, list) and v and all(isinstance(z, (int, float)) for z in v):
+                d(_array("double", f"SC_{pre}_{_c_ident(k)}", [_c_num(z) for z in v]))
+                d(f"#define SC_{pre}_{_c_ident(k)}_N {len(v)}")
     d("")
     d("#endif")
     return "\n".join(lines) + "\n"

@@ -43,6 +43,7 @@ NATIVE_BUILDS = {k: _b(m, p, runtime="native", **kw) for k, (m, p, kw) in {
     "delay_tyre": ("delay-tyre", DELAY_P, {"kind": "tyre"}),
     "sd": ("schlippe-dietrich", SD_P, {}),
     "sd_tyre": ("schlippe-dietrich", SD_P, {"kind": "tyre"}),
+    "string": ("string-tyre", STRING_P, {}),
 }.items()}
 
 

@@ -106,7 +106,8 @@ def _md_without_build_identity(path):
 
 
 @pytest.mark.parametrize("key,ref", [("creep", "creep"), ("creep_tyre", "creep_tyre"), ("delay", "delay"),
-                                     ("delay_tyre", "delay_tyre"), ("generic", None), ("rigid", "rigid")])
+                                     ("delay_tyre", "delay_tyre"), ("generic", None), ("rigid", "rigid"),
+                                     ("sd", "sd"), ("string", "string")])
 def test_native_fmu_is_the_pythonfmu_fmu_without_python(native, fmus, key, ref):
     """The modelDescription is the pythonfmu FMU's (one code: same variables, value references, units,
     bounds, descriptions, start values, DefaultExperiment, ModelStructure, LogCategories) except
@@ -200,7 +201,8 @@ EXPECTED_STATUSES = [
 
 _ILLEGAL = {"creep": ("l", "y_A_dot", {"psi_0": 0.01}), "creep_tyre": ("a", "vy", {"vx": 10.0, "yaw": 0.01}),
             "delay": ("c", "y_A_dot", {"psi_0": 0.02}), "delay_tyre": ("a", "vy", {"vx": 1.0, "yaw": 0.02}),
-            "generic": ("l", "Fy", {"psi_0": 0.01}), "rigid": ("m_c", "y_v_dot", {"psi_0": 0.05})}
+            "generic": ("l", "Fy", {"psi_0": 0.01}), "rigid": ("m_c", "y_v_dot", {"psi_0": 0.05}),
+            "string": ("c", "y_A_dot", {"psi_0": 0.02})}
 
 
 @pytest.mark.parametrize("key", list(_ILLEGAL))
@@ -285,6 +287,7 @@ print(json.dumps({{'st': st, 'equal': ya == yb, 'log': [m for s, m in I.log if s
     ("delay", {"psi_0": 0.02}, [["y_A_dot", 1e300], ["v", 1e300]]),
     ("delay_tyre", {"vx": 1.0, "yaw": 0.02}, [["yaw_rate", -1e300], ["vy", 1e300]]),
     ("rigid", {"psi_0": 0.05, "d_p": 1e6}, [["y_v_dot", 1e300], ["v", 1e300]]),
+    ("string", {"psi_0": 0.02}, [["y_A_dot", 1e300], ["v", 1e300]]),
 ])
 def test_bounded_work_and_no_nan_after_ok(native, key, init, extreme):
     """A 1000 s communication step needs far more internal steps than the cap allows (the creep towed

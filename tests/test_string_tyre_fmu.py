@@ -23,26 +23,31 @@ from fmpy.validation import validate_fmu
 
 from fmu_common import STRING_P, Loop  # noqa: E402  (fixtures ``fmus``, ``native_fmus``: conftest.py)
 
-RUNTIMES = ["pythonfmu"]
+RUNTIMES = ["pythonfmu", "native"]
 
 
 def _fmu(request, runtime, key="string"):
     return request.getfixturevalue("fmus" if runtime == "pythonfmu" else "native_fmus")[key].fmu
 
 
+@pytest.fixture(scope="module")
+def reference():
+    from shimmy_fmu.analysis.dde.string_simulate import simulate_string
+
+    return simulate_string(params=STRING_P, t_end=0.1, init={"psi": 0.02})
+
+
 @pytest.mark.parametrize("runtime", RUNTIMES)
-def test_towed_wheel_fmu_reproduces_string_simulate(request, runtime):
+def test_towed_wheel_fmu_reproduces_string_simulate(request, runtime, reference):
     """ψ0 = 0.02 at v = 5 m/s over 0.1 s (2.5 delays 2a/v), communication step 10 reference steps cut into
     10 sub-steps by dt_max: the same RK4 on the same contact line, so the agreement is to round-off
     (1e-12 rad in ψ, 1e-10 rad/s in Ω, 1e-13 m in q1, 1e-9 relative in M_memory, where the Newton
     tolerance 1e-13 m on the contact positions times c·l·2a ≈ 1e-9 N m is the limit; measured
     5e-14 rad, 3e-12 rad/s, 8e-15 m, 1.5e-11 relative)."""
-    from shimmy_fmu.analysis.dde.string_simulate import simulate_string
-
     fmu = _fmu(request, runtime)
     assert validate_fmu(str(fmu)) == []
     T = 0.1
-    sim = simulate_string(params=STRING_P, t_end=T, init={"psi": 0.02})
+    sim = reference
     dt = sim.options["dt"]
     h = 10 * dt
     res = simulate_fmu(str(fmu), stop_time=T, output_interval=h, step_size=h,
@@ -104,3 +109,47 @@ def test_state_restore_and_serialisation_continue_identically(request, runtime):
     A.s.freeFMUstate(st)
     A.close()
     B.close()
+
+
+def _start(L, start):
+    if "history_points" in start:
+        start = dict(start)
+        L.s.setInteger([L.vr["history_points"]], [int(start.pop("history_points"))])
+    L.init(**start)
+
+
+def _run(fmu, start, h, n, changes=None, names=("psi", "psi_dot", "q1", "M_memory")):
+    L = Loop(fmu)
+    _start(L, start)
+    out = []
+    for k in range(n):
+        if changes and k in changes:
+            L.set(**changes[k])
+        L.step(h)
+        out.append(L.get(*names))
+    L.close()
+    return np.array(out)
+
+
+def test_bounded_memory_drops_only_what_the_contact_line_no_longer_needs(native_fmus):
+    """Native FMU, 0.4 s at 5 m/s (2000 sub-steps) with history_points = 700 (the straight history before
+    t0 is the reference's 3·2a/v = 606 points; the contact line needs 2a/v = 200 sub-steps, and a cut
+    keeps twice that): the path is cut and the x origin moved about six times, and the trajectory equals the
+    run with the default 4096 points (no cut in 0.4 s) to round-off (1e-12 rad, 1e-9 relative in
+    M_memory: the moved origin changes the last bits of the positions).  Then the speed falls to 0.5 m/s:
+    the delay 2a/v = 0.4 s needs 2000 points, more than 700 hold: fmi2Error naming history_points."""
+    from fmu_common import status_of
+
+    fmu = native_fmus["string"].fmu
+    big = _run(fmu, {"psi_0": 0.02}, 4e-3, 100)
+    small = _run(fmu, {"psi_0": 0.02, "history_points": 700}, 4e-3, 100)
+    assert np.max(np.abs(big[:, 0] - small[:, 0])) < 1e-12
+    assert np.max(np.abs(big[:, 3] - small[:, 3])) < 1e-9 * np.max(np.abs(big[:, 3]))
+    L = Loop(fmu)
+    _start(L, {"psi_0": 0.02, "history_points": 700})
+    for _ in range(20):
+        L.step(4e-3)
+    L.set(v=0.5)
+    st = [status_of(lambda: L.step(4e-3)) for _ in range(60)]
+    assert 3 in st, st
+    assert "history_points" in L.messages()

@@ -127,6 +127,7 @@ class StringTowedEngine:
         self.X = np.zeros(3)        # psi, Omega, q1
         self.A = np.zeros(2)        # king pin (xi, eta)
         self.tau_max = 0.0
+        self.tau_last = 0.0
         self.mem: LeadingPath | None = None
         self.n_events = 0
         self.event_log: list = []
@@ -181,7 +182,8 @@ class StringTowedEngine:
         return P, dP
 
     def _memory(self, t, X, A, live, v):
-        """(M_memory, ∫q dx over the contact, q2) from the stored path (string_simulate.memory_torque)."""
+        """(M_memory, ∫q dx over the contact, q2) from the stored path (string_simulate.memory_torque);
+        the trailing edge's delay τ goes to ``self.tau_last``."""
         a, s, l, c = self._pars()
         psi = X[0]
         ex = np.array([math.cos(psi), math.sin(psi)])
@@ -205,7 +207,7 @@ class StringTowedEngine:
                               f"stored history ({mem.n} of {mem.cap} points): raise the parameter history_points")
         P, _ = mem.eval(t - tau, live)
         q = (P - A) @ ey
-        self.tau_max = float(tau[-1])
+        self.tau_last = float(tau[-1])
         M = -c * (a * np.sum(self.wg * (l - x[:-1]) * q[:-1]) + s * (l + a + s) * q[-1])
         return float(M), float(a * np.sum(self.wg * q[:-1])), float(q[-1])
 
@@ -216,6 +218,7 @@ class StringTowedEngine:
         _, dq1 = self._rhs(X, 0.0, v, w)
         P, dP = self._leading(X, A, dq1, v, w)
         M, _, _ = self._memory(t, X, A, (t, P, dP), v)
+        self.tau_max = self.tau_last   # the stages' delay (not the outputs': reading them changes nothing)
         dom, dq1 = self._rhs(X, M, v, w)
         return np.array([X[1], dom, dq1]), P, dP
 
