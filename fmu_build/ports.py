@@ -562,8 +562,9 @@ The forward position is integrated from vx inside the FMU (x itself is not an in
 # ---------------------------------------------------------------------------------------------
 #: Gauss-Legendre nodes of the string tyre FMU's contact quadrature (the in-process default, n = 32)
 STRING_NODES = 32
-#: default capacity of the string tyre FMU's path memory (points): the reference's window 3*2a/v at its
-#: step T/200 is ~600 points, so the speed may fall by a factor of about 6 below the start value
+#: default capacity of the string tyre FMU's path memory (points at the RK4 sub-step): the contact line
+#: 2a/v at the reference's step T/200 is 200 points and a cut keeps twice that, so the speed may fall
+#: by a factor of about 10 below the start value
 STRING_HISTORY = 4096
 
 
@@ -607,7 +608,7 @@ def _string_towed(model: Model) -> PortDefinition:
                                           "history_default": STRING_HISTORY},
                "parameters": [
                    {"name": "history_points", "type": "Integer", "description": "capacity of the leading-point-path "
-                    "memory (points at the RK4 sub-step): it must hold the contact's delay 2a/v with margin (3*2a/v)",
+                    "memory (points at the RK4 sub-step): it must hold twice the contact's delay 2a/v",
                     "start": STRING_HISTORY, "min": 64, "max": 1_000_000},
                    {"name": "dt_max", "unit": "s", "description": "largest internal RK4 sub-step; 0: the in-process "
                     "simulation's rule min(2a/v/200, sigma/(2v)) at the initial speed", "start": 0.0, "min": 0.0,
@@ -625,7 +626,7 @@ Gauss-Legendre quadrature on the contact: the algorithm of the in-process simula
 (shimmy_fmu.analysis.dde.string_simulate), which it reproduces.
 History before t = 0: towed straight along x with psi = 0, q = 0 (the initial state psi_0,
 Omega_0, q1_0 may have a kink against it).  Needs v > 0 (no standstill: the path is sampled in
-time; a speed below about 1/6 of the initial one overfills the default memory of {cap} points,
+time; a speed below about 1/10 of the initial one overfills the default memory of {cap} points,
 answered by fmi2Error naming history_points).
 Inputs (constant over each step; ground = vehicle axes, ISO):
   v        [m/s]  towing speed (> 0), the king pin's velocity along the vehicle's x axis

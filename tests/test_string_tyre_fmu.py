@@ -132,21 +132,20 @@ def _run(fmu, start, h, n, changes=None, names=("psi", "psi_dot", "q1", "M_memor
 
 
 def test_bounded_memory_drops_only_what_the_contact_line_no_longer_needs(native_fmus):
-    """Native FMU, 0.4 s at 5 m/s (2000 sub-steps) with history_points = 700 (the straight history before
-    t0 is the reference's 3·2a/v = 606 points; the contact line needs 2a/v = 200 sub-steps, and a cut
-    keeps twice that): the path is cut and the x origin moved about six times, and the trajectory equals the
-    run with the default 4096 points (no cut in 0.4 s) to round-off (1e-12 rad, 1e-9 relative in
+    """Native FMU, 0.4 s at 5 m/s (2000 sub-steps) with history_points = 512 (the contact line needs
+    2a/v = 200 sub-steps, a cut keeps 2·2a/v + 4 sub-steps): the path is cut and the x origin moved
+    many times, and the trajectory equals the run with the default 4096 points (no cut in 0.4 s) to round-off (1e-12 rad, 1e-9 relative in
     M_memory: the moved origin changes the last bits of the positions).  Then the speed falls to 0.5 m/s:
-    the delay 2a/v = 0.4 s needs 2000 points, more than 700 hold: fmi2Error naming history_points."""
+    the delay 2a/v = 0.4 s needs 2000 points, more than 512 hold: fmi2Error naming history_points."""
     from fmu_common import status_of
 
     fmu = native_fmus["string"].fmu
     big = _run(fmu, {"psi_0": 0.02}, 4e-3, 100)
-    small = _run(fmu, {"psi_0": 0.02, "history_points": 700}, 4e-3, 100)
+    small = _run(fmu, {"psi_0": 0.02, "history_points": 512}, 4e-3, 100)
     assert np.max(np.abs(big[:, 0] - small[:, 0])) < 1e-12
     assert np.max(np.abs(big[:, 3] - small[:, 3])) < 1e-9 * np.max(np.abs(big[:, 3]))
     L = Loop(fmu)
-    _start(L, {"psi_0": 0.02, "history_points": 700})
+    _start(L, {"psi_0": 0.02, "history_points": 512})
     for _ in range(20):
         L.step(4e-3)
     L.set(v=0.5)

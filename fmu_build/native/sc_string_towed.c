@@ -348,7 +348,7 @@ static int stw_positive(const char *name, double x, char *msg, size_t msglen) {
 int sc_configure(void *vinst, const double *params, const double *inputs, double t0, char *msg, size_t msglen) {
   stw_inst *d = (stw_inst *)vinst;
   double a, s, l, c, dt, hp = params[SC_PAR_history_points], T, P[2], dP[2], dom, dq1, out[SC_N_OUTPUTS];
-  long nb, k, cap;
+  long k, cap;
   int i;
   msg[0] = '\0';
   for (i = 0; i < SC_NP; i++) d->p[i] = SC_P_DEFAULT[i];
@@ -404,16 +404,11 @@ int sc_configure(void *vinst, const double *params, const double *inputs, double
   d->A[0] = 0.0;
   d->A[1] = 0.0;
   T = 2 * a / d->v;
-  nb = (long)ceil((2 * T * 1.5 + 2 * dt) / dt) + 4;
-  if (!(nb + 8 <= cap)) {
-    snprintf(msg, msglen, "parameter history_points = %ld holds less than the contact's delay 3*2a/v = %.3g s at the "
-             "sub-step %.3g s (%ld points needed): raise it", cap, 3 * T, dt, nb + 8);
-    return 1;
-  }
   d->cap = cap;
   d->n = 0;
-  for (k = -nb; k <= 0; k++) {
-    double tk = (double)k * dt;
+  /* the straight history in three points (StringTowedEngine.configure: Hermite is exact on it) */
+  for (k = 0; k < 3; k++) {
+    double tk = k == 0 ? -(3 * T + 2 * dt) : k == 1 ? -dt : 0.0;
     P[0] = d->v * tk - (l - a);
     P[1] = 0.0;
     dP[0] = d->v;

@@ -20,8 +20,9 @@ king-pin velocity ``y_A_dot`` = w, both constant over a communication step.
   points older than twice the trailing edge's delay are dropped (and the x origin moved to keep
   the numbers small); if the needed window still does not fit (the towing speed fell by a large
   factor) the step is refused with a message naming the parameter to raise.
-* History before t0: towed straight along x with ψ = 0, q ≡ 0 (the reference's), the initial state
-  (ψ0, Ω0, q1_0) may have a kink against it.
+* History before t0: towed straight along x with ψ = 0, q ≡ 0 (the reference's; three points hold it,
+  since the Hermite interpolation is exact on a straight uniform path), the initial state (ψ0, Ω0,
+  q1_0) may have a kink against it.
 
 ``get_state``/``set_state`` copy everything (arrays, time, pose, inputs) for rollback.
 """
@@ -240,15 +241,14 @@ class StringTowedEngine:
         self.X = np.array([float(init.get("psi", 0.0)), float(init.get("Omega", 0.0)), float(init.get("q1", 0.0))])
         self.A = np.zeros(2)
         self._rhs = self._make_rhs()
-        # the reference's straight history: nb points before t0 at the step dt (t_back = 3T + 2 dt)
+        # the reference's straight history (P_L = (v t - (l - a), 0) before t0, t_back = 3T + 2 dt) is linear
+        # in t, which the cubic Hermite interpolation reproduces on any interval: three points hold it, the
+        # last two dt apart as the reference's (the kink of the initial state is in the last interval)
         T = 2 * a / self.v
-        nb = int(math.ceil((2 * T * 1.5 + 2 * dt) / dt)) + 4
-        if nb + 8 > cap:
-            raise EngineError(f"parameter history_points = {cap} holds less than the contact's delay 3*2a/v = "
-                              f"{3 * T:.3g} s at the sub-step {dt:.3g} s ({nb + 8} points needed): raise it")
+        if cap < 16:
+            raise EngineError(f"parameter history_points = {cap} is below 16")
         self.mem = LeadingPath(cap)
-        k = np.arange(-nb, 1)
-        for tk in k * dt:
+        for tk in (-(3 * T + 2 * dt), -dt, 0.0):
             self.mem.push(self.t + tk, (self.v * tk - (l - a), 0.0), (self.v, 0.0))
         _, dq1 = self._rhs(self.X, 0.0, self.v, self.w)
         P0, dP0 = self._leading(self.X, self.A, dq1, self.v, self.w)
