@@ -58,6 +58,7 @@ from .equations import (creep_closed_forms, delay_sections, delay_window_note, o
 from .hopf import MAX_HOPF_ROWS, codim2_section, hopf_section, orbit_section
 from .layout import to_markdown, write_report
 from .simulation import simulation_section
+from .string_report import string_sections, string_window_note
 from .verdict import verdict_section
 from .summary import model_section, paper_ref, parameter_section, versions
 
@@ -73,6 +74,10 @@ VIEWS: dict[str, View] = {
                        orbit_points=15),
     "delay-tyre": View(x=("V", 0.02, 1.0, 99), y=("L", 0.0, 10.0, 81), chart_title="delay-tyre: stability chart "
                        "and vibration frequencies", chart_ref="Fig. 5", vary="L", vary_range=(0.0, 10.0)),
+    # the string tyre: the chart in (v, l) shows the low-speed lobes and the high-speed boundary l = a + sigma
+    "string-tyre": View(x=("v", 0.5, 15.0, 59), y=("l", 0.05, 0.5, 46), chart_title="string-tyre: stability chart "
+                        "(lobes at low speed, l = a + sigma at high speed)", chart_ref="Takacs et al. 2009",
+                        vary="l", vary_range=(0.05, 0.5), orbit_points=0),
     "delay-tyre-mol": View(x=("V", 0.05, 1.0, 20), y=("L", 0.0, 6.0, 25), chart_title="delay-tyre-mol: stability "
                            "chart (eigenvalues of the method-of-lines ODE)", chart_ref="Fig. 5", vary="L",
                            vary_range=(0.5, 6.0), t_sim=1.0, orbit_points=0,
@@ -125,6 +130,8 @@ def stability_report(model: Model | str, params: Mapping[str, float] | None = No
         if ctx.view.closed_forms is not None:
             guarded(ctx, "closed-forms", "Stability conditions in closed form", "",
                      lambda s: ctx.view.closed_forms(ctx, s))
+    elif m.kind == "dde" and "characteristic" in m.extras and "M_memory" in m.functionals:
+        string_sections(ctx)       # the string tyre: D(lambda) in closed form (no ODE Jacobian)
     elif m.kind == "dde" and (("geometry" in m.extras and "M_contact" in m.functionals)
                               or m.extras.get("window") == "fixed"):
         delay_sections(ctx)
@@ -134,7 +141,9 @@ def stability_report(model: Model | str, params: Mapping[str, float] | None = No
                  f"the delay tyre's contact memory); the numeric sections follow", "warn")
     if solve_for:
         guarded(ctx, "solve", f"Boundary solved for {solve_for}", "--solve", lambda s: solve_section(ctx, s))
-    if m.kind == "dde":
+    if m.kind == "dde" and "M_memory" in m.functionals:
+        guarded(ctx, "window", "Which model each result is for", "", lambda s: string_window_note(ctx, s))
+    elif m.kind == "dde":
         guarded(ctx, "window", "Contact window of each result", "Eqs. (14)–(17)",
                  lambda s: delay_window_note(ctx, s))
     guarded(ctx, "chart", "Stability chart with frequencies", ctx.view.chart_ref, lambda s: chart_section(ctx, s))

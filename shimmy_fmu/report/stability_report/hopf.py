@@ -40,7 +40,8 @@ def hopf_section(ctx: Context, sec: Section) -> None:
         other = (ctx.model.extras["base_model"], f"l1, exact moving window (model {ctx.model.extras['base_model']})")
     dde = ctx.model.kind == "dde"
     alias_cols = [a for a in ctx.model.aliases if a != vary] if dde else []
-    wunit = "rad per T" if dde else "rad/s"
+    # the string tyre's Hopf analysis (analysis/dde/string_hopf.py) works in physical time
+    wunit = "rad per T" if dde and "M_memory" not in ctx.model.functionals else "rad/s"
     limit = 2 if ctx.quick else MAX_HOPF_ROWS
     for c in bnd.crossings[:limit]:
         if c.kind != "hopf":

@@ -12,6 +12,11 @@ from .document import Section
 from .names import greek
 
 
+#: the string tyre's quick simulation settings (issue 20: the default step T/200 took ~50 s per report);
+#: at the design point ω T ≈ 2.7 rad, so T/50 is ≈ 0.05 rad per step
+STRING_QUICK = {"steps_per_T": 50, "n": 16, "rad_per_step": 0.05}
+
+
 def _simulator(ctx: Context):
     """The nonlinear simulator of the model and what it integrates: the exact contact memory for the
     delay tyre, the PS-method ODE of the DDE itself for a DDE without it (delay-tyre-eq17)."""
@@ -22,6 +27,19 @@ def _simulator(ctx: Context):
         def run(params, init, t_end):
             return simulate_dde(m, params, init=init, t_end=t_end, options={"N": 24})
         return run, "the DDE itself by the pseudospectral method (PS-method ODE, N = 24 Chebyshev nodes)"
+    if m.kind == "dde" and "M_memory" in m.functionals:
+        from shimmy_fmu.analysis.dde.string_simulate import simulate as string_simulate
+
+        def run(params, init, t_end):   # the report's quick path (see STRING_QUICK)
+            vals = m.resolve(params)
+            dt = min(2 * vals["a"] / vals["v"] / STRING_QUICK["steps_per_T"], vals["sigma"] / (2 * vals["v"]))
+            return string_simulate(m, params, init=init, t_end=t_end, options={"dt": dt, "n": STRING_QUICK["n"]})
+        return run, (f"the exact contact-line memory (leading-point path, shimmy_fmu.analysis.dde.string_simulate) "
+                     f"with the report's quick settings: RK4 step T/{STRING_QUICK['steps_per_T']} (T = 2a/v; the "
+                     f"default is T/200) and {STRING_QUICK['n']} Gauss nodes (default 32) -- at about "
+                     f"{STRING_QUICK['rad_per_step']} rad of the shimmy oscillation per step RK4's relative error "
+                     f"per period is below 1e-6, far below the ±5 % the runs compare, and the contact quadrature is "
+                     f"exact to rounding for the smooth contact line of a small oscillation")
     from shimmy_fmu.analysis.simulate import simulate
 
     def run(params, init, t_end):
