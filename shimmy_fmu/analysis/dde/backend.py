@@ -54,6 +54,7 @@ different frequencies, refined by Newton on D(iω1; x, y) = D(iω2; x, y) = 0 (f
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any, Mapping
 
 import numpy as np
@@ -194,7 +195,10 @@ def stability_boundaries(model: Model, vary: str, lo: float, hi: float, params=N
     """Every crossing of the imaginary axis as ``vary`` runs over [lo, hi].
 
     The unstable count (Stépán's formula, or the spectrum for first-order DDEs) on a grid of
-    ``options['n_grid']`` (201) values brackets the crossings; in each bracket the crossing root is
+    values brackets the crossings: without ``options['n_grid']`` 201 uniform values plus, where the
+    lobes are dense, at least 8 values per lobe (:func:`_lobe_grid`: the lobes of a delay model are spaced
+    by 2π in the phase ω·τ, e.g. the string tyre's low-speed lobes like the delay 2a/v); with ``n_grid`` a
+    uniform grid, and a RuntimeWarning (also in the status) where it is coarser than a quarter lobe; in each bracket the crossing root is
     matched between the spectra at the two ends (one to one, nearest first) and refined by Newton on
     D(iω; μ) = 0 (two real unknowns), or on D(0; μ) = 0 for a real root.  Two crossings inside one grid
     cell whose count changes cancel are missed: refine with ``n_grid``.  Each crossing is reported once
@@ -207,8 +211,20 @@ def stability_boundaries(model: Model, vary: str, lo: float, hi: float, params=N
     """
     options = dict(options or {})
     pr = _Problem(model, params, (vary,))
-    n = int(options.get("n_grid", 201))
-    grid = np.linspace(lo, hi, n)
+    notes = []
+    if options.get("n_grid") is None:
+        grid = _lobe_grid(pr, vary, lo, hi, 201)
+    else:
+        n = int(options["n_grid"])
+        grid = np.linspace(lo, hi, n)
+        coarse = _coarse_cells(pr, vary, grid)
+        if coarse:
+            msg = (f"stability_boundaries: n_grid = {n} is coarser than the lobe spacing of {model.name} in "
+                   f"'{vary}' ({coarse} of {n - 1} cells span more than a quarter of a lobe, where two crossings "
+                   f"can cancel unseen); omit n_grid for the adapted grid, or raise it")
+            warnings.warn(msg, RuntimeWarning, stacklevel=3)
+            notes.append(msg)
+    n = len(grid)
     ddes = [pr.dde({vary: mu})[0] for mu in grid]
     counts = _counts(ddes, options.get("method", "counting"))
     crossings: list[Crossing] = []
@@ -219,8 +235,54 @@ def stability_boundaries(model: Model, vary: str, lo: float, hi: float, params=N
     crossings = _distinct_crossings(crossings)
     status = "ok" if crossings else (f"no stability crossing of '{vary}' in [{lo:g}, {hi:g}] (unstable count "
                                      f"{int(counts[0])} throughout); widen the range")
+    if notes:
+        status = "; ".join([status] + notes)
     return BoundaryResult(model.name, vary, (lo, hi), pr.report(), crossings,
-                          method="Stépán root counting on a grid + Newton on D(i omega; mu) = 0", status=status)
+                          method=f"Stépán root counting on a grid of {n} values (adapted to the lobe spacing unless "
+                                 f"n_grid is given) + Newton on D(i omega; mu) = 0", status=status)
+
+
+#: grid points per 2π of the phase ω·τ (:func:`_phase`): a lobe (two crossings) spans about 2π, so a
+#: cell spans at most a quarter of a lobe
+_POINTS_PER_LOBE = 8
+
+
+def _phase(d: dl.LinearDDE) -> float:
+    """An upper estimate of the phase ω·τ_max [rad] of the oscillation a DDE's roots can cross the axis with:
+    ω² ≈ (|m0| + Σ|kernel_j| τ^(j+1) + Σ|b|) / m2 (every restoring term at once; an overestimate is safe:
+    it only adds grid points), τ_max the longest delay.  The lobes of a delay model are where ω·τ_max passes
+    multiples of 2π, so their spacing in a parameter is about 2π / |d(ω τ_max)/dμ|."""
+    tau = max([d.tau] + [t for _, t in d.delays])
+    stiff = abs(d.m0) + sum(abs(k) * d.tau ** (j + 1) for j, k in enumerate(d.kernel)) + sum(abs(b) for b, _ in d.delays)
+    if d.m2 > 0:
+        w = math.sqrt(stiff / d.m2)
+    elif d.m1 > 0:
+        w = stiff / d.m1
+    else:
+        w = 0.0
+    return w * tau
+
+
+def _lobe_grid(pr: "_Problem", vary: str, lo: float, hi: float, n0: int, cap: int = 20001) -> np.ndarray:
+    """The uniform grid of n0 values plus, in every cell of a 4·n0 probe where the phase (:func:`_phase`)
+    changes by Δ, ceil(Δ·_POINTS_PER_LOBE/2π) values: at least _POINTS_PER_LOBE per lobe wherever the lobes
+    are (e.g. the string tyre's low-speed lobes, spaced like the delay 2a/v), at most ``cap`` in all."""
+    probe = np.linspace(lo, hi, 4 * (n0 - 1) + 1)
+    ph = np.array([_phase(pr.dde({vary: mu})[0]) for mu in probe])
+    extra = [np.linspace(lo, hi, n0)]
+    need = np.ceil(np.abs(np.diff(ph)) * _POINTS_PER_LOBE / (2 * math.pi)).astype(int)
+    total = int(need.sum())
+    if total + n0 > cap:
+        need = np.ceil(need * (cap - n0) / max(total, 1)).astype(int)
+    for i in np.nonzero(need > 1)[0]:
+        extra.append(np.linspace(probe[i], probe[i + 1], need[i] + 1))
+    return np.unique(np.concatenate(extra))
+
+
+def _coarse_cells(pr: "_Problem", vary: str, grid: np.ndarray) -> int:
+    """Cells of ``grid`` over which the phase changes by more than 2π / _POINTS_PER_LOBE · 2 (a quarter lobe)."""
+    ph = np.array([_phase(pr.dde({vary: mu})[0]) for mu in grid])
+    return int(np.sum(np.abs(np.diff(ph)) > 4 * math.pi / _POINTS_PER_LOBE))
 
 
 def _refine_bracket(pr: _Problem, name: str, a: float, b: float, da: dl.LinearDDE, db: dl.LinearDDE,
