@@ -54,7 +54,7 @@ def main(quick: bool = False, out: str | Path = "out/examples") -> dict:
     # lobes along v at l = 0.3 (> a + σ: stable at high speed)
     lobes = {}
     for name in ("string-tyre", "schlippe-dietrich"):
-        br = stability_boundaries(name, "v", 0.2, 30.0, {**fixed, "l": 0.3}, options={"n_grid": 601 if quick else 3001})
+        br = stability_boundaries(name, "v", 0.2, 30.0, {**fixed, "l": 0.3})   # grid adapted to the lobes
         lobes[name] = sum(1 for c in br.crossings if c.direction == "destabilizing")
     print("string tyre vs straight tangent (a = sigma = 0.1 m): fraction of the (v, l) grid in agreement")
     print(f"{'v [m/s]':>12} {'agree':>7} {'missed':>7} {'false':>7}")

@@ -198,7 +198,7 @@ def stability_boundaries(model: Model, vary: str, lo: float, hi: float, params=N
     values brackets the crossings: without ``options['n_grid']`` 201 uniform values plus, where the
     lobes are dense, at least 8 values per lobe (:func:`_lobe_grid`: the lobes of a delay model are spaced
     by 2π in the phase ω·τ, e.g. the string tyre's low-speed lobes like the delay 2a/v); with ``n_grid`` a
-    uniform grid, and a RuntimeWarning (also in the status) where it is coarser than a quarter lobe; in each bracket the crossing root is
+    uniform grid, and a RuntimeWarning (also in the status) where it is coarser than the lobe spacing; in each bracket the crossing root is
     matched between the spectra at the two ends (one to one, nearest first) and refined by Newton on
     D(iω; μ) = 0 (two real unknowns), or on D(0; μ) = 0 for a real root.  Two crossings inside one grid
     cell whose count changes cancel are missed: refine with ``n_grid``.  Each crossing is reported once
@@ -220,7 +220,7 @@ def stability_boundaries(model: Model, vary: str, lo: float, hi: float, params=N
         coarse = _coarse_cells(pr, vary, grid)
         if coarse:
             msg = (f"stability_boundaries: n_grid = {n} is coarser than the lobe spacing of {model.name} in "
-                   f"'{vary}' ({coarse} of {n - 1} cells span more than a quarter of a lobe, where two crossings "
+                   f"'{vary}' ({coarse} of {n - 1} cells span more than one lobe, where two crossings "
                    f"can cancel unseen); omit n_grid for the adapted grid, or raise it")
             warnings.warn(msg, RuntimeWarning, stacklevel=3)
             notes.append(msg)
@@ -280,9 +280,10 @@ def _lobe_grid(pr: "_Problem", vary: str, lo: float, hi: float, n0: int, cap: in
 
 
 def _coarse_cells(pr: "_Problem", vary: str, grid: np.ndarray) -> int:
-    """Cells of ``grid`` over which the phase changes by more than 2π / _POINTS_PER_LOBE · 2 (a quarter lobe)."""
+    """Cells of ``grid`` over which the phase changes by more than 2π: wider than a lobe (its unstable and
+    stable parts together), so such a cell can hold both crossings of a lobe unseen."""
     ph = np.array([_phase(pr.dde({vary: mu})[0]) for mu in grid])
-    return int(np.sum(np.abs(np.diff(ph)) > 4 * math.pi / _POINTS_PER_LOBE))
+    return int(np.sum(np.abs(np.diff(ph)) > 2 * math.pi))
 
 
 def _refine_bracket(pr: _Problem, name: str, a: float, b: float, da: dl.LinearDDE, db: dl.LinearDDE,
