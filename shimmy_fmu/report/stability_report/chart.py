@@ -107,6 +107,9 @@ def chart_section(ctx: Context, sec: Section) -> None:
              if all(int(k) % 2 == 0 for k in np.unique(counts)) else "") + ".")
     how = ("The boundary curves are exact: for κ = 0 the D-subdivision curves L(ω), V(ω) evaluated point by point, "
            "with damping the zero set of D(iω; V, L) traced by pseudo-arclength continuation"
+           if m.kind == "dde" and "dde_chart" in m.extras else
+           f"The boundary curves are exact: the zero set of D(iω; {greek(x[0])}, {greek(y[0])}) (the D-subdivision "
+           f"curves) traced by pseudo-arclength continuation from the grid's count changes"
            if m.kind == "dde" else
            "The boundary points are exact: wherever the count changes between neighbouring grid points, the point "
            "between them where a root's real part is zero, by bisection on the exact Jacobian's eigenvalues")
