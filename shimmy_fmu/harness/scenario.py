@@ -48,7 +48,7 @@ from .vehicle import caster_vehicle_model
 
 ALGORITHMS = ("jacobi", "gauss-seidel", "iterative")
 _TOP_KEYS = {"name", "description", "fmus", "connections", "record", "plot", "experiment", "perturbation", "output"}
-_FMU_KEYS = {"path", "model", "kind", "params", "start", "stepper", "description"}
+_FMU_KEYS = {"path", "model", "kind", "params", "start", "stepper", "runtime", "description"}
 _EXP_KEYS = {"t_start", "t_end", "step", "algorithm", "order", "tolerance", "abs_tolerance", "max_iterations",
              "inputs", "adaptive", "output_interval", "omega", "coarse_phase"}
 _ADAPTIVE_KEYS = {"tolerance", "min_step", "max_step"}
@@ -139,6 +139,7 @@ class FmuSpec:
     params: dict[str, float] = field(default_factory=dict)
     start: dict[str, Any] = field(default_factory=dict)
     stepper: str = "auto"
+    runtime: str = "pythonfmu"     # build_fmu's runtime: "pythonfmu" or "native" (no Python)
 
 
 @dataclass
@@ -409,9 +410,14 @@ def load_scenario(path_or_dict: str | os.PathLike | Mapping, overrides: Mapping[
                 err(name, "", "value", f"stepper '{st}' is not 'auto', 'c' or 'python'")
             else:
                 fs.stepper = st
-        elif "kind" in spec or "params" in spec or "stepper" in spec:
-            err(name, "", "key", "'kind', 'params' and 'stepper' belong to FMUs built from 'model'; set values "
-                                 "of an FMU file with 'start'")
+            rt = spec.get("runtime", "pythonfmu")
+            if rt not in ("pythonfmu", "native"):
+                err(name, "", "value", f"runtime '{rt}' is not 'pythonfmu' or 'native'")
+            else:
+                fs.runtime = rt
+        elif "kind" in spec or "params" in spec or "stepper" in spec or "runtime" in spec:
+            err(name, "", "key", "'kind', 'params', 'stepper' and 'runtime' belong to FMUs built from 'model'; set "
+                                 "values of an FMU file with 'start'")
         for key in ("params", "start"):
             tab = spec.get(key, {})
             if not isinstance(tab, Mapping):
@@ -680,10 +686,10 @@ def _source_hash() -> str:
 
 
 def build_cached(model: str, kind: str, params: Mapping[str, float], stepper: str = "auto",
-                 cache_dir: Path | None = None) -> Path:
+                 cache_dir: Path | None = None, runtime: str = "pythonfmu") -> Path:
     """Build (or reuse) the FMU of declaration ``model`` with ``params``; returns the ``.fmu`` path.
 
-    The cache key is the model, kind, parameters, stepper and a hash of the building code; a build
+    The cache key is the model, kind, parameters, stepper, runtime and a hash of the building code; a build
     goes to a temporary folder first and is moved into place, so concurrent builds (sweep workers)
     never see a half-written FMU.
     """
@@ -704,8 +710,14 @@ def build_cached(model: str, kind: str, params: Mapping[str, float], stepper: st
             code += hashlib.sha256(b"".join(Path(f).read_bytes() for f in sorted(x for x in files if x))).hexdigest()[:16]
         except (TypeError, OSError):
             pass
-    key = json.dumps({"model": model, "kind": kind, "params": {k: float(v) for k, v in sorted(params.items())},
-                      "stepper": stepper, "code": code}, sort_keys=True)
+    kd = {"model": model, "kind": kind, "params": {k: float(v) for k, v in sorted(params.items())},
+          "stepper": stepper, "code": code}
+    if runtime != "pythonfmu":   # (the pythonfmu builds keep their keys: existing caches stay valid)
+        kd["runtime"] = runtime
+        from shimmy_fmu.fmu_build.native_build import NATIVE_DIR
+        code_c = hashlib.sha256(b"".join(f.read_bytes() for f in sorted(NATIVE_DIR.glob("*")) if f.is_file()))
+        kd["code_c"] = code_c.hexdigest()[:16]
+    key = json.dumps(kd, sort_keys=True)
     digest = hashlib.sha256(key.encode()).hexdigest()[:20]
     dest_dir = cache / f"{model}-{kind}-{digest}"
     if dest_dir.is_dir():
@@ -715,7 +727,7 @@ def build_cached(model: str, kind: str, params: Mapping[str, float], stepper: st
     cache.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=cache))
     try:
-        r = build_fmu(_declaration(model), dict(params), kind=kind, out_dir=tmp, stepper=stepper)
+        r = build_fmu(_declaration(model), dict(params), kind=kind, out_dir=tmp, stepper=stepper, runtime=runtime)
         (tmp / "build.json").write_text(json.dumps(r.to_dict(), indent=1, default=str))
         try:
             os.replace(tmp, dest_dir)
@@ -780,7 +792,7 @@ def _materialise(s: Scenario) -> dict:
                 continue
             params = dict(fs.params)
             start = dict(fs.start)
-            path = build_cached(fs.model, fs.kind, params, fs.stepper, s.cache_dir)
+            path = build_cached(fs.model, fs.kind, params, fs.stepper, s.cache_dir, fs.runtime)
             info = _read_fmu(name, path, start)
             # start names that are not variables of the built FMU but parameters of the declaration
             # are build parameters (e.g. an alias): rebuild with them
@@ -790,7 +802,7 @@ def _materialise(s: Scenario) -> dict:
             if movable:
                 for k in movable:
                     params[k] = float(start.pop(k))
-                path = build_cached(fs.model, fs.kind, params, fs.stepper, s.cache_dir)
+                path = build_cached(fs.model, fs.kind, params, fs.stepper, s.cache_dir, fs.runtime)
                 info = _read_fmu(name, path, start)
             infos[name] = info
         except ParameterError as exc:

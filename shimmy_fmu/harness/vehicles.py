@@ -307,10 +307,35 @@ def kingpin_critical_length(lo: float, hi: float, tyre: dict, **kw) -> float:
     return brentq(g, lo, hi, xtol=1e-14, rtol=1e-15)
 
 
+def tow_vehicle_model(v: float = 5.0) -> Model:
+    """Declare ``tow-vehicle``: the towing side of a towed-wheel FMU (kind ``towed-wheel``: inputs ``v``,
+    ``y_A_dot``; output ``F_y`` on the vehicle): a heavy vehicle driving straight at the constant speed v
+    whose king pin is laterally rigid, so it takes the wheel's lateral force (input ``F_y``, recorded as
+    the output ``F_A``) without moving: ``v_A`` = v, ``y_A_dot`` = 0.  With it a towed-wheel FMU runs the
+    paper's towed wheel (rigid king pin, constant speed), whose stability boundary the analysis of the
+    wheel's model gives (``shimmy-fmu boundary MODEL --vary v``).  State: the distance x driven (x' = v).
+
+    Args:
+        v: towing speed [m/s].
+    """
+    b = ModelBuilder("tow-vehicle", "Heavy vehicle towing at constant speed on a laterally rigid king pin; the "
+                     "towed wheel's force as input", doc=tow_vehicle_model.__doc__)
+    V = b.parameter("v", unit="m/s", default=v, min=0, min_inclusive=False, description="towing speed")
+    F = b.input("F_y", unit="N", description="lateral force of the towed wheel on the king pin (vehicle axes)")
+    x = b.state("x", unit="m", description="distance driven")
+    b.mode("driving", {x: V})
+    b.output("v_A", V, unit="m/s", description="king-pin forward speed (the towed wheel's input v)")
+    b.output("y_A_dot", 0 * V, unit="m/s", description="king-pin lateral velocity: 0 (rigid king pin)")
+    b.output("F_A", F, unit="N", description="the towed wheel's lateral force taken by the king pin")
+    return b.build()
+
+
 def register_vehicles() -> None:
-    """Make ``model = "kingpin-vehicle" | "nose-gear" | "car-caravan"`` buildable in scenarios."""
+    """Make ``model = "kingpin-vehicle" | "nose-gear" | "car-caravan" | "tow-vehicle"`` buildable in
+    scenarios."""
     from .scenario import register_model
 
+    register_model("tow-vehicle", tow_vehicle_model)
     register_model("kingpin-vehicle", kingpin_vehicle_model)
     register_model("nose-gear", nose_gear_model)
     register_model("car-caravan", car_caravan_model)

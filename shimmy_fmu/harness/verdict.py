@@ -871,15 +871,24 @@ def _search_steps(evaluate, k, lo, hi, steps, xtol, max_runs, amp_check: bool):
 def analytic_onset(scenario: str | os.PathLike | Mapping, vary: str, lo: float, hi: float, *, base_dir=None) -> dict | None:
     """The in-process stability boundary of the scenario's wheel in [lo, hi], where the analysis
     knows it: one of our tyre models (``model`` = creep-tyre / delay-tyre, kind tyre) on the
-    ``caster-vehicle``, varying a parameter of either.  The analysis parameters are the union of the
+    ``caster-vehicle``, or a towed-wheel FMU (creep-tyre, delay-tyre, string-tyre, schlippe-dietrich)
+    behind the ``tow-vehicle``, varying a parameter of either.  The analysis parameters are the union of the
     tyre's build parameters and the vehicle's build parameters and start values (the two
     declarations share the names I_A, l, v).  Returns None when the scenario is not such a pair.
     ``scenario`` may be a loaded :class:`~.scenario.Scenario` (not loaded again)."""
     from .scenario import Scenario, load_scenario
 
     s = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, base_dir=base_dir)
-    tyres = [f for f in s.fmus.values() if f.model in ("creep-tyre", "delay-tyre") and f.kind == "tyre"]
-    cars = [f for f in s.fmus.values() if f.model == "caster-vehicle"]
+    wheels = [f for f in s.fmus.values() if f.model in ("creep-tyre", "delay-tyre", "string-tyre", "schlippe-dietrich")
+              and f.kind == "towed-wheel"]
+    tows = [f for f in s.fmus.values() if f.model == "tow-vehicle"]
+    if len(wheels) == 1 and len(tows) == 1 and len(s.fmus) == 2:
+        # a towed-wheel FMU behind the laterally rigid tow-vehicle: the wheel's own model, with the
+        # vehicle's speed v (shimmy_fmu.harness.vehicles.tow_vehicle_model)
+        tyres, cars = wheels, tows
+    else:
+        tyres = [f for f in s.fmus.values() if f.model in ("creep-tyre", "delay-tyre") and f.kind == "tyre"]
+        cars = [f for f in s.fmus.values() if f.model == "caster-vehicle"]
     if len(tyres) != 1 or len(cars) != 1 or len(s.fmus) != 2:
         return None
     tyre, car = tyres[0], cars[0]
@@ -889,7 +898,7 @@ def analytic_onset(scenario: str | os.PathLike | Mapping, vary: str, lo: float, 
     params: dict[str, float] = {}
     for src in (tyre.params, car.params, car.start):
         for k, v in src.items():
-            if k in ("psi_0", "Omega_0", "n_points"):
+            if k in ("psi_0", "Omega_0", "q0_0", "q1_0", "q2_0", "n_points", "history_points", "dt_max"):
                 continue
             params[k] = float(v)
     params.pop(name, None)
