@@ -5,6 +5,9 @@ scenarios, a C-source version of the king-pin vehicle and the example scripts ar
 lateral axis e_y(ψ) = (−sin ψ, cos ψ), ``Mz`` about +z, ISO axes) and gives its carrier's planar
 kinematics (``vx, y, vy, yaw, yaw_rate`` of the wheel centre), the tyre FMUs' inputs.
 
+(``tow-vehicle``, :func:`tow_vehicle_model`, is the towing side of a *towed-wheel* FMU instead: speed and
+king-pin lateral velocity out, the wheel's force in.)
+
 (a) ``kingpin-vehicle``: towing vehicle with a laterally compliant king pin
 -----------------------------------------------------------------------------
 The vehicle frame moves along ξ at the speed v(t) = v0 + a_x t (state ``v``, v' = a_x; v0 is the
