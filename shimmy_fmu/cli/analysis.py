@@ -29,11 +29,17 @@ def cmd_boundary(args) -> int:
     from shimmy_fmu.analysis import stability_boundaries
     lo, hi = C.value_range(args.range, "--range")
     opts = {"n_grid": args.n_grid} if args.n_grid is not None else {}
-    r = stability_boundaries(C.model(args.model), args.vary, lo, hi, C.assignments(args.p, "parameter"), options=opts)
+    import warnings
+    with warnings.catch_warnings():   # a coarse --n-grid is said in the status (printed below), once
+        warnings.simplefilter("ignore", RuntimeWarning)
+        r = stability_boundaries(C.model(args.model), args.vary, lo, hi, C.assignments(args.p, "parameter"),
+                                 options=opts)
     rows = [f"  {args.vary} = {c.value:.12g}  omega = {c.omega:.10g}  {c.kind:<4}  {c.direction}"
             + (f"  omega/alpha = {c.extra['omega_over_alpha']:.6g}" if "omega_over_alpha" in c.extra else "")
             for c in r.crossings]
     text = f"model {r.model}: crossings of {args.vary} in [{lo:g}, {hi:g}]\n" + ("\n".join(rows) or f"  {r.status}")
+    if rows and r.status != "ok":
+        text += f"\n  status: {r.status}"
     C.emit(args, r.to_dict(), text)
     return 0
 
