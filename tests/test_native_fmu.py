@@ -227,7 +227,7 @@ def test_native_state_machine_and_set_rules(native, key):
     assert any("value reference 99999 does not exist" in m for m in errors)
 
 
-@pytest.mark.parametrize("key", ["creep", "delay_tyre", "rigid"])
+@pytest.mark.parametrize("key", ["creep", "delay_tyre", "rigid", "string"])
 def test_native_and_pythonfmu_give_the_same_error_answers(native, fmus, key):
     """The same sequence on the pythonfmu FMU (reference runtime, p13's status shim and guard): the
     same status for every call."""
