@@ -230,13 +230,20 @@ def test_native_state_machine_and_set_rules(native, key):
 @pytest.mark.parametrize("key", ["creep", "delay_tyre", "rigid", "string"])
 def test_native_and_pythonfmu_give_the_same_error_answers(native, fmus, key):
     """The same sequence on the pythonfmu FMU (reference runtime, p13's status shim and guard): the
-    same status for every call."""
+    same status for every call, and the same outputs after it (bit for bit; the string tyre's to 1e-12
+    of each output's size: its C component does numpy's reductions in its own order, see
+    fmu_build/native/sc_string_towed.c)."""
     par, inp, init = _ILLEGAL[key]
     a = _child("illegal", {"fmu": str(native[key].fmu), "param": par, "input": inp, "init": init})
     b = _child("illegal", {"fmu": str(fmus[key].fmu), "param": par, "input": inp, "init": init})
     diff = [(x, y) for x, y in zip(a["statuses"], b["statuses"]) if x != y]
     assert not diff, diff
-    assert a["after"] == b["after"]
+    if key != "string":
+        assert a["after"] == b["after"]
+        return
+    assert len(a["after"]) == len(b["after"]) > 0
+    for ra, rb in zip(a["after"], b["after"]):
+        assert all(abs(x - y) <= 1e-12 * max(1.0, abs(y)) for x, y in zip(ra, rb)), (ra, rb)
 
 
 def test_parameter_bounds_at_exit_initialization(native, tmp_path):
