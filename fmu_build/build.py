@@ -66,7 +66,8 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
         model: a :class:`~shimmy_fmu.equations.Model` or a registered model name.
         params: parameter overrides by name (physical parameters or aliases); they become the
             FMU's parameter start values.
-        kind: ``"towed-wheel"`` (every model), ``"tyre"`` (``creep-tyre``, ``delay-tyre``) or
+        kind: ``"towed-wheel"`` (every model), ``"tyre"`` (``creep-tyre``, ``delay-tyre``,
+            ``schlippe-dietrich``) or
             ``"generic"`` (any single-mode ODE declaration without functionals: its inputs in, its
             states and declared outputs out).
         out_dir: directory for ``<ModelIdentifier>.fmu`` (created if missing).

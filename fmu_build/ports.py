@@ -14,8 +14,11 @@ Kinds
 the port: towing speed ``v`` and the vehicle-side lateral motion of the king pin in; lateral
 force and yaw moment on the vehicle, ``psi`` and ``psi_dot`` out, plus diagnostics.
 
-``tyre`` (``creep-tyre``, ``delay-tyre``): a planar force element (SI, ISO axes x forward,
-y left, z up): wheel-carrier kinematics in, lateral force and aligning moment out.
+``tyre`` (``creep-tyre``, ``delay-tyre``, ``schlippe-dietrich``): a planar force element (SI, ISO axes
+x forward, y left, z up): wheel-carrier kinematics in, lateral force and aligning moment out.
+(``string-tyre`` has no tyre kind yet: its FMU memory samples the leading point's path in time, which
+standstill, that a tyre element must survive, would stall; the delay tyre's memory samples by rolled
+distance.)
 
 Towing-speed changes for ``rigid-wheel`` (derivation)
 ----------------------------------------------------
