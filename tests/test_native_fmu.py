@@ -106,7 +106,8 @@ def _md_without_build_identity(path):
 
 
 @pytest.mark.parametrize("key,ref", [("creep", "creep"), ("creep_tyre", "creep_tyre"), ("delay", "delay"),
-                                     ("delay_tyre", "delay_tyre"), ("generic", None), ("rigid", "rigid")])
+                                     ("delay_tyre", "delay_tyre"), ("generic", None), ("rigid", "rigid"),
+                                     ("sd", "sd"), ("string", "string")])
 def test_native_fmu_is_the_pythonfmu_fmu_without_python(native, fmus, key, ref):
     """The modelDescription is the pythonfmu FMU's (one code: same variables, value references, units,
     bounds, descriptions, start values, DefaultExperiment, ModelStructure, LogCategories) except
@@ -200,7 +201,8 @@ EXPECTED_STATUSES = [
 
 _ILLEGAL = {"creep": ("l", "y_A_dot", {"psi_0": 0.01}), "creep_tyre": ("a", "vy", {"vx": 10.0, "yaw": 0.01}),
             "delay": ("c", "y_A_dot", {"psi_0": 0.02}), "delay_tyre": ("a", "vy", {"vx": 1.0, "yaw": 0.02}),
-            "generic": ("l", "Fy", {"psi_0": 0.01}), "rigid": ("m_c", "y_v_dot", {"psi_0": 0.05})}
+            "generic": ("l", "Fy", {"psi_0": 0.01}), "rigid": ("m_c", "y_v_dot", {"psi_0": 0.05}),
+            "string": ("c", "y_A_dot", {"psi_0": 0.02})}
 
 
 @pytest.mark.parametrize("key", list(_ILLEGAL))
@@ -225,16 +227,23 @@ def test_native_state_machine_and_set_rules(native, key):
     assert any("value reference 99999 does not exist" in m for m in errors)
 
 
-@pytest.mark.parametrize("key", ["creep", "delay_tyre", "rigid"])
+@pytest.mark.parametrize("key", ["creep", "delay_tyre", "rigid", "string"])
 def test_native_and_pythonfmu_give_the_same_error_answers(native, fmus, key):
     """The same sequence on the pythonfmu FMU (reference runtime, p13's status shim and guard): the
-    same status for every call."""
+    same status for every call, and the same outputs after it (bit for bit; the string tyre's to 1e-12
+    of each output's size: its C component does numpy's reductions in its own order, see
+    fmu_build/native/sc_string_towed.c)."""
     par, inp, init = _ILLEGAL[key]
     a = _child("illegal", {"fmu": str(native[key].fmu), "param": par, "input": inp, "init": init})
     b = _child("illegal", {"fmu": str(fmus[key].fmu), "param": par, "input": inp, "init": init})
     diff = [(x, y) for x, y in zip(a["statuses"], b["statuses"]) if x != y]
     assert not diff, diff
-    assert a["after"] == b["after"]
+    if key != "string":
+        assert a["after"] == b["after"]
+        return
+    assert len(a["after"]) == len(b["after"]) > 0
+    for ra, rb in zip(a["after"], b["after"]):
+        assert all(abs(x - y) <= 1e-12 * max(1.0, abs(y)) for x, y in zip(ra, rb)), (ra, rb)
 
 
 def test_parameter_bounds_at_exit_initialization(native, tmp_path):
@@ -285,6 +294,7 @@ print(json.dumps({{'st': st, 'equal': ya == yb, 'log': [m for s, m in I.log if s
     ("delay", {"psi_0": 0.02}, [["y_A_dot", 1e300], ["v", 1e300]]),
     ("delay_tyre", {"vx": 1.0, "yaw": 0.02}, [["yaw_rate", -1e300], ["vy", 1e300]]),
     ("rigid", {"psi_0": 0.05, "d_p": 1e6}, [["y_v_dot", 1e300], ["v", 1e300]]),
+    ("string", {"psi_0": 0.02}, [["y_A_dot", 1e300], ["v", 1e300]]),
 ])
 def test_bounded_work_and_no_nan_after_ok(native, key, init, extreme):
     """A 1000 s communication step needs far more internal steps than the cap allows (the creep towed
