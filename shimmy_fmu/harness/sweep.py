@@ -104,8 +104,10 @@ class _Cluster:
             self.client = Client(scheduler)
         else:
             n = workers or os.cpu_count() or 1
+            # ":0": the scheduler's HTTP server on a free port (with None it still tries 8787 and warns when
+            # another cluster, or a parallel test, holds it)
             self.cluster = LocalCluster(n_workers=int(n), threads_per_worker=1, processes=True,
-                                        dashboard_address=None)
+                                        dashboard_address=":0")
             self.client = Client(self.cluster)
 
     def map(self, payload: dict, vary: str, values: Sequence[float], step: float, signal) -> list[RunRate]:
