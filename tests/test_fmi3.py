@@ -61,17 +61,25 @@ CASES = {
 }
 
 
+#: the FMI 3.0 FMU that also gets the win64 DLL (the DLL tests below use it); the others: linux64 only (a
+#: MinGW cross-compile is ~1.6 s a build)
+WIN64_KEY = "creep"
+
+
 @pytest.fixture(scope="module")
 def pairs(tmp_path_factory, native_fmus):
     """key -> (FMI 2.0 BuildResult, FMI 3.0 BuildResult), both native, same model and parameters.  The FMI 2.0
     FMUs are the session's (``native_fmus``: the same models, kinds and parameters, tests/fmu_common.py),
     where it has them."""
+    from shimmy_fmu.fmu_build.native_build import build_native_fmu
+
     out = tmp_path_factory.mktemp("fmi3")
     res = {}
     for key, (model, params, kind, _) in CASES.items():
         m = model or _vehicle()
         res[key] = tuple(native_fmus[key] if v == 2 and key in native_fmus else
-                         build_fmu(m, params, kind=kind, out_dir=out / f"{key}_v{v}", runtime="native", fmi_version=v)
+                         build_native_fmu(m, params, kind=kind, out_dir=out / f"{key}_v{v}", fmi_version=v,
+                                          win64="auto" if key == WIN64_KEY else False)
                          for v in (2, 3))
     return res
 
@@ -155,7 +163,9 @@ def test_fmi3_model_description_validates_and_matches_fmi2(pairs, key):
     names = zipfile.ZipFile(r3.fmu).namelist()
     mid = r3.model_identifier
     assert f"binaries/x86_64-linux/{mid}.so" in names
-    assert (f"binaries/x86_64-windows/{mid}.dll" in names) == (MINGW is not None)
+    # the win64 DLL (one packaging code path for every model) is cross-compiled for WIN64_KEY only, the FMU
+    # the DLL tests run; the others are built linux-only, so they must not claim a DLL
+    assert (f"binaries/x86_64-windows/{mid}.dll" in names) == (MINGW is not None and key == WIN64_KEY)
     assert not any(n.startswith(("binaries/linux64", "binaries/win64")) for n in names)
     assert "sources/fmi3_native.c" in names and "sources/fmi3Functions.h" in names
 
