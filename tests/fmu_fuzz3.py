@@ -383,6 +383,10 @@ def check_table(path: str) -> dict:
             where = f"{fname} in {label}"
             if either:
                 continue
+            worse = [x for x in sl.log[n_log:] if x[0] > st]
+            if worse:
+                problems.append(f"{where}: returned {st} but logged {worse[:1]} (2.3.1 logMessage: the status "
+                                f"must be <= the status returned)")
             if allowed and st > 1:
                 problems.append(f"{where}: allowed by the standard, got status {st} ({sl.log[n_log:][-1:]})")
                 continue
@@ -410,7 +414,8 @@ def check_instantiate(path: str) -> list:
     """2.3.1: fmi3InstantiateCoSimulation returns an instance (the modelDescription has <CoSimulation>),
     fmi3InstantiateModelExchange / fmi3InstantiateScheduledExecution may only be called with a
     <ModelExchange> / <ScheduledExecution> element: our FMUs, which have neither, return NULL and log
-    why; a wrong instantiation token is refused (2.3.1: it "must be passed unchanged")."""
+    why; ``eventModeUsed = fmi3True`` is refused with hasEventMode = false (2.3.1: "otherwise the FMU must
+    raise an error"); a wrong instantiation token is refused (2.3.1: it "must be passed unchanged")."""
     from fmpy.fmi3 import (fmi3Boolean, fmi3ClockUpdateCallback, fmi3InstanceEnvironment, fmi3LockPreemptionCallback,
                            fmi3UnlockPreemptionCallback)
 
@@ -425,13 +430,25 @@ def check_instantiate(path: str) -> list:
     if not cap["scheduledExecution"] and s.fmi3InstantiateScheduledExecution(
             *args, fmi3ClockUpdateCallback(), fmi3LockPreemptionCallback(), fmi3UnlockPreemptionCallback()):
         probs.append("fmi3InstantiateScheduledExecution without <ScheduledExecution> gave an instance")
-    sl.guid_ok = sl.md.guid
+    # 2.3.1 eventModeUsed: "The flag may only be fmi3True, if hasEventMode == true, otherwise the FMU must
+    # raise an error" (no instance, the reason logged with fmi3Error)
+    if not cap["hasEventMode"]:
+        sl.log.clear()
+        try:
+            sl.s.instantiate(loggingOn=True, logMessage=sl.cb, eventModeUsed=True)
+            probs.append("eventModeUsed = fmi3True with hasEventMode = false gave an instance")
+            sl.s.fmi3FreeInstance(sl.s.component)
+        except Exception:
+            if not any(st == 3 and "eventModeUsed" in m for st, m in sl.log):
+                probs.append(f"eventModeUsed = fmi3True refused without an fmi3Error message naming it: {sl.log}")
+        sl.s.component = None
     sl.s.guid = "{00000000-0000-0000-0000-000000000000}"
     try:
         sl.s.instantiate(loggingOn=True, logMessage=sl.cb)
         probs.append("a wrong instantiationToken gave an instance")
     except Exception:
         pass
+    sl.s.component = None
     sl.s.guid = sl.md.guid
     sl.new()
     if not sl.s.component:
@@ -470,11 +487,17 @@ class Case3(Case):
 
     def call(self, what: str, fn):
         """Case.call, and 2.3.1 logMessage: "If a function does not return fmi3OK, it must provide the
-        reason by calling logMessage at least once with this status" (checked for fmi3Error)."""
+        reason by calling logMessage at least once with this status" (checked for fmi3Error), and no
+        message more severe than the status returned."""
         n_log = len(self.sl.log)
         st, res = super().call(what, fn)
         if st == 3 and not any(x[0] == 3 for x in self.sl.log[n_log:]):
             self.problem("wrong_status", f"{what}: fmi3Error without a logMessage of status fmi3Error")
+        # 2.3.1 logMessage: "status must be less or equal to the status returned by the function that
+        # called logMessage"
+        worse = [x for x in self.sl.log[n_log:] if x[0] > st]
+        if worse:
+            self.problem("wrong_status", f"{what} returned {st} but logged {worse[:1]}")
         return st, res
 
     def do(self, op: str) -> None:

@@ -73,7 +73,9 @@ def test_fmi3_cs_state_table_entry_by_entry(fmus3):
     no value changed, the FMU then in Terminated (gets allowed, doStep refused, reset recovers).  The
     capability flags the refused optional functions rely on (providesDirectionalDerivatives, ...) are
     those of each modelDescription; fmi3InstantiateModelExchange/ScheduledExecution give no instance
-    (no <ModelExchange>/<ScheduledExecution>), a wrong instantiation token neither."""
+    (no <ModelExchange>/<ScheduledExecution>), a wrong instantiation token neither, nor
+    fmi3InstantiateCoSimulation with eventModeUsed = fmi3True (hasEventMode = false, sec. 2.3.1: "the FMU
+    must raise an error"; accepted before this test, fixed in fmi3_native.c)."""
     problems, cells, first = [], 0, None
     for key, path in fmus3.items():
         res = fmu_fuzz3.check_table(str(path))

@@ -262,8 +262,16 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                "build it with interface cs for co-simulation)");
   return NULL;
 #else
-  (void)eventModeUsed; /* hasEventMode="false": the FMU never enters event mode (FMI 3.0 sec. 4.3.1) */
   (void)earlyReturnAllowed; /* the FMU never returns early */
+  if (eventModeUsed) {
+    /* FMI 3.0 sec. 2.3.1 (eventModeUsed): "The flag may only be fmi3True, if hasEventMode == true,
+       otherwise the FMU must raise an error" -- this FMU has hasEventMode="false" */
+    if (logMessage)
+      logMessage(instanceEnvironment, fmi3Error, "logStatusError",
+                 "fmi3InstantiateCoSimulation: eventModeUsed = fmi3True, but this FMU has no event mode "
+                 "(hasEventMode=\"false\"); instantiate it with eventModeUsed = fmi3False");
+    return NULL;
+  }
   (void)requiredIntermediateVariables;
   (void)intermediateUpdate; /* providesIntermediateUpdate="false" */
   if (nRequiredIntermediateVariables) {
