@@ -33,7 +33,6 @@ import math
 import os
 import random
 import sys
-import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from fmu_fuzz import PICKLE, Case  # noqa: E402  (the generic bookkeeping: call, problem, expect, values)
@@ -354,6 +353,8 @@ def check_table(path: str) -> dict:
         if sc:
             calls[f"set {v.name} ({v.causality}, {v.variability})"] = sc
     problems, table, cells = [], {}, 0
+    starts = {v.valueReference: float(v.start) for v in md.modelVariables
+              if v.type == "Float64" and v.causality in ("input", "parameter") and v.start not in (None, "")}
     tvr = _time_vr(md)
 
     def status(fn, s):
@@ -376,6 +377,7 @@ def check_table(path: str) -> dict:
                 allowed = state in ALLOWED[fname]
             either = (fname, state) in AMBIGUOUS
             row[label] = "either" if either else ("allowed" if allowed else "refused")
+            # Instantiated: no get (AMBIGUOUS); the values to keep are the start values of the modelDescription
             before = _readable(s, md) if state != I else None
             n_log = len(sl.log)
             st = status(fn, s)
@@ -401,6 +403,8 @@ def check_table(path: str) -> dict:
                     problems.append(f"{where}: after the fmi3Error, fmi3GetFloat64 (allowed in Terminated) refused")
                 elif before is not None and _readable(s, md) != before:
                     problems.append(f"{where}: the refused call changed values")
+                elif before is None and [s.getFloat64([vr])[0] for vr in starts] != list(starts.values()):
+                    problems.append(f"{where}: the refused call in Instantiated changed start values")
                 if status(lambda s: s.doStep(0.0, 1e-3), s) != 3:
                     problems.append(f"{where}: after the fmi3Error, fmi3DoStep (not allowed in Terminated) accepted")
                 if status(lambda s: s.reset(), s) != 0 or status(lambda s: s.enterInitializationMode(startTime=0.0),
@@ -824,5 +828,4 @@ def main(argv: list) -> int:
 
 
 if __name__ == "__main__":
-    t0 = time.perf_counter()
     sys.exit(main(sys.argv))

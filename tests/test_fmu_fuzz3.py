@@ -102,9 +102,10 @@ def test_fuzz_fmi3_cs_call_sequences(fmus3, tmp_path):
     if marker.exists():
         marker.unlink()
     paths = list(fmus3.values())
+    # every other case also gets the serialized state of another FMU (the "foreign" bytes)
     cases = [{"fmu": str(p), "kind": "cases", "calls": CALLS,
-              "cases": [{"seed": 3000 + 100 * i + k, "foreign": str(paths[(i + 1) % len(paths)]) if k % 2 == 0 else None}
-                        for k in range(CASES)]} for i, p in enumerate(paths)]
+              "cases": [{"seed": 3000 + 100 * i + k, "foreign": str(paths[(i + 1) % len(paths)]) if k % 2 == 0
+                         else None} for k in range(CASES)]} for i, p in enumerate(paths)]
     with ThreadPoolExecutor(max_workers=2) as pool:
         results = list(pool.map(lambda c: _run(c, tmp_path), cases))
     totals = {"fmus": len(paths), "cases": len(paths) * CASES, "calls": 0, "crashes": 0, "hangs": 0,
