@@ -94,8 +94,9 @@ def test_cycle_amplitude_law_from_the_simulation(near, t_end):
     r = hopf_normal_form("string-tyre", "v", near, Pr)
     q = r.extra["q"]
     pred = -r.c1.real / (2 * abs(q[0]) ** 2)
-    # dt = T/100 (ωdt ~ 0.06: RK4 phase error per period ~1e-7, far below the 3 % asked)
-    s = simulate_string(params={**Pr, "v": r.value}, t_end=t_end, init={"Omega": 5.0}, dt=0.2 / r.value / 100)
+    # dt = T/50 (ωdt ~ 0.12: RK4 phase error per period ~2e-6, far below the 3 % asked; measured: the
+    # slope's ratio to the prediction moves by 2.4e-4 and 4e-5 from dt = T/100, at half the cost)
+    s = simulate_string(params={**Pr, "v": r.value}, t_end=t_end, init={"Omega": 5.0}, dt=0.2 / r.value / 50)
     tp, pk = _peaks(s.t, s.psi)
     sel = tp > 0.6
     slope = np.polyfit(tp[sel], 1 / pk[sel] ** 2, 1)[0]
