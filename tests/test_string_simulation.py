@@ -20,11 +20,13 @@ def test_growth_rate_equals_the_rightmost_root(v, t_from, t_end):
     """A 1e-5 rad/s kick (linear regime: the cubic terms are 1e-10 relative) grows or decays at the
     rightmost certified root λ1: the Prony fit of ψ(t) over t >= t_from (the next roots, Re λ <=
     −13/s, have decayed by e^{−13} there) gives Re λ1 and Im λ1 to 1e-4 relative to |λ1| (the issue
-    asks 1 %; RK4 and the Hermite memory are O(h⁴) with h = T/200)."""
+    asks 1 %; RK4 and the Hermite memory are O(h⁴) with h = T/100: measured 9e-10–2.4e-8 here, and
+    1.7e-10–8e-9 at the simulation's default T/200, which costs twice as much)."""
     st = linear_stability("string-tyre", {**P, "v": v})
     lam = st.extra["eigenvalues_per_second"]
     assert st.status == "ok" and lam[2].real < -13 and abs(lam[0].imag) > 0
-    r = simulate_string(params={**P, "v": v}, t_end=t_end, init={"Omega": 1e-5}, record_every=10)
+    r = simulate_string(params={**P, "v": v}, t_end=t_end, init={"Omega": 1e-5}, record_every=5,
+                        dt=2 * P["a"] / v / 100)
     g = growth_rate(r.t, r.psi, t_from)
     assert abs(g.real - lam[0].real) <= 1e-4 * abs(lam[0])
     assert abs(abs(g.imag) - abs(lam[0].imag)) <= 1e-4 * abs(lam[0])
