@@ -12,6 +12,16 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 
 
+def scenario_cache(tmp_path_factory) -> Path:
+    """The harness tests' FMU cache for scenario builds: one folder for the whole run, shared by the xdist
+    workers (the parent of each worker's base temp), so no worker builds an FMU another has built
+    (``build_cached`` builds into a temporary folder and renames it: concurrent builds are safe)."""
+    import os
+
+    base = tmp_path_factory.getbasetemp()
+    return (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "h10_fmu_cache"
+
+
 def compiler() -> str | None:
     return shutil.which("cc") or shutil.which("gcc")
 

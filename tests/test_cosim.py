@@ -20,7 +20,7 @@ import time
 import numpy as np
 import pytest
 
-from cosim_common import build_probe, compiler, probe_scenario, towed
+from cosim_common import build_probe, compiler, probe_scenario, scenario_cache, towed
 
 from shimmy_fmu.harness import load_scenario, run_scenario, validate_scenario
 
@@ -29,7 +29,7 @@ needs_cc = pytest.mark.skipif(compiler() is None, reason="no C compiler (cc/gcc)
 
 @pytest.fixture(scope="module")
 def cache(tmp_path_factory):
-    return tmp_path_factory.getbasetemp() / "h10_fmu_cache"
+    return scenario_cache(tmp_path_factory)
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim_common import build_probe, compiler, probe_scenario, towed
+from cosim_common import build_probe, compiler, probe_scenario, scenario_cache, towed
 
 from shimmy_fmu.harness import ScenarioError, load_scenario, run_scenario, validate_scenario
 
@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="module")
 def cache(tmp_path_factory):
-    return tmp_path_factory.getbasetemp() / "h10_fmu_cache"
+    return scenario_cache(tmp_path_factory)
 
 
 @pytest.fixture(scope="module")
