@@ -251,6 +251,9 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
             _compile(compile_command(shutil.which(WIN64_CC), dll, srcs, src_dir, win64=True, fmi_version=fmi_version,
                                      me=me),
                      "win64")
+        elif win64 is False:
+            notes.append("no binaries/win64: not asked for (win64=False); sources/ lets a Windows importer "
+                         "compile it")
         else:
             notes.append(f"no binaries/win64: {WIN64_CC} not found (Debian: gcc-mingw-w64-x86-64); sources/ "
                          f"lets a Windows importer compile it")

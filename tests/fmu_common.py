@@ -34,10 +34,20 @@ BUILDS = {
     "string": _b("string-tyre", STRING_P),
 }
 
-#: the native C runtime's FMUs of the same models, kinds and parameters (the fixture ``native_fmus``)
-NATIVE_BUILDS = {k: _b(m, p, runtime="native", **kw) for k, (m, p, kw) in {
+def _n(model, params, **kw):
+    """A native build; linux64 only unless ``win64`` is given (the win64 DLL tests use the creep FMU's, and a
+    MinGW cross-compile is ~1.6 s a build)."""
+    def build(out):
+        from shimmy_fmu.fmu_build.native_build import build_native_fmu
+        return build_native_fmu(model, params, out_dir=out, **{"win64": False, **kw})
+    return build
+
+
+#: the native C runtime's FMUs of the same models, kinds and parameters (the fixture ``native_fmus``); the
+#: creep towed wheel with its win64 DLL (tests/test_native_fmu.py's DLL tests)
+NATIVE_BUILDS = {k: _n(m, p, **kw) for k, (m, p, kw) in {
     "rigid": ("rigid-wheel", RIGID_P, {}),
-    "creep": ("creep-tyre", CREEP_P, {}),
+    "creep": ("creep-tyre", CREEP_P, {"win64": "auto"}),
     "creep_tyre": ("creep-tyre", CREEP_P, {"kind": "tyre"}),
     "delay": ("delay-tyre", DELAY_P, {}),
     "delay_tyre": ("delay-tyre", DELAY_P, {"kind": "tyre"}),
