@@ -80,6 +80,14 @@ def native_fmus(tmp_path_factory):
     return _shared_builds(tmp_path_factory, "native_fmus", NATIVE_BUILDS)
 
 
+@pytest.fixture(scope="session")
+def fmi3_fmus(tmp_path_factory):
+    """The FMI 3.0 co-simulation FMUs of tests/fmu_common.py ``FMI3_BUILDS`` (test_fmi3, test_fmu_fuzz3)."""
+    from fmu_common import FMI3_BUILDS
+
+    return _shared_builds(tmp_path_factory, "fmi3_fmus", FMI3_BUILDS)
+
+
 @pytest.fixture(scope="session", autouse=True)
 def symbolic_cache(tmp_path_factory):
     """The reports' symbolic derivations (report/stability_report/symcache.py) go to one folder of this run,

@@ -57,6 +57,40 @@ NATIVE_BUILDS = {k: _n(m, p, **kw) for k, (m, p, kw) in {
 }.items()}
 
 
+def _vehicle():
+    """The generic declaration of the FMI 3.0 tests (tests/test_fmi3.py): the caster vehicle at l = 0.19."""
+    from shimmy_fmu.harness.vehicle import caster_vehicle_model
+
+    return caster_vehicle_model(l=0.19)
+
+
+#: the FMI 3.0 co-simulation builds (model or None for the generic vehicle, parameters, kind) of
+#: tests/test_fmi3.py and tests/test_fmu_fuzz3.py (the conftest fixture ``fmi3_fmus``); linux64 only but
+#: WIN64_KEY's, whose DLL tests/test_fmi3.py runs
+FMI3_CASES = {
+    "rigid": ("rigid-wheel", RIGID_P, "towed-wheel"),
+    "creep": ("creep-tyre", CREEP_P, "towed-wheel"),
+    "creep_tyre": ("creep-tyre", CREEP_P, "tyre"),
+    "delay": ("delay-tyre", DELAY_P, "towed-wheel"),
+    "delay_tyre": ("delay-tyre", DELAY_P, "tyre"),
+    "generic": (None, {}, "generic"),
+}
+WIN64_KEY = "creep"
+
+
+def _fmi3(key):
+    model, params, kind = FMI3_CASES[key]
+
+    def build(out):
+        from shimmy_fmu.fmu_build.native_build import build_native_fmu
+        return build_native_fmu(model or _vehicle(), params, kind=kind, out_dir=out, fmi_version=3,
+                                win64="auto" if key == WIN64_KEY else False)
+    return build
+
+
+FMI3_BUILDS = {k: _fmi3(k) for k in FMI3_CASES}
+
+
 def build_all(out):
     """Every FMU of :data:`BUILDS`, built into ``out/<key>/``."""
     return {k: build(out / k) for k, build in BUILDS.items()}

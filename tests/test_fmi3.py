@@ -30,7 +30,7 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
 from fmpy.validation import validate_fmu
 
-from fmu_common import CREEP_P, DELAY_P, RIGID_P
+from fmu_common import CREEP_P, FMI3_CASES, WIN64_KEY, _vehicle
 from shimmy_fmu.errors import ParameterError
 from shimmy_fmu.fmu_build import build_fmu
 
@@ -43,44 +43,24 @@ MINGW = shutil.which("x86_64-w64-mingw32-gcc")
 WINE = shutil.which("wine64") or ("/usr/lib/wine/wine64" if Path("/usr/lib/wine/wine64").exists() else None)
 
 
-def _vehicle():
-    from shimmy_fmu.harness.vehicle import caster_vehicle_model
-
-    return caster_vehicle_model(l=0.19)
-
-
-#: every model and kind with a native FMI 2.0 CS FMU (tests/fmu_common.py build_all_native, and the
-#: generic declaration of tests/test_native_fmu.py), with start values that make it move
-CASES = {
-    "rigid": ("rigid-wheel", RIGID_P, "towed-wheel", {"psi_0": 0.05}),
-    "creep": ("creep-tyre", CREEP_P, "towed-wheel", {"psi_0": 0.01}),
-    "creep_tyre": ("creep-tyre", CREEP_P, "tyre", {"vx": 10.0, "yaw": 0.01}),
-    "delay": ("delay-tyre", DELAY_P, "towed-wheel", {"psi_0": 0.02}),
-    "delay_tyre": ("delay-tyre", DELAY_P, "tyre", {"vx": 1.0, "yaw": 0.02}),
-    "generic": (None, {}, "generic", {"psi_0": 0.01, "Mz": -5.0}),
-}
-
-
-#: the FMI 3.0 FMU that also gets the win64 DLL (the DLL tests below use it); the others: linux64 only (a
-#: MinGW cross-compile is ~1.6 s a build)
-WIN64_KEY = "creep"
+#: every model and kind with a native FMI 2.0 CS FMU (tests/fmu_common.py NATIVE_BUILDS, and the generic
+#: declaration of tests/test_native_fmu.py), as built by FMI3_BUILDS, with start values that make it move
+START = {"rigid": {"psi_0": 0.05}, "creep": {"psi_0": 0.01}, "creep_tyre": {"vx": 10.0, "yaw": 0.01},
+         "delay": {"psi_0": 0.02}, "delay_tyre": {"vx": 1.0, "yaw": 0.02}, "generic": {"psi_0": 0.01, "Mz": -5.0}}
+CASES = {k: (*FMI3_CASES[k], START[k]) for k in FMI3_CASES}
 
 
 @pytest.fixture(scope="module")
-def pairs(tmp_path_factory, native_fmus):
-    """key -> (FMI 2.0 BuildResult, FMI 3.0 BuildResult), both native, same model and parameters.  The FMI 2.0
-    FMUs are the session's (``native_fmus``: the same models, kinds and parameters, tests/fmu_common.py),
-    where it has them."""
-    from shimmy_fmu.fmu_build.native_build import build_native_fmu
-
+def pairs(native_fmus, fmi3_fmus, tmp_path_factory):
+    """key -> (FMI 2.0 BuildResult, FMI 3.0 BuildResult), both native, same model and parameters: the FMI 3.0
+    FMUs of the session (``fmi3_fmus``), the FMI 2.0 ones of the session too (``native_fmus``: the same
+    models, kinds and parameters) where it has them."""
     out = tmp_path_factory.mktemp("fmi3")
     res = {}
     for key, (model, params, kind, _) in CASES.items():
-        m = model or _vehicle()
-        res[key] = tuple(native_fmus[key] if v == 2 and key in native_fmus else
-                         build_native_fmu(m, params, kind=kind, out_dir=out / f"{key}_v{v}", fmi_version=v,
-                                          win64="auto" if key == WIN64_KEY else False)
-                         for v in (2, 3))
+        r2 = native_fmus[key] if key in native_fmus else \
+            build_fmu(model or _vehicle(), params, kind=kind, out_dir=out / f"{key}_v2", runtime="native")
+        res[key] = (r2, fmi3_fmus[key])
     return res
 
 

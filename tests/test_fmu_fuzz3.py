@@ -32,15 +32,10 @@ TIMEOUT = 300   # a process still running then is a hang (generous: a shared mac
 
 
 @pytest.fixture(scope="module")
-def fmus3(tmp_path_factory):
-    """key -> FMI 3.0 CS FMU path, the models, kinds and parameters of tests/test_fmi3.py CASES."""
-    from test_fmi3 import CASES as FMI3_CASES, _vehicle
-    from shimmy_fmu.fmu_build.native_build import build_native_fmu
-
-    out = tmp_path_factory.mktemp("fmi3_fuzz")
-    return {key: build_native_fmu(model or _vehicle(), params, kind=kind, out_dir=out / key, fmi_version=3,
-                                  win64=False).fmu
-            for key, (model, params, kind, _) in FMI3_CASES.items()}
+def fmus3(fmi3_fmus):
+    """key -> FMI 3.0 CS FMU path: the session's FMI 3.0 builds (conftest ``fmi3_fmus``, the models, kinds
+    and parameters of tests/test_fmi3.py)."""
+    return {key: r.fmu for key, r in fmi3_fmus.items()}
 
 
 def _run(case: dict, tmp: Path) -> dict:

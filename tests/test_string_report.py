@@ -9,7 +9,6 @@ the root iω_b of the report's ω_b.
 
 from __future__ import annotations
 
-import sympy as sp
 
 from shimmy_fmu.equations import get_model
 from shimmy_fmu.report.stability_report import VIEWS
