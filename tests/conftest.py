@@ -104,3 +104,17 @@ def symbolic_cache(tmp_path_factory):
         os.environ.pop("SHIMMY_FMU_SYMBOLIC_CACHE", None)
     else:
         os.environ["SHIMMY_FMU_SYMBOLIC_CACHE"] = before
+
+
+#: modules whose tests (or module fixtures) take longest, in about that order: run first, so that pytest-xdist
+#: hands the short tests out at the end and both workers finish together (collected alphabetically, the
+#: report module's group of ~70 s used to start last and run alone)
+HEAVY_FIRST = ("test_stability_report.py", "test_fmi3.py", "test_model_exchange.py", "test_cli.py",
+               "test_transient_chaos.py", "test_fmu_fuzz.py", "test_fmu_kingpin.py", "test_fmu_fuzz3.py",
+               "test_string_hopf.py", "test_string_simulation.py", "test_dde_certified.py")
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """The heavy modules first (:data:`HEAVY_FIRST` order), every module's tests in their own order."""
+    rank = {name: i for i, name in enumerate(HEAVY_FIRST)}
+    items.sort(key=lambda it: rank.get(it.path.name, len(HEAVY_FIRST)))
