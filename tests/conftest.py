@@ -24,6 +24,22 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 import pytest  # noqa: E402
 
 
+def pytest_configure(config):
+    """Once per run (in pytest-xdist's controller, or the single process): with no Numba machine code of the
+    certified DDE pass yet (a fresh install), start its compilation now, at normal priority, in the one
+    background process the package runs for it (shimmy_fmu.analysis.dde._jit: a lock file beside the cache,
+    so no test starts a second one, and the tests that ask for it eagerly wait for it instead of compiling
+    it again)."""
+    if hasattr(config, "workerinput"):
+        return
+    try:
+        from shimmy_fmu.analysis.dde import _jit
+        if _jit.AVAILABLE and _jit.mode() != "off" and not _jit.ready():
+            _jit.start_background_compilation(nice=0)
+    except Exception:   # noqa: BLE001 - an optimisation of the run's time only: the tests compile it otherwise
+        pass
+
+
 def _shared_builds(tmp_path_factory, name: str, builds: dict) -> dict:
     """``{key: build(out)}`` for the whole run: under xdist one folder for all workers (the parent of
     each worker's base temp), a lock file per FMU; a worker builds what nobody has taken yet, then

@@ -329,3 +329,32 @@ def test_compiled_first_pass_on_random_quasi_polynomial_ddes(monkeypatch):
         assert len(f.roots) == len(slow.roots)
         assert np.all(np.abs(f.roots - slow.roots) <= 1e-10 * (1 + np.abs(slow.roots)))
         _assert_complete(d, f, n)
+
+
+def test_a_running_compilation_is_waited_for_not_repeated(monkeypatch, tmp_path):
+    """The lock file of the background compilation (shimmy_fmu.analysis.dde._jit): a live other process in it
+    is a compilation to wait for; the compiling process itself (its own pid in the lock), a process that is
+    gone, no lock, or a garbled one are none — so the compiling process, run with SHIMMY_FMU_JIT=eager,
+    never waits for itself (it did: 180 s), and nobody waits for a dead one."""
+    import subprocess
+    import sys
+
+    from shimmy_fmu.analysis.dde import _jit as jit
+
+    lock = tmp_path / "shimmy_fmu_jit.lock"
+    monkeypatch.setattr(jit, "_lock_path", lambda: str(lock))
+    assert jit._compiling_pid() is None and jit.wait_for_background_compilation() is False
+    lock.write_text(str(os.getpid()))
+    assert jit._compiling_pid() is None
+    p = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        lock.write_text(str(p.pid))
+        assert jit._compiling_pid() == p.pid
+        monkeypatch.setattr(jit, "ready", lambda: True)    # its cache appears: the wait ends at once
+        assert jit.wait_for_background_compilation(timeout=5) is True
+    finally:
+        p.kill()
+        p.wait()
+    assert jit._compiling_pid() is None                   # gone (reaped)
+    lock.write_text("garbage")
+    assert jit._compiling_pid() is None

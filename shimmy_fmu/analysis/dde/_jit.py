@@ -668,6 +668,8 @@ def use_compiled() -> bool:
     if ready():
         return True
     if m == "eager":
+        if wait_for_background_compilation() and ready():
+            return True                 # another process just compiled it: load its cache, no second compile
         announce_compilation()
         return True
     start_background_compilation()
@@ -677,10 +679,50 @@ def use_compiled() -> bool:
 _background_started = False
 
 
-def start_background_compilation() -> bool:
-    """Start one detached, low-priority (nice 19) Python process that compiles :func:`certify` into
-    Numba's cache (:func:`.roots.warm_compiled_pass`), unless one is already running on this machine (a lock file
-    beside the cache, with the process id; a lock of a dead process is taken over).  Returns True
+def _lock_path() -> str | None:
+    import os
+    idx = _index_path()
+    return None if idx is None else os.path.join(os.path.dirname(idx), "shimmy_fmu_jit.lock")
+
+
+def _compiling_pid() -> int | None:
+    """The process id of a compilation running on this machine in another process (its lock file), or None
+    (also in the compiling process itself, which must not wait for itself)."""
+    import os
+    lock = _lock_path()
+    try:
+        pid = int(open(lock).read().strip() or 0) if lock and os.path.exists(lock) else 0
+        if pid and pid != os.getpid():
+            os.kill(pid, 0)
+            try:                        # a finished child of this process not reaped yet is no compilation
+                with open(f"/proc/{pid}/stat") as f:
+                    if f.read().rsplit(")", 1)[1].split()[0] == "Z":
+                        return None
+            except (OSError, IndexError):
+                pass
+            return pid
+    except (OSError, ValueError):
+        pass
+    return None
+
+
+def wait_for_background_compilation(timeout: float = 180.0) -> bool:
+    """When another process is compiling :func:`certify` (:func:`start_background_compilation`), wait for
+    it (at most ``timeout`` s) instead of compiling the same code a second time; True if one was waited
+    for."""
+    import time
+    if _compiling_pid() is None:
+        return False
+    t_end = time.monotonic() + timeout
+    while _compiling_pid() is not None and not ready() and time.monotonic() < t_end:
+        time.sleep(0.2)
+    return True
+
+
+def start_background_compilation(nice: int = 19) -> bool:
+    """Start one detached, low-priority (``nice``, default 19) Python process that compiles :func:`certify`
+    into Numba's cache (:func:`.roots.warm_compiled_pass`), unless one is already running on this machine (a
+    lock file beside the cache, with the process id; a lock of a dead process is taken over).  Returns True
     if this call started it.  Nothing is started where the cache folder is not writable."""
     global _background_started
     import os
@@ -709,7 +751,7 @@ def start_background_compilation() -> bool:
     except OSError:                          # read-only install or a race lost: numpy path stays
         return False
     code = ("import os, sys\n"
-            "os.nice(19)\n"
+            f"os.nice({int(nice)})\n"
             "os.environ['SHIMMY_FMU_JIT'] = 'eager'\n"
             "from shimmy_fmu.analysis.dde import roots\n"
             "try:\n    roots.warm_compiled_pass()\n"
