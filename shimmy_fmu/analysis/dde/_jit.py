@@ -624,7 +624,8 @@ def certify(m2, m1, m0, tau, K, db, dt, tau_q, taumax, mem, n_roots, jmax, extra
 #: (~2 ms instead of ~0.25 ms per point) and one low-priority process compiles it in the background
 #: (once per machine: a lock file beside the cache), so that the first command after installing
 #: never waits 10–20 s for a compiler; ``"eager"``: compile in this process at first use (the wait
-#: is announced once); ``"off"``: numpy only.
+#: is announced once), or, while another process is compiling it, wait for that one and load its cache;
+#: ``"off"``: numpy only.
 JIT_MODES = ("background", "eager", "off")
 
 
