@@ -634,12 +634,13 @@ def test_print_and_pdf_in_headless_chromium(reports, tmp_path):
 @pytest.mark.parametrize("paper, size", [("A4", (595.9, 841.9)), ("Letter", (612.0, 792.0))])
 def test_cli_pdf(tmp_path, capsys, paper, size):
     """`report --out DIR --pdf PAPER` prints DIR/report.pdf through headless Chromium at that paper size
-    (the MediaBox, ±1 pt) or, without Chromium, says so (the other test)."""
+    (the MediaBox, ±1 pt) or, without Chromium, says so (the other test).  `--quick` (a first look, the
+    same closed forms): the page size does not depend on the chart's resolution."""
     if _chromium() is None:
         pytest.skip("chromium is not installed")
     import re
     out = tmp_path / "r"
-    assert main(["report", "creep-tyre", "--out", str(out), "--pdf", paper]) == 0
+    assert main(["report", "creep-tyre", "--out", str(out), "--pdf", paper, "--quick"]) == 0
     msg = capsys.readouterr().out
     assert "report.pdf" in msg
     pdf = (out / "report.pdf").read_bytes()

@@ -21,4 +21,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--pdf", nargs="?", const="A4", choices=("A4", "Letter"), default=None, metavar="PAPER",
                    help="also print DIR/report.pdf with headless Chromium (PAPER: A4, the default, or Letter); "
                         "skipped with a message where Chromium is not installed")
+    p.add_argument("--quick", action="store_true",
+                   help="a first look: coarse chart, two Hopf points, three orbits, short simulations (the closed "
+                        "forms and the verdict are those of the full report)")
     p.set_defaults(func=cmd_report)

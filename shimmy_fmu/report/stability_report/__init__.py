@@ -202,7 +202,8 @@ def run_report_command(args, model: Model, params: Mapping[str, float], emit) ->
     cmd = "shimmy-fmu " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["report"] else \
         f"shimmy-fmu report {model.name}" + "".join(f" -p {k}={v:g}" for k, v in params.items()) \
         + (f" --solve {args.solve}" if args.solve else "") + (f" --out {out}" if out else "")
-    rep = stability_report(model, params, solve_for=args.solve, out=out, command=cmd)
+    rep = stability_report(model, params, solve_for=args.solve, out=out, command=cmd,
+                           quick=bool(getattr(args, "quick", False)))
     if out is not None:
         from shimmy_fmu.report.pdf import PdfUnavailable
         note = ""
