@@ -74,6 +74,10 @@ FMI3_CASES = {
     "delay": ("delay-tyre", DELAY_P, "towed-wheel"),
     "delay_tyre": ("delay-tyre", DELAY_P, "tyre"),
     "generic": (None, {}, "generic"),
+    "sd": ("schlippe-dietrich", SD_P, "towed-wheel"),
+    "sd_tyre": ("schlippe-dietrich", SD_P, "tyre"),
+    "string": ("string-tyre", STRING_P, "towed-wheel"),
+    "mol": ("delay-tyre-mol", {}, "towed-wheel"),
 }
 WIN64_KEY = "creep"
 

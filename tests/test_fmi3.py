@@ -43,10 +43,13 @@ MINGW = shutil.which("x86_64-w64-mingw32-gcc")
 WINE = shutil.which("wine64") or ("/usr/lib/wine/wine64" if Path("/usr/lib/wine/wine64").exists() else None)
 
 
-#: every model and kind with a native FMI 2.0 CS FMU (tests/fmu_common.py NATIVE_BUILDS, and the generic
-#: declaration of tests/test_native_fmu.py), as built by FMI3_BUILDS, with start values that make it move
+#: every model and kind with a native FMI 2.0 CS FMU (tests/fmu_common.py NATIVE_BUILDS, the generic
+#: declaration of tests/test_native_fmu.py, delay-tyre-mol's towed wheel), as built by FMI3_BUILDS, with
+#: start values that make it move
 START = {"rigid": {"psi_0": 0.05}, "creep": {"psi_0": 0.01}, "creep_tyre": {"vx": 10.0, "yaw": 0.01},
-         "delay": {"psi_0": 0.02}, "delay_tyre": {"vx": 1.0, "yaw": 0.02}, "generic": {"psi_0": 0.01, "Mz": -5.0}}
+         "delay": {"psi_0": 0.02}, "delay_tyre": {"vx": 1.0, "yaw": 0.02}, "generic": {"psi_0": 0.01, "Mz": -5.0},
+         "sd": {"psi_0": 0.01}, "sd_tyre": {"vx": 10.0, "yaw": 0.01}, "string": {"psi_0": 0.01},
+         "mol": {"psi_0": 0.02}}
 CASES = {k: (*FMI3_CASES[k], START[k]) for k in FMI3_CASES}
 
 
@@ -55,11 +58,13 @@ def pairs(native_fmus, fmi3_fmus, tmp_path_factory):
     """key -> (FMI 2.0 BuildResult, FMI 3.0 BuildResult), both native, same model and parameters: the FMI 3.0
     FMUs of the session (``fmi3_fmus``), the FMI 2.0 ones of the session too (``native_fmus``: the same
     models, kinds and parameters) where it has them."""
+    from shimmy_fmu.fmu_build.native_build import build_native_fmu
+
     out = tmp_path_factory.mktemp("fmi3")
     res = {}
     for key, (model, params, kind, _) in CASES.items():
         r2 = native_fmus[key] if key in native_fmus else \
-            build_fmu(model or _vehicle(), params, kind=kind, out_dir=out / f"{key}_v2", runtime="native")
+            build_native_fmu(model or _vehicle(), params, kind=kind, out_dir=out / f"{key}_v2", win64=False)
         res[key] = (r2, fmi3_fmus[key])
     return res
 
