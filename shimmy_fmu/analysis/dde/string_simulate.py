@@ -41,6 +41,7 @@ import numpy as np
 
 from shimmy_fmu.equations import Model, get_model
 from shimmy_fmu.errors import ParameterError
+from shimmy_fmu.runtime.fmu_string import hermite
 
 
 @dataclass
@@ -102,21 +103,7 @@ class _Memory:
             D0 = np.where(m, self.dP[last], D0)
             P1 = np.where(m, lP, P1)
             D1 = np.where(m, lD, D1)
-        hh = t1 - t0
-        hh = np.where(hh > 0, hh, 1.0)
-        s = ((tq - t0) / hh)[:, None]
-        H = hh[:, None]
-        h00 = 2 * s ** 3 - 3 * s ** 2 + 1
-        h10 = s ** 3 - 2 * s ** 2 + s
-        h01 = -2 * s ** 3 + 3 * s ** 2
-        h11 = s ** 3 - s ** 2
-        P = h00 * P0 + h10 * H * D0 + h01 * P1 + h11 * H * D1
-        d00 = (6 * s ** 2 - 6 * s) / H
-        d10 = 3 * s ** 2 - 4 * s + 1
-        d01 = (-6 * s ** 2 + 6 * s) / H
-        d11 = 3 * s ** 2 - 2 * s
-        dP = d00 * P0 + d10 * D0 + d01 * P1 + d11 * D1
-        return P, dP
+        return hermite(tq, t0, t1, P0, D0, P1, D1)
 
 
 def _leading(t, X, vals):
