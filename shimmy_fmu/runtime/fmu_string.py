@@ -46,10 +46,31 @@ def default_step(a: float, sigma: float, v: float) -> float:
 
 
 
+def read_path(t, P, dP, last, i, tq, live):
+    """The stored leading-point path (times ``t``, points ``P``, velocities ``dP``; ``last`` the index of the
+    newest point) read at times ``tq`` in the segments starting at indices ``i``; times after the newest
+    point use the live segment ``live`` = (t1, P1, dP1) of the current stage.  Returns (P, Ṗ).  Shared by
+    this runtime and the in-process simulation (shimmy_fmu.analysis.dde.string_simulate), which differ only
+    in how they find ``i`` (this runtime's history drops old points; the simulation's is uniform)."""
+    tl = t[last]
+    inlive = tq > tl
+    t0 = t[i]
+    t1 = t[i + 1]
+    P0, P1, D0, D1 = P[i], P[i + 1], dP[i], dP[i + 1]
+    if np.any(inlive):
+        lt, lP, lD = live
+        t0 = np.where(inlive, tl, t0)
+        t1 = np.where(inlive, lt, t1)
+        m = inlive[:, None]
+        P0 = np.where(m, P[last], P0)
+        D0 = np.where(m, dP[last], D0)
+        P1 = np.where(m, lP, P1)
+        D1 = np.where(m, lD, D1)
+    return hermite(tq, t0, t1, P0, D0, P1, D1)
+
 def hermite(tq, t0, t1, P0, D0, P1, D1):
     """The cubic Hermite interpolant of a path through (t0, P0, Ṗ0) and (t1, P1, Ṗ1) and its derivative at
-    times tq (arrays; P and Ṗ rows of 2-vectors): (P, Ṗ).  Shared by this runtime and the in-process
-    simulation (shimmy_fmu.analysis.dde.string_simulate), so both read the contact line the same way."""
+    times tq (arrays; P and Ṗ rows of 2-vectors): (P, Ṗ)."""
     hh = t1 - t0
     hh = np.where(hh > 0, hh, 1.0)
     s = ((tq - t0) / hh)[:, None]
@@ -98,23 +119,9 @@ class LeadingPath:
     def eval(self, tq, live):
         """P_L, Ṗ_L at times tq; times after the last stored point use the live segment (t1, P1, dP1)."""
         last = self.n - 1
-        tl = self.t[last]
         i = np.searchsorted(self.t[: self.n], tq, side="right") - 1
         i = np.clip(i, 0, last - 1)
-        inlive = tq > tl
-        t0 = self.t[i]
-        t1 = self.t[i + 1]
-        P0, P1, D0, D1 = self.P[i], self.P[i + 1], self.dP[i], self.dP[i + 1]
-        if np.any(inlive):
-            lt, lP, lD = live
-            t0 = np.where(inlive, tl, t0)
-            t1 = np.where(inlive, lt, t1)
-            m = inlive[:, None]
-            P0 = np.where(m, self.P[last], P0)
-            D0 = np.where(m, self.dP[last], D0)
-            P1 = np.where(m, lP, P1)
-            D1 = np.where(m, lD, D1)
-        return hermite(tq, t0, t1, P0, D0, P1, D1)
+        return read_path(self.t, self.P, self.dP, last, i, tq, live)
 
 
 class StringTowedEngine:

@@ -41,7 +41,7 @@ import numpy as np
 
 from shimmy_fmu.equations import Model, get_model
 from shimmy_fmu.errors import ParameterError
-from shimmy_fmu.runtime.fmu_string import hermite
+from shimmy_fmu.runtime.fmu_string import read_path
 
 
 @dataclass
@@ -87,23 +87,9 @@ class _Memory:
         """P_L, Ṗ_L at times tq (array); times after the last stored point use the live segment
         ``live`` = (t1, P1, dP1) of the current stage."""
         last = self.n - 1
-        tl = self.t[last]
         i = np.floor((tq - self.t0) / self.h + 1e-12).astype(int)
         i = np.clip(i, 0, last - 1)
-        inlive = tq > tl
-        t0 = self.t[i]
-        t1 = self.t[i + 1]
-        P0, P1, D0, D1 = self.P[i], self.P[i + 1], self.dP[i], self.dP[i + 1]
-        if np.any(inlive):
-            lt, lP, lD = live
-            t0 = np.where(inlive, tl, t0)
-            t1 = np.where(inlive, lt, t1)
-            m = inlive[:, None]
-            P0 = np.where(m, self.P[last], P0)
-            D0 = np.where(m, self.dP[last], D0)
-            P1 = np.where(m, lP, P1)
-            D1 = np.where(m, lD, D1)
-        return hermite(tq, t0, t1, P0, D0, P1, D1)
+        return read_path(self.t, self.P, self.dP, last, i, tq, live)
 
 
 def _leading(t, X, vals):
