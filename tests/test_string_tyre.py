@@ -154,6 +154,42 @@ def test_a_to_zero_gives_the_cubic_with_lcr_sigma(model):
     assert cr.extra["omega_per_second"] == pytest.approx(math.sqrt(c * K0 / I_A), rel=1e-9)
 
 
+def test_kinematic_shimmy_wavelength_is_pacejkas(model):
+    """A published answer beyond the limits: Pacejka, *Tyre and Vehicle Dynamics* (2nd ed., Sec. 5.4,
+    non-steady-state string-based tyre models, pp. 241–242): for the stretched string with σ = 3a the
+    aligning moment's response to yaw oscillations about the wheel centre "exhibits a clear dip" at a path
+    wavelength of about 12a — the meandering (kinematic shimmy) of a wheel swivelling freely about the
+    vertical axis through its centre and moved slowly forwards.
+
+    Here that response is the memory part of formula (D): with l = 0 (pivot at the wheel centre), I_A = 0
+    and k = 0 (moved slowly: no inertia, no damper) D(λ) = −M_z/ψ, and with λ = i v k_s its modulus as a
+    function of the path wavenumber k_s is the amplitude of M_z per unit yaw.  Expected: the minimum of
+    |D(i v k_s)| at 2π/k_s within the printed figure's rounding, [11.5a, 12.5a) (two significant digits; we
+    find 11.65a), a clear dip (below a fifth of the quasi-static |D| at k_s → 0), and the free motion of the
+    swivelling wheel (the root of D nearest the axis, Newton from the dip) at the same wavelength within
+    the same interval, slowly growing (real part > 0: the meandering that a swivel needs a little damping
+    against)."""
+    from scipy.optimize import minimize_scalar
+
+    a, v = 0.1, 1.0
+    vals = {"a": a, "sigma": 3 * a, "l": 0.0, "c": 1e5, "I_A": 0.0, "v": v, "k": 0.0}
+    D = model.extras["characteristic"]
+    res = minimize_scalar(lambda ks: abs(D(vals, 1j * v * ks)), bounds=(1.0 / a / 20, 1.0 / a), method="bounded",
+                          options={"xatol": 1e-10})
+    wavelength = 2 * math.pi / res.x
+    assert 11.5 * a <= wavelength < 12.5 * a, wavelength / a
+    assert abs(D(vals, 1j * v * res.x)) < 0.2 * abs(D(vals, 1j * v * 1e-4 / a))
+    lam = 1j * v * res.x                       # Newton on D from the dip (central-difference derivative)
+    for _ in range(50):
+        h = 1e-7 * abs(lam)
+        step = D(vals, lam) / ((D(vals, lam + h) - D(vals, lam - h)) / (2 * h))
+        lam -= step
+        if abs(step) < 1e-13 * abs(lam):
+            break
+    assert abs(D(vals, lam)) < 1e-9 * abs(D(vals, 1j * v * 1e-4 / a))
+    assert 11.5 * a <= 2 * math.pi * v / abs(lam.imag) < 12.5 * a and lam.real > 0
+
+
 @pytest.mark.parametrize("v", [3.0, 300.0])
 def test_high_speed_limit_is_the_creep_tyre_boundary(model, v):
     """v → ∞: the creep tyre's boundary l_cr = a + σ (Eq. 10).  Here l = a + σ is a boundary at
