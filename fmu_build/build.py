@@ -54,6 +54,19 @@ _RUNTIME_FILES = ["cfunctions.py", "fmu_contact.py", "fmu_engine.py", "fmu_slave
                   "hybrid_rules.py", "integrator.py"]
 _DELAY_FILES = ["contact_memory.py", "fmu_delay.py"]
 _STRING_FILES = ["fmu_string.py"]
+# the string tyre's tyre kind is the delay tyre's tyre engine with the string's leading edge
+_STRING_TYRE_FILES = _DELAY_FILES + ["fmu_string_tyre.py"]
+
+
+def _engine_files(engine: str) -> list[str]:
+    """The runtime modules an engine needs beyond :data:`_RUNTIME_FILES`."""
+    if engine == "string-tyre":
+        return list(_STRING_TYRE_FILES)
+    if engine.startswith("delay"):
+        return list(_DELAY_FILES)
+    if engine.startswith("string"):
+        return list(_STRING_FILES)
+    return []
 
 
 def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, kind: str = "towed-wheel",
@@ -67,7 +80,7 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
         params: parameter overrides by name (physical parameters or aliases); they become the
             FMU's parameter start values.
         kind: ``"towed-wheel"`` (every model), ``"tyre"`` (``creep-tyre``, ``delay-tyre``,
-            ``schlippe-dietrich``) or
+            ``schlippe-dietrich``, ``string-tyre``) or
             ``"generic"`` (any single-mode ODE declaration without functionals: its inputs in, its
             states and declared outputs out).
         out_dir: directory for ``<ModelIdentifier>.fmu`` (created if missing).
@@ -150,8 +163,7 @@ def build_fmu(model: Model | str, params: Mapping[str, float] | None = None, *, 
         tmp = Path(tmp)
         pkgdir = tmp / pkg
         pkgdir.mkdir()
-        files = list(_RUNTIME_FILES) + (list(_DELAY_FILES) if pd.engine.startswith("delay") else []) \
-            + (list(_STRING_FILES) if pd.engine.startswith("string") else [])
+        files = list(_RUNTIME_FILES) + _engine_files(pd.engine)
         if stepper == "c":
             if not cc:
                 raise BuildError("stepper 'c' needs a C compiler, and none was found (set $CC)")

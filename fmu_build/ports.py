@@ -14,11 +14,10 @@ Kinds
 the port: towing speed ``v`` and the vehicle-side lateral motion of the king pin in; lateral
 force and yaw moment on the vehicle, ``psi`` and ``psi_dot`` out, plus diagnostics.
 
-``tyre`` (``creep-tyre``, ``delay-tyre``, ``schlippe-dietrich``): a planar force element (SI, ISO axes
-x forward, y left, z up): wheel-carrier kinematics in, lateral force and aligning moment out.
-(``string-tyre`` has no tyre kind yet: its FMU memory samples the leading point's path in time, which
-standstill, that a tyre element must survive, would stall; the delay tyre's memory samples by rolled
-distance.)
+``tyre`` (``creep-tyre``, ``delay-tyre``, ``schlippe-dietrich``, ``string-tyre``): a planar force element
+(SI, ISO axes x forward, y left, z up): wheel-carrier kinematics in, lateral force and aligning moment out.
+(The string tyre's tyre kind keeps its memory by rolled distance, as the delay tyre's: the towed
+kind's memory samples in time, which standstill would stall; see :func:`_string_tyre`.)
 
 Towing-speed changes for ``rigid-wheel`` (derivation)
 ----------------------------------------------------
@@ -640,6 +639,104 @@ Outputs: F_y (vehicle axes), M_z = 0, psi, psi_dot, q1, q_trailing, M_memory, M_
 """
 
 
+def _string_tyre(model: Model) -> PortDefinition:
+    r"""The planar tyre force element of ``string-tyre``: the delay tyre's tyre kind with the string's
+    relaxation (inputs, outputs and axes as :func:`_delay_tyre`, so one can replace the other).
+
+    *Leading edge, general planar motion.*  Wheel centre C with ground velocity V, heading θ, yaw rate
+    r; wheel-frame velocity (V_x, V_y) = (V·e_x, V·e_y).  A sticking contact point G has wheel
+    coordinates (x, q) with G = C + x e_x + q e_y; differentiating at constant G (ė_x = r e_y,
+    ė_y = −r e_x) gives ẋ = −V_x + q r and d/dt q = −V_y − x r along the point, so the deflection field
+    obeys q_t = −V_y − x r + q_x (V_x − q r).  At the leading edge, where the string enters the contact
+    without a kink (q_x(a) = −q1/σ, module docstring of the declaration),
+
+        q̇1 = −V_y − a r − (q1/σ)(V_x − q1 r).                                                  (9′)
+
+    This is the declaration's (9′) under the creep tyre's substitution (:func:`_creep_tyre`) l → 0,
+    v → |V|, ψ → atan2(−V_y, V_x), Ω → r (then v sin ψ = −V_y, v cos ψ = V_x), and the rhs below *is*
+    that substitution of the declaration's expression.  Without the exact factor (the q1 r term, which
+    the creep tyre's Eq. 9 drops) it is the creep tyre's tyre-kind q̇0 = −V_y − a r − (q0/σ) V_x.  No
+    division by the speed: at standstill (V = 0) q1 moves only by the yaw terms −a r + q1² r/σ.
+
+    *Memory.*  The leading contact point L = C + a e_x + q1 e_y moves at
+    L̇ = (V_x − q1 r)(e_x − (q1/σ) e_y): along the string's tangent, at the rolling rate V_x − q1 r.
+    Its ground trace is the contact line (points stick where L laid them).  In the frame of the shifted
+    centre C′ = C + q1 e_y (same heading) L is C′ + a e_x: the delay tyre's leading edge.  So the
+    delay tyre's contact memory (:class:`~shimmy_fmu.runtime.contact_memory.ContactMemory`, sampled by
+    rolled distance (L̇·e_x = V_x − q1 r), exact geometry) committed at the poses (C′, θ) holds the
+    string tyre's trace, and a contact point at x has the deflection q(x) = q′(x) + q1, q′ the delay
+    memory's deflection relative to C′ (x is the same in both frames; this is (14′)–(15′) with the king
+    pin at the wheel centre).
+
+    *Force and moment* (the towed model's torque with l = 0): the foundation pulls the rim with c q e_y
+    per unit length over the whole string, the free parts q1 e^{−(x−a)/σ} (x > a) and q2 e^{(x+a)/σ}
+    (x < −a) integrating in closed form (∫_0^∞ e^{−u/σ} du = σ, ∫_0^∞ (a + u) e^{−u/σ} du = σ(a + σ)):
+
+        Fy = c [ ∫_{−a}^{a} q dx + σ (q1 + q2) ],   Mz = c [ ∫_{−a}^{a} x q dx + σ(a + σ)(q1 − q2) ],
+        ∫_{−a}^{a} q dx = ∫ q′ dx + 2a q1,   ∫_{−a}^{a} x q dx = ∫ x q′ dx,   q2 = q′(−a) + q1.
+
+    About a point A = C + l e_x ahead of the centre (a king pin) the moment is Mz − l Fy: the towed
+    model's M_kingpin = −c ∫ (l − x) q dx.
+    """
+    S = _sym(model)
+    md = model.modes["sticking"]
+    names = ["vx", "y", "vy", "yaw", "yaw_rate"]
+    u = ca.vertcat(*[ca.SX.sym(n) for n in names])
+    vx, y, vy, yaw, r = (u[i] for i in range(5))
+    Vx = ca.cos(yaw) * vx + ca.sin(yaw) * vy
+    Vy = -ca.sin(yaw) * vx + ca.cos(yaw) * vy
+    speed = ca.sqrt(Vx * Vx + Vy * Vy)
+    subs_from = ca.vertcat(S["l"], S["v"], S["psi"], S["Omega"])
+    subs_to = ca.vertcat(0, speed, ca.atan2(-Vy, Vx), r)
+    q1_dot = ca.substitute(ca.SX(md.rhs[list(md.states).index("q1")]), subs_from, subs_to)
+    n_def = _memory_default_n()
+    outputs = [
+        PortOutput("Fy", "N", "lateral force of the string on the wheel at the wheel centre, wheel axes (ISO y left): "
+                   "c*int(q dx) over the whole string (contact and both free parts)", depends=["y", "yaw"]),
+        PortOutput("Mz", "N.m", "aligning moment of the string on the wheel about the vertical axis through the wheel "
+                   "centre (ISO +z up): c*int(x q dx) over the whole string", depends=["y", "yaw"]),
+        PortOutput("q_trailing", "m", "lateral deflection of the string at the trailing edge x = -a (q2)",
+                   depends=["y", "yaw"]),
+        PortOutput("q1", "m", "lateral deflection of the string at the leading edge x = a (the tyre's state)",
+                   depends=[]),
+    ]
+    inputs = [
+        PortInput("vx", "m/s", "forward velocity of the wheel centre, ground axes (ISO x forward)", 0.0, ("u", 0)),
+        PortInput("y", "m", "lateral position of the wheel centre, ground axes (ISO y left)", 0.0, ("u", 1)),
+        PortInput("vy", "m/s", "lateral velocity of the wheel centre, ground axes", 0.0, ("u", 2)),
+        PortInput("yaw", "rad", "yaw angle of the wheel plane (heading, ISO z up)", 0.0, ("u", 3)),
+        PortInput("yaw_rate", "rad/s", "yaw rate of the wheel plane", 0.0, ("u", 4)),
+    ]
+    return PortDefinition(
+        kind="tyre", description="tyre FMU of string-tyre: planar stretched-string tyre with relaxation length sigma "
+        "and the exact contact-line memory (Takacs, Orosz, Stepan 2009); wheel-carrier kinematics in, force and "
+        "aligning moment out", engine="string-tyre", inputs=inputs, outputs=outputs, parameters=["a", "sigma", "c"],
+        modes={"sticking": {"ports": None, "dv": None, "x": ca.vertcat(S["q1"]), "states": ["q1"], "rhs": q1_dot}},
+        events={}, mode_codes={"sticking": 0}, speed_parameter=None, init_states=[],
+        documentation=_TYRE_DOC.format(model="string-tyre", extra=_STRING_TYRE_EXTRA.format(n=n_def)),
+        default_experiment={"startTime": 0.0, "stopTime": 2.0, "stepSize": 1e-3},
+        extra={"solver": "rk4", "spec": {"n_default": n_def}, "u_sym": u, "u_names": names,
+               "u_default": [0.0] * 5,
+               "parameters": [{"name": "n_points", "type": "Integer", "description": "contact-line memory resolution: "
+                               "points per contact length 2a", "start": n_def, "min": 4, "max": N_POINTS_MAX}]})
+
+
+_STRING_TYRE_EXTRA = """\
+The tyre state is the leading-edge deflection q1 (Eq. 9' for a general planar motion, the
+declaration's expression under the creep tyre's substitution; classical RK4 over sub-steps).  The
+contact points stick where the leading contact point (leading edge + q1 along the wheel's y axis)
+laid them; the FMU holds that trace in the delay tyre's exact contact-line memory (n_points = {n}
+per contact length by default, sampled by rolled distance, bounded memory).  Over a communication
+step the pose moves with the given velocities; sub-steps roll at most one point spacing and relax
+q1 by at most half a relaxation length.  Fy and Mz are c*q integrated over the whole string: the
+contact line plus the free parts q1*exp(-(x-a)/sigma) and q2*exp((x+a)/sigma) in closed form.
+Safe at standstill: no division by the speed; with vx = vy = yaw_rate = 0 nothing changes.
+History at start: rolled straight along its heading (undeformed, q1 = 0).  Rolling backwards is not
+modelled (as the delay tyre's memory, and the leading-edge equation assumes forward rolling).
+The forward position is integrated from vx inside the FMU (x itself is not an input).
+"""
+
+
 # ---------------------------------------------------------------------------------------------
 # schlippe-dietrich (straight-tangent approximation of the string tyre: an ODE, no memory)
 # ---------------------------------------------------------------------------------------------
@@ -866,6 +963,7 @@ _ADAPTERS = {
     ("delay-tyre-mol", "towed-wheel"): _delay_mol_towed,
     ("schlippe-dietrich", "towed-wheel"): _sd_towed,
     ("string-tyre", "towed-wheel"): _string_towed,
+    ("string-tyre", "tyre"): _string_tyre,
     ("schlippe-dietrich", "tyre"): _sd_tyre,
 }
 

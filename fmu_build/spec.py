@@ -449,10 +449,12 @@ def _doc_text(m: Model, pd: PortDefinition, spec: dict, compiled: bool, cc: str 
         casadi="" if compiled else " and casadi (this build had no C compiler)",
         rhs=(f"CasADi-generated C compiled at build time with {cc}, loaded with ctypes" if compiled else
              "CasADi serialisations (no C compiler at build time): casadi is needed at run time"),
-        mem=", contact-line memory" if pd.engine.startswith("delay") else "",
+        mem=", contact-line memory" if pd.engine.startswith("delay") or pd.engine == "string-tyre" else "",
         stepping=("classical RK4 with sub-steps of at most dt_max, the memory committed at each" if
                   pd.engine == "delay-towed" else "the memory committed at sub-steps rolling at most one point "
-                  "spacing" if pd.engine == "delay-tyre" else "error-controlled Dormand-Prince 5(4), parameters "
+                  "spacing" if pd.engine == "delay-tyre" else "classical RK4 on q1 over sub-steps rolling at most "
+                  "one point spacing and half a relaxation length, the memory committed at each" if
+                  pd.engine == "string-tyre" else "error-controlled Dormand-Prince 5(4), parameters "
                   "rtol/atol, " + ("the same compiled Dormand-Prince as the in-process simulation (one C source "
                                    "and the same compiler flags; simulate's stepper 'c', its default for this "
                                    "model), one C call per communication step" if spec.get("stepper") == "c" else

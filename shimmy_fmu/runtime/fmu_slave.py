@@ -136,6 +136,9 @@ def make_engine(sp: dict, funcs: dict):
     if sp["engine"] == "delay-tyre":
         from .fmu_delay import DelayTyreEngine
         return DelayTyreEngine(sp, funcs)
+    if sp["engine"] == "string-tyre":
+        from .fmu_string_tyre import StringTyreEngine  # bundled only with string-tyre tyre FMUs
+        return StringTyreEngine(sp, funcs)
     if sp["engine"] == "string-towed":
         from .fmu_string import StringTowedEngine  # bundled only with string-tyre FMUs
         return StringTowedEngine(sp, funcs)
