@@ -53,7 +53,8 @@ GLIBC_FLOOR = (2, 17)
 
 #: the component (C file in fmu_build/native/) of each engine of the port definitions
 COMPONENTS = {"ode": "sc_ode.c", "delay-towed": "sc_delay_towed.c", "delay-tyre": "sc_delay_tyre.c",
-              "rolling-sliding": "sc_rigid.c", "string-towed": "sc_string_towed.c"}
+              "rolling-sliding": "sc_rigid.c", "string-towed": "sc_string_towed.c",
+              "string-tyre": "sc_string_tyre.c"}
 
 #: flags of the native library: those of every compiled shimmy-fmu library (dopri_c.C_FLAGS: no fused
 #: multiply-adds, so the same numbers as the pythonfmu FMU), hidden symbols except the fmi2 functions
