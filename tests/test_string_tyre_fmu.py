@@ -9,9 +9,7 @@ Where the expected numbers come from:
   same continuation, and so does its serialised form in a fresh instance — bit for bit, since the
   same code runs on the same numbers.
 
-Kind ``tyre`` is not built: see the report of issue 20 (the structure allows it — q1 relaxes along
-the wheel-carrier's path and the memory is the leading point's ground path, as the delay tyre's tyre
-kind — but it is not implemented yet).
+Kind ``tyre`` (the memory by rolled distance, safe at standstill): tests/test_string_tyre_kind.py.
 """
 
 from __future__ import annotations

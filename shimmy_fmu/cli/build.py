@@ -21,7 +21,8 @@ def add_parsers(sub) -> None:
     # no argparse choices: the kinds and which model has which are fmu_build.ports' (checked by build_fmu
     # before anything is written)
     p.add_argument("--kind", default="towed-wheel", metavar="KIND",
-                   help="towed-wheel (default; every model), tyre (creep-tyre, delay-tyre, schlippe-dietrich) "
+                   help="towed-wheel (default; every model), tyre (creep-tyre, delay-tyre, schlippe-dietrich, "
+                        "string-tyre) "
                         "or generic (any single-mode ODE declaration without functionals)")
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--runtime", default="pythonfmu", choices=("pythonfmu", "native"),
