@@ -479,12 +479,13 @@ def compare_traces(a: list, b: list, rtol: float = 1e-9) -> str | None:
 PAIR_KEYS = ("rigid", "creep", "creep_tyre", "delay", "delay_tyre")
 
 
-def run_pairs(pythonfmu: dict, native: dict, seeds, calls: int, tmp, workers: int = 2, timeout: float = 1800) -> dict:
+def run_pairs(pythonfmu: dict, native: dict, seeds, calls: int, tmp, workers: int = 2, timeout: float = 1800,
+              keys=PAIR_KEYS) -> dict:
     """Every seed on both runtimes' FMU of every model (one process per model and runtime), the oracle's
     problems summed and the traces of the two runtimes compared call by call (fmu_fuzz.compare_traces).
-    ``pythonfmu``/``native``: model key -> FMU path (keys PAIR_KEYS).  Used by tests/test_fmu_fuzz.py
-    and benchmarks/bench_fmu_fuzz.py."""
-    jobs = [(k, rt, paths[k]) for k in PAIR_KEYS for rt, paths in (("pythonfmu", pythonfmu), ("native", native))]
+    ``pythonfmu``/``native``: model key -> FMU path (for the ``keys``, default PAIR_KEYS).  Used by
+    tests/test_fmu_fuzz.py, tests/test_string_tyre_kind.py and benchmarks/bench_fmu_fuzz.py."""
+    jobs = [(k, rt, paths[k]) for k in keys for rt, paths in (("pythonfmu", pythonfmu), ("native", native))]
 
     def one(job):
         k, rt, path = job
@@ -503,7 +504,7 @@ def run_pairs(pythonfmu: dict, native: dict, seeds, calls: int, tmp, workers: in
     with ThreadPoolExecutor(max_workers=workers) as pool:
         results = list(pool.map(one, jobs))
     by = {(k, rt): res for (k, rt, _), res in results}
-    totals = {"cases": 2 * len(PAIR_KEYS) * len(seeds), "calls": 0, "crashes": 0, "hangs": 0, "wrong_status": 0,
+    totals = {"cases": 2 * len(keys) * len(seeds), "calls": 0, "crashes": 0, "hangs": 0, "wrong_status": 0,
               "nan_after_ok": 0, "lost_state": 0, "fatal": 0, "runtime_differences": 0}
     details = []
     for (k, rt), res in by.items():
@@ -517,7 +518,7 @@ def run_pairs(pythonfmu: dict, native: dict, seeds, calls: int, tmp, workers: in
             totals[c] += n
         if res["details"]:
             details.append({"model": k, "runtime": rt, "problems": res["details"]})
-    for k in PAIR_KEYS:
+    for k in keys:
         a, b = by[(k, "pythonfmu")], by[(k, "native")]
         if "traces" not in a or "traces" not in b:
             continue

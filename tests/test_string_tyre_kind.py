@@ -302,3 +302,22 @@ def test_bad_values_are_refused(tyres, runtime):
         st = refuse(L, lambda: L.step(1e-3))
     assert st == 3 and "nan" in L.messages().lower()
     L.s.freeInstance()   # after fmi2Error only freeInstance is allowed
+
+
+def test_fuzz_both_runtimes(tyres, tmp_path):
+    """The cross-runtime fuzz of tests/test_fmu_fuzz.py (issue 18 §9: seeded random legal and illegal call
+    sequences, get/set/serialize state, reset, steps after errors; the status oracle is written from the
+    FMI 2.0.4 standard and the modelDescription, tests/fmu_fuzz.py) on this FMU, 8 seeds of 80 calls per
+    runtime (one process each, in parallel; the shared tables' 4 + 4 cases per FMU and runtime would cost
+    more): 0 crashes, hangs, wrong statuses, NaN after fmi2OK, lost states, and the same answer from both
+    runtimes at every call."""
+    import json
+
+    from fmu_fuzz import run_pairs
+
+    out = run_pairs({"string_tyre": tyres["pythonfmu"]}, {"string_tyre": tyres["native"]}, range(7000, 7008), 80,
+                    tmp_path, timeout=600, keys=("string_tyre",))
+    print(f"\nfuzz string tyre, both runtimes: {json.dumps(out['totals'])}")
+    assert out["totals"]["calls"] > 0
+    assert all(v == 0 for k, v in out["totals"].items() if k not in ("cases", "calls")), \
+        json.dumps(out["details"], indent=1)[:6000]
