@@ -364,6 +364,40 @@ Outputs:
 """
 
 
+#: the tyre kind's inputs, the same for every tyre FMU (one can replace another in a vehicle model)
+TYRE_U_NAMES = ("vx", "y", "vy", "yaw", "yaw_rate")
+
+
+def _tyre_inputs() -> list[PortInput]:
+    """The tyre kind's FMU inputs (:data:`TYRE_U_NAMES`, model inputs u[0..4])."""
+    return [
+        PortInput("vx", "m/s", "forward velocity of the wheel centre, ground axes (ISO x forward)", 0.0, ("u", 0)),
+        PortInput("y", "m", "lateral position of the wheel centre, ground axes (ISO y left)", 0.0, ("u", 1)),
+        PortInput("vy", "m/s", "lateral velocity of the wheel centre, ground axes", 0.0, ("u", 2)),
+        PortInput("yaw", "rad", "yaw angle of the wheel plane (heading, ISO z up)", 0.0, ("u", 3)),
+        PortInput("yaw_rate", "rad/s", "yaw rate of the wheel plane", 0.0, ("u", 4)),
+    ]
+
+
+def _tyre_kinematics(model: Model):
+    """The tyre kind's input symbols u = (vx, y, vy, yaw, yaw_rate), the wheel-frame velocity (V_x, V_y) of
+    the wheel centre (the ground velocity rotated by −yaw) and the substitution ``sub(e)`` of a towed
+    declaration's expression e: l → 0, v → |V|, ψ → atan2(−V_y, V_x), Ω → yaw_rate (derivation:
+    :func:`_creep_tyre`).  Returns (u, V_x, V_y, sub)."""
+    S = _sym(model)
+    u = ca.vertcat(*[ca.SX.sym(n) for n in TYRE_U_NAMES])
+    vx, y, vy, yaw, r = (u[i] for i in range(5))
+    Vx = ca.cos(yaw) * vx + ca.sin(yaw) * vy
+    Vy = -ca.sin(yaw) * vx + ca.cos(yaw) * vy
+    speed = ca.sqrt(Vx * Vx + Vy * Vy)
+    subs_from = ca.vertcat(S["l"], S["v"], S["psi"], S["Omega"])
+    subs_to = ca.vertcat(0, speed, ca.atan2(-Vy, Vx), r)
+
+    def sub(e):
+        return ca.substitute(ca.SX(e), subs_from, subs_to)
+    return u, Vx, Vy, sub
+
+
 def _creep_tyre(model: Model) -> PortDefinition:
     """The planar tyre force element, derived from the towed declaration by substitution.
 
@@ -377,19 +411,9 @@ def _creep_tyre(model: Model) -> PortDefinition:
     """
     S = _sym(model)
     cr = model.modes["creep"]
-    names = ["vx", "y", "vy", "yaw", "yaw_rate"]
-    u = ca.vertcat(*[ca.SX.sym(n) for n in names])
-    vx, y, vy, yaw, r = (u[i] for i in range(5))
-    # wheel-frame velocity of the wheel centre (ground-frame velocity rotated by -yaw)
-    Vx = ca.cos(yaw) * vx + ca.sin(yaw) * vy
-    Vy = -ca.sin(yaw) * vx + ca.cos(yaw) * vy
-    speed = ca.sqrt(Vx * Vx + Vy * Vy)
+    u, Vx, Vy, sub = _tyre_kinematics(model)
+    names = list(TYRE_U_NAMES)
     q0 = S["q0"]
-    subs_from = ca.vertcat(S["l"], S["v"], S["psi"], S["Omega"])
-    subs_to = ca.vertcat(0, speed, ca.atan2(-Vy, Vx), r)
-
-    def sub(e):
-        return ca.substitute(ca.SX(e), subs_from, subs_to)
 
     q0_dot = sub(cr.rhs[cr.states.index("q0")])
     F = sub(cr.aux["F_y"] + cr.aux["F_d"])
@@ -409,13 +433,7 @@ def _creep_tyre(model: Model) -> PortDefinition:
         PortOutput("slip_angle", "rad", "kinematic slip angle atan(V_y/|V_x|) of the wheel centre (diagnostic)"),
         PortOutput("sliding", "1", "true in full sliding", type="Boolean"),
     ]
-    inputs = [
-        PortInput("vx", "m/s", "forward velocity of the wheel centre, ground axes (ISO x forward)", 0.0, ("u", 0)),
-        PortInput("y", "m", "lateral position of the wheel centre, ground axes (ISO y left)", 0.0, ("u", 1)),
-        PortInput("vy", "m/s", "lateral velocity of the wheel centre, ground axes", 0.0, ("u", 2)),
-        PortInput("yaw", "rad", "yaw angle of the wheel plane (heading, ISO z up)", 0.0, ("u", 3)),
-        PortInput("yaw_rate", "rad/s", "yaw rate of the wheel plane", 0.0, ("u", 4)),
-    ]
+    inputs = _tyre_inputs()
     x = ca.vertcat(q0)
     return PortDefinition(
         kind="tyre", description="tyre FMU of creep-tyre: planar stretched-string tyre with the stationary creep "
@@ -526,14 +544,8 @@ def _delay_tyre(model: Model) -> PortDefinition:
                    "centre (ISO +z up)", depends=["y", "yaw"]),
         PortOutput("q_trailing", "m", "lateral deformation at the trailing edge", depends=["y", "yaw"]),
     ]
-    inputs = [
-        PortInput("vx", "m/s", "forward velocity of the wheel centre, ground axes (ISO x forward)", 0.0, ("u", 0)),
-        PortInput("y", "m", "lateral position of the wheel centre, ground axes (ISO y left)", 0.0, ("u", 1)),
-        PortInput("vy", "m/s", "lateral velocity of the wheel centre, ground axes", 0.0, ("u", 2)),
-        PortInput("yaw", "rad", "yaw angle of the wheel plane (heading, ISO z up)", 0.0, ("u", 3)),
-        PortInput("yaw_rate", "rad/s", "yaw rate of the wheel plane", 0.0, ("u", 4)),
-    ]
-    names = ["vx", "y", "vy", "yaw", "yaw_rate"]
+    inputs = _tyre_inputs()
+    names = list(TYRE_U_NAMES)
     return PortDefinition(
         kind="tyre", description="tyre FMU of delay-tyre: planar tyre with the exact contact-line memory (Stepan "
         "1998, Sec. 5); wheel-carrier kinematics in, force and aligning moment out", engine="delay-tyre",
@@ -680,15 +692,9 @@ def _string_tyre(model: Model) -> PortDefinition:
     """
     S = _sym(model)
     md = model.modes["sticking"]
-    names = ["vx", "y", "vy", "yaw", "yaw_rate"]
-    u = ca.vertcat(*[ca.SX.sym(n) for n in names])
-    vx, y, vy, yaw, r = (u[i] for i in range(5))
-    Vx = ca.cos(yaw) * vx + ca.sin(yaw) * vy
-    Vy = -ca.sin(yaw) * vx + ca.cos(yaw) * vy
-    speed = ca.sqrt(Vx * Vx + Vy * Vy)
-    subs_from = ca.vertcat(S["l"], S["v"], S["psi"], S["Omega"])
-    subs_to = ca.vertcat(0, speed, ca.atan2(-Vy, Vx), r)
-    q1_dot = ca.substitute(ca.SX(md.rhs[list(md.states).index("q1")]), subs_from, subs_to)
+    u, _, _, sub = _tyre_kinematics(model)
+    names = list(TYRE_U_NAMES)
+    q1_dot = sub(md.rhs[list(md.states).index("q1")])
     n_def = _memory_default_n()
     outputs = [
         PortOutput("Fy", "N", "lateral force of the string on the wheel at the wheel centre, wheel axes (ISO y left): "
@@ -700,13 +706,7 @@ def _string_tyre(model: Model) -> PortDefinition:
         PortOutput("q1", "m", "lateral deflection of the string at the leading edge x = a (the tyre's state)",
                    depends=[]),
     ]
-    inputs = [
-        PortInput("vx", "m/s", "forward velocity of the wheel centre, ground axes (ISO x forward)", 0.0, ("u", 0)),
-        PortInput("y", "m", "lateral position of the wheel centre, ground axes (ISO y left)", 0.0, ("u", 1)),
-        PortInput("vy", "m/s", "lateral velocity of the wheel centre, ground axes", 0.0, ("u", 2)),
-        PortInput("yaw", "rad", "yaw angle of the wheel plane (heading, ISO z up)", 0.0, ("u", 3)),
-        PortInput("yaw_rate", "rad/s", "yaw rate of the wheel plane", 0.0, ("u", 4)),
-    ]
+    inputs = _tyre_inputs()
     return PortDefinition(
         kind="tyre", description="tyre FMU of string-tyre: planar stretched-string tyre with relaxation length sigma "
         "and the exact contact-line memory (Takacs, Orosz, Stepan 2009); wheel-carrier kinematics in, force and "
@@ -833,18 +833,8 @@ def _sd_tyre(model: Model) -> PortDefinition:
     the wheel centre (+z) and F = −∂M/∂l (:func:`_sd_force`) the lateral force (F does not contain l)."""
     S = _sym(model)
     md = model.modes["sticking"]
-    names = ["vx", "y", "vy", "yaw", "yaw_rate"]
-    u = ca.vertcat(*[ca.SX.sym(n) for n in names])
-    vx, y, vy, yaw, r = (u[i] for i in range(5))
-    Vx = ca.cos(yaw) * vx + ca.sin(yaw) * vy
-    Vy = -ca.sin(yaw) * vx + ca.cos(yaw) * vy
-    speed = ca.sqrt(Vx * Vx + Vy * Vy)
-    subs_from = ca.vertcat(S["l"], S["v"], S["psi"], S["Omega"])
-    subs_to = ca.vertcat(0, speed, ca.atan2(-Vy, Vx), r)
-
-    def sub(e):
-        return ca.substitute(ca.SX(e), subs_from, subs_to)
-
+    u, Vx, Vy, sub = _tyre_kinematics(model)
+    names = list(TYRE_U_NAMES)
     st = list(md.states)
     rhs = ca.vertcat(*[sub(md.rhs[st.index(n)]) for n in ("q1", "q2")])
     M = md.aux["M_tyre"]
@@ -859,13 +849,7 @@ def _sd_tyre(model: Model) -> PortDefinition:
         PortOutput("q2", "m", "lateral deflection of the string at the trailing edge"),
         PortOutput("slip_angle", "rad", "kinematic slip angle atan(V_y/|V_x|) of the wheel centre (diagnostic)"),
     ]
-    inputs = [
-        PortInput("vx", "m/s", "forward velocity of the wheel centre, ground axes (ISO x forward)", 0.0, ("u", 0)),
-        PortInput("y", "m", "lateral position of the wheel centre, ground axes (ISO y left)", 0.0, ("u", 1)),
-        PortInput("vy", "m/s", "lateral velocity of the wheel centre, ground axes", 0.0, ("u", 2)),
-        PortInput("yaw", "rad", "yaw angle of the wheel plane (heading, ISO z up)", 0.0, ("u", 3)),
-        PortInput("yaw_rate", "rad/s", "yaw rate of the wheel plane", 0.0, ("u", 4)),
-    ]
+    inputs = _tyre_inputs()
     return PortDefinition(
         kind="tyre", description="tyre FMU of schlippe-dietrich: planar stretched-string tyre in the straight-"
         "tangent approximation; wheel-carrier kinematics in, force and aligning moment out", engine="ode",

@@ -15,6 +15,7 @@
 #include "component.h"
 #include "sc_model.h"
 #include "contact_memory_c.h"
+#include "tyre_kind_c.h"
 
 typedef struct dty_inst {
   double t;
@@ -28,22 +29,8 @@ typedef struct dty_inst {
   cm_mem mem;      /* followed by its arrays */
 } dty_inst;
 
-static void dty_read_inputs(const double *inputs, double *u) {
-  u[0] = inputs[SC_IN_vx];
-  u[1] = inputs[SC_IN_y];
-  u[2] = inputs[SC_IN_vy];
-  u[3] = inputs[SC_IN_yaw];
-  u[4] = inputs[SC_IN_yaw_rate];
-}
-
-static long dty_n_of(const double *params) {
-  double n = params[SC_PAR_n_points];
-  if (!(isfinite(n) && n >= 4 && n <= (double)CM_MAX_N)) return 4; /* sc_configure refuses it */
-  return (long)n;
-}
-
 size_t sc_instance_size(const double *params) {
-  return offsetof(dty_inst, mem) + cm_bytes(cm_capacity_for(dty_n_of(params)));
+  return offsetof(dty_inst, mem) + cm_bytes(cm_capacity_for(tk_n_of(params)));
 }
 
 void sc_get_info(sc_info *info) {
@@ -62,27 +49,15 @@ static void dty_outputs(dty_inst *d, double *out);
 int sc_configure(void *vinst, const double *params, const double *inputs, double t0, char *msg, size_t msglen) {
   dty_inst *d = (dty_inst *)vinst;
   double a = params[SC_PAR_a], c = params[SC_PAR_c], n = params[SC_PAR_n_points];
-  int i;
   msg[0] = '\0';
   if (!(isfinite(c))) {
     snprintf(msg, msglen, "parameter 'c' = %g is not finite; give a finite tread stiffness", c);
     return 1;
   }
-  if (n != floor(n) || n < 4 || n > (double)CM_MAX_N || (long)n != dty_n_of(params)) {
-    snprintf(msg, msglen, "parameter 'n_points' = %.17g is not an integer in [4, %ld]", n, CM_MAX_N);
-    return 1;
-  }
+  if (tk_configure(params, inputs, d->u, d->u_in, msg, msglen)) return 1;
   if (cm_init(&d->mem, a, n, msg, msglen)) return 1;
   d->a = a;
   d->c = c;
-  dty_read_inputs(inputs, d->u);
-  for (i = 0; i < 5; i++) {
-    d->u_in[i] = d->u[i];
-    if (!isfinite(d->u[i])) {
-      snprintf(msg, msglen, "input %d = %g is not finite; inputs must be finite numbers", i, d->u[i]);
-      return 1;
-    }
-  }
   d->in_new = 0;
   d->t = t0;
   /* history: the wheel came straight along its heading (undeformed tyre, q = 0) */
@@ -120,7 +95,7 @@ int sc_validate(const void *vinst, const double *params, char *msg, size_t msgle
 
 void sc_set_inputs(void *vinst, const double *inputs) {
   dty_inst *d = (dty_inst *)vinst;
-  dty_read_inputs(inputs, d->u_in);
+  tk_read_inputs(inputs, d->u_in);
   d->in_new = 1;
 }
 
@@ -190,9 +165,6 @@ int sc_do_step(void *vinst, double t, double hstep, long max_internal_steps, cha
                "outside what double precision can hold", k, out[k], t_end);
       return 1;
     }
-  if (mem->n_thinned != n_thin0) /* as fmu_delay._report_thinning */
-    snprintf(msg, msglen, "t=%.12g: contact memory: the window filled its capacity %ld and was thinned (%ld times so "
-             "far): the resolution there is about 2*ds; raise n_points (now %ld) or shorten the communication step",
-             t_end, mem->capacity, mem->n_thinned, mem->n);
+  tk_report_thinning(mem, n_thin0, t_end, msg, msglen);
   return 0;
 }

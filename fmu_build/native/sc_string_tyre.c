@@ -17,6 +17,7 @@
 #include "component.h"
 #include "sc_model.h"
 #include "contact_memory_c.h"
+#include "tyre_kind_c.h"
 
 #ifndef SC_FN_sticking_rhs_SZ_ARG
 #define SC_FN_sticking_rhs_SZ_ARG SC_FN_sticking_rhs_N_IN
@@ -38,22 +39,8 @@ typedef struct sty_inst {
   cm_mem mem;      /* followed by its arrays */
 } sty_inst;
 
-static void sty_read_inputs(const double *inputs, double *u) {
-  u[0] = inputs[SC_IN_vx];
-  u[1] = inputs[SC_IN_y];
-  u[2] = inputs[SC_IN_vy];
-  u[3] = inputs[SC_IN_yaw];
-  u[4] = inputs[SC_IN_yaw_rate];
-}
-
-static long sty_n_of(const double *params) {
-  double n = params[SC_PAR_n_points];
-  if (!(isfinite(n) && n >= 4 && n <= (double)CM_MAX_N)) return 4; /* sc_configure refuses it */
-  return (long)n;
-}
-
 size_t sc_instance_size(const double *params) {
-  return offsetof(sty_inst, mem) + cm_bytes(cm_capacity_for(sty_n_of(params)));
+  return offsetof(sty_inst, mem) + cm_bytes(cm_capacity_for(tk_n_of(params)));
 }
 
 void sc_get_info(sc_info *info) {
@@ -119,7 +106,6 @@ static int sty_positive(const char *name, double x, char *msg, size_t msglen) {
 
 int sc_configure(void *vinst, const double *params, const double *inputs, double t0, char *msg, size_t msglen) {
   sty_inst *d = (sty_inst *)vinst;
-  double n = params[SC_PAR_n_points];
   int i;
   msg[0] = '\0';
   for (i = 0; i < SC_NP; i++) d->p[i] = SC_P_DEFAULT[i];
@@ -129,19 +115,8 @@ int sc_configure(void *vinst, const double *params, const double *inputs, double
   d->c = d->p[SC_P_c];
   d->sigma = d->p[SC_P_sigma];
   if (sty_positive("sigma", d->sigma, msg, msglen) || sty_positive("c", d->c, msg, msglen)) return 1;
-  if (n != floor(n) || n < 4 || n > (double)CM_MAX_N || (long)n != sty_n_of(params)) {
-    snprintf(msg, msglen, "parameter 'n_points' = %.17g is not an integer in [4, %ld]", n, CM_MAX_N);
-    return 1;
-  }
-  if (cm_init(&d->mem, d->a, n, msg, msglen)) return 1;
-  sty_read_inputs(inputs, d->u);
-  for (i = 0; i < 5; i++) {
-    d->u_in[i] = d->u[i];
-    if (!isfinite(d->u[i])) {
-      snprintf(msg, msglen, "input %d = %g is not finite; inputs must be finite numbers", i, d->u[i]);
-      return 1;
-    }
-  }
+  if (tk_configure(params, inputs, d->u, d->u_in, msg, msglen)) return 1;
+  if (cm_init(&d->mem, d->a, params[SC_PAR_n_points], msg, msglen)) return 1;
   d->in_new = 0;
   d->t = t0;
   d->q1 = 0.0;
@@ -184,7 +159,7 @@ int sc_validate(const void *vinst, const double *params, char *msg, size_t msgle
 
 void sc_set_inputs(void *vinst, const double *inputs) {
   sty_inst *d = (sty_inst *)vinst;
-  sty_read_inputs(inputs, d->u_in);
+  tk_read_inputs(inputs, d->u_in);
   d->in_new = 1;
 }
 
@@ -262,9 +237,6 @@ int sc_do_step(void *vinst, double t, double hstep, long max_internal_steps, cha
                "outside what double precision can hold", k, out[k], t_end);
       return 1;
     }
-  if (mem->n_thinned != n_thin0) /* as fmu_delay._report_thinning */
-    snprintf(msg, msglen, "t=%.12g: contact memory: the window filled its capacity %ld and was thinned (%ld times so "
-             "far): the resolution there is about 2*ds; raise n_points (now %ld) or shorten the communication step",
-             t_end, mem->capacity, mem->n_thinned, mem->n);
+  tk_report_thinning(mem, n_thin0, t_end, msg, msglen);
   return 0;
 }
