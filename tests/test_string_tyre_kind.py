@@ -11,7 +11,8 @@ Where the expected numbers come from (none from the code under test):
 * the **delay-tyre tyre FMU** (σ = 0, its own port definition) for σ → 0;
 * a **closed-form standstill turn**: at V = 0 (9′) is the separable q̇1 = r (q1²/σ − a);
 * the **FMI 2.0 standard** (state functions, §2.1.8) and the other runtime (pythonfmu vs native C:
-  the same operations on the same numbers, so bit for bit).
+  the same operations on the same numbers, so bit for bit), and the fuzzer's oracle (tests/fmu_fuzz.py);
+* the **hand-derived leading-edge equation** and the creep-tyre tyre kind's generated q̇0.
 
 FMUs are built once per module (linux64 only); runs are short (at most 0.08 s of motion).
 """
@@ -321,3 +322,35 @@ def test_fuzz_both_runtimes(tyres, tmp_path):
     assert out["totals"]["calls"] > 0
     assert all(v == 0 for k, v in out["totals"].items() if k not in ("cases", "calls")), \
         json.dumps(out["details"], indent=1)[:6000]
+
+
+def test_leading_edge_equation_reduces_to_the_creep_tyres():
+    r"""The build's q̇1 (the declaration's (9′) under the creep tyre's substitution) is, at random planar
+    inputs, the hand-derived −V_y − a r − (q1/σ)(V_x − q1 r) (ports._string_tyre's docstring: sticking
+    points, q_x(a) = −q1/σ), and without the exact factor's q1² r/σ it is the creep-tyre tyre kind's q̇0
+    (same a, σ): to round-off (1e-12 relative)."""
+    import casadi as ca
+
+    from shimmy_fmu.equations import get_model
+    from shimmy_fmu.fmu_build.ports import port_definition
+
+    def rhs(name, mode, values):
+        m = get_model(name)
+        pd = port_definition(m, "tyre")
+        md = pd.modes[mode]
+        f = ca.Function("f", [md["x"], pd.extra["u_sym"], m.p_sym], [md["rhs"]])
+        vals = m.resolve(values)
+        p = [vals[n] for n in m.parameters]
+        return lambda q, u: float(f([q], u, p))
+
+    fs = rhs("string-tyre", "sticking", {"a": 0.12, "sigma": 0.07})
+    fc = rhs("creep-tyre", "creep", {"a": 0.12, "sigma": 0.07})
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q = rng.normal(0, 0.01)
+        vx, y, vy, yaw, r = rng.normal(0, [5, 1, 1, 0.5, 3])
+        u = [vx, y, vy, yaw, r]
+        Vx, Vy = math.cos(yaw) * vx + math.sin(yaw) * vy, -math.sin(yaw) * vx + math.cos(yaw) * vy
+        want = -Vy - 0.12 * r - (q / 0.07) * (Vx - q * r)
+        assert fs(q, u) == pytest.approx(want, rel=1e-12, abs=1e-14)
+        assert fs(q, u) - q * q * r / 0.07 == pytest.approx(fc(q, u), rel=1e-12, abs=1e-14)

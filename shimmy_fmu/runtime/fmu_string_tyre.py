@@ -19,8 +19,8 @@ cut into n equal sub-steps, n the larger of
 
 * the rolled distance bound (|V| + (a + |q1|)|r|) h / Δs (the leading point rolls at most one point
   spacing Δs = 2a/n_points per sub-step: the trace is resolved), and
-* the relaxation bound 2 (|V| + |q1 r|) h / σ (RK4 on q1 with |∂q̇1/∂q1| dt <= 1/2, the towed
-  kind's rule σ/(2v));
+* the relaxation bound 2 (|V| + |q1 r|) h / σ (RK4 on q1 with dt (|V| + |q1 r|)/σ <= 1/2: the towed
+  kind's rule dt <= σ/(2v) at r = 0; |∂q̇1/∂q1| = |V_x − 2 q1 r|/σ);
 
 on each sub-step q1 takes one classical RK4 step (yaw θ0 + r s at the stages), then the shifted pose
 at the sub-step's end is committed.  At standstill (vx = vy = yaw_rate = 0) n = 1, q̇1 = 0 and the
@@ -148,5 +148,4 @@ class StringTyreEngine(DelayTyreEngine):
             raise ValueError("string tyre state: q1 is not finite")
         super().set_state(s)
         self.q1 = q1
-        if self._rhs is None:
-            self._rhs = self._make_rhs()
+        self._rhs = self._make_rhs()   # the parameter buffer of the generated function: the restored p
