@@ -77,7 +77,11 @@ def test_steady_slip_closed_form(tyres, runtime):
     a(a²/3 + aσ + σ²)/(a + σ)², a/3 at σ = 0: the brush value).  After 0.8 s (4 m rolled: 2a + 38σ) the
     transient of q1 has decayed by e^{−38} and the points laid during it have left the contact; the
     straight trace is held exactly by the polyline memory and RK4's fixed point of the linear q1 equation
-    is exact, so only round-off remains: 1e-11 relative (measured 4e-15)."""
+    is exact, so only round-off remains: 1e-11 relative (measured 4e-15).  The FMU passes fmpy's
+    modelDescription validation."""
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(tyres[runtime])) == []
     al = 0.05
     t = np.arange(81) * 1e-2
     motion = np.stack([V * math.cos(al) * t, V * math.sin(al) * t, 0 * t], axis=1)

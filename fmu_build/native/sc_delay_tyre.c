@@ -118,20 +118,13 @@ int sc_do_step(void *vinst, double t, double hstep, long max_internal_steps, cha
   double t_end = t + hstep, h, vx, vy, r, X0, Y0, th0, nd, out[SC_N_OUTPUTS];
   long n, i, k, n_thin0 = mem->n_thinned;
   msg[0] = '\0';
-  { /* DelayTyreEngine.advance: every step starts from the input pose (y, yaw), whether or not an input
-       was set since the last step (setting an input to the value it has changes nothing) */
-    double pose[3];
-    for (i = 0; i < 5; i++) d->u[i] = d->u_in[i];
-    pose[0] = d->pose[0];
-    pose[1] = d->u[1];
-    pose[2] = d->u[3];
-    if (pose[0] != d->pose[0] || pose[1] != d->pose[1] || pose[2] != d->pose[2]) {
-      if (cm_commit(mem, pose[0], pose[1], pose[2], msg, msglen) < 0) return 1;
-      d->pose[1] = pose[1];
-      d->pose[2] = pose[2];
-    }
-    d->in_new = 0;
+  /* DelayTyreEngine.advance: every step starts from the input pose (y, yaw) */
+  if (tk_take_inputs(d->u, d->u_in, d->pose)) {
+    if (cm_commit(mem, d->pose[0], d->u[1], d->u[3], msg, msglen) < 0) return 1;
+    d->pose[1] = d->u[1];
+    d->pose[2] = d->u[3];
   }
+  d->in_new = 0;
   h = t_end - d->t;
   vx = d->u[0];
   vy = d->u[2];

@@ -42,6 +42,15 @@ static inline int tk_configure(const double *params, const double *inputs, doubl
   return 0;
 }
 
+/* sc_do_step's start (the engines' advance): take the stored inputs; 1 if the input pose (y, yaw) differs from
+   the extrapolated pose (X, Y, yaw), which the component then commits (every step starts from the input
+   pose, whether or not an input was set since the last step: setting an input to its value changes nothing) */
+static inline int tk_take_inputs(double *u, const double *u_in, const double *pose) {
+  int i;
+  for (i = 0; i < 5; i++) u[i] = u_in[i];
+  return u[1] != pose[1] || u[3] != pose[2];
+}
+
 /* the event note of a thinned memory window (fmu_delay._report_thinning) */
 static inline void tk_report_thinning(const cm_mem *mem, long n_thin0, double t_end, char *msg, size_t msglen) {
   if (mem->n_thinned != n_thin0)
