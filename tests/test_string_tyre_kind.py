@@ -293,7 +293,8 @@ def test_state_round_trip_and_runtimes_agree(tyres):
 @pytest.mark.parametrize("runtime", ["pythonfmu", "native"])
 def test_bad_values_are_refused(tyres, runtime):
     """A non-finite input is refused with fmi2Error and a message (never NaN after fmi2OK); a step that
-    would need more sub-steps than allowed (1000 m/s over 10 s) is refused naming the cause."""
+    would need more sub-steps than allowed (1000 m/s over 10 s) is refused naming the cause; σ = 0 (no
+    relaxation length: the delay tyre's case, a division in (9′)) is refused at initialisation."""
     from fmu_common import refuse
 
     L = Loop(tyres[runtime])
@@ -307,6 +308,10 @@ def test_bad_values_are_refused(tyres, runtime):
         st = refuse(L, lambda: L.step(1e-3))
     assert st == 3 and "nan" in L.messages().lower()
     L.s.freeInstance()   # after fmi2Error only freeInstance is allowed
+    L = Loop(tyres[runtime])   # sigma > 0 (the declaration's bound): refused at initialisation, named
+    L.set(sigma=0.0)
+    assert status_of(lambda: L.s.exitInitializationMode()) == 3 and "'sigma' = 0.0 is outside" in L.messages()
+    L.s.freeInstance()
 
 
 def test_fuzz_both_runtimes(tyres, tmp_path):
