@@ -35,8 +35,10 @@ from native_harness import (TOWED_INPUTS, TOWED_OUTPUTS, TOWED_PARAMS, TYRE_INPU
                             towed_header)
 from shimmy_fmu.runtime.dopri_c import find_compiler
 
-pytestmark = pytest.mark.skipif(find_compiler() is None,
-                                reason="no C compiler (cc/gcc/clang or $CC): the native components cannot be built")
+# one worker for the module (its fixtures compile the components once)
+pytestmark = [pytest.mark.skipif(find_compiler() is None,
+                                reason="no C compiler (cc/gcc/clang or $CC): the native components cannot be built"),
+              pytest.mark.xdist_group("native_components")]
 
 A, C = 0.05, 2e5   # the declaration's defaults of a [m] and c [N/m^2]
 

@@ -42,7 +42,9 @@ CHECK_HOST = HERE / "c_host" / "fmi2_check_host.c"
 MINGW = shutil.which("x86_64-w64-mingw32-gcc")
 WINE = shutil.which("wine64") or ("/usr/lib/wine/wine64" if os.path.exists("/usr/lib/wine/wine64") else None)
 
-pytestmark = pytest.mark.skipif(find_compiler() is None, reason="the native runtime needs a C compiler")
+# one worker for the module (its fixture ``native`` builds three FMUs: under xdist each worker would build them)
+pytestmark = [pytest.mark.skipif(find_compiler() is None, reason="the native runtime needs a C compiler"),
+              pytest.mark.xdist_group("native_fmu")]
 
 FMI2_CS_FUNCTIONS = [
     "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate", "fmi2FreeInstance",

@@ -28,6 +28,8 @@ from fmu_common import Loop, status_of
 
 A, SIGMA, C, L_CASTER, V = 0.1, 0.1, 1.0e5, 0.3, 5.0   # the declaration's defaults, l = 0.3 (STRING_P)
 OUT = ("Fy", "Mz", "q_trailing", "q1")
+#: one worker for the module (its fixtures build FMUs: under xdist each worker would build them)
+pytestmark = pytest.mark.xdist_group("string_tyre_kind")
 
 
 @pytest.fixture(scope="module")

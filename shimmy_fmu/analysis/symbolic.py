@@ -259,7 +259,14 @@ def _hurwitz_minors(coeffs: list) -> list:
         k = n - (2 * (j + 1) - (i + 1))
         return a.get(k, 0) if 0 <= k <= n else 0
     H = sp.Matrix(n, n, lambda i, j: entry(i, j))
-    return [sp.factor(sp.simplify(H[:k, :k].det())) for k in range(1, n + 1)]
+
+    def minor(k):
+        # for a rational function of the symbols factor() alone is canonical (numerator and denominator
+        # factored over the rationals), so simplify() first changes nothing but the time (3-6x); anything
+        # else (roots, functions of the symbols) is simplified first, as before
+        d = H[:k, :k].det()
+        return sp.factor(d if d.is_rational_function(*d.free_symbols) else sp.simplify(d))
+    return [minor(k) for k in range(1, n + 1)]
 
 
 def symbolic_stability_report(model: Model, fixed: Mapping[str, float] | None = None, *,
