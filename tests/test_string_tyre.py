@@ -285,6 +285,59 @@ def test_crossings_in_v_at_the_reference_point(model):
         assert _ps_unstable(d) == (2 if i % 2 == 1 else 0), mid
 
 
+def _takacs_eq31(lam, V, L, S):
+    """Takács, Orosz & Stépán (2009), Eq. (31), the dimensionless characteristic function of the stretched-string
+    tyre with contact memory, without tyre damping (ζ = 0, their Fig. 4(a)); time unit 2a/v, V = v/(2a ω_n),
+    L = l/a, Σ = σ/a.  Transcribed from the public re-implementation of the paper's chart by D. Bachrathy (BME,
+    the authors' department): bachrathyd/MDBM.jl, examples/ShimmyStability_4par_2eq.jl — the paper itself is
+    not in reach here."""
+    E = np.exp(-lam)
+    den = L * L + 1 / 3 + S * (L * L + 1 + S)
+    curly = (2 / lam ** 2) * ((L - 1) * lam + 2 - ((L + 1) * lam + 2) * E) + (L - 1 - S) * S + (L + 1 + S) * S * E
+    return S * V * V * lam ** 3 + 2 * V * V * lam ** 2 + S * lam + 2 - (L - 1 - S) / den * curly
+
+
+#: Takács et al. (2009), Table 1 (as in the re-implementation above): a [m], σ [m], lateral stiffness c [N/m²],
+#: the rig's measured natural angular frequency ω_n [rad/s] (its tyre damping b = 140 N s/m² is not in this model)
+TAKACS_TABLE1 = {"a": 0.04, "sigma": 0.072, "c": 53506.0, "omega_n": 15.29}
+
+
+def test_takacs_2009_characteristic_function(model):
+    """The published characteristic function: Takács et al. (2009) Eq. (31) at ζ = 0 is formula (D), derived
+    here independently.  With ω_n² = c K0/I_A (their undamped natural frequency: their polynomial part
+    Σ V² λ³ + 2V² λ² + Σ λ + 2 is 2V²(1 + sΛ)(Λ² + Ω0²) exactly when Ω0 = 1/V) and Λ = λ T, T = 2a/v:
+    D_Takács(Λ) = 2V² D̃(Λ) = 2V² (σλ + v) D(λ) T² / (v I_A).  Checked (i) at 40 random (Λ, L, Σ, V) to 1e-11
+    relative (rounding of two different groupings), and (ii) at Table 1's tyre (a = 0.04 m, Σ = 1.8, c = 53506
+    N/m², ω_n = 15.29 rad/s; L = 3): every crossing our boundary finds over v ∈ [0.05, 1] m/s (V ∈ [0.04, 0.8], the
+    range of their Fig. 4(a)) is a zero of their function, |D_Takács(iωT)| <= 1e-8 of its quasi-static value 2."""
+    rng = np.random.default_rng(2009)
+    D = model.extras["characteristic"]
+    for _ in range(40):
+        a, S, L, V = rng.uniform(0.02, 0.2), rng.uniform(0.2, 3.0), rng.uniform(-1.0, 6.0), rng.uniform(0.05, 3.0)
+        c, I_A = 1e5, 1.0
+        sig, l = S * a, L * a
+        K0 = 2 * a ** 3 * (L * L + 1 / 3 + S * (L * L + 1 + S))
+        v = 2 * a * math.sqrt(c * K0 / I_A) * V
+        T = 2 * a / v
+        Lam = complex(rng.uniform(-2, 3), rng.uniform(-30, 30))
+        vals = {"a": a, "sigma": sig, "l": l, "c": c, "I_A": I_A, "v": v, "k": 0.0}
+        ours = 2 * V * V * (sig * Lam / T + v) * D(vals, Lam / T) * T * T / (v * I_A)
+        ref = _takacs_eq31(Lam, V, L, S)
+        assert abs(ours - ref) <= 1e-11 * max(abs(ref), 1.0), (a, S, L, V, Lam)
+    t = TAKACS_TABLE1
+    a, L = t["a"], 3.0
+    S = t["sigma"] / a
+    K0 = 2 * a ** 3 * (L * L + 1 / 3 + S * (L * L + 1 + S))
+    fixed = {"a": a, "sigma": t["sigma"], "c": t["c"], "l": L * a, "I_A": t["c"] * K0 / t["omega_n"] ** 2, "k": 0.0}
+    br = stability_boundaries(model, "v", 0.05, 1.0, fixed, options={"n_grid": 801})
+    assert br.status == "ok" and len(br.crossings) >= 4
+    for cr in br.crossings:
+        v = cr.value
+        T = 2 * a / v
+        got = _takacs_eq31(1j * cr.extra["omega_per_second"] * T, v / (2 * a * t["omega_n"]), L, S)
+        assert abs(got) <= 1e-8 * 2, (v, got)
+
+
 def test_crossings_in_l(model):
     """boundary --vary l at v = 3 m/s: Newton-refined crossings (residual of (D) <= 1e-9 relative),
     the line l = a + σ among them, and the pseudospectral count changing by 2 across each."""
