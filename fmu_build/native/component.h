@@ -79,7 +79,22 @@
 #ifndef SHIMMY_COMPONENT_H
 #define SHIMMY_COMPONENT_H
 
+#include <math.h>
 #include <stddef.h>
+#include <stdio.h>
+
+/* ADDITION -- the components' check of their outputs at initialisation: 0 when all n are finite, else 1
+   with the message naming the first one that is not */
+static inline int sc_outputs_finite(const double *out, long n, char *msg, size_t msglen) {
+  long k;
+  for (k = 0; k < n; k++)
+    if (!isfinite(out[k])) {
+      snprintf(msg, msglen, "the initial output %ld = %g is not finite: the parameters or inputs are outside what "
+               "the model can evaluate in double precision", k, out[k]);
+      return 1;
+    }
+  return 0;
+}
 
 typedef struct sc_info {
   int n_params, n_inputs, n_outputs; /* in the order of the spec's lists (build-time JSON) */

@@ -221,15 +221,10 @@ int sc_configure(void *vinst, const double *params, const double *inputs, double
   if (cm_reset_straight(&d->mem, X, Y, psi0, 0.0, msg, msglen)) return 1;
   {
     double out[SC_N_OUTPUTS];
-    long kh = d->mem.khint, k;
+    long kh = d->mem.khint;
     dtw_outputs(d, out);
     d->mem.khint = kh;
-    for (k = 0; k < SC_N_OUTPUTS; k++)
-      if (!isfinite(out[k])) {
-        snprintf(msg, msglen, "the initial output %ld = %g is not finite: the parameters or inputs are outside what "
-                 "the model can evaluate in double precision", k, out[k]);
-        return 1;
-      }
+    if (sc_outputs_finite(out, SC_N_OUTPUTS, msg, msglen)) return 1;
   }
   return 0;
 }

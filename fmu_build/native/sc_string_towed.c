@@ -426,12 +426,7 @@ int sc_configure(void *vinst, const double *params, const double *inputs, double
   STW_DY(d)[d->n - 1] = dP[1];
   d->tau_max = T;
   if (stw_outputs(d, out, msg, msglen)) return 1;
-  for (k = 0; k < SC_N_OUTPUTS; k++)
-    if (!isfinite(out[k])) {
-      snprintf(msg, msglen, "the initial output %ld = %g is not finite: the parameters or inputs are outside what the "
-               "model can evaluate in double precision", k, out[k]);
-      return 1;
-    }
+  if (sc_outputs_finite(out, SC_N_OUTPUTS, msg, msglen)) return 1;
   return 0;
 }
 
