@@ -77,6 +77,7 @@ FMI3_CASES = {
     "sd": ("schlippe-dietrich", SD_P, "towed-wheel"),
     "sd_tyre": ("schlippe-dietrich", SD_P, "tyre"),
     "string": ("string-tyre", STRING_P, "towed-wheel"),
+    "string_tyre": ("string-tyre", STRING_P, "tyre"),
     "mol": ("delay-tyre-mol", {}, "towed-wheel"),
 }
 WIN64_KEY = "creep"

@@ -49,7 +49,7 @@ WINE = shutil.which("wine64") or ("/usr/lib/wine/wine64" if Path("/usr/lib/wine/
 START = {"rigid": {"psi_0": 0.05}, "creep": {"psi_0": 0.01}, "creep_tyre": {"vx": 10.0, "yaw": 0.01},
          "delay": {"psi_0": 0.02}, "delay_tyre": {"vx": 1.0, "yaw": 0.02}, "generic": {"psi_0": 0.01, "Mz": -5.0},
          "sd": {"psi_0": 0.01}, "sd_tyre": {"vx": 10.0, "yaw": 0.01}, "string": {"psi_0": 0.01},
-         "mol": {"psi_0": 0.02}}
+         "string_tyre": {"vx": 5.0, "yaw": 0.02}, "mol": {"psi_0": 0.02}}
 CASES = {k: (*FMI3_CASES[k], START[k]) for k in FMI3_CASES}
 
 
