@@ -122,6 +122,31 @@ def symbolic_cache(tmp_path_factory):
         os.environ["SHIMMY_FMU_SYMBOLIC_CACHE"] = before
 
 
+@pytest.fixture(scope="session", autouse=True)
+def run_temporary_folder(tmp_path_factory):
+    """Every temporary file of the run (tempfile's default folder, $TMPDIR of the subprocesses) goes to one
+    folder of the run, shared by the xdist workers, inside pytest's base temporary folder, which pytest
+    prunes (it keeps the last three runs).  Without it the FMUs that fmpy extracts in the tests (its
+    ``extract`` makes a folder in the system's temporary folder that nobody removes) stayed in /tmp after
+    every run: 94,000 folders, 68 GB on the development machine, until the disk was full.  One folder
+    for all workers, so that a test looking for build paths in FMUs (``tempfile.gettempdir()``) sees the
+    folder every worker built in."""
+    import tempfile
+
+    base = tmp_path_factory.getbasetemp()
+    root = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "tmp"
+    root.mkdir(parents=True, exist_ok=True)
+    before_env, before_dir = os.environ.get("TMPDIR"), tempfile.tempdir
+    os.environ["TMPDIR"] = str(root)
+    tempfile.tempdir = str(root)
+    yield root
+    tempfile.tempdir = before_dir
+    if before_env is None:
+        os.environ.pop("TMPDIR", None)
+    else:
+        os.environ["TMPDIR"] = before_env
+
+
 #: modules whose tests (or module fixtures) take longest, in about that order: run first, so that pytest-xdist
 #: hands the short tests out at the end and both workers finish together (collected alphabetically, the
 #: report module's group of ~70 s used to start last and run alone)
