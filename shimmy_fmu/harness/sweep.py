@@ -18,8 +18,10 @@ an existing cluster given by its scheduler address.
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 import os
+import shutil
 import tempfile
 import tomllib
 from dataclasses import asdict
@@ -63,8 +65,20 @@ def scenario_payload(scenario, allowed_dirs: Sequence[str | os.PathLike] = ()) -
 _WORKER_DIRS: dict[str, str] = {}
 
 
+def _scratch_root() -> str | None:
+    """The Dask worker's own scratch folder (Dask removes it when the worker closes), or None outside a
+    Dask worker."""
+    try:
+        from distributed import get_worker
+
+        return get_worker().local_directory
+    except (ImportError, ValueError, AttributeError):
+        return None
+
+
 def _worker_dir(payload: dict) -> str:
-    """The folder (one per payload and process) where a worker keeps the payload's FMU files."""
+    """The folder (one per payload and process) where a worker keeps the payload's FMU files: inside the
+    Dask worker's scratch folder (removed with the worker), else a temporary folder removed at exit."""
     h = hashlib.sha256()
     for name in sorted(payload["files"]):
         h.update(name.encode())
@@ -72,7 +86,10 @@ def _worker_dir(payload: dict) -> str:
     key = h.hexdigest()
     d = _WORKER_DIRS.get(key)
     if d is None or not os.path.isdir(d):
-        d = tempfile.mkdtemp(prefix="shimmy_sweep_")
+        root = _scratch_root()
+        d = tempfile.mkdtemp(prefix="shimmy_sweep_", dir=root)
+        if root is None:
+            atexit.register(shutil.rmtree, d, True)
         os.makedirs(os.path.join(d, "fmus"))
         for name, blob in payload["files"].items():
             if "/" in name or "\\" in name or name.startswith("."):
