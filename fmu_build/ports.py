@@ -364,6 +364,18 @@ Outputs:
 """
 
 
+def _memory_towed_inputs(model: Model) -> list[PortInput]:
+    """The towed-wheel FMU inputs of the models with a contact-line memory (delay-tyre, string-tyre): the
+    towing speed and the king pin's lateral velocity, which moves the contact line kinematically."""
+    return [
+        PortInput("v", "m/s", "towing speed of the vehicle (king pin forward speed)",
+                  model.parameters["v"].default, ("p", "v"), min=0.0, min_inclusive=False),
+        PortInput("y_A_dot", "m/s", "lateral velocity of the king pin (vehicle side), ground axes: moves the "
+                  "contact line kinematically (the declaration has no caster mass, so no inertial coupling)",
+                  0.0, ("u", 0)),
+    ]
+
+
 #: the tyre kind's inputs, the same for every tyre FMU (one can replace another in a vehicle model)
 TYRE_U_NAMES = ("vx", "y", "vy", "yaw", "yaw_rate")
 
@@ -490,13 +502,7 @@ def _delay_towed(model: Model) -> PortDefinition:
         PortOutput("q_trailing", "m", "lateral deformation at the trailing edge (the leading edge has q = 0, "
                    "sigma = 0)", depends=[]),
     ]
-    inputs = [
-        PortInput("v", "m/s", "towing speed of the vehicle (king pin forward speed)",
-                  model.parameters["v"].default, ("p", "v"), min=0.0, min_inclusive=False),
-        PortInput("y_A_dot", "m/s", "lateral velocity of the king pin (vehicle side), ground axes: moves the "
-                  "contact line kinematically (the declaration has no caster mass, so no inertial coupling)",
-                  0.0, ("u", 0)),
-    ]
+    inputs = _memory_towed_inputs(model)
     return PortDefinition(
         kind="towed-wheel", description="towed-wheel FMU of delay-tyre: caster on a rigid king pin, tyre with the "
         "exact contact-line memory (Stepan 1998, Sec. 5)", engine="delay-towed", inputs=inputs, outputs=outputs,
@@ -603,13 +609,7 @@ def _string_towed(model: Model) -> PortDefinition:
         PortOutput("F_tyre", "N", "lateral force of the string on the wheel, wheel axes (c*int(q dx), whole string)",
                    depends=[]),
     ]
-    inputs = [
-        PortInput("v", "m/s", "towing speed of the vehicle (king pin forward speed)",
-                  model.parameters["v"].default, ("p", "v"), min=0.0, min_inclusive=False),
-        PortInput("y_A_dot", "m/s", "lateral velocity of the king pin (vehicle side), ground axes: moves the "
-                  "contact line kinematically (the declaration has no caster mass, so no inertial coupling)",
-                  0.0, ("u", 0)),
-    ]
+    inputs = _memory_towed_inputs(model)
     return PortDefinition(
         kind="towed-wheel", description="towed-wheel FMU of string-tyre: caster on a rigid king pin, stretched-string "
         "tyre with relaxation length sigma and the exact contact-line memory (Takacs, Orosz, Stepan 2009)",
