@@ -28,7 +28,6 @@ import os
 import platform
 import re
 import shutil
-import subprocess
 import tempfile
 import uuid
 import zipfile
@@ -196,6 +195,8 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
         for h in _fmi_headers(fmi_version):
             shutil.copy(h, src_dir / h.name)
         (src_dir / "sc_model.h").write_text(model_header(spec, gen["functions"]), encoding="utf-8")
+        (src_dir / BUILD_C).write_text(build_source(spec), encoding="utf-8")
+        c_files.append(BUILD_C)
         (src_dir / "buildDescription.xml").write_text(_build_description(mid, c_files, fmi_version, me=me),
                                                        encoding="utf-8")
         if me and fmi_version == 3:
@@ -242,16 +243,14 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
             # FMI 3.0 names platforms by tuple (sec. 2.5.1.1), FMI 2.0 by linux64/win64
             lib = root / "binaries" / ("x86_64-linux" if fmi_version == 3 else "linux64") / f"{mid}.so"
             lib.parent.mkdir(parents=True)
-            _compile(compile_command(cc, lib, srcs, src_dir, fmi_version=fmi_version, me=me), "linux64")
+            _compile(cc, lib, srcs, src_dir, "linux64", fmi_version=fmi_version, me=me)
         else:
             notes.append(f"no binary for {platform.system()} (native builds compile linux64 and win64); compile "
                          f"sources/ on the target")
         if want_win:
             dll = root / "binaries" / ("x86_64-windows" if fmi_version == 3 else "win64") / f"{mid}.dll"
             dll.parent.mkdir(parents=True)
-            _compile(compile_command(shutil.which(WIN64_CC), dll, srcs, src_dir, win64=True, fmi_version=fmi_version,
-                                     me=me),
-                     "win64")
+            _compile(shutil.which(WIN64_CC), dll, srcs, src_dir, "win64", win64=True, fmi_version=fmi_version, me=me)
         elif win64 is False:
             notes.append("no binaries/win64: not asked for (win64=False); sources/ lets a Windows importer "
                          "compile it")
@@ -621,24 +620,39 @@ def max_internal_steps(spec: dict) -> int:
     return int(spec.get(key, MAX_STEPS_PER_STEP))
 
 
-def compile_command(cc: str, out: Path, sources: list[Path], include: Path, win64: bool = False,
-                    fmi_version: int = 2, me: bool = False) -> list[str]:
-    """The command that compiles the native FMU's ``sources`` into ``out`` (for FMI 3, the fmi2 layer is
-    the hidden core of the fmi3 layer: :data:`FMI3_CORE_DEFINE`; for Model Exchange, :data:`ME_DEFINE`)."""
+def _native_flags(win64: bool, fmi_version: int, me: bool, include: Path) -> tuple[list[str], list[str]]:
+    """(flags, headers included before each source with ``-include``) of a native build."""
     flags = list(NATIVE_FLAGS) + list(WIN64_FLAGS if win64 else LINUX_FLAGS)
     if me:
         flags.append(f"-D{ME_DEFINE}=1")
     if fmi_version == 3:
         flags.append(f"-D{FMI3_CORE_DEFINE}=1")
-    if not win64 and (Path(include) / "glibc_floor.h").exists():
-        flags += ["-include", "glibc_floor.h"]
-    return [cc, *flags, "-I", str(include), "-o", str(out), *[str(s) for s in sources], "-lm"]
+    forced = ["glibc_floor.h"] if not win64 and (Path(include) / "glibc_floor.h").exists() else []
+    return flags, forced
 
 
-def _compile(cmd: list[str], what: str) -> None:
-    r = subprocess.run(cmd, capture_output=True, text=True)
-    if r.returncode != 0:
-        raise _b.BuildError(f"compiling the native FMU for {what} failed ({' '.join(cmd)}):\n{r.stderr[-4000:]}")
+def compile_command(cc: str, out: Path, sources: list[Path], include: Path, win64: bool = False,
+                    fmi_version: int = 2, me: bool = False) -> list[str]:
+    """The command that compiles the native FMU's ``sources`` into ``out`` (for FMI 3, the fmi2 layer is
+    the hidden core of the fmi3 layer: :data:`FMI3_CORE_DEFINE`; for Model Exchange, :data:`ME_DEFINE`).
+    A build runs the same compilation one source at a time through the object cache (:func:`_compile`)."""
+    flags, forced = _native_flags(win64, fmi_version, me, include)
+    return [cc, *flags, *[a for h in forced for a in ("-include", h)], "-I", str(include), "-o", str(out),
+            *[str(s) for s in sources], "-lm"]
+
+
+def _compile(cc: str, out: Path, sources: list[Path], include: Path, what: str, win64: bool = False,
+             fmi_version: int = 2, me: bool = False) -> None:
+    """Compile and link the native library (:func:`compile_command`'s flags), each source through the
+    object cache of :mod:`.objcache` (a source, headers and flags compiled before are not compiled again)."""
+    from .objcache import CompileFailed, build_shared_library
+
+    flags, forced = _native_flags(win64, fmi_version, me, include)
+    try:
+        build_shared_library(cc, out, sources, flags, include_dirs=[include], forced_includes=forced)
+    except CompileFailed as e:
+        raise _b.BuildError(f"compiling the native FMU for {what} failed ({' '.join(e.cmd)}):\n"
+                            f"{e.stderr[-4000:]}") from None
 
 
 def _guard_header() -> Path:
@@ -704,6 +718,34 @@ def _array(ctype: str, name: str, items: list[str]) -> str:
     return f"static const {ctype} {name}[{max(len(items), 1)}] = {{{body}}};"
 
 
+#: the generated C file of what differs between the builds of one model and kind: the identity of the build
+#: (GUID, build tag) and its start values; every other file is the same text in all of them, which the object
+#: cache compiles once (fmu_build/objcache.py)
+BUILD_C = "sc_build.c"
+
+
+def _start_values(spec: dict) -> list[str]:
+    """The start value of every variable (by value reference), as C numbers."""
+    out = []
+    for v in spec["variables"]:
+        st = v.get("start")
+        out.append(_c_num(0.0 if st is None else (1.0 if st is True else 0.0 if st is False else st)))
+    return out
+
+
+def build_source(spec: dict) -> str:
+    """The text of :data:`BUILD_C` for ``spec``: the GUID (``{...}``, as in the modelDescription), the build tag
+    of serialized FMU states (its 32 hex digits), the start values of the variables (``SC_START``) and the
+    default CasADi parameter vector (``SC_P_DEFAULT``); declared in ``sc_model.h``."""
+    starts, p_default = _start_values(spec), [_c_num(x) for x in spec["p_default"]]
+    return ("/* sc_build.c -- generated by shimmy_fmu.fmu_build.native_build: what is this build's own (its identity\n"
+            "   and start values); hidden like every symbol but the FMI functions (-fvisibility=hidden). */\n"
+            f"const char sc_guid[] = {_c_str('{' + spec['guid'] + '}')};\n"
+            f"const char sc_build_tag[] = {_c_str(spec['guid'].replace('-', '').lower())};\n"
+            f"const double sc_start[{max(len(starts), 1)}] = {{{', '.join(starts) or '0'}}};\n"
+            f"const double sc_p_default[{max(len(p_default), 1)}] = {{{', '.join(p_default) or '0'}}};\n")
+
+
 def model_header(spec: dict, functions: dict) -> str:
     """The text of ``sc_model.h`` for a spec (see fmu_build/native/component.h for its contents).
 
@@ -718,8 +760,12 @@ def model_header(spec: dict, functions: dict) -> str:
     d(f"#define SC_MODEL_IDENTIFIER {_c_str(spec['model_identifier'])}")
     d(f"#define SC_MODEL_NAME {_c_str(spec['model'])}")
     d(f"#define SC_KIND {_c_str(spec['kind'])}")
-    d(f"#define SC_GUID {_c_str('{' + spec['guid'] + '}')}")
-    d(f"#define SC_BUILD_TAG {_c_str(spec['guid'].replace('-', '').lower())}")
+    # the identity of the build and its start values are in sc_build.c (build_source), so that the builds of one
+    # model and kind compile the same text everywhere else (fmu_build/objcache.py)
+    d("extern const char sc_guid[];")
+    d("extern const char sc_build_tag[];")
+    d("#define SC_GUID sc_guid")
+    d("#define SC_BUILD_TAG sc_build_tag")
     d(f"#define SC_MAX_STEPS_PER_STEP {max_internal_steps(spec)}L")
     d(f"#define SC_MAX_EVENTS_PER_STEP {int(spec.get('max_events_per_step', 1000))}")
     d(f"#define SC_RTOL {_c_num(spec['rtol'])}")
@@ -742,11 +788,8 @@ def model_header(spec: dict, functions: dict) -> str:
         rows.append(f"{{{v['vr']}u, '{_TYPE[v['type']]}', '{_CAUSALITY[v['causality']]}', "
                     f"'{_VARIABILITY[v['variability']]}', '{init}', {_c_str(v['name'])}}}")
     d(f"static const sg_var SC_VARS[{max(len(V), 1)}] = {{\n  " + ",\n  ".join(rows) + "};")
-    starts = []
-    for v in V:
-        st = v.get("start")
-        starts.append(_c_num(0.0 if st is None else (1.0 if st is True else 0.0 if st is False else st)))
-    d(_array("double", "SC_START", starts))
+    d(f"extern const double sc_start[{max(len(V), 1)}];                   /* sc_build.c */")
+    d("#define SC_START sc_start")
     d(_array("int", "SC_VAR_SLOT", [str(slot.get(v["vr"], -1)) for v in V]))
     d("")
     p_names = list(spec["p_names"])
@@ -805,7 +848,8 @@ def model_header(spec: dict, functions: dict) -> str:
     d(f"#define SC_NP {len(p_names)}")
     for i, n in enumerate(p_names):
         d(f"#define SC_P_{_c_ident(n)} {i}")
-    d(_array("double", "SC_P_DEFAULT", [_c_num(x) for x in spec["p_default"]]))
+    d(f"extern const double sc_p_default[{max(len(spec['p_default']), 1)}];               /* sc_build.c */")
+    d("#define SC_P_DEFAULT sc_p_default")
     d(f"#define SC_NU {len(u_names)}")
     for i, n in enumerate(u_names):
         d(f"#define SC_U_{_c_ident(n)} {i}")

@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import math
 import re
-import subprocess
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -150,13 +149,22 @@ def _functions(m: Model, pd: PortDefinition, gendir: Path, pkgdir: Path, tag: st
         spec[name] = {"symbol": f.name(), "in": [int(f.size1_in(i) * f.size2_in(i)) for i in range(f.n_in())],
                       "out": int(f.size1_out(0) * f.size2_out(0))}
     if cc:
+        # generated under fixed names (CasADi prefixes its helpers with the name: model_casadi_sq, ...), then
+        # named after the build: the same functions give the same C text in every build, which the object
+        # cache (fmu_build/objcache.py) compiles once; the libraries' symbols are bound within each library
+        # (-Wl,-Bsymbolic; hidden in the native FMUs), so two FMUs in one process never mix them
         sources = []
         if model_modes:
-            sources.append(m.generate_c(str(gendir), basename=f"model_{tag}", modes=model_modes))
-        cg = ca.CodeGenerator(f"fmu_{tag}.c", {"with_header": False})
+            generic = Path(m.generate_c(str(gendir), basename="model", modes=model_modes))
+            for ext in (".c", ".h"):
+                if generic.with_suffix(ext).exists():
+                    generic.with_suffix(ext).replace(gendir / f"model_{tag}{ext}")
+            sources.append(str(gendir / f"model_{tag}.c"))
+        cg = ca.CodeGenerator("fmu.c", {"with_header": False})
         for g in extra:
             cg.add(g)
         cg.generate(str(gendir) + "/")
+        (gendir / "fmu.c").replace(gendir / f"fmu_{tag}.c")
         sources.append(str(gendir / f"fmu_{tag}.c"))
         if stepper == "c":
             from shimmy_fmu.runtime.dopri_c import c_source
@@ -170,13 +178,16 @@ def _functions(m: Model, pd: PortDefinition, gendir: Path, pkgdir: Path, tag: st
             generated.update(sources=sources, functions=fns)
             return spec, True, cc
         lib = pkgdir / f"lib_{tag}.so"
-        # the flags of the in-process compiled integrator too (one definition: runtime/dopri_c.py)
-        from shimmy_fmu.runtime.dopri_c import compile_command
+        # the flags of the in-process compiled integrator too (one definition: runtime/dopri_c.py), each
+        # source through the object cache
+        from shimmy_fmu.runtime.dopri_c import C_FLAGS
 
-        cmd = compile_command(cc, lib, sources)
-        r = subprocess.run(cmd, capture_output=True, text=True)
-        if r.returncode != 0:
-            raise BuildError(f"compiling the generated C failed ({' '.join(cmd)}):\n{r.stderr[-4000:]}")
+        from .objcache import CompileFailed, build_shared_library
+
+        try:
+            build_shared_library(cc, lib, [Path(x) for x in sources], C_FLAGS)
+        except CompileFailed as e:
+            raise BuildError(f"compiling the generated C failed ({' '.join(e.cmd)}):\n{e.stderr[-4000:]}") from None
         return spec, True, cc
     ser = {name: f.serialize() for name, f in fns.items()}
     (pkgdir / "functions.json").write_text(json.dumps(ser))

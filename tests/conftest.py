@@ -123,6 +123,23 @@ def symbolic_cache(tmp_path_factory):
 
 
 @pytest.fixture(scope="session", autouse=True)
+def compile_cache(tmp_path_factory):
+    """The compile caches (the FMU builds' objects, fmu_build/objcache.py; the in-process integrator's
+    libraries) in one folder of this run, shared by the xdist workers and the subprocesses they start: every
+    run compiles from scratch, as on a fresh machine, and leaves nothing in the user's ~/.cache.  A
+    SHIMMY_FMU_CACHE set before the run (benchmarks/bench_first_minutes.py sets a fresh one) is kept."""
+    if os.environ.get("SHIMMY_FMU_CACHE"):
+        yield Path(os.environ["SHIMMY_FMU_CACHE"])
+        return
+    base = tmp_path_factory.getbasetemp()
+    root = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "shimmy-fmu-cache"
+    root.mkdir(parents=True, exist_ok=True)
+    os.environ["SHIMMY_FMU_CACHE"] = str(root)
+    yield root
+    os.environ.pop("SHIMMY_FMU_CACHE", None)
+
+
+@pytest.fixture(scope="session", autouse=True)
 def run_temporary_folder(tmp_path_factory):
     """Every temporary file of the run (tempfile's default folder, $TMPDIR of the subprocesses) goes to one
     folder of the run, shared by the xdist workers, inside pytest's base temporary folder, which pytest

@@ -178,10 +178,11 @@ def towed_header(m, f) -> str:
 # the rigid wheel: the build's generated C and sc_model.h (fmu_build/native_build.py), the Python engine
 # ---------------------------------------------------------------------------------------------
 def generate_model(model: str, kind: str, tmp: Path):
-    """The build's spec, generated C sources (CasADi) and sc_model.h (written to ``tmp``), as
-    build_native_fmu makes them; returns (spec, list of C sources)."""
+    """The build's spec, generated C sources (CasADi), sc_model.h and sc_build.c (written to ``tmp``), as
+    build_native_fmu makes them; returns (spec, list of the generated C sources)."""
     import shimmy_fmu.fmu_build.spec as _b
     from shimmy_fmu.equations import get_model
+    from shimmy_fmu.fmu_build.native_build import BUILD_C, build_source
     from shimmy_fmu.fmu_build.native_build import model_header as native_model_header
     from shimmy_fmu.fmu_build.ports import port_definition
 
@@ -194,6 +195,7 @@ def generate_model(model: str, kind: str, tmp: Path):
     fn_spec, _, _ = _b._functions(m, pd, tmp / "gen", tmp, "t0", cc, [], "python", generated=gen)
     spec = _b._spec(m, pd, values, fn_spec, "t0", _b.model_identifier(m.name, kind), True, cc, 1e-8, 1e-10)
     (tmp / "sc_model.h").write_text(native_model_header(spec, gen["functions"]))
+    (tmp / BUILD_C).write_text(build_source(spec))        # the start values and identity sc_model.h declares
     return spec, [Path(s) for s in gen["sources"]]
 
 
@@ -207,7 +209,7 @@ def build_rigid(tmp: Path):
         raise RuntimeError(r.stderr)
     lib = tmp / "librigid.so"
     guard = NATIVE.parent / "c"
-    cmd = compile_command(cc, lib, [NATIVE / "sc_rigid.c", *sources])
+    cmd = compile_command(cc, lib, [NATIVE / "sc_rigid.c", *sources, tmp / "sc_build.c"])
     cmd[1:1] = ["-std=c99", "-Wall", "-Werror", f"-I{tmp}", f"-I{NATIVE}", f"-I{guard}", f"-I{tmp / 'gen'}"]
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0:

@@ -470,8 +470,8 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
     return NULL;
   }
   if (!guid || strcmp(guid, FMU_GUID) != 0) {
-    snprintf(err, sizeof err, "fmi2Instantiate: the GUID '%.200s' does not match this FMU's binary (" FMU_GUID
-             "): the modelDescription.xml and the binary are of different builds", guid ? guid : "(NULL)");
+    snprintf(err, sizeof err, "fmi2Instantiate: the GUID '%.200s' does not match this FMU's binary (%s"
+             "): the modelDescription.xml and the binary are of different builds", guid ? guid : "(NULL)", FMU_GUID);
     if (cb) emit(cb->logger, cb->componentEnvironment, name, fmi2Error, "logStatusError", err);
     else fprintf(stderr, "%s: %s\n", MODEL_IDENTIFIER, err);
     return NULL;

@@ -404,8 +404,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 #endif
   if (!fmuGUID || strcmp(fmuGUID, SC_GUID)) {
     functions->logger(functions->componentEnvironment, instanceName, fmi2Error, "logStatusError",
-                      "fmi2Instantiate: the GUID given does not match this FMU's binary (" SC_GUID
-                      "): the modelDescription.xml and the binary are of different builds");
+                      "fmi2Instantiate: the GUID given does not match this FMU's binary (%s"
+                      "): the modelDescription.xml and the binary are of different builds", SC_GUID);
     return NULL;
   }
   sc_get_info(&info);

@@ -1,0 +1,213 @@
+"""Compile C into a shared library one translation unit at a time, keeping each object file in a
+content-addressed cache: a build compiles only the C it has not compiled before.
+
+An FMU build compiles four to six C files (the generated model functions, the FMI layer, the
+component, the integrator); all but one are the same text in every build of one model and kind,
+whatever its parameters: what is a build's own (its GUID and build tag, and for a native FMU its start
+values) lives in a file of its own (the native ``sc_build.c``, the pythonfmu shim's ``<id>_identity.c``),
+so it does not make the rest differ.  This is what ccache does, for our own sources only:
+
+* the key of an object is SHA-256 of the compiler (its path as given and its resolved path), the
+  machine, the compile flags, the file's text and the text of every header it includes with
+  ``#include "..."`` (recursively, searched in its folder and the ``-I`` folders) and every ``-include``
+  header.  System headers (``<math.h>``) are not read: as for the in-process integrator's cache
+  (:func:`shimmy_fmu.runtime.dopri_c.library_key`), an upgraded C library reuses the cached objects;
+  empty the cache to rebuild;
+* the cache is ``<cache_dir>/objects`` (:func:`shimmy_fmu.runtime.dopri_c.cache_dir`: ``$SHIMMY_FMU_CACHE``,
+  else ``~/.cache/shimmy-fmu``); objects are written to a temporary name and renamed, so parallel builds
+  see a whole object or none; a hit refreshes the object's time, and the least recently used objects are
+  removed beyond :data:`MAX_OBJECTS`;
+* a cache that cannot be written (read-only, full) is not an error: the build compiles in its own
+  folder as it would without a cache; an object the linker rejects (a damaged file) is compiled
+  afresh once.
+
+Compile flags and link flags are split from one flag list (:func:`split_flags`), so the callers keep
+their single definition of how an FMU is compiled (``native_build.NATIVE_FLAGS``, ``dopri_c.C_FLAGS``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import platform
+import re
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+from typing import Sequence
+
+#: at most this many objects stay in the cache (the least recently used go first): a build adds 3-6
+#: objects of 5-60 kB, so ~60 MB at most
+MAX_OBJECTS = 3000
+
+_INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"', re.M)
+_N_COMPILES = 0
+
+
+class CompileFailed(Exception):
+    """The compiler or linker failed: ``cmd`` (the command) and ``stderr`` (its output)."""
+
+    def __init__(self, cmd: list[str], stderr: str):
+        super().__init__(f"{' '.join(cmd)}:\n{stderr[-4000:]}")
+        self.cmd, self.stderr = cmd, stderr
+
+
+def compile_count() -> int:
+    """How many translation units this process compiled (cache misses), for tests."""
+    return _N_COMPILES
+
+
+def split_flags(flags: Sequence[str]) -> tuple[list[str], list[str]]:
+    """(compile flags, link flags) of one flag list: ``-shared``, ``-static-libgcc``, ``-Wl,...`` and ``-l...``
+    link only; ``-pthread`` and ``-fPIC`` both; everything else compiles."""
+    comp, link = [], []
+    for f in flags:
+        if f in ("-shared", "-static-libgcc") or f.startswith(("-Wl,", "-l")):
+            link.append(f)
+        elif f in ("-pthread", "-fPIC"):
+            comp.append(f)
+            link.append(f)
+        else:
+            comp.append(f)
+    return comp, link
+
+
+def objects_dir() -> Path:
+    from shimmy_fmu.runtime.dopri_c import cache_dir
+
+    return cache_dir() / "objects"
+
+
+def _headers(text: str, here: Path, include_dirs: Sequence[Path], seen: dict[str, str]) -> None:
+    for name in _INCLUDE.findall(text):
+        for d in (here, *include_dirs):
+            p = d / name
+            if p.is_file():
+                key = str(p.resolve())
+                if key not in seen:
+                    seen[key] = p.read_text(encoding="utf-8", errors="surrogateescape")
+                    _headers(seen[key], p.parent, include_dirs, seen)
+                break
+
+
+def object_key(cc: str, compile_flags: Sequence[str], source: Path, include_dirs: Sequence[Path] = (),
+               forced_includes: Sequence[str] = ()) -> str:
+    """The cache key (SHA-256, hex) of compiling ``source`` with ``cc`` and ``compile_flags``."""
+    text = source.read_text(encoding="utf-8", errors="surrogateescape")
+    seen: dict[str, str] = {}
+    for name in forced_includes:
+        _headers(f'#include "{name}"\n', source.parent, include_dirs, seen)
+    _headers(text, source.parent, include_dirs, seen)
+    h = hashlib.sha256()
+    h.update(f"{cc}\0{shutil.which(cc) or cc}\0{platform.machine()}\0".encode())
+    h.update("\0".join(compile_flags).encode() + b"\0\0")
+    h.update(text.encode("utf-8", "surrogateescape") + b"\0\0")
+    # headers by their text only (their paths differ between builds: each build has its own folder)
+    for t in sorted(seen.values()):
+        h.update(t.encode("utf-8", "surrogateescape") + b"\0")
+    return h.hexdigest()
+
+
+def _run(cmd: list[str]) -> None:
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise CompileFailed(cmd, r.stderr)
+
+
+def _compile(cc, cflags, src, inc, forced, out: Path) -> None:
+    global _N_COMPILES
+    cmd = [cc, *cflags, *[a for d in inc for a in ("-I", str(d))], *[a for f in forced for a in ("-include", f)],
+           "-c", str(src), "-o", str(out)]
+    _N_COMPILES += 1
+    _run(cmd)
+
+
+def _prune(d: Path) -> None:
+    try:
+        objs = [(e.stat().st_mtime, e.path) for e in os.scandir(d) if e.name.endswith(".o")]
+    except OSError:
+        return
+    if len(objs) <= MAX_OBJECTS:
+        return
+    objs.sort()
+    for _, p in objs[:len(objs) - int(0.8 * MAX_OBJECTS)]:
+        try:
+            os.unlink(p)
+        except OSError:
+            pass
+
+
+def build_shared_library(cc: str, out: Path, sources: Sequence[Path], flags: Sequence[str], *,
+                         include_dirs: Sequence[Path] = (), forced_includes: Sequence[str] = (),
+                         libs: Sequence[str] = ("-lm",), cache: bool = True) -> dict:
+    """Compile ``sources`` (each with ``flags``' compile part, through the object cache) and link them with
+    ``flags``' link part and ``libs`` into ``out``.  Returns ``{"compiled": n, "cached": n}``.
+
+    Raises:
+        CompileFailed: the compiler or the linker failed (the command and its output).
+    """
+    out = Path(out)
+    cflags, lflags = split_flags(flags)
+    inc = [Path(d) for d in include_dirs]
+    cdir = objects_dir() if cache else None
+    if cdir is not None:
+        try:
+            cdir.mkdir(parents=True, exist_ok=True)
+            if not os.access(cdir, os.W_OK):
+                cdir = None
+        except OSError:
+            cdir = None
+    stats = {"compiled": 0, "cached": 0}
+    with tempfile.TemporaryDirectory(prefix="shimmy_obj_") as tmp:
+        objs, from_cache = [], []
+        for i, src in enumerate(sources):
+            src = Path(src)
+            local = Path(tmp) / f"{i}_{src.stem}.o"
+            if cdir is None:
+                _compile(cc, cflags, src, inc, forced_includes, local)
+                objs.append(local)
+                stats["compiled"] += 1
+                continue
+            cached = cdir / f"{object_key(cc, cflags, src, inc, forced_includes)[:40]}.o"
+            if cached.is_file():
+                try:
+                    os.utime(cached)
+                except OSError:
+                    pass
+                objs.append(cached)
+                from_cache.append((src, cached))
+                stats["cached"] += 1
+                continue
+            _compile(cc, cflags, src, inc, forced_includes, local)
+            stats["compiled"] += 1
+            objs.append(local)
+            try:                                  # share it: a whole object under its key, or nothing
+                part = cdir / f".{cached.name}.{os.getpid()}.tmp"
+                shutil.copyfile(local, part)
+                os.replace(part, cached)
+            except OSError:
+                pass
+        link = [cc, *lflags, "-o", str(out), *[str(o) for o in objs], *libs]
+        try:
+            _run(link)
+        except CompileFailed:
+            if not from_cache:
+                raise
+            # a cached object the linker rejects (damaged or truncated): compile those afresh, once
+            for src, cached in from_cache:
+                local = Path(tmp) / f"fresh_{src.stem}.o"
+                _compile(cc, cflags, src, inc, forced_includes, local)
+                stats["compiled"] += 1
+                stats["cached"] -= 1
+                objs[objs.index(cached)] = local
+                try:                              # the fresh object takes the damaged one's place
+                    part = cdir / f".{cached.name}.{os.getpid()}.tmp"
+                    shutil.copyfile(local, part)
+                    os.replace(part, cached)
+                except OSError:
+                    pass
+            _run([cc, *lflags, "-o", str(out), *[str(o) for o in objs], *libs])
+    if cdir is not None and stats["compiled"]:
+        _prune(cdir)
+    return stats
