@@ -58,6 +58,11 @@ COMPONENTS = {"ode": "sc_ode.c", "delay-towed": "sc_delay_towed.c", "delay-tyre"
 #: flags of the native library: those of every compiled shimmy-fmu library (dopri_c.C_FLAGS: no fused
 #: multiply-adds, so the same numbers as the pythonfmu FMU), hidden symbols except the fmi2 functions
 NATIVE_FLAGS = ("-O2", "-ffp-contract=off", "-std=gnu99", "-fvisibility=hidden", "-DCASADI_SYMBOL_EXPORT=")
+#: the FMI layer (fmi2_native.c, fmi3_native.c: argument checks, the state machine, copies of values, the
+#: state format; no model arithmetic) is compiled at -O1, half its -O2 compile time, the largest file of a
+#: build; the numbers come from the component and the generated functions, at -O2 (IEEE arithmetic at
+#: either level: no -ffast-math, no contraction)
+FMI_LAYER_FLAGS = ("-O1",)
 LINUX_FLAGS = ("-fPIC", "-shared", "-Wl,-Bsymbolic")
 WIN64_CC = "x86_64-w64-mingw32-gcc"
 WIN64_FLAGS = ("-shared", "-static-libgcc")
@@ -631,25 +636,18 @@ def _native_flags(win64: bool, fmi_version: int, me: bool, include: Path) -> tup
     return flags, forced
 
 
-def compile_command(cc: str, out: Path, sources: list[Path], include: Path, win64: bool = False,
-                    fmi_version: int = 2, me: bool = False) -> list[str]:
-    """The command that compiles the native FMU's ``sources`` into ``out`` (for FMI 3, the fmi2 layer is
-    the hidden core of the fmi3 layer: :data:`FMI3_CORE_DEFINE`; for Model Exchange, :data:`ME_DEFINE`).
-    A build runs the same compilation one source at a time through the object cache (:func:`_compile`)."""
-    flags, forced = _native_flags(win64, fmi_version, me, include)
-    return [cc, *flags, *[a for h in forced for a in ("-include", h)], "-I", str(include), "-o", str(out),
-            *[str(s) for s in sources], "-lm"]
-
-
 def _compile(cc: str, out: Path, sources: list[Path], include: Path, what: str, win64: bool = False,
              fmi_version: int = 2, me: bool = False) -> None:
-    """Compile and link the native library (:func:`compile_command`'s flags), each source through the
-    object cache of :mod:`.objcache` (a source, headers and flags compiled before are not compiled again)."""
+    """Compile and link the native library (:data:`NATIVE_FLAGS`; for FMI 3, the fmi2 layer is the hidden core
+    of the fmi3 layer: :data:`FMI3_CORE_DEFINE`; for Model Exchange, :data:`ME_DEFINE`; the FMI layer at
+    :data:`FMI_LAYER_FLAGS`), each source through the object cache of :mod:`.objcache` (a source, headers and
+    flags compiled before are not compiled again)."""
     from .objcache import CompileFailed, build_shared_library
 
     flags, forced = _native_flags(win64, fmi_version, me, include)
     try:
-        build_shared_library(cc, out, sources, flags, include_dirs=[include], forced_includes=forced)
+        build_shared_library(cc, out, sources, flags, include_dirs=[include], forced_includes=forced,
+                             file_flags={name: FMI_LAYER_FLAGS for name in ("fmi2_native.c", "fmi3_native.c")})
     except CompileFailed as e:
         raise _b.BuildError(f"compiling the native FMU for {what} failed ({' '.join(e.cmd)}):\n"
                             f"{e.stderr[-4000:]}") from None

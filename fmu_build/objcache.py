@@ -35,7 +35,7 @@ import shutil
 import subprocess
 import tempfile
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 #: at most this many objects stay in the cache (the least recently used go first): a build adds 3-6
 #: objects of 5-60 kB, so ~60 MB at most
@@ -140,15 +140,17 @@ def _prune(d: Path) -> None:
 
 def build_shared_library(cc: str, out: Path, sources: Sequence[Path], flags: Sequence[str], *,
                          include_dirs: Sequence[Path] = (), forced_includes: Sequence[str] = (),
-                         libs: Sequence[str] = ("-lm",), cache: bool = True) -> dict:
-    """Compile ``sources`` (each with ``flags``' compile part, through the object cache) and link them with
-    ``flags``' link part and ``libs`` into ``out``.  Returns ``{"compiled": n, "cached": n}``.
+                         libs: Sequence[str] = ("-lm",), file_flags: Mapping[str, Sequence[str]] | None = None,
+                         cache: bool = True) -> dict:
+    """Compile ``sources`` (each with ``flags``' compile part, plus ``file_flags[<file name>]`` after them,
+    through the object cache) and link them with ``flags``' link part and ``libs`` into ``out``.  Returns
+    ``{"compiled": n, "cached": n}``.
 
     Raises:
         CompileFailed: the compiler or the linker failed (the command and its output).
     """
     out = Path(out)
-    cflags, lflags = split_flags(flags)
+    cflags_all, lflags = split_flags(flags)
     inc = [Path(d) for d in include_dirs]
     cdir = objects_dir() if cache else None
     if cdir is not None:
@@ -164,6 +166,7 @@ def build_shared_library(cc: str, out: Path, sources: Sequence[Path], flags: Seq
         for i, src in enumerate(sources):
             src = Path(src)
             local = Path(tmp) / f"{i}_{src.stem}.o"
+            cflags = cflags_all + list((file_flags or {}).get(src.name, ()))
             if cdir is None:
                 _compile(cc, cflags, src, inc, forced_includes, local)
                 objs.append(local)
@@ -176,7 +179,7 @@ def build_shared_library(cc: str, out: Path, sources: Sequence[Path], flags: Seq
                 except OSError:
                     pass
                 objs.append(cached)
-                from_cache.append((src, cached))
+                from_cache.append((src, cached, cflags))
                 stats["cached"] += 1
                 continue
             _compile(cc, cflags, src, inc, forced_includes, local)
@@ -195,7 +198,7 @@ def build_shared_library(cc: str, out: Path, sources: Sequence[Path], flags: Seq
             if not from_cache:
                 raise
             # a cached object the linker rejects (damaged or truncated): compile those afresh, once
-            for src, cached in from_cache:
+            for src, cached, cflags in from_cache:
                 local = Path(tmp) / f"fresh_{src.stem}.o"
                 _compile(cc, cflags, src, inc, forced_includes, local)
                 stats["compiled"] += 1
