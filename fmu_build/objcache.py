@@ -123,9 +123,35 @@ def _compile(cc, cflags, src, inc, forced, out: Path) -> None:
     _run(cmd)
 
 
-def _prune(d: Path) -> None:
+def _publish(local: Path, cached: Path) -> None:
+    """Share a compiled object under its key: copied to a private temporary name in the cache and renamed, so
+    that another process or thread sees the whole object or none; a cache that cannot be written is skipped."""
+    part = None
     try:
-        objs = [(e.stat().st_mtime, e.path) for e in os.scandir(d) if e.name.endswith(".o")]
+        fd, part = tempfile.mkstemp(prefix=f".{cached.stem}.", suffix=".tmp", dir=str(cached.parent))
+        os.close(fd)
+        shutil.copyfile(local, part)
+        os.replace(part, cached)
+    except OSError:
+        if part is not None:
+            try:
+                os.unlink(part)
+            except OSError:
+                pass
+
+
+def _prune(d: Path) -> None:
+    """Remove the least recently used objects beyond :data:`MAX_OBJECTS` (down to 80 % of it), and temporary
+    files older than an hour (left by a process killed while publishing)."""
+    import time
+
+    try:
+        entries = list(os.scandir(d))
+        objs = [(e.stat().st_mtime, e.path) for e in entries if e.name.endswith(".o")]
+        old = time.time() - 3600
+        for e in entries:
+            if e.name.endswith(".tmp") and e.stat().st_mtime < old:
+                os.unlink(e.path)
     except OSError:
         return
     if len(objs) <= MAX_OBJECTS:
@@ -185,12 +211,7 @@ def build_shared_library(cc: str, out: Path, sources: Sequence[Path], flags: Seq
             _compile(cc, cflags, src, inc, forced_includes, local)
             stats["compiled"] += 1
             objs.append(local)
-            try:                                  # share it: a whole object under its key, or nothing
-                part = cdir / f".{cached.name}.{os.getpid()}.tmp"
-                shutil.copyfile(local, part)
-                os.replace(part, cached)
-            except OSError:
-                pass
+            _publish(local, cached)
         link = [cc, *lflags, "-o", str(out), *[str(o) for o in objs], *libs]
         try:
             _run(link)
@@ -204,12 +225,7 @@ def build_shared_library(cc: str, out: Path, sources: Sequence[Path], flags: Seq
                 stats["compiled"] += 1
                 stats["cached"] -= 1
                 objs[objs.index(cached)] = local
-                try:                              # the fresh object takes the damaged one's place
-                    part = cdir / f".{cached.name}.{os.getpid()}.tmp"
-                    shutil.copyfile(local, part)
-                    os.replace(part, cached)
-                except OSError:
-                    pass
+                _publish(local, cached)           # the fresh object takes the damaged one's place
             _run([cc, *lflags, "-o", str(out), *[str(o) for o in objs], *libs])
     if cdir is not None and stats["compiled"]:
         _prune(cdir)
