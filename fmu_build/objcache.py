@@ -219,8 +219,8 @@ def build_shared_library(cc: str, out: Path, sources: Sequence[Path], flags: Seq
             if not from_cache:
                 raise
             # a cached object the linker rejects (damaged or truncated): compile those afresh, once
-            for src, cached, cflags in from_cache:
-                local = Path(tmp) / f"fresh_{src.stem}.o"
+            for k, (src, cached, cflags) in enumerate(from_cache):
+                local = Path(tmp) / f"fresh_{k}_{src.stem}.o"
                 _compile(cc, cflags, src, inc, forced_includes, local)
                 stats["compiled"] += 1
                 stats["cached"] -= 1

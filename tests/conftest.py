@@ -124,10 +124,11 @@ def symbolic_cache(tmp_path_factory):
 
 @pytest.fixture(scope="session", autouse=True)
 def compile_cache(tmp_path_factory):
-    """The compile caches (the FMU builds' objects, fmu_build/objcache.py; the in-process integrator's
-    libraries) in one folder of this run, shared by the xdist workers and the subprocesses they start: every
-    run compiles from scratch, as on a fresh machine, and leaves nothing in the user's ~/.cache.  A
-    SHIMMY_FMU_CACHE set before the run (benchmarks/bench_first_minutes.py sets a fresh one) is kept."""
+    """``$SHIMMY_FMU_CACHE`` (the FMU builds' objects, fmu_build/objcache.py; the in-process integrator's
+    libraries; the FMUs the scenario harness builds) in one folder of this run, shared by the xdist workers
+    and the subprocesses they start: every run builds from scratch, as on a fresh machine, and leaves nothing
+    in the user's ~/.cache.  A SHIMMY_FMU_CACHE set before the run (benchmarks/bench_first_minutes.py sets a
+    fresh one) is kept."""
     if os.environ.get("SHIMMY_FMU_CACHE"):
         yield Path(os.environ["SHIMMY_FMU_CACHE"])
         return
