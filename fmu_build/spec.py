@@ -460,9 +460,11 @@ def _doc_text(m: Model, pd: PortDefinition, spec: dict, compiled: bool, cc: str 
         casadi="" if compiled else " and casadi (this build had no C compiler)",
         rhs=(f"CasADi-generated C compiled at build time with {cc}, loaded with ctypes" if compiled else
              "CasADi serialisations (no C compiler at build time): casadi is needed at run time"),
-        mem=", contact-line memory" if pd.engine.startswith("delay") or pd.engine == "string-tyre" else "",
+        mem=", contact-line memory" if pd.engine.startswith(("delay", "string")) else "",
         stepping=("classical RK4 with sub-steps of at most dt_max, the memory committed at each" if
-                  pd.engine == "delay-towed" else "the memory committed at sub-steps rolling at most one point "
+                  pd.engine == "delay-towed" else "classical RK4 on (psi, Omega, q1) and the king-pin position "
+                  "with sub-steps of at most dt_max, the memory committed at each" if
+                  pd.engine == "string-towed" else "the memory committed at sub-steps rolling at most one point "
                   "spacing" if pd.engine == "delay-tyre" else "classical RK4 on q1 over sub-steps rolling at most "
                   "one point spacing and half a relaxation length, the memory committed at each" if
                   pd.engine == "string-tyre" else "error-controlled Dormand-Prince 5(4), parameters "
