@@ -166,8 +166,8 @@ def _prune(d: Path) -> None:
 
 def build_shared_library(cc: str, out: Path, sources: Sequence[Path], flags: Sequence[str], *,
                          include_dirs: Sequence[Path] = (), forced_includes: Sequence[str] = (),
-                         libs: Sequence[str] = ("-lm",), file_flags: Mapping[str, Sequence[str]] | None = None,
-                         cache: bool = True) -> dict:
+                         libs: Sequence[str] = ("-lm",),
+                         file_flags: Mapping[str, Sequence[str]] | None = None) -> dict:
     """Compile ``sources`` (each with ``flags``' compile part, plus ``file_flags[<file name>]`` after them,
     through the object cache) and link them with ``flags``' link part and ``libs`` into ``out``.  Returns
     ``{"compiled": n, "cached": n}``.
@@ -178,14 +178,13 @@ def build_shared_library(cc: str, out: Path, sources: Sequence[Path], flags: Seq
     out = Path(out)
     cflags_all, lflags = split_flags(flags)
     inc = [Path(d) for d in include_dirs]
-    cdir = objects_dir() if cache else None
-    if cdir is not None:
-        try:
-            cdir.mkdir(parents=True, exist_ok=True)
-            if not os.access(cdir, os.W_OK):
-                cdir = None
-        except OSError:
+    cdir: Path | None = objects_dir()
+    try:
+        cdir.mkdir(parents=True, exist_ok=True)
+        if not os.access(cdir, os.W_OK):
             cdir = None
+    except OSError:
+        cdir = None
     stats = {"compiled": 0, "cached": 0}
     with tempfile.TemporaryDirectory(prefix="shimmy_obj_") as tmp:
         objs, from_cache = [], []
