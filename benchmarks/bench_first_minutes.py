@@ -7,11 +7,12 @@ folder and runs there, each in a new virtual environment, exactly the two comman
 quick start (read from README.md, not restated here):
 
 1. ``python3 -m venv .venv && .venv/bin/pip install . && .venv/bin/shimmy-fmu demo``
-2. ``python3 -m venv .venv && .venv/bin/pip install '.[test]' && .venv/bin/python -m pytest``
+2. ``python3 -m venv .venv && .venv/bin/pip install --no-compile '.[test]' && .venv/bin/python -m pytest``
 
 "From scratch" means a new folder, a new venv, an empty ``out/``, an empty Numba cache (it lives
-in the new venv's site-packages) and an empty FMU cache (``SHIMMY_FMU_CACHE`` points into the new
-folder); pip's download cache is the machine's (as on any developer machine after the first
+in the new venv's site-packages), an empty FMU cache (``SHIMMY_FMU_CACHE`` points into the new
+folder), an empty temporary folder (``TMPDIR``, also in the new folder) and the environment of a fresh
+machine (:data:`FOREIGN_ENV` removed); pip's download cache is the machine's (as on any developer machine after the first
 install).  It prints the wall time of each command, of the demo alone (its last line of
 ``out/summary.txt``), a second demo run (warm), and the targets: demo <= 30 s cold, <= 15 s warm,
 command 2 <= 5 min.  The machine is shared: the load average is printed beside the figures.
@@ -30,6 +31,9 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+#: what this shell may set and a fresh machine does not: the package's own switches, another venv, and
+#: Python's bytecode switches (with PYTHONDONTWRITEBYTECODE=1 no process would keep the .pyc it compiles)
+FOREIGN_ENV = ("PYTHONPATH", "VIRTUAL_ENV", "SHIMMY_FMU_JIT", "PYTHONDONTWRITEBYTECODE", "PYTHONPYCACHEPREFIX")
 
 
 def readme_commands() -> list[str]:
@@ -73,8 +77,12 @@ def main() -> int:
             break
         work = Path(tempfile.mkdtemp(prefix=f"shimmy_first_minutes_{i}_"))
         fresh_copy(work)
-        env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV", "SHIMMY_FMU_JIT")}
+        env = {k: v for k, v in os.environ.items() if k not in FOREIGN_ENV}
         env["SHIMMY_FMU_CACHE"] = str(work / "fmu-cache")
+        # a fresh machine's /tmp: pytest keeps its last three runs' folders under $TMPDIR/pytest-of-USER and
+        # deletes the older ones at the end of a run (here ~12 s for 55k files of an earlier run)
+        (work / "tmp").mkdir()
+        env["TMPDIR"] = str(work / "tmp")
         wall, rc = timed(cmd, work, env, work / "command.log")
         results[i] = wall
         print(f"command {i}: {wall:7.1f} s wall, exit {rc}  ({cmd})")

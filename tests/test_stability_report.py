@@ -244,7 +244,10 @@ class _Page:
         port = int(port_file.read_text().split()[0])
         targets = json.loads(urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=10).read())
         page = next(t for t in targets if t["type"] == "page")
-        self.ws = websocket.create_connection(page["webSocketDebuggerUrl"], timeout=30, suppress_origin=True)
+        # skip_utf8_validation: the client's pure-Python UTF-8 check of every received frame took ~7 s CPU of
+        # this module's screenshots and PDFs (base64 text); json.loads below still rejects a bad frame
+        self.ws = websocket.create_connection(page["webSocketDebuggerUrl"], timeout=30, suppress_origin=True,
+                                              skip_utf8_validation=True)
         self.n, self.events = 0, []
 
     def call(self, method, **params):
@@ -669,15 +672,16 @@ def test_summary_on_the_boundary_and_unstable():
 def test_symbolic_cache_gives_the_derivation(tmp_path, monkeypatch):
     """The cached characteristic function is the derivation itself: every expression's srepr equal (exact),
     the value check recomputed at the given values equal to the derivation's (1e-15 absolute: the same
-    floating-point evaluation)."""
-    from shimmy_fmu.analysis.symbolic import delay_tyre_characteristic
+    floating-point evaluation).  The first call, into an empty cache, returns the derivation
+    (delay_tyre_characteristic's own result, ``cached`` False), so it is the reference (as in the ODE test
+    below; a third derivation cost ~5 s and compared the same objects)."""
+    from shimmy_fmu.analysis.symbolic import DelayCharacteristic
     from shimmy_fmu.report.stability_report.symcache import delay_characteristic_cached
     monkeypatch.setenv("SHIMMY_FMU_SYMBOLIC_CACHE", str(tmp_path))
     m = get_model("delay-tyre")
-    a = delay_characteristic_cached(m, {"L": 2.0})
+    ref = delay_characteristic_cached(m, {"L": 2.0})
     b = delay_characteristic_cached(m, {"L": 2.0})
-    ref = delay_tyre_characteristic(m, {"L": 2.0})
-    assert not a.cached and b.cached
+    assert isinstance(ref, DelayCharacteristic) and not ref.cached and b.cached
     for k in ("q_linear", "D_phys", "D", "L_of_omega", "V2_of_omega", "V_of_omega", "D_inf", "paper_difference"):
         assert sp.srepr(getattr(b, k)) == sp.srepr(getattr(ref, k)), k
     assert b.limits == ref.limits and abs(b.check - ref.check) < 1e-15
