@@ -230,12 +230,14 @@ class _Page:
         import time
         import urllib.request
         import websocket
+
+        from shimmy_fmu.report.pdf import chromium_env
         self.proc = subprocess.Popen(
             [exe, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
              "--disable-background-networking", "--disable-component-update", "--disable-sync",
              f"--user-data-dir={tmp}", "--remote-debugging-port=0", "--remote-allow-origins=*",
              "--window-size=1280,1600", "about:blank"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=chromium_env())
         port_file = tmp / "DevToolsActivePort"
         for _ in range(300):
             if port_file.exists() and port_file.read_text().strip():
@@ -632,6 +634,25 @@ def test_print_and_pdf_in_headless_chromium(reports, tmp_path):
             png = next(tmp_path.glob(f"{name}*-1.png"))
             px = image.imread(str(png))[..., :3]
             assert px.std() > 0.05, f"{name}: blank first PDF page"
+
+
+def test_pdf_with_a_long_temporary_folder(tmp_path, monkeypatch):
+    """Chromium aborts ("Socket path too long") when its temporary folder's path leaves no room for its
+    singleton socket within a Unix socket's 107 bytes; with TMPDIR 80 bytes long (a nested temporary
+    folder, as under pytest in a benchmark's folder) the PDF is still printed, one page of the text given."""
+    import tempfile
+
+    import shimmy_fmu.report.pdf as pdf
+    if pdf.chromium() is None:
+        pytest.skip("chromium is not installed")
+    deep = tmp_path / ("t" * max(1, 80 - len(str(tmp_path)) - 1))
+    deep.mkdir()
+    assert len(str(deep)) > pdf.MAX_CHROMIUM_TMPDIR
+    monkeypatch.setenv("TMPDIR", str(deep))
+    monkeypatch.setattr(tempfile, "tempdir", str(deep))
+    out = pdf.html_to_pdf("<html><body><p>shimmy</p></body></html>", tmp_path / "one.pdf")
+    data = out.read_bytes()
+    assert data.startswith(b"%PDF") and data.count(b"/Type /Page") - data.count(b"/Type /Pages") == 1
 
 
 @pytest.mark.parametrize("paper, size", [("A4", (595.9, 841.9)), ("Letter", (612.0, 792.0))])
