@@ -17,6 +17,8 @@ so it does not make the rest differ.  This is what ccache does, for our own sour
   else ``~/.cache/shimmy-fmu``); objects are written to a temporary name and renamed, so parallel builds
   see a whole object or none; a hit refreshes the object's time, and the least recently used objects are
   removed beyond :data:`MAX_OBJECTS`;
+* the sources a build must compile (the cache misses) are compiled side by side, one compiler per core
+  (a cold native build of the rigid wheel compiles five);
 * a cache that cannot be written (read-only, full) is not an error: the build compiles in its own
   folder as it would without a cache; an object the linker rejects (a damaged file) is compiled
   afresh once.
@@ -34,6 +36,7 @@ import re
 import shutil
 import subprocess
 import tempfile
+import threading
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -43,6 +46,7 @@ MAX_OBJECTS = 3000
 
 _INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"', re.M)
 _N_COMPILES = 0
+_COUNT_LOCK = threading.Lock()
 
 
 class CompileFailed(Exception):
@@ -119,8 +123,40 @@ def _compile(cc, cflags, src, inc, forced, out: Path) -> None:
     global _N_COMPILES
     cmd = [cc, *cflags, *[a for d in inc for a in ("-I", str(d))], *[a for f in forced for a in ("-include", f)],
            "-c", str(src), "-o", str(out)]
-    _N_COMPILES += 1
+    with _COUNT_LOCK:
+        _N_COMPILES += 1
     _run(cmd)
+
+
+def _compile_all(cc, jobs, inc, forced) -> None:
+    """Compile ``jobs`` (compile flags, source, object, cache entry or None), at most one compiler per core at
+    a time (the compilers are processes: threads only wait for them); each object is published to the cache
+    as soon as it is compiled.  A failure raises the first failing source's CompileFailed (in source order),
+    after the other compilers have ended."""
+    def one(job):
+        cflags, src, local, cached = job
+        _compile(cc, cflags, src, inc, forced, local)
+        if cached is not None:
+            _publish(local, cached)
+
+    workers = min(len(jobs), _cores())
+    if workers <= 1:
+        for job in jobs:
+            one(job)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        futures = [pool.submit(one, job) for job in jobs]
+    for f in futures:
+        f.result()
+
+
+def _cores() -> int:
+    """The cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
 
 
 def _publish(local: Path, cached: Path) -> None:
@@ -187,18 +223,13 @@ def build_shared_library(cc: str, out: Path, sources: Sequence[Path], flags: Seq
         cdir = None
     stats = {"compiled": 0, "cached": 0}
     with tempfile.TemporaryDirectory(prefix="shimmy_obj_") as tmp:
-        objs, from_cache = [], []
+        objs, from_cache, misses = [], [], []
         for i, src in enumerate(sources):
             src = Path(src)
             local = Path(tmp) / f"{i}_{src.stem}.o"
             cflags = cflags_all + list((file_flags or {}).get(src.name, ()))
-            if cdir is None:
-                _compile(cc, cflags, src, inc, forced_includes, local)
-                objs.append(local)
-                stats["compiled"] += 1
-                continue
-            cached = cdir / f"{object_key(cc, cflags, src, inc, forced_includes)[:40]}.o"
-            if cached.is_file():
+            cached = None if cdir is None else cdir / f"{object_key(cc, cflags, src, inc, forced_includes)[:40]}.o"
+            if cached is not None and cached.is_file():
                 try:
                     os.utime(cached)
                 except OSError:
@@ -207,10 +238,10 @@ def build_shared_library(cc: str, out: Path, sources: Sequence[Path], flags: Seq
                 from_cache.append((src, cached, cflags))
                 stats["cached"] += 1
                 continue
-            _compile(cc, cflags, src, inc, forced_includes, local)
-            stats["compiled"] += 1
             objs.append(local)
-            _publish(local, cached)
+            misses.append((cflags, src, local, cached))
+        _compile_all(cc, misses, inc, forced_includes)
+        stats["compiled"] += len(misses)
         link = [cc, *lflags, "-o", str(out), *[str(o) for o in objs], *libs]
         try:
             _run(link)

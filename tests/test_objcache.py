@@ -148,3 +148,27 @@ def test_a_rebuilt_pythonfmu_fmu_reuses_its_compiled_functions(cache, tmp_path):
     n0 = objcache.compile_count()
     build_fmu("creep-tyre", {"l": 0.25}, out_dir=tmp_path / "b")
     assert objcache.compile_count() - n0 == 1
+
+
+def test_misses_compiled_side_by_side_and_a_failure_names_its_source(cache, tmp_path, monkeypatch):
+    """The cache misses of one build are compiled side by side (two compilers here, whatever the machine's
+    cores): the library is the same function as a one-at-a-time build; when one source does not compile,
+    the build raises CompileFailed for that source (its compiler command and message), and the sources
+    that did compile are in the cache: the next build compiles only the fixed file."""
+    monkeypatch.setattr(objcache, "_cores", lambda: 2)
+    lib, st = _lib(tmp_path, "one", 7)
+    assert (lib.value(), lib.twice(21), st) == (7, 42, {"compiled": 2, "cached": 0})
+    src = tmp_path / "bad"
+    src.mkdir()
+    (src / "good.c").write_text("int good(void) { return 3; }\n")
+    (src / "broken.c").write_text("int broken(void) { return ; \n")
+    (src / "also.c").write_text("int also(void) { return 4; }\n")
+    with pytest.raises(objcache.CompileFailed) as e:
+        objcache.build_shared_library(CC, src / "lib.so", [src / "good.c", src / "broken.c", src / "also.c"],
+                                      ("-O2", "-fPIC", "-shared"))
+    assert str(src / "broken.c") in e.value.cmd and "error" in e.value.stderr
+    (src / "broken.c").write_text("int broken(void) { return 5; }\n")
+    st = objcache.build_shared_library(CC, src / "lib.so", [src / "good.c", src / "broken.c", src / "also.c"],
+                                       ("-O2", "-fPIC", "-shared"))
+    lib = ctypes.CDLL(str(src / "lib.so"))
+    assert st == {"compiled": 1, "cached": 2} and (lib.good(), lib.broken(), lib.also()) == (3, 5, 4)
