@@ -9,7 +9,9 @@ folder for every build (every file compiled); "rebuild": the same build again in
 one (what a second build of the same model, kind and parameters compiles: its identity only);
 "other parameters": the pythonfmu build with another caster length, and the native rigid wheel with
 another one (parameters are start values: the generated functions, and for pythonfmu also the shim, are
-reused).  It prints the median wall time of each and the ratio cold : cached, and the compile counts.
+reused); "cold, serial": the cold build with one compiler at a time (its misses are otherwise compiled side by
+side, one compiler per core).  It prints the median wall time of each, the ratios cold serial : cold and
+cold : cached, and the compile counts.
 """
 
 from __future__ import annotations
@@ -42,24 +44,31 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
         build_fmu("creep-tyre", out_dir=d / "warmup")          # imports, CasADi, pythonfmu: not timed
-        times = {k: {"cold": [], "rebuild": [], "other parameters": []} for k in cases}
+        times = {k: {"cold, serial": [], "cold": [], "rebuild": [], "other parameters": []} for k in cases}
         counts = {k: {} for k in cases}
+        cores = objcache._cores
         for r in range(args.rounds):
             for name, (build, p, p2) in cases.items():
-                os.environ["SHIMMY_FMU_CACHE"] = str(d / f"cache_{r}_{name.replace(' ', '_')}")
-                for what, params in (("cold", p), ("rebuild", p), ("other parameters", p2)):
+                # "cold, serial": an empty cache, one compiler at a time (as before the misses were compiled
+                # side by side); then "cold" with its own empty cache, one compiler per core
+                for what, params in (("cold, serial", p), ("cold", p), ("rebuild", p), ("other parameters", p2)):
+                    if what.startswith("cold"):
+                        os.environ["SHIMMY_FMU_CACHE"] = str(d / f"cache_{r}_{name}_{what}".replace(" ", "_"))
+                    objcache._cores = (lambda: 1) if what == "cold, serial" else cores
                     n0 = objcache.compile_count()
                     t = time.perf_counter()
-                    build(d / f"{r}_{name}_{what}".replace(" ", "_"), params)
+                    build(d / f"{r}_{name}_{what}".replace(" ", "_").replace(",", ""), params)
                     times[name][what].append(time.perf_counter() - t)
                     counts[name][what] = objcache.compile_count() - n0
+        objcache._cores = cores
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; median of {args.rounds} rounds")
-    print(f"{'build':24s} {'cold s':>8s} {'rebuild s':>10s} {'ratio':>6s} {'other params s':>15s} {'ratio':>6s}   "
-          f"compiled files (cold / rebuild / other)")
+    print(f"{'build':24s} {'cold serial s':>13s} {'cold s':>8s} {'ratio':>6s} {'rebuild s':>10s} {'ratio':>6s} "
+          f"{'other params s':>15s} {'ratio':>6s}   compiled files (cold / rebuild / other)")
     for name in cases:
-        c, rb, op = (statistics.median(times[name][w]) for w in ("cold", "rebuild", "other parameters"))
+        cs, c, rb, op = (statistics.median(times[name][w])
+                         for w in ("cold, serial", "cold", "rebuild", "other parameters"))
         n = counts[name]
-        print(f"{name:24s} {c:8.3f} {rb:10.3f} {c / rb:6.1f} {op:15.3f} {c / op:6.1f}   "
+        print(f"{name:24s} {cs:13.3f} {c:8.3f} {cs / c:6.2f} {rb:10.3f} {c / rb:6.1f} {op:15.3f} {c / op:6.1f}   "
               f"{n['cold']} / {n['rebuild']} / {n['other parameters']}")
     return 0
 
