@@ -14,6 +14,8 @@
 import fcntl
 import json
 import os
+import shutil
+import subprocess
 import sys
 from pathlib import Path
 
@@ -163,6 +165,31 @@ def run_temporary_folder(tmp_path_factory):
         os.environ.pop("TMPDIR", None)
     else:
         os.environ["TMPDIR"] = before_env
+
+
+@pytest.fixture(scope="session")
+def wine_env(tmp_path_factory):
+    """The environment to run a win64 program in with wine (tests/test_native_fmu.py, tests/test_fmi3.py): one
+    WINEPREFIX for the run, shared by the xdist workers.  A new prefix is set up by its first program (~6 s
+    here: wine's configuration, registry, wineboot), so the first worker to take the lock sets it up once,
+    with an empty program, and the tests then start in it in ~0.4 s.  None without wine or MinGW-w64."""
+    wine = shutil.which("wine64") or ("/usr/lib/wine/wine64" if os.path.exists("/usr/lib/wine/wine64") else None)
+    mingw = shutil.which("x86_64-w64-mingw32-gcc")
+    if wine is None or mingw is None:
+        return None
+    base = tmp_path_factory.getbasetemp()
+    root = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "shared_wine"
+    root.mkdir(parents=True, exist_ok=True)
+    env = {"PATH": "/usr/bin:/bin", "WINEPREFIX": str(root / "prefix"), "WINEDEBUG": "-all", "HOME": str(root)}
+    with open(root / "setup.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (root / "ready").exists():
+            (root / "empty.c").write_text("int main(void) { return 0; }\n")
+            subprocess.run([mingw, "-o", str(root / "empty.exe"), str(root / "empty.c")], check=True,
+                           capture_output=True)
+            subprocess.run([wine, str(root / "empty.exe")], env=env, capture_output=True, timeout=300)
+            (root / "ready").write_text("")
+    return env
 
 
 #: modules whose tests (or module fixtures) take longest, in about that order: run first, so that pytest-xdist

@@ -448,7 +448,7 @@ def test_win64_fmi3_dll_exports(pairs):
 
 @pytest.mark.skipif(MINGW is None or WINE is None or GCC is None,
                     reason="needs MinGW-w64 (gcc-mingw-w64-x86-64), wine (Debian wine64) and gcc")
-def test_win64_fmi3_dll_runs_under_wine(pairs, tmp_path):
+def test_win64_fmi3_dll_runs_under_wine(pairs, tmp_path, wine_env):
     """tests/c_host/fmi3_host.c cross-compiled for win64 runs the FMI 3.0 DLL under wine (400 steps of
     1 ms, the run of the FMI 2.0 DLL's test): statuses 0, doStep flags right (exit code 0), outputs equal to the linux64 binary's to 1e-12 of
     each output's scale over the run (msvcrt's libm is not glibc's: last-bit differences travel along,
@@ -465,9 +465,8 @@ def test_win64_fmi3_dll_runs_under_wine(pairs, tmp_path):
     md = read_model_description(str(r3.fmu))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     outs = ",".join(str(vr[n]) for n in ("F_y", "psi", "q0"))
-    env = {"PATH": "/usr/bin:/bin", "WINEPREFIX": str(tmp_path / "wine"), "WINEDEBUG": "-all", "HOME": str(tmp_path)}
     r = subprocess.run([WINE, str(exe), "Z:" + str(d).replace("/", "\\"), r3.model_identifier, md.guid, "1e-3", "400",
-                        outs, f"{vr['psi_0']}=0.01"], capture_output=True, text=True, env=env, timeout=300)
+                        outs, f"{vr['psi_0']}=0.01"], capture_output=True, text=True, env=wine_env, timeout=300)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     win = [list(map(float, ln.split()[1:])) for ln in r.stdout.splitlines() if ln.startswith("out ")]
     # the reference: the same host, steps and FMU, built for Linux (the linux64 binary)

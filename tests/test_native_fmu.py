@@ -469,7 +469,7 @@ def test_win64_dll_exports_every_fmi2_function(native, tmp_path):
 
 @pytest.mark.skipif(MINGW is None or WINE is None,
                     reason="needs MinGW-w64 (gcc-mingw-w64-x86-64) and wine (Debian wine64) to run the win64 DLL")
-def test_win64_dll_runs_under_wine(native, tmp_path):
+def test_win64_dll_runs_under_wine(native, tmp_path, wine_env):
     """The C check host cross-compiled for win64 loads the DLL under wine: the same statuses as the
     standard says and the same outputs as the linux64 binary in fmpy to 1e-12 of each output's
     magnitude over the run (another C library's libm: not bit for bit)."""
@@ -478,9 +478,7 @@ def test_win64_dll_runs_under_wine(native, tmp_path):
     d = _extract(native["creep"].fmu, tmp_path / "x")
     dll = d / "binaries" / "win64" / f"{native['creep'].model_identifier}.dll"
     args, _ = _check_args(native["creep"], d, "Z:" + str(dll).replace("/", "\\"))
-    env = {"PATH": "/usr/bin:/bin", "WINEPREFIX": str(tmp_path / "wine"), "WINEDEBUG": "-all",
-           "HOME": str(tmp_path)}
-    r = subprocess.run([WINE, str(exe), *args], capture_output=True, text=True, env=env, timeout=300)
+    r = subprocess.run([WINE, str(exe), *args], capture_output=True, text=True, env=wine_env, timeout=300)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     st, outs = _parse_host(r.stdout)
     assert st == HOST_EXPECTED
