@@ -40,6 +40,11 @@ def pytest_configure(config):
             _jit.start_background_compilation(nice=0)
     except Exception:   # noqa: BLE001 - an optimisation of the run's time only: the tests compile it otherwise
         pass
+    # the tests (the workers and the processes they start inherit this) wait for that compilation at their
+    # first certified spectrum instead of running the same method in numpy meanwhile (~8x the CPU per point:
+    # with two workers and the compiler on two cores, that work only slowed the others); a test that sets
+    # SHIMMY_FMU_JIT itself keeps its own, and the numpy method has its own tests (test_dde_certified.py)
+    os.environ.setdefault("SHIMMY_FMU_JIT", "eager")
 
 
 def _shared_builds(tmp_path_factory, name: str, builds: dict) -> dict:
