@@ -12,8 +12,8 @@ quick start (read from README.md, not restated here):
 "From scratch" means a new folder, a new venv, an empty ``out/``, an empty Numba cache (it lives
 in the new venv's site-packages), an empty FMU cache (``SHIMMY_FMU_CACHE`` points into the new
 folder), an empty temporary folder (``TMPDIR``, also in the new folder) and the environment of a fresh
-machine (:data:`FOREIGN_ENV` removed); pip's download cache is the machine's (as on any developer machine after the first
-install).  It prints the wall time of each command, of the demo alone (its last line of
+machine (:data:`FOREIGN_ENV` removed); pip's download cache is the machine's (as on any developer
+machine after the first install).  It prints the wall time of each command, of the demo alone (its last line of
 ``out/summary.txt``), a second demo run (warm), and the targets: demo <= 30 s cold, <= 15 s warm,
 command 2 <= 5 min.  The machine is shared: the load average is printed beside the figures.
 """

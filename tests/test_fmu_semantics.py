@@ -202,7 +202,8 @@ def test_bad_serialized_state_is_fmi2Error_and_changes_nothing(fmus, other_build
     assert "refused" in msg and "unchanged" in msg, msg
     field = {"empty": "fewer than", "garbage": "magic", "truncated": "payload length", "one bit": "checksum",
              # the bare pickle holds the marker's path: shorter than a header, or not starting with its magic
-             "pickle": "fewer than" if len(bad) < fs.HEADER_SIZE else "magic", "pickle with header": "unknown tag", "other build": "build tag",
+             "pickle": "fewer than" if len(bad) < fs.HEADER_SIZE else "magic",
+             "pickle with header": "unknown tag", "other build": "build tag",
              "other FMU": "model identifier", "native runtime": "runtime 1", "wrong content": "variable values",
              "NaN content": "NaN"}[kind]
     assert field in msg, msg
