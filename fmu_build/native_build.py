@@ -625,29 +625,38 @@ def max_internal_steps(spec: dict) -> int:
     return int(spec.get(key, MAX_STEPS_PER_STEP))
 
 
-def _native_flags(win64: bool, fmi_version: int, me: bool, include: Path) -> tuple[list[str], list[str]]:
-    """(flags, headers included before each source with ``-include``) of a native build."""
+#: the C files that read :data:`ME_DEFINE` and :data:`FMI3_CORE_DEFINE` (through the headers only they include:
+#: fmi2_me.h, fmi2_me_guard.h, fmi2_core_names.h); the other files (the component, the generated functions) are
+#: the same text for FMI 2.0 and 3.0, co-simulation and Model Exchange, so they get neither define and the object
+#: cache compiles them once for all four (buildDescription.xml still defines them for the whole set: harmless)
+FMI_LAYER_FILES = ("fmi2_native.c", "fmi3_native.c")
+
+
+def _native_flags(win64: bool, fmi_version: int, me: bool, include: Path) -> tuple[list[str], list[str], list[str]]:
+    """(flags of every source, flags of the FMI layer's files after them, headers included before each source
+    with ``-include``) of a native build."""
     flags = list(NATIVE_FLAGS) + list(WIN64_FLAGS if win64 else LINUX_FLAGS)
+    layer = []
     if me:
-        flags.append(f"-D{ME_DEFINE}=1")
+        layer.append(f"-D{ME_DEFINE}=1")
     if fmi_version == 3:
-        flags.append(f"-D{FMI3_CORE_DEFINE}=1")
+        layer.append(f"-D{FMI3_CORE_DEFINE}=1")
     forced = ["glibc_floor.h"] if not win64 and (Path(include) / "glibc_floor.h").exists() else []
-    return flags, forced
+    return flags, layer + list(FMI_LAYER_FLAGS), forced
 
 
 def _compile(cc: str, out: Path, sources: list[Path], include: Path, what: str, win64: bool = False,
              fmi_version: int = 2, me: bool = False) -> None:
-    """Compile and link the native library (:data:`NATIVE_FLAGS`; for FMI 3, the fmi2 layer is the hidden core
-    of the fmi3 layer: :data:`FMI3_CORE_DEFINE`; for Model Exchange, :data:`ME_DEFINE`; the FMI layer at
-    :data:`FMI_LAYER_FLAGS`), each source through the object cache of :mod:`.objcache` (a source, headers and
-    flags compiled before are not compiled again)."""
+    """Compile and link the native library (:data:`NATIVE_FLAGS`; the files of :data:`FMI_LAYER_FILES` also get,
+    for FMI 3, :data:`FMI3_CORE_DEFINE` (the fmi2 layer is the hidden core of the fmi3 layer), for Model
+    Exchange, :data:`ME_DEFINE`, and :data:`FMI_LAYER_FLAGS`), each source through the object cache of
+    :mod:`.objcache` (a source, headers and flags compiled before are not compiled again)."""
     from .objcache import CompileFailed, build_shared_library
 
-    flags, forced = _native_flags(win64, fmi_version, me, include)
+    flags, layer, forced = _native_flags(win64, fmi_version, me, include)
     try:
         build_shared_library(cc, out, sources, flags, include_dirs=[include], forced_includes=forced,
-                             file_flags={name: FMI_LAYER_FLAGS for name in ("fmi2_native.c", "fmi3_native.c")})
+                             file_flags={name: layer for name in FMI_LAYER_FILES})
     except CompileFailed as e:
         raise _b.BuildError(f"compiling the native FMU for {what} failed ({' '.join(e.cmd)}):\n"
                             f"{e.stderr[-4000:]}") from None
