@@ -1,8 +1,9 @@
 /* FMI 2.0 status shim of a shimmy-fmu pythonfmu FMU (see fmu_build/shim.py for the why of every part).
 
    Compiled at build time after a generated configuration block (fmu_build/shim.py, c_source) that
-   defines MODEL_IDENTIFIER, INNER_NAME, BUILD_TAG, STATUS_VR, N_VARS, VARS (the sg_var table of the
-   declaration), LIBPYTHON and PYTHON_EXE.  Forwards every fmi2 function to pythonfmu's wrapper
+   defines STATUS_VR, LIBPYTHON and PYTHON_EXE, and MODEL_IDENTIFIER, INNER_NAME, BUILD_TAG, FMU_GUID,
+   N_VARS, VARS (the sg_var table of the declaration) as the constants of the FMU's own small file
+   (identity_source), so that this text is the same in every build.  Forwards every fmi2 function to pythonfmu's wrapper
    INNER_NAME (same directory) and adds: the FMI 2.0 state machine (fmi2_guard.h), per-variable set
    rules, value-reference checks, finite-value checks, the status channel to the Python slave,
    FMU-state boxes and the serialized-state header check (STATE_FORMAT.md), and the loading of the
