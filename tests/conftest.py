@@ -3,7 +3,7 @@
 * Tests run against the *installed* package: ``python -m pytest`` puts the repository root on
   sys.path, where ``shimmy_fmu/`` lacks the ``equations`` and ``fmu_build`` sub-packages (they are
   mapped in by setuptools ``package-dir``), so the root is taken off the path here.
-* Headless matplotlib.
+* Headless matplotlib; one BLAS/LAPACK thread per process (the workers fill the cores; see below).
 * ``fmus``: every FMU of the FMU tests, built once per test run (tests/fmu_common.py); ``native_fmus``:
   the same with ``runtime="native"``.  Under pytest-xdist the workers share the builds: each FMU is
   built by the first worker that takes its lock, into the run's common temporary folder, and the
@@ -22,6 +22,15 @@ from pathlib import Path
 _ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _ROOT]
 os.environ.setdefault("MPLBACKEND", "Agg")
+# One BLAS/LAPACK thread per process.  pytest-xdist runs a worker per core, so a thread pool in each worker (and
+# in each FMU, CLI or fuzz subprocess it starts) oversubscribes the cores: OpenBLAS's threads wait for each other
+# on a busy core.  Measured on the 2-core machine, the other core busy: numpy.linalg.eigvals of a 363 x 363
+# matrix (the string tyre's pseudospectral check) 638 ms wall / 468 ms CPU per call with OpenBLAS's default
+# threads, 56 ms / 54 ms with one; tests/test_string_tyre.py alone 55.6 s wall, 1 thread: 13.5 s.  Set here,
+# before anything imports numpy, so that the workers and their subprocesses inherit it; a value set before
+# the run is kept.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 import pytest  # noqa: E402
 

@@ -75,15 +75,16 @@ def hermite(tq, t0, t1, P0, D0, P1, D1):
     hh = np.where(hh > 0, hh, 1.0)
     s = ((tq - t0) / hh)[:, None]
     H = hh[:, None]
-    h00 = 2 * s ** 3 - 3 * s ** 2 + 1
-    h10 = s ** 3 - 2 * s ** 2 + s
-    h01 = -2 * s ** 3 + 3 * s ** 2
-    h11 = s ** 3 - s ** 2
+    s2, s3 = s ** 2, s ** 3          # each power once (the same numbers: the formulas below are unchanged)
+    h00 = 2 * s3 - 3 * s2 + 1
+    h10 = s3 - 2 * s2 + s
+    h01 = -2 * s3 + 3 * s2
+    h11 = s3 - s2
     P = h00 * P0 + h10 * H * D0 + h01 * P1 + h11 * H * D1
-    d00 = (6 * s ** 2 - 6 * s) / H
-    d10 = 3 * s ** 2 - 4 * s + 1
-    d01 = (-6 * s ** 2 + 6 * s) / H
-    d11 = 3 * s ** 2 - 2 * s
+    d00 = (6 * s2 - 6 * s) / H
+    d10 = 3 * s2 - 4 * s + 1
+    d01 = (-6 * s2 + 6 * s) / H
+    d11 = 3 * s2 - 2 * s
     dP = d00 * P0 + d10 * D0 + d01 * P1 + d11 * D1
     return P, dP
 
