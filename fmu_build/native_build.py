@@ -8,10 +8,14 @@ The native FMU is built from the same things as the pythonfmu FMU, by the same c
    C Dormand-Prince of :mod:`shimmy_fmu.runtime.dopri_c` -- the pythonfmu FMU's own integrator);
 2. the modelDescription of :func:`shimmy_fmu.runtime.fmu_slave.model_description` (the pythonfmu
    FMU's), with ``needsExecutionTool="false"`` and the ``SourceFiles`` of the C sources;
-3. ``sc_model.h``, generated here from the spec: the variable table for the fmi2 layer and the
-   index macros for the model component (see ``fmu_build/native/component.h``);
+3. ``sc_model.h``, generated here from the spec: the variable table and the index macros for the model
+   component (see ``fmu_build/native/component.h``), and ``sc_build.c`` (:func:`build_source`: the build's
+   GUID and start values);
 4. the C runtime of ``fmu_build/native/``: ``fmi2_native.c`` (the fmi2 functions, state machine
-   of ``fmu_build/c/fmi2_guard.h``, checks, FMU states) and one component per engine;
+   of ``fmu_build/c/fmi2_guard.h``, checks, FMU states) and one component per engine; the FMI layer
+   includes the fixed ``sc_layer.h`` (the model's data as extern objects, sizes read at run time), never
+   ``sc_model.h``, so its object is the same for every model of one configuration and is compiled once;
+   ``sc_tables.c`` (:data:`TABLES_C`, fixed text) defines those externs from ``sc_model.h``;
 5. compiled with the flags of the in-process integrator (``-O2 -ffp-contract=off``, so the C rounds as
    written and the numbers are the pythonfmu FMU's) into ``binaries/linux64/<id>.so``, and with
    MinGW-w64 (``x86_64-w64-mingw32-gcc``) into ``binaries/win64/<id>.dll`` when that compiler is on
@@ -61,8 +65,12 @@ NATIVE_FLAGS = ("-O2", "-ffp-contract=off", "-std=gnu99", "-fvisibility=hidden",
 #: the FMI layer (fmi2_native.c, fmi3_native.c: argument checks, the state machine, copies of values, the
 #: state format; no model arithmetic) is compiled at -O1, half its -O2 compile time, the largest file of a
 #: build; the numbers come from the component and the generated functions, at -O2 (IEEE arithmetic at
-#: either level: no -ffast-math, no contraction)
+#: either level: no -ffast-math, no contraction).  The layer is model-independent (it includes
+#: sc_layer.h, not sc_model.h), so the object cache compiles it once per FMI version, interface (cs/me),
+#: platform and flags, whatever the model
 FMI_LAYER_FLAGS = ("-O1",)
+#: the FMI layer's C files (compiled at :data:`FMI_LAYER_FLAGS`)
+FMI_LAYER_FILES = ("fmi2_native.c", "fmi3_native.c")
 LINUX_FLAGS = ("-fPIC", "-shared", "-Wl,-Bsymbolic")
 WIN64_CC = "x86_64-w64-mingw32-gcc"
 WIN64_FLAGS = ("-shared", "-static-libgcc")
@@ -186,7 +194,7 @@ def build_native_fmu(model: Model | str, params: Mapping[str, float] | None = No
         for s in gen["sources"]:
             shutil.copy(s, src_dir / Path(s).name)
             c_files.append(Path(s).name)
-        for name in ("fmi2_native.c",) + (("fmi3_native.c",) if fmi_version == 3 else ()) + (component,):
+        for name in ("fmi2_native.c",) + (("fmi3_native.c",) if fmi_version == 3 else ()) + (component, TABLES_C):
             shutil.copy(NATIVE_DIR / name, src_dir / name)
             c_files.append(name)
         for h in sorted(NATIVE_DIR.glob("*.h")):  # component.h and the components' header-only helpers
@@ -282,7 +290,8 @@ FMI 3.0 co-simulation
 This FMU implements FMI 3.0 co-simulation (fmi3InstantiateCoSimulation; no event mode, no early
 return, no intermediate update, no Model Exchange).  Its fmi3 functions (sources/fmi3_native.c) are a
 thin layer over the FMI 2.0 functions of the same C runtime (sources/fmi2_native.c, compiled with
-SHIMMY_FMI2_CORE defined: renamed shimmy_core_fmi2*, not exported): the states Instantiated, InitializationMode, StepMode,
+SHIMMY_FMI2_CORE defined: renamed shimmy_core_fmi2*, not exported): the states Instantiated, \
+InitializationMode, StepMode,
 Terminated, Error and Fatal, the checks and the FMU-state format below are those of the FMI 2.0
 FMU, in FMI 3 terms (fmi3GetFloat64 for fmi2GetReal, StepMode for StepComplete, ...), and an FMI 3.0
 run gives the numbers of the FMI 2.0 FMU bit for bit.  Calls of features it does not have (other
@@ -647,7 +656,7 @@ def _compile(cc: str, out: Path, sources: list[Path], include: Path, what: str, 
     flags, forced = _native_flags(win64, fmi_version, me, include)
     try:
         build_shared_library(cc, out, sources, flags, include_dirs=[include], forced_includes=forced,
-                             file_flags={name: FMI_LAYER_FLAGS for name in ("fmi2_native.c", "fmi3_native.c")})
+                             file_flags={name: FMI_LAYER_FLAGS for name in FMI_LAYER_FILES})
     except CompileFailed as e:
         raise _b.BuildError(f"compiling the native FMU for {what} failed ({' '.join(e.cmd)}):\n"
                             f"{e.stderr[-4000:]}") from None
@@ -720,6 +729,13 @@ def _array(ctype: str, name: str, items: list[str]) -> str:
 #: (GUID, build tag) and its start values; every other file is the same text in all of them, which the object
 #: cache compiles once (fmu_build/objcache.py)
 BUILD_C = "sc_build.c"
+#: the fixed C file (fmu_build/native/) that defines the externs of sc_layer.h (the model's data for the FMI
+#: layer) from sc_model.h's macros and tables: compiled once per model and kind (it includes sc_model.h), like
+#: the component, so that the FMI layer, which includes only sc_layer.h, is compiled once for all models.  A
+#: fixed file rather than more generated text in sc_build.c: sc_build.c differs in every build (its GUID) and
+#: is compiled every time, sc_tables.c only when sc_model.h is new; and its definitions are sc_model.h's own
+#: tables, which the components use, so the two cannot disagree
+TABLES_C = "sc_tables.c"
 
 
 def _start_values(spec: dict) -> list[str]:
@@ -734,7 +750,8 @@ def _start_values(spec: dict) -> list[str]:
 def build_source(spec: dict) -> str:
     """The text of :data:`BUILD_C` for ``spec``: the GUID (``{...}``, as in the modelDescription), the build tag
     of serialized FMU states (its 32 hex digits), the start values of the variables (``SC_START``) and the
-    default CasADi parameter vector (``SC_P_DEFAULT``); declared in ``sc_model.h``."""
+    default CasADi parameter vector (``SC_P_DEFAULT``); declared in ``sc_model.h`` (for the components), all but
+    ``SC_P_DEFAULT`` also in ``sc_layer.h`` (for the FMI layer)."""
     starts, p_default = _start_values(spec), [_c_num(x) for x in spec["p_default"]]
     return ("/* sc_build.c -- generated by shimmy_fmu.fmu_build.native_build: what is this build's own (its identity\n"
             "   and start values); hidden like every symbol but the FMI functions (-fvisibility=hidden). */\n"
@@ -745,7 +762,9 @@ def build_source(spec: dict) -> str:
 
 
 def model_header(spec: dict, functions: dict) -> str:
-    """The text of ``sc_model.h`` for a spec (see fmu_build/native/component.h for its contents).
+    """The text of ``sc_model.h`` for a spec (see fmu_build/native/component.h for its contents): included by the
+    component and by ``sc_tables.c`` (:data:`TABLES_C`, which gives the FMI layer the model's data as the extern
+    objects of ``sc_layer.h``), never by the FMI layer itself.
 
     Args:
         spec: the build spec (:func:`.spec._spec`).

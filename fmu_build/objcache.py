@@ -1,11 +1,14 @@
 """Compile C into a shared library one translation unit at a time, keeping each object file in a
 content-addressed cache: a build compiles only the C it has not compiled before.
 
-An FMU build compiles four to six C files (the generated model functions, the FMI layer, the
-component, the integrator); all but one are the same text in every build of one model and kind,
-whatever its parameters: what is a build's own (its GUID and build tag, and for a native FMU its start
-values) lives in a file of its own (the native ``sc_build.c``, the pythonfmu shim's ``<id>_identity.c``),
-so it does not make the rest differ.  This is what ccache does, for our own sources only:
+An FMU build compiles four to seven C files (the generated model functions, the FMI layer, the
+component, the integrator, the native model tables); all but one are the same text in every build of one
+model and kind, whatever its parameters: what is a build's own (its GUID and build tag, and for a native
+FMU its start values) lives in a file of its own (the native ``sc_build.c``, the pythonfmu shim's
+``<id>_identity.c``), so it does not make the rest differ.  The native FMI layer (``fmi2_native.c``,
+``fmi3_native.c``) is moreover the same for every model (it includes the fixed ``sc_layer.h``, not the
+generated ``sc_model.h``): one object per FMI version, interface and platform.  This is what ccache does,
+for our own sources only:
 
 * the key of an object is SHA-256 of the compiler (its path as given and its resolved path), the
   machine, the compile flags, the file's text and the text of every header it includes with

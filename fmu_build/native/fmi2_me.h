@@ -3,6 +3,8 @@
  * Included at the end of fmi2_native.c when it is compiled with SHIMMY_FMI2_ME (the ME build of
  * native_build.build_native_fmu(..., interface="me")), so it uses that file's instance, logging,
  * checks and FMU-state code as they are: everything but these functions is the co-simulation FMU's.
+ * Like that file it is model-independent: the ME numbers (SC_ME_NX, SC_ME_NZ, ...) are sc_layer.h's
+ * extern objects, and its arrays the instance's (fmi2_native.c alloc_arrays).
  * The state machine is fmi2_me_guard.h's (FMI 2.0.4 sec. 3.2.3).  The model is the component's
  * ME part (component.h, "Model Exchange"): the host owns time and the continuous states
  * (fmi2SetTime, fmi2SetContinuousStates), the component evaluates derivatives, event indicators and
@@ -91,12 +93,10 @@ static int me_refresh_locals(inst_t *c, const char *fname) {
   if (sc_me_derivatives(blk, c->me_locals + SC_ME_NX)) {
     for (i = 0; i < SC_ME_NX; i++) c->me_locals[SC_ME_NX + i] = NAN;
   }
-#if SC_ME_NZV > 0
   /* FMI 3.0: the event indicators are variables too (ModelStructure/EventIndicator) */
-  if (sc_me_indicators(blk, c->me_locals + 2 * SC_ME_NX)) {
+  if (SC_ME_NZV > 0 && sc_me_indicators(blk, c->me_locals + 2 * SC_ME_NX)) {
     for (i = 0; i < SC_ME_NZV; i++) c->me_locals[2 * SC_ME_NX + i] = NAN;
   }
-#endif
   free(tmp);
   for (i = 0; i < 2 * SC_ME_NX + SC_ME_NZV; i++)
     if (!isfinite(c->me_locals[i])) {
@@ -122,10 +122,12 @@ fmi2Status fmi2EnterEventMode(fmi2Component comp) {
 fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo *info) {
   inst_t *c = as_inst(comp);
   char m[MSG_LEN], note[MSG_LEN], b1[32];
-  double dx[SC_ME_NX > 0 ? SC_ME_NX : 1], out[SC_N_OUTPUTS > 0 ? SC_N_OUTPUTS : 1];
+  double *dx, *out;
   void *tmp;
   int changed = 0, i;
   if (!c) return fmi2Error;
+  dx = c->me_dx;
+  out = c->tmp_out;
   if (refused(c, (sg_call)SGM_CALL_newDiscreteStates)) return fmi2Error;
   if (!info) return ERR(c, "fmi2NewDiscreteStates: fmi2EventInfo is NULL");
   if (!me_block(c, &tmp, m, sizeof m)) /* configured in EventMode: syncs the inputs */
@@ -218,7 +220,7 @@ static fmi2Status me_get(inst_t *c, int call, fmi2Real out[], size_t n, size_t w
                          const char *what) {
   void *tmp, *blk;
   char why[MSG_LEN], b1[32], b2[32];
-  double buf[(SC_ME_NX > SC_ME_NZ ? SC_ME_NX : SC_ME_NZ) + 1];
+  double *buf = c->me_buf;
   size_t i;
   int rc = 0;
   if (refused(c, (sg_call)call)) return fmi2Error;

@@ -1,9 +1,12 @@
 /* fmi2_native.c -- the fmi2 functions of a shimmy-fmu native FMU (no Python anywhere).
  *
- * One file for every model: what differs between models is in sc_model.h (generated at build time
- * from the same spec.json as the pythonfmu FMU: variables, value references, start values, bounds)
- * and in the component (component.h) that integrates the model.  This layer does everything the
- * FMI standard asks of an FMU around the model:
+ * One file for every model, and one object: what differs between models is in sc_model.h (generated
+ * at build time from the same spec.json as the pythonfmu FMU: variables, value references, start values,
+ * bounds) and in the component (component.h) that integrates the model.  This file does not include
+ * sc_model.h: it reads the model's data through the fixed header sc_layer.h (extern objects, defined by
+ * sc_tables.c and the generated sc_build.c), and sizes its arrays at run time, so the object cache
+ * compiles it once per configuration (FMI version, co-simulation or Model Exchange, platform), not once
+ * per model.  This layer does everything the FMI standard asks of an FMU around the model:
  *
  *  - the FMI 2.0 co-simulation state machine (fmu_build/c/fmi2_guard.h): every call not allowed in
  *    the current state is fmi2Error with a logged message naming the call and the state, and
@@ -30,7 +33,9 @@
  *    host that formats the message as printf does prints it unchanged).
  *
  * Memory: calloc/free (canNotUseMemoryManagementFunctions="true"); no globals; instances are
- * independent (several per process).
+ * independent (several per process).  The arrays sized by the model (values, parameters, inputs,
+ * outputs, scratch) are one block per instance, allocated at fmi2Instantiate; an FMU state holds its
+ * own copy of the values (after the component block, in the state's allocation).
  */
 #include <math.h>
 #include <stdarg.h>
@@ -46,7 +51,7 @@
 #include "fmi2_me_guard.h"
 #endif
 #include "component.h"
-#include "sc_model.h"
+#include "sc_layer.h" /* the model's data (never sc_model.h: this object is the same for every model) */
 
 #define MSG_LEN 2048
 /* after a failed fmi2ExitInitializationMode the FMU is in the Error state (FMI 2.0.4 sec. 2.1.3 and the
@@ -71,7 +76,9 @@ typedef struct {
   uint32_t configured;    /* the block is valid (after a successful fmi2ExitInitializationMode) */
   uint32_t n_vars;        /* SC_NV (checked at deserialise) */
   double t0, t_stop, t;   /* start time, stop time, current time */
-  double vals[SC_NV];     /* value of every variable by value reference (parameters, inputs; outputs unused) */
+  double *vals;           /* [SC_NV] value of every variable by value reference (parameters, inputs; outputs
+                             unused): the array of the instance or of the FMU state that holds this saved_t,
+                             never shared (copy with copy_saved) */
 } saved_t;
 
 typedef struct {
@@ -80,9 +87,12 @@ typedef struct {
   size_t block_size;
   void *block;
   void *scratch;          /* the block before a step (restored when the step fails) */
-  double out[SC_N_OUTPUTS > 0 ? SC_N_OUTPUTS : 1];
-  double params[SC_N_PARAMS > 0 ? SC_N_PARAMS : 1];
-  double inputs[SC_N_INPUTS > 0 ? SC_N_INPUTS : 1];
+  /* the arrays sized by the model, in one block (`arrays`, allocated at fmi2Instantiate: alloc_arrays) */
+  double *arrays;
+  double *out;            /* [SC_N_OUTPUTS] */
+  double *params;         /* [SC_N_PARAMS] */
+  double *inputs;         /* [SC_N_INPUTS] */
+  double *tmp_out, *tmp_params, *tmp_inputs, *tmp_vals; /* scratch of one call (fmi2DoStep, deserialisation) */
   int out_dirty, inputs_dirty;
   char *name;
   fmi2CallbackLogger logger;
@@ -91,17 +101,61 @@ typedef struct {
   int cat_on[N_CAT];
   char msg[MSG_LEN];
 #ifdef SHIMMY_FMI2_ME
-  double me_locals[2 * SC_ME_NX + SC_ME_NZV + 1]; /* states, derivatives (and FMI 3 event indicators) for GetReal */
+  double *me_locals;      /* [2 SC_ME_NX + SC_ME_NZV + 1] states, derivatives (and FMI 3 event indicators)
+                             for GetReal */
+  double *me_dx;          /* [SC_ME_NX] scratch (fmi2NewDiscreteStates) */
+  double *me_buf;         /* [max(SC_ME_NX, SC_ME_NZ) + 1] scratch (me_get) */
 #endif
 } inst_t;
 
 typedef struct {
   uint64_t magic;
   char build_tag[40];
-  saved_t s;
+  saved_t s;              /* s.vals: the values after the block, in this state's allocation (new_state) */
   size_t block_size;
   unsigned char block[1]; /* block_size bytes */
 } fmustate_t;
+
+/* at least one element: an array of a model without parameters, inputs or outputs is never empty */
+static size_t n_alloc(int n) { return n > 0 ? (size_t)n : 1; }
+
+/* the model-sized arrays of an instance, one zeroed block: 0 ok, 1 out of memory */
+static int alloc_arrays(inst_t *c) {
+  size_t nv = n_alloc(SC_NV), no = n_alloc(SC_N_OUTPUTS), np = n_alloc(SC_N_PARAMS), ni = n_alloc(SC_N_INPUTS);
+  size_t total = 2 * (nv + no + np + ni);
+  double *p;
+#ifdef SHIMMY_FMI2_ME
+  size_t nl = (size_t)(2 * SC_ME_NX + SC_ME_NZV + 1), nx = n_alloc(SC_ME_NX);
+  size_t nb = (size_t)(SC_ME_NX > SC_ME_NZ ? SC_ME_NX : SC_ME_NZ) + 1;
+  total += nl + nx + nb;
+#endif
+  p = (double *)calloc(total, sizeof(double));
+  if (!p) return 1;
+  c->arrays = p;
+  c->s.vals = p; p += nv;
+  c->out = p; p += no;
+  c->params = p; p += np;
+  c->inputs = p; p += ni;
+  c->tmp_vals = p; p += nv;
+  c->tmp_out = p; p += no;
+  c->tmp_params = p; p += np;
+  c->tmp_inputs = p; p += ni;
+#ifdef SHIMMY_FMI2_ME
+  c->me_locals = p; p += nl;
+  c->me_dx = p; p += nx;
+  c->me_buf = p; p += nb;
+#endif
+  return 0;
+}
+
+/* *dst = *src, but the values copied into dst's own array (a saved_t never shares its values) */
+static void copy_saved(saved_t *dst, const saved_t *src) {
+  double *vals = dst->vals;
+  if (dst == src) return;
+  *dst = *src;
+  dst->vals = vals;
+  memcpy(vals, src->vals, sizeof(double) * n_alloc(SC_NV));
+}
 
 /* ------------------------------------------------------------------------------------------------ */
 /* logging */
@@ -367,7 +421,9 @@ fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn, size_t
 
 static void set_start_values(inst_t *c) {
   int vr;
+  double *vals = c->s.vals;
   memset(&c->s, 0, sizeof c->s);
+  c->s.vals = vals;
   c->s.st = SG_INSTANTIATED;
   c->s.n_vars = SC_NV;
   for (vr = 0; vr < SC_NV; vr++) c->s.vals[vr] = SC_START[vr];
@@ -419,6 +475,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
   c->name = (char *)malloc(strlen(instanceName) + 1);
   if (!c->name) { free(c); return NULL; }
   strcpy(c->name, instanceName);
+  if (alloc_arrays(c)) { free(c->name); free(c); return NULL; }
   c->magic = INSTANCE_MAGIC;
   c->logger = functions->logger;
   c->env = functions->componentEnvironment;
@@ -445,6 +502,7 @@ void fmi2FreeInstance(fmi2Component comp) {
   drop_block(c);
   c->magic = 0;
   free(c->name);
+  free(c->arrays);
   free(c);
 }
 
@@ -622,10 +680,11 @@ fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size
 fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
   inst_t *c = as_inst(comp);
   char b1[32], b2[32], b3[32], b4[32], b5[32], b6[32], m[MSG_LEN];
-  double out[SC_N_OUTPUTS > 0 ? SC_N_OUTPUTS : 1], end;
+  double *out, end;
   int rc;
   (void)noSetFMUStatePriorToCurrentPoint;
   if (!c) return fmi2Error;
+  out = c->tmp_out;
   if (refused(c, SG_CALL_doStep)) return fmi2Error;
   if (!(isfinite(h) && h > 0))
     return ERR(c, "fmi2DoStep: communication step size %s must be a finite number > 0", num(h, b1));
@@ -659,7 +718,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
     memcpy(c->block, c->scratch, c->block_size);
     return fail(c);
   }
-  memcpy(c->out, out, sizeof out);
+  memcpy(c->out, out, sizeof(double) * n_alloc(SC_N_OUTPUTS));
   c->out_dirty = 0;
   c->inputs_dirty = 0;
   c->s.t = end;
@@ -783,9 +842,16 @@ static fmustate_t *as_state(fmi2FMUstate p) {
   return s;
 }
 
+/* where a state's values start in its allocation: after the block, aligned for double */
+static size_t vals_offset(size_t block_size) {
+  size_t off = offsetof(fmustate_t, block) + (block_size ? block_size : 1);
+  return (off + sizeof(double) - 1) / sizeof(double) * sizeof(double);
+}
+
 static fmustate_t *new_state(size_t block_size) {
-  fmustate_t *s = (fmustate_t *)calloc(1, offsetof(fmustate_t, block) + (block_size ? block_size : 1));
+  fmustate_t *s = (fmustate_t *)calloc(1, vals_offset(block_size) + sizeof(double) * n_alloc(SC_NV));
   if (!s) return NULL;
+  s->s.vals = (double *)((unsigned char *)s + vals_offset(block_size));
   s->magic = FMUSTATE_MAGIC;
   strcpy(s->build_tag, SC_BUILD_TAG);
   s->block_size = block_size;
@@ -807,7 +873,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate) {
   }
   if (!s) s = new_state(c->block_size);
   if (!s) return ERR(c, "fmi2GetFMUstate: out of memory");
-  s->s = c->s;
+  copy_saved(&s->s, &c->s);
   if (c->block_size) memcpy(s->block, c->block, c->block_size);
   *FMUstate = s;
   return fmi2OK;
@@ -826,7 +892,7 @@ static fmi2Status apply_state(inst_t *c, const fmustate_t *s) {
     c->scratch = scr;
     c->block_size = s->block_size;
   }
-  c->s = s->s;
+  copy_saved(&c->s, &s->s);
   if (s->block_size) memcpy(c->block, s->block, s->block_size);
   c->out_dirty = 1;
   c->inputs_dirty = 1;
@@ -973,9 +1039,10 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte serialized
                                       (unsigned)PAYLOAD_FIXED);
   q = p + HEADER_SIZE;
   memset(&sv, 0, sizeof sv);
+  sv.vals = c->tmp_vals;
   memcpy(&sv.st, q, 4); memcpy(&sv.has_stop, q + 4, 4); memcpy(&sv.configured, q + 8, 4); memcpy(&sv.n_vars, q + 12, 4);
   memcpy(&sv.t0, q + 16, 8); memcpy(&sv.t_stop, q + 24, 8); memcpy(&sv.t, q + 32, 8);
-  if (sv.n_vars != SC_NV) return ERR(c, "%s: payload holds %u variables, this FMU has %d", F, sv.n_vars, SC_NV);
+  if (sv.n_vars != (uint32_t)SC_NV) return ERR(c, "%s: payload holds %u variables, this FMU has %d", F, sv.n_vars, SC_NV);
   memcpy(sv.vals, q + 40, 8 * (size_t)SC_NV);
   memcpy(&bs, q + 40 + 8 * (size_t)SC_NV, 8);
   if (sv.st > SG_ERROR) return ERR(c, "%s: payload field 'state' = %u is not a state to restore", F, sv.st);
@@ -990,7 +1057,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte serialized
   if (bs != (uint64_t)(len - PAYLOAD_FIXED))
     return ERR(c, "%s: payload block size %llu does not match the payload length", F, (unsigned long long)bs);
   {
-    double params[SC_N_PARAMS > 0 ? SC_N_PARAMS : 1];
+    double *params = c->tmp_params;
     for (vr = 0; vr < SC_NV; vr++)
       if (SC_VARS[vr].causality == 'p') params[SC_VAR_SLOT[vr]] = sv.vals[vr];
     if (sv.configured) {
@@ -1002,10 +1069,10 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte serialized
     }
     s = new_state((size_t)bs);
     if (!s) return ERR(c, "%s: out of memory", F);
-    s->s = sv;
+    copy_saved(&s->s, &sv);
     if (bs) memcpy(s->block, q + PAYLOAD_FIXED, (size_t)bs);
     if (sv.configured) {
-      double out[SC_N_OUTPUTS > 0 ? SC_N_OUTPUTS : 1];
+      double *out = c->tmp_out;
       m[0] = 0;
       if (sc_validate(s->block, params, m, sizeof m)) {
         free(s);
@@ -1013,7 +1080,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte serialized
       }
       {
         /* the outputs of the restored state, on a copy (the state itself stays byte for byte) */
-        double inputs[SC_N_INPUTS > 0 ? SC_N_INPUTS : 1];
+        double *inputs = c->tmp_inputs;
         void *tmp = malloc((size_t)bs);
         if (!tmp) {
           free(s);

@@ -40,7 +40,7 @@
 #include "fmi2Functions.h"
 #include "fmi2_core_names.h" /* shimmy_core_fmi2* (compiled with -DSHIMMY_FMI2_CORE) */
 #include "fmi3Functions.h"
-#include "sc_model.h" /* SC_NV, SC_VARS */
+#include "sc_layer.h" /* SC_NV, SC_ME_NX, SC_ME_NZ (not sc_model.h: this object is the same for every model) */
 
 /* FMI 3.0 requires exactly one independent variable: "time", value reference SC_NV (after the spec's
    variables, 0..SC_NV-1), read-only, the FMU's current time */
