@@ -14,7 +14,6 @@
 import fcntl
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -187,8 +186,8 @@ def wine_env(tmp_path_factory):
     WINEPREFIX for the run, shared by the xdist workers.  A new prefix is set up by its first program (~6 s
     here: wine's configuration, registry, wineboot), so the first worker to take the lock sets it up once,
     with an empty program, and the tests then start in it in ~0.4 s.  None without wine or MinGW-w64."""
-    wine = shutil.which("wine64") or ("/usr/lib/wine/wine64" if os.path.exists("/usr/lib/wine/wine64") else None)
-    mingw = shutil.which("x86_64-w64-mingw32-gcc")
+    from fmu_common import MINGW as mingw, WINE as wine
+
     if wine is None or mingw is None:
         return None
     base = tmp_path_factory.getbasetemp()

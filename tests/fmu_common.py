@@ -3,6 +3,9 @@
 
 from __future__ import annotations
 
+import os
+import shutil
+
 from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 
@@ -11,6 +14,9 @@ CREEP_P = {"l": 0.19}
 DELAY_P = {"L": 3.0, "V": 0.2}
 SD_P = {"l": 0.3}
 STRING_P = {"l": 0.3}
+#: the win64 tools, None where not installed (the win64 DLL tests' skip marks, conftest.py's ``wine_env``)
+MINGW = shutil.which("x86_64-w64-mingw32-gcc")
+WINE = shutil.which("wine64") or ("/usr/lib/wine/wine64" if os.path.exists("/usr/lib/wine/wine64") else None)
 KEEP = []  # ctypes callbacks handed to FMUs must outlive them (see harness/cosim.py)
 
 

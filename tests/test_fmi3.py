@@ -30,7 +30,7 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
 from fmpy.validation import validate_fmu
 
-from fmu_common import CREEP_P, FMI3_CASES, WIN64_KEY, _vehicle
+from fmu_common import CREEP_P, FMI3_CASES, MINGW, WIN64_KEY, WINE, _vehicle
 from shimmy_fmu.errors import ParameterError
 from shimmy_fmu.fmu_build import build_fmu
 
@@ -39,8 +39,6 @@ pytestmark = pytest.mark.xdist_group("fmi3_fmus")
 
 HERE = Path(__file__).resolve().parent
 GCC = shutil.which("gcc")
-MINGW = shutil.which("x86_64-w64-mingw32-gcc")
-WINE = shutil.which("wine64") or ("/usr/lib/wine/wine64" if Path("/usr/lib/wine/wine64").exists() else None)
 
 
 #: every model and kind with a native FMI 2.0 CS FMU (tests/fmu_common.py NATIVE_BUILDS, the generic

@@ -35,12 +35,10 @@ from shimmy_fmu.fmu_build import build_fmu, find_compiler
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from fmu_common import CREEP_P  # noqa: E402  (fixtures ``fmus``, ``native_fmus``: conftest.py)
+from fmu_common import CREEP_P, MINGW, WINE  # noqa: E402  (fixtures ``fmus``, ``native_fmus``: conftest.py)
 
 CHILD = HERE / "native_child.py"
 CHECK_HOST = HERE / "c_host" / "fmi2_check_host.c"
-MINGW = shutil.which("x86_64-w64-mingw32-gcc")
-WINE = shutil.which("wine64") or ("/usr/lib/wine/wine64" if os.path.exists("/usr/lib/wine/wine64") else None)
 
 # one worker for the module (its fixture ``native`` builds three FMUs: under xdist each worker would build them)
 pytestmark = [pytest.mark.skipif(find_compiler() is None, reason="the native runtime needs a C compiler"),

@@ -217,8 +217,8 @@ def test_unwritable_out_is_one_line_exit_2(tmp_path, capsys):
 # ---------------------------------------------------------------------------------------------
 # the pages in a real browser: Debian's chromium, headless, driven over the DevTools protocol
 def _chromium():
-    import shutil
-    return shutil.which("chromium") or shutil.which("chromium-browser")
+    from shimmy_fmu.report.pdf import chromium
+    return chromium()
 
 
 class _Page:
