@@ -4,6 +4,7 @@ Expected numbers come from the closed form of Eq. (3) (l_cr = R sqrt(3 m_w/(2 m_
 the defaults m_c = 2, m_w = 3, R = 0.1) and from the paper's claim of a subcritical Hopf."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -118,6 +119,34 @@ def test_console_script_exit_status(tmp_path):
     assert r.returncode == 2
     assert r.stderr.strip().startswith("shimmy-fmu: error: parameter 'v' = -3 is outside (0, 500]")
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+_DEMO_THREADS_CHILD = r"""
+import json, os, sys, types
+fake = types.ModuleType("shimmy_fmu.report.demo")        # the demo itself is not run: what it would see
+def run_demo(out, **kw):
+    print(json.dumps({v: os.environ.get(v) for v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}))
+    return []
+fake.run_demo = run_demo
+sys.modules["shimmy_fmu.report.demo"] = fake
+from shimmy_fmu.cli import main
+main(["demo", "--out", sys.argv[1], "--json"])
+"""
+
+
+@pytest.mark.parametrize("preset", [None, "3"])
+def test_demo_gives_its_processes_one_blas_thread_unless_set(tmp_path, preset):
+    """`shimmy-fmu demo` runs one process per core, so it sets OPENBLAS/OMP/MKL_NUM_THREADS=1 before numpy
+    loads (shimmy_fmu/cli/demo.py); a value set by the user is kept.  In a child whose environment has none of
+    them (or OPENBLAS_NUM_THREADS=3), with the demo's run replaced by a probe of what it would see."""
+    env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
+    if preset is not None:
+        env["OPENBLAS_NUM_THREADS"] = preset
+    r = subprocess.run([sys.executable, "-c", _DEMO_THREADS_CHILD, str(tmp_path)], capture_output=True, text=True,
+                       cwd=tmp_path, env=env, timeout=120)
+    assert r.returncode == 0, r.stderr
+    seen = json.loads(r.stdout.splitlines()[0])
+    assert seen == {"OPENBLAS_NUM_THREADS": preset or "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
 def test_demo_writes_outputs(capsys, tmp_path):

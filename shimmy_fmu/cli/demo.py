@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import sys
 from pathlib import Path
 
 from shimmy_fmu.errors import ParameterError
@@ -9,7 +11,19 @@ from shimmy_fmu.errors import ParameterError
 from . import common as C
 
 
+#: the thread-count variables of the BLAS/LAPACK libraries numpy and scipy load (OpenBLAS, MKL, OpenMP)
+BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 def cmd_demo(args) -> int:
+    # The demo runs its steps in one process per core (report/demo.py), so each takes one BLAS thread: with
+    # OpenBLAS's own threads on top they oversubscribe the cores (measured on 2 cores, default demo, warm, in
+    # four pairs one after the other: 15.65, 14.56, 13.74, 14.18 s wall and 27.3, 26.0, 24.8, 25.3 s CPU with
+    # 2 threads; 13.67, 12.97, 13.13, 13.67 s and 24.3, 23.5, 23.5, 23.9 s with 1).  OpenBLAS reads the
+    # variable when numpy loads, so only before that import; a value the user set is kept.
+    if "numpy" not in sys.modules:
+        for var in BLAS_THREADS:
+            os.environ.setdefault(var, "1")
     from shimmy_fmu.report.demo import run_demo
     if args.quick and args.full:
         raise ParameterError("give --quick or --full, not both")
